@@ -5,9 +5,16 @@ import math
 import pathlib
 
 import pytest
-
-from gear_sim.params import (ConfigError, RigConfig, apply_overrides, config_to_dict,
-                             flat_parameters, load_config, read_parameter_file, yaml_load)
+from gear_sim.params import (
+    ConfigError,
+    RigConfig,
+    apply_overrides,
+    config_to_dict,
+    flat_parameters,
+    load_config,
+    read_parameter_file,
+    yaml_load,
+)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 BASE = ROOT / 'config' / 'table1_rig.yaml'

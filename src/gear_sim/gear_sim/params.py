@@ -23,11 +23,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import typing
-from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
-
 import re
+import typing
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import yaml
 
@@ -53,7 +53,7 @@ _Yaml12Loader.add_implicit_resolver(
 
 def yaml_load(text_or_stream: Any) -> Any:
     """Parse YAML the way the ROS 2 parameter parser does (YAML 1.2 floats)."""
-    return yaml.load(text_or_stream, Loader=_Yaml12Loader)  # noqa: S506 - a SafeLoader subclass
+    return yaml.load(text_or_stream, Loader=_Yaml12Loader)
 
 
 class ConfigError(ValueError):
