@@ -29,10 +29,12 @@ gear_simulator:
       outer_groove_radius_m: 6.6e-3
       contact_stiffness_n_per_m1p5: 1.2e10
       contact_angle_rad: 0.0
+      housing_damping_n_s_per_m: 200.0          # not in Table 1: about 2 % of critical on the bearing mode
     dynamics:
       gear_mass_kg: 0.7999
       gear_inertia_kg_m2: 4.0e-4
       bearing_mass_kg: 0.245
+      bearing_inertia_kg_m2: 8.4e-5             # not in Table 1: m_b r^2 / 2 at the inner raceway
       output_inertia_kg_m2: 3.56e-4
       shaft_bending_stiffness_n_per_m: 6.24e8
       shaft_bending_damping_n_s_per_m: 31.6
@@ -60,3 +62,15 @@ gear_simulator:
         index_error_right_table_m: []
         runout_eccentricity_m: 0.0
         runout_angle_rad: 0.0
+    simulation:                                 # numerical choices of the dynamic model (docs/dynamics.md)
+      output_sample_rate_hz: 75000.0            # the paper's 75 kHz
+      substeps_per_sample: 4
+      mesh_damping_ratio: 0.05
+      ramp_duration_s: 0.05
+      block_size_samples: 750                   # 10 ms blocks
+      seed: 1
+    sensors:                                    # virtual accelerometers on the bearing housings
+      housing_mass_kg: 2.0
+      housing_natural_frequency_hz: 6000.0
+      housing_damping_ratio: 0.05
+      accelerometer_noise_m_s2: 0.05

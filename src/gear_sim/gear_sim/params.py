@@ -112,6 +112,24 @@ class BearingParams:
     contact_stiffness_n_per_m1p5: float = spec(1e6, 1e13, 'N/m^1.5',
                                                'Hertzian ball load-deflection constant')
     contact_angle_rad: float = spec(0.0, 0.7, 'rad', 'nominal contact angle')
+    housing_damping_n_s_per_m: float = spec(0.0, 1e6, 'N s/m',
+                                            'viscous damping between bearing node and housing, '
+                                            'per axis (not in Table 1)')
+
+    @property
+    def radial_clearance_m(self) -> float:
+        """Radial clearance, half the diametral clearance the diameters imply [m].
+
+        Table 1 gives 77.706 - 52.291 - 2 x 12.7 = 0.015 mm = 15 um *diametral*; its label
+        "radial clearance 15 um" is read as that diametral value (see docs/dynamics.md).
+        """
+        return 0.5 * self.diametral_clearance_m
+
+    @property
+    def cage_ratio(self) -> float:
+        """Cage speed over shaft speed, (1 - d/D_p cos alpha) / 2 (outer race fixed) [1]."""
+        return 0.5 * (1.0 - self.ball_diameter_m / self.pitch_diameter_m
+                      * math.cos(self.contact_angle_rad))
 
     @property
     def pitch_diameter_m(self) -> float:
@@ -132,6 +150,8 @@ class DynamicParams:
     gear_mass_kg: float = spec(1e-3, 1e3, 'kg', 'mass of each gear')
     gear_inertia_kg_m2: float = spec(1e-8, 1e2, 'kg m^2', 'polar inertia of each gear')
     bearing_mass_kg: float = spec(1e-3, 1e3, 'kg', 'mass of each bearing node')
+    bearing_inertia_kg_m2: float = spec(1e-8, 1e2, 'kg m^2',
+                                        'polar inertia of each bearing node (not in Table 1)')
     output_inertia_kg_m2: float = spec(1e-8, 1e2, 'kg m^2', 'output (load) inertia')
     shaft_bending_stiffness_n_per_m: float = spec(1e3, 1e12, 'N/m',
                                                   'shaft flexural stiffness, gear to bearing')
@@ -186,6 +206,33 @@ class FaultParams:
 
 
 @dataclass(frozen=True)
+class SimulationParams:
+    """Numerical settings of the dynamic simulation (not physical: choices of this model)."""
+
+    output_sample_rate_hz: float = spec(1e3, 1e6, 'Hz', 'output sample rate (paper: 75 kHz)')
+    substeps_per_sample: int = spec(1, 256, '1', 'ODE3 integration steps per output sample')
+    mesh_damping_ratio: float = spec(0.0, 0.5, '1',
+                                     'viscous damping ratio of each tooth contact, on its '
+                                     'stiffness and the torsional equivalent mass')
+    ramp_duration_s: float = spec(1e-4, 10.0, 's',
+                                  'duration of the smooth ramp of a torque or speed change')
+    block_size_samples: int = spec(1, 100000, '1', 'samples per published/recorded block')
+    seed: int = spec(0, 2**31 - 1, '1', 'seed of the sensor-noise generator')
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Virtual accelerometers on the four bearing housings (one 2nd-order resonator per axis)."""
+
+    housing_mass_kg: float = spec(1e-3, 1e4, 'kg', 'modal mass of each housing, per axis')
+    housing_natural_frequency_hz: float = spec(10.0, 1e5, 'Hz',
+                                               'housing resonance seen by the accelerometer')
+    housing_damping_ratio: float = spec(1e-4, 1.0, '1', 'damping ratio of that resonance')
+    accelerometer_noise_m_s2: float = spec(0.0, 1e3, 'm/s^2',
+                                           'RMS of the white Gaussian sensor noise per sample')
+
+
+@dataclass(frozen=True)
 class RigConfig:
     """Everything that defines one simulated rig and its operating point."""
 
@@ -194,6 +241,8 @@ class RigConfig:
     dynamics: DynamicParams
     operating: OperatingParams
     faults: FaultParams
+    simulation: SimulationParams
+    sensors: SensorParams
 
 
 # --------------------------------------------------------------------------------------------
