@@ -1,6 +1,4 @@
 """ament_python package: gear_analysis (condition-monitoring core, CLI and ROS 2 analysis node)."""
-from glob import glob
-
 from setuptools import find_packages, setup
 
 PACKAGE = 'gear_analysis'
@@ -17,7 +15,9 @@ setup(
     zip_safe=False,
     maintainer='gear rig developers',
     maintainer_email='gear-rig@example.com',
-    description='Condition monitoring for the virtual gearbox rig: TSA, demodulation, metrics, classifier.',
+    description=(
+        'Condition monitoring for the virtual gearbox rig: TSA, demodulation, metrics, classifier.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

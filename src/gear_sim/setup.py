@@ -1,6 +1,4 @@
 """ament_python package: gear_sim (simulation core, CLI and ROS 2 simulator node)."""
-from glob import glob
-
 from setuptools import find_packages, setup
 
 PACKAGE = 'gear_sim'
@@ -17,11 +15,13 @@ setup(
     zip_safe=False,
     maintainer='gear rig developers',
     maintainer_email='gear-rig@example.com',
-    description='Virtual gearbox test rig: 19-dof spur-gear transmission model and simulator node.',
+    description=(
+        'Virtual gearbox test rig: 19-dof spur-gear transmission model and simulator node.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            # Added by the modules as they land: 'gear-sim = gear_sim.cli:main', ...
+            'gear-sim = gear_sim.cli:main',
         ],
     },
 )
