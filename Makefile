@@ -1,0 +1,55 @@
+# The workspace's commands. `make demo` and `make test` are the README's two commands; both run
+# the idempotent set-up first (scripts/setup.sh: a no-op in about a second when nothing changed).
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := help
+
+VENV ?= .venv
+PY := $(VENV)/bin/python
+RUFF := $(VENV)/bin/ruff
+# ruff over the code that exists (benchmarks/ may not exist yet in a checkout).
+LINT_PATHS := $(wildcard src tests benchmarks scripts)
+PYTEST_ARGS ?=
+DEMO_DIR := demo_output
+
+.PHONY: help setup lint test pytest demo bench
+
+help:
+	@echo 'make demo    set up, then run the demo (see README.md)'
+	@echo 'make test    set up, lint (ruff), then the tests (pytest tests/)'
+	@echo 'make setup   create/update .venv: pinned wheels, gear_msgs, gear_sim, gear_analysis'
+	@echo 'make lint    set up, then ruff check $(LINT_PATHS)'
+	@echo 'make bench   set up, then run every benchmarks/bench_*.py'
+
+setup:
+	@GEAR_VENV="$(abspath $(VENV))" scripts/setup.sh
+
+lint: setup
+	$(RUFF) check $(LINT_PATHS)
+
+# setup + lint + pytest, in that order (lint depends on setup).
+test: lint
+	$(PY) -m pytest tests $(PYTEST_ARGS)
+
+demo: setup
+	@if $(PY) -c 'import importlib.util as u, sys; sys.exit(u.find_spec("gear_sim.cli_quasistatic") is None)'; then \
+	    mkdir -p $(DEMO_DIR); \
+	    set -x; \
+	    $(VENV)/bin/gear-sim quasistatic config/table1_rig.yaml --torque 20 \
+	        --output $(DEMO_DIR)/qs.npz --plot $(DEMO_DIR)/; \
+	else \
+	    echo 'demo: the quasi-static mesh sweep (gear_sim.cli_quasistatic) is not in this checkout yet.'; \
+	    echo 'demo: when it lands, `make demo` runs: gear-sim quasistatic config/table1_rig.yaml --torque 20'; \
+	    echo '      --output $(DEMO_DIR)/qs.npz --plot $(DEMO_DIR)/ (Table 1 rig at 20 N m, figures in $(DEMO_DIR)/);'; \
+	    echo '      the live rig (simulator node -> analysis node -> /diagnostics) follows with the node work.'; \
+	fi
+
+bench: setup
+	@shopt -s nullglob; benches=(benchmarks/bench_*.py); \
+	if [ $${#benches[@]} -eq 0 ]; then echo 'bench: no benchmarks/bench_*.py yet'; exit 0; fi; \
+	status=0; \
+	for bench in "$${benches[@]}"; do \
+	    echo "=== $$bench"; \
+	    $(PY) "$$bench" || { echo "bench: $$bench failed" >&2; status=1; }; \
+	done; \
+	exit $$status

@@ -1,0 +1,67 @@
+"""The set-up step: a second run with nothing changed is a no-op; a missing tool is named.
+
+``make test`` runs ``scripts/setup.sh`` before pytest, so here both runs are normally no-ops; if
+the venv is stale the first run brings it up to date (which is what set-up is for) and the second
+must then do nothing: exit 0 within seconds, say so, and leave every stamp and every installed
+gear_msgs file untouched (modification times compared to the nanosecond).
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import time
+
+from conftest import REPO_ROOT, VENV
+
+SETUP = REPO_ROOT / 'scripts' / 'setup.sh'
+NOOP_LIMIT_S = 10.0  # "a no-op in seconds"; measured about 0.7 s on a 2-core machine
+
+
+def _run_setup(env=None) -> tuple[subprocess.CompletedProcess, float]:
+    start = time.monotonic()
+    result = subprocess.run([str(SETUP)], env=env or dict(os.environ, GEAR_VENV=str(VENV)),
+                            capture_output=True, text=True, stdin=subprocess.DEVNULL,
+                            timeout=1800, check=False)
+    return result, time.monotonic() - start
+
+
+def _installed_state() -> dict[str, int]:
+    """Modification times of the stamps and of every file the gear_msgs install recorded."""
+    stamps = sorted((VENV / '.gear_setup').glob('*'))
+    manifest = VENV / '.build' / 'gear_msgs' / 'installed_files.txt'
+    files = [p for p in stamps] + [manifest]
+    files += [p for p in map(os.path.abspath, manifest.read_text().split())]
+    return {str(p): os.stat(p).st_mtime_ns for p in files}
+
+
+def test_second_setup_run_is_a_noop():
+    first, _ = _run_setup()
+    assert first.returncode == 0, first.stdout + first.stderr
+    before = _installed_state()
+    assert len(before) > 100  # the stamps plus the ~200 files of gear_msgs
+    second, elapsed_s = _run_setup()
+    assert second.returncode == 0, second.stdout + second.stderr
+    assert 'setup: up to date' in second.stdout, second.stdout
+    assert elapsed_s < NOOP_LIMIT_S, f'no-op set-up took {elapsed_s:.1f} s'
+    assert _installed_state() == before
+
+
+def test_missing_system_tools_are_named_with_what_to_install(tmp_path):
+    # A PATH with only what the script needs before its tool check: no cmake, compiler, make or
+    # python3.11, and a venv that does not exist yet.
+    bin_dir = tmp_path / 'bin'
+    bin_dir.mkdir()
+    for tool in ('bash', 'dirname', 'date', 'env', 'printf'):
+        found = shutil.which(tool)
+        if found:
+            (bin_dir / tool).symlink_to(found)
+    env = {'PATH': str(bin_dir), 'GEAR_VENV': str(tmp_path / 'venv'), 'HOME': str(tmp_path)}
+    result, _ = _run_setup(env)
+    assert result.returncode == 1
+    message = result.stderr
+    assert 'missing system tools' in message
+    assert 'apt-get install cmake' in message
+    assert 'apt-get install g++' in message
+    assert 'python3.11' in message
+    assert not (tmp_path / 'venv').exists()  # nothing was created
