@@ -11,7 +11,7 @@ Method (computed order tracking, Fyfe & Munck 1997; McFadden 1987 for the averag
    0.45 fs (resampling then raises the sample rate and cannot alias).
 3. The time of every target angle ``2 pi (k + j / n_per_rev)`` is found by linear interpolation of
    the sample index against the (smooth, densely sampled) angle, and the signal is evaluated there
-   with a cubic spline (interpolation error O(h^4)).
+   with a natural cubic spline (interpolation error O(h^4); a Numba kernel).
 4. Complete revolutions only, counted from the encoder zero (absolute angle multiples of 2 pi), are
    averaged, so the TSA's angle axis is the shaft's own angle. Revolutions never span a gap:
    every contiguous stretch (``segments``) is tracked on its own.
@@ -21,11 +21,13 @@ N_rev for a steady non-integer order.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import interpolate
 from scipy import signal as sps
+
+from . import _kernels
 
 from .errors import AnalysisError, InsufficientDataError, NonFiniteSampleError
 from .errors import NonMonotonicAngleError
@@ -183,8 +185,9 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
         cutoff_hz = antialias_fraction * 0.5 * n_per_rev * f_min_hz
         guard = 0
         if cutoff_hz < 0.45 * fs:
-            sos = sps.butter(filter_order, cutoff_hz, btype='low', output='sos', fs=fs)
-            xs = sps.sosfiltfilt(sos, xs, axis=0)
+            # Round the cut-off down onto a 1 % grid so the design can be cached across calls.
+            cutoff_hz = float(np.exp(np.floor(np.log(cutoff_hz) * 100.0) / 100.0))
+            xs = sps.sosfiltfilt(_lowpass_sos(filter_order, cutoff_hz, float(fs)), xs, axis=0)
             # The zero-phase filter's start-up and run-out transients (about 2e-4 of a unit
             # sine at the edges) decay within ~10 periods of the cut-off: no revolution may use
             # samples that close to a segment edge.
@@ -195,8 +198,7 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
             continue
         target = TWO_PI * (k0 + np.arange((k1 - k0) * n_per_rev) / n_per_rev)
         sample_pos = np.interp(target, phi, np.arange(phi.size, dtype=float))
-        spline = interpolate.CubicSpline(np.arange(phi.size, dtype=float), xs, axis=0)
-        resampled = spline(sample_pos)
+        resampled = _spline_resample(xs, sample_pos)
         revs.append(resampled.reshape((k1 - k0, n_per_rev) + x.shape[1:]))
         rev_index.append(np.arange(k0, k1))
         rev_time_s.append(np.diff(np.interp(TWO_PI * np.arange(k0, k1 + 1), phi,
@@ -218,6 +220,27 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
                      angle_rad=TWO_PI * np.arange(n_per_rev) / n_per_rev,
                      revolutions=revolutions, revolution_index=revolution_index,
                      direction=direction, mean_shaft_frequency_hz=float(mean_f))
+
+
+@functools.lru_cache(maxsize=64)
+def _lowpass_sos(order: int, cutoff_hz: float, fs: float) -> np.ndarray:
+    return sps.butter(order, cutoff_hz, btype='low', output='sos', fs=fs)
+
+
+def _spline_resample(xs: np.ndarray, sample_pos: np.ndarray) -> np.ndarray:
+    """Natural cubic spline through every channel of ``xs`` (unit spacing), at ``sample_pos``."""
+    flat = xs.reshape(xs.shape[0], -1)
+    out = np.empty((sample_pos.size, flat.shape[1]))
+    m = np.empty(flat.shape[0])
+    work = np.empty(flat.shape[0])
+    col = np.empty(sample_pos.size)
+    pos = np.ascontiguousarray(sample_pos, dtype=np.float64)
+    for c in range(flat.shape[1]):
+        y = np.ascontiguousarray(flat[:, c], dtype=np.float64)
+        _kernels.spline_moments(y, m, work)
+        _kernels.spline_eval(y, m, pos, col)
+        out[:, c] = col
+    return out.reshape((sample_pos.size,) + xs.shape[1:])
 
 
 def _block_means(v: np.ndarray, block: int) -> np.ndarray:

@@ -1,0 +1,196 @@
+"""Fault features of the loaded transmission error (LTE) and of a vibration signal's demodulation.
+
+All features are displacements along the line of action [um] or dimensionless ratios, so they
+hold across torque and speed; see docs/analysis.md for the physics behind each.
+
+Notation: ``c_k`` are the complex order coefficients of the one-revolution TSA of the LTE on the
+shaft of the gear under test (:func:`gear_analysis.spectra.order_spectrum`), ``Z`` its teeth, and
+``r_b1`` the base radius of gear 1 (the LTE of eq. 5 is a gear-1 angle, so ``LTE r_b1`` is the
+displacement along the line of action).
+
+Why the sidebands ``Z +- 1`` separate the faults
+-----------------------------------------------
+Both faults displace the mesh once per turn, so both put a line at order 1 of the LTE.
+
+* Index error (eq. 3) is one constant per tooth: the displacement is a *staircase* (samples of
+  the smooth error held over a tooth pitch, smeared by load sharing during double contact). The
+  Fourier series of a held sequence of ``Z`` samples of ``Re(C e^{i n theta})`` has lines at
+  ``n`` and at ``k Z +- n``; with ``s(x) = sinc(x)`` (numpy's normalised sinc) and a step at the
+  tooth boundaries ``psi``::
+
+      c_{Z+n} = rho_+ e^{-i Z psi} c_n,   c_{Z-n} = rho_- e^{-i Z psi} conj(c_n),
+      rho_+- = s((Z +- n)/Z) / s(n/Z),   so   c_n^2 = c_{Z+n} conj(c_{Z-n}) / (rho_+ rho_-),
+
+  whatever the tooth-boundary phase: the order-``n`` line that a staircase explains follows from
+  its two sidebands, up to a sign. Smearing over the double-contact zone scales both sidebands by
+  a common gain ``kappa`` (calibrated, ``thresholds.py``).
+* Run-out (eq. 4) is smooth: no staircase. It also shifts the mesh phase by ``Z u / r_b`` (a
+  displacement ``u`` along the line of action moves the mesh by ``u / p_b`` cycles), which puts
+  sidebands ``c_{Z+-1} = +- i Z c_Z c_{+-1} / 2`` (first order in the phase) on the mesh line.
+  That part is predicted from ``c_Z`` and ``c_1`` and removed before the staircase estimate, so
+  run-out leaves little there. Index error shifts the mesh phase in the same way (removed too) but
+  keeps its staircase sidebands.
+
+The index estimate uses the *geometric mean* of the two corrected sidebands, less a multiple of
+the local noise floor (median of ``|c|`` over the other orders near ``Z``), so a single spurious
+line does not make an index error.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .demod import demodulate
+from .errors import AnalysisError
+from .spectra import order_spectrum
+
+
+@dataclass(frozen=True)
+class LteFeatures:
+    """Fault features of one LTE TSA record (one gear, or the pair).
+
+    Attributes
+    ----------
+    once_per_turn_um : float
+        ``|c_1| r_b1``: amplitude of the once-per-turn displacement along the LOA [um].
+    low_order_um : float
+        ``sqrt(sum_{n=1..3} |c_n|^2) r_b1`` [um].
+    mesh_um : float
+        ``|c_Z| r_b1``: first mesh harmonic of the LTE [um].
+    sideband_um : float
+        Geometric mean of the two sidebands ``Z +- 1`` after removing the predicted mesh-phase part
+        [um].
+    sideband_floor_um : float
+        Median ``|c_k| r_b1`` over ``k = Z +- (2 .. Z/2 - 1)`` (noise and non-synchronous leakage)
+        [um].
+    staircase_ratio : float
+        ``max(0, sideband - f floor) / (sqrt|rho_+ rho_-| once_per_turn)`` [1]: about ``kappa``
+        for a pure index error, 0 for a smooth once-per-turn error.
+    index_um : float
+        Index-error amplitude at order 1 explained by the staircase, ``/ kappa`` [um].
+    runout_um : float
+        Once-per-turn amplitude left unexplained by the staircase [um] (the smaller of the two
+        sign choices).
+    """
+
+    once_per_turn_um: float
+    low_order_um: float
+    mesh_um: float
+    sideband_um: float
+    sideband_floor_um: float
+    staircase_ratio: float
+    index_um: float
+    runout_um: float
+
+    def as_dict(self) -> dict:
+        """Feature name -> value."""
+        return asdict(self)
+
+
+def staircase_ratios(n_teeth: int, order: int = 1) -> tuple[float, float]:
+    """``(rho_+, rho_-)`` of a sharp staircase at order ``n`` (see the module docstring)."""
+    z = float(n_teeth)
+    base = np.sinc(order / z)
+    return float(np.sinc((z + order) / z) / base), float(np.sinc((z - order) / z) / base)
+
+
+def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
+                 lte_to_shaft_angle: float = 1.0, staircase_gain: float = 1.0,
+                 floor_factor: float = 2.0) -> LteFeatures:
+    """Features of a one-revolution TSA of the LTE (eq. 5, gear-1 radians, direction of rotation).
+
+    Parameters
+    ----------
+    lte_record_rad : array_like, shape (N,)
+        TSA of the LTE on the shaft of the gear under test [rad of gear 1].
+    n_teeth : int
+        Teeth of the gear on that shaft [1].
+    base_radius_1_m : float
+        Base radius of gear 1 [m].
+    lte_to_shaft_angle : float
+        ``r_b1 / r_b,shaft``: converts an LTE angle into that shaft's angle [1] (1 for gear 1).
+    staircase_gain : float
+        ``kappa``: sideband gain of the real (smeared) staircase relative to a sharp one [1].
+    floor_factor : float
+        Multiple of the sideband noise floor subtracted before the staircase estimate [1].
+    """
+    spec = order_spectrum(lte_record_rad)
+    c = spec.coefficient
+    z = int(n_teeth)
+    if 2 * z + 2 >= c.size:
+        raise AnalysisError('the LTE record has too few samples per revolution for the features.')
+    scale_um = base_radius_1_m * 1e6
+    c1 = c[1]
+    # Mesh-phase (PM) part of the sidebands, first order in the phase: mesh line c_Z e^{iZ theta}
+    # shifted by Z * (LTE in shaft angle).
+    pm = 1j * z * c[z] * lte_to_shaft_angle / 2.0
+    c_plus = c[z + 1] - pm * c1
+    c_minus = c[z - 1] - pm * np.conj(c1)
+    rho_p, rho_m = staircase_ratios(z, 1)
+    rho = np.sqrt(abs(rho_p * rho_m))
+    half = max(3, int(np.ceil(z / 2.0)))
+    near = [z + k for k in range(2, half)] + [z - k for k in range(2, half)]
+    floor = float(np.median(np.abs(c[near]))) if near else 0.0
+    sideband = float(np.sqrt(abs(c_plus) * abs(c_minus)))
+    excess = max(0.0, sideband - floor_factor * floor)
+    once = float(abs(c1))
+    staircase_ratio = excess / (rho * once) if once > 0 else 0.0
+    index_amp = excess / (rho * staircase_gain)
+    # Complex order-1 line the staircase explains, up to sign, scaled to the floor-corrected size.
+    root = np.sqrt(c_plus * np.conj(c_minus) / (rho_p * rho_m) + 0j)
+    c1_index = root / abs(root) * index_amp if abs(root) > 0 else 0.0 * root
+    runout = min(abs(c1 - c1_index), abs(c1 + c1_index))
+    return LteFeatures(
+        once_per_turn_um=once * scale_um,
+        low_order_um=float(np.sqrt(np.sum(np.abs(c[1:4]) ** 2))) * scale_um,
+        mesh_um=float(abs(c[z])) * scale_um,
+        sideband_um=sideband * scale_um,
+        sideband_floor_um=floor * scale_um,
+        staircase_ratio=float(staircase_ratio),
+        index_um=float(index_amp) * scale_um,
+        runout_um=float(runout) * scale_um)
+
+
+@dataclass(frozen=True)
+class DemodFeatures:
+    """Shaft-order content of the AM and PM of one mesh harmonic (the paper's Figs. 21-23).
+
+    Attributes
+    ----------
+    am_order1 : float
+        Order-1 amplitude of the AM [1].
+    pm_order1_rad : float
+        Order-1 amplitude of the PM [rad].
+    pm_high_to_order1 : float
+        ``sqrt(sum_{k=2..B} |PM_k|^2) / |PM_1|`` [1]: broadband (tooth-wise) versus
+        once-per-turn phase modulation.
+    am_high_to_order1 : float
+        The same for the AM [1].
+    """
+
+    am_order1: float
+    pm_order1_rad: float
+    pm_high_to_order1: float
+    am_high_to_order1: float
+
+    def as_dict(self) -> dict:
+        """Feature name -> value."""
+        return asdict(self)
+
+
+def demod_features(record, *, n_teeth: int, harmonic: int = 2,
+                   half_width_orders: int | None = None) -> DemodFeatures:
+    """AM/PM features of mesh harmonic ``m`` of a vibration TSA record."""
+    result = demodulate(record, n_teeth=n_teeth, harmonic=harmonic,
+                        half_width_orders=half_width_orders)
+    am = result.am_spectrum().amplitude
+    pm = result.pm_spectrum().amplitude
+    b = result.half_width_orders
+
+    def ratio(a):
+        high = float(np.sqrt(np.sum(a[2:b + 1] ** 2)))
+        return high / a[1] if a[1] > 0 else float('inf')
+
+    return DemodFeatures(am_order1=float(am[1]), pm_order1_rad=float(pm[1]),
+                         pm_high_to_order1=float(ratio(pm)), am_high_to_order1=float(ratio(am)))
