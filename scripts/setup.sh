@@ -82,7 +82,7 @@ mkdir -p "$STAMPS"
 stage_hash() {
     local files=("$@")
     {
-        sha256sum "${BASH_SOURCE[0]}"
+        sha256sum < "${BASH_SOURCE[0]}"  # content only: the path depends on how it was called
         "$VPY" -c 'import sys; print(sys.version)'
         echo "$VENV"
         for f in "${files[@]}"; do

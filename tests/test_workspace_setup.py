@@ -2,8 +2,8 @@
 
 ``make test`` runs ``scripts/setup.sh`` before pytest, so here both runs are normally no-ops; if
 the venv is stale the first run brings it up to date (which is what set-up is for) and the second
-must then do nothing: exit 0 within seconds, say so, and leave every stamp and every installed
-gear_msgs file untouched (modification times compared to the nanosecond).
+must then do nothing, however it is called: exit 0 within seconds, say so, and leave every stamp
+and every installed gear_msgs file untouched (modification times compared to the nanosecond).
 """
 from __future__ import annotations
 
@@ -18,9 +18,10 @@ SETUP = REPO_ROOT / 'scripts' / 'setup.sh'
 NOOP_LIMIT_S = 10.0  # "a no-op in seconds"; measured about 0.7 s on a 2-core machine
 
 
-def _run_setup(env=None) -> tuple[subprocess.CompletedProcess, float]:
+def _run_setup(env=None, command=None, cwd=None) -> tuple[subprocess.CompletedProcess, float]:
     start = time.monotonic()
-    result = subprocess.run([str(SETUP)], env=env or dict(os.environ, GEAR_VENV=str(VENV)),
+    result = subprocess.run(command or [str(SETUP)], cwd=cwd,
+                            env=env or dict(os.environ, GEAR_VENV=str(VENV)),
                             capture_output=True, text=True, stdin=subprocess.DEVNULL,
                             timeout=1800, check=False)
     return result, time.monotonic() - start
@@ -35,12 +36,14 @@ def _installed_state() -> dict[str, int]:
     return {str(p): os.stat(p).st_mtime_ns for p in files}
 
 
-def test_second_setup_run_is_a_noop():
-    first, _ = _run_setup()
+def test_second_setup_run_is_a_noop(tmp_path):
+    # Called two ways (relative from the repo as make does, absolute from elsewhere): the stamps
+    # must not depend on how the script was invoked.
+    first, _ = _run_setup(command=['scripts/setup.sh'], cwd=REPO_ROOT)
     assert first.returncode == 0, first.stdout + first.stderr
     before = _installed_state()
     assert len(before) > 100  # the stamps plus the ~200 files of gear_msgs
-    second, elapsed_s = _run_setup()
+    second, elapsed_s = _run_setup(cwd=tmp_path)
     assert second.returncode == 0, second.stdout + second.stderr
     assert 'setup: up to date' in second.stdout, second.stdout
     assert elapsed_s < NOOP_LIMIT_S, f'no-op set-up took {elapsed_s:.1f} s'
