@@ -1,0 +1,99 @@
+"""``gear-analysis``: offline diagnosis of a rig recording (rosbag2 bag).
+
+``gear-analysis diagnose BAG [--json]`` prints the verdict per gear or pair; ``gear-analysis
+report BAG --output DIR`` writes PNG figures and ``index.md``. Both run
+:func:`gear_analysis.pipeline.analyze`, the call the live node makes. The JSON schema is in
+docs/analysis.md. Exit status: 0 on success, 2 on bad input (a clear message on stderr).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .bag_reader import DEFAULT_VIBRATION, read_bag, rig_signals_from_bag, truth_fault
+from .errors import AnalysisError
+from .pipeline import AnalysisSettings, analyze
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument('bag', help='rosbag2 folder (MCAP or SQLite)')
+    p.add_argument('--revolutions', type=int, default=AnalysisSettings.window_revolutions,
+                   help='complete input-shaft revolutions in the window, the most recent ones '
+                        '(default %(default)s)')
+    p.add_argument('--vibration', default=DEFAULT_VIBRATION,
+                   help='TOPIC:CHANNEL for the metrics and demodulation (default %(default)s)')
+    p.add_argument('--config', default=None,
+                   help='parameter YAML with the gears section, when the bag has no ground truth')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Argument parser of ``gear-analysis``."""
+    parser = argparse.ArgumentParser(prog='gear-analysis', description=__doc__.split('\n')[0])
+    sub = parser.add_subparsers(dest='command', required=True)
+    p = sub.add_parser('diagnose', help='print the verdict per gear or pair')
+    _common(p)
+    p.add_argument('--json', action='store_true', help='print JSON (schema in docs/analysis.md)')
+    p = sub.add_parser('report', help='write PNG figures and index.md')
+    _common(p)
+    p.add_argument('--output', required=True, help='output folder')
+    return parser
+
+
+def _run(args) -> tuple:
+    bag = read_bag(args.bag)
+    config = Path(args.config).read_text() if args.config else None
+    signals, geometry = rig_signals_from_bag(bag, vibration=args.vibration, config_yaml=config)
+    settings = AnalysisSettings(window_revolutions=args.revolutions)
+    diagnosis = analyze(signals, geometry, settings=settings,
+                        keep_products=args.command == 'report')
+    truth = truth_fault(bag.ground_truth[-1]) if bag.ground_truth else None
+    return bag, signals, geometry, diagnosis, truth
+
+
+def _print_text(d, truth) -> None:
+    w = d.window
+    print(f'window: {w.revolutions:g} revolutions, samples {w.first_sample_index}+'
+          f'{w.n_samples}, t {w.start_time_s:.4f}..{w.end_time_s:.4f} s, gaps {len(w.gaps)}')
+    print(f'operating point: {d.output_torque_n_m:g} N m, {d.input_speed_rad_s:g} rad/s')
+    for g in d.gears:
+        pair = ' (1:1 pair: both gears together)' if g.per_pair else ''
+        print(f'{g.target}{pair}: fault = {g.fault}')
+        print(f'  index_error: detected = {g.index_error_detected}, '
+              f'score = {g.index_error_score:.3f}')
+        print(f'  runout:      detected = {g.runout_detected}, score = {g.runout_score:.3f}')
+        print('  features: ' + ', '.join(f'{k} = {v:.4g}' for k, v in g.features().items()))
+    if d.metrics:
+        print(f'metrics ({d.metrics_source}): '
+              + ', '.join(f'{k} = {v:.4g}' for k, v in d.metrics.items()))
+    if truth is not None:
+        print(f'ground truth: {truth}')
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        bag, signals, geometry, d, truth = _run(args)
+    except AnalysisError as exc:
+        print(f'gear-analysis: error: {exc}', file=sys.stderr)
+        return 2
+    if args.command == 'diagnose':
+        if args.json:
+            out = d.to_dict()
+            out['bag'] = str(args.bag)
+            out['ground_truth_fault'] = truth
+            print(json.dumps(out, indent=2))
+        else:
+            _print_text(d, truth)
+        return 0
+    page = __import__('gear_analysis.report', fromlist=['write_report']).write_report(
+        d, args.output, fs_hz=signals.fs_hz, title=Path(args.bag).name,
+        n_teeth=geometry.n_teeth_1, truth=truth)
+    print(f'wrote {page}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
