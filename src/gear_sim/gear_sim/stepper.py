@@ -144,9 +144,27 @@ def static_equilibrium(model: md.SimModel, prof: np.ndarray, t_s: float,
                        u0: np.ndarray) -> np.ndarray:
     """Quasi-static equilibrium of the free dofs at time ``t_s`` with the velocities of ``u0``.
 
-    Newton-type solve (MINPACK hybrd via ``scipy.optimize.root``) of ``f(q) = 0`` for the 18
-    free dofs, starting from ``u0`` moved by a linear estimate of the load deflections.
+    Newton-type solve (MINPACK hybrd, then Levenberg-Marquardt, via ``scipy.optimize.root``) of
+    ``f(q) = 0`` for the 18 free dofs, starting from ``u0`` moved by an estimate of the load
+    deflections. At light loads, where the Hertzian contacts barely close and the Jacobian is
+    nearly singular, the solution is continued down from 30 N m.
     """
+    torque = it._load_torque(t_s, prof)
+    try:
+        return _static_solve(model, prof, t_s, u0, guess=True)
+    except SimulationDiverged:
+        if not 0.0 < torque < 30.0:
+            raise
+    u = u0
+    for i, tq in enumerate(np.geomspace(30.0, torque, 12)):
+        p = prof.copy()
+        p[md.R_TQ_0] = p[md.R_TQ_1] = tq
+        u = _static_solve(model, p, t_s, u0 if i == 0 else u, guess=i == 0)
+    return u
+
+
+def _static_solve(model: md.SimModel, prof: np.ndarray, t_s: float, u0: np.ndarray, *,
+                  guess: bool) -> np.ndarray:
     from scipy.optimize import root
 
     from gear_sim.bearings import _bearing_force
@@ -160,7 +178,7 @@ def static_equilibrium(model: md.SimModel, prof: np.ndarray, t_s: float,
     # first guess of the load deflections: mesh force F along the drive line, half per bearing
     rb1, rb2 = model.geo[md.mf.G_RB1], model.geo[md.mf.G_RB2]
     alw = model.geo[md.mf.G_ALW]
-    if torque > 0.0:
+    if guess and torque > 0.0:
         force = torque / rb2
         tx, ty = math.sin(alw), cfg_s * math.cos(alw)
         kh, clr, nb = model.par[md.P_KH], model.par[md.P_CLR], int(model.par[md.P_NB])
@@ -186,7 +204,7 @@ def static_equilibrium(model: md.SimModel, prof: np.ndarray, t_s: float,
         k_mesh = float(np.max(model.k_drive[-1])) if model.k_drive.size else 1e8
         overlap = force / max(k_mesh, 1e6)
         trans = (u[3] - u[12]) * tx + (u[4] - u[13]) * ty
-        u[14] = (cfg_s * overlap - trans - rb1 * u[5]) / rb2
+        u[14] = (cfg_s * (overlap - trans) - rb1 * u[5]) / rb2
         u[11] = u[14]
         u[17] = u[14] + cfg_s * torque / kt
         u[18] = u[17] + cfg_s * torque / kc
@@ -203,6 +221,9 @@ def static_equilibrium(model: md.SimModel, prof: np.ndarray, t_s: float,
 
     sol = root(residual, np.zeros(free.size), method='hybr', options={'xtol': 1e-13})
     res = np.max(np.abs(residual(sol.x)))
+    if res > 1e-3:     # Levenberg-Marquardt copes better with contacts switching on and off
+        sol = root(residual, sol.x, method='lm', options={'xtol': 1e-14, 'ftol': 1e-14})
+        res = np.max(np.abs(residual(sol.x)))
     if not np.all(np.isfinite(sol.x)) or res > 1e-3:
         raise SimulationDiverged(t_s, 'initial equilibrium',
                                  f'not found (residual {res:.3g}: {sol.message})')
