@@ -97,7 +97,7 @@ def fm0(tsa_record, *, n_teeth: int) -> float:
     amp = _order_amplitudes(tsa_record)
     mesh = amp[n_teeth::n_teeth]
     total = float(np.sum(mesh))
-    if not total > 0:
+    if not total > 1e-12 * float(np.max(amp)):          # round-off only: no mesh content
         raise AnalysisError('no mesh-harmonic content: FM0 is undefined.')
     return float(np.ptp(np.asarray(tsa_record, dtype=float)) / total)
 
@@ -117,7 +117,7 @@ def sideband_energy_ratio(tsa_record, *, n_teeth: int, n_sidebands: int = 1) -> 
     if n_teeth + n_sidebands >= amp.size:
         raise AnalysisError('the record is too short for the sidebands asked for.')
     side = sum(amp[n_teeth - k] + amp[n_teeth + k] for k in range(1, n_sidebands + 1))
-    if not amp[n_teeth] > 0:
+    if not amp[n_teeth] > 1e-12 * float(np.max(amp)):
         raise AnalysisError('no GMF content: SER is undefined.')
     return float(side / amp[n_teeth])
 

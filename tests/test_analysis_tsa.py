@@ -1,0 +1,141 @@
+"""Order-tracked TSA: exactness, speed ramps, 1/sqrt(N) noise, gaps, bad input.
+
+Tolerances: the TSA's only approximations are the cubic-spline interpolation of the samples
+(error <= 5/384 (omega h)^4 per unit amplitude, omega h the phase advance per sample: about 1e-7
+for order 28 at 22 Hz and 75 kHz) and the anti-alias filter (flat to 1e-12 at the orders used).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import interpolate
+
+from gear_analysis import _kernels
+from gear_analysis.errors import InsufficientDataError, NonFiniteSampleError
+from gear_analysis.errors import NonMonotonicAngleError
+from gear_analysis.tsa import decompose, tsa
+
+FS_HZ = 75_000.0
+
+
+def _spline_bound(order: float, shaft_hz: float) -> float:
+    omega_h = 2 * np.pi * order * shaft_hz / FS_HZ
+    return 5.0 / 384.0 * omega_h ** 4
+
+
+def test_exact_shaft_order_constant_speed_non_integer_samples_per_rev():
+    shaft_hz = 17.3                                   # 4335.26 samples per revolution
+    t = np.arange(int(FS_HZ * 9 / shaft_hz)) / FS_HZ
+    theta = 2 * np.pi * shaft_hz * t + 0.4            # the encoder zero is not at sample 0
+    x = 0.7 * np.cos(28 * theta + 0.3) + 0.2 * np.sin(3 * theta)
+    res = tsa(x, theta, fs=FS_HZ, n_per_rev=1024)
+    expected = 0.7 * np.cos(28 * res.angle_rad + 0.3) + 0.2 * np.sin(3 * res.angle_rad)
+    assert res.n_revolutions >= 6
+    assert np.max(np.abs(res.average - expected)) < 10 * _spline_bound(28, shaft_hz) + 1e-9
+    assert res.mean_shaft_frequency_hz == pytest.approx(shaft_hz, rel=1e-9)
+
+
+def test_negative_rotation_is_tracked_in_the_direction_of_rotation():
+    shaft_hz = 1000.0 / 60.0
+    t = np.arange(int(FS_HZ * 6 / shaft_hz)) / FS_HZ
+    phi = 2 * np.pi * shaft_hz * t
+    x = np.cos(28 * phi + 1.0)
+    res = tsa(x, -phi, fs=FS_HZ)
+    assert res.direction == -1
+    np.testing.assert_allclose(res.average, np.cos(28 * res.angle_rad + 1.0), atol=1e-7)
+
+
+def test_speed_ramp_recovered_by_order_tracking_but_not_by_time_averaging():
+    t = np.arange(int(FS_HZ * 0.8)) / FS_HZ
+    theta = 2 * np.pi * (10.0 * t + 0.5 * 15.0 * t ** 2)   # 10 Hz -> 22 Hz
+    x = np.cos(28 * theta) + 0.3 * np.cos(theta + 0.5)
+    res = tsa(x, theta, fs=FS_HZ)
+    expected = np.cos(28 * res.angle_rad) + 0.3 * np.cos(res.angle_rad + 0.5)
+    assert res.n_revolutions >= 9
+    np.testing.assert_allclose(res.average, expected, atol=1e-6)
+    # A time-domain average with the mean revolution period smears the mesh order away.
+    period = int(round(FS_HZ / res.mean_shaft_frequency_hz))
+    naive = x[: (x.size // period) * period].reshape(-1, period).mean(axis=0)
+    assert np.max(np.abs(naive)) < 0.9
+
+
+def test_asynchronous_noise_falls_as_one_over_sqrt_n():
+    rng = np.random.default_rng(12345)
+    shaft_hz = 50.0
+    n_rev = 64
+    t = np.arange(int(FS_HZ * (n_rev + 1.5) / shaft_hz)) / FS_HZ
+    theta = 2 * np.pi * shaft_hz * t
+    noise = rng.standard_normal(t.size)
+    res = tsa(noise, theta, fs=FS_HZ, n_per_rev=512)
+    single = np.sqrt(np.mean(res.revolutions ** 2))     # filtered noise level per revolution
+    for n in (4, 16, 64):
+        avg = res.revolutions[:n].mean(axis=0)
+        ratio = np.sqrt(np.mean(avg ** 2)) * np.sqrt(n) / single
+        # Relative sampling spread of an RMS over 512 correlated samples: a few percent.
+        assert ratio == pytest.approx(1.0, abs=0.12), n
+
+
+def test_revolutions_never_span_a_gap():
+    shaft_hz = 20.0
+    t = np.arange(int(FS_HZ * 8 / shaft_hz)) / FS_HZ
+    theta = 2 * np.pi * shaft_hz * t
+    x = np.cos(28 * theta) + 0.5 * np.cos(theta)
+    lost = slice(12_000, 12_777)                       # 777 lost samples inside revolution 3
+    keep = np.ones(t.size, dtype=bool)
+    keep[lost] = False
+    xs, th = x[keep], theta[keep]
+    segments = [(0, lost.start), (lost.start, xs.size)]
+    res = tsa(xs, th, fs=FS_HZ, segments=segments)
+    np.testing.assert_allclose(res.average, np.cos(28 * res.angle_rad)
+                               + 0.5 * np.cos(res.angle_rad), atol=1e-6)
+    # Revolution 3 holds the gap; 0 and 7 touch the record's ends (filter transient guard).
+    assert res.revolution_index.tolist() == [1, 2, 4, 5, 6]
+    # Treating the record as contiguous corrupts the revolution across the gap.
+    bad = tsa(xs, th, fs=FS_HZ)
+    assert np.max(np.abs(bad.average - res.average)) > 1e-3
+
+
+def test_short_record_says_what_it_needs_and_has():
+    t = np.arange(int(FS_HZ * 3.2 / 20.0)) / FS_HZ
+    theta = 2 * np.pi * 20.0 * t
+    with pytest.raises(InsufficientDataError) as info:
+        tsa(np.cos(theta), theta, fs=FS_HZ, n_revolutions=5)
+    assert info.value.needed_revolutions == 5
+    assert info.value.available_revolutions == 2       # revolutions 1 and 2 are complete
+    assert 'needs 5' in str(info.value) and 'has 2' in str(info.value)
+
+
+def test_bad_angles_and_samples_are_errors():
+    t = np.arange(20_000) / FS_HZ
+    theta = 2 * np.pi * 20.0 * t
+    wrapped = np.mod(theta, 2 * np.pi)
+    with pytest.raises(NonMonotonicAngleError, match='not strictly monotonic'):
+        tsa(np.cos(theta), wrapped, fs=FS_HZ)
+    x = np.cos(theta)
+    x[777] = np.nan
+    with pytest.raises(NonFiniteSampleError, match='777'):
+        tsa(x, theta, fs=FS_HZ)
+
+
+def test_spline_kernel_matches_scipy_natural_spline():
+    rng = np.random.default_rng(7)
+    y = rng.standard_normal(500)
+    pos = np.sort(rng.uniform(0, 499, 3000))
+    m, work, out = np.empty(500), np.empty(500), np.empty(3000)
+    _kernels.spline_moments(y, m, work)
+    _kernels.spline_eval(y, m, pos, out)
+    ref = interpolate.CubicSpline(np.arange(500.0), y, bc_type='natural')(pos)
+    np.testing.assert_allclose(out, ref, atol=1e-12)
+
+
+def test_regular_residual_difference_split():
+    n = 64
+    theta = 2 * np.pi * np.arange(n) / n
+    regular = 1.0 + 0.4 * np.cos(theta) + 2.0 * np.cos(4 * theta) + 0.5 * np.cos(8 * theta)
+    sidebands = 0.3 * np.cos(5 * theta) + 0.2 * np.cos(7 * theta)
+    other = 0.1 * np.cos(6 * theta + 0.2) + 0.05 * np.cos(10 * theta)   # not m Z, m Z +- 1
+    comps = decompose(regular + sidebands + other, n_teeth=4, n_shaft_harmonics=2,
+                      n_sidebands=1)
+    np.testing.assert_allclose(comps.regular, regular, atol=1e-12)
+    np.testing.assert_allclose(comps.residual, sidebands + other, atol=1e-12)
+    np.testing.assert_allclose(comps.difference, other, atol=1e-12)
