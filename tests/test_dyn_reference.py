@@ -1,0 +1,323 @@
+"""Dynamics test fixtures and the Numba-versus-NumPy-reference tests of the right-hand side.
+
+Fixtures: test-input mesh tables and a slow NumPy reference of eq. 1.
+
+``rectangular_tables`` is a legitimate *test input* (not a stand-in for the mesh model): every
+tooth pair touches with a constant stiffness over ``|psi| <= eps theta_p / 2`` and not at all
+outside, so load sharing switches between one and two pairs exactly as a contact ratio ``eps``
+demands; back flanks sit one normal backlash away.
+
+``reference_rhs`` evaluates eq. 1 literally, ``M^-1 (f_ext - C v - K q - f_b - f_R)``, with the
+matrices of :func:`gear_sim.model.linear_matrices`, ball angles from ``np.cos`` of each ball and
+mesh overlaps from the explicit tangent-point construction of every flank of every tooth
+(involute base angles, roll lengths along the lines tangent to both base circles), the partner of
+each tooth found by search. It shares no code with the Numba kernels.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from gear_sim import model as md
+from gear_sim.mesh_tables import MeshTables
+from gear_sim.params import load_config
+
+REPO = Path(__file__).resolve().parents[1]
+TABLE1 = REPO / 'config' / 'table1_rig.yaml'
+
+
+def config(*overrides: str):
+    """Table 1 configuration with ``--set`` style overrides."""
+    return load_config(TABLE1, list(overrides))
+
+
+def rectangular_tables(cfg, *, k_pair=1.0e8, eps=1.6, n_roll=401, torques=(1.0, 1000.0),
+                       k_slope=0.0, gap_rounding_m=0.0, normal_angle_rad=0.0) -> MeshTables:
+    """Constant-stiffness rectangular engagement (see module docstring).
+
+    ``k_slope`` [1/N m] makes the stiffness grow linearly with torque (``k (1 + k_slope T)``),
+    ``gap_rounding_m`` adds a parabolic no-load gap that opens towards the ends of the
+    engagement (a crude tip relief), ``normal_angle_rad`` tilts every contact normal.
+    """
+    g = cfg.gears
+    rp1 = g.n_teeth_1 * g.module_m / 2.0
+    rp2 = g.n_teeth_2 * g.module_m / 2.0
+    a0 = g.pressure_angle_rad
+    thp = 2.0 * math.pi / g.n_teeth_1
+    roll = np.linspace(-1.4 * thp, 1.4 * thp, n_roll)
+    half = 0.5 * eps * thp
+    inside = np.abs(roll) <= half
+    gap = np.where(inside, gap_rounding_m * (roll / half) ** 2, np.inf)
+    tq = np.asarray(torques, dtype=float)
+    kk = np.where(inside, k_pair, 0.0)[None, :] * (1.0 + k_slope * tq[:, None])
+    ang = np.where(inside, normal_angle_rad, 0.0)
+    return MeshTables(
+        torque_n_m=tq, pair_roll_rad=roll, drive_stiffness_n_per_m=kk, drive_gap_m=gap,
+        drive_normal_angle_rad=ang, back_stiffness_n_per_m=kk.copy(),
+        back_gap_m=gap + g.backlash_m * math.cos(a0), back_normal_angle_rad=ang.copy(),
+        base_radius_1_m=rp1 * math.cos(a0), base_radius_2_m=rp2 * math.cos(a0),
+        centre_distance_m=rp1 + rp2, operating_pressure_angle_rad=a0, pitch_angle_1_rad=thp,
+        contact_ratio=eps, backlash_m=g.backlash_m)
+
+
+def zero_errors(cfg) -> tuple[np.ndarray, ...]:
+    """No index errors on either gear."""
+    z1, z2 = cfg.gears.n_teeth_1, cfg.gears.n_teeth_2
+    return (np.zeros(z1), np.zeros(z1), np.zeros(z2), np.zeros(z2))
+
+
+# --------------------------------------------------------------------------------------------
+# slow reference of eq. 1
+# --------------------------------------------------------------------------------------------
+
+def _wrap(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def reference_bearing_force(bearing, x, y, theta, vx, vy):
+    """Force on the node [N]: sum over balls at the cage angle, each angle from np.cos."""
+    kappa = 0.5 * (1.0 - bearing.ball_diameter_m / bearing.pitch_diameter_m
+                   * math.cos(bearing.contact_angle_rad))
+    phi = kappa * theta + 2.0 * np.pi * np.arange(bearing.n_balls) / bearing.n_balls
+    delta = x * np.cos(phi) + y * np.sin(phi) - 0.5 * bearing.diametral_clearance_m
+    load = bearing.contact_stiffness_n_per_m1p5 * np.clip(delta, 0.0, None) ** 1.5
+    c = bearing.housing_damping_n_s_per_m
+    return -np.sum(load * np.cos(phi)) - c * vx, -np.sum(load * np.sin(phi)) - c * vy
+
+
+def _flank_overlap(sigma, c1, c2, rb1, rb2, beta1, beta2):
+    """Rigid overlap [m] of a flank pair from its tangent points (sigma +1 left, -1 right).
+
+    ``beta_i`` are the involute base-point angles of the two flanks in the global frame.
+    """
+    d_vec = c2 - c1
+    d = math.hypot(*d_vec)
+    gamma = math.atan2(d_vec[1], d_vec[0])
+    alpha = math.acos((rb1 + rb2) / d)
+    length = math.sqrt(d * d - (rb1 + rb2) ** 2)
+    bt1 = gamma - sigma * alpha
+    bt2 = bt1 + math.pi
+    if sigma > 0:   # left flanks unwind counter-clockwise
+        return -length + rb1 * _wrap(beta1 - bt1) + rb2 * _wrap(beta2 - bt2)
+    return -length + rb1 * _wrap(bt1 - beta1) + rb2 * _wrap(bt2 - beta2)
+
+
+def reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque):
+    """Mesh generalised forces on gear 1 and gear 2 [(fx, fy, tz), (fx, fy, tz)]."""
+    g = cfg.gears
+    z1, z2 = g.n_teeth_1, g.n_teeth_2
+    rb1, rb2 = tables.base_radius_1_m, tables.base_radius_2_m
+    alw = tables.operating_pressure_angle_rad
+    inv_w = math.tan(alw) - alw
+    thp1, thp2 = 2 * math.pi / z1, 2 * math.pi / z2
+    th1, w1, th2, w2 = q[5], v[5], q[14], v[14]
+    f1, f2 = cfg.faults.gear_1, cfg.faults.gear_2
+    r1 = f1.runout_eccentricity_m * np.array([math.cos(th1 + f1.runout_angle_rad),
+                                              math.sin(th1 + f1.runout_angle_rad)])
+    r2 = f2.runout_eccentricity_m * np.array([math.cos(th2 + f2.runout_angle_rad),
+                                              math.sin(th2 + f2.runout_angle_rad)])
+    c1 = np.array([q[3], q[4]]) + r1
+    c2 = np.array([tables.centre_distance_m + q[12], q[13]]) + r2
+    cd1 = np.array([v[3], v[4]]) + w1 * np.array([-r1[1], r1[0]])
+    cd2 = np.array([v[12], v[13]]) + w2 * np.array([-r2[1], r2[0]])
+    d_vec = c2 - c1
+    d = math.hypot(*d_vec)
+    gamma = math.atan2(d_vec[1], d_vec[0])
+    alpha = math.acos((rb1 + rb2) / d)
+    roll = tables.pair_roll_rad
+    # torque interpolation of the stiffness rows
+    tq = tables.torque_n_m
+    tc = min(max(torque, tq[0]), tq[-1])
+
+    def stiffness(tab, psi):
+        rows = np.array([np.interp(psi, roll, row) for row in tab])
+        return float(np.interp(tc, tq, rows)) if tq.size > 1 else float(rows[0])
+
+    e1l, e1r, e2l, e2r = errors
+    # involute base angles of zero-backlash teeth, each half a pitch thick on the operating pitch
+    # circle (flank sigma of a tooth: base point at centre + sigma (theta_p / 4 + inv alpha_w)),
+    # placed so that at zero angles the drive flank of tooth 1 of each gear passes through the
+    # pitch point
+    def base_angles(sigma, gear, k):
+        if gear == 1:
+            centre = th1 + k * thp1 - sign * thp1 / 4.0
+            return centre + sigma * (thp1 / 4.0 + inv_w)
+        centre = th2 + k * thp2 + math.pi - sign * thp2 / 4.0
+        return centre + sigma * (thp2 / 4.0 + inv_w)
+
+    f_gear2 = np.zeros(2)
+    t1 = t2 = 0.0
+    for side in ('drive', 'back'):
+        sigma = sign if side == 'drive' else -sign
+        k_tab = getattr(tables, f'{side}_stiffness_n_per_m')
+        gap_tab = getattr(tables, f'{side}_gap_m')
+        ang_tab = getattr(tables, f'{side}_normal_angle_rad')
+        ca, sa = math.cos(alpha), math.sin(alpha)
+        t = np.array([math.cos(gamma) * sa - math.sin(gamma) * sigma * ca,
+                      math.sin(gamma) * sa + math.cos(gamma) * sigma * ca])
+        e1, e2 = (e1l, e2l) if sigma > 0 else (e1r, e2r)
+        f_side = 0.0
+        for k1 in range(z1):
+            psi = sign * _wrap(th1 + k1 * thp1)
+            if not roll[0] <= psi < roll[-1]:
+                continue
+            gp = np.interp(psi, roll, gap_tab)
+            i = int(np.searchsorted(roll, psi, side='right')) - 1
+            if not (np.isfinite(gap_tab[i]) and np.isfinite(gap_tab[i + 1])):
+                continue
+            overlaps = [_flank_overlap(sigma, c1, c2, rb1, rb2, base_angles(sigma, 1, k1),
+                                       base_angles(sigma, 2, k2)) for k2 in range(z2)]
+            k2 = int(np.argmin(np.abs(overlaps)))
+            # gap and index errors of eq. 2
+            ov = overlaps[k2] - gp + sigma * math.cos(g.pressure_angle_rad) * (e1[k1] + e2[k2])
+            if ov <= 0.0:
+                continue
+            kk = stiffness(k_tab, psi)
+            slope = (gap_tab[i + 1] - gap_tab[i]) / (roll[i + 1] - roll[i])
+            rate = (cd1 - cd2) @ t + sigma * (rb1 * w1 + rb2 * w2) - slope * sign * w1
+            force = kk * ov + 2 * zeta * math.sqrt(kk * _me(cfg, tables)) * rate
+            if force <= 0.0:
+                continue
+            ang = sigma * float(np.interp(psi, roll, ang_tab))
+            rot = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
+            f_gear2 += force * (rot @ t)
+            f_side += force
+        t1 -= sigma * rb1 * f_side
+        t2 -= sigma * rb2 * f_side
+    f_gear1 = -f_gear2
+    t1 += r1[0] * f_gear1[1] - r1[1] * f_gear1[0]
+    t2 += r2[0] * f_gear2[1] - r2[1] * f_gear2[0]
+    return (f_gear1[0], f_gear1[1], t1), (f_gear2[0], f_gear2[1], t2)
+
+
+def _me(cfg, tables):
+    i = cfg.dynamics.gear_inertia_kg_m2
+    return i * i / (i * tables.base_radius_2_m ** 2 + i * tables.base_radius_1_m ** 2)
+
+
+def reference_rhs(cfg, tables, errors, sign, t, u, theta_in, speed_in, acc_in, torque):
+    """du/dt by eq. 1 with the prescribed input (angle, speed, acceleration) given."""
+    n = md.N_DOF
+    q = np.array(u[:n], dtype=float)
+    v = np.array(u[n:], dtype=float)
+    q[md.PRESCRIBED_DOF] = theta_in
+    v[md.PRESCRIBED_DOF] = speed_in
+    m, c, k = md.linear_matrices(cfg)
+    f = -c @ v - k @ q
+    # housing damping is in C; the bearing function adds it again, so take the Hertz part only
+    for name, b in zip(md.BEARING_NAMES, md.BEARING_DOF):
+        fx, fy = reference_bearing_force(cfg.bearings, q[b], q[b + 1], q[b + 2], 0.0, 0.0)
+        f[b] += fx
+        f[b + 1] += fy
+    zeta = cfg.simulation.mesh_damping_ratio
+    g1, g2 = reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque)
+    f[3:6] += g1
+    f[12:15] += g2
+    f[md.OUTPUT_DOF] += sign * torque
+    acc = np.linalg.solve(m, f)
+    acc[md.PRESCRIBED_DOF] = acc_in
+    du = np.concatenate([v, acc])
+    # the scale of the rounding: sum of the magnitudes of every contribution
+    scale = np.concatenate([np.abs(v), (np.abs(c) @ np.abs(v) + np.abs(k) @ np.abs(q)
+                                        + np.abs(f) + abs(torque)) / np.diag(m)])
+    return du, scale
+
+
+# --------------------------------------------------------------------------------------------
+# tests: the Numba right-hand side against the reference
+# --------------------------------------------------------------------------------------------
+
+import pytest  # noqa: E402
+
+from gear_sim import integrator as it  # noqa: E402
+from gear_sim.stepper import RigStepper  # noqa: E402
+
+
+def _faulty_errors(cfg):
+    z = cfg.gears.n_teeth_1
+    m = np.arange(z)
+    rng = np.random.default_rng(7)
+    e1l = 7e-6 * np.sin(2 * np.pi * np.mod(m - 9, z) / z)
+    e2l = -5e-6 * np.sin(2 * np.pi * np.mod(m - 9, z) / z)
+    return (e1l, e1l + 1e-6 * rng.standard_normal(z), e2l, e2l + 1e-6 * rng.standard_normal(z))
+
+
+CASES = {
+    'healthy_ccw_100Nm': (('operating.output_torque_n_m=100',
+                           'operating.input_speed_rad_s=104.72'), {}, False),
+    'faulty_cw_20Nm': (('operating.output_torque_n_m=20',
+                        'faults.gear_1.runout_eccentricity_m=7e-6',
+                        'faults.gear_1.runout_angle_rad=4.712',
+                        'faults.gear_2.runout_eccentricity_m=4e-6',
+                        'faults.gear_2.runout_angle_rad=1.0'),
+                       dict(gap_rounding_m=4e-6, normal_angle_rad=0.02, k_slope=1e-3,
+                            torques=(1.0, 10.0, 100.0, 1000.0)), True),
+}
+
+
+@pytest.mark.parametrize('case', sorted(CASES))
+@pytest.mark.parametrize('back_contact', [False, True])
+def test_numba_rhs_matches_numpy_reference(case, back_contact):
+    overrides, table_kw, faulty = CASES[case]
+    cfg = config(*overrides)
+    tables = rectangular_tables(cfg, **table_kw)
+    errors = _faulty_errors(cfg) if faulty else zero_errors(cfg)
+    st = RigStepper(cfg, mesh_tables=tables, index_errors=errors)
+    model, prof, sign = st.model, st._prof.copy(), st.model.sign
+    torque = cfg.operating.output_torque_n_m
+    speed = cfg.operating.input_speed_rad_s
+    rng = np.random.default_rng(11)
+    n = md.N_DOF
+    rb2 = tables.base_radius_2_m
+    checked_contacts = 0
+    for trial in range(12):
+        u = st.state
+        # a rigid rotation to another mesh position, then a random perturbation
+        dth = trial * 0.37 * tables.pitch_angle_1_rad
+        for i in (2, 5, 8):
+            u[i] += dth
+        for i in (11, 14, 17, 18):
+            u[i] -= dth
+        pert = np.where(np.arange(n) % 3 == 2, 3e-6, 1e-6) * rng.standard_normal(n)
+        pert[md.OUTPUT_DOF] = 3e-6 * rng.standard_normal()
+        u[:n] += pert
+        u[n:] += np.where(np.arange(n) % 3 == 2, 0.5, 1e-3) * rng.standard_normal(n)
+        if back_contact:
+            u[14] -= sign * (cfg.gears.backlash_m * math.cos(cfg.gears.pressure_angle_rad)
+                             + 60e-6) / rb2
+        t = 0.013 * trial
+        theta_in = prof[md.R_SP_TH0] + speed * t
+        du = it.rhs(model, t, u, prof)
+        du_ref, scale = reference_rhs(cfg, tables, errors, sign, t, u, theta_in, speed, 0.0,
+                                      torque)
+        # agreement to 1e-12 of the size of the terms summed for each derivative
+        err = np.abs(du - du_ref) / np.maximum(scale, 1e-300)
+        worst = int(np.argmax(err))
+        assert err[worst] <= 1e-12, (worst, du[worst], du_ref[worst], err[worst])
+        slots = np.empty(2 * model.n_slots + 2)
+        u2 = u.copy()
+        it._rhs(t, u2, np.empty(2 * n), model.par, prof, *model.kernel_args(), np.empty(6),
+                slots, np.empty(n), np.empty(8))
+        side = slice(model.n_slots, 2 * model.n_slots) if back_contact else slice(0,
+                                                                                 model.n_slots)
+        checked_contacts += int(np.count_nonzero(slots[side]))
+    # the states did exercise the intended flanks (1 or 2 pairs in contact each time)
+    assert checked_contacts >= 12
+
+
+def test_prescribed_ramp_is_smooth_and_integrates_its_speed():
+    # ramp 10 -> 30 rad/s over 0.2 s from t0 = 0.1 s, angle 1.0 rad at t0
+    prof = np.array([0.1, 0.2, 10.0, 30.0, 1.0, 0.0, 1.0, 0.0, 0.0])
+    t = np.linspace(0.0, 0.5, 50001)
+    th, w, a = np.array([it._input_kinematics(x, prof) for x in t]).T
+    # speed is the derivative of the angle, acceleration that of the speed (central differences)
+    dt = t[1] - t[0]
+    np.testing.assert_allclose(np.gradient(th, dt)[1:-1], w[1:-1], atol=2e-6)
+    np.testing.assert_allclose(np.gradient(w, dt)[2:-2], a[2:-2], atol=0.02)
+    assert w[0] == 10.0 and w[-1] == 30.0
+    # before the ramp: constant speed backwards from the anchor; after: 30 rad/s from the end
+    assert th[0] == pytest.approx(1.0 - 10.0 * 0.1, abs=1e-15)
+    assert th[-1] == pytest.approx(1.0 + 0.2 * 20.0 + 30.0 * 0.2, abs=1e-12)
+    assert np.max(np.abs(a)) == pytest.approx(1.5 * 20.0 / 0.2, rel=1e-6)   # 6 x (1 - x) peak
