@@ -64,7 +64,7 @@ gear_simulator:
         runout_angle_rad: 0.0
     simulation:                                 # numerical choices of the dynamic model (docs/dynamics.md)
       output_sample_rate_hz: 75000.0            # the paper's 75 kHz
-      substeps_per_sample: 4
+      substeps_per_sample: 1                    # converged: see docs/dynamics.md
       mesh_damping_ratio: 0.05
       ramp_duration_s: 0.05
       block_size_samples: 750                   # 10 ms blocks

@@ -50,7 +50,10 @@ from numba import njit
 G_RB1, G_RB2, G_A, G_ALW, G_THP, G_Z1, G_Z2, G_COSA0 = range(8)
 G_E1, G_TE1, G_E2, G_TE2, G_ME, G_ZETA, G_S, G_NSLOT = range(8, 16)
 G_PSI0, G_DPSI, G_NROLL, G_INVW = range(16, 20)
-N_GEO = 20
+# smallest finite gap of each side and a bound of the index-error term: a side whose rigid
+# approach stays below gap_min - err_max cannot touch and is skipped
+G_GMIN_DRIVE, G_GMIN_BACK, G_EMAX = range(20, 23)
+N_GEO = 23
 
 
 @njit(cache=True, inline='always')
@@ -154,6 +157,8 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
         tx = cg * sal - sg * sigma * cal
         ty = sg * sal + cg * sigma * cal
         a_rigid = centre_term + sigma * roll_term
+        if a_rigid + geo[G_EMAX] <= geo[G_GMIN_DRIVE + side]:
+            continue
         a_rate = dvx * (-tx) + dvy * (-ty) + sigma * roll_rate
         f_side = 0.0
         # tooth numbers of the first pair; they step by -s and +s per pair (no division inside)

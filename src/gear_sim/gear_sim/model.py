@@ -230,6 +230,12 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
     geo[mf.G_DPSI] = tables.pair_roll_rad[1] - tables.pair_roll_rad[0]
     geo[mf.G_NROLL] = tables.pair_roll_rad.shape[0]
     geo[mf.G_INVW] = math.tan(alw) - alw
+    for idx, gap in ((mf.G_GMIN_DRIVE, tables.drive_gap_m), (mf.G_GMIN_BACK, tables.back_gap_m)):
+        finite = np.asarray(gap)[np.isfinite(gap)]
+        geo[idx] = float(finite.min()) if finite.size else math.inf
+    geo[mf.G_EMAX] = 1.000001 * math.cos(g.pressure_angle_rad) * (
+        max(np.max(np.abs(e1l)), np.max(np.abs(e1r))) + max(np.max(np.abs(e2l)),
+                                                            np.max(np.abs(e2r))))
     return SimModel(par=par, geo=geo, torques=_f64(tables.torque_n_m),
                     k_drive=_f64(tables.drive_stiffness_n_per_m),
                     gap_drive=_f64(tables.drive_gap_m),
