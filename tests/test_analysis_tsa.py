@@ -119,12 +119,12 @@ def test_bad_angles_and_samples_are_errors():
 
 def test_spline_kernel_matches_scipy_natural_spline():
     rng = np.random.default_rng(7)
-    y = rng.standard_normal(500)
+    y = rng.standard_normal((500, 3))
     pos = np.sort(rng.uniform(0, 499, 3000))
-    m, work, out = np.empty(500), np.empty(500), np.empty(3000)
-    _kernels.spline_moments(y, m, work)
+    m, inv_diag, out = np.empty((500, 3)), np.empty(500), np.empty((3000, 3))
+    _kernels.spline_moments(y, m, inv_diag)
     _kernels.spline_eval(y, m, pos, out)
-    ref = interpolate.CubicSpline(np.arange(500.0), y, bc_type='natural')(pos)
+    ref = interpolate.CubicSpline(np.arange(500.0), y, bc_type='natural', axis=0)(pos)
     np.testing.assert_allclose(out, ref, atol=1e-12)
 
 

@@ -41,7 +41,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .demod import demodulate
+from .demod import DemodResult, demodulate
 from .errors import AnalysisError
 from .spectra import order_spectrum
 
@@ -96,7 +96,7 @@ def staircase_ratios(n_teeth: int, order: int = 1) -> tuple[float, float]:
 
 
 def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
-                 lte_to_shaft_angle: float = 1.0, staircase_gain: float = 1.0,
+                 lte_to_shaft_angle: float = 1.0, staircase_gain=1.0,
                  floor_factor: float = 2.0) -> LteFeatures:
     """Features of a one-revolution TSA of the LTE (eq. 5, gear-1 radians, direction of rotation).
 
@@ -110,8 +110,9 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
         Base radius of gear 1 [m].
     lte_to_shaft_angle : float
         ``r_b1 / r_b,shaft``: converts an LTE angle into that shaft's angle [1] (1 for gear 1).
-    staircase_gain : float
-        ``kappa``: sideband gain of the real (smeared) staircase relative to a sharp one [1].
+    staircase_gain : float or callable
+        ``kappa``: sideband gain of the real (smeared) staircase relative to a sharp one [1], or
+        a function of ``mesh_um`` returning it (the smearing grows with the mesh deflection).
     floor_factor : float
         Multiple of the sideband noise floor subtracted before the staircase estimate [1].
     """
@@ -136,7 +137,9 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
     excess = max(0.0, sideband - floor_factor * floor)
     once = float(abs(c1))
     staircase_ratio = excess / (rho * once) if once > 0 else 0.0
-    index_amp = excess / (rho * staircase_gain)
+    mesh_um = float(abs(c[z])) * scale_um
+    kappa = float(staircase_gain(mesh_um)) if callable(staircase_gain) else float(staircase_gain)
+    index_amp = excess / (rho * kappa)
     # Complex order-1 line the staircase explains, up to sign, scaled to the floor-corrected size.
     root = np.sqrt(c_plus * np.conj(c_minus) / (rho_p * rho_m) + 0j)
     c1_index = root / abs(root) * index_amp if abs(root) > 0 else 0.0 * root
@@ -144,7 +147,7 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
     return LteFeatures(
         once_per_turn_um=once * scale_um,
         low_order_um=float(np.sqrt(np.sum(np.abs(c[1:4]) ** 2))) * scale_um,
-        mesh_um=float(abs(c[z])) * scale_um,
+        mesh_um=mesh_um,
         sideband_um=sideband * scale_um,
         sideband_floor_um=floor * scale_um,
         staircase_ratio=float(staircase_ratio),
@@ -179,11 +182,16 @@ class DemodFeatures:
         return asdict(self)
 
 
-def demod_features(record, *, n_teeth: int, harmonic: int = 2,
-                   half_width_orders: int | None = None) -> DemodFeatures:
-    """AM/PM features of mesh harmonic ``m`` of a vibration TSA record."""
-    result = demodulate(record, n_teeth=n_teeth, harmonic=harmonic,
-                        half_width_orders=half_width_orders)
+def demod_features(record=None, *, n_teeth: int = 0, harmonic: int = 2,
+                   half_width_orders: int | None = None,
+                   result: DemodResult | None = None) -> DemodFeatures:
+    """AM/PM features of mesh harmonic ``m`` of a vibration TSA record.
+
+    Pass ``result`` instead of the record to reuse a demodulation already made.
+    """
+    if result is None:
+        result = demodulate(record, n_teeth=n_teeth, harmonic=harmonic,
+                            half_width_orders=half_width_orders)
     am = result.am_spectrum().amplitude
     pm = result.pm_spectrum().amplitude
     b = result.half_width_orders

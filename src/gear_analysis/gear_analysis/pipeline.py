@@ -350,7 +350,7 @@ def analyze(signals: RigSignals, geometry: GearGeometry, *,
         z = z1 if gear == 1 else z2
         feats = lte_features(rec, n_teeth=z, base_radius_1_m=rb1,
                              lte_to_shaft_angle=rb1 / geometry.base_radius_m(gear),
-                             staircase_gain=thresholds.staircase_gain,
+                             staircase_gain=thresholds.gain,
                              floor_factor=thresholds.floor_factor)
         verdict = classify(feats, thresholds)
         names = list(feats.as_dict().keys())
@@ -368,8 +368,7 @@ def analyze(signals: RigSignals, geometry: GearGeometry, *,
         ens = ensembles or {}
         key = mt.condition_key(signals.output_torque_n_m, signals.input_speed_rad_s)
         metrics_dict, demod = _vibration_metrics(vib_rec, z1, settings, ens, key)
-        dfeat = demod_features(vib_rec, n_teeth=z1, harmonic=settings.demod_harmonic,
-                               half_width_orders=settings.demod_half_width_orders)
+        dfeat = demod_features(result=demod)
         metrics_dict.update({f'demod_{k}': v for k, v in dfeat.as_dict().items()})
 
     bounds = res1_bounds(res1, phi1[idx])

@@ -15,8 +15,11 @@ class ClassifierThresholds:
     Attributes
     ----------
     staircase_gain : float
-        ``kappa``: sideband gain of the real, load-smeared staircase relative to a sharp one [1]
-        (median ``staircase_ratio`` of the pure index-error tuning cases).
+        ``kappa`` at ``mesh_um = 1``: sideband gain of the real, load-smeared staircase relative
+        to a sharp one [1] (power-law fit of ``staircase_ratio`` of the pure index-error tuning
+        cases against ``mesh_um``).
+    staircase_gain_exponent : float
+        ``b`` of ``kappa = staircase_gain * mesh_um^b`` [1].
     floor_factor : float
         Multiple of the sideband noise floor subtracted before the staircase estimate [1].
     index_ratio : float
@@ -32,6 +35,7 @@ class ClassifierThresholds:
     """
 
     staircase_gain: float
+    staircase_gain_exponent: float
     floor_factor: float
     index_ratio: float
     index_um: float
@@ -39,14 +43,24 @@ class ClassifierThresholds:
     runout_fraction: float
     source: str
 
+    def gain(self, mesh_um: float) -> float:
+        """``kappa(mesh_um)``, kept within [0.02, 1] [1]."""
+        kappa = self.staircase_gain * max(mesh_um, 1e-6) ** self.staircase_gain_exponent
+        return min(1.0, max(0.02, kappa))
 
-#: Placeholder until calibrated; replaced by the output of scripts/make_classifier_dataset.py.
+
+#: Calibrated on gear_sim data (commit b064579 of the dynamic core, Table 1 rig, 1:1 pair):
+#: ``scripts/make_classifier_dataset.py --cases 240 --seed 20261214`` (10 revolutions per run,
+#: 8-revolution window), tuned on a seeded random half (120 runs), rules in docs/analysis.md.
+#: Held-out half (120 runs): 116/120 correct (96.7 %), no healthy case flagged.
 CALIBRATED = ClassifierThresholds(
-    staircase_gain=0.13,
+    staircase_gain=0.4229,
+    staircase_gain_exponent=0.2307,
     floor_factor=2.0,
-    index_ratio=0.05,
-    index_um=0.5,
-    runout_um=0.5,
-    runout_fraction=0.7,
-    source='provisional, from the synthetic quasi-static model (gear_analysis.synthetic)',
+    index_ratio=0.0598,
+    index_um=0.538,
+    runout_um=0.517,
+    runout_fraction=0.325,
+    source=('scripts/make_classifier_dataset.py --cases 240 --seed 20261214: tuned on 120 '
+            'gear_sim runs, held-out 120 (96.7 % correct, 0/40 healthy flagged)'),
 )

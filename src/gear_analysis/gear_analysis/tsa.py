@@ -229,17 +229,12 @@ def _lowpass_sos(order: int, cutoff_hz: float, fs: float) -> np.ndarray:
 
 def _spline_resample(xs: np.ndarray, sample_pos: np.ndarray) -> np.ndarray:
     """Natural cubic spline through every channel of ``xs`` (unit spacing), at ``sample_pos``."""
-    flat = xs.reshape(xs.shape[0], -1)
-    out = np.empty((sample_pos.size, flat.shape[1]))
-    m = np.empty(flat.shape[0])
-    work = np.empty(flat.shape[0])
-    col = np.empty(sample_pos.size)
-    pos = np.ascontiguousarray(sample_pos, dtype=np.float64)
-    for c in range(flat.shape[1]):
-        y = np.ascontiguousarray(flat[:, c], dtype=np.float64)
-        _kernels.spline_moments(y, m, work)
-        _kernels.spline_eval(y, m, pos, col)
-        out[:, c] = col
+    y = np.ascontiguousarray(xs.reshape(xs.shape[0], -1), dtype=np.float64)
+    m = np.empty_like(y)
+    inv_diag = np.empty(y.shape[0])
+    out = np.empty((sample_pos.size, y.shape[1]))
+    _kernels.spline_moments(y, m, inv_diag)
+    _kernels.spline_eval(y, m, np.ascontiguousarray(sample_pos, dtype=np.float64), out)
     return out.reshape((sample_pos.size,) + xs.shape[1:])
 
 

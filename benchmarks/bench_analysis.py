@@ -1,0 +1,62 @@
+"""Analysis throughput: signal seconds analysed per wall second, 10-revolution window at 75 kHz.
+
+One call of :func:`gear_analysis.pipeline.analyze` (TSA of LTE + bearing force with anti-alias
+filtering and spline resampling, features, classifier, all metrics, AM/PM demodulation) on a
+10-revolution window of the Table 1 rig at 1000 rpm (45,000 samples per channel), after one
+warm-up call (Numba JIT). Goal: at least 50x real time. Run::
+
+    PYTHONPATH=src/gear_analysis .venv/bin/python benchmarks/bench_analysis.py
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'src' / 'gear_analysis'))
+
+from gear_analysis.pipeline import AnalysisSettings, GearGeometry, RigSignals, analyze  # noqa
+from gear_analysis.synthetic import eq3_index_error, quasi_static_signals  # noqa: E402
+
+FS_HZ = 75_000.0
+REVOLUTIONS = 10
+SHAFT_HZ = 1000.0 / 60.0
+
+
+def main() -> int:
+    # Revolutions are counted from encoder zero and kept clear of the record ends: 11.6 turns
+    # of record hold 10 complete ones.
+    n = int(FS_HZ * (REVOLUTIONS + 1.6) / SHAFT_HZ)
+    t = np.arange(n) / FS_HZ
+    phi = 2 * np.pi * SHAFT_HZ * t + 0.01
+    s = quasi_static_signals(phi, torque_n_m=20.0, modulation=0.05, force_noise_n=5.0,
+                             index_error_1_m=eq3_index_error(28, [7e-6], reference_tooth=10))
+    signals = RigSignals(fs_hz=FS_HZ, sample_index=np.arange(n), theta_1_rad=-phi,
+                         theta_2_rad=s['theta_2_rad'], lte_rad=-s['lte_rad'],
+                         vibration=s['force_n'], vibration_name='synthetic:force',
+                         output_torque_n_m=20.0, input_speed_rad_s=-2 * np.pi * SHAFT_HZ)
+    geometry = GearGeometry(28, 28, 3.175e-3, np.deg2rad(20.0))
+    settings = AnalysisSettings(window_revolutions=REVOLUTIONS)
+    t0 = time.perf_counter()
+    analyze(signals, geometry, settings=settings)          # warm-up (JIT from cache)
+    first_s = time.perf_counter() - t0
+    wall = []
+    for _ in range(20):
+        t0 = time.perf_counter()
+        d = analyze(signals, geometry, settings=settings)
+        wall.append(time.perf_counter() - t0)
+    signal_s = d.window.revolutions / SHAFT_HZ
+    best, median = min(wall), float(np.median(wall))
+    print(f'window: {d.window.revolutions:g} revolutions = {signal_s:.3f} s of signal at '
+          f'{FS_HZ:g} Hz ({d.window.n_samples} samples x 2 channels)')
+    print(f'first call (incl. JIT cache load): {first_s * 1e3:.1f} ms')
+    print(f'analyze(): median {median * 1e3:.2f} ms, best {best * 1e3:.2f} ms over 20 calls')
+    print(f'throughput: {signal_s / median:.1f}x real time (median), '
+          f'{signal_s / best:.1f}x (best); goal 50x')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,117 @@
+"""Index-error / run-out classifier: the staircase identity, the rule, and simulated cases.
+
+The simulated cases run ``gear_sim`` (short runs: 10 revolutions at 1000 rpm, about 1 s each
+once the mesh tables are built) for the paper's scenarios at 10 and 100 N m.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gear_analysis.classifier import FAULT_BOTH, FAULT_HEALTHY, FAULT_INDEX_ERROR, FAULT_RUNOUT
+from gear_analysis.classifier import classify, fault_label
+from gear_analysis.features import LteFeatures, lte_features, staircase_ratios
+from gear_analysis.pipeline import AnalysisSettings, GearGeometry, RigSignals, analyze
+from gear_analysis.spectra import order_spectrum
+from gear_analysis.thresholds import CALIBRATED, ClassifierThresholds
+
+Z = 28
+GEOMETRY = GearGeometry(Z, Z, 3.175e-3, 0.3490658503988659)
+
+
+@pytest.mark.parametrize('psi_pitch, phase', [(0.0, 0.3), (0.37, -1.2), (0.81, 2.5)])
+def test_staircase_sidebands_determine_its_order_one_line(psi_pitch, phase):
+    # A sharp staircase: samples of a once-per-turn sine held over each tooth pitch, with the
+    # tooth boundaries at an arbitrary phase psi. Identity (features.py docstring):
+    # c_1^2 = c_{Z+1} conj(c_{Z-1}) / (rho_+ rho_-), whatever psi and the sine's phase.
+    n = 28 * 256
+    theta = 2 * np.pi * np.arange(n) / n
+    pitch = 2 * np.pi / Z
+    psi = psi_pitch * pitch
+    tooth = np.floor((theta - psi) / pitch)
+    record = np.sin(tooth * pitch + phase)
+    c = order_spectrum(record).coefficient
+    rho_p, rho_m = staircase_ratios(Z, 1)
+    # The identity is for the continuous staircase; sampling it (N points) turns the sinc ratios
+    # into Dirichlet-kernel ratios, which differ by about (pi (Z+1) / N)^2 / 6 = 3e-5.
+    np.testing.assert_allclose(c[1] ** 2, c[Z + 1] * np.conj(c[Z - 1]) / (rho_p * rho_m),
+                               rtol=2e-4)
+    assert abs(c[Z + 1]) > 0.03 * abs(c[1])              # the sidebands are really there
+
+
+def test_sharp_staircase_features_and_smooth_error_features():
+    n = 1024
+    theta = 2 * np.pi * np.arange(n) / n
+    rb1 = GEOMETRY.base_radius_m(1)
+    amp_rad = 5e-6 / rb1                               # 5 um along the line of action
+    pitch = 2 * np.pi / Z
+    stair = amp_rad * np.sin(np.floor(theta / pitch) * pitch + 0.4)
+    f = lte_features(stair, n_teeth=Z, base_radius_1_m=rb1, staircase_gain=1.0, floor_factor=0)
+    # Held samples: order 1 carries sinc(1/Z) of the amplitude; the sharp staircase explains
+    # all of it (spectral leakage of the 1024-point record aside: a few parts in 1e3).
+    assert f.once_per_turn_um == pytest.approx(5.0 * np.sinc(1 / Z), rel=1e-3)
+    assert f.staircase_ratio == pytest.approx(1.0, rel=2e-2)
+    assert f.index_um == pytest.approx(f.once_per_turn_um, rel=2e-2)
+    assert f.runout_um < 0.02 * f.once_per_turn_um
+    smooth = amp_rad * np.sin(theta + 0.4)
+    g = lte_features(smooth, n_teeth=Z, base_radius_1_m=rb1, staircase_gain=1.0, floor_factor=0)
+    assert g.staircase_ratio < 1e-9 and g.index_um < 1e-9
+    assert g.runout_um == pytest.approx(5.0, rel=1e-12)
+
+
+def test_rule_scores_and_labels():
+    th = ClassifierThresholds(0.3, 0.4, 2.0, 0.2, 0.5, 0.5, 0.6, 'test')
+    f = LteFeatures(once_per_turn_um=4.0, low_order_um=4.0, mesh_um=1.0, sideband_um=0.1,
+                    sideband_floor_um=0.0, staircase_ratio=0.4, index_um=4.0, runout_um=0.4)
+    v = classify(f, th)
+    assert v.index_error_score == pytest.approx(min(0.4 / 0.2, 4.0 / 0.5))
+    assert v.runout_score == pytest.approx(min(0.4 / 0.5, (0.4 / 4.0) / 0.6))
+    assert v.fault == FAULT_INDEX_ERROR
+    assert fault_label(True, True) == FAULT_BOTH and fault_label(False, True) == FAULT_RUNOUT
+    assert fault_label(False, False) == FAULT_HEALTHY
+
+
+@pytest.fixture(scope='module')
+def simulate():
+    pytest.importorskip('gear_sim.stepper', reason='the simulator (gear_sim) is not available')
+    from gear_sim.params import load_config
+    from gear_sim.stepper import RigStepper
+
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    tables = {}
+
+    def run(scenario: str, torque_n_m: float, revolutions: int = 10) -> RigSignals:
+        cfg = load_config(root / 'config' / 'scenarios' / f'{scenario}.yaml',
+                          [f'operating.output_torque_n_m={torque_n_m}'])
+        stepper = RigStepper(cfg, mesh_tables=tables.get('t'))
+        tables['t'] = stepper._tables
+        shaft_hz = abs(cfg.operating.input_speed_rad_s) / (2 * np.pi)
+        block = stepper.advance(int(75_000 * revolutions / shaft_hz))
+        enc = block.signals['/gear_rig/encoders'].data
+        lte = block.signals['/gear_rig/transmission_error'].data[:, 0]
+        return RigSignals(
+            fs_hz=75_000.0, sample_index=np.arange(enc.shape[0]), theta_1_rad=enc[:, 0],
+            theta_2_rad=enc[:, 1], lte_rad=lte,
+            vibration=block.signals['/gear_rig/bearing_forces'].data[:, 2],
+            vibration_name='/gear_rig/bearing_forces:1b1_loa', output_torque_n_m=torque_n_m,
+            input_speed_rad_s=cfg.operating.input_speed_rad_s)
+
+    return run
+
+
+@pytest.mark.parametrize('torque_n_m', [10.0, 100.0])
+@pytest.mark.parametrize('scenario, expected', [('healthy', FAULT_HEALTHY),
+                                                ('index_error_gear1', FAULT_INDEX_ERROR),
+                                                ('runout_gear1', FAULT_RUNOUT)])
+def test_simulated_cases(simulate, scenario, expected, torque_n_m):
+    d = analyze(simulate(scenario, torque_n_m), GEOMETRY,
+                settings=AnalysisSettings(window_revolutions=8), thresholds=CALIBRATED)
+    (g,) = d.gears
+    assert g.target == 'pair' and g.per_pair
+    assert g.fault == expected, g.features()
+    if expected == FAULT_INDEX_ERROR:
+        # 7 um along the pitch circle = 6.6 um along the line of action (cos 20 deg).
+        assert g.features()['index_um'] == pytest.approx(7.0 * np.cos(0.349), rel=0.35)
+    if expected == FAULT_RUNOUT:
+        assert g.features()['runout_um'] == pytest.approx(7.0, rel=0.2)
