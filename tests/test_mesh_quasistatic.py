@@ -285,3 +285,27 @@ def test_core_does_not_import_rclpy():
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                           env={'PYTHONPATH': str(ROOT / 'src' / 'gear_sim'), 'PATH': '/usr/bin'})
     assert proc.returncode == 0, proc.stderr
+
+
+def test_clockwise_loads_right_flanks_with_the_right_sign(pg):
+    # Gear 1 clockwise: the right flanks lead and carry the load. A right flank displaced
+    # counter-clockwise (positive error) moves back from its mate, so the LTE grows by e / r1
+    # while that tooth alone carries the load; errors on the (unloaded) left flanks do nothing.
+    table = [0.0] * 28
+    table[4] = 5e-6
+    base = solve_quasistatic(load_config(BASE), 10.0, positions_per_mesh_cycle=16)
+    right = solve_quasistatic(load_config(BASE, [f'faults.gear_1.index_error_right_table_m='
+                                                 f'{table}']), 10.0, positions_per_mesh_cycle=16)
+    left = solve_quasistatic(load_config(BASE, [f'faults.gear_1.index_error_left_table_m='
+                                                f'{table}']), 10.0, positions_per_mesh_cycle=16)
+    assert left.lte_rad == pytest.approx(base.lte_rad, rel=1e-12, abs=1e-18)
+    rows = np.arange(base.lte_rad.size)
+    col = np.argmax(right.contact_forces_n, 1)
+    single = ((right.contact_forces_n > 0).sum(1) == 1) & ((base.contact_forces_n > 0).sum(1)
+                                                            == 1)
+    tooth5 = single & (right.contact_gear1_tooth[rows, col] == 5)
+    assert tooth5.sum() >= 3
+    diff = right.lte_rad - base.lte_rad
+    assert diff[tooth5] == pytest.approx(5e-6 / pg.gear_1.pitch_radius_m, rel=1e-9)
+    others = single & (right.contact_gear1_tooth[rows, col] != 5)
+    assert np.max(np.abs(diff[others])) < 1e-15
