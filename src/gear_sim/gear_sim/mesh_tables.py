@@ -29,6 +29,22 @@ Conventions (used by both sides)
   that torque (force / overlap); it therefore contains the Hertzian nonlinearity and the coupling
   between simultaneous contacts at that load. Between tabulated torques it is interpolated
   linearly in torque.
+
+As produced by ``build_mesh_tables`` (details in ``docs/mesh_model.md``):
+
+* Pair ``n`` (the pair at the pitch point when gear 1 has progressed by ``n`` pitches) is gear-1
+  tooth ``-n mod Z1`` with gear-2 tooth ``n mod Z2`` on the drive flanks (0-based, gear 1
+  counter-clockwise; mirrored for clockwise). The *back* entries at ``psi`` belong to the back
+  flank of the same gear-1 tooth against gear-2 tooth ``n + 1 mod Z2``, indexed by the same
+  ``psi``; the back contact passes its own pitch point near ``psi = pitch_angle_1_rad / 2``.
+* The overlap used for the secant is the closure along the contact's own normal from the rigid
+  position (``rb1 * LTE - gap`` on the involute, where the normal is the line of action).
+  Where the pair carries no load at that torque (outside its loaded zone, all back entries) the
+  stiffness is the secant of the contact's own load-deflection law (tooth + body + Weber-
+  Banaschek) at ``max(T / rb2, 10 N)``; where the profiles cannot touch it is 0 and the gap inf.
+* ``drive_normal_angle_rad`` is signed counter-clockwise from the nominal drive line of action
+  ``(sin(alpha_w), cos(alpha_w))``, ``back_normal_angle_rad`` from ``(sin(alpha_w),
+  -cos(alpha_w))``; 0 where there is no contact.
 """
 from __future__ import annotations
 
