@@ -18,6 +18,7 @@ Usage (with the venv's interpreter)::
 from __future__ import annotations
 
 import argparse
+import glob
 import os
 import shutil
 import subprocess
@@ -38,16 +39,27 @@ def build_dir(prefix: str) -> str:
 
 def manifest_path(prefix: str) -> str:
     """Our record of the files installed into ``prefix`` (absolute paths, one per line)."""
-    return os.path.join(build_dir(prefix), 'installed_files.txt')
+    return os.path.join(prefix, '.build', 'gear_msgs-installed_files.txt')
 
 
 def read_manifest(prefix: str) -> list[str]:
-    """Files of the previous install; CMake's own install_manifest.txt as a fallback."""
-    for path in (manifest_path(prefix), os.path.join(build_dir(prefix), 'install_manifest.txt')):
+    """Files of the previous install; earlier locations and CMake's own manifest as fallbacks."""
+    candidates = (manifest_path(prefix), os.path.join(build_dir(prefix), 'installed_files.txt'),
+                  os.path.join(build_dir(prefix), 'install_manifest.txt'))
+    for path in candidates:
         if os.path.isfile(path):
             with open(path, encoding='utf-8') as handle:
                 return [line.strip() for line in handle if line.strip()]
     return []
+
+
+def write_manifest(prefix: str, paths: list[str]) -> None:
+    """Record the installed files (atomically: a crash leaves the old record or the new one)."""
+    path = manifest_path(prefix)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path + '.tmp', 'w', encoding='utf-8') as handle:
+        handle.write(''.join(line + '\n' for line in sorted(paths)))
+    os.replace(path + '.tmp', path)
 
 
 def remove_files(paths: list[str], prefix: str) -> int:
@@ -56,11 +68,16 @@ def remove_files(paths: list[str], prefix: str) -> int:
     folders = set()
     root = os.path.realpath(prefix) + os.sep
     for path in paths:
-        if not os.path.realpath(os.path.dirname(path)).startswith(root.rstrip(os.sep)):
+        if not (os.path.realpath(os.path.dirname(path)) + os.sep).startswith(root):
             continue
         if os.path.islink(path) or os.path.isfile(path):
             os.remove(path)
             removed += 1
+        if path.endswith('.py'):  # and its bytecode, which Python wrote beside it
+            stem = os.path.basename(path)[:-3]
+            cache = os.path.join(os.path.dirname(path), '__pycache__')
+            for pyc in glob.glob(os.path.join(glob.escape(cache), stem + '.*.pyc')):
+                os.remove(pyc)
         folders.add(os.path.dirname(path))
     remove_empty_folders(folders, prefix)
     return removed
@@ -132,6 +149,13 @@ def install(prefix: str) -> None:
         raise SystemExit(f'install_gear_msgs: no rosidl export files in {prefix}: '
                          'are the ros-jazzy message wheels installed?')
     build = build_dir(prefix)
+    previous = read_manifest(prefix)
+    if previous and not os.path.isfile(manifest_path(prefix)):
+        write_manifest(prefix, previous)  # an older layout kept it in the build tree
+    # A clean build every time: rosidl leaves the generated code of removed interfaces in the
+    # build tree, and install(DIRECTORY) would install it again. This stage only runs when an
+    # interface file changed, so the full build (about 30 s) is paid rarely.
+    shutil.rmtree(build, ignore_errors=True)
     os.makedirs(build, exist_ok=True)
     log = os.path.join(build, 'build.log')
     with open(log, 'w', encoding='utf-8'):
@@ -154,15 +178,13 @@ def install(prefix: str) -> None:
         for name in files:
             new_files.append(os.path.join(folder, name))
     installed = [prefix + path[len(staged_root):] for path in new_files]
-    stale = sorted(set(read_manifest(prefix)) - set(installed))
+    stale = sorted(set(previous) - set(installed))
     removed = remove_files(stale, prefix)
     for src, dst in zip(new_files, installed):
         os.makedirs(os.path.dirname(dst), exist_ok=True)
         os.replace(src, dst)
     shutil.rmtree(stage, ignore_errors=True)
-    with open(manifest_path(prefix) + '.tmp', 'w', encoding='utf-8') as handle:
-        handle.write(''.join(path + '\n' for path in sorted(installed)))
-    os.replace(manifest_path(prefix) + '.tmp', manifest_path(prefix))
+    write_manifest(prefix, installed)
     remove_empty_egg_info(prefix)
     print(f'install_gear_msgs: {len(installed)} files installed into {prefix} '
           f'({removed} stale removed, {rewritten} export files fixed) '
@@ -172,9 +194,9 @@ def install(prefix: str) -> None:
 def uninstall(prefix: str) -> None:
     """Remove every file of the recorded install."""
     removed = remove_files(read_manifest(prefix), prefix)
-    for path in (manifest_path(prefix), os.path.join(build_dir(prefix), 'install_manifest.txt')):
-        if os.path.exists(path):
-            os.remove(path)
+    if os.path.exists(manifest_path(prefix)):
+        os.remove(manifest_path(prefix))
+    shutil.rmtree(build_dir(prefix), ignore_errors=True)
     remove_empty_egg_info(prefix)
     print(f'install_gear_msgs: {removed} files removed from {prefix}')
 

@@ -30,7 +30,7 @@ def _run_setup(env=None, command=None, cwd=None) -> tuple[subprocess.CompletedPr
 def _installed_state() -> dict[str, int]:
     """Modification times of the stamps and of every file the gear_msgs install recorded."""
     stamps = sorted((VENV / '.gear_setup').glob('*'))
-    manifest = VENV / '.build' / 'gear_msgs' / 'installed_files.txt'
+    manifest = VENV / '.build' / 'gear_msgs-installed_files.txt'
     files = [p for p in stamps] + [manifest]
     files += [p for p in map(os.path.abspath, manifest.read_text().split())]
     return {str(p): os.stat(p).st_mtime_ns for p in files}
