@@ -81,11 +81,13 @@ def simulate():
     root = Path(__file__).resolve().parents[1]
     tables = {}
 
-    def run(scenario: str, torque_n_m: float, revolutions: int = 10) -> RigSignals:
+    def run(scenario: str, torque_n_m: float, revolutions: int = 10, extra=()) -> RigSignals:
         cfg = load_config(root / 'config' / 'scenarios' / f'{scenario}.yaml',
-                          [f'operating.output_torque_n_m={torque_n_m}'])
-        stepper = RigStepper(cfg, mesh_tables=tables.get('t'))
-        tables['t'] = stepper._tables
+                          [f'operating.output_torque_n_m={torque_n_m}', *extra])
+        # The mesh tables depend on the gears only, not on the faults: build once per pair.
+        key = (cfg.gears.n_teeth_1, cfg.gears.n_teeth_2)
+        stepper = RigStepper(cfg, mesh_tables=tables.get(key))
+        tables[key] = stepper._tables
         shaft_hz = abs(cfg.operating.input_speed_rad_s) / (2 * np.pi)
         block = stepper.advance(int(75_000 * revolutions / shaft_hz))
         enc = block.signals['/gear_rig/encoders'].data
@@ -115,3 +117,35 @@ def test_simulated_cases(simulate, scenario, expected, torque_n_m):
         assert g.features()['index_um'] == pytest.approx(7.0 * np.cos(0.349), rel=0.35)
     if expected == FAULT_RUNOUT:
         assert g.features()['runout_um'] == pytest.approx(7.0, rel=0.2)
+
+
+def test_unequal_pair_is_diagnosed_per_gear_without_cross_leakage():
+    # 28:35 pair, run-out 6 um on gear 1 (synthetic model): gear 1's once-per-turn line is not
+    # synchronous with shaft 2; without removing it first, 12 revolutions would leave ~10 % of
+    # it (a Dirichlet sidelobe) in gear 2's average.
+    from gear_analysis.synthetic import SyntheticPair, quasi_static_signals
+
+    fs, shaft_hz = 75_000.0, 1000.0 / 60.0
+    t = np.arange(int(fs * 14 / shaft_hz)) / fs
+    phi = 2 * np.pi * shaft_hz * t
+    s = quasi_static_signals(phi, torque_n_m=20.0, pair=SyntheticPair(n_teeth_2=35),
+                             runout_m=6e-6)
+    sig = RigSignals(fs_hz=fs, sample_index=np.arange(t.size), theta_1_rad=phi,
+                     theta_2_rad=-s['theta_2_rad'], vibration=s['force_n'])
+    d = analyze(sig, GearGeometry(28, 35, 3.175e-3, 0.3490658503988659),
+                settings=AnalysisSettings(window_revolutions=12))
+    g1, g2 = d.gears
+    assert (g1.target, g2.target) == ('gear_1', 'gear_2') and not g1.per_pair
+    assert g1.fault == FAULT_RUNOUT and g1.features()['runout_um'] == pytest.approx(6.0, rel=0.02)
+    assert g2.fault == FAULT_HEALTHY and g2.features()['once_per_turn_um'] < 0.05
+
+
+def test_simulated_unequal_pair_index_error_on_gear_2(simulate):
+    d = analyze(simulate('index_error_gear1', 20.0, revolutions=14,
+                         extra=['gears.n_teeth_2=35', 'faults.gear_1.index_error_amplitudes_m=[]',
+                                'faults.gear_2.index_error_amplitudes_m=[7e-6]']),
+                GearGeometry(28, 35, 3.175e-3, 0.3490658503988659),
+                settings=AnalysisSettings(window_revolutions=12))
+    g1, g2 = d.gears
+    assert g1.fault == FAULT_HEALTHY, g1.features()
+    assert g2.fault == FAULT_INDEX_ERROR, g2.features()

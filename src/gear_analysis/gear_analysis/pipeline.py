@@ -338,15 +338,30 @@ def analyze(signals: RigSignals, geometry: GearGeometry, *,
     products_lte = {}
     gears = []
     targets = [('pair', 1)] if geometry.is_one_to_one else [('gear_1', 1), ('gear_2', 2)]
+    if not geometry.is_one_to_one:
+        # Each gear on its own shaft's TSA; first the other shaft's synchronous content (all
+        # but the orders both shafts share, the mesh among them) is subtracted from the LTE, so
+        # that its once-per-turn line does not leak into this shaft's average (it is not
+        # synchronous here, and a short window leaves ~1/N_rev of it).
+        lte_w = lte[idx]
+        theta = {1: signals.theta_1_rad[idx], 2: signals.theta_2_rad[idx]}
+        raw = {1: res1.average[:, 0],
+               2: tsa(lte_w, theta[2], fs=fs, n_per_rev=n_per_rev,
+                      segments=local_segments).average}
     for target, gear in targets:
-        if gear == 1:
+        if geometry.is_one_to_one:
             rec = res1.average[:, 0]
             products_lte[target] = _channel(res1, 0)
         else:
-            res2 = tsa(lte[idx], signals.theta_2_rad[idx], fs=fs, n_per_rev=n_per_rev,
-                       segments=local_segments)
-            rec = res2.average
-            products_lte[target] = res2
+            other = 2 if gear == 1 else 1
+            z_self, z_other = (z1, z2) if gear == 1 else (z2, z1)
+            foreign = _foreign_part(raw[other], z_self=z_self, z_other=z_other)
+            phi_other = np.mod((dir1 if other == 1 else dir2) * theta[other], TWO_PI)
+            cleaned = lte_w - np.interp(phi_other, res1.angle_rad, foreign, period=TWO_PI)
+            res_g = tsa(cleaned, theta[gear], fs=fs, n_per_rev=n_per_rev,
+                        segments=local_segments)
+            rec = res_g.average
+            products_lte[target] = res_g
         z = z1 if gear == 1 else z2
         feats = lte_features(rec, n_teeth=z, base_radius_1_m=rb1,
                              lte_to_shaft_angle=rb1 / geometry.base_radius_m(gear),
@@ -397,6 +412,19 @@ def analyze(signals: RigSignals, geometry: GearGeometry, *,
                      gears=tuple(gears), metrics=metrics_dict,
                      metrics_source=signals.vibration_name if have_vib else '',
                      thresholds_source=thresholds.source, products=products)
+
+
+def _foreign_part(record: np.ndarray, *, z_self: int, z_other: int) -> np.ndarray:
+    """The other shaft's TSA record without the orders this shaft shares with it.
+
+    Order ``k`` of the other shaft is an integer order of this one when ``k`` is a multiple of
+    ``z_other / gcd(z_self, z_other)`` (the mesh orders among them); those stay in the signal.
+    """
+    spec = np.fft.rfft(record)
+    step = z_other // math.gcd(z_self, z_other)
+    spec[0] = 0.0
+    spec[::step] = 0.0
+    return np.fft.irfft(spec, n=record.size)
 
 
 def _segment_of(segments, i: int) -> int:
