@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             # Added by the modules as they land: 'gear-analysis = gear_analysis.cli:main', ...
+            'analyzer = gear_analysis.node:main',
         ],
     },
 )

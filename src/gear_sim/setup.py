@@ -22,6 +22,9 @@ setup(
     entry_points={
         'console_scripts': [
             'gear-sim = gear_sim.cli:main',
+            'gear-rig = gear_sim.rig:main',
+            'simulator = gear_sim.node:main',
+            'recorder = gear_sim.recorder:main',
         ],
     },
 )
