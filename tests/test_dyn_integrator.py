@@ -1,0 +1,187 @@
+"""The ODE3 integrator: convergence, free vibration vs eigenvalues, no-JIT run, divergence."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gear_sim import channels
+from gear_sim import model as md
+from gear_sim.stepper import RigStepper, SimulationDiverged
+from test_dyn_reference import REPO, config, rectangular_tables, zero_errors
+
+SPEED = 104.71975511965977          # 1000 rpm
+REV = 4500                          # samples per revolution at 75 kHz
+
+
+def _gmf_amplitudes(x, n_rev, z):
+    a = 2.0 * np.abs(np.fft.rfft(x - np.mean(x))) / x.size
+    return np.array([a[m * z * n_rev] for m in (1, 2, 3)])
+
+
+def test_default_step_converged_against_eight_times_smaller():
+    """Item 4 of the issue: 100 N m, 1000 rpm, default step vs 8x smaller step."""
+    results = []
+    base = config('operating.output_torque_n_m=100', f'operating.input_speed_rad_s={-SPEED}')
+    tables = None
+    for factor in (1, 8):
+        sub = base.simulation.substeps_per_sample * factor
+        cfg = config('operating.output_torque_n_m=100', f'operating.input_speed_rad_s={-SPEED}',
+                     f'simulation.substeps_per_sample={sub}')
+        st = RigStepper(cfg, mesh_tables=tables)
+        tables = st.model.tables
+        st.advance(REV // 2)
+        blk = st.advance(REV)
+        lte = blk.signals[channels.TRANSMISSION_ERROR_TOPIC].data[:, 0]
+        bear = blk.signals[channels.BEARING_FORCES_TOPIC]
+        f1b1 = bear.data[:, bear.channel_names.index('1b1_loa')]
+        results.append((np.mean(lte), _gmf_amplitudes(lte, 1, 28), _gmf_amplitudes(f1b1, 1, 28)))
+    (m0, l0, f0), (m1, l1, f1) = results
+    assert abs(m0 / m1 - 1.0) < 0.01
+    np.testing.assert_allclose(l0, l1, rtol=0.05)
+    np.testing.assert_allclose(f0, f1, rtol=0.05)
+
+
+def _tangent_stiffness(cfg, st):
+    """Analytic linearisation at the static state: shafts + Hertz balls + mesh pairs."""
+    _, _, k = md.linear_matrices(cfg)
+    k = k.copy()
+    u = st.state
+    b = cfg.bearings
+    kappa = b.cage_ratio
+    for dof in md.BEARING_DOF:
+        phi = kappa * u[dof + 2] + 2 * np.pi * np.arange(b.n_balls) / b.n_balls
+        e = np.stack([np.cos(phi), np.sin(phi)])
+        delta = u[dof] * e[0] + u[dof + 1] * e[1] - b.radial_clearance_m
+        kb = 1.5 * b.contact_stiffness_n_per_m1p5 * np.sqrt(np.clip(delta, 0, None))
+        k[dof:dof + 2, dof:dof + 2] += (e * kb) @ e.T
+    tables = st.model.tables
+    sign = st.model.sign
+    # centres barely move (microns): the line of action direction of the nominal centres
+    d_vec = np.array([tables.centre_distance_m + u[12] - u[3], u[13] - u[4]])
+    gamma = math.atan2(d_vec[1], d_vec[0])
+    alpha = math.acos((tables.base_radius_1_m + tables.base_radius_2_m) / np.hypot(*d_vec))
+    t = np.array([math.cos(gamma) * math.sin(alpha) - math.sin(gamma) * sign * math.cos(alpha),
+                  math.sin(gamma) * math.sin(alpha) + math.cos(gamma) * sign * math.cos(alpha)])
+    g = np.zeros(md.N_DOF)
+    g[3:5] = t
+    g[12:14] = -t
+    g[5] = sign * tables.base_radius_1_m
+    g[14] = sign * tables.base_radius_2_m
+    thp = tables.pitch_angle_1_rad
+    k_mesh = 0.0
+    torque = cfg.operating.output_torque_n_m
+    for n in range(-3, 4):
+        psi = sign * u[5] - n * thp
+        if tables.pair_roll_rad[0] <= psi <= tables.pair_roll_rad[-1]:
+            if np.interp(psi, tables.pair_roll_rad, tables.drive_gap_m) == 0.0:
+                rows = [np.interp(psi, tables.pair_roll_rad, r)
+                        for r in tables.drive_stiffness_n_per_m]
+                k_mesh += np.interp(torque, tables.torque_n_m, rows)
+    assert k_mesh > 0
+    return k + k_mesh * np.outer(g, g)
+
+
+@pytest.mark.parametrize('mode_pick', ['lowest', 'mesh', 'high'])
+def test_free_vibration_matches_linearised_eigenvalues(mode_pick):
+    cfg = config('operating.output_torque_n_m=100', 'operating.input_speed_rad_s=0.0',
+                 'dynamics.shaft_bending_damping_n_s_per_m=0.0',
+                 'dynamics.coupling_damping_n_m_s_per_rad=0.0',
+                 'bearings.housing_damping_n_s_per_m=0.0', 'simulation.mesh_damping_ratio=0.0',
+                 'simulation.substeps_per_sample=4')
+    tables = rectangular_tables(cfg, eps=1.6)
+    st = RigStepper(cfg, mesh_tables=tables, index_errors=zero_errors(cfg))
+    free = [i for i in range(md.N_DOF) if i != md.PRESCRIBED_DOF]
+    m = md.mass_diagonal(cfg)[free]
+    k = _tangent_stiffness(cfg, st)[np.ix_(free, free)]
+    # symmetric form M^-1/2 K M^-1/2
+    w2, vec = np.linalg.eigh(k / np.sqrt(np.outer(m, m)))
+    freq = np.sqrt(w2) / (2 * np.pi)
+    shapes = vec / np.sqrt(m)[:, None]
+    mesh_part = np.abs(shapes[free.index(5)] * tables.base_radius_1_m
+                       + shapes[free.index(14)] * tables.base_radius_2_m)
+    pick = {'lowest': 0, 'mesh': int(np.argmax(mesh_part / np.max(np.abs(shapes), axis=0))),
+            'high': int(np.searchsorted(freq, 9000.0)) - 1}[mode_pick]
+    shape = shapes[:, pick]
+    u0 = st.state
+    scale = 2e-9 / np.max(np.abs(shape[[i for i, d in enumerate(free) if d % 3 != 2]]))
+    u = u0.copy()
+    u[free] += scale * shape
+    st._u = u
+    n_per = 75000.0 / freq[pick]
+    n = int(40 * n_per)
+    eta = np.empty(n)
+    mm = m * shape
+    for i in range(n):
+        eta[i] = mm @ (st.state[free] - u0[free])
+        st.advance(1)
+    # period from the zero crossings (linear interpolation), compared with the eigenvalue
+    s = np.sign(eta)
+    idx = np.nonzero(s[:-1] * s[1:] < 0)[0]
+    tz = idx + eta[idx] / (eta[idx] - eta[idx + 1])
+    f_sim = 75000.0 * (len(tz) - 1) / (2.0 * (tz[-1] - tz[0]))
+    assert f_sim == pytest.approx(freq[pick], rel=2e-3), (pick, freq[pick], f_sim)
+    # no damping: the modal amplitude only decays by ODE3's own amplification factor
+    # |1 + z + z^2/2 + z^3/6| per step, z = i omega h (a few percent for the highest mode); the
+    # small extra margin covers beating with neighbours (the analytic tangent is not exact)
+    w = 2 * int(n_per)
+    ratio = np.max(np.abs(eta[-w:])) / np.max(np.abs(eta[:w]))
+    z = 1j * 2 * np.pi * freq[pick] / (75000.0 * cfg.simulation.substeps_per_sample)
+    steps = (n - w) * cfg.simulation.substeps_per_sample
+    predicted = abs(1 + z + z ** 2 / 2 + z ** 3 / 6) ** steps
+    assert predicted - 0.03 < ratio < min(predicted + 0.03, 1.005), (ratio, predicted)
+
+
+_NOJIT_SCRIPT = r"""
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+from test_dyn_reference import config, rectangular_tables, zero_errors
+from gear_sim.stepper import RigStepper
+cfg = config('operating.output_torque_n_m=50', 'faults.gear_1.runout_eccentricity_m=5e-6')
+st = RigStepper(cfg, mesh_tables=rectangular_tables(cfg), index_errors=zero_errors(cfg))
+blk = st.advance(6)
+print(json.dumps({t: s.data.tolist() for t, s in blk.signals.items()}))
+"""
+
+
+def test_short_run_without_jit_matches_compiled():
+    env = dict(os.environ, NUMBA_DISABLE_JIT='1')
+    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src' / 'gear_sim'),
+                                         env.get('PYTHONPATH', '')])
+    proc = subprocess.run([sys.executable, '-c', _NOJIT_SCRIPT, str(REPO / 'tests')], env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    pure = json.loads(proc.stdout.strip().splitlines()[-1])
+    cfg = config('operating.output_torque_n_m=50', 'faults.gear_1.runout_eccentricity_m=5e-6')
+    st = RigStepper(cfg, mesh_tables=rectangular_tables(cfg), index_errors=zero_errors(cfg))
+    blk = st.advance(6)
+    for topic, sig in blk.signals.items():
+        ref = np.array(pure[topic])
+        # the equilibrium solve stops at its own tolerance in each run: agree to 1e-7 relative
+        np.testing.assert_allclose(sig.data, ref, rtol=1e-7,
+                                   atol=1e-7 * np.max(np.abs(ref)) + 1e-12, err_msg=topic)
+
+
+def test_divergence_raises_with_time_and_quantity_and_returns_nothing():
+    # a 320 kHz bearing-node mode with one step per 75 kHz sample: explicit ODE3 is unstable
+    cfg = config('dynamics.shaft_bending_stiffness_n_per_m=1e12',
+                 'operating.output_torque_n_m=100')
+    st = RigStepper(cfg)
+    with pytest.raises(SimulationDiverged) as info:
+        for _ in range(50):
+            st.advance(100)
+    exc = info.value
+    assert 0.0 <= exc.time_s < 50 * 100 / 75000.0
+    assert exc.quantity in ' '.join(md.DOF_NAMES) or exc.quantity.startswith(('d', 'output'))
+    assert f'{exc.time_s:.6f}' in str(exc)
+    # the stepper stays at the last good block, whose samples were all finite
+    assert st.time_s <= exc.time_s
+    assert np.all(np.isfinite(st.state))
+    with pytest.raises(SimulationDiverged):
+        st.advance(100)
