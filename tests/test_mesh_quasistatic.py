@@ -309,3 +309,27 @@ def test_clockwise_loads_right_flanks_with_the_right_sign(pg):
     assert diff[tooth5] == pytest.approx(5e-6 / pg.gear_1.pitch_radius_m, rel=1e-9)
     others = single & (right.contact_gear1_tooth[rows, col] != 5)
     assert np.max(np.abs(diff[others])) < 1e-15
+
+
+def test_unequal_pair_hunting_period():
+    # 28:35 teeth: the same pair meets again after lcm = 140 mesh cycles (5 turns of gear 1).
+    # Healthy results still repeat every pitch; the input torque is Z1/Z2 of the output torque
+    # wherever only involutes are loaded; an index error on gear 2 repeats only over the hunting
+    # period, not after one turn of gear 1.
+    over = CCW + ['gears.n_teeth_2=35']
+    ppm = 8
+    h = solve_quasistatic(load_config(BASE, over), 20.0, positions_per_mesh_cycle=ppm)
+    assert h.lte_rad.size == 140 * ppm
+    lte = h.lte_rad.reshape(140, ppm)
+    assert np.max(np.abs(lte - lte[0])) < 1e-9 * np.max(lte)
+    inv = np.all((h.contact_kind <= 0) | (h.contact_forces_n == 0), axis=1)
+    assert h.input_torque_n_m[inv] == pytest.approx(np.full(inv.sum(), 20.0 * 28 / 35),
+                                                    rel=1e-9)
+    f = solve_quasistatic(load_config(BASE, over + ['faults.gear_2.index_error_amplitudes_m='
+                                                    '[5.0e-6]']), 20.0,
+                          positions_per_mesh_cycle=ppm, n_mesh_cycles=140 + 28)
+    turn = 28 * ppm
+    hunt = 140 * ppm
+    # angles after 5 turns carry ~1e-15 rad of rounding
+    assert f.lte_rad[hunt:] == pytest.approx(f.lte_rad[:turn], rel=1e-9, abs=1e-13)
+    assert np.max(np.abs(f.lte_rad[turn:2 * turn] - f.lte_rad[:turn])) > 1e-7
