@@ -22,7 +22,7 @@ TOPIC = '/live_test/blocks'
 N_SAMPLES = 750
 N_CHANNELS = 3
 
-PUBLISHER = textwrap.dedent('''
+PUBLISHER = textwrap.dedent("""
     import array, sys, time
     import numpy as np
     import rclpy
@@ -49,12 +49,13 @@ PUBLISHER = textwrap.dedent('''
     print('acked' if ok else 'NOT ACKED', flush=True)
     node.destroy_node()
     rclpy.shutdown()
-''')
+""")
 
 
 def _env(ros_env):
     env = dict(ros_env)
-    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'), str(REPO / 'src/gear_analysis'),
+    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
+                                         str(REPO / 'src/gear_analysis'),
                                          env.get('PYTHONPATH', '')])
     return env
 
