@@ -95,14 +95,20 @@ stage_is_current() {  # name hash
 }
 mark_done() { printf '%s\n' "$2" > "$STAMPS/$1.tmp" && mv "$STAMPS/$1.tmp" "$STAMPS/$1"; }
 
+# pip, minus one warning per package that this machine's pip config causes (an extra index
+# folder that does not exist); real warnings and errors still show.
+pip_install() {
+    { "$VPY" -m pip install --disable-pip-version-check --no-input --progress-bar off -q "$@" \
+        2>&1 1>&3 | sed '/is ignored: it is neither a file nor a directory/d' >&2; } 3>&1
+}
+
 did=()
 
 # --- stage 1: pinned wheels ----------------------------------------------------------------------
 pip_hash="$(stage_hash "$REPO/requirements/requirements.txt" "$REPO/requirements/constraints.txt")"
 if ! stage_is_current pip "$pip_hash"; then
     say "installing pinned requirements (requirements/constraints.txt)"
-    "$VPY" -m pip install --disable-pip-version-check --no-input --progress-bar off -q \
-        -r "$REPO/requirements/requirements.txt" -c "$REPO/requirements/constraints.txt" \
+    pip_install -r "$REPO/requirements/requirements.txt" -c "$REPO/requirements/constraints.txt" \
         || die "pip install failed (see above)"
     mark_done pip "$pip_hash"
     did+=(wheels)
@@ -140,8 +146,7 @@ then
     # --no-build-isolation: build with the pinned setuptools/wheel, no extra download.
     pip_args=()
     for pkg in "${PACKAGES[@]}"; do pip_args+=(-e "$REPO/src/$pkg"); done
-    "$VPY" -m pip install --disable-pip-version-check --no-input --progress-bar off -q \
-        --no-build-isolation --use-pep517 --no-deps "${pip_args[@]}" \
+    pip_install --no-build-isolation --use-pep517 --no-deps "${pip_args[@]}" \
         || die "pip install of ${PACKAGES[*]} failed (see above)"
     # An editable install skips data_files; write the ament index marker and package.xml that a
     # colcon or non-editable install writes, so ament_index_python finds the packages.
