@@ -16,7 +16,7 @@ import math
 import numpy as np
 from scipy import signal
 
-from gear_sim.params import SensorParams
+from gear_sim.params import ConfigError, SensorParams
 
 
 class HousingAccelerometers:
@@ -42,7 +42,8 @@ class HousingAccelerometers:
         self.seed = int(seed)
         wn = 2.0 * math.pi * sensors.housing_natural_frequency_hz
         if wn >= math.pi * self.sample_rate_hz:
-            raise ValueError('housing_natural_frequency_hz must be below half the sample rate.')
+            raise ConfigError('sensors.housing_natural_frequency_hz must be below half of '
+                              'simulation.output_sample_rate_hz')
         zeta = sensors.housing_damping_ratio
         # prewarped analogue resonance: the digital one then sits exactly at omega_n
         wp = 2.0 * self.sample_rate_hz * math.tan(wn / (2.0 * self.sample_rate_hz))
