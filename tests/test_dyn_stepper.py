@@ -187,3 +187,36 @@ def test_cli_simulate_writes_bag_and_rejects_bad_parameters(tmp_path, capsys):
     assert main(['simulate', cfg_path, '--duration', '0.01', '--output', str(bag)]) == 1
     assert main(['simulate', cfg_path, '--duration', '-1', '--output',
                  str(tmp_path / 'neg')]) == 2
+
+
+def test_housing_accelerometer_matches_scipy_and_resonance():
+    from scipy import signal
+
+    from gear_sim.sensors import HousingAccelerometers, housing_biquad
+
+    sens = config('sensors.accelerometer_noise_m_s2=0.0').sensors
+    fs = 75000.0
+    wn = 2 * np.pi * sens.housing_natural_frequency_hz
+    # independent discretisation: scipy's bilinear transform of the prewarped analogue filter
+    wp = 2 * fs * np.tan(wn / (2 * fs))
+    z = sens.housing_damping_ratio
+    bz, az = signal.bilinear([1.0 / sens.housing_mass_kg, 0.0, 0.0], [1.0, 2 * z * wp, wp * wp],
+                             fs=fs)
+    b, a = housing_biquad(sens, fs)
+    np.testing.assert_allclose(b, bz, rtol=1e-12)
+    np.testing.assert_allclose(a, az, rtol=1e-12, atol=1e-15)
+    # at the resonance the gain is that of the analogue resonator, 1 / (2 zeta m_h)
+    _, h = signal.freqz(b, a, worN=[wn], fs=2 * np.pi * fs)
+    assert abs(h[0]) == pytest.approx(1.0 / (2 * z * sens.housing_mass_kg), rel=1e-9)
+    # streaming in blocks equals one lfilter over the whole record
+    rng = np.random.default_rng(3)
+    force = rng.standard_normal((3000, 8))
+    acc = HousingAccelerometers(sens, fs, 8, seed=1)
+    out = np.concatenate([acc.process(force[:1000]), acc.process(force[1000:])])
+    np.testing.assert_allclose(out, signal.lfilter(b, a, force, axis=0), rtol=1e-10, atol=1e-12)
+    # the noise has the configured RMS and is seeded
+    noisy = config('sensors.accelerometer_noise_m_s2=0.5').sensors
+    n1 = HousingAccelerometers(noisy, fs, 8, seed=4).process(np.zeros((20000, 8)))
+    n2 = HousingAccelerometers(noisy, fs, 8, seed=4).process(np.zeros((20000, 8)))
+    np.testing.assert_array_equal(n1, n2)
+    assert np.std(n1) == pytest.approx(0.5, rel=0.02)     # 160000 draws: 0.2 % standard error

@@ -4,19 +4,50 @@ Each housing axis is a single-degree-of-freedom resonator driven by the bearing 
 
     m_h x'' + 2 zeta omega_n m_h x' + m_h omega_n^2 x = F,     output a = x'' + noise
 
-i.e. ``A(s)/F(s) = s^2 / (m_h (s^2 + 2 zeta omega_n s + omega_n^2))``, discretised with the
-bilinear transform prewarped at ``omega_n`` (``scipy.signal.bilinear_zpk``) and run as
-second-order sections with state kept between blocks, so blocks join seamlessly. Noise is
-white Gaussian (seeded ``numpy.random.default_rng``) of the configured RMS per sample.
+i.e. ``A(s)/F(s) = s^2 / (m_h (s^2 + 2 zeta omega_n s + omega_n^2))``, discretised by the bilinear
+transform with ``omega_n`` prewarped (``2 f_s tan(omega_n / 2 f_s)``, so the digital resonance
+sits exactly at ``omega_n``; Oppenheim & Schafer, *Discrete-Time Signal Processing*, sec. 7.1)
+and run as one biquad (transposed direct form II) whose state is kept between blocks, so blocks
+join seamlessly. Noise is white Gaussian (seeded ``numpy.random.default_rng``) of the configured
+RMS per sample. No scipy.signal: importing it costs more than a second of start-up.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from scipy import signal
+from numba import njit
 
 from gear_sim.params import ConfigError, SensorParams
+
+
+def housing_biquad(sensors: SensorParams, sample_rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(b, a)`` of the discretised housing response, ``a[0] = 1`` [m/s^2 per N]."""
+    fs = float(sample_rate_hz)
+    wn = 2.0 * math.pi * sensors.housing_natural_frequency_hz
+    if wn >= math.pi * fs:
+        raise ConfigError('sensors.housing_natural_frequency_hz must be below half of '
+                          'simulation.output_sample_rate_hz')
+    k = 2.0 * fs
+    w = k * math.tan(wn / k)                       # prewarped
+    zeta = sensors.housing_damping_ratio
+    a0 = k * k + 2.0 * zeta * w * k + w * w
+    b = np.array([1.0, -2.0, 1.0]) * k * k / (sensors.housing_mass_kg * a0)
+    a = np.array([1.0, (2.0 * w * w - 2.0 * k * k) / a0,
+                  (k * k - 2.0 * zeta * w * k + w * w) / a0])
+    return b, a
+
+
+@njit(cache=True)
+def _biquad(b, a, x, zi, y):
+    """Filter the columns of x (n, c) into y; zi (2, c) is the state, updated in place."""
+    for i in range(x.shape[0]):
+        for c in range(x.shape[1]):
+            xi = x[i, c]
+            yi = b[0] * xi + zi[0, c]
+            zi[0, c] = b[1] * xi - a[1] * yi + zi[1, c]
+            zi[1, c] = b[2] * xi - a[2] * yi
+            y[i, c] = yi
 
 
 class HousingAccelerometers:
@@ -40,29 +71,20 @@ class HousingAccelerometers:
         self.sample_rate_hz = float(sample_rate_hz)
         self.n_channels = int(n_channels)
         self.seed = int(seed)
-        wn = 2.0 * math.pi * sensors.housing_natural_frequency_hz
-        if wn >= math.pi * self.sample_rate_hz:
-            raise ConfigError('sensors.housing_natural_frequency_hz must be below half of '
-                              'simulation.output_sample_rate_hz')
-        zeta = sensors.housing_damping_ratio
-        # prewarped analogue resonance: the digital one then sits exactly at omega_n
-        wp = 2.0 * self.sample_rate_hz * math.tan(wn / (2.0 * self.sample_rate_hz))
-        disc = complex(zeta * zeta - 1.0) ** 0.5
-        poles = [wp * (-zeta + disc), wp * (-zeta - disc)]
-        z, p, k = signal.bilinear_zpk([0.0, 0.0], poles, 1.0 / sensors.housing_mass_kg,
-                                      fs=self.sample_rate_hz)
-        self.sos = signal.zpk2sos(z, p, np.real(k))
+        self.b, self.a = housing_biquad(sensors, sample_rate_hz)
         self.reset()
 
     def reset(self) -> None:
         """Zero the housing states and restart the noise sequence from the seed."""
-        self._zi = np.zeros((self.sos.shape[0], 2, self.n_channels))
+        self._zi = np.zeros((2, self.n_channels))
         self._rng = np.random.default_rng(self.seed)
 
     def process(self, force_n: np.ndarray) -> np.ndarray:
         """Housing accelerations [m/s^2] for a block of forces [N], shape (n, n_channels)."""
-        acc, self._zi = signal.sosfilt(self.sos, force_n, axis=0, zi=self._zi)
+        x = np.ascontiguousarray(force_n, dtype=np.float64)
+        acc = np.empty_like(x)
+        _biquad(self.b, self.a, x, self._zi, acc)
         noise = self.sensors.accelerometer_noise_m_s2
         if noise > 0.0:
-            acc = acc + noise * self._rng.standard_normal(acc.shape)
-        return np.ascontiguousarray(acc, dtype=np.float64)
+            acc += noise * self._rng.standard_normal(acc.shape)
+        return acc
