@@ -1,0 +1,229 @@
+"""The simulator node across processes: live torque, rejected parameters, pause, resume, reset.
+
+The node streams the healthy Table 1 rig; this test process subscribes like any other node and
+changes parameters through the standard parameter services (``gear-rig set`` and the same
+function in process). References:
+
+* the node adds nothing to the physics, so its transmission-error blocks must equal, sample for
+  sample, those of a :class:`gear_sim.stepper.RigStepper` driven directly with the same block
+  size and the torque change applied at the sample the ground truth reports;
+* the change must be applied within a few blocks of the parameter service's answer, and the mean
+  LTE must follow it (20 -> 80 N m: the mean |LTE| of the Table 1 rig grows by a factor of about
+  1.9, measured with the stepper; the test asks for more than 1.5);
+* a rejected value must leave the parameter unchanged and the stream running without a gap.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip('gear_sim.stepper')
+pytest.importorskip('gear_msgs.msg')
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / 'config/scenarios/healthy.yaml'
+BLOCK = 750
+TE_TOPIC = '/gear_rig/transmission_error'
+
+
+def _env(ros_env):
+    env = dict(ros_env)
+    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
+                                         str(REPO / 'src/gear_analysis'),
+                                         env.get('PYTHONPATH', '')])
+    return env
+
+
+class Probe:
+    """A test-side node: transmission-error blocks, ground truth and /clock as they come."""
+
+    def __init__(self):
+        import rclpy
+        from gear_msgs.msg import GroundTruth, SignalBlock
+        from rosgraph_msgs.msg import Clock
+
+        from gear_sim.node import block_qos, event_qos, latched_qos, stamp_to_s
+
+        import threading
+
+        from rclpy.executors import SingleThreadedExecutor
+
+        rclpy.init()
+        self.node = rclpy.create_node('live_test_probe')
+        self.client_node = rclpy.create_node('live_test_param_client')
+        self.blocks: list[tuple[int, np.ndarray]] = []
+        self.truths: list = []
+        self.clock: list[float] = []
+        self.node.create_subscription(
+            SignalBlock, TE_TOPIC,
+            lambda m: self.blocks.append((int(m.first_sample_index),
+                                          np.frombuffer(m.data).reshape(-1, 2).copy())),
+            block_qos())
+        self.node.create_subscription(GroundTruth, '/gear_rig/ground_truth',
+                                      self.truths.append, latched_qos())
+        self.node.create_subscription(Clock, '/clock',
+                                      lambda m: self.clock.append(stamp_to_s(m.clock)),
+                                      event_qos(100))
+        # spun all the time in the background, so the probe never lags behind the stream
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set():
+            self._executor.spin_once(timeout_sec=0.05)
+
+    def spin_until(self, predicate, timeout_s: float) -> bool:
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            if predicate():
+                return True
+            time.sleep(0.02)
+        return predicate()
+
+    def end_index(self) -> int:
+        return self.blocks[-1][0] + self.blocks[-1][1].shape[0] if self.blocks else 0
+
+    def close(self):
+        import rclpy
+
+        self._stop.set()
+        self._thread.join(5)
+        self._executor.shutdown()
+        self.client_node.destroy_node()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+@pytest.fixture
+def probe():
+    p = Probe()
+    yield p
+    p.close()
+
+
+def _gear_rig(env, *args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'gear_sim.rig', *map(str, args)], env=env,
+                          capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+
+
+def _start_simulator(ros_processes, env, *params):
+    args = [sys.executable, '-m', 'gear_sim.node', '--ros-args', '-p', f'config_file:={CONFIG}',
+            '-p', f'block_size:={BLOCK}']
+    for p in params:
+        args += ['-p', p]
+    return ros_processes.start(args, timeout_s=150, env=env)
+
+
+def _assert_continuous(blocks):
+    idx = [first for first, _ in blocks]
+    sizes = [data.shape[0] for _, data in blocks]
+    jumps = [(a, b) for a, n, b in zip(idx[:-1], sizes[:-1], idx[1:]) if a + n != b]
+    assert not jumps, f'gaps or restarts in first_sample_index: {jumps[:5]}'
+
+
+def test_live_torque_change_and_rejected_parameters(ros_processes, ros_env, probe):
+    env = _env(ros_env)
+    sim = _start_simulator(ros_processes, env, 'real_time_factor:=1.0')
+    assert probe.spin_until(lambda: probe.truths and len(probe.blocks) >= 20, 90), (
+        'no stream: ' + (sim.poll() is not None and sim.communicate()[1] or 'still starting'))
+    assert probe.blocks[0][0] == 0
+    assert probe.truths[-1].output_torque_n_m == pytest.approx(20.0)
+
+    rejected = {
+        ('torque', 'nan'): 'out of range',
+        ('torque', '5000'): 'out of range',
+        ('torque', 'abc'): 'Wrong parameter type',
+        ('block_size', '2.5'): 'Wrong parameter type',
+        ('real_time_factor', '-1'): 'out of range',
+        ('speed', '100'): 'reverses the rotation',
+        ('config_file', 'x.yaml'): 'read-only',
+    }
+    from gear_sim.rig import parse_value, set_parameter
+
+    for i, ((name, value), reason) in enumerate(rejected.items()):
+        if i < 2:  # the command line, as a user types it
+            res = _gear_rig(env, 'set', '/gear_simulator', name, value)
+            assert res.returncode == 1, (name, value, res.stdout, res.stderr)
+            assert 'Setting parameter failed' in res.stderr and reason in res.stderr, res.stderr
+        else:  # the same call in process (each command start costs about a second)
+            ok, why = set_parameter(probe.client_node, '/gear_simulator', name,
+                                    parse_value(value))
+            assert not ok and reason in why, (name, value, why)
+        n_now = len(probe.blocks)
+        assert probe.spin_until(lambda: len(probe.blocks) > n_now + 5, 20), \
+            f'stream stopped after rejecting {name}={value}'
+    res = _gear_rig(env, 'get', '/gear_simulator', 'torque')
+    assert res.returncode == 0 and 'torque = 20.0' in res.stdout, res.stdout + res.stderr
+
+    ok, reason = set_parameter(probe.client_node, '/gear_simulator', 'torque', 80)  # int->double
+    assert ok, reason
+    e0 = probe.end_index()
+    assert probe.spin_until(lambda: probe.truths[-1].output_torque_n_m == 80.0, 20)
+    x = int(probe.truths[-1].first_sample_index)
+    assert x % BLOCK == 0
+    # applied at the next block boundary: at real time, within a few 10 ms blocks of the answer
+    assert e0 - BLOCK <= x <= e0 + 4 * BLOCK, (e0, x)
+    ramp = 3750  # simulation.ramp_duration_s = 0.05 s at 75 kHz (config/table1_rig.yaml)
+    assert probe.spin_until(lambda: probe.end_index() >= x + ramp + 20 * BLOCK, 30)
+    _assert_continuous(probe.blocks)
+
+    before = [d[:, 0].mean() for first, d in probe.blocks if first + BLOCK <= x]
+    after = [d[:, 0].mean() for first, d in probe.blocks if first >= x + ramp + BLOCK]
+    assert abs(np.mean(after[:5])) > 1.5 * abs(np.mean(before[-5:]))
+
+    # the same physics, driven directly: sample for sample the same LTE
+    from gear_sim.params import load_config
+    from gear_sim.stepper import RigStepper
+
+    stepper = RigStepper(load_config(CONFIG))
+    live = dict(probe.blocks)
+    n_blocks = (x + ramp + 10 * BLOCK) // BLOCK
+    for k in range(n_blocks):
+        if k * BLOCK == x:
+            stepper.set_operating_point(output_torque_n_m=80.0)
+        block = stepper.advance(BLOCK)
+        if block.first_sample_index in live and (k % 7 == 0 or k == n_blocks - 1):
+            np.testing.assert_allclose(live[block.first_sample_index],
+                                       block.signals[TE_TOPIC].data, rtol=0, atol=1e-15)
+
+
+def test_pause_resume_reset_keep_clock_monotonic(ros_processes, ros_env, probe):
+    env = _env(ros_env)
+    _start_simulator(ros_processes, env, 'real_time_factor:=2.0')
+    assert probe.spin_until(lambda: len(probe.blocks) >= 20, 90)
+
+    res = _gear_rig(env, 'pause')
+    assert res.returncode == 0 and 'paused' in res.stdout, res.stderr
+    probe.spin_until(lambda: False, 0.5)  # let the blocks in flight arrive
+    n_paused = len(probe.blocks)
+    probe.spin_until(lambda: False, 1.5)
+    assert len(probe.blocks) == n_paused, 'blocks published while paused'
+
+    res = _gear_rig(env, 'resume')
+    assert res.returncode == 0 and 'running' in res.stdout
+    assert probe.spin_until(lambda: len(probe.blocks) >= n_paused + 10, 20)
+    _assert_continuous(probe.blocks)
+
+    t_before = probe.clock[-1]
+    n_reset = len(probe.blocks)
+    res = _gear_rig(env, 'reset')
+    assert res.returncode == 0 and 'reset' in res.stdout, res.stderr
+    assert probe.spin_until(lambda: any(f == 0 for f, _ in probe.blocks[n_reset:]), 20)
+    restart = next(i for i in range(n_reset, len(probe.blocks)) if probe.blocks[i][0] == 0)
+    _assert_continuous(probe.blocks[:restart])
+    assert probe.spin_until(lambda: len(probe.blocks) >= restart + 10, 20)
+    _assert_continuous(probe.blocks[restart:])
+    # simulated time keeps going forward across the reset
+    assert np.all(np.diff(probe.clock) > 0)
+    assert probe.clock[-1] > t_before
+    # the ground truth after the reset holds from sample 0 again
+    assert probe.spin_until(lambda: probe.truths[-1].first_sample_index == 0, 10)
