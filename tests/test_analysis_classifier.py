@@ -57,6 +57,16 @@ def test_sharp_staircase_features_and_smooth_error_features():
     g = lte_features(smooth, n_teeth=Z, base_radius_1_m=rb1, staircase_gain=1.0, floor_factor=0)
     assert g.staircase_ratio < 1e-9 and g.index_um < 1e-9
     assert g.runout_um == pytest.approx(5.0, rel=1e-12)
+    # The same smooth error shifting the phase of a mesh line (0.5 um ripple) by Z * LTE, and
+    # modulating its amplitude in step: sidebands Z +- 1 of the same sign on both sides, which
+    # the staircase estimate cancels (features.py docstring).
+    mesh = (0.5e-6 / rb1) * (1 + 300 * smooth) * np.cos(Z * (theta + smooth) + 0.3)
+    h = lte_features(smooth + mesh, n_teeth=Z, base_radius_1_m=rb1, staircase_gain=1.0,
+                     floor_factor=0)
+    rho = np.sqrt(abs(np.prod(staircase_ratios(Z, 1))))
+    naive = h.sideband_um / (rho * h.once_per_turn_um)  # sideband size as a staircase ratio
+    assert naive > 0.04                                 # the sidebands are there ...
+    assert h.staircase_ratio < 0.1 * naive              # ... but are no staircase (2nd order)
 
 
 def test_rule_scores_and_labels():

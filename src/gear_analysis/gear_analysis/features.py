@@ -24,16 +24,19 @@ Both faults displace the mesh once per turn, so both put a line at order 1 of th
   whatever the tooth-boundary phase: the order-``n`` line that a staircase explains follows from
   its two sidebands, up to a sign. Smearing over the double-contact zone scales both sidebands by
   a common gain ``kappa`` (calibrated, ``thresholds.py``).
-* Run-out (eq. 4) is smooth: no staircase. It also shifts the mesh phase by ``Z u / r_b`` (a
-  displacement ``u`` along the line of action moves the mesh by ``u / p_b`` cycles), which puts
-  sidebands ``c_{Z+-1} = +- i Z c_Z c_{+-1} / 2`` (first order in the phase) on the mesh line.
-  That part is predicted from ``c_Z`` and ``c_1`` and removed before the staircase estimate, so
-  run-out leaves little there. Index error shifts the mesh phase in the same way (removed too) but
-  keeps its staircase sidebands.
+* Run-out (eq. 4) is smooth: no staircase. What it does put on ``Z +- 1`` is a modulation of the
+  mesh line (a mesh-phase shift ``Z u / r_b`` for a displacement ``u`` along the line of action,
+  ``c_{Z+-1} = i Z c_Z c_{+-1} / 2``; a centre-distance change, which modulates the mesh
+  stiffness): such sidebands have the *same* sign relative to ``c_1`` and ``conj(c_1)`` on both
+  sides, while a staircase's have opposite signs (``rho_+ < 0 < rho_-``). With
+  ``q_+ = c_{Z+1} / (rho_+ c_1)`` and ``q_- = c_{Z-1} / (rho_- conj(c_1))``, a staircase gives
+  ``q_+ = q_- = kappa e^{-iZ psi}``; ``staircase_ratio = |q_+ + q_-| / 2`` keeps it and cancels
+  the modulation part. (On gear_sim data the predicted mesh-phase term is absent from the LTE:
+  subtracting it made run-out look *more* like a staircase, so it is not subtracted.)
 
-The index estimate uses the *geometric mean* of the two corrected sidebands, less a multiple of
-the local noise floor (median of ``|c|`` over the other orders near ``Z``), so a single spurious
-line does not make an index error.
+The index amplitude uses the geometric mean of the two sidebands (``sqrt|c_{Z+1} c_{Z-1}|``),
+less a multiple of the local noise floor (median of ``|c|`` over the other orders near ``Z``), so
+a single spurious line does not make an index error.
 """
 from __future__ import annotations
 
@@ -59,14 +62,13 @@ class LteFeatures:
     mesh_um : float
         ``|c_Z| r_b1``: first mesh harmonic of the LTE [um].
     sideband_um : float
-        Geometric mean of the two sidebands ``Z +- 1`` after removing the predicted mesh-phase part
-        [um].
+        Geometric mean of the two sidebands ``Z +- 1`` [um].
     sideband_floor_um : float
         Median ``|c_k| r_b1`` over ``k = Z +- (2 .. Z/2 - 1)`` (noise and non-synchronous leakage)
         [um].
     staircase_ratio : float
-        ``max(0, sideband - f floor) / (sqrt|rho_+ rho_-| once_per_turn)`` [1]: about ``kappa``
-        for a pure index error, 0 for a smooth once-per-turn error.
+        ``|q_+ + q_-| / 2`` less ``f floor / (sqrt|rho_+ rho_-| once_per_turn)`` [1]: about
+        ``kappa`` for a pure index error, 0 for a smooth once-per-turn error.
     index_um : float
         Index-error amplitude at order 1 explained by the staircase, ``/ kappa`` [um].
     runout_um : float
@@ -96,7 +98,7 @@ def staircase_ratios(n_teeth: int, order: int = 1) -> tuple[float, float]:
 
 
 def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
-                 lte_to_shaft_angle: float = 1.0, staircase_gain=1.0,
+                 staircase_gain=1.0,
                  floor_factor: float = 2.0) -> LteFeatures:
     """Features of a one-revolution TSA of the LTE (eq. 5, gear-1 radians, direction of rotation).
 
@@ -108,8 +110,6 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
         Teeth of the gear on that shaft [1].
     base_radius_1_m : float
         Base radius of gear 1 [m].
-    lte_to_shaft_angle : float
-        ``r_b1 / r_b,shaft``: converts an LTE angle into that shaft's angle [1] (1 for gear 1).
     staircase_gain : float or callable
         ``kappa``: sideband gain of the real (smeared) staircase relative to a sharp one [1], or
         a function of ``mesh_um`` returning it (the smearing grows with the mesh deflection).
@@ -123,20 +123,26 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
         raise AnalysisError('the LTE record has too few samples per revolution for the features.')
     scale_um = base_radius_1_m * 1e6
     c1 = c[1]
-    # Mesh-phase (PM) part of the sidebands, first order in the phase: mesh line c_Z e^{iZ theta}
-    # shifted by Z * (LTE in shaft angle).
-    pm = 1j * z * c[z] * lte_to_shaft_angle / 2.0
-    c_plus = c[z + 1] - pm * c1
-    c_minus = c[z - 1] - pm * np.conj(c1)
+    c_plus, c_minus = c[z + 1], c[z - 1]
     rho_p, rho_m = staircase_ratios(z, 1)
     rho = np.sqrt(abs(rho_p * rho_m))
     half = max(3, int(np.ceil(z / 2.0)))
     near = [z + k for k in range(2, half)] + [z - k for k in range(2, half)]
     floor = float(np.median(np.abs(c[near]))) if near else 0.0
+    once = float(abs(c1))
+    # Staircase-consistent part of the sidebands: for a staircase q+ = q- (= kappa e^{-iZ psi});
+    # a modulation of the mesh line (AM, or PM such as the mesh-phase shift of a displacement)
+    # puts sidebands of the same sign on both sides, where rho_+ and rho_- have opposite signs,
+    # and cancels in the sum.
+    if once > 0:
+        q_plus = c_plus / (rho_p * c1)
+        q_minus = c_minus / (rho_m * np.conj(c1))
+        symmetric = 0.5 * abs(q_plus + q_minus)
+        staircase_ratio = max(0.0, symmetric - floor_factor * floor / (rho * once))
+    else:
+        staircase_ratio = 0.0
     sideband = float(np.sqrt(abs(c_plus) * abs(c_minus)))
     excess = max(0.0, sideband - floor_factor * floor)
-    once = float(abs(c1))
-    staircase_ratio = excess / (rho * once) if once > 0 else 0.0
     mesh_um = float(abs(c[z])) * scale_um
     kappa = float(staircase_gain(mesh_um)) if callable(staircase_gain) else float(staircase_gain)
     index_amp = excess / (rho * kappa)

@@ -364,7 +364,6 @@ def analyze(signals: RigSignals, geometry: GearGeometry, *,
             products_lte[target] = res_g
         z = z1 if gear == 1 else z2
         feats = lte_features(rec, n_teeth=z, base_radius_1_m=rb1,
-                             lte_to_shaft_angle=rb1 / geometry.base_radius_m(gear),
                              staircase_gain=thresholds.gain,
                              floor_factor=thresholds.floor_factor)
         verdict = classify(feats, thresholds)

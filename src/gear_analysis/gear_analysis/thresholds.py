@@ -52,15 +52,16 @@ class ClassifierThresholds:
 #: Calibrated on gear_sim data (commit b064579 of the dynamic core, Table 1 rig, 1:1 pair):
 #: ``scripts/make_classifier_dataset.py --cases 240 --seed 20261214`` (10 revolutions per run,
 #: 8-revolution window), tuned on a seeded random half (120 runs), rules in docs/analysis.md.
-#: Held-out half (120 runs): 116/120 correct (96.7 %), no healthy case flagged.
+#: Held-out half (120 runs): 115/120 correct (95.8 %), no healthy case flagged; the misses are
+#: index error + run-out cases with a run-out well below the index error.
 CALIBRATED = ClassifierThresholds(
-    staircase_gain=0.4229,
-    staircase_gain_exponent=0.2307,
+    staircase_gain=0.4315,
+    staircase_gain_exponent=0.2193,
     floor_factor=2.0,
-    index_ratio=0.0598,
-    index_um=0.538,
-    runout_um=0.517,
+    index_ratio=0.0129,
+    index_um=0.536,
+    runout_um=0.516,
     runout_fraction=0.325,
     source=('scripts/make_classifier_dataset.py --cases 240 --seed 20261214: tuned on 120 '
-            'gear_sim runs, held-out 120 (96.7 % correct, 0/40 healthy flagged)'),
+            'gear_sim runs, held-out 120 (95.8 % correct, 0/40 healthy flagged)'),
 )
