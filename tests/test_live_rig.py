@@ -1,0 +1,116 @@
+"""``gear-rig run`` end to end: simulator, analyser and recorder as separate processes.
+
+Checks, per run, on the recorded bag (what the nodes really exchanged):
+
+* every block topic holds a gap-free ``first_sample_index`` sequence from 0 to the requested
+  duration (10 s simulated, at real_time_factor 1 and at 0: the issue's continuity criterion);
+* ``/clock`` is strictly increasing;
+* the analyser's verdicts on ``/gear_rig/diagnosis`` name the injected fault (Table 1 rig, the
+  paper's 7 um index error of gear 1 and 7 um run-out; a 1:1 pair, so diagnosed per pair);
+* the simulator's own /diagnostics report the real-time factor it achieved.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip('gear_sim.stepper')
+pytest.importorskip('gear_analysis.pipeline')
+pytest.importorskip('gear_msgs.msg')
+
+REPO = Path(__file__).resolve().parents[1]
+BLOCK_TOPICS = ('/gear_rig/encoders', '/gear_rig/transmission_error',
+                '/gear_rig/bearing_forces', '/gear_rig/mesh_forces', '/gear_rig/accelerometers')
+FS_HZ = 75000.0  # simulation.output_sample_rate_hz of config/table1_rig.yaml
+
+
+def _env(ros_env):
+    env = dict(ros_env)
+    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
+                                         str(REPO / 'src/gear_analysis'),
+                                         env.get('PYTHONPATH', '')])
+    return env
+
+
+def _run_rig(env, tmp_path, scenario: str, duration_s: float, rtf: float):
+    bag = tmp_path / 'bag'
+    cmd = [sys.executable, '-m', 'gear_sim.rig', 'run', REPO / 'config/scenarios' / scenario,
+           '--duration', duration_s, '--real-time-factor', rtf, '--record', bag,
+           '--log-dir', tmp_path / 'logs', '--wall-timeout', 240]
+    res = subprocess.run([str(c) for c in cmd], env=env, capture_output=True, text=True,
+                         timeout=300, stdin=subprocess.DEVNULL)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return res, bag
+
+
+def _read_bag(bag: Path) -> dict[str, list]:
+    from rosbags.highlevel import AnyReader
+
+    out: dict[str, list] = {}
+    with AnyReader([bag]) as reader:
+        for conn, _, raw in reader.messages():
+            out.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return out
+
+
+def _check_stream(msgs: dict[str, list], duration_s: float) -> None:
+    n_total = int(round(duration_s * FS_HZ))
+    for topic in BLOCK_TOPICS:
+        blocks = msgs[topic]
+        expected = 0
+        for m in blocks:
+            assert m.first_sample_index == expected, (topic, expected, m.first_sample_index)
+            expected += m.n_samples
+        assert expected == n_total, (topic, expected, n_total)
+    clock = [m.clock.sec + 1e-9 * m.clock.nanosec for m in msgs['/clock']]
+    assert all(b > a for a, b in zip(clock[:-1], clock[1:]))
+    assert clock[-1] == pytest.approx(duration_s, abs=1e-9)
+
+
+def _verdicts(msgs) -> list[str]:
+    return [g.fault for d in msgs.get('/gear_rig/diagnosis', []) for g in d.gears]
+
+
+def _achieved_rtf(msgs) -> list[float]:
+    out = []
+    for arr in msgs.get('/diagnostics', []):
+        for st in arr.status:
+            values = {kv.key: kv.value for kv in st.values}
+            if st.name == 'gear_simulator: stream' and values.get('state') == 'running':
+                out.append(float(values['real_time_factor_achieved']))
+    return out
+
+
+def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
+    res, bag = _run_rig(_env(ros_env), tmp_path, 'index_error_gear1.yaml', 10.0, 1.0)
+    msgs = _read_bag(bag)
+    _check_stream(msgs, 10.0)
+    verdicts = _verdicts(msgs)
+    # 10 s at 1000 rpm = 166 revolutions: about 20 windows of 8 revolutions
+    assert len(verdicts) >= 15
+    assert all(v == 'index_error' for v in verdicts), verdicts
+    assert 'pair: index_error' in res.stdout
+    rtf = _achieved_rtf(msgs)
+    assert rtf and abs(sorted(rtf)[len(rtf) // 2] - 1.0) < 0.1, rtf
+
+
+def test_rig_runout_as_fast_as_possible(ros_processes, ros_env, tmp_path):
+    _, bag = _run_rig(_env(ros_env), tmp_path, 'runout_gear1.yaml', 10.0, 0.0)
+    msgs = _read_bag(bag)
+    _check_stream(msgs, 10.0)
+    verdicts = _verdicts(msgs)
+    assert len(verdicts) >= 15
+    assert all(v == 'runout' for v in verdicts), verdicts
+
+
+def test_rig_healthy(ros_processes, ros_env, tmp_path):
+    _, bag = _run_rig(_env(ros_env), tmp_path, 'healthy.yaml', 2.0, 0.0)
+    msgs = _read_bag(bag)
+    _check_stream(msgs, 2.0)
+    verdicts = _verdicts(msgs)
+    assert len(verdicts) >= 2
+    assert all(v == 'healthy' for v in verdicts), verdicts
