@@ -50,7 +50,7 @@ def test_diagnose_json_schema_and_gap_report(tmp_path, capsys):
     assert out['window']['gaps'] == [[8250, 750]]
     assert out['window']['revolutions'] == 8
     assert out['window']['first_sample_index'] >= 8250
-    assert out['source_topic'] == 'encoders'         # no LTE channel: eq. 5 from the encoders
+    assert out['source_topic'] == '/gear_rig/encoders (LTE by eq. 5)'   # no LTE channel
     (g,) = out['gears']
     assert g['target'] == 'pair' and g['per_pair'] is True
     for key in ('index_error', 'runout'):

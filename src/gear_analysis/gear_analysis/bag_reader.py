@@ -244,7 +244,8 @@ def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VI
     signals = RigSignals(
         fs_hz=enc.fs_hz, sample_index=index[keep], theta_1_rad=theta_1[keep],
         theta_2_rad=theta_2[keep], lte_rad=lte, vibration=vib, vibration_name=vib_name,
-        vibration_unit=vib_unit, start_time_s=start,
+        vibration_unit=vib_unit, lte_name=f'{TRANSMISSION_ERROR_TOPIC}:lte',
+        encoder_name=ENCODERS_TOPIC, start_time_s=start,
         output_torque_n_m=float(gt.output_torque_n_m) if gt is not None else math.nan,
         input_speed_rad_s=float(gt.input_speed_rad_s) if gt is not None else math.nan)
     return signals, geometry

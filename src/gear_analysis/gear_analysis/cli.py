@@ -12,7 +12,8 @@ import json
 import sys
 from pathlib import Path
 
-from .bag_reader import DEFAULT_VIBRATION, read_bag, rig_signals_from_bag, truth_fault
+from .bag_reader import DEFAULT_VIBRATION, ENCODERS_TOPIC, FALLBACK_VIBRATION
+from .bag_reader import TRANSMISSION_ERROR_TOPIC, read_bag, rig_signals_from_bag, truth_fault
 from .errors import AnalysisError
 from .pipeline import AnalysisSettings, analyze
 
@@ -42,7 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _run(args) -> tuple:
-    bag = read_bag(args.bag)
+    # Only the topics the analysis uses: a long bag's mesh forces would cost time and memory.
+    wanted = {ENCODERS_TOPIC, TRANSMISSION_ERROR_TOPIC, args.vibration.partition(':')[0],
+              FALLBACK_VIBRATION.partition(':')[0]}
+    bag = read_bag(args.bag, topics=wanted)
     config = Path(args.config).read_text() if args.config else None
     signals, geometry = rig_signals_from_bag(bag, vibration=args.vibration, config_yaml=config)
     settings = AnalysisSettings(window_revolutions=args.revolutions)

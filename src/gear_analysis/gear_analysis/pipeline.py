@@ -108,6 +108,8 @@ class RigSignals:
         The vibration channel for metrics and demodulation [its unit].
     vibration_name : str
         ``topic:channel`` of ``vibration``.
+    lte_name, encoder_name : str
+        Where ``lte_rad`` and the encoder angles came from (reported as ``source_topic``).
     vibration_unit : str
         SI unit of ``vibration``.
     start_time_s : float
@@ -124,6 +126,8 @@ class RigSignals:
     vibration: np.ndarray | None = None
     vibration_name: str = ''
     vibration_unit: str = ''
+    lte_name: str = 'lte'
+    encoder_name: str = 'encoders'
     start_time_s: float = 0.0
     output_torque_n_m: float = float('nan')
     input_speed_rad_s: float = float('nan')
@@ -407,7 +411,8 @@ def analyze(signals: RigSignals, geometry: GearGeometry, *,
             else None)
     return Diagnosis(window=window, output_torque_n_m=float(signals.output_torque_n_m),
                      input_speed_rad_s=float(signals.input_speed_rad_s),
-                     source_topic='lte' if signals.lte_rad is not None else 'encoders',
+                     source_topic=(signals.lte_name if signals.lte_rad is not None
+                                   else f'{signals.encoder_name} (LTE by eq. 5)'),
                      gears=tuple(gears), metrics=metrics_dict,
                      metrics_source=signals.vibration_name if have_vib else '',
                      thresholds_source=thresholds.source, products=products)
