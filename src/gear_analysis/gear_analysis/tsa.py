@@ -112,20 +112,6 @@ def check_angle(angle_rad: np.ndarray, name: str = 'angle') -> int:
     return direction
 
 
-def revolutions_available(angle_rad: np.ndarray, segments=None) -> int:
-    """Complete revolutions (counted from encoder zero) inside the contiguous segments [1]."""
-    angle_rad = np.asarray(angle_rad, dtype=float)
-    segments = [(0, angle_rad.size)] if segments is None else segments
-    total = 0
-    for start, stop in segments:
-        if stop - start < 2:
-            continue
-        a, b = angle_rad[start], angle_rad[stop - 1]
-        phi0, phi1 = (a, b) if b >= a else (-a, -b)
-        total += max(0, int(np.floor(phi1 / TWO_PI)) - int(np.ceil(phi0 / TWO_PI)))
-    return total
-
-
 def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
         n_revolutions: int | None = None, antialias_fraction: float = 0.8,
         filter_order: int = 8) -> TsaResult:
