@@ -271,13 +271,18 @@ def main(argv=None) -> int:
               f'held-out {len(hold)}')
     th = CALIBRATED if args.evaluate_only else calibrate(tune, source)
     print('\nthresholds:', th)
+    total = np.zeros((4, 4), dtype=int)
     for name, part in (('tuning part', tune), ('held-out part', hold)):
         m, misses = confusion(part, th)
+        total += m
         print_matrix(name, m)
         if misses:
             print('misclassified (id, truth, verdict, torque, index score, runout score):')
             for miss in misses:
                 print('  ', miss)
+    if args.evaluate_only:
+        # Nothing of this set tuned the shipped constants unless it is their own data set.
+        print_matrix('all cases, shipped thresholds', total)
     counts = {lab: sum(r['label'] == lab for r in results) for lab in FAULTS}
     print('\ndata set:', counts, '| torque %.0f-%.0f N m | speed %.0f-%.0f rpm' % (
         min(r['torque_n_m'] for r in results), max(r['torque_n_m'] for r in results),
