@@ -99,3 +99,24 @@ def test_analysis_core_imports_neither_rclpy_nor_gear_sim():
     proc = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_diagnose_a_gear_sim_bag(tmp_path, capsys):
+    # End to end on the simulator's own bag (gear-sim simulate): its topics, channel layout,
+    # ground truth and configuration are read as a real recording's would be.
+    pytest.importorskip('gear_sim.cli_simulate', reason='the simulator is not available')
+    bag = tmp_path / 'index'
+    env = {'PYTHONPATH': f'{ROOT / "src" / "gear_sim"}:{ROOT / "src" / "gear_analysis"}',
+           'PATH': '/usr/bin:/bin', 'HOME': str(tmp_path)}
+    proc = subprocess.run([sys.executable, '-m', 'gear_sim.cli', 'simulate',
+                           str(ROOT / 'config' / 'scenarios' / 'index_error_gear1.yaml'),
+                           '--duration', '0.66', '--output', str(bag)],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert main(['diagnose', str(bag), '--json']) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out['ground_truth_fault'] == 'index_error'
+    assert out['source_topic'] == '/gear_rig/transmission_error:lte'
+    assert out['output_torque_n_m'] == pytest.approx(20.0)
+    (g,) = out['gears']
+    assert g['fault'] == 'index_error' and g['target'] == 'pair'
