@@ -145,8 +145,12 @@ def run_rig(watcher: Watcher, *, rtf: float, block: int, duration_s: float, work
         call_service(watcher.cli, SetPaused, '/gear_simulator/set_paused',
                      SetPaused.Request(paused=False))
         n_total = int(round(duration_s * 75000.0))
+        sim_rtf = 'n/a'
         while time.monotonic() < t_end + 600:
             rclpy.spin_once(watcher.cli, timeout_sec=0.05)
+            st = mon.status_of('gear_simulator')
+            if st.get('state') == 'running':
+                sim_rtf = st.get('real_time_factor_achieved', sim_rtf)
             if max(watcher.arrivals, default=0) >= n_total:
                 break
         t_first = min(watcher.arrivals.values())
@@ -160,7 +164,6 @@ def run_rig(watcher: Watcher, *, rtf: float, block: int, duration_s: float, work
                 break
         gaps = int(mon.status_of('gear_analyzer').get('gaps', -1))
         analysis_s = mon.status_of('gear_analyzer').get('analysis_time_s', 'n/a')
-        sim_rtf = mon.status_of('gear_simulator').get('real_time_factor_achieved', 'n/a')
     finally:
         for p in procs:
             p.stop()
