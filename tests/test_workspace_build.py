@@ -58,7 +58,8 @@ def colcon_install(tmp_path_factory) -> Path:
     logs = sorted((base / 'log').glob('latest_build/*/stdout_stderr.log'))
     tails = '\n'.join(f'--- {p}\n' + p.read_text(errors='replace')[-3000:] for p in logs)
     assert result.returncode == 0, result.stdout + result.stderr + tails
-    assert 'Summary: 3 packages finished' in result.stdout, result.stdout
+    n_packages = len(list((REPO_ROOT / 'src').glob('*/package.xml')))
+    assert f'Summary: {n_packages} packages finished' in result.stdout, result.stdout
     return base / 'install'
 
 
