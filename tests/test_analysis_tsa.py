@@ -139,3 +139,26 @@ def test_regular_residual_difference_split():
     np.testing.assert_allclose(comps.regular, regular, atol=1e-12)
     np.testing.assert_allclose(comps.residual, sidebands + other, atol=1e-12)
     np.testing.assert_allclose(comps.difference, other, atol=1e-12)
+
+
+def test_tsa_without_jit_matches_the_jitted_kernels():
+    # The Numba kernels are plain Python under NUMBA_DISABLE_JIT=1: same numbers, run as such.
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ('import numpy as np; from gear_analysis.tsa import tsa; fs = 75000.0; '
+            't = np.arange(20000) / fs; th = 2 * np.pi * 25.0 * t; '
+            'r = tsa(np.cos(28 * th) + 0.1 * np.sin(th), th, fs=fs); '
+            'print(repr(float(np.sum(r.average * np.cos(28 * r.angle_rad)))))')
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=str(root / 'src' / 'gear_analysis'), NUMBA_DISABLE_JIT='1')
+    out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
+                         timeout=300, check=True).stdout
+    t = np.arange(20000) / FS_HZ
+    th = 2 * np.pi * 25.0 * t
+    r = tsa(np.cos(28 * th) + 0.1 * np.sin(th), th, fs=FS_HZ)
+    assert float(out) == pytest.approx(float(np.sum(r.average * np.cos(28 * r.angle_rad))),
+                                       rel=1e-12)
+    assert float(out) == pytest.approx(512.0, rel=1e-6)     # sum cos^2 over 1024 samples
