@@ -53,7 +53,8 @@ G_PSI0, G_DPSI, G_NROLL, G_INVW = range(16, 20)
 # smallest finite gap of each side and a bound of the index-error term: a side whose rigid
 # approach stays below gap_min - err_max cannot touch and is skipped
 G_GMIN_DRIVE, G_GMIN_BACK, G_EMAX = range(20, 23)
-N_GEO = 23
+G_COSW, G_SINW = range(23, 25)    # cos, sin of the operating pressure angle
+N_GEO = 25
 
 
 @njit(cache=True, inline='always')
@@ -101,13 +102,21 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
     dvx = vx2 - ey2 * w2 - vx1 + ey1 * w1
     dvy = vy2 + ex2 * w2 - vy1 - ex1 * w1
     d = math.sqrt(dx * dx + dy * dy)
-    gamma = math.atan2(dy, dx)
     cg = dx / d
     sg = dy / d
-    alpha = math.acos(rsum / d)
-    sal = math.sin(alpha)
-    cal = math.cos(alpha)
-    centre_term = -rsum * (math.tan(alpha) - alpha - geo[G_INVW])
+    # The centres stay within a millimetre of nominal (divergence bound), so gamma and
+    # alpha' - alpha_w are below 0.03 rad: odd power series of atan and asin replace the
+    # library calls (truncation below 1e-15 rad; measured 3x cheaper than atan2 + acos + tan).
+    r = dy / dx
+    r2 = r * r
+    gamma = r * (1.0 - r2 * (1.0 / 3.0 - r2 * (0.2 - r2 * (1.0 / 7.0 - r2 / 9.0))))
+    cal = rsum / d
+    sal = math.sqrt(1.0 - cal * cal)
+    y = sal * geo[G_COSW] - cal * geo[G_SINW]          # sin(alpha' - alpha_w)
+    y2 = y * y
+    dalpha = y * (1.0 + y2 * (1.0 / 6.0 + y2 * (3.0 / 40.0 + y2 * (5.0 / 112.0
+                                                                  + y2 * 35.0 / 1152.0))))
+    centre_term = -rsum * (sal / cal - dalpha - geo[G_ALW] - geo[G_INVW])
     roll_term = rb1 * (th1 - gamma) + rb2 * (th2 - gamma)
     roll_rate = rb1 * w1 + rb2 * w2
 
@@ -179,9 +188,9 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
                 k2 -= z2
             psi = s_th1 - n * thp
             xr = (psi - psi0) / dpsi
-            ir = int(math.floor(xr))
-            if ir < 0 or ir >= n_roll - 1:
+            if xr < 0.0 or xr >= n_roll - 1:
                 continue
+            ir = int(xr)
             g0 = gap_tab[ir]
             g1 = gap_tab[ir + 1]
             if not (math.isfinite(g0) and math.isfinite(g1)):

@@ -230,6 +230,8 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
     geo[mf.G_DPSI] = tables.pair_roll_rad[1] - tables.pair_roll_rad[0]
     geo[mf.G_NROLL] = tables.pair_roll_rad.shape[0]
     geo[mf.G_INVW] = math.tan(alw) - alw
+    geo[mf.G_COSW] = math.cos(alw)
+    geo[mf.G_SINW] = math.sin(alw)
     for idx, gap in ((mf.G_GMIN_DRIVE, tables.drive_gap_m), (mf.G_GMIN_BACK, tables.back_gap_m)):
         finite = np.asarray(gap)[np.isfinite(gap)]
         geo[idx] = float(finite.min()) if finite.size else math.inf
