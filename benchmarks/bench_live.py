@@ -136,8 +136,10 @@ def run_rig(watcher: Watcher, *, rtf: float, block: int, duration_s: float, work
         while time.monotonic() < t_end:
             rclpy.spin_once(watcher.cli, timeout_sec=0.05)
             st = mon.status_of('gear_simulator')
-            if int(st.get('matched_subscribers_min', -1)) >= 1 and \
-                    int(st.get('matched_subscribers_max', -1)) >= 3:
+            if (int(st.get('matched_subscribers_min', -1)) >= 1
+                    and int(st.get('matched_subscribers_max', -1)) >= 3
+                    and int(st.get('matched:/clock', -1)) >= 2
+                    and int(st.get('matched:/gear_rig/ground_truth', -1)) >= 2):
                 break
         else:
             raise RuntimeError('rig not ready')

@@ -440,6 +440,8 @@ class SimulatorNode(Node):
                                                for p in self._block_pubs.values())),
             'matched_subscribers_max': str(max(p.get_subscription_count()
                                                for p in self._block_pubs.values())),
+            **{f'matched:{pub.topic_name}': str(pub.get_subscription_count())
+               for pub in (*self._block_pubs.values(), self._gt_pub, self._clock_pub)},
             'torque_n_m': f'{self.get_parameter("torque").value:g}',
             'speed_rad_s': f'{self.get_parameter("speed").value:g}',
         }

@@ -34,6 +34,9 @@ SIM_NODE = 'gear_simulator'
 ANALYZER_NODE = 'gear_analyzer'
 RECORDER_NODE = 'gear_recorder'
 CLI_NODE_PREFIX = 'gear_rig_cli'
+#: topics the analysis node subscribes to with its default parameters
+ANALYZER_TOPICS = ('/gear_rig/encoders', '/gear_rig/transmission_error',
+                   '/gear_rig/bearing_forces', '/gear_rig/ground_truth')
 
 
 # ----------------------------------------------------------------------------------------------
@@ -363,6 +366,7 @@ def cmd_run(args) -> int:
     """``gear-rig run CONFIG ...``; returns the exit status."""
     import rclpy
 
+    from gear_sim import channels
     from gear_sim.params import ConfigError, load_config
 
     config = Path(args.config).resolve()
@@ -427,9 +431,13 @@ def cmd_run(args) -> int:
             # readers the simulator's writers have matched (a reader in the graph is not yet
             # matched, and a block published before the match is lost to it)
             sim = monitor.status_of(SIM_NODE)
+            rec = int(recording)
+            need = {t: rec for t in channels.BLOCK_TOPICS}
+            for topic in ANALYZER_TOPICS:
+                need[topic] = 1 + rec
+            need[channels.CLOCK_TOPIC] = 1 + rec  # this monitor reads /clock too
             try:
-                return (int(sim.get('matched_subscribers_min', -1)) >= int(recording)
-                        and int(sim.get('matched_subscribers_max', -1)) >= 1 + int(recording))
+                return all(int(sim.get(f'matched:{t}', -1)) >= n for t, n in need.items())
             except ValueError:
                 return False
 
