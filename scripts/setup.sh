@@ -137,7 +137,7 @@ for pkg in "${PACKAGES[@]}"; do
     pkg_files+=("$REPO/src/$pkg/setup.py" "$REPO/src/$pkg/setup.cfg" "$REPO/src/$pkg/package.xml"
                 "$REPO/src/$pkg/resource/$pkg")
 done
-pkgs_hash="$(stage_hash "${pkg_files[@]}" "$STAMPS/pip")"
+pkgs_hash="$(stage_hash "${pkg_files[@]}" "$REPO/scripts/link_data_files.py" "$STAMPS/pip")"
 if ! stage_is_current pkgs "$pkgs_hash" || ! "$VPY" -c 'import gear_sim, gear_analysis' 2>/dev/null
 then
     say "installing ${PACKAGES[*]} (editable) into $VENV"
@@ -148,13 +148,17 @@ then
     for pkg in "${PACKAGES[@]}"; do pip_args+=(-e "$REPO/src/$pkg"); done
     pip_install --no-build-isolation --use-pep517 --no-deps "${pip_args[@]}" \
         || die "pip install of ${PACKAGES[*]} failed (see above)"
-    # An editable install skips data_files; write the ament index marker and package.xml that a
-    # colcon or non-editable install writes, so ament_index_python finds the packages.
-    for pkg in "${PACKAGES[@]}"; do
-        install -D -m 644 "$REPO/src/$pkg/resource/$pkg" \
-            "$VENV/share/ament_index/resource_index/packages/$pkg"
-        install -D -m 644 "$REPO/src/$pkg/package.xml" "$VENV/share/$pkg/package.xml"
-    done
+    # An editable install skips data_files (the ament index marker, share/<pkg>/package.xml):
+    # link them into the prefix, as colcon or a non-editable install would install them.
+    pkg_dirs=()
+    for pkg in "${PACKAGES[@]}"; do pkg_dirs+=("$REPO/src/$pkg"); done
+    "$VPY" "$REPO/scripts/link_data_files.py" "${pkg_dirs[@]}" >/dev/null
+    # The venv is a ROS prefix: when nothing else set AMENT_PREFIX_PATH (no sourced ROS install),
+    # let its own Python processes find packages through the ament index as a sourced install
+    # would (ament_index_python.get_package_share_directory('gear_sim') and the like).
+    site="$("$VPY" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+    printf '%s\n' "import os, sys; os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)" \
+        > "$site/gear_workspace_ament_prefix.pth"
     mark_done pkgs "$pkgs_hash"
     did+=("${PACKAGES[@]}")
 fi
