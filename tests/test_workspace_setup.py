@@ -89,3 +89,39 @@ def test_venv_is_an_ament_prefix_of_the_three_packages():
     assert result.returncode == 0, result.stdout + result.stderr
     shares = result.stdout.split()
     assert shares == [str(VENV / 'share' / n) for n in ('gear_msgs', 'gear_sim', 'gear_analysis')]
+
+
+def _load_script(name: str):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / 'scripts' / f'{name}.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_export_path_rewrite_is_idempotent_and_keeps_other_entries(tmp_path):
+    fix = _load_script('fix_rosidl_exports')
+    # The string the ros-jazzy message wheels ship (std_msgs 5.3.6, before any rewrite).
+    shipped = ('/opt/python/cp311-cp311/include/python3.11;'
+               '/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include')
+    python_include, numpy_include = str(tmp_path / 'py'), str(tmp_path / 'np')
+    once = fix.fixed_include_list(shipped, python_include, numpy_include)
+    assert once == f'{python_include};{numpy_include}'
+    assert fix.fixed_include_list(once, python_include, numpy_include) == once
+    other = '${_IMPORT_PREFIX}/include/std_msgs'
+    assert fix.fixed_include_list(f'{other};{shipped}', python_include, numpy_include) == (
+        f'{other};{python_include};{numpy_include}')
+    # NumPy 1 keeps its headers in numpy/core/include.
+    numpy1 = '/x/site-packages/numpy/core/include'
+    assert fix.fixed_include_list(numpy1, python_include, numpy_include) == numpy_include
+
+
+def test_venv_export_files_point_at_existing_folders():
+    fix = _load_script('fix_rosidl_exports')
+    files = sorted(VENV.glob(fix.EXPORT_GLOB))
+    assert len(files) >= 14  # the message wheels' files (14 for the pinned set) + gear_msgs
+    for path in files:
+        for match in fix.INCLUDE_PROPERTY.finditer(path.read_text()):
+            for entry in match.group(2).split(';'):
+                if '${' not in entry:
+                    assert os.path.isdir(entry), f'{path}: {entry}'
