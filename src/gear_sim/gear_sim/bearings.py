@@ -22,7 +22,7 @@ from numba import njit
 from gear_sim.params import BearingParams
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline='always', error_model='numpy')
 def _bearing_force(x, y, vx, vy, theta, stiffness, clearance, n_balls, cage_ratio, damping,
                    cos_step, sin_step):
     """Force of the bearing on its node [N] (x, y) for node displacement (x, y) [m].

@@ -40,7 +40,7 @@ MAX_TWIST_RAD = 0.2            # elastic twist of a shaft segment or coupling
 MAX_SPEED_M_S = 50.0           # translational speed of a node
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline='always', error_model='numpy')
 def _smooth_step(x):
     """C1 ramp 3x^2 - 2x^3 on [0, 1], its integral and its derivative."""
     if x <= 0.0:
@@ -50,7 +50,7 @@ def _smooth_step(x):
     return x * x * (3.0 - 2.0 * x), x * x * x * (1.0 - 0.5 * x), 6.0 * x * (1.0 - x)
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline='always', error_model='numpy')
 def _input_kinematics(t, prof):
     """Prescribed input angle [rad], speed [rad/s] and acceleration [rad/s^2] at time t [s]."""
     dur = prof[md.R_SP_DUR]
@@ -61,14 +61,14 @@ def _input_kinematics(t, prof):
     return theta, prof[md.R_SP_W0] + dw * step, dw * slope / dur
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline='always', error_model='numpy')
 def _load_torque(t, prof):
     """Load torque magnitude [N m] at time t [s] (smooth ramp)."""
     step, _, _ = _smooth_step((t - prof[md.R_TQ_T0]) / prof[md.R_TQ_DUR])
     return prof[md.R_TQ_0] + (prof[md.R_TQ_1] - prof[md.R_TQ_0]) * step
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline='always', error_model='numpy')
 def _link(u, f, i, j, k, c):
     n = md.N_DOF
     force = k * (u[i] - u[j]) + c * (u[n + i] - u[n + j])
@@ -76,7 +76,7 @@ def _link(u, f, i, j, k, c):
     f[j] += force
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline='always', error_model='numpy')
 def _forces(t, u, par, prof, geo, torques, k_drive, gap_drive, ang_drive, k_back, gap_back,
             ang_back, e1l, e1r, e2l, e2r, gear_f, slots, f, bear_f):
     """Generalised forces f (19) of eq. 1 and the bearing forces on the nodes bear_f (8)."""
@@ -117,7 +117,7 @@ def _forces(t, u, par, prof, geo, torques, k_drive, gap_drive, ang_drive, k_back
     f[md.OUTPUT_DOF] += par[md.P_S] * torque
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _rhs(t, u, du, par, prof, geo, torques, k_drive, gap_drive, ang_drive, k_back, gap_back,
          ang_back, e1l, e1r, e2l, e2r, gear_f, slots, f, bear_f):
     """du/dt of eq. 1 with the prescribed input dof; u is read with that dof replaced."""
@@ -134,7 +134,7 @@ def _rhs(t, u, du, par, prof, geo, torques, k_drive, gap_drive, ang_drive, k_bac
     du[n + md.PRESCRIBED_DOF] = acc
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline='always', error_model='numpy')
 def _record(u, par, geo, slots, bear_f, row):
     """One output row (see the O_* columns) from a state and the forces evaluated on it."""
     th1 = u[5]
@@ -159,7 +159,7 @@ def _record(u, par, geo, slots, bear_f, row):
         row[O_MESH + i] = slots[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _check(u, status, sample):
     """Divergence check of a state; fills status = (code, sample, dof) and returns the code."""
     n = md.N_DOF
@@ -190,7 +190,7 @@ def _check(u, status, sample):
     return ST_OK
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_drive,
              gap_drive, ang_drive, k_back, gap_back, ang_back, e1l, e1r, e2l, e2r, out,
              status):

@@ -57,12 +57,12 @@ G_COSW, G_SINW = range(23, 25)    # cos, sin of the operating pressure angle
 N_GEO = 25
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline='always', error_model='numpy')
 def _interp_roll(tab, x, w):
     return tab[x] + (tab[x + 1] - tab[x]) * w
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, inline='always', error_model='numpy')
 def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, geo,
                  torques, k_drive, gap_drive, ang_drive, k_back, gap_back, ang_back,
                  e1_left, e1_right, e2_left, e2_right, gear_out, slot_out):
