@@ -379,7 +379,11 @@ class AnalyzerNode(Node):
         return a, b
 
     def _maybe_analyse(self) -> None:
-        if self._geometry is None or any(b.end < 0 for b in self.buffers.values()):
+        if any(b.end < 0 for b in self.buffers.values()):
+            return
+        if self._geometry is None:  # no ground truth yet: keep the last 10 s only
+            buf = next(iter(self.buffers.values()))
+            self._trim(buf.end - int(10.0 * buf.fs_hz))
             return
         _, b = self._common_range()
         b = self._apply_pending_ground_truth(b)

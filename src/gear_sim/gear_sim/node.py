@@ -217,6 +217,7 @@ class StreamStats:
     blocks_published: int = 0
     samples_published: int = 0
     overruns: int = 0
+    dropped_messages: int = 0
     last_compute_s: float = 0.0
     max_compute_s: float = 0.0
     achieved_rtf: float = 0.0
@@ -419,6 +420,9 @@ class SimulatorNode(Node):
         if s.state == 'diverged':
             status.level = DiagnosticStatus.ERROR
             status.message = f'diverged: {s.message}'
+        elif s.dropped_messages:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'{s.state}; {s.dropped_messages} messages dropped (publish failed)'
         elif s.state == 'running' and target > 0 and s.achieved_rtf < 0.9 * target:
             status.level = DiagnosticStatus.WARN
             status.message = (f'running behind: real-time factor {s.achieved_rtf:.3g} of '
@@ -429,6 +433,7 @@ class SimulatorNode(Node):
             'real_time_factor_target': f'{target:g}',
             'real_time_factor_achieved': f'{s.achieved_rtf:.4g}',
             'overruns': str(s.overruns),
+            'dropped_messages': str(s.dropped_messages),
             'blocks_published': str(s.blocks_published),
             'samples_published': str(s.samples_published),
             'block_size': str(block_size),
@@ -515,6 +520,26 @@ class SimulatorNode(Node):
                 self.get_logger().error(f'stream thread stopped: {exc!r}')
                 self._set_state('error', repr(exc))
 
+    def _publish_checked(self, pub, msg) -> bool:
+        """Publish; on a middleware error retry once, then drop the message and count it.
+
+        The error to expect: a keep-all history full of samples that a vanished reader never
+        acknowledged (until its liveliness lease expires). The stream goes on either way.
+        """
+        for attempt in range(2):
+            try:
+                pub.publish(msg)
+                return True
+            except Exception as exc:  # noqa: BLE001 - rclpy raises RCLError, not exported
+                if self._stop.is_set() or not rclpy.ok(context=self.context):
+                    raise
+                if attempt == 1:
+                    self.get_logger().error(f'dropped a message on {pub.topic_name}: {exc}',
+                                            throttle_duration_sec=5.0)
+                    return False
+                self._stop.wait(0.05)
+        return False
+
     def _stream(self) -> None:
         from rosgraph_msgs.msg import Clock
 
@@ -575,9 +600,10 @@ class SimulatorNode(Node):
                     overrun = True
                     if now - due > 0.5:  # do not burst to catch up: restart the schedule
                         wall0, sim0 = now, end_sim
-            for pub, msg in msgs:
-                pub.publish(msg)
-            self._clock_pub.publish(Clock(clock=time_msg(self._sim_clock_s())))
+            dropped = 0
+            for pub, msg in msgs + [(self._clock_pub,
+                                     Clock(clock=time_msg(self._sim_clock_s())))]:
+                dropped += not self._publish_checked(pub, msg)
             wall_now = time.monotonic()
             rate_window.append((wall_now, end_sim))
             while len(rate_window) > 2 and wall_now - rate_window[0][0] > 2.0:
@@ -589,6 +615,7 @@ class SimulatorNode(Node):
                 st.blocks_published += 1
                 st.samples_published += n
                 st.overruns += int(overrun)
+                st.dropped_messages += dropped
                 st.last_compute_s = compute_s
                 st.max_compute_s = max(st.max_compute_s, compute_s)
                 if len(rate_window) >= 2 and wall_now > rate_window[0][0]:
