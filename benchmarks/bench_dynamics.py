@@ -35,15 +35,17 @@ def _stepper(overrides=(), tables=None):
     return RigStepper(load_config(CONFIG, list(overrides)), mesh_tables=tables)
 
 
-def single_run(seconds: float, tables) -> float:
+def single_run(seconds: float, tables) -> tuple[float, float]:
+    """Real-time factor by wall clock and by this process's CPU time (load-independent)."""
     st = _stepper(tables=tables)
     st.advance(750)                      # compile/load outside the timing
     n = int(seconds * st.sample_rate_hz)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     done = 0
     while done < n:
         done += st.advance(min(750, n - done)).n_samples
-    return seconds / (time.perf_counter() - t0)
+    return (seconds / (time.perf_counter() - t0), seconds / (time.process_time() - c0))
 
 
 def scipy_baseline(span_s: float, tables) -> float:
@@ -127,8 +129,9 @@ def main() -> None:
     print(f'machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}')
     print(f'default accuracy: {cfg.simulation.substeps_per_sample} ODE3 step(s) per sample '
           f'at {cfg.simulation.output_sample_rate_hz:g} Hz')
-    rtf = single_run(args.seconds, tables)
-    print(f'single run ({args.seconds:g} s simulated): {rtf:.2f}x real time (goal 20x)')
+    rtf, rtf_cpu = single_run(args.seconds, tables)
+    print(f'single run ({args.seconds:g} s simulated): {rtf:.2f}x real time by wall clock, '
+          f'{rtf_cpu:.2f}x per CPU second of this process (goal 20x)')
     base = scipy_baseline(args.scipy_span, tables)
     print(f'scipy solve_ivp RK23 max_step 1/75000 ({args.scipy_span * 1e3:g} ms): '
           f'{base:.4f}x real time; Numba ODE3 / scipy = {rtf / base:.0f}')
