@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import rclpy
+import rclpy.exceptions
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -181,6 +182,7 @@ class AnalyzerNode(Node):
         self._last_end = -1
         self._ensembles = self._new_ensembles()
         self.n_diagnoses = 0
+        self.n_malformed = 0
         self.last_error = ''
         self.last_event = ''
         self._event_pending = False
@@ -357,6 +359,7 @@ class AnalyzerNode(Node):
                                                                 for c in buf.columns]]
         except ValueError as exc:
             self.last_error = f'{topic}: malformed block: {exc}'
+            self.n_malformed += 1
             self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
             return
         first = int(msg.first_sample_index)
@@ -527,8 +530,9 @@ class AnalyzerNode(Node):
     def _stream_status(self):
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
-        gaps = sum(b.gaps for b in self.buffers.values())
-        restarts = sum(b.restarts for b in self.buffers.values())
+        # a lost stretch shows on every topic: count the topic that saw the most
+        gaps = max(b.gaps for b in self.buffers.values())
+        restarts = max(b.restarts for b in self.buffers.values())
         received = min(b.samples_received for b in self.buffers.values())
         level = DiagnosticStatus.WARN if self._event_pending else DiagnosticStatus.OK
         if self._geometry is None and received > 0:
@@ -537,7 +541,8 @@ class AnalyzerNode(Node):
                    'no ground truth yet (gear geometry unknown)' if self._geometry is None
                    else 'ok')
         kv = {'samples_received': str(received), 'gaps': str(gaps), 'restarts': str(restarts),
-              'diagnoses': str(self.n_diagnoses),
+              'gaps_per_topic': ', '.join(f'{t}={b.gaps}' for t, b in self.buffers.items()),
+              'diagnoses': str(self.n_diagnoses), 'malformed_blocks': str(self.n_malformed),
               'latest_sample_time_s': f'{self.latest_stamp_s:.6f}',
               'backlog_s': f'{max(0.0, self.latest_stamp_s - self.last_window_end_s):.6f}',
               'analysis_time_s': f'{self.last_analysis_s:.6f}',
@@ -574,7 +579,7 @@ def main(argv: list[str] | None = None) -> int:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:
+    except (ValueError, rclpy.exceptions.ParameterException) as exc:
         print(f'analyzer: {exc}', file=sys.stderr)
         status = 2
     finally:

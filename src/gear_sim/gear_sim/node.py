@@ -643,7 +643,8 @@ def main(argv: list[str] | None = None) -> int:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ConfigError, ValueError) as exc:
+    except (ConfigError, ValueError, rclpy.exceptions.ParameterException) as exc:
+        # a bad rig file or a start-up parameter out of range / of the wrong type
         print(f'simulator: {exc}', file=sys.stderr)
         status = 2
     finally:

@@ -1,0 +1,116 @@
+"""The analysis node across processes: a gap restarts the window and is reported.
+
+A malformed block does not stop it either.
+
+This test process plays the simulator: it drives a real :class:`gear_sim.stepper.RigStepper`
+(Table 1 rig, 7 um index error on gear 1) and publishes its blocks to the ``analyzer`` process,
+dropping a stretch of blocks (a gap) and sending a malformed block on the way. Expected:
+
+* the analyser's stream status counts exactly one gap;
+* no published window contains a sample of the gap or straddles it;
+* the verdict of every window is ``index_error`` (the fault injected), before and after the gap;
+* after the malformed block (channel count not matching the data), the node goes on analysing.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip('gear_sim.stepper')
+pytest.importorskip('gear_analysis.pipeline')
+pytest.importorskip('gear_msgs.msg')
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / 'config/scenarios/index_error_gear1.yaml'
+BLOCK = 750
+TOPICS = ('/gear_rig/encoders', '/gear_rig/transmission_error', '/gear_rig/bearing_forces')
+
+
+def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from gear_msgs.msg import Diagnosis, GroundTruth, SignalBlock
+    from rclpy.executors import SingleThreadedExecutor
+
+    from gear_sim.node import block_qos, event_qos, latched_qos, signal_block_msg
+    from gear_sim.params import load_config
+    from gear_sim.rig_bag import ground_truth_ros_msg
+    from gear_sim.stepper import RigStepper
+
+    env = dict(ros_env)
+    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
+                                         str(REPO / 'src/gear_analysis'),
+                                         env.get('PYTHONPATH', '')])
+    ros_processes.start([sys.executable, '-m', 'gear_analysis.node'], timeout_s=150, env=env)
+
+    stepper = RigStepper(load_config(CONFIG))
+    rclpy.init()
+    node = rclpy.create_node('live_test_fake_rig')
+    pubs = {t: node.create_publisher(SignalBlock, t, block_qos()) for t in TOPICS}
+    gt_pub = node.create_publisher(GroundTruth, '/gear_rig/ground_truth', latched_qos())
+    diagnoses, streams = [], []
+    node.create_subscription(Diagnosis, '/gear_rig/diagnosis', diagnoses.append, event_qos(50))
+    node.create_subscription(
+        DiagnosticArray, '/diagnostics',
+        lambda m: streams.extend({kv.key: kv.value for kv in s.values}
+                                 for s in m.status if s.name == 'gear_analyzer: stream'),
+        event_qos(50))
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05)
+                                               for _ in iter(stop.is_set, True)], daemon=True)
+    spinner.start()
+    try:
+        t_end = time.monotonic() + 90
+        while not all(p.get_subscription_count() for p in pubs.values()):
+            assert time.monotonic() < t_end, 'analyzer never subscribed'
+            time.sleep(0.05)
+        gt_pub.publish(ground_truth_ros_msg(stepper, stamp_s=0.0))
+        # 1.5 s, a gap of 0.1 s, then 1.5 s; a malformed block right after the gap
+        n_before, n_gap, n_after = 150, 10, 150
+        gap_start, gap_end = n_before * BLOCK, (n_before + n_gap) * BLOCK
+        for k in range(n_before + n_gap + n_after):
+            block = stepper.advance(BLOCK)
+            if n_before <= k < n_before + n_gap:
+                continue
+            for topic, pub in pubs.items():
+                pub.publish(signal_block_msg(block, topic, stamp_s=block.start_time_s,
+                                             frame_id='gear_rig'))
+            if k == n_before + n_gap:
+                bad = signal_block_msg(block, TOPICS[0], stamp_s=block.start_time_s,
+                                       frame_id='gear_rig')
+                bad.channel_names = ['theta_1']  # 3 values per sample, 1 channel named
+                pubs[TOPICS[0]].publish(bad)
+        n_total = (n_before + n_gap + n_after) * BLOCK
+        received = n_total - n_gap * BLOCK
+        t_end = time.monotonic() + 60
+
+        def done():
+            return streams and int(streams[-1]['samples_received']) >= received
+        while not done() and time.monotonic() < t_end:
+            time.sleep(0.1)
+        time.sleep(1.5)  # the last window's diagnosis and the next stream status
+    finally:
+        stop.set()
+        spinner.join(5)
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+    assert streams, 'no stream status from the analyser'
+    last = streams[-1]
+    assert int(last['gaps']) == 1, last
+    assert int(last['malformed_blocks']) == 1, last
+    assert len(diagnoses) >= 4
+    for d in diagnoses:
+        first, end = d.window_first_sample_index, d.window_first_sample_index + d.window_n_samples
+        assert end <= gap_start or first >= gap_end, (first, end, gap_start, gap_end)
+        assert [g.fault for g in d.gears] == ['index_error']
+    assert any(d.window_first_sample_index >= gap_end for d in diagnoses), \
+        'no verdict after the gap and the malformed block'
