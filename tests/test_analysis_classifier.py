@@ -159,3 +159,27 @@ def test_simulated_unequal_pair_index_error_on_gear_2(simulate):
     g1, g2 = d.gears
     assert g1.fault == FAULT_HEALTHY, g1.features()
     assert g2.fault == FAULT_INDEX_ERROR, g2.features()
+
+
+def test_a_window_across_a_torque_step_is_refused_a_steady_one_is_not():
+    from gear_analysis.errors import NonStationaryError
+    from gear_analysis.synthetic import quasi_static_signals
+
+    fs, shaft_hz = 75_000.0, 1000.0 / 60.0
+    t = np.arange(int(fs * 10.6 / shaft_hz)) / fs
+    phi = 2 * np.pi * shaft_hz * t
+    # 20 -> 40 N m over one revolution in the middle of the window (quasi-static: the mean LTE
+    # follows the deflection, 2.7 um more along the line of action).
+    torque = np.interp(t, [0.25, 0.31], [20.0, 40.0])
+    for load, raises in ((torque, True), (20.0, False)):
+        s = quasi_static_signals(phi, torque_n_m=load)
+        sig = RigSignals(fs_hz=fs, sample_index=np.arange(t.size), theta_1_rad=phi,
+                         theta_2_rad=-s['theta_2_rad'], vibration=s['force_n'])
+        if raises:
+            with pytest.raises(NonStationaryError, match='operating-point change'):
+                analyze(sig, GEOMETRY)
+        else:
+            (g,) = analyze(sig, GEOMETRY).gears
+            # Steady: the revolutions differ only by the resampling of the model's abrupt
+            # contact changes (1e-3 um), far below the 2 um limit.
+            assert g.fault == FAULT_HEALTHY and g.features()['lte_drift_um'] < 0.01

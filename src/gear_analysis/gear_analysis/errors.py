@@ -37,5 +37,9 @@ class MissingTopicError(AnalysisError):
     """A bag lacks a topic or channel that the analysis needs."""
 
 
+class NonStationaryError(AnalysisError):
+    """The window spans an operating-point change (the mean LTE moves between revolutions)."""
+
+
 class GapError(AnalysisError):
     """Sample-index bookkeeping is inconsistent (overlapping or out-of-order blocks)."""

@@ -24,6 +24,7 @@ from . import metrics as mt
 from .classifier import classify
 from .demod import DemodResult, demodulate
 from .errors import AnalysisError, InsufficientDataError, NonFiniteSampleError
+from .errors import NonStationaryError
 from .features import demod_features, lte_features
 from .filters import order_band
 from .tsa import TWO_PI, TsaResult, check_angle, decompose, tsa
@@ -78,6 +79,12 @@ class AnalysisSettings:
         Shaft orders counted as regular in the residual and difference signals [1].
     n_sidebands : int
         Mesh sidebands removed from the residual to form the difference signal [1].
+    max_lte_drift_um : float or None
+        Largest allowed spread of the revolution means of the LTE across the window, along the
+        line of action [um]; beyond it the window spans an operating-point change (a torque
+        step moves the mean LTE, and a step inside the window leaks into order 1, about 1/20 of
+        it) and :class:`NonStationaryError` is raised. None: no check. Steady gear_sim runs
+        show 0.04 um; a 20 % torque change 1.4 um at 10 N m, 8 um at 100 N m.
     """
 
     window_revolutions: int = 8
@@ -86,6 +93,7 @@ class AnalysisSettings:
     demod_half_width_orders: int | None = None
     n_shaft_harmonics: int = 2
     n_sidebands: int = 1
+    max_lte_drift_um: float | None = 2.0
 
 
 @dataclass(frozen=True)
@@ -366,13 +374,21 @@ def analyze(signals: RigSignals, geometry: GearGeometry, *,
                         segments=local_segments)
             rec = res_g.average
             products_lte[target] = res_g
+        # Stationarity, on the LTE this gear's TSA averages (the other shaft's content already
+        # removed for an unequal pair, else it would vary from one revolution to the next).
+        drift_um = float(np.ptp(products_lte[target].revolutions.mean(axis=1))) * rb1 * 1e6
+        if settings.max_lte_drift_um is not None and drift_um > settings.max_lte_drift_um:
+            raise NonStationaryError(
+                f'the window spans an operating-point change: the mean LTE moves by '
+                f'{drift_um:.3g} um along the line of action between its revolutions (limit '
+                f'{settings.max_lte_drift_um:g} um); analyse a window of steady operation')
         z = z1 if gear == 1 else z2
         feats = lte_features(rec, n_teeth=z, base_radius_1_m=rb1,
                              staircase_gain=thresholds.gain,
                              floor_factor=thresholds.floor_factor)
         verdict = classify(feats, thresholds)
-        names = list(feats.as_dict().keys())
-        values = list(feats.as_dict().values())
+        names = list(feats.as_dict().keys()) + ['lte_drift_um']
+        values = list(feats.as_dict().values()) + [drift_um]
         gears.append(GearDiagnosis(
             target=target, per_pair=target == 'pair', fault=verdict.fault,
             index_error_detected=verdict.index_error_detected,

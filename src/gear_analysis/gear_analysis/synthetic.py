@@ -79,8 +79,8 @@ def quasi_static_signals(phi_rad, *, torque_n_m: float, pair: SyntheticPair = Sy
     ----------
     phi_rad : array_like
         Gear-1 angle in the direction of rotation, increasing [rad].
-    torque_n_m : float
-        Transmitted torque on gear 1 [N m].
+    torque_n_m : float or array_like
+        Transmitted torque on gear 1 [N m], constant or per sample (quasi-static).
     index_error_1_m, index_error_2_m : array_like, optional
         Per-tooth index errors along the line of action [m] (tooth 1 first).
     runout_m, runout_angle_rad : float
@@ -105,7 +105,7 @@ def quasi_static_signals(phi_rad, *, torque_n_m: float, pair: SyntheticPair = Sy
     u = runout_m * np.cos(phi + runout_angle_rad)
     s = phi * rb + u
     p0 = np.floor(s / pb).astype(np.int64)
-    force = torque_n_m / rb
+    force = np.asarray(torque_n_m, dtype=float) / rb
     kmod = 1.0 + modulation * np.cos(modulation_order * phi + 0.7)
 
     def pair_state(p):
