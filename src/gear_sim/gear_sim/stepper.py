@@ -144,10 +144,10 @@ def static_equilibrium(model: md.SimModel, prof: np.ndarray, t_s: float,
                        u0: np.ndarray) -> np.ndarray:
     """Quasi-static equilibrium of the free dofs at time ``t_s`` with the velocities of ``u0``.
 
-    Newton-type solve (MINPACK hybrd, then Levenberg-Marquardt, via ``scipy.optimize.root``) of
-    ``f(q) = 0`` for the 18 free dofs, starting from ``u0`` moved by an estimate of the load
-    deflections. At light loads, where the Hertzian contacts barely close and the Jacobian is
-    nearly singular, the solution is continued down from 30 N m.
+    Damped Newton solve (:func:`_newton`) of ``f(q) = 0`` for the 18 free dofs, starting from
+    ``u0`` moved by an estimate of the load deflections. At light loads, where the Hertzian
+    contacts barely close and the Jacobian is nearly singular, the solution is continued down
+    from 30 N m.
     """
     torque = it._load_torque(t_s, prof)
     try:
@@ -163,9 +163,46 @@ def static_equilibrium(model: md.SimModel, prof: np.ndarray, t_s: float,
     return u
 
 
+def _newton(residual, x0: np.ndarray, *, tol: float = 1e-9, max_iter: int = 60):
+    """Damped Newton-Raphson with a forward-difference Jacobian and step halving.
+
+    Own solver rather than ``scipy.optimize.root``: importing scipy.optimize costs more start-up
+    time than the whole solve. Least-squares steps cope with the singular directions of
+    unloaded contacts. Returns ``(x, max |residual|)``.
+    """
+    x = x0.astype(float).copy()
+    r = residual(x)
+    norm = float(np.max(np.abs(r)))
+    n = x.size
+    jac = np.empty((n, n))
+    for _ in range(max_iter):
+        if norm <= tol:
+            break
+        h = 1e-6
+        for j in range(n):
+            xp = x.copy()
+            xp[j] += h
+            jac[:, j] = (residual(xp) - r) / h
+        step = np.linalg.lstsq(jac, -r, rcond=1e-12)[0]
+        lam = 1.0
+        for _ in range(40):
+            xn = x + lam * step
+            rn = residual(xn)
+            nn = float(np.max(np.abs(rn)))
+            if np.isfinite(nn) and nn < norm:
+                break
+            lam *= 0.5
+        else:
+            break
+        if np.max(np.abs(xn - x)) < 1e-13 and nn >= 0.5 * norm:
+            x, r, norm = xn, rn, nn
+            break
+        x, r, norm = xn, rn, nn
+    return x, norm
+
+
 def _static_solve(model: md.SimModel, prof: np.ndarray, t_s: float, u0: np.ndarray, *,
                   guess: bool) -> np.ndarray:
-    from scipy.optimize import root
 
     from gear_sim.bearings import _bearing_force
 
@@ -219,15 +256,10 @@ def _static_solve(model: md.SimModel, prof: np.ndarray, t_s: float, u0: np.ndarr
         it._rhs(t_s, uu, du, model.par, prof, *args, *work)
         return du[md.N_DOF + free] * model.par[md.P_MASS + free] * scale * 1e6
 
-    sol = root(residual, np.zeros(free.size), method='hybr', options={'xtol': 1e-13})
-    res = np.max(np.abs(residual(sol.x)))
-    if res > 1e-3:     # Levenberg-Marquardt copes better with contacts switching on and off
-        sol = root(residual, sol.x, method='lm', options={'xtol': 1e-14, 'ftol': 1e-14})
-        res = np.max(np.abs(residual(sol.x)))
-    if not np.all(np.isfinite(sol.x)) or res > 1e-3:
-        raise SimulationDiverged(t_s, 'initial equilibrium',
-                                 f'not found (residual {res:.3g}: {sol.message})')
-    u[free] = u[free] + sol.x * scale
+    x, res = _newton(residual, np.zeros(free.size))
+    if not np.all(np.isfinite(x)) or res > 1e-3:
+        raise SimulationDiverged(t_s, 'initial equilibrium', f'not found (residual {res:.3g} N)')
+    u[free] = u[free] + x * scale
     return u
 
 
