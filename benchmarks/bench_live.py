@@ -167,7 +167,7 @@ def run_rig(watcher: Watcher, *, rtf: float, block: int, duration_s: float, work
         gaps = int(mon.status_of('gear_analyzer').get('gaps', -1))
         analysis_s = mon.status_of('gear_analyzer').get('analysis_time_s', 'n/a')
     finally:
-        for p in procs:
+        for p in reversed(procs):  # simulator first, recorder last (it drains)
             p.stop()
     n_blocks = n_total // block
     first_block_s = block / 75000.0

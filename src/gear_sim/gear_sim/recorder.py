@@ -173,16 +173,18 @@ class BagRecorder(Node):
 
 def drain(executor, recorder: BagRecorder, *, idle_s: float = DRAIN_IDLE_S,
           max_s: float = DRAIN_MAX_S) -> None:
-    """Spin until no message arrived for ``idle_s`` (or ``max_s`` passed) [s]."""
+    """Spin until the middleware has had nothing for us for ``idle_s`` (or ``max_s`` passed) [s].
+
+    Idle means a whole ``spin_once`` wait of ``idle_s`` without a message: the wait returns as
+    soon as anything is ready, so on a starved machine a slow recorder is not mistaken for an
+    idle one (a wall-clock gap between two messages would be).
+    """
     t_end = time.monotonic() + max_s
-    last_count = recorder.n_received
-    t_idle = time.monotonic()
     while time.monotonic() < t_end:
-        executor.spin_once(timeout_sec=0.05)
-        if recorder.n_received != last_count:
-            last_count = recorder.n_received
-            t_idle = time.monotonic()
-        elif time.monotonic() - t_idle >= idle_s:
+        before = recorder.n_received
+        t0 = time.monotonic()
+        executor.spin_once(timeout_sec=idle_s)
+        if recorder.n_received == before and time.monotonic() - t0 >= 0.9 * idle_s:
             return
 
 
