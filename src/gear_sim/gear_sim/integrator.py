@@ -20,7 +20,8 @@ from numba import njit
 
 from gear_sim import model as md
 from gear_sim.bearings import _bearing_force
-from gear_sim.mesh_forces import G_ALW, G_NSLOT, G_RB1, G_RB2, G_Z1, G_Z2, _mesh_forces
+from gear_sim.mesh_forces import (G_COSW, G_NSLOT, G_RB1, G_RB2, G_SINW, G_Z1, G_Z2,
+                                  _mesh_forces)
 
 # Output columns per sample (the mesh slots follow at O_MESH).
 O_TH1, O_TH2, O_THOUT, O_LTE, O_LTE_LOA = range(5)
@@ -77,8 +78,8 @@ def _link(u, f, i, j, k, c):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _forces(t, u, par, prof, geo, torques, k_drive, gap_drive, ang_drive, k_back, gap_back,
-            ang_back, e1l, e1r, e2l, e2r, gear_f, slots, f, bear_f):
+def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
+            bear_f):
     """Generalised forces f (19) of eq. 1 and the bearing forces on the nodes bear_f (8)."""
     n = md.N_DOF
     for i in range(n):
@@ -108,8 +109,7 @@ def _forces(t, u, par, prof, geo, torques, k_drive, gap_drive, ang_drive, k_back
     torque = _load_torque(t, prof)
     _mesh_forces(u[3], u[4], u[5], u[n + 3], u[n + 4], u[n + 5], u[12], u[13], u[14],
                  u[n + 12], u[n + 13], u[n + 14],
-                 torque, geo, torques, k_drive, gap_drive, ang_drive, k_back, gap_back,
-                 ang_back, e1l, e1r, e2l, e2r, gear_f, slots)
+                 torque, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots)
     for i in range(3):
         f[3 + i] += gear_f[i]
         f[12 + i] += gear_f[3 + i]
@@ -118,15 +118,15 @@ def _forces(t, u, par, prof, geo, torques, k_drive, gap_drive, ang_drive, k_back
 
 
 @njit(cache=True, error_model='numpy')
-def _rhs(t, u, du, par, prof, geo, torques, k_drive, gap_drive, ang_drive, k_back, gap_back,
-         ang_back, e1l, e1r, e2l, e2r, gear_f, slots, f, bear_f):
+def _rhs(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
+         bear_f):
     """du/dt of eq. 1 with the prescribed input dof; u is read with that dof replaced."""
     n = md.N_DOF
     th, w, acc = _input_kinematics(t, prof)
     u[md.PRESCRIBED_DOF] = th
     u[n + md.PRESCRIBED_DOF] = w
-    _forces(t, u, par, prof, geo, torques, k_drive, gap_drive, ang_drive, k_back, gap_back,
-            ang_back, e1l, e1r, e2l, e2r, gear_f, slots, f, bear_f)
+    _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
+            bear_f)
     for i in range(n):
         du[i] = u[n + i]
         du[n + i] = f[i] / par[md.P_MASS + i]
@@ -135,28 +135,27 @@ def _rhs(t, u, du, par, prof, geo, torques, k_drive, gap_drive, ang_drive, k_bac
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _record(u, par, geo, slots, bear_f, row):
+def _record(u, par, geo, slots, bear_f, out, r):
     """One output row (see the O_* columns) from a state and the forces evaluated on it."""
     th1 = u[5]
     th2 = u[14]
-    row[O_TH1] = th1
-    row[O_TH2] = th2
-    row[O_THOUT] = u[md.OUTPUT_DOF]
+    out[r, O_TH1] = th1
+    out[r, O_TH2] = th2
+    out[r, O_THOUT] = u[md.OUTPUT_DOF]
     # eq. 5 with each gear's angle counted in its own direction of rotation
-    row[O_LTE] = th1 + geo[G_Z2] / geo[G_Z1] * th2
-    row[O_LTE_LOA] = geo[G_RB1] * th1 + geo[G_RB2] * th2
-    alw = geo[G_ALW]
-    nx = math.sin(alw)
-    ny = par[md.P_S] * math.cos(alw)
+    out[r, O_LTE] = th1 + geo[G_Z2] / geo[G_Z1] * th2
+    out[r, O_LTE_LOA] = geo[G_RB1] * th1 + geo[G_RB2] * th2
+    nx = geo[G_SINW]
+    ny = par[md.P_S] * geo[G_COSW]
     for ib in range(4):
         hx = -bear_f[2 * ib]
         hy = -bear_f[2 * ib + 1]
-        row[O_BEAR + 3 * ib] = hx
-        row[O_BEAR + 3 * ib + 1] = hy
-        row[O_BEAR + 3 * ib + 2] = hx * nx + hy * ny
+        out[r, O_BEAR + 3 * ib] = hx
+        out[r, O_BEAR + 3 * ib + 1] = hy
+        out[r, O_BEAR + 3 * ib + 2] = hx * nx + hy * ny
     n_mesh = 2 * int(geo[G_NSLOT]) + 2
     for i in range(n_mesh):
-        row[O_MESH + i] = slots[i]
+        out[r, O_MESH + i] = slots[i]
 
 
 @njit(cache=True, error_model='numpy')
@@ -191,9 +190,8 @@ def _check(u, status, sample):
 
 
 @njit(cache=True, error_model='numpy')
-def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_drive,
-             gap_drive, ang_drive, k_back, gap_back, ang_back, e1l, e1r, e2l, e2r, out,
-             status):
+def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_tab, gap_tab,
+             ang_tab, e1, e2, out, status):
     """Record ``n_samples`` output rows and integrate ``u`` in place from sample to sample.
 
     Sample ``i`` of the stream is the state at ``t = i / fs`` [s]; row ``r`` of ``out`` is
@@ -215,14 +213,14 @@ def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_d
     h = 1.0 / (fs * n_sub)
     status[0] = ST_OK
     t0 = first_sample / fs
-    _rhs(t0, u, k1, par, prof, geo, torques, k_drive, gap_drive, ang_drive, k_back,
-         gap_back, ang_back, e1l, e1r, e2l, e2r, gear_f, slots, f, bear_f)
+    _rhs(t0, u, k1, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
+         bear_f)
     for r in range(n_samples):
         sample = first_sample + r
         if _check(u, status, r) != ST_OK:
             return
         # the forces of the last evaluation (FSAL) belong to this very state
-        _record(u, par, geo, slots, bear_f, out[r])
+        _record(u, par, geo, slots, bear_f, out, r)
         for i in range(out.shape[1]):
             if not math.isfinite(out[r, i]):
                 status[0] = ST_NONFINITE
@@ -233,17 +231,17 @@ def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_d
             ts = (sample + j / n_sub) / fs
             for i in range(n):
                 y[i] = u[i] + 0.5 * h * k1[i]
-            _rhs(ts + 0.5 * h, y, k2, par, prof, geo, torques, k_drive, gap_drive, ang_drive,
-                 k_back, gap_back, ang_back, e1l, e1r, e2l, e2r, gear_f, slots, f, bear_f)
+            _rhs(ts + 0.5 * h, y, k2, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2,
+                 gear_f, slots, f, bear_f)
             for i in range(n):
                 y[i] = u[i] + 0.75 * h * k2[i]
-            _rhs(ts + 0.75 * h, y, k3, par, prof, geo, torques, k_drive, gap_drive, ang_drive,
-                 k_back, gap_back, ang_back, e1l, e1r, e2l, e2r, gear_f, slots, f, bear_f)
+            _rhs(ts + 0.75 * h, y, k3, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2,
+                 gear_f, slots, f, bear_f)
             for i in range(n):
                 u[i] += h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i] + 4.0 / 9.0 * k3[i])
             # FSAL: the derivative at the new point is the next step's first stage
-            _rhs((sample + (j + 1) / n_sub) / fs, u, k1, par, prof, geo, torques, k_drive,
-                 gap_drive, ang_drive, k_back, gap_back, ang_back, e1l, e1r, e2l, e2r, gear_f,
+            _rhs((sample + (j + 1) / n_sub) / fs, u, k1, par, prof, geo, torques, k_tab, gap_tab,
+                 ang_tab, e1, e2, gear_f,
                  slots, f, bear_f)
     t_end = (first_sample + n_samples) / fs
     if _check(u, status, n_samples) != ST_OK:

@@ -58,15 +58,14 @@ N_GEO = 25
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _interp_roll(tab, x, w):
-    return tab[x] + (tab[x + 1] - tab[x]) * w
-
-
-@njit(cache=True, inline='always', error_model='numpy')
 def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, geo,
-                 torques, k_drive, gap_drive, ang_drive, k_back, gap_back, ang_back,
-                 e1_left, e1_right, e2_left, e2_right, gear_out, slot_out):
+                 torques, k_tab, gap_tab, ang_tab, e1, e2, gear_out, slot_out):
     """Mesh forces on both gears and per contact.
+
+    Tables are stacked by flank side, index 0 drive and 1 back: ``k_tab (2, n_torque, n_roll)``,
+    ``gap_tab``, ``ang_tab (2, n_roll)``; index errors by flank, 0 left and 1 right:
+    ``e1 (2, Z1)``, ``e2 (2, Z2)`` (stacking avoids re-binding array variables in the loop,
+    which costs reference counting).
 
     Writes ``gear_out[0:6] = (fx1, fy1, tz1, fx2, fy2, tz2)`` [N, N m] (torques about the shaft
     axes) and ``slot_out = (drive slots, back slots, pressure angle [rad], |resultant| [N])``.
@@ -147,22 +146,8 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
     n_lo = int(math.ceil((s_th1 - psi_max) / thp))
     n_hi = int(math.floor((s_th1 - psi0) / thp))
     for side in range(2):
-        if side == 0:
-            sigma = s
-            k_tab = k_drive
-            gap_tab = gap_drive
-            ang_tab = ang_drive
-        else:
-            sigma = -s
-            k_tab = k_back
-            gap_tab = gap_back
-            ang_tab = ang_back
-        if sigma > 0:
-            err1 = e1_left
-            err2 = e2_left
-        else:
-            err1 = e1_right
-            err2 = e2_right
+        sigma = s if side == 0 else -s
+        fl = 0 if sigma > 0 else 1
         tx = cg * sal - sg * sigma * cal
         ty = sg * sal + cg * sigma * cal
         a_rigid = centre_term + sigma * roll_term
@@ -191,25 +176,26 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
             if xr < 0.0 or xr >= n_roll - 1:
                 continue
             ir = int(xr)
-            g0 = gap_tab[ir]
-            g1 = gap_tab[ir + 1]
+            g0 = gap_tab[side, ir]
+            g1 = gap_tab[side, ir + 1]
             if not (math.isfinite(g0) and math.isfinite(g1)):
                 continue
             wr = xr - ir
-            overlap = a_rigid - (g0 + (g1 - g0) * wr) + sigma * cosa0 * (err1[k1] + err2[k2])
+            overlap = a_rigid - (g0 + (g1 - g0) * wr) + sigma * cosa0 * (e1[fl, k1] + e2[fl, k2])
             if overlap <= 0.0:
                 continue
             if n_t > 1:
-                ka = k_tab[it, ir] + (k_tab[it, ir + 1] - k_tab[it, ir]) * wr
-                kb = k_tab[it + 1, ir] + (k_tab[it + 1, ir + 1] - k_tab[it + 1, ir]) * wr
+                ka = k_tab[side, it, ir] + (k_tab[side, it, ir + 1] - k_tab[side, it, ir]) * wr
+                kb = (k_tab[side, it + 1, ir]
+                      + (k_tab[side, it + 1, ir + 1] - k_tab[side, it + 1, ir]) * wr)
                 k = ka + (kb - ka) * wt
             else:
-                k = k_tab[0, ir] + (k_tab[0, ir + 1] - k_tab[0, ir]) * wr
+                k = k_tab[side, 0, ir] + (k_tab[side, 0, ir + 1] - k_tab[side, 0, ir]) * wr
             rate = a_rate - (g1 - g0) / dpsi * s * w1
             force = k * overlap + 2.0 * zeta * math.sqrt(k * m_e) * rate
             if force <= 0.0:
                 continue
-            ang = sigma * _interp_roll(ang_tab, ir, wr)
+            ang = sigma * (ang_tab[side, ir] + (ang_tab[side, ir + 1] - ang_tab[side, ir]) * wr)
             if ang != 0.0:
                 ca = math.cos(ang)
                 sa = math.sin(ang)

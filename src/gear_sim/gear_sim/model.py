@@ -119,10 +119,15 @@ class SimModel:
         Linear and bearing parameters, masses (indices ``P_*``).
     geo : ndarray, shape (mesh_forces.N_GEO,)
         Mesh geometry, run-out, damping and table grid (indices ``mesh_forces.G_*``).
-    torques, k_drive, gap_drive, ang_drive, k_back, gap_back, ang_back : ndarray
-        The mesh tables (``+inf`` gaps kept: no contact there).
-    e1_left, e1_right, e2_left, e2_right : ndarray
-        Index error per tooth along the pitch circle [m] (tooth 1 first; CCW positive).
+    torques : ndarray, shape (n_torque,)
+        Torque grid of the mesh tables [N m].
+    k_tab : ndarray, shape (2, n_torque, n_roll)
+        Secant stiffness, drive (0) and back (1) flanks [N/m].
+    gap_tab, ang_tab : ndarray, shape (2, n_roll)
+        No-load gaps [m] (``+inf`` kept: no contact there) and normal angles [rad], drive, back.
+    e1, e2 : ndarray, shape (2, Z)
+        Index error per tooth of gear 1 and gear 2 along the pitch circle [m], left (0) and
+        right (1) flanks (tooth 1 first; CCW positive).
     n_slots : int
         Potential-contact slots per flank side.
     sign : int
@@ -132,25 +137,19 @@ class SimModel:
     par: np.ndarray
     geo: np.ndarray
     torques: np.ndarray
-    k_drive: np.ndarray
-    gap_drive: np.ndarray
-    ang_drive: np.ndarray
-    k_back: np.ndarray
-    gap_back: np.ndarray
-    ang_back: np.ndarray
-    e1_left: np.ndarray
-    e1_right: np.ndarray
-    e2_left: np.ndarray
-    e2_right: np.ndarray
+    k_tab: np.ndarray
+    gap_tab: np.ndarray
+    ang_tab: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
     n_slots: int
     sign: int
     tables: MeshTables
 
     def kernel_args(self) -> tuple:
         """The arrays in the order the kernels take them (after ``par``, ``prof``)."""
-        return (self.geo, self.torques, self.k_drive, self.gap_drive, self.ang_drive,
-                self.k_back, self.gap_back, self.ang_back, self.e1_left, self.e1_right,
-                self.e2_left, self.e2_right)
+        return (self.geo, self.torques, self.k_tab, self.gap_tab, self.ang_tab, self.e1,
+                self.e2)
 
 
 def _f64(a) -> np.ndarray:
@@ -239,12 +238,11 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
         max(np.max(np.abs(e1l)), np.max(np.abs(e1r))) + max(np.max(np.abs(e2l)),
                                                             np.max(np.abs(e2r))))
     return SimModel(par=par, geo=geo, torques=_f64(tables.torque_n_m),
-                    k_drive=_f64(tables.drive_stiffness_n_per_m),
-                    gap_drive=_f64(tables.drive_gap_m),
-                    ang_drive=_f64(np.nan_to_num(tables.drive_normal_angle_rad, nan=0.0,
-                                                 posinf=0.0, neginf=0.0)),
-                    k_back=_f64(tables.back_stiffness_n_per_m), gap_back=_f64(tables.back_gap_m),
-                    ang_back=_f64(np.nan_to_num(tables.back_normal_angle_rad, nan=0.0,
-                                                posinf=0.0, neginf=0.0)),
-                    e1_left=e1l, e1_right=e1r, e2_left=e2l, e2_right=e2r,
+                    k_tab=_f64(np.stack([tables.drive_stiffness_n_per_m,
+                                         tables.back_stiffness_n_per_m])),
+                    gap_tab=_f64(np.stack([tables.drive_gap_m, tables.back_gap_m])),
+                    ang_tab=_f64(np.nan_to_num(np.stack([tables.drive_normal_angle_rad,
+                                                         tables.back_normal_angle_rad]),
+                                               nan=0.0, posinf=0.0, neginf=0.0)),
+                    e1=_f64(np.stack([e1l, e1r])), e2=_f64(np.stack([e2l, e2r])),
                     n_slots=n_slots, sign=sign, tables=tables)

@@ -238,7 +238,7 @@ def _static_solve(model: md.SimModel, prof: np.ndarray, t_s: float, u0: np.ndarr
         t1 = torque * rb1 / rb2
         u[5] = u[2] - cfg_s * t1 / kt
         u[8] = u[5]
-        k_mesh = float(np.max(model.k_drive[-1])) if model.k_drive.size else 1e8
+        k_mesh = float(np.max(model.k_tab[0, -1])) if model.k_tab.size else 1e8
         overlap = force / max(k_mesh, 1e6)
         trans = (u[3] - u[12]) * tx + (u[4] - u[13]) * ty
         u[14] = (cfg_s * (overlap - trans) - rb1 * u[5]) / rb2
