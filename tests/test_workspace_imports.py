@@ -5,7 +5,8 @@ interpreter; after each one ``sys.modules`` must hold no ``rclpy``. ROS-facing m
 and are recognised by name: ``node``, ``recorder`` or ``ros`` as a word of the module name
 (``node.py``, ``sim_node.py``, ``recorder.py``, ``ros_bridge.py``), or anything inside a
 ``ros``/``nodes`` subpackage. Everything else (``params``, the models, the CLI and its
-subcommands, the analysis cores) must stay importable without ROS.
+subcommands, the analysis cores) must stay importable without ROS. ``__main__`` modules are
+skipped: importing one runs its program.
 """
 from __future__ import annotations
 
@@ -45,6 +46,8 @@ def core_modules() -> list[str]:
         names.append(package)
         for info in pkgutil.walk_packages([str(path)], prefix=package + '.'):
             parts = info.name.split('.')[1:]
+            if parts[-1] == '__main__':  # importing it runs the program
+                continue
             if not any(ROS_FACING.search(part) for part in parts):
                 names.append(info.name)
     return names
