@@ -21,7 +21,7 @@ from numba import njit
 from gear_sim import model as md
 from gear_sim.bearings import _bearing_force
 from gear_sim.mesh_forces import (G_COSW, G_NSLOT, G_RB1, G_RB2, G_SINW, G_Z1, G_Z2,
-                                  _mesh_forces)
+                                  _mesh_forces, pressure_angle)
 
 # Output columns per sample (the mesh slots follow at O_MESH).
 O_TH1, O_TH2, O_THOUT, O_LTE, O_LTE_LOA = range(5)
@@ -135,7 +135,7 @@ def _rhs(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gea
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _record(u, par, geo, slots, bear_f, out, r):
+def _record(u, par, geo, gear_f, slots, bear_f, out, r):
     """One output row (see the O_* columns) from a state and the forces evaluated on it."""
     th1 = u[5]
     th2 = u[14]
@@ -153,9 +153,12 @@ def _record(u, par, geo, slots, bear_f, out, r):
         out[r, O_BEAR + 3 * ib] = hx
         out[r, O_BEAR + 3 * ib + 1] = hy
         out[r, O_BEAR + 3 * ib + 2] = hx * nx + hy * ny
-    n_mesh = 2 * int(geo[G_NSLOT]) + 2
-    for i in range(n_mesh):
+    n_slots = int(geo[G_NSLOT])
+    for i in range(2 * n_slots):
         out[r, O_MESH + i] = slots[i]
+    angle, total = pressure_angle(gear_f[3], gear_f[4])
+    out[r, O_MESH + 2 * n_slots] = angle
+    out[r, O_MESH + 2 * n_slots + 1] = total
 
 
 @njit(cache=True, error_model='numpy')
@@ -220,7 +223,7 @@ def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_t
         if _check(u, status, r) != ST_OK:
             return
         # the forces of the last evaluation (FSAL) belong to this very state
-        _record(u, par, geo, slots, bear_f, out, r)
+        _record(u, par, geo, gear_f, slots, bear_f, out, r)
         for i in range(out.shape[1]):
             if not math.isfinite(out[r, i]):
                 status[0] = ST_NONFINITE

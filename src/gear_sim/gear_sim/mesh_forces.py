@@ -68,7 +68,9 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
     which costs reference counting).
 
     Writes ``gear_out[0:6] = (fx1, fy1, tz1, fx2, fy2, tz2)`` [N, N m] (torques about the shaft
-    axes) and ``slot_out = (drive slots, back slots, pressure angle [rad], |resultant| [N])``.
+    axes) and ``slot_out[:2 n_slots]`` = the force of each contact slot, drive then back [N].
+    The effective pressure angle and the resultant follow from ``gear_out[3:5]``
+    (:func:`pressure_angle`), once per output sample rather than once per stage.
     """
     rb1 = geo[G_RB1]
     rb2 = geo[G_RB2]
@@ -135,7 +137,7 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
                 it += 1
             wt = (torque - torques[it]) / (torques[it + 1] - torques[it])
 
-    for i in range(2 * n_slots + 2):
+    for i in range(2 * n_slots):
         slot_out[i] = 0.0
     f2x = 0.0
     f2y = 0.0
@@ -217,12 +219,19 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
     gear_out[3] = f2x
     gear_out[4] = f2y
     gear_out[5] = tz2
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def pressure_angle(f2x, f2y):
+    """Effective pressure angle [rad] and magnitude [N] of the mesh resultant on gear 2.
+
+    The angle is measured from the normal to the nominal line of centres (0 when no tooth
+    touches).
+    """
     total = math.sqrt(f2x * f2x + f2y * f2y)
-    slot_out[2 * n_slots + 1] = total
     if total > 0.0:
-        slot_out[2 * n_slots] = math.atan2(f2x, abs(f2y))
-    else:
-        slot_out[2 * n_slots] = 0.0
+        return math.atan2(f2x, abs(f2y)), total
+    return 0.0, total
 
 
 def n_contact_slots(pair_roll_rad: np.ndarray, pitch_angle_1_rad: float) -> int:
