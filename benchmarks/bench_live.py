@@ -142,7 +142,7 @@ def run_rig(watcher: Watcher, *, rtf: float, block: int, duration_s: float, work
                     and int(st.get('matched:/gear_rig/ground_truth', -1)) >= 2):
                 break
         else:
-            raise RuntimeError('rig not ready')
+            raise RuntimeError(f'rig not ready: {mon.status_of("gear_simulator")}')
         watcher.reset()
         call_service(watcher.cli, SetPaused, '/gear_simulator/set_paused',
                      SetPaused.Request(paused=False))
@@ -183,11 +183,22 @@ def _bag_losses(bag: Path, n_total: int) -> int:
     from rosbags.highlevel import AnyReader
 
     seen: dict[str, int] = {}
+    expected: dict[str, int] = {}
+    holes: list[str] = []
     with AnyReader([bag]) as reader:
         conns = [c for c in reader.connections if c.msgtype == 'gear_msgs/msg/SignalBlock']
         for conn, _, raw in reader.messages(connections=conns):
             m = reader.deserialize(raw, conn.msgtype)
+            if int(m.first_sample_index) != expected.get(conn.topic, 0):
+                holes.append(f'{conn.topic}: {expected.get(conn.topic, 0)}..'
+                             f'{m.first_sample_index}')
+            expected[conn.topic] = int(m.first_sample_index) + int(m.n_samples)
             seen[conn.topic] = seen.get(conn.topic, 0) + int(m.n_samples)
+    for t, e in expected.items():
+        if e != n_total:
+            holes.append(f'{t}: {e}..{n_total} (end)')
+    if holes:
+        print(f'  missing in the bag: {"; ".join(holes)}')
     return sum(n_total - seen.get(t, 0) for t in
                ('/gear_rig/encoders', '/gear_rig/transmission_error', '/gear_rig/bearing_forces',
                 '/gear_rig/mesh_forces', '/gear_rig/accelerometers'))

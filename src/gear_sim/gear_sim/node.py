@@ -468,11 +468,29 @@ class SimulatorNode(Node):
         self._worker.start()
 
     def stop(self, timeout_s: float = 10.0) -> None:
-        """Stop the streaming thread after the block it is on [s]."""
+        """Stop the streaming thread after the block it is on, then flush the writers [s].
+
+        A sample still in this process's writer history when it exits is lost to a reader that
+        had not acknowledged it yet (a recorder that lags behind): wait, up to ``timeout_s`` in
+        total, until every reliable reader has acknowledged everything published.
+        """
+        from rclpy.duration import Duration
+
         self._stop.set()
         self._wake.set()
         if self._worker.is_alive():
             self._worker.join(timeout_s)
+        t_end = time.monotonic() + timeout_s
+        for pub in (*self._block_pubs.values(), self._clock_pub, self._gt_pub):
+            left = t_end - time.monotonic()
+            if left <= 0:
+                break
+            try:
+                if not pub.wait_for_all_acked(Duration(seconds=left)):
+                    self.get_logger().warning(f'{pub.topic_name}: not every reader '
+                                              f'acknowledged the last samples')
+            except Exception:  # noqa: BLE001 - context already gone
+                break
 
     def _set_state(self, state: str, message: str = '') -> None:
         with self._lock:
