@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from gear_sim import model as md
-from gear_sim.bearings import _bearing_force
+from gear_sim.bearings import _bearing_force, _rotate_small
 from gear_sim.mesh_forces import (G_COSW, G_NSLOT, G_RB1, G_RB2, G_SINW, G_Z1, G_Z2,
                                   _mesh_forces, pressure_angle)
 
@@ -96,11 +96,20 @@ def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear
     _link(u, f, md.COUPLED_DOF, md.OUTPUT_DOF, par[md.P_KC], par[md.P_CC])
     # bearings (balls at the cage angle of the node's own rotation)
     n_b = int(par[md.P_NB])
+    kappa = par[md.P_CAGE]
+    c_ref1 = math.cos(kappa * u[2])
+    s_ref1 = math.sin(kappa * u[2])
+    c_ref2 = math.cos(kappa * u[17])
+    s_ref2 = math.sin(kappa * u[17])
     for ib in range(4):
         b = 0 if ib == 0 else (6 if ib == 1 else (9 if ib == 2 else 15))
-        fx, fy = _bearing_force(u[b], u[b + 1], u[n + b], u[n + b + 1], u[b + 2], par[md.P_KH],
-                                par[md.P_CLR], n_b, par[md.P_CAGE], par[md.P_CH],
-                                par[md.P_COSS], par[md.P_SINS])
+        if ib < 2:
+            cc, sc = _rotate_small(c_ref1, s_ref1, kappa * (u[b + 2] - u[2]))
+        else:
+            cc, sc = _rotate_small(c_ref2, s_ref2, kappa * (u[b + 2] - u[17]))
+        fx, fy = _bearing_force(u[b], u[b + 1], u[n + b], u[n + b + 1], cc, sc, par[md.P_KH],
+                                par[md.P_CLR], n_b, par[md.P_CH], par[md.P_COSS],
+                                par[md.P_SINS])
         bear_f[2 * ib] = fx
         bear_f[2 * ib + 1] = fy
         f[b] += fx

@@ -222,7 +222,7 @@ def _static_solve(model: md.SimModel, prof: np.ndarray, t_s: float, u0: np.ndarr
         lo, hi = clr, clr + 1e-3
         for _ in range(200):        # bisection on the bearing deflection carrying F/2
             mid = 0.5 * (lo + hi)
-            fx, fy = _bearing_force(mid, 0.0, 0.0, 0.0, 0.0, kh, clr, nb, 0.0, 0.0,
+            fx, fy = _bearing_force(mid, 0.0, 0.0, 0.0, 1.0, 0.0, kh, clr, nb, 0.0,
                                     model.par[md.P_COSS], model.par[md.P_SINS])
             if -fx < 0.5 * force:
                 lo = mid
