@@ -46,7 +46,8 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
     env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
                                          str(REPO / 'src/gear_analysis'),
                                          env.get('PYTHONPATH', '')])
-    ros_processes.start([sys.executable, '-m', 'gear_analysis.node'], timeout_s=150, env=env)
+    analyzer = ros_processes.start([sys.executable, '-m', 'gear_analysis.node'], timeout_s=150,
+                                   env=env)
 
     stepper = RigStepper(load_config(CONFIG))
     rclpy.init()
@@ -103,6 +104,11 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
         node.destroy_node()
         rclpy.try_shutdown()
 
+    import signal
+
+    analyzer.send_signal(signal.SIGINT)  # timeout(1) forwards it; a clean exit is 0
+    _, err = analyzer.communicate(timeout=30)
+    assert analyzer.returncode == 0, err
     assert streams, 'no stream status from the analyser'
     last = streams[-1]
     assert int(last['gaps']) == 1, last

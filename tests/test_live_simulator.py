@@ -123,6 +123,15 @@ def _start_simulator(ros_processes, env, *params):
     return ros_processes.start(args, timeout_s=150, env=env)
 
 
+def _stop_cleanly(proc):
+    """SIGINT (forwarded by timeout(1)); the node must exit 0 within a few seconds."""
+    import signal
+
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+
+
 def _assert_continuous(blocks):
     idx = [first for first, _ in blocks]
     sizes = [data.shape[0] for _, data in blocks]
@@ -194,11 +203,12 @@ def test_live_torque_change_and_rejected_parameters(ros_processes, ros_env, prob
         if block.first_sample_index in live and (k % 7 == 0 or k == n_blocks - 1):
             np.testing.assert_allclose(live[block.first_sample_index],
                                        block.signals[TE_TOPIC].data, rtol=0, atol=1e-15)
+    _stop_cleanly(sim)
 
 
 def test_pause_resume_reset_keep_clock_monotonic(ros_processes, ros_env, probe):
     env = _env(ros_env)
-    _start_simulator(ros_processes, env, 'real_time_factor:=2.0')
+    sim = _start_simulator(ros_processes, env, 'real_time_factor:=2.0')
     assert probe.spin_until(lambda: len(probe.blocks) >= 20, 90)
 
     res = _gear_rig(env, 'pause')
@@ -227,3 +237,4 @@ def test_pause_resume_reset_keep_clock_monotonic(ros_processes, ros_env, probe):
     assert probe.clock[-1] > t_before
     # the ground truth after the reset holds from sample 0 again
     assert probe.spin_until(lambda: probe.truths[-1].first_sample_index == 0, 10)
+    _stop_cleanly(sim)
