@@ -126,7 +126,10 @@ def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear
     f[md.OUTPUT_DOF] += par[md.P_S] * torque
 
 
-@njit(cache=True, error_model='numpy')
+# _nrt=False: the RHS allocates nothing (every array comes from the caller), and without the
+# Numba runtime it skips the reference-count updates of its 15 array arguments that the
+# inlined force kernels otherwise cost on every call (measured: 0.80 -> 0.59 us per RHS).
+@njit(cache=True, error_model='numpy', _nrt=False)
 def _rhs(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
          bear_f):
     """du/dt of eq. 1 with the prescribed input dof; u is read with that dof replaced."""
