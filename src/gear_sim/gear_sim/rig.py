@@ -471,10 +471,10 @@ def cmd_run(args) -> int:
                 print('gear-rig: wall-clock timeout reached', file=sys.stderr)
                 status = 1
                 break
-        # the analyser has the last blocks queued: give it time to publish the last verdict
-        n_before = len(monitor.diagnoses)
-        _spin_until(node, lambda: _analyzer_idle(monitor), args.drain_timeout)
-        del n_before
+        if not stop.is_set():
+            # the simulator has finished (it publishes no more): let the analyser work through
+            # the blocks still queued for it and publish its last verdict
+            _spin_until(node, lambda: _analyzer_idle(monitor), args.drain_timeout)
     except RuntimeError as exc:
         print(f'gear-rig run: {exc}', file=sys.stderr)
         status = 1
