@@ -204,27 +204,27 @@ def _check(u, status, sample):
     return ST_OK
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', _nrt=False)
 def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_tab, gap_tab,
-             ang_tab, e1, e2, out, status):
+             ang_tab, e1, e2, out, status, work):
     """Record ``n_samples`` output rows and integrate ``u`` in place from sample to sample.
 
     Sample ``i`` of the stream is the state at ``t = i / fs`` [s]; row ``r`` of ``out`` is
     stream sample ``first_sample + r``, and on return ``u`` holds the state of sample
     ``first_sample + n_samples``. ``n_sub`` ODE3 steps of ``h = 1 / (fs n_sub)`` lie between
     samples. Stops at the first sample whose state fails :func:`_check` (status[0] != 0);
-    rows from that one on are left untouched.
+    rows from that one on are left untouched. ``work`` is caller-allocated scratch, shape
+    :func:`work_shape` (no allocation inside: compiled without the Numba runtime).
     """
     n = u.shape[0]
-    n_slots = int(geo[G_NSLOT])
-    gear_f = np.empty(6)
-    slots = np.empty(2 * n_slots + 2)
-    f = np.empty(md.N_DOF)
-    bear_f = np.empty(8)
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    y = np.empty(n)
+    gear_f = work[0, :6]
+    slots = work[1, :]
+    f = work[2, :md.N_DOF]
+    bear_f = work[3, :8]
+    k1 = work[4, :n]
+    k2 = work[5, :n]
+    k3 = work[6, :n]
+    y = work[7, :n]
     h = 1.0 / (fs * n_sub)
     status[0] = ST_OK
     t0 = first_sample / fs
@@ -264,6 +264,11 @@ def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_t
     th, w, _ = _input_kinematics(t_end, prof)
     u[md.PRESCRIBED_DOF] = th
     u[md.N_DOF + md.PRESCRIBED_DOF] = w
+
+
+def work_shape(n_slots: int) -> tuple[int, int]:
+    """Shape of the scratch array of :func:`_advance`."""
+    return (8, max(md.N_STATE, 2 * n_slots + 2))
 
 
 def rhs(model: md.SimModel, t_s: float, u: np.ndarray, prof: np.ndarray) -> np.ndarray:

@@ -402,7 +402,8 @@ class RigStepper:
         status = np.zeros(3, dtype=np.int64)
         u = self._u.copy()
         it._advance(u, self._sample, self.sample_rate_hz, self.substeps, n, model.par,
-                    self._prof, *model.kernel_args(), out, status)
+                    self._prof, *model.kernel_args(), out, status,
+                    np.empty(it.work_shape(model.n_slots)))
         if status[0] != it.ST_OK:
             self._raise(status)
         first = self._sample
