@@ -21,7 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            # Added by the modules as they land: 'gear-analysis = gear_analysis.cli:main', ...
+            'gear-analysis = gear_analysis.cli:main',
             'analyzer = gear_analysis.node:main',
         ],
     },
