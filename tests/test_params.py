@@ -20,14 +20,22 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 BASE = ROOT / 'config' / 'table1_rig.yaml'
 
 
-@pytest.mark.parametrize('path', sorted((ROOT / 'config').rglob('*.yaml')),
-                         ids=lambda p: p.name)
-def test_every_shipped_config_loads(path):
-    doc = yaml_load(path.read_text())
-    if 'gear_simulator' not in doc:
-        pytest.skip('not a simulator parameter file')
+RIG_FILES = [ROOT / 'config' / 'table1_rig.yaml',
+             *sorted((ROOT / 'config' / 'scenarios').glob('*.yaml'))]
+
+
+@pytest.mark.parametrize('path', RIG_FILES, ids=lambda p: p.name)
+def test_every_shipped_rig_file_loads(path):
+    # config/rig_nodes.yaml holds node parameters, not a rig: it names a rig file instead.
     cfg = load_config(path)
     assert isinstance(cfg, RigConfig)
+
+
+def test_node_parameter_file_names_a_loadable_rig():
+    doc = yaml_load((ROOT / 'config' / 'rig_nodes.yaml').read_text())
+    params = doc['gear_simulator']['ros__parameters']
+    cfg = load_config(ROOT / params['config_file'], params['overrides'])
+    assert cfg.operating.output_torque_n_m == pytest.approx(params['torque'], rel=1e-12)
 
 
 def test_table1_values_are_the_papers():
@@ -86,7 +94,8 @@ def test_unknown_key_in_file_is_an_error(tmp_path):
 
 def test_missing_key_is_an_error(tmp_path):
     text = BASE.read_text().replace('      face_width_m: 6.35e-3\n', '')
-    with pytest.raises(ConfigError, match=r'missing parameter gears\.face_width_m \(allowed range'):
+    with pytest.raises(ConfigError,
+                       match=r'missing parameter gears\.face_width_m \(allowed range'):
         load_config(_write(tmp_path, text))
 
 
