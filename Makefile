@@ -32,17 +32,7 @@ test: lint
 	$(PY) -m pytest tests $(PYTEST_ARGS)
 
 demo: setup
-	@if $(PY) -c 'import importlib.util as u, sys; sys.exit(u.find_spec("gear_sim.cli_quasistatic") is None)'; then \
-	    mkdir -p $(DEMO_DIR); \
-	    set -x; \
-	    $(VENV)/bin/gear-sim quasistatic config/table1_rig.yaml --torque 20 \
-	        --output $(DEMO_DIR)/qs.npz --plot $(DEMO_DIR)/; \
-	else \
-	    echo 'demo: the quasi-static mesh sweep (gear_sim.cli_quasistatic) is not in this checkout yet.'; \
-	    echo 'demo: when it lands, `make demo` runs: gear-sim quasistatic config/table1_rig.yaml --torque 20'; \
-	    echo '      --output $(DEMO_DIR)/qs.npz --plot $(DEMO_DIR)/ (Table 1 rig at 20 N m, figures in $(DEMO_DIR)/);'; \
-	    echo '      the live rig (simulator node -> analysis node -> /diagnostics) follows with the node work.'; \
-	fi
+	@GEAR_VENV="$(abspath $(VENV))" DEMO_DIR="$(abspath $(DEMO_DIR))" scripts/demo.sh
 
 bench: setup
 	@shopt -s nullglob; benches=(benchmarks/bench_*.py); \
