@@ -33,6 +33,7 @@ are parameters whose defaults are the rig's (``gear_sim.channels``).
 from __future__ import annotations
 
 import math
+import operator
 import signal
 import sys
 import threading
@@ -284,19 +285,43 @@ class AnalyzerNode(Node):
                 gears = section.get('gears', {})
             except Exception:  # noqa: BLE001 - fall back to the parameters below
                 gears = {}
+        if not isinstance(gears, dict):
+            gears = {}
         values = {}
         for name in ('n_teeth_1', 'n_teeth_2', 'module_m', 'pressure_angle_rad'):
             v = self._p(name)
             values[name] = v if v else gears.get(name)
         if any(values[k] in (None, 0) for k in values):
             return None
-        return GearGeometry(n_teeth_1=int(values['n_teeth_1']),
-                            n_teeth_2=int(values['n_teeth_2']),
-                            module_m=float(values['module_m']),
-                            pressure_angle_rad=float(values['pressure_angle_rad']))
+        # a ground truth from another source may hold anything: reject what is not a gear
+        try:
+            z1, z2 = (operator.index(values[k]) for k in ('n_teeth_1', 'n_teeth_2'))
+            module_m = float(values['module_m'])
+            alpha = float(values['pressure_angle_rad'])
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f'gear geometry of the ground truth is not numeric: {exc}') from exc
+        if (z1 < 1 or z2 < 1 or not math.isfinite(module_m) or module_m <= 0.0
+                or not math.isfinite(alpha) or not 0.0 < alpha < 0.5 * math.pi):
+            raise ValueError(f'gear geometry of the ground truth is not physical: n_teeth '
+                             f'{z1}, {z2}, module_m {module_m:g}, pressure_angle_rad '
+                             f'{alpha:g}')
+        return GearGeometry(n_teeth_1=z1, n_teeth_2=z2, module_m=module_m,
+                            pressure_angle_rad=alpha)
 
     def _on_ground_truth(self, msg) -> None:
-        geometry = self._geometry_from(msg.config_yaml)
+        try:
+            geometry = self._geometry_from(msg.config_yaml)
+        except ValueError as exc:
+            self.last_error = f'ground truth rejected: {exc}'
+            self.n_malformed += 1
+            self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
+            return
+        if not (math.isfinite(msg.output_torque_n_m) and math.isfinite(msg.input_speed_rad_s)):
+            self.last_error = (f'ground truth rejected: operating point not finite '
+                               f'({msg.output_torque_n_m}, {msg.input_speed_rad_s})')
+            self.n_malformed += 1
+            self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
+            return
         if geometry is not None:
             self._geometry = geometry
         key = (round(msg.output_torque_n_m, 9), round(msg.input_speed_rad_s, 9))
@@ -348,15 +373,22 @@ class AnalyzerNode(Node):
         try:
             n_ch = len(msg.channel_names)
             flat = np.frombuffer(msg.data, dtype=np.float64)
-            if n_ch == 0 or flat.size != int(msg.n_samples) * n_ch:
+            if n_ch == 0 or msg.n_samples == 0 or flat.size != int(msg.n_samples) * n_ch:
                 raise ValueError(f'{flat.size} values for {msg.n_samples} samples x {n_ch} '
                                  f'channels')
+            fs_hz = float(msg.sample_rate_hz)
+            if not (math.isfinite(fs_hz) and fs_hz > 0.0):
+                raise ValueError(f'sample_rate_hz = {fs_hz!r} (must be finite and > 0)')
             names = list(msg.channel_names)
             missing = [c for c in buf.columns if c not in names]
             if missing:
                 raise ValueError(f'channels {missing} missing (has {names})')
             values = flat.reshape(int(msg.n_samples), n_ch)[:, [names.index(c)
                                                                 for c in buf.columns]]
+            if not np.all(np.isfinite(values)):
+                # rejected whole: the next block then shows as a gap, so no revolution is
+                # averaged across the bad samples
+                raise ValueError('non-finite samples')
         except ValueError as exc:
             self.last_error = f'{topic}: malformed block: {exc}'
             self.n_malformed += 1
@@ -364,8 +396,8 @@ class AnalyzerNode(Node):
             return
         first = int(msg.first_sample_index)
         stamp = _stamp_s(msg.header.stamp)
-        self.latest_stamp_s = max(self.latest_stamp_s, stamp + msg.n_samples / msg.sample_rate_hz)
-        event = buf.push(first, stamp, float(msg.sample_rate_hz), values)
+        self.latest_stamp_s = max(self.latest_stamp_s, stamp + msg.n_samples / fs_hz)
+        event = buf.push(first, stamp, fs_hz, values)
         if event:
             self._note_event(f'{topic}: {event}; window restarted')
             if event.startswith('restart'):
@@ -428,6 +460,15 @@ class AnalyzerNode(Node):
 
         enc_topic, te_topic = list(self._topics)[:2]
         enc = self.buffers[enc_topic]
+        rates = {t: buf.fs_hz for t, buf in self.buffers.items()}
+        if any(fs != enc.fs_hz for fs in rates.values()):
+            # the window is cut by sample index: topics at different rates do not line up
+            error = 'topics disagree on the sample rate: ' + ', '.join(
+                f'{t}={fs:g} Hz' for t, fs in rates.items())
+            self.last_error = error
+            self.get_logger().error(f'analysis skipped: {error}', throttle_duration_sec=5.0)
+            self._publish_statuses(None, error=error)
+            return
         cols = {}
         for topic, buf in self.buffers.items():
             block = buf.take(a, b)
