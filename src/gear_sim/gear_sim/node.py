@@ -356,8 +356,13 @@ class SimulatorNode(Node):
                 return SetParametersResult(successful=False,
                                            reason=f'{p.name} must be finite, got {p.value}')
             if p.name == 'speed':
+                from gear_sim.model import speed_sign
+
                 current = self.get_parameter('speed').value
-                if p.value * current < 0:
+                # against the direction the stepper runs in, not the present value: from
+                # speed 0 (direction +1) a negative speed reverses too, and the stepper
+                # would refuse it after this call had reported success
+                if p.value != 0.0 and speed_sign(p.value) != self.stepper.model.sign:
                     return SetParametersResult(
                         successful=False,
                         reason=f'speed {p.value:g} rad/s reverses the rotation ({current:g} '
