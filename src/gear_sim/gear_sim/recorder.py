@@ -115,6 +115,8 @@ class BagRecorder(Node):
         self._closed = False
         self._pending = dict(topics)
         self.counts: dict[str, int] = {}
+        #: discovered topics whose type cannot be recorded, with the reason
+        self.unrecordable: dict[str, str] = {}
         self._subscriptions_by_topic: dict[str, object] = {}
         self.n_received = 0
         for topic, type_name in topics.items():
@@ -133,19 +135,31 @@ class BagRecorder(Node):
         for topic in list(self._pending):
             types = found.get(topic)
             if types:
-                self._subscribe(topic, types[0])
+                try:
+                    self._subscribe(topic, types[0])
+                except ValueError as exc:
+                    # a type this recorder cannot store must not stop it recording the rest
+                    self._pending.pop(topic, None)
+                    self.unrecordable[topic] = str(exc)
+                    self.get_logger().error(f'not recording {topic}: {exc}')
         if not self._pending:
             self._discovery_timer.cancel()
 
     def _subscribe(self, topic: str, type_name: str) -> None:
         from gear_sim.node import recorder_qos
 
+        from rosbags.typesys.base import TypesysError
+
         qos = recorder_qos(topic in self._latched)
         msg_cls = message_class(type_name)
         full_type = type_name if '/msg/' in type_name else type_name.replace('/', '/msg/')
-        connection = self._writer.add_connection(
-            topic, full_type, typestore=self._typestore,
-            offered_qos_profiles=[_bag_qos(qos)])
+        try:
+            connection = self._writer.add_connection(
+                topic, full_type, typestore=self._typestore,
+                offered_qos_profiles=[_bag_qos(qos)])
+        except TypesysError as exc:
+            raise ValueError(f'no message definition of {full_type} for the bag: {exc}') \
+                from exc
         self.counts[topic] = 0
 
         def on_message(data: bytes, _topic: str = topic, _conn=connection) -> None:
@@ -267,6 +281,8 @@ def main(argv: list[str] | None = None) -> int:
                 if recorder.missing_topics:
                     print(f'recorder: never saw a publisher on {recorder.missing_topics}',
                           file=sys.stderr)
+                for topic, why in sorted(recorder.unrecordable.items()):
+                    print(f'recorder: did not record {topic}: {why}', file=sys.stderr)
             recorder.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():
