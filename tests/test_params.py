@@ -110,6 +110,17 @@ def test_wrong_layout_and_cycles(tmp_path):
         load_config(tmp_path / 'missing.yaml')
 
 
+@pytest.mark.parametrize('body, message', [
+    ('[1, 2]', r'ros__parameters must be a mapping'),
+    ('5', r'ros__parameters must be a mapping'),
+    ('{1: a, zz: b}', r'unknown parameter 1 '),
+])
+def test_malformed_layout_is_a_config_error(tmp_path, body, message):
+    p = _write(tmp_path, f'gear_simulator:\n  ros__parameters: {body}\n')
+    with pytest.raises(ConfigError, match=message):
+        load_config(p)
+
+
 def test_yaml12_floats_match_the_ros_parser():
     # PyYAML alone would read '210.0e9' as a string; rcl reads it as a double.
     assert yaml_load('a: 210.0e9\nb: 1e5\nc: 7\nd: .inf') == {

@@ -291,7 +291,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
         raise ConfigError(f'{where} must be a mapping of parameters, got {data!r}')
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - set(fields))
+    unknown = sorted(set(data) - set(fields), key=str)   # YAML keys need not be strings
     if unknown:
         raise ConfigError(f'unknown parameter {prefix}{unknown[0]} (allowed in {where}: '
                           f'{", ".join(fields)})')
@@ -356,7 +356,11 @@ def read_parameter_file(path: str | os.PathLike, node_name: str = SIM_NODE_NAME,
     section = doc[node_name]
     if not isinstance(section, Mapping) or set(section) != {'ros__parameters'}:
         raise ConfigError(f'{path}: "{node_name}" must hold exactly one key, ros__parameters')
-    params = dict(section['ros__parameters'] or {})
+    params = section['ros__parameters'] or {}
+    if not isinstance(params, Mapping):
+        raise ConfigError(f'{path}: {node_name}.ros__parameters must be a mapping of '
+                          f'parameters, got {params!r}')
+    params = dict(params)
     base_ref = params.pop('extends', None)
     if base_ref is None:
         return params
