@@ -148,8 +148,15 @@ def run_case(args) -> dict:
     """Simulate (or synthesise) and analyse one case; cached as JSON."""
     case, revolutions, window, cache, synthetic = args
     path = Path(cache) / f'case_{case["id"]:04d}.json'
+    settings = {'revolutions_simulated': revolutions, 'window_setting': window}
     if path.exists():
-        return json.loads(path.read_text())
+        cached = json.loads(path.read_text())
+        # the file name holds only the case number: a cache made with another --seed, --cases,
+        # --revolutions or --window holds other cases under the same names; recompute those
+        # (caches written before the settings were stored are taken as made with them)
+        if (all(cached.get(k) == v for k, v in case.items())
+                and all(cached.get(k, v) == v for k, v in settings.items())):
+            return cached
     t0 = time.perf_counter()
     signals = (synthesize if synthetic else simulate)(case, revolutions)
     t_sim = time.perf_counter() - t0
@@ -157,6 +164,7 @@ def run_case(args) -> dict:
                 keep_products=True)
     rec = d.products.lte_tsa['pair'].average
     out = dict(case)
+    out.update(settings)
     out.update({'lte_tsa_rad': rec.tolist(), 'metrics': d.metrics,
                 'sim_wall_s': t_sim, 'window_revolutions': d.window.revolutions})
     path.write_text(json.dumps(out))
