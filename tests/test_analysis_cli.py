@@ -120,3 +120,31 @@ def test_diagnose_a_gear_sim_bag(tmp_path, capsys):
     assert out['output_torque_n_m'] == pytest.approx(20.0)
     (g,) = out['gears']
     assert g['fault'] == 'index_error' and g['target'] == 'pair'
+
+
+def test_bad_rate_and_geometry_are_analysis_errors():
+    # A corrupt recording must end as a clear error (exit status 2), not a traceback.
+    from types import SimpleNamespace
+
+    from gear_analysis.bag_reader import _assemble, geometry_from_config_yaml
+    from gear_analysis.errors import AnalysisError
+    from gear_analysis.pipeline import GearGeometry, RigSignals, analyze
+
+    stamp = SimpleNamespace(sec=0, nanosec=0)
+    block = SimpleNamespace(channel_names=['theta_1'], units=['rad'], sample_rate_hz=0.0,
+                            first_sample_index=0, n_samples=2, data=[0.0, 1.0],
+                            header=SimpleNamespace(stamp=stamp))
+    with pytest.raises(AnalysisError, match='sample_rate_hz = 0.0'):
+        _assemble(ENCODERS_TOPIC, [block])
+    with pytest.raises(AnalysisError, match='not numeric'):
+        geometry_from_config_yaml('gears: {n_teeth_1: abc, n_teeth_2: 28, module_m: 3e-3, '
+                                  'pressure_angle_rad: 0.35}')
+    phi = np.linspace(0.0, 20 * np.pi, 1000)
+    good = GearGeometry(28, 28, 3.175e-3, 0.349)
+    for fs, geometry, message in ((0.0, good, 'fs_hz'), (np.nan, good, 'fs_hz'),
+                                  (FS_HZ, GearGeometry(0, 28, 3.175e-3, 0.349), 'geometry'),
+                                  (FS_HZ, GearGeometry(28, 28, -1.0, 0.349), 'geometry')):
+        signals = RigSignals(fs_hz=fs, sample_index=np.arange(phi.size), theta_1_rad=phi,
+                             theta_2_rad=-phi)
+        with pytest.raises(AnalysisError, match=message):
+            analyze(signals, geometry)

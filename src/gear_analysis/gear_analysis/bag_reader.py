@@ -84,6 +84,8 @@ def _assemble(topic: str, blocks: list) -> TopicSamples:
     names = tuple(blocks[0].channel_names)
     units = tuple(blocks[0].units)
     fs = float(blocks[0].sample_rate_hz)
+    if not (math.isfinite(fs) and fs > 0.0):
+        raise AnalysisError(f'{topic}: sample_rate_hz = {fs!r} (must be finite and > 0)')
     kept, next_index = [], None
     for b in blocks:
         if tuple(b.channel_names) != names or float(b.sample_rate_hz) != fs:
@@ -144,6 +146,8 @@ def geometry_from_config_yaml(text: str) -> GearGeometry:
                             pressure_angle_rad=float(gears['pressure_angle_rad']))
     except KeyError as exc:
         raise MissingTopicError(f'the configuration lacks gears.{exc.args[0]}') from exc
+    except (TypeError, ValueError) as exc:
+        raise AnalysisError(f'the gears of the configuration are not numeric: {exc}') from exc
 
 
 def _find_gears(data):

@@ -302,6 +302,12 @@ def analyze(signals: RigSignals, geometry: GearGeometry, *,
     NonMonotonicAngleError, NonFiniteSampleError, AnalysisError
         Bad input.
     """
+    if not (math.isfinite(signals.fs_hz) and signals.fs_hz > 0.0):
+        raise AnalysisError(f'fs_hz = {signals.fs_hz!r} must be finite and > 0.')
+    g = geometry
+    if (g.n_teeth_1 < 1 or g.n_teeth_2 < 1 or not math.isfinite(g.module_m) or g.module_m <= 0
+            or not 0.0 < g.pressure_angle_rad < 0.5 * math.pi):
+        raise AnalysisError(f'gear geometry is not physical: {g}.')
     n = signals.n_samples
     for name in ('theta_1_rad', 'theta_2_rad', 'lte_rad', 'vibration'):
         arr = getattr(signals, name)
