@@ -14,9 +14,13 @@ from the same side for both shafts, zero when tooth 1 of both gears meets at the
   ``theta_1`` increases),
 * ``theta_out``: the output inertia.
 
-Transmission error (eq. 5, each angle counted in its own direction of rotation):
+Transmission error (eq. 5 with gear 1's angle counted counter-clockwise and gear 2's clockwise,
+whatever the direction of rotation):
 ``lte = theta_1 + (Z2 / Z1) theta_2`` [rad], ``lte_loa = r_b1 theta_1 + r_b2 theta_2`` [m].
-Positive when gear 1 leads gear 2 counter-clockwise.
+Positive when gear 1 leads gear 2 counter-clockwise, so a loaded mesh gives a negative LTE in a
+clockwise run (the Table 1 default). Unlike the quasi-static results of
+:mod:`gear_sim.quasistatic`, which count both angles in the direction of motion (positive LTE
+in either direction): multiply by ``sign(input speed)`` to compare.
 
 Bearing forces: force of the bearing on its housing [N], x, y and ``loa`` = the component along
 the nominal drive line of action ``(sin alpha_w, s cos alpha_w)``, ``s`` = sign of the input speed.
