@@ -54,8 +54,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-
-SIM_NODE_NAME = 'gear_simulator'
+# one name: the rig files' section (gear_sim.params) is the node's name
+from gear_sim.params import SIM_NODE_NAME
 
 #: keep-last depth of the block publishers and subscribers [messages]; at the default
 #: block of 0.1 s this is 5 s of signal per topic that a late subscriber may fall behind by
