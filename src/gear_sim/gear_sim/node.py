@@ -348,7 +348,7 @@ class SimulatorNode(Node):
                '[s] simulated time after which streaming stops (0 = never)')
 
     def _validate_parameters(self, params):
-        """Reject what the descriptors let through: non-finite values, writes while diverged."""
+        """Reject what the descriptors let through: non-finite values, a reversed rotation."""
         from rcl_interfaces.msg import SetParametersResult
 
         for p in params:
