@@ -61,7 +61,7 @@ from gear_sim.params import SIM_NODE_NAME
 #: block of 0.1 s this is 5 s of signal per topic that a late subscriber may fall behind by
 #: before reliable delivery would have to block the publisher
 BLOCK_DEPTH = 50
-#: keep-last depth of the recorder's subscriptions [messages]
+#: initial history allocation of the recorder's KEEP_ALL subscriptions [messages]
 RECORDER_DEPTH = 1000
 
 DIAGNOSIS_TYPE = 'gear_msgs/msg/Diagnosis'

@@ -9,9 +9,9 @@ with rosbags' ``AnyReader`` and with the independent ``mcap`` + ``mcap_ros2`` re
 
 No message is silently lost:
 
-* the subscriptions are RELIABLE with a deep keep-last history (:data:`RECORDER_DEPTH`), so a
-  reliable publisher retransmits anything the recorder has not acknowledged, and a recorder that
-  falls behind for a while buffers up to that many messages per topic;
+* the subscriptions are RELIABLE + KEEP_ALL (:func:`gear_sim.node.recorder_qos`), so a reader
+  that falls behind does not acknowledge what it has no room for and the reliable publisher
+  holds and resends it, instead of the oldest messages being dropped;
 * ``/gear_rig/ground_truth`` is subscribed TRANSIENT_LOCAL, so the latched operating point and
   fault labels published before the recorder started are in the bag too;
 * SIGINT and SIGTERM only set a flag: the main loop then drains every message already received
@@ -42,8 +42,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 RECORDER_NODE_NAME = 'gear_recorder'
-#: keep-last depth of every recorder subscription [messages]
-RECORDER_DEPTH = 1000
 #: the executor must stay idle this long after a stop signal before the bag is closed [s]
 DRAIN_IDLE_S = 0.3
 #: give up draining after this long (a publisher that never stops) [s]
