@@ -5,8 +5,8 @@ block of ``block_size`` samples at a time, paces the blocks on simulated time
 (``real_time_factor``), and publishes
 
 * the block topics of :mod:`gear_sim.channels` (``gear_msgs/SignalBlock``: encoders,
-  transmission error, bearing forces, mesh forces, accelerometers), RELIABLE, keep-last
-  :data:`BLOCK_DEPTH`;
+  transmission error, bearing forces, mesh forces, accelerometers), RELIABLE, KEEP_ALL
+  (:func:`block_qos`: a lagging reliable reader slows the stream instead of losing blocks);
 * ``/gear_rig/ground_truth`` (``gear_msgs/GroundTruth``), RELIABLE + TRANSIENT_LOCAL depth 1
   (latched): at start, whenever the operating point changes or the rig is reset, and every
   ``ground_truth_period_s`` of simulated time;
@@ -57,9 +57,8 @@ from rclpy.signals import SignalHandlerOptions
 # one name: the rig files' section (gear_sim.params) is the node's name
 from gear_sim.params import SIM_NODE_NAME
 
-#: keep-last depth of the block publishers and subscribers [messages]; at the default
-#: block of 0.1 s this is 5 s of signal per topic that a late subscriber may fall behind by
-#: before reliable delivery would have to block the publisher
+#: depth of the block QoS [messages]: KEEP_ALL ignores it for the history (rmw sizes its
+#: initial allocation with it); a keep-last user of :func:`block_qos` gets this many
 BLOCK_DEPTH = 50
 #: initial history allocation of the recorder's KEEP_ALL subscriptions [messages]
 RECORDER_DEPTH = 1000
