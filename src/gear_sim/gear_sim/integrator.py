@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from gear_sim import model as md
-from gear_sim.bearings import _bearing_force, _rotate_small
+from gear_sim.bearings import _bearing_forces4, _rotate_small
 from gear_sim.mesh_forces import (G_COSW, G_NSLOT, G_RB1, G_RB2, G_SINW, G_Z1, G_Z2,
                                   _mesh_forces, pressure_angle)
 
@@ -70,80 +70,148 @@ def _load_torque(t, prof):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _link(u, f, i, j, k, c):
-    n = md.N_DOF
-    force = k * (u[i] - u[j]) + c * (u[n + i] - u[n + j])
-    f[i] -= force
-    f[j] += force
-
-
-@njit(cache=True, inline='always', error_model='numpy')
 def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
-            bear_f):
-    """Generalised forces f (19) of eq. 1 and the bearing forces on the nodes bear_f (8)."""
+            bear_f, cage, direct):
+    """Generalised forces f (19) of eq. 1 and the bearing forces on the nodes bear_f (8).
+
+    ``cage`` (6) holds a reference ``(theta_1b1, cos, sin, theta_2b2, cos, sin)`` of the two
+    shafts' cage angles: with ``direct`` the cosines and sines are computed by the library and
+    stored there, otherwise they are rotated from it by the small difference of angle
+    (:func:`gear_sim.bearings._rotate_small`; the stages of a step lie within a step of the
+    reference, computed directly at each output sample).
+
+    Written with scalar locals: every state component is read once before anything is stored
+    (no array of the caller can then alias a later load), the forces are summed in registers
+    and stored once.
+    """
     n = md.N_DOF
-    for i in range(n):
-        f[i] = 0.0
+    q0, q1, q2, q3, q4, q5 = u[0], u[1], u[2], u[3], u[4], u[5]
+    q6, q7, q8, q9, q10, q11 = u[6], u[7], u[8], u[9], u[10], u[11]
+    q12, q13, q14, q15, q16, q17, q18 = u[12], u[13], u[14], u[15], u[16], u[17], u[18]
+    v0, v1, v2, v3, v4, v5 = u[n], u[n + 1], u[n + 2], u[n + 3], u[n + 4], u[n + 5]
+    v6, v7, v8, v9, v10 = u[n + 6], u[n + 7], u[n + 8], u[n + 9], u[n + 10]
+    v11, v12, v13, v14 = u[n + 11], u[n + 12], u[n + 13], u[n + 14]
+    v15, v16, v17, v18 = u[n + 15], u[n + 16], u[n + 17], u[n + 18]
     kb = par[md.P_KB]
     cb = par[md.P_CB]
     kt = par[md.P_KT]
     ct = par[md.P_CT]
-    # shafts: bearing - gear - bearing, x and y bending, torsion
-    for g, b in ((3, 0), (3, 6), (12, 9), (12, 15)):
-        _link(u, f, b, g, kb, cb)
-        _link(u, f, b + 1, g + 1, kb, cb)
-        _link(u, f, b + 2, g + 2, kt, ct)
-    _link(u, f, md.COUPLED_DOF, md.OUTPUT_DOF, par[md.P_KC], par[md.P_CC])
-    # bearings (balls at the cage angle of the node's own rotation)
-    n_b = int(par[md.P_NB])
+    # shafts: bearing - gear - bearing, x and y bending, torsion; l = force of the link on
+    # the gear (the bearing node gets -l)
+    l0x = kb * (q0 - q3) + cb * (v0 - v3)
+    l0y = kb * (q1 - q4) + cb * (v1 - v4)
+    l0t = kt * (q2 - q5) + ct * (v2 - v5)
+    l6x = kb * (q6 - q3) + cb * (v6 - v3)
+    l6y = kb * (q7 - q4) + cb * (v7 - v4)
+    l6t = kt * (q8 - q5) + ct * (v8 - v5)
+    l9x = kb * (q9 - q12) + cb * (v9 - v12)
+    l9y = kb * (q10 - q13) + cb * (v10 - v13)
+    l9t = kt * (q11 - q14) + ct * (v11 - v14)
+    l15x = kb * (q15 - q12) + cb * (v15 - v12)
+    l15y = kb * (q16 - q13) + cb * (v16 - v13)
+    l15t = kt * (q17 - q14) + ct * (v17 - v14)
+    lc = par[md.P_KC] * (q17 - q18) + par[md.P_CC] * (v17 - v18)
+    # bearings: balls at the cage angle of the node's own rotation (one sine/cosine per shaft)
     kappa = par[md.P_CAGE]
-    c_ref1 = math.cos(kappa * u[2])
-    s_ref1 = math.sin(kappa * u[2])
-    c_ref2 = math.cos(kappa * u[17])
-    s_ref2 = math.sin(kappa * u[17])
-    for ib in range(4):
-        b = 0 if ib == 0 else (6 if ib == 1 else (9 if ib == 2 else 15))
-        if ib < 2:
-            cc, sc = _rotate_small(c_ref1, s_ref1, kappa * (u[b + 2] - u[2]))
-        else:
-            cc, sc = _rotate_small(c_ref2, s_ref2, kappa * (u[b + 2] - u[17]))
-        fx, fy = _bearing_force(u[b], u[b + 1], u[n + b], u[n + b + 1], cc, sc, par[md.P_KH],
-                                par[md.P_CLR], n_b, par[md.P_CH], par[md.P_COSS],
-                                par[md.P_SINS])
-        bear_f[2 * ib] = fx
-        bear_f[2 * ib + 1] = fy
-        f[b] += fx
-        f[b + 1] += fy
+    if direct:
+        c_a = math.cos(kappa * q2)
+        s_a = math.sin(kappa * q2)
+        c_d = math.cos(kappa * q17)
+        s_d = math.sin(kappa * q17)
+        cage[0] = q2
+        cage[1] = c_a
+        cage[2] = s_a
+        cage[3] = q17
+        cage[4] = c_d
+        cage[5] = s_d
+    else:
+        c_a, s_a = _rotate_small(cage[1], cage[2], kappa * (q2 - cage[0]))
+        c_d, s_d = _rotate_small(cage[4], cage[5], kappa * (q17 - cage[3]))
+    c_b, s_b = _rotate_small(c_a, s_a, kappa * (q8 - q2))
+    c_c, s_c = _rotate_small(c_d, s_d, kappa * (q11 - q17))
+    fx0, fy0, fx6, fy6, fx9, fy9, fx15, fy15 = _bearing_forces4(
+        q0, q1, c_a, s_a, q6, q7, c_b, s_b, q9, q10, c_c, s_c, q15, q16, c_d, s_d,
+        par[md.P_KH], par[md.P_CLR], int(par[md.P_NB]), par[md.P_COSS], par[md.P_SINS])
+    ch = par[md.P_CH]
+    fx0 -= ch * v0
+    fy0 -= ch * v1
+    fx6 -= ch * v6
+    fy6 -= ch * v7
+    fx9 -= ch * v9
+    fy9 -= ch * v10
+    fx15 -= ch * v15
+    fy15 -= ch * v16
     # mesh
     torque = _load_torque(t, prof)
-    _mesh_forces(u[3], u[4], u[5], u[n + 3], u[n + 4], u[n + 5], u[12], u[13], u[14],
-                 u[n + 12], u[n + 13], u[n + 14],
+    _mesh_forces(q3, q4, q5, v3, v4, v5, q12, q13, q14, v12, v13, v14,
                  torque, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots)
-    for i in range(3):
-        f[3 + i] += gear_f[i]
-        f[12 + i] += gear_f[3 + i]
+    bear_f[0] = fx0
+    bear_f[1] = fy0
+    bear_f[2] = fx6
+    bear_f[3] = fy6
+    bear_f[4] = fx9
+    bear_f[5] = fy9
+    bear_f[6] = fx15
+    bear_f[7] = fy15
+    f[0] = fx0 - l0x
+    f[1] = fy0 - l0y
+    f[2] = -l0t
+    f[3] = l0x + l6x + gear_f[0]
+    f[4] = l0y + l6y + gear_f[1]
+    f[5] = l0t + l6t + gear_f[2]
+    f[6] = fx6 - l6x
+    f[7] = fy6 - l6y
+    f[8] = -l6t
+    f[9] = fx9 - l9x
+    f[10] = fy9 - l9y
+    f[11] = -l9t
+    f[12] = l9x + l15x + gear_f[3]
+    f[13] = l9y + l15y + gear_f[4]
+    f[14] = l9t + l15t + gear_f[5]
+    f[15] = fx15 - l15x
+    f[16] = fy15 - l15y
+    f[17] = -l15t - lc
     # load torque opposes the output's rotation, which is opposite to gear 1's (sign s)
-    f[md.OUTPUT_DOF] += par[md.P_S] * torque
+    f[18] = lc + par[md.P_S] * torque
 
 
-# _nrt=False: the RHS allocates nothing (every array comes from the caller), and without the
-# Numba runtime it skips the reference-count updates of its 15 array arguments that the
-# inlined force kernels otherwise cost on every call (measured: 0.80 -> 0.59 us per RHS).
-@njit(cache=True, error_model='numpy', _nrt=False)
-def _rhs(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
-         bear_f):
-    """du/dt of eq. 1 with the prescribed input dof; u is read with that dof replaced."""
+@njit(cache=True, inline='always', error_model='numpy')
+def _deriv(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
+           bear_f, inv_mass, cage, direct):
+    """du/dt of eq. 1 (see :func:`_rhs`); ``inv_mass`` (19) = 1 / diag(M), ``cage`` and
+    ``direct`` as in :func:`_forces`."""
     n = md.N_DOF
     th, w, acc = _input_kinematics(t, prof)
     u[md.PRESCRIBED_DOF] = th
     u[n + md.PRESCRIBED_DOF] = w
     _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
-            bear_f)
+            bear_f, cage, direct)
     for i in range(n):
         du[i] = u[n + i]
-        du[n + i] = f[i] / par[md.P_MASS + i]
+        du[n + i] = f[i] * inv_mass[i]
     du[md.PRESCRIBED_DOF] = w
     du[n + md.PRESCRIBED_DOF] = acc
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _inverse_masses(par, inv_mass):
+    for i in range(md.N_DOF):
+        inv_mass[i] = 1.0 / par[md.P_MASS + i]
+
+
+@njit(cache=True, error_model='numpy')
+def _rhs(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
+         bear_f):
+    """du/dt of eq. 1 with the prescribed input dof; u is read with that dof replaced.
+
+    The entry for tests, the equilibrium solve and scipy; :func:`_advance` runs the same
+    :func:`_deriv` with its scratch allocated once per block.
+    """
+    inv_mass = np.empty(md.N_DOF)
+    _inverse_masses(par, inv_mass)
+    cage = np.empty(6)
+    _deriv(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
+           bear_f, inv_mass, cage, True)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -225,11 +293,14 @@ def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_t
     k2 = work[5, :n]
     k3 = work[6, :n]
     y = work[7, :n]
+    inv_mass = work[8, :md.N_DOF]
+    cage = work[9, :6]
+    _inverse_masses(par, inv_mass)
     h = 1.0 / (fs * n_sub)
     status[0] = ST_OK
     t0 = first_sample / fs
-    _rhs(t0, u, k1, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
-         bear_f)
+    _deriv(t0, u, k1, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
+           bear_f, inv_mass, cage, True)
     for r in range(n_samples):
         sample = first_sample + r
         if _check(u, status, r) != ST_OK:
@@ -244,20 +315,31 @@ def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_t
                 return
         for j in range(n_sub):
             ts = (sample + j / n_sub) / fs
-            for i in range(n):
-                y[i] = u[i] + 0.5 * h * k1[i]
-            _rhs(ts + 0.5 * h, y, k2, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2,
-                 gear_f, slots, f, bear_f)
-            for i in range(n):
-                y[i] = u[i] + 0.75 * h * k2[i]
-            _rhs(ts + 0.75 * h, y, k3, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2,
-                 gear_f, slots, f, bear_f)
-            for i in range(n):
-                u[i] += h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i] + 4.0 / 9.0 * k3[i])
-            # FSAL: the derivative at the new point is the next step's first stage
-            _rhs((sample + (j + 1) / n_sub) / fs, u, k1, par, prof, geo, torques, k_tab, gap_tab,
-                 ang_tab, e1, e2, gear_f,
-                 slots, f, bear_f)
+            # the three new stages of a step in one loop around one inlined RHS (no call with
+            # a hundred scalar arguments per evaluation); the last is the FSAL evaluation at
+            # the new point, the next step's first stage, with its cage angles computed
+            # directly (the reference of the next step's stages)
+            for stage in range(3):
+                if stage == 0:
+                    for i in range(n):
+                        y[i] = u[i] + 0.5 * h * k1[i]
+                    tt = ts + 0.5 * h
+                    src = y
+                    dst = k2
+                elif stage == 1:
+                    for i in range(n):
+                        y[i] = u[i] + 0.75 * h * k2[i]
+                    tt = ts + 0.75 * h
+                    src = y
+                    dst = k3
+                else:
+                    for i in range(n):
+                        u[i] += h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i] + 4.0 / 9.0 * k3[i])
+                    tt = (sample + (j + 1) / n_sub) / fs
+                    src = u
+                    dst = k1
+                _deriv(tt, src, dst, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2,
+                       gear_f, slots, f, bear_f, inv_mass, cage, stage == 2)
     t_end = (first_sample + n_samples) / fs
     if _check(u, status, n_samples) != ST_OK:
         return
@@ -268,7 +350,7 @@ def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_t
 
 def work_shape(n_slots: int) -> tuple[int, int]:
     """Shape of the scratch array of :func:`_advance`."""
-    return (8, max(md.N_STATE, 2 * n_slots + 2))
+    return (10, max(md.N_STATE, 2 * n_slots + 2))
 
 
 def rhs(model: md.SimModel, t_s: float, u: np.ndarray, prof: np.ndarray) -> np.ndarray:

@@ -58,6 +58,22 @@ N_GEO = 25
 
 
 @njit(cache=True, inline='always', error_model='numpy')
+def _cos_sin(x):
+    """``(cos x, sin x)``; Taylor polynomials for ``|x| <= 0.3`` (the tabulated normal angles of
+    tip-rounding contacts; truncation below 1e-19), library calls beyond."""
+    if abs(x) <= 0.3:
+        x2 = x * x
+        c = 1.0 - x2 * (1.0 / 2.0 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0 - x2 * (
+            1.0 / 40320.0 - x2 * (1.0 / 3628800.0 - x2 * (1.0 / 479001600.0
+                                                        - x2 / 87178291200.0))))))
+        s = x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0 - x2 * (
+            1.0 / 362880.0 - x2 * (1.0 / 39916800.0 - x2 * (1.0 / 6227020800.0
+                                                          - x2 / 1307674368000.0)))))))
+        return c, s
+    return math.cos(x), math.sin(x)
+
+
+@njit(cache=True, inline='always', error_model='numpy')
 def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, geo,
                  torques, k_tab, gap_tab, ang_tab, e1, e2, gear_out, slot_out):
     """Mesh forces on both gears and per contact.
@@ -143,10 +159,22 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
     f2y = 0.0
     tz1 = 0.0
     tz2 = 0.0
+    inv_dpsi = 1.0 / dpsi
     psi_max = psi0 + (n_roll - 1) * dpsi
     s_th1 = s * th1
     n_lo = int(math.ceil((s_th1 - psi_max) / thp))
     n_hi = int(math.floor((s_th1 - psi0) / thp))
+    # tooth numbers of the pair before the first one: gear 1 -s n mod Z1, gear 2 s n mod Z2
+    # (drive side) and s (n + 1) mod Z2 (back side); they step by -s and +s per pair. The
+    # non-negative remainders come from a floating-point division, exact here (|n| << 2^52,
+    # a non-integer quotient is at least 1 / Z from an integer), instead of integer divisions.
+    m1 = float(-s * (n_lo - 1))
+    k1_first = int(m1 - z1 * math.floor(m1 / z1))
+    m2 = float(s * (n_lo - 1))
+    k2_first = int(m2 - z2 * math.floor(m2 / z2))
+    m3 = float(n_lo - 1)
+    slot_first = int(m3 - n_slots * math.floor(m3 / n_slots))        # (n_lo - 1) mod n_slots
+    slope_scale = s * w1 * inv_dpsi
     for side in range(2):
         sigma = s if side == 0 else -s
         fl = 0 if sigma > 0 else 1
@@ -156,12 +184,17 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
         if a_rigid + geo[G_EMAX] <= geo[G_GMIN_DRIVE + side]:
             continue
         a_rate = dvx * (-tx) + dvy * (-ty) + sigma * roll_rate
+        err_scale = sigma * cosa0
         f_side = 0.0
-        # tooth numbers of the first pair; they step by -s and +s per pair (no division inside)
-        k1 = (-s * n_lo) % z1
-        k2 = (s * (n_lo + side)) % z2
-        k1 = (k1 + s) % z1
-        k2 = (k2 - s) % z2
+        k1 = k1_first
+        k2 = k2_first
+        slot = slot_first
+        if side == 1:
+            k2 += s
+            if k2 < 0:
+                k2 += z2
+            elif k2 >= z2:
+                k2 -= z2
         for n in range(n_lo, n_hi + 1):
             k1 -= s
             if k1 < 0:
@@ -173,8 +206,11 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
                 k2 += z2
             elif k2 >= z2:
                 k2 -= z2
+            slot += 1
+            if slot == n_slots:
+                slot = 0
             psi = s_th1 - n * thp
-            xr = (psi - psi0) / dpsi
+            xr = (psi - psi0) * inv_dpsi
             if xr < 0.0 or xr >= n_roll - 1:
                 continue
             ir = int(xr)
@@ -183,7 +219,7 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
             if not (math.isfinite(g0) and math.isfinite(g1)):
                 continue
             wr = xr - ir
-            overlap = a_rigid - (g0 + (g1 - g0) * wr) + sigma * cosa0 * (e1[fl, k1] + e2[fl, k2])
+            overlap = a_rigid - (g0 + (g1 - g0) * wr) + err_scale * (e1[fl, k1] + e2[fl, k2])
             if overlap <= 0.0:
                 continue
             if n_t > 1:
@@ -193,21 +229,20 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
                 k = ka + (kb - ka) * wt
             else:
                 k = k_tab[side, 0, ir] + (k_tab[side, 0, ir + 1] - k_tab[side, 0, ir]) * wr
-            rate = a_rate - (g1 - g0) / dpsi * s * w1
+            rate = a_rate - (g1 - g0) * slope_scale
             force = k * overlap + 2.0 * zeta * math.sqrt(k * m_e) * rate
             if force <= 0.0:
                 continue
             ang = sigma * (ang_tab[side, ir] + (ang_tab[side, ir + 1] - ang_tab[side, ir]) * wr)
             if ang != 0.0:
-                ca = math.cos(ang)
-                sa = math.sin(ang)
+                ca, sa = _cos_sin(ang)
                 f2x += force * (tx * ca - ty * sa)
                 f2y += force * (tx * sa + ty * ca)
             else:
                 f2x += force * tx
                 f2y += force * ty
             f_side += force
-            slot_out[side * n_slots + (n % n_slots)] = force
+            slot_out[side * n_slots + slot] = force
         tz1 -= sigma * rb1 * f_side
         tz2 -= sigma * rb2 * f_side
     # moments of the run-out offsets about the shaft axes
