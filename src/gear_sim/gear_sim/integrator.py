@@ -215,30 +215,48 @@ def _rhs(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gea
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _record(u, par, geo, gear_f, slots, bear_f, out, r):
-    """One output row (see the O_* columns) from a state and the forces evaluated on it."""
+def _record(u, par, geo, gear_f, slots, bear_f, enc, te, bear, mesh, r):
+    """Row ``r`` of the four topic arrays from a state and the forces evaluated on it.
+
+    Columns: ``enc`` (theta_1, theta_2, theta_out), ``te`` (lte, lte_loa), ``bear`` (x, y, loa of
+    the force on each housing), ``mesh`` (drive slots, back slots, pressure angle, total); their
+    concatenation is the O_* layout. Returns the first non-finite column of that layout, or -1.
+    """
     th1 = u[5]
     th2 = u[14]
-    out[r, O_TH1] = th1
-    out[r, O_TH2] = th2
-    out[r, O_THOUT] = u[md.OUTPUT_DOF]
+    enc[r, 0] = th1
+    enc[r, 1] = th2
+    enc[r, 2] = u[md.OUTPUT_DOF]
     # eq. 5 with each gear's angle counted in its own direction of rotation
-    out[r, O_LTE] = th1 + geo[G_Z2] / geo[G_Z1] * th2
-    out[r, O_LTE_LOA] = geo[G_RB1] * th1 + geo[G_RB2] * th2
+    te[r, 0] = th1 + geo[G_Z2] / geo[G_Z1] * th2
+    te[r, 1] = geo[G_RB1] * th1 + geo[G_RB2] * th2
     nx = geo[G_SINW]
     ny = par[md.P_S] * geo[G_COSW]
     for ib in range(4):
         hx = -bear_f[2 * ib]
         hy = -bear_f[2 * ib + 1]
-        out[r, O_BEAR + 3 * ib] = hx
-        out[r, O_BEAR + 3 * ib + 1] = hy
-        out[r, O_BEAR + 3 * ib + 2] = hx * nx + hy * ny
+        bear[r, 3 * ib] = hx
+        bear[r, 3 * ib + 1] = hy
+        bear[r, 3 * ib + 2] = hx * nx + hy * ny
     n_slots = int(geo[G_NSLOT])
     for i in range(2 * n_slots):
-        out[r, O_MESH + i] = slots[i]
+        mesh[r, i] = slots[i]
     angle, total = pressure_angle(gear_f[3], gear_f[4])
-    out[r, O_MESH + 2 * n_slots] = angle
-    out[r, O_MESH + 2 * n_slots + 1] = total
+    mesh[r, 2 * n_slots] = angle
+    mesh[r, 2 * n_slots + 1] = total
+    for i in range(3):
+        if not math.isfinite(enc[r, i]):
+            return O_TH1 + i
+    for i in range(2):
+        if not math.isfinite(te[r, i]):
+            return O_LTE + i
+    for i in range(12):
+        if not math.isfinite(bear[r, i]):
+            return O_BEAR + i
+    for i in range(2 * n_slots + 2):
+        if not math.isfinite(mesh[r, i]):
+            return O_MESH + i
+    return -1
 
 
 @njit(cache=True, error_model='numpy')
@@ -274,10 +292,12 @@ def _check(u, status, sample):
 
 @njit(cache=True, error_model='numpy', _nrt=False)
 def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_tab, gap_tab,
-             ang_tab, e1, e2, out, status, work):
+             ang_tab, e1, e2, enc, te, bear, mesh, status, work):
     """Record ``n_samples`` output rows and integrate ``u`` in place from sample to sample.
 
-    Sample ``i`` of the stream is the state at ``t = i / fs`` [s]; row ``r`` of ``out`` is
+    The rows go to the four topic arrays of :func:`_record` (``enc (n, 3)``, ``te (n, 2)``,
+    ``bear (n, 12)``, ``mesh (n, 2 n_slots + 2)``, C-contiguous: the blocks' data as they are).
+    Sample ``i`` of the stream is the state at ``t = i / fs`` [s]; row ``r`` is
     stream sample ``first_sample + r``, and on return ``u`` holds the state of sample
     ``first_sample + n_samples``. ``n_sub`` ODE3 steps of ``h = 1 / (fs n_sub)`` lie between
     samples. Stops at the first sample whose state fails :func:`_check` (status[0] != 0);
@@ -306,13 +326,12 @@ def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_t
         if _check(u, status, r) != ST_OK:
             return
         # the forces of the last evaluation (FSAL) belong to this very state
-        _record(u, par, geo, gear_f, slots, bear_f, out, r)
-        for i in range(out.shape[1]):
-            if not math.isfinite(out[r, i]):
-                status[0] = ST_NONFINITE
-                status[1] = r
-                status[2] = -1 - i
-                return
+        bad = _record(u, par, geo, gear_f, slots, bear_f, enc, te, bear, mesh, r)
+        if bad >= 0:
+            status[0] = ST_NONFINITE
+            status[1] = r
+            status[2] = -1 - bad
+            return
         for j in range(n_sub):
             ts = (sample + j / n_sub) / fs
             # the three new stages of a step in one loop around one inlined RHS (no call with

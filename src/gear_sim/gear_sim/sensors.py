@@ -39,15 +39,22 @@ def housing_biquad(sensors: SensorParams, sample_rate_hz: float) -> tuple[np.nda
 
 
 @njit(cache=True)
-def _biquad(b, a, x, zi, y):
-    """Filter the columns of x (n, c) into y; zi (2, c) is the state, updated in place."""
+def _biquad(b, a, x, cols, zi, noise, z, y):
+    """Filter columns ``cols`` of x (n, .) into y (n, c), plus ``noise * z`` (z (n, c), read only
+    when noise > 0); zi (2, c) is the state, updated in place. Returns whether y is all
+    finite."""
+    finite = True
     for i in range(x.shape[0]):
-        for c in range(x.shape[1]):
-            xi = x[i, c]
+        for c in range(cols.shape[0]):
+            xi = x[i, cols[c]]
             yi = b[0] * xi + zi[0, c]
             zi[0, c] = b[1] * xi - a[1] * yi + zi[1, c]
             zi[1, c] = b[2] * xi - a[2] * yi
+            if noise > 0.0:
+                yi += noise * z[i, c]
             y[i, c] = yi
+            finite = finite and math.isfinite(yi)
+    return finite
 
 
 class HousingAccelerometers:
@@ -78,13 +85,22 @@ class HousingAccelerometers:
         """Zero the housing states and restart the noise sequence from the seed."""
         self._zi = np.zeros((2, self.n_channels))
         self._rng = np.random.default_rng(self.seed)
+        self.finite = True
 
-    def process(self, force_n: np.ndarray) -> np.ndarray:
-        """Housing accelerations [m/s^2] for a block of forces [N], shape (n, n_channels)."""
-        x = np.ascontiguousarray(force_n, dtype=np.float64)
-        acc = np.empty_like(x)
-        _biquad(self.b, self.a, x, self._zi, acc)
+    def process(self, force_n: np.ndarray, columns: np.ndarray | None = None) -> np.ndarray:
+        """Housing accelerations [m/s^2] for a block of forces [N], shape (n, n_channels).
+
+        ``columns`` (n_channels integers), if given, picks the force channels from the columns
+        of a wider ``force_n`` (no copy of the selection). :attr:`finite` tells whether the
+        result is all finite.
+        """
+        x = np.asarray(force_n, dtype=np.float64)
+        cols = (np.arange(self.n_channels) if columns is None
+                else np.asarray(columns, dtype=np.int64))
+        if x.ndim != 2 or cols.shape != (self.n_channels,):
+            raise ValueError(f'need {self.n_channels} force channels')
+        acc = np.empty((x.shape[0], self.n_channels))
         noise = self.sensors.accelerometer_noise_m_s2
-        if noise > 0.0:
-            acc += noise * self._rng.standard_normal(acc.shape)
+        z = self._rng.standard_normal(acc.shape) if noise > 0.0 else acc
+        self.finite = bool(_biquad(self.b, self.a, x, cols, self._zi, float(noise), z, acc))
         return acc

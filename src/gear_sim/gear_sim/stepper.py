@@ -25,6 +25,9 @@ from gear_sim.mesh_tables import MeshTables
 from gear_sim.params import SIM_NODE_NAME, RigConfig, config_to_dict
 from gear_sim.sensors import HousingAccelerometers
 
+#: columns x, y of the four bearings in the bearing-force block (x, y, loa per bearing)
+_FORCE_XY_COLUMNS = np.array([0, 1, 3, 4, 6, 7, 9, 10], dtype=np.int64)
+
 #: output torques [N m] at which the stiffness tables are built (the operating torque is added)
 TABLE_TORQUES_N_M = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)
 
@@ -398,28 +401,30 @@ class RigStepper:
         if n < 1:
             raise ValueError('n_samples must be at least 1.')
         model = self.model
-        out = np.empty((n, it.n_outputs(model.n_slots)))
+        enc = np.empty((n, it.O_LTE - it.O_TH1))
+        te = np.empty((n, it.O_BEAR - it.O_LTE))
+        bear = np.empty((n, it.O_MESH - it.O_BEAR))
+        mesh = np.empty((n, it.n_outputs(model.n_slots) - it.O_MESH))
         status = np.zeros(3, dtype=np.int64)
         u = self._u.copy()
         it._advance(u, self._sample, self.sample_rate_hz, self.substeps, n, model.par,
-                    self._prof, *model.kernel_args(), out, status,
+                    self._prof, *model.kernel_args(), enc, te, bear, mesh, status,
                     np.empty(it.work_shape(model.n_slots)))
         if status[0] != it.ST_OK:
             self._raise(status)
         first = self._sample
         self._u = u
         self._sample += n
-        bear = out[:, it.O_BEAR:it.O_MESH]
-        force_xy = np.ascontiguousarray(bear.reshape(n, 4, 3)[:, :, :2].reshape(n, 8))
-        acc = self._acc.process(force_xy)
-        if not np.all(np.isfinite(acc)):
+        # x and y of the four bearings, read in place from the bearing-force block
+        acc = self._acc.process(bear, columns=_FORCE_XY_COLUMNS)
+        if not self._acc.finite:
             raise SimulationDiverged(first / self.sample_rate_hz, 'accelerometers',
                                      'non-finite')
         cols = {
-            channels.ENCODERS_TOPIC: out[:, it.O_TH1:it.O_LTE],
-            channels.TRANSMISSION_ERROR_TOPIC: out[:, it.O_LTE:it.O_BEAR],
+            channels.ENCODERS_TOPIC: enc,
+            channels.TRANSMISSION_ERROR_TOPIC: te,
             channels.BEARING_FORCES_TOPIC: bear,
-            channels.MESH_FORCES_TOPIC: out[:, it.O_MESH:],
+            channels.MESH_FORCES_TOPIC: mesh,
             channels.ACCELEROMETERS_TOPIC: acc,
         }
         signals = {topic: Signal(names, units, np.ascontiguousarray(cols[topic]))
