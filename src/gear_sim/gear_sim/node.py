@@ -187,24 +187,6 @@ def signal_block_msg(block, topic: str, *, stamp_s: float, frame_id: str):
     return msg
 
 
-def signal_block_arrays(msg):
-    """``(data (n_samples, n_channels), channel_names, units)`` of a SignalBlock, no copy.
-
-    Raises
-    ------
-    ValueError
-        If the data length does not match ``n_samples * len(channel_names)``.
-    """
-    import numpy as np
-
-    n_ch = len(msg.channel_names)
-    flat = np.frombuffer(msg.data, dtype=np.float64)
-    if n_ch == 0 or flat.size != int(msg.n_samples) * n_ch or len(msg.units) != n_ch:
-        raise ValueError(f'malformed SignalBlock: {flat.size} values, n_samples '
-                         f'{msg.n_samples}, {n_ch} channel names, {len(msg.units)} units')
-    return flat.reshape(int(msg.n_samples), n_ch), list(msg.channel_names), list(msg.units)
-
-
 # ----------------------------------------------------------------------------------------------
 # The simulator node
 # ----------------------------------------------------------------------------------------------
