@@ -517,12 +517,19 @@ class SimulatorNode(Node):
         self._gt_dirty = False
 
     def _run(self) -> None:
-        try:
-            self._stream()
-        except Exception as exc:  # noqa: BLE001 - the node must stay up and say why
-            if not self._stop.is_set() and rclpy.ok(context=self.context):
-                self.get_logger().error(f'stream thread stopped: {exc!r}')
-                self._set_state('error', repr(exc))
+        # An unexpected error is treated like a divergence: the stream halts with the reason on
+        # /diagnostics and the ~/reset service brings it back (the loop idles until then).
+        while True:
+            try:
+                self._stream()
+                return
+            except Exception as exc:  # noqa: BLE001 - the node must stay up and say why
+                if self._stop.is_set() or not rclpy.ok(context=self.context):
+                    return
+                self.get_logger().error(f'stream halted until ~/reset: {exc!r}')
+                self._diverged = f'internal error: {exc!r}'
+                self._set_state('error', self._diverged)
+                self._stop.wait(0.1)  # no hot loop should the error recur at once
 
     def _publish_checked(self, pub, msg) -> bool:
         """Publish; on a middleware error retry once, then drop the message and count it.
