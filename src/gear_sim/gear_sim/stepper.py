@@ -166,7 +166,8 @@ def static_equilibrium(model: md.SimModel, prof: np.ndarray, t_s: float,
     return u
 
 
-def _newton(residual, x0: np.ndarray, *, tol: float = 1e-9, max_iter: int = 60):
+def _newton(residual, x0: np.ndarray, *, tol: float = 1e-9, max_iter: int = 60,
+            h: float = 1e-6):
     """Damped Newton-Raphson with a forward-difference Jacobian and step halving.
 
     Own solver rather than ``scipy.optimize.root``: importing scipy.optimize costs more start-up
@@ -181,7 +182,6 @@ def _newton(residual, x0: np.ndarray, *, tol: float = 1e-9, max_iter: int = 60):
     for _ in range(max_iter):
         if norm <= tol:
             break
-        h = 1e-6
         for j in range(n):
             xp = x.copy()
             xp[j] += h
@@ -259,7 +259,13 @@ def _static_solve(model: md.SimModel, prof: np.ndarray, t_s: float, u0: np.ndarr
         it._rhs(t_s, uu, du, model.par, prof, *args, *work)
         return du[md.N_DOF + free] * model.par[md.P_MASS + free] * scale * 1e6
 
-    x, res = _newton(residual, np.zeros(free.size))
+    # The Hertz and mesh contacts make the residual only piecewise smooth: a forward-difference
+    # Jacobian straddling a contact's kink can stall the damped Newton (seen: residual 75 N at
+    # 28 N m with 13.7 um of run-out, h = 1e-6), so other difference steps get their turn.
+    for h in (1e-6, 1e-4, 1e-7):
+        x, res = _newton(residual, np.zeros(free.size), h=h)
+        if np.all(np.isfinite(x)) and res <= 1e-3:
+            break
     if not np.all(np.isfinite(x)) or res > 1e-3:
         raise SimulationDiverged(t_s, 'initial equilibrium', f'not found (residual {res:.3g} N)')
     u[free] = u[free] + x * scale
