@@ -60,16 +60,17 @@ def _ball_load(a, b, cj, sj, stiffness, clearance, pc, ps):
 
 @njit(cache=True, inline='always', error_model='numpy')
 def _bearing_forces4(x0, y0, c0, s0, x1, y1, c1, s1, x2, y2, c2, s2, x3, y3, c3, s3, stiffness,
-                     clearance, n_balls, cos_step, sin_step):
+                     clearance, n_balls, ball_cos, ball_sin):
     """Hertzian forces of four bearings on their nodes [N]: ``(fx0, fy0, ..., fx3, fy3)``.
 
     The same sum as :func:`_bearing_force` (without the housing dampers), arranged for speed:
     each node displacement is expressed in the frame of its ball 0, ``a = x c + y s``,
     ``b = y c - x s`` (``c``, ``s`` the cosine and sine of that bearing's cage angle), so that
     ball ``j`` at ``(C_j, S_j) = (cos, sin)(2 pi j / Z_b)`` from ball 0 has the deflection
-    ``a C_j + b S_j - c_r``. One rotation recurrence of ``(C_j, S_j)`` serves the four bearings
-    (four independent chains of work per ball instead of one serial chain per bearing), and the
-    loads are summed in the ball-0 frame and rotated back once.
+    ``a C_j + b S_j - c_r``, with ``(C_j, S_j)`` from the tables ``ball_cos``, ``ball_sin``
+    (``n_balls`` each; the integrator fills them once per block). The four bearings' balls are
+    then independent work (no serial rotation recurrence), and the loads are summed in the
+    ball-0 frame and rotated back once.
     """
     a0 = x0 * c0 + y0 * s0
     b0 = y0 * c0 - x0 * s0
@@ -80,14 +81,13 @@ def _bearing_forces4(x0, y0, c0, s0, x1, y1, c1, s1, x2, y2, c2, s2, x3, y3, c3,
     a3 = x3 * c3 + y3 * s3
     b3 = y3 * c3 - x3 * s3
     pc0 = ps0 = pc1 = ps1 = pc2 = ps2 = pc3 = ps3 = 0.0
-    cj = 1.0
-    sj = 0.0
-    for _ in range(n_balls):
+    for j in range(n_balls):
+        cj = ball_cos[j]
+        sj = ball_sin[j]
         pc0, ps0 = _ball_load(a0, b0, cj, sj, stiffness, clearance, pc0, ps0)
         pc1, ps1 = _ball_load(a1, b1, cj, sj, stiffness, clearance, pc1, ps1)
         pc2, ps2 = _ball_load(a2, b2, cj, sj, stiffness, clearance, pc2, ps2)
         pc3, ps3 = _ball_load(a3, b3, cj, sj, stiffness, clearance, pc3, ps3)
-        cj, sj = cj * cos_step - sj * sin_step, sj * cos_step + cj * sin_step
     return (-(pc0 * c0 - ps0 * s0), -(pc0 * s0 + ps0 * c0),
             -(pc1 * c1 - ps1 * s1), -(pc1 * s1 + ps1 * c1),
             -(pc2 * c2 - ps2 * s2), -(pc2 * s2 + ps2 * c2),

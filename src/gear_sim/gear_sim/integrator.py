@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import literal_unroll, njit
 
 from gear_sim import model as md
 from gear_sim.bearings import _bearing_forces4, _rotate_small
@@ -70,19 +70,20 @@ def _load_torque(t, prof):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
-            bear_f, cage, direct):
-    """Generalised forces f (19) of eq. 1 and the bearing forces on the nodes bear_f (8).
+def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots,
+            bear_f, aux, direct):
+    """Generalised forces (19-tuple) of eq. 1; the bearing forces on the nodes go to bear_f (8).
 
-    ``cage`` (6) holds a reference ``(theta_1b1, cos, sin, theta_2b2, cos, sin)`` of the two
-    shafts' cage angles: with ``direct`` the cosines and sines are computed by the library and
-    stored there, otherwise they are rotated from it by the small difference of angle
+    ``aux`` is the scratch of :func:`_prepare_aux`. Its cage part holds a reference
+    ``(theta_1b1, cos, sin, theta_2b2, cos, sin)`` of the two shafts' cage angles: with
+    ``direct`` the cosines and sines are computed by the library and stored there, otherwise
+    they are rotated from it by the small difference of angle
     (:func:`gear_sim.bearings._rotate_small`; the stages of a step lie within a step of the
     reference, computed directly at each output sample).
 
     Written with scalar locals: every state component is read once before anything is stored
-    (no array of the caller can then alias a later load), the forces are summed in registers
-    and stored once.
+    (no array of the caller can then alias a later load) and the forces are summed in
+    registers.
     """
     n = md.N_DOF
     q0, q1, q2, q3, q4, q5 = u[0], u[1], u[2], u[3], u[4], u[5]
@@ -111,6 +112,11 @@ def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear
     l15y = kb * (q16 - q13) + cb * (v16 - v13)
     l15t = kt * (q17 - q14) + ct * (v17 - v14)
     lc = par[md.P_KC] * (q17 - q18) + par[md.P_CC] * (v17 - v18)
+    # mesh (first: its long chain of dependent square roots and divisions then overlaps the
+    # independent bearing work that follows)
+    torque = _load_torque(t, prof)
+    _mesh_forces(q3, q4, q5, v3, v4, v5, q12, q13, q14, v12, v13, v14,
+                 torque, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots)
     # bearings: balls at the cage angle of the node's own rotation (one sine/cosine per shaft)
     kappa = par[md.P_CAGE]
     if direct:
@@ -118,20 +124,23 @@ def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear
         s_a = math.sin(kappa * q2)
         c_d = math.cos(kappa * q17)
         s_d = math.sin(kappa * q17)
-        cage[0] = q2
-        cage[1] = c_a
-        cage[2] = s_a
-        cage[3] = q17
-        cage[4] = c_d
-        cage[5] = s_d
+        aux[A_CAGE] = q2
+        aux[A_CAGE + 1] = c_a
+        aux[A_CAGE + 2] = s_a
+        aux[A_CAGE + 3] = q17
+        aux[A_CAGE + 4] = c_d
+        aux[A_CAGE + 5] = s_d
     else:
-        c_a, s_a = _rotate_small(cage[1], cage[2], kappa * (q2 - cage[0]))
-        c_d, s_d = _rotate_small(cage[4], cage[5], kappa * (q17 - cage[3]))
+        c_a, s_a = _rotate_small(aux[A_CAGE + 1], aux[A_CAGE + 2], kappa * (q2 - aux[A_CAGE]))
+        c_d, s_d = _rotate_small(aux[A_CAGE + 4], aux[A_CAGE + 5],
+                                 kappa * (q17 - aux[A_CAGE + 3]))
     c_b, s_b = _rotate_small(c_a, s_a, kappa * (q8 - q2))
+    n_b = int(par[md.P_NB])
     c_c, s_c = _rotate_small(c_d, s_d, kappa * (q11 - q17))
     fx0, fy0, fx6, fy6, fx9, fy9, fx15, fy15 = _bearing_forces4(
         q0, q1, c_a, s_a, q6, q7, c_b, s_b, q9, q10, c_c, s_c, q15, q16, c_d, s_d,
-        par[md.P_KH], par[md.P_CLR], int(par[md.P_NB]), par[md.P_COSS], par[md.P_SINS])
+        par[md.P_KH], par[md.P_CLR], n_b, aux[A_BALL:A_BALL + n_b],
+        aux[A_BALL + n_b:A_BALL + 2 * n_b])
     ch = par[md.P_CH]
     fx0 -= ch * v0
     fy0 -= ch * v1
@@ -141,10 +150,6 @@ def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear
     fy9 -= ch * v10
     fx15 -= ch * v15
     fy15 -= ch * v16
-    # mesh
-    torque = _load_torque(t, prof)
-    _mesh_forces(q3, q4, q5, v3, v4, v5, q12, q13, q14, v12, v13, v14,
-                 torque, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots)
     bear_f[0] = fx0
     bear_f[1] = fy0
     bear_f[2] = fx6
@@ -153,50 +158,66 @@ def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear
     bear_f[5] = fy9
     bear_f[6] = fx15
     bear_f[7] = fy15
-    f[0] = fx0 - l0x
-    f[1] = fy0 - l0y
-    f[2] = -l0t
-    f[3] = l0x + l6x + gear_f[0]
-    f[4] = l0y + l6y + gear_f[1]
-    f[5] = l0t + l6t + gear_f[2]
-    f[6] = fx6 - l6x
-    f[7] = fy6 - l6y
-    f[8] = -l6t
-    f[9] = fx9 - l9x
-    f[10] = fy9 - l9y
-    f[11] = -l9t
-    f[12] = l9x + l15x + gear_f[3]
-    f[13] = l9y + l15y + gear_f[4]
-    f[14] = l9t + l15t + gear_f[5]
-    f[15] = fx15 - l15x
-    f[16] = fy15 - l15y
-    f[17] = -l15t - lc
-    # load torque opposes the output's rotation, which is opposite to gear 1's (sign s)
-    f[18] = lc + par[md.P_S] * torque
+    # the load torque opposes the output's rotation, which is opposite to gear 1's (sign s)
+    return (fx0 - l0x, fy0 - l0y, -l0t,
+            l0x + l6x + gear_f[0], l0y + l6y + gear_f[1], l0t + l6t + gear_f[2],
+            fx6 - l6x, fy6 - l6y, -l6t,
+            fx9 - l9x, fy9 - l9y, -l9t,
+            l9x + l15x + gear_f[3], l9y + l15y + gear_f[4], l9t + l15t + gear_f[5],
+            fx15 - l15x, fy15 - l15y, -l15t - lc,
+            lc + par[md.P_S] * torque)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _deriv(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
-           bear_f, inv_mass, cage, direct):
-    """du/dt of eq. 1 (see :func:`_rhs`); ``inv_mass`` (19) = 1 / diag(M), ``cage`` and
-    ``direct`` as in :func:`_forces`."""
+def _deriv(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots,
+           bear_f, aux, direct):
+    """du/dt of eq. 1 (see :func:`_rhs`); ``aux`` from :func:`_prepare_aux`, ``direct`` as in
+    :func:`_forces`."""
     n = md.N_DOF
     th, w, acc = _input_kinematics(t, prof)
     u[md.PRESCRIBED_DOF] = th
     u[n + md.PRESCRIBED_DOF] = w
-    _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
-            bear_f, cage, direct)
+    f = _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots,
+                bear_f, aux, direct)
     for i in range(n):
         du[i] = u[n + i]
-        du[n + i] = f[i] * inv_mass[i]
+    for i in literal_unroll(_DOF_INDEX):
+        du[n + i] = f[i] * aux[A_INVM + i]
     du[md.PRESCRIBED_DOF] = w
     du[n + md.PRESCRIBED_DOF] = acc
 
 
+# Layout of the kernels' auxiliary vector: reciprocal masses, cage-angle reference (see
+# _forces), cosines then sines of the ball positions 2 pi j / Z_b relative to ball 0.
+A_INVM = 0
+A_CAGE = md.N_DOF
+A_BALL = A_CAGE + 6
+_DOF_INDEX = tuple(range(md.N_DOF))
+
+
+def aux_size(n_balls: int) -> int:
+    """Length of the auxiliary vector of :func:`_prepare_aux`."""
+    return A_BALL + 2 * int(n_balls)
+
+
 @njit(cache=True, inline='always', error_model='numpy')
-def _inverse_masses(par, inv_mass):
+def _prepare_aux(par, aux):
+    """Fill the invariant parts of ``aux``: 1 / diag(M) and the ball table.
+
+    The ball table follows the rotation recurrence by the ball spacing from ``(1, 0)``
+    (the very values :func:`gear_sim.bearings._bearing_force` generates ball by ball).
+    """
     for i in range(md.N_DOF):
-        inv_mass[i] = 1.0 / par[md.P_MASS + i]
+        aux[A_INVM + i] = 1.0 / par[md.P_MASS + i]
+    n_b = int(par[md.P_NB])
+    cs = par[md.P_COSS]
+    ss = par[md.P_SINS]
+    c = 1.0
+    s = 0.0
+    for j in range(n_b):
+        aux[A_BALL + j] = c
+        aux[A_BALL + n_b + j] = s
+        c, s = c * cs - s * ss, s * cs + c * ss
 
 
 @njit(cache=True, error_model='numpy')
@@ -204,14 +225,14 @@ def _rhs(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gea
          bear_f):
     """du/dt of eq. 1 with the prescribed input dof; u is read with that dof replaced.
 
-    The entry for tests, the equilibrium solve and scipy; :func:`_advance` runs the same
-    :func:`_deriv` with its scratch allocated once per block.
+    The entry for tests, the equilibrium solve and scipy (``f``, 19, is unused scratch, kept
+    for the callers); :func:`_advance` runs the same :func:`_deriv` with its auxiliary vector
+    prepared once per block.
     """
-    inv_mass = np.empty(md.N_DOF)
-    _inverse_masses(par, inv_mass)
-    cage = np.empty(6)
-    _deriv(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
-           bear_f, inv_mass, cage, True)
+    aux = np.empty(A_BALL + 2 * int(par[md.P_NB]))
+    _prepare_aux(par, aux)
+    _deriv(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots,
+           bear_f, aux, True)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -307,20 +328,18 @@ def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_t
     n = u.shape[0]
     gear_f = work[0, :6]
     slots = work[1, :]
-    f = work[2, :md.N_DOF]
     bear_f = work[3, :8]
     k1 = work[4, :n]
     k2 = work[5, :n]
     k3 = work[6, :n]
     y = work[7, :n]
-    inv_mass = work[8, :md.N_DOF]
-    cage = work[9, :6]
-    _inverse_masses(par, inv_mass)
+    aux = work[8, :A_BALL + 2 * int(par[md.P_NB])]
+    _prepare_aux(par, aux)
     h = 1.0 / (fs * n_sub)
     status[0] = ST_OK
     t0 = first_sample / fs
-    _deriv(t0, u, k1, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
-           bear_f, inv_mass, cage, True)
+    _deriv(t0, u, k1, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots,
+           bear_f, aux, True)
     for r in range(n_samples):
         sample = first_sample + r
         if _check(u, status, r) != ST_OK:
@@ -358,7 +377,7 @@ def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_t
                     src = u
                     dst = k1
                 _deriv(tt, src, dst, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2,
-                       gear_f, slots, f, bear_f, inv_mass, cage, stage == 2)
+                       gear_f, slots, bear_f, aux, stage == 2)
     t_end = (first_sample + n_samples) / fs
     if _check(u, status, n_samples) != ST_OK:
         return
@@ -367,9 +386,9 @@ def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_t
     u[md.N_DOF + md.PRESCRIBED_DOF] = w
 
 
-def work_shape(n_slots: int) -> tuple[int, int]:
-    """Shape of the scratch array of :func:`_advance`."""
-    return (10, max(md.N_STATE, 2 * n_slots + 2))
+def work_shape(n_slots: int, n_balls: int = 40) -> tuple[int, int]:
+    """Shape of the scratch array of :func:`_advance` (``n_balls``: balls per bearing)."""
+    return (9, max(md.N_STATE, 2 * n_slots + 2, aux_size(n_balls)))
 
 
 def rhs(model: md.SimModel, t_s: float, u: np.ndarray, prof: np.ndarray) -> np.ndarray:
