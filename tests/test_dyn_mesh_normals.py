@@ -63,9 +63,6 @@ def test_drive_flank_tip_contact_tilt(speed):
     assert tilt == pytest.approx(md.speed_sign(speed) * table, abs=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason='mesh_forces.py applies sigma * back_normal_angle; the '
-                   'table is in the CCW frame already, so it must be s * angle (owner of '
-                   'mesh_forces.py to fix, then drop this mark)')
 @pytest.mark.parametrize('speed', [100.0, -100.0])
 def test_back_flank_tip_contact_tilt(speed):
     tilt, table = _tilt(speed, 1)

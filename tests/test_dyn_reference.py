@@ -180,7 +180,7 @@ def reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque):
             force = kk * ov + 2 * zeta * math.sqrt(kk * _me(cfg, tables)) * rate
             if force <= 0.0:
                 continue
-            ang = sigma * float(np.interp(psi, roll, ang_tab))
+            ang = sign * float(np.interp(psi, roll, ang_tab))  # CCW table, mirrored
             rot = np.array([[math.cos(ang), -math.sin(ang)], [math.sin(ang), math.cos(ang)]])
             f_gear2 += force * (rot @ t)
             f_side += force

@@ -171,8 +171,10 @@ def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear
 @njit(cache=True, inline='always', error_model='numpy')
 def _deriv(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots,
            bear_f, aux, direct):
-    """du/dt of eq. 1 (see :func:`_rhs`); ``aux`` from :func:`_prepare_aux`, ``direct`` as in
-    :func:`_forces`."""
+    """du/dt of eq. 1 (see :func:`_rhs`).
+
+    ``aux`` comes from :func:`_prepare_aux`; ``direct`` is as in :func:`_forces`.
+    """
     n = md.N_DOF
     th, w, acc = _input_kinematics(t, prof)
     u[md.PRESCRIBED_DOF] = th

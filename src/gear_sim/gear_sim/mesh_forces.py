@@ -59,8 +59,11 @@ N_GEO = 25
 
 @njit(cache=True, inline='always', error_model='numpy')
 def _cos_sin(x):
-    """``(cos x, sin x)``; Taylor polynomials for ``|x| <= 0.3`` (the tabulated normal angles of
-    tip-rounding contacts; truncation below 1e-19), library calls beyond."""
+    """``(cos x, sin x)`` by Taylor polynomials for ``|x| <= 0.3``, library calls beyond.
+
+    The small range covers the tabulated normal angles of tip-rounding contacts; the
+    truncation error there is below 1e-19.
+    """
     if abs(x) <= 0.3:
         x2 = x * x
         c = 1.0 - x2 * (1.0 / 2.0 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0 - x2 * (
@@ -233,7 +236,9 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, g
             force = k * overlap + 2.0 * zeta * math.sqrt(k * m_e) * rate
             if force <= 0.0:
                 continue
-            ang = sigma * (ang_tab[side, ir] + (ang_tab[side, ir + 1] - ang_tab[side, ir]) * wr)
+            # tabulated counter-clockwise for a counter-clockwise drive, on either flank side:
+            # mirrored (s = -1) for a clockwise one
+            ang = s * (ang_tab[side, ir] + (ang_tab[side, ir + 1] - ang_tab[side, ir]) * wr)
             if ang != 0.0:
                 ca, sa = _cos_sin(ang)
                 f2x += force * (tx * ca - ty * sa)

@@ -40,9 +40,11 @@ def housing_biquad(sensors: SensorParams, sample_rate_hz: float) -> tuple[np.nda
 
 @njit(cache=True)
 def _biquad(b, a, x, cols, zi, noise, z, y):
-    """Filter columns ``cols`` of x (n, .) into y (n, c), plus ``noise * z`` (z (n, c), read only
-    when noise > 0); zi (2, c) is the state, updated in place. Returns whether y is all
-    finite."""
+    """Filter columns ``cols`` of x (n, .) into y (n, c), plus ``noise * z``.
+
+    ``z`` (n, c) is read only when noise > 0; ``zi`` (2, c) is the state, updated in place.
+    Returns whether y is all finite.
+    """
     finite = True
     for i in range(x.shape[0]):
         for c in range(cols.shape[0]):
