@@ -62,9 +62,9 @@ gear_simulator:
         index_error_right_table_m: []
         runout_eccentricity_m: 0.0
         runout_angle_rad: 0.0
-    simulation:                                 # numerical choices of the dynamic model (docs/dynamics.md)
+    simulation:                                 # numerical choices of the dynamic model (README.md ("Dynamic simulator"))
       output_sample_rate_hz: 75000.0            # the paper's 75 kHz
-      substeps_per_sample: 1                    # converged: see docs/dynamics.md
+      substeps_per_sample: 1                    # converged: see README.md ("Dynamic simulator")
       mesh_damping_ratio: 0.05
       ramp_duration_s: 0.05
       block_size_samples: 750                   # 10 ms blocks

@@ -3,7 +3,7 @@
 ``gear-analysis diagnose BAG [--json]`` prints the verdict per gear or pair; ``gear-analysis
 report BAG --output DIR`` writes PNG figures and ``index.md``. Both run
 :func:`gear_analysis.pipeline.analyze`, the call the live node makes. The JSON schema is in
-docs/analysis.md. Exit status: 0 on success, 2 on bad input (a clear message on stderr).
+README.md. Exit status: 0 on success, 2 on bad input (a clear message on stderr).
 """
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', required=True)
     p = sub.add_parser('diagnose', help='print the verdict per gear or pair')
     _common(p)
-    p.add_argument('--json', action='store_true', help='print JSON (schema in docs/analysis.md)')
+    p.add_argument('--json', action='store_true', help='print JSON (schema in README.md)')
     p = sub.add_parser('report', help='write PNG figures and index.md')
     _common(p)
     p.add_argument('--output', required=True, help='output folder')

@@ -51,7 +51,7 @@ class ClassifierThresholds:
 
 #: Calibrated on gear_sim data (commit b064579 of the dynamic core, Table 1 rig, 1:1 pair):
 #: ``scripts/make_classifier_dataset.py --cases 240 --seed 20261214`` (10 revolutions per run,
-#: 8-revolution window), tuned on a seeded random half (120 runs), rules in docs/analysis.md.
+#: 8-revolution window), tuned on a seeded random half (120 runs), rules in README.md.
 #: Held-out half (120 runs): 115/120 correct (95.8 %), no healthy case flagged; the misses are
 #: index error + run-out cases with a run-out well below the index error.
 CALIBRATED = ClassifierThresholds(

@@ -5,7 +5,7 @@ Example::
     gear-sim quasistatic config/scenarios/runout_gear1.yaml --torque 10 --torque 100
     --output runout.npz --plot figs/     (one line)
 
-Arrays (leading axis = torque, in the order given) are documented in ``docs/mesh_model.md``.
+Arrays (leading axis = torque, in the order given) are documented in README.md ("Gear mesh model").
 """
 from __future__ import annotations
 
