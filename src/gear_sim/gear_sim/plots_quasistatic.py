@@ -24,6 +24,13 @@ def _extreme_torques(d: Mapping) -> list[int]:
     return [0] if n == 1 else [0, n - 1]
 
 
+def _save(fig, path: str) -> None:
+    """Lay out, write the PNG at 120 dpi and free the figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def plot_lte_vs_angle(d: Mapping, path: str) -> None:
     """Fig. 6: LTE along the line of action against input angle, one line per torque."""
     fig, ax = plt.subplots(figsize=(8, 4))
@@ -35,9 +42,7 @@ def plot_lte_vs_angle(d: Mapping, path: str) -> None:
     ax.set_title(f'Quasi-static LTE, {d["label"]}')
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def plot_lte_comparison(d: Mapping, path: str) -> None:
@@ -55,9 +60,7 @@ def plot_lte_comparison(d: Mapping, path: str) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     axes[-1, 0].set_xlabel('gear 1 angle [deg]')
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def lte_order_spectrum(lte: np.ndarray, positions_per_revolution: int):
@@ -85,9 +88,7 @@ def plot_lte_spectrum(d: Mapping, path: str) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     axes[-1, 0].set_xlabel('order of gear 1 rotation')
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def plot_meshing_forces(d: Mapping, path: str, torque_index: int) -> None:
@@ -115,9 +116,7 @@ def plot_meshing_forces(d: Mapping, path: str, torque_index: int) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     axes[-1].set_xlabel('gear 1 angle within the window [deg]')
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def plot_pressure_angle(d: Mapping, path: str) -> None:
@@ -133,9 +132,7 @@ def plot_pressure_angle(d: Mapping, path: str) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     axes[-1, 0].set_xlabel('gear 1 angle [deg]')
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def write_all(d: Mapping, out_dir: str) -> list[str]:
