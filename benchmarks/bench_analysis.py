@@ -1,6 +1,7 @@
 """Analysis throughput: signal seconds analysed per wall second, 10-revolution window at 75 kHz.
 
-One call of :func:`gear_analysis.pipeline.analyze` (TSA of LTE + bearing force with anti-alias
+One call of :func:`gear_analysis.diagnosis.pipeline.analyze` (TSA of LTE + bearing force with
+anti-alias
 filtering and spline resampling, features, classifier, all metrics, AM/PM demodulation) on a
 10-revolution window of the Table 1 rig at 1000 rpm (45,000 samples per channel), after one
 warm-up call (Numba JIT). Goal: at least 50x real time. Run::
@@ -17,7 +18,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'src' / 'gear_analysis'))
 
-from gear_analysis.pipeline import AnalysisSettings, GearGeometry, RigSignals, analyze  # noqa
+from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals, analyze
+from gear_rig.contract.truth import NominalGearing  # noqa
 from gear_analysis.synthetic import eq3_index_error, quasi_static_signals  # noqa: E402
 
 FS_HZ = 75_000.0
@@ -37,7 +39,7 @@ def main() -> int:
                          theta_2_rad=s['theta_2_rad'], lte_rad=-s['lte_rad'],
                          vibration=s['force_n'], vibration_name='synthetic:force',
                          output_torque_n_m=20.0, input_speed_rad_s=-2 * np.pi * SHAFT_HZ)
-    geometry = GearGeometry(28, 28, 3.175e-3, np.deg2rad(20.0))
+    geometry = NominalGearing(28, 28, 3.175e-3, np.deg2rad(20.0))
     settings = AnalysisSettings(window_revolutions=REVOLUTIONS)
     t0 = time.perf_counter()
     analyze(signals, geometry, settings=settings)          # warm-up (JIT from cache)

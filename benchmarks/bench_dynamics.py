@@ -30,7 +30,7 @@ CONFIG = REPO / 'config' / 'table1_rig.yaml'
 
 def _stepper(overrides=(), tables=None):
     from gear_sim.params import load_config
-    from gear_sim.stepper import RigStepper
+    from gear_sim.dynamics.stepper import RigStepper
 
     return RigStepper(load_config(CONFIG, list(overrides)), mesh_tables=tables)
 
@@ -51,7 +51,7 @@ def single_run(seconds: float, tables) -> tuple[float, float]:
 def scipy_baseline(span_s: float, tables) -> float:
     from scipy.integrate import solve_ivp
 
-    from gear_sim import integrator as it
+    from gear_sim.dynamics import integrator as it
 
     st = _stepper(tables=tables)
     model, prof = st.model, st._prof
@@ -91,7 +91,9 @@ _WARM = """
 import time
 t0 = time.perf_counter()
 import numpy as np
-from gear_sim import integrator as it, model as md, stepper
+from gear_sim.dynamics import integrator as it
+from gear_sim.dynamics import model as md
+from gear_sim.dynamics import stepper
 from gear_sim.params import load_config
 t1 = time.perf_counter()
 cfg = load_config({cfg!r})
@@ -122,7 +124,7 @@ def main() -> None:
     parser.add_argument('--jobs', type=int, default=4, help='parameter sets in the batch')
     args = parser.parse_args()
     from gear_sim.params import load_config
-    from gear_sim.stepper import _default_tables, table_torques
+    from gear_sim.dynamics.stepper import _default_tables, table_torques
 
     cfg = load_config(CONFIG)
     tables = _default_tables(cfg, table_torques(cfg))

@@ -38,7 +38,7 @@ CONFIG = REPO / 'config/scenarios/index_error_gear1.yaml'
 
 def bare_stepper_speed(duration_s: float, block: int) -> float:
     from gear_sim.params import load_config
-    from gear_sim.stepper import RigStepper
+    from gear_sim.dynamics.stepper import RigStepper
 
     stepper = RigStepper(load_config(CONFIG))
     stepper.advance(block)  # JIT / cache load out of the timing
@@ -58,8 +58,8 @@ class Watcher:
 
         from gear_msgs.msg import Diagnosis, SignalBlock
 
-        from gear_sim.node import block_qos, event_qos
-        from gear_sim.rig import RigMonitor
+        from gear_sim.ros.simulator_node import block_qos, event_qos
+        from gear_rig.launcher import RigMonitor
 
         rclpy.init()
         self.node = rclpy.create_node('bench_live_watcher')
@@ -114,7 +114,7 @@ def run_rig(watcher: Watcher, *, rtf: float, block: int, duration_s: float, work
 
     from gear_msgs.srv import SetPaused
 
-    from gear_sim.rig import ManagedProcess, call_service, write_node_params
+    from gear_rig.launcher import ManagedProcess, call_service, write_node_params
 
     bag = workdir / f'bag_rtf{rtf:g}_b{block}'
     params = write_node_params(workdir / f'p_{rtf:g}_{block}.yaml', {
@@ -123,11 +123,12 @@ def run_rig(watcher: Watcher, *, rtf: float, block: int, duration_s: float, work
                            'start_paused': True}})
     ros = ['--ros-args', '--params-file', str(params)]
     py = [sys.executable, '-m']
-    procs = [ManagedProcess('recorder', py + ['gear_sim.recorder', '-o', str(bag), '--quiet']
+    procs = [ManagedProcess('recorder',
+                            py + ['gear_sim.ros.recorder_node', '-o', str(bag), '--quiet']
                             + ros, log_path=workdir / f'rec_{rtf:g}_{block}.log'),
-             ManagedProcess('analyzer', py + ['gear_analysis.node'] + ros,
+             ManagedProcess('analyzer', py + ['gear_analysis.ros.analyzer_node'] + ros,
                             log_path=workdir / f'ana_{rtf:g}_{block}.log'),
-             ManagedProcess('simulator', py + ['gear_sim.node'] + ros,
+             ManagedProcess('simulator', py + ['gear_sim.ros.simulator_node'] + ros,
                             log_path=workdir / f'sim_{rtf:g}_{block}.log')]
     mon = watcher.monitor
     mon.statuses.clear()

@@ -10,7 +10,7 @@ import pathlib
 import time
 
 from gear_sim.params import load_config
-from gear_sim.quasistatic import build_mesh_tables, solve_quasistatic
+from gear_sim.mesh.quasistatic import build_mesh_tables, solve_quasistatic
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 

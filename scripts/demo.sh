@@ -38,7 +38,7 @@ fi
 echo "== 1. live rig: $DURATION_S s simulated at real_time_factor $RTF, recording $BAG"
 half=$(awk -v d="$DURATION_S" 'BEGIN { print d / 2 }')
 quarter=$(awk -v d="$DURATION_S" 'BEGIN { print d / 4 }')
-"$PY" -m gear_sim.rig run "$CONFIG" --duration "$DURATION_S" --real-time-factor "$RTF" \
+"$PY" -m gear_rig.launcher run "$CONFIG" --duration "$DURATION_S" --real-time-factor "$RTF" \
     --record "$BAG" --log-dir "$OUT/logs" \
     --at "$quarter:torque=5000" --at "$half:torque=80"
 

@@ -8,7 +8,8 @@ the paper's eq. 3 (one harmonic, or two), run-out at a random angle, acceleromet
 0.05-2 m/s^2 and, for a third of the runs each, encoder noise of 2 or 10 urad (then the LTE is
 derived from the noisy encoders, as on a real rig, instead of the simulator's ``lte`` channel).
 
-Every run is analysed by ``gear_analysis.pipeline.analyze`` exactly as a bag would be; the raw
+Every run is analysed by ``gear_analysis.diagnosis.pipeline.analyze`` exactly as a bag would be;
+the raw
 LTE TSA record is kept so that calibration can re-evaluate the features with any constants.
 Cases are cached under ``out/classifier_dataset`` (ignored by git). Half of the cases (a seeded
 random split) tune the constants; the other half is the held-out test, reported as a confusion
@@ -33,15 +34,16 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT / 'src' / 'gear_analysis'), str(ROOT / 'src' / 'gear_sim')]
+sys.path[:0] = [str(ROOT / 'src' / p) for p in ('gear_analysis', 'gear_sim', 'gear_rig')]
 
-from gear_analysis.classifier import FAULTS, classify, fault_label  # noqa: E402
-from gear_analysis.features import lte_features  # noqa: E402
-from gear_analysis.pipeline import AnalysisSettings, GearGeometry, RigSignals, analyze  # noqa
-from gear_analysis.thresholds import CALIBRATED, ClassifierThresholds  # noqa: E402
+from gear_analysis.diagnosis.classifier import FAULTS, classify, fault_label  # noqa: E402
+from gear_analysis.diagnosis.features import lte_features  # noqa: E402
+from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals, analyze  # noqa: E402
+from gear_rig.contract.truth import NominalGearing  # noqa
+from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds  # noqa: E402
 
 FS_HZ = 75_000.0
-GEOMETRY = GearGeometry(28, 28, 3.175e-3, 0.3490658503988659)
+GEOMETRY = NominalGearing(28, 28, 3.175e-3, 0.3490658503988659)
 LABEL_WEIGHTS = {'healthy': 0.25, 'index_error': 0.30, 'runout': 0.30, 'index_error+runout': 0.15}
 
 
@@ -85,7 +87,7 @@ _TABLES = {}
 def simulate(case: dict, revolutions: int) -> RigSignals:
     """Run ``gear_sim`` for one case and return its aligned signals."""
     from gear_sim.params import load_config
-    from gear_sim.stepper import RigStepper
+    from gear_sim.dynamics.stepper import RigStepper
 
     sets = [f'operating.output_torque_n_m={case["torque_n_m"]}',
             f'operating.input_speed_rad_s={case["speed_rad_s"]}',

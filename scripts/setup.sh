@@ -131,7 +131,7 @@ else
 fi
 
 # --- stage 3: gear_sim and gear_analysis ---------------------------------------------------------
-PACKAGES=(gear_sim gear_analysis)
+PACKAGES=(gear_rig gear_sim gear_analysis)
 pkg_files=()
 for pkg in "${PACKAGES[@]}"; do
     pkg_files+=("$REPO/src/$pkg/setup.py" "$REPO/src/$pkg/setup.cfg" "$REPO/src/$pkg/package.xml"

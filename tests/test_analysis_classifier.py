@@ -8,15 +8,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gear_analysis.classifier import FAULT_BOTH, FAULT_HEALTHY, FAULT_INDEX_ERROR, FAULT_RUNOUT
-from gear_analysis.classifier import classify, fault_label
-from gear_analysis.features import LteFeatures, lte_features, staircase_ratios
-from gear_analysis.pipeline import AnalysisSettings, GearGeometry, RigSignals, analyze
-from gear_analysis.spectra import order_spectrum
-from gear_analysis.thresholds import CALIBRATED, ClassifierThresholds
+from gear_analysis.diagnosis.classifier import FAULT_BOTH, FAULT_HEALTHY, FAULT_INDEX_ERROR
+from gear_analysis.diagnosis.classifier import FAULT_RUNOUT
+from gear_analysis.diagnosis.classifier import classify, fault_label
+from gear_analysis.diagnosis.features import LteFeatures, lte_features, staircase_ratios
+from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals, analyze
+from gear_rig.contract.truth import NominalGearing
+from gear_analysis.dsp.spectra import order_spectrum
+from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds
 
 Z = 28
-GEOMETRY = GearGeometry(Z, Z, 3.175e-3, 0.3490658503988659)
+GEOMETRY = NominalGearing(Z, Z, 3.175e-3, 0.3490658503988659)
 
 
 @pytest.mark.parametrize('psi_pitch, phase', [(0.0, 0.3), (0.37, -1.2), (0.81, 2.5)])
@@ -83,9 +85,10 @@ def test_rule_scores_and_labels():
 
 @pytest.fixture(scope='module')
 def simulate():
-    pytest.importorskip('gear_sim.stepper', reason='the simulator (gear_sim) is not available')
+    pytest.importorskip('gear_sim.dynamics.stepper',
+                        reason='the simulator (gear_sim) is not available')
     from gear_sim.params import load_config
-    from gear_sim.stepper import RigStepper
+    from gear_sim.dynamics.stepper import RigStepper
 
     from pathlib import Path
     root = Path(__file__).resolve().parents[1]
@@ -142,7 +145,7 @@ def test_unequal_pair_is_diagnosed_per_gear_without_cross_leakage():
                              runout_m=6e-6)
     sig = RigSignals(fs_hz=fs, sample_index=np.arange(t.size), theta_1_rad=phi,
                      theta_2_rad=-s['theta_2_rad'], vibration=s['force_n'])
-    d = analyze(sig, GearGeometry(28, 35, 3.175e-3, 0.3490658503988659),
+    d = analyze(sig, NominalGearing(28, 35, 3.175e-3, 0.3490658503988659),
                 settings=AnalysisSettings(window_revolutions=12))
     g1, g2 = d.gears
     assert (g1.target, g2.target) == ('gear_1', 'gear_2') and not g1.per_pair
@@ -154,7 +157,7 @@ def test_simulated_unequal_pair_index_error_on_gear_2(simulate):
     d = analyze(simulate('index_error_gear1', 20.0, revolutions=14,
                          extra=['gears.n_teeth_2=35', 'faults.gear_1.index_error_amplitudes_m=[]',
                                 'faults.gear_2.index_error_amplitudes_m=[7e-6]']),
-                GearGeometry(28, 35, 3.175e-3, 0.3490658503988659),
+                NominalGearing(28, 35, 3.175e-3, 0.3490658503988659),
                 settings=AnalysisSettings(window_revolutions=12))
     g1, g2 = d.gears
     assert g1.fault == FAULT_HEALTHY, g1.features()

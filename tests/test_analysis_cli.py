@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gear_analysis.bag_reader import BEARING_FORCES_TOPIC, ENCODERS_TOPIC, write_block_bag
+from gear_analysis.io.bag_reader import BEARING_FORCES_TOPIC, ENCODERS_TOPIC, write_block_bag
 from gear_analysis.cli import main
 from gear_analysis.synthetic import quasi_static_signals
 
@@ -92,8 +92,9 @@ def test_bad_inputs_are_clear_errors(tmp_path, capsys):
 
 
 def test_analysis_core_imports_neither_rclpy_nor_gear_sim():
-    code = ('import sys; import gear_analysis.pipeline, gear_analysis.cli, gear_analysis.report,'
-            ' gear_analysis.bag_reader; bad = [m for m in ("rclpy", "gear_sim") if m in '
+    code = ('import sys; import gear_analysis.diagnosis.pipeline, gear_analysis.cli, '
+            'gear_analysis.report,'
+            ' gear_analysis.io.bag_reader; bad = [m for m in ("rclpy", "gear_sim") if m in '
             'sys.modules]; print(bad); sys.exit(1 if bad else 0)')
     env = {'PYTHONPATH': str(ROOT / 'src' / 'gear_analysis'), 'PATH': '/usr/bin:/bin'}
     proc = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
@@ -104,11 +105,11 @@ def test_analysis_core_imports_neither_rclpy_nor_gear_sim():
 def test_diagnose_a_gear_sim_bag(tmp_path, capsys):
     # End to end on the simulator's own bag (gear-sim simulate): its topics, channel layout,
     # ground truth and configuration are read as a real recording's would be.
-    pytest.importorskip('gear_sim.cli_simulate', reason='the simulator is not available')
+    pytest.importorskip('gear_sim.cli.simulate', reason='the simulator is not available')
     bag = tmp_path / 'index'
     env = {'PYTHONPATH': f'{ROOT / "src" / "gear_sim"}:{ROOT / "src" / "gear_analysis"}',
            'PATH': '/usr/bin:/bin', 'HOME': str(tmp_path)}
-    proc = subprocess.run([sys.executable, '-m', 'gear_sim.cli', 'simulate',
+    proc = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'simulate',
                            str(ROOT / 'config' / 'scenarios' / 'index_error_gear1.yaml'),
                            '--duration', '0.66', '--output', str(bag)],
                           env=env, capture_output=True, text=True, timeout=300)
@@ -126,9 +127,10 @@ def test_bad_rate_and_geometry_are_analysis_errors():
     # A corrupt recording must end as a clear error (exit status 2), not a traceback.
     from types import SimpleNamespace
 
-    from gear_analysis.bag_reader import _assemble, geometry_from_config_yaml
+    from gear_analysis.io.bag_reader import _assemble, geometry_from_config_yaml
     from gear_analysis.errors import AnalysisError
-    from gear_analysis.pipeline import GearGeometry, RigSignals, analyze
+    from gear_analysis.diagnosis.pipeline import RigSignals, analyze
+    from gear_rig.contract.truth import NominalGearing
 
     stamp = SimpleNamespace(sec=0, nanosec=0)
     block = SimpleNamespace(channel_names=['theta_1'], units=['rad'], sample_rate_hz=0.0,
@@ -140,10 +142,10 @@ def test_bad_rate_and_geometry_are_analysis_errors():
         geometry_from_config_yaml('gears: {n_teeth_1: abc, n_teeth_2: 28, module_m: 3e-3, '
                                   'pressure_angle_rad: 0.35}')
     phi = np.linspace(0.0, 20 * np.pi, 1000)
-    good = GearGeometry(28, 28, 3.175e-3, 0.349)
+    good = NominalGearing(28, 28, 3.175e-3, 0.349)
     for fs, geometry, message in ((0.0, good, 'fs_hz'), (np.nan, good, 'fs_hz'),
-                                  (FS_HZ, GearGeometry(0, 28, 3.175e-3, 0.349), 'geometry'),
-                                  (FS_HZ, GearGeometry(28, 28, -1.0, 0.349), 'geometry')):
+                                  (FS_HZ, NominalGearing(0, 28, 3.175e-3, 0.349), 'geometry'),
+                                  (FS_HZ, NominalGearing(28, 28, -1.0, 0.349), 'geometry')):
         signals = RigSignals(fs_hz=fs, sample_index=np.arange(phi.size), theta_1_rad=phi,
                              theta_2_rad=-phi)
         with pytest.raises(AnalysisError, match=message):

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from gear_analysis.demod import demodulate
+from gear_analysis.dsp.demod import demodulate
 from gear_analysis.errors import AnalysisError
-from gear_analysis.filters import mesh_band_filter, order_band
-from gear_analysis.spectra import amplitude_spectrum, order_spectrum
+from gear_analysis.dsp.filters import mesh_band_filter, order_band
+from gear_analysis.dsp.spectra import amplitude_spectrum, order_spectrum
 
 N = 1024
 THETA = 2 * np.pi * np.arange(N) / N

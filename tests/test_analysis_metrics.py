@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from gear_analysis import metrics as mt
+from gear_analysis.diagnosis import metrics as mt
 from gear_analysis.errors import AnalysisError
 
 D = np.array([1.0, -1.0, 2.0, -2.0])
@@ -39,7 +39,7 @@ def test_fm0_er_ser_on_a_record_with_known_orders():
     x = 5 + 2 * np.cos(4 * theta) - np.cos(8 * theta)
     assert mt.fm0(x, n_teeth=4) == pytest.approx((math.sqrt(2) + 3) / 3, rel=1e-13)
     rec = 1 + 2 * np.cos(4 * theta) + 0.5 * np.cos(5 * theta) + 0.3 * np.cos(6 * theta)
-    from gear_analysis.tsa import decompose
+    from gear_analysis.dsp.tsa import decompose
     comps = decompose(rec, n_teeth=4, n_shaft_harmonics=2, n_sidebands=1)
     # difference = 0.3 cos(6 theta) (5 is a first sideband); regular AC = 2 cos(4 theta).
     assert mt.energy_ratio(comps.difference, comps.regular) == pytest.approx(0.15, rel=1e-12)

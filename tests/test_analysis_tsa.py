@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from scipy import interpolate
 
-from gear_analysis import _kernels
+from gear_analysis.dsp import _kernels
 from gear_analysis.errors import InsufficientDataError, NonFiniteSampleError
 from gear_analysis.errors import NonMonotonicAngleError
-from gear_analysis.tsa import decompose, tsa
+from gear_analysis.dsp.tsa import decompose, tsa
 
 FS_HZ = 75_000.0
 
@@ -148,7 +148,7 @@ def test_tsa_without_jit_matches_the_jitted_kernels():
     import sys
     from pathlib import Path
 
-    code = ('import numpy as np; from gear_analysis.tsa import tsa; fs = 75000.0; '
+    code = ('import numpy as np; from gear_analysis.dsp.tsa import tsa; fs = 75000.0; '
             't = np.arange(20000) / fs; th = 2 * np.pi * 25.0 * t; '
             'r = tsa(np.cos(28 * th) + 0.1 * np.sin(th), th, fs=fs); '
             'print(repr(float(np.sum(r.average * np.cos(28 * r.angle_rad)))))')

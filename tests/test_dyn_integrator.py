@@ -10,9 +10,9 @@ import sys
 import numpy as np
 import pytest
 
-from gear_sim import channels
-from gear_sim import model as md
-from gear_sim.stepper import RigStepper, SimulationDiverged
+from gear_rig.contract import channels
+from gear_sim.dynamics import model as md
+from gear_sim.dynamics.stepper import RigStepper, SimulationDiverged
 from test_dyn_reference import REPO, config, rectangular_tables, zero_errors
 
 SPEED = 104.71975511965977          # 1000 rpm
@@ -142,7 +142,7 @@ import json, sys
 sys.path.insert(0, sys.argv[1])
 import numpy as np
 from test_dyn_reference import config, rectangular_tables, zero_errors
-from gear_sim.stepper import RigStepper
+from gear_sim.dynamics.stepper import RigStepper
 cfg = config('operating.output_torque_n_m=50', 'faults.gear_1.runout_eccentricity_m=5e-6')
 st = RigStepper(cfg, mesh_tables=rectangular_tables(cfg), index_errors=zero_errors(cfg))
 blk = st.advance(6)

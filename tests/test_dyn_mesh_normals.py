@@ -1,7 +1,7 @@
 """Tilt of the dynamic mesh force at tip-rounding contacts, both flank sides, both directions.
 
 The mesh tables store each contact normal as its counter-clockwise angle from the nominal line
-of action of its side, in the counter-clockwise solving frame of :mod:`gear_sim.quasistatic`
+of action of its side, in the counter-clockwise solving frame of :mod:`gear_sim.mesh.quasistatic`
 (``drive_normal_angle_rad``, ``back_normal_angle_rad``). In a counter-clockwise run the dynamic
 force on gear 2 must therefore be that line of action turned by the tabulated angle; in a
 clockwise run (the mirror image) by minus it. One contact is isolated by leaving only its part
@@ -14,10 +14,10 @@ import math
 import numpy as np
 import pytest
 
-from gear_sim import mesh_forces as mf
-from gear_sim import model as md
+from gear_sim.dynamics import mesh_forces as mf
+from gear_sim.dynamics import model as md
 from gear_sim.params import load_config
-from gear_sim.quasistatic import build_mesh_tables
+from gear_sim.mesh.quasistatic import build_mesh_tables
 from test_dyn_reference import REPO
 
 BASE = REPO / 'config' / 'table1_rig.yaml'

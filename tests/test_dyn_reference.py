@@ -8,7 +8,8 @@ outside, so load sharing switches between one and two pairs exactly as a contact
 demands; back flanks sit one normal backlash away.
 
 ``reference_rhs`` evaluates eq. 1 literally, ``M^-1 (f_ext - C v - K q - f_b - f_R)``, with the
-matrices of :func:`gear_sim.model.linear_matrices`, ball angles from ``np.cos`` of each ball and
+matrices of :func:`gear_sim.dynamics.model.linear_matrices`, ball angles from ``np.cos`` of each
+ball and
 mesh overlaps from the explicit tangent-point construction of every flank of every tooth
 (involute base angles, roll lengths along the lines tangent to both base circles), the partner of
 each tooth found by search. It shares no code with the Numba kernels.
@@ -20,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gear_sim import model as md
-from gear_sim.mesh_tables import MeshTables
+from gear_sim.dynamics import model as md
+from gear_sim.mesh.tables import MeshTables
 from gear_sim.params import load_config
 
 REPO = Path(__file__).resolve().parents[1]
@@ -231,8 +232,8 @@ def reference_rhs(cfg, tables, errors, sign, t, u, theta_in, speed_in, acc_in, t
 
 import pytest  # noqa: E402
 
-from gear_sim import integrator as it  # noqa: E402
-from gear_sim.stepper import RigStepper  # noqa: E402
+from gear_sim.dynamics import integrator as it  # noqa: E402
+from gear_sim.dynamics.stepper import RigStepper  # noqa: E402
 
 
 def _faulty_errors(cfg):

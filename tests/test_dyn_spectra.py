@@ -17,9 +17,9 @@ import math
 import numpy as np
 import pytest
 
-from gear_sim import channels
-from gear_sim.bearings import ball_pass_orders
-from gear_sim.stepper import RigStepper
+from gear_rig.contract import channels
+from gear_sim.dynamics.bearings import ball_pass_orders
+from gear_sim.dynamics.stepper import RigStepper
 from test_dyn_reference import REPO, config
 
 N_REV = 5                      # 3.621 x 5 = 18.1: the ball-pass line falls close to a bin

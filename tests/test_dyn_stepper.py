@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from gear_sim import channels
-from gear_sim import model as md
-from gear_sim.bearings import bearing_force, radial_stiffness
-from gear_sim.errors import tooth_index_errors
+from gear_rig.contract import channels
+from gear_sim.dynamics import model as md
+from gear_sim.dynamics.bearings import bearing_force, radial_stiffness
+from gear_sim.faults import tooth_index_errors
 from gear_sim.params import RigConfig, config_from_dict, yaml_load
-from gear_sim.stepper import RigStepper
+from gear_sim.dynamics.stepper import RigStepper
 from test_dyn_reference import REPO, config
 
 SPEED = 104.71975511965977
@@ -122,7 +122,7 @@ def test_low_speed_dynamic_lte_matches_quasistatic(speed_sign):
     The dynamic LTE also holds the bearing and shaft deflections along the line of action; the
     comparable quantity adds back ``s (c1 - c2) . t`` (the rigid-centre equivalent LTE).
     """
-    from gear_sim.quasistatic import solve_quasistatic
+    from gear_sim.mesh.quasistatic import solve_quasistatic
 
     speed = speed_sign * 0.05
     cfg = config('operating.output_torque_n_m=50', f'operating.input_speed_rad_s={speed}',
@@ -156,8 +156,9 @@ def test_low_speed_dynamic_lte_matches_quasistatic(speed_sign):
 
 
 def test_cli_simulate_writes_bag_and_rejects_bad_parameters(tmp_path, capsys):
-    from gear_sim.cli import main
-    from gear_sim.rig_bag import read_block_topic, rig_typestore
+    from gear_sim.cli.main import main
+    from gear_rig.contract.typestore import rig_typestore
+    from gear_sim.io.bag_writer import read_block_topic
     from rosbags.rosbag2 import Reader
 
     bag = tmp_path / 'run'
@@ -192,7 +193,7 @@ def test_cli_simulate_writes_bag_and_rejects_bad_parameters(tmp_path, capsys):
 def test_housing_accelerometer_matches_scipy_and_resonance():
     from scipy import signal
 
-    from gear_sim.sensors import HousingAccelerometers, housing_biquad
+    from gear_sim.dynamics.sensors import HousingAccelerometers, housing_biquad
 
     sens = config('sensors.accelerometer_noise_m_s2=0.0').sensors
     fs = 75000.0

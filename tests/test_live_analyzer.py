@@ -2,7 +2,8 @@
 
 A malformed block does not stop it either.
 
-This test process plays the simulator: it drives a real :class:`gear_sim.stepper.RigStepper`
+This test process plays the simulator: it drives a real
+:class:`gear_sim.dynamics.stepper.RigStepper`
 (Table 1 rig, 7 um index error on gear 1) and publishes its blocks to the ``analyzer`` process,
 dropping a stretch of blocks (a gap) and sending a malformed block on the way. Expected:
 
@@ -21,8 +22,8 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip('gear_sim.stepper')
-pytest.importorskip('gear_analysis.pipeline')
+pytest.importorskip('gear_sim.dynamics.stepper')
+pytest.importorskip('gear_analysis.diagnosis.pipeline')
 pytest.importorskip('gear_msgs.msg')
 
 REPO = Path(__file__).resolve().parents[1]
@@ -37,16 +38,18 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
     from gear_msgs.msg import Diagnosis, GroundTruth, SignalBlock
     from rclpy.executors import SingleThreadedExecutor
 
-    from gear_sim.node import block_qos, event_qos, latched_qos, signal_block_msg
+    from gear_sim.ros.simulator_node import block_qos, event_qos, latched_qos, signal_block_msg
     from gear_sim.params import load_config
-    from gear_sim.rig_bag import ground_truth_ros_msg
-    from gear_sim.stepper import RigStepper
+    from gear_sim.io.bag_writer import ground_truth_ros_msg
+    from gear_sim.dynamics.stepper import RigStepper
 
     env = dict(ros_env)
     env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
                                          str(REPO / 'src/gear_analysis'),
+                                         str(REPO / 'src/gear_rig'),
                                          env.get('PYTHONPATH', '')])
-    analyzer = ros_processes.start([sys.executable, '-m', 'gear_analysis.node'], timeout_s=150,
+    analyzer = ros_processes.start([sys.executable, '-m', 'gear_analysis.ros.analyzer_node'],
+                                   timeout_s=150,
                                    env=env)
 
     stepper = RigStepper(load_config(CONFIG))

@@ -12,7 +12,7 @@ import math
 import pytest
 
 pytest.importorskip('gear_msgs.msg')
-pytest.importorskip('gear_analysis.node')
+pytest.importorskip('gear_analysis.ros.analyzer_node')
 
 ENCODERS = '/gear_rig/encoders'
 
@@ -21,7 +21,7 @@ ENCODERS = '/gear_rig/encoders'
 def analyzer(ros_domain_id):
     import rclpy
 
-    from gear_analysis.node import AnalyzerNode
+    from gear_analysis.ros.analyzer_node import AnalyzerNode
 
     context = rclpy.Context()
     rclpy.init(context=context)

@@ -28,7 +28,7 @@ PUBLISHER = textwrap.dedent("""
     import rclpy
     from rclpy.duration import Duration
     from gear_msgs.msg import SignalBlock
-    from gear_sim.node import block_qos
+    from gear_sim.ros.simulator_node import block_qos
     k, topic, n, c = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
     rclpy.init()
     node = rclpy.create_node('live_test_publisher')
@@ -56,6 +56,7 @@ def _env(ros_env):
     env = dict(ros_env)
     env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
                                          str(REPO / 'src/gear_analysis'),
+                                         str(REPO / 'src/gear_rig'),
                                          env.get('PYTHONPATH', '')])
     return env
 
@@ -70,7 +71,7 @@ def test_recorder_keeps_every_message(tmp_path, ros_processes, ros_env, stop_sig
     env = _env(ros_env)
     bag = tmp_path / 'bag'
     recorder = ros_processes.start(
-        [sys.executable, '-m', 'gear_sim.recorder', '--output', bag,
+        [sys.executable, '-m', 'gear_sim.ros.recorder_node', '--output', bag,
          '--topic', f'{TOPIC}:gear_msgs/msg/SignalBlock'], timeout_s=90, env=env)
     publisher = ros_processes.start([sys.executable, '-c', PUBLISHER, k, TOPIC, N_SAMPLES,
                                      N_CHANNELS], timeout_s=60, env=env)
@@ -112,7 +113,8 @@ def test_recorder_refuses_existing_bag(tmp_path, ros_processes, ros_env):
     bag = tmp_path / 'exists'
     bag.mkdir()
     t0 = time.monotonic()
-    proc = ros_processes.start([sys.executable, '-m', 'gear_sim.recorder', '--output', bag],
+    proc = ros_processes.start([sys.executable, '-m', 'gear_sim.ros.recorder_node',
+                                '--output', bag],
                                timeout_s=30, env=_env(ros_env))
     _, err = proc.communicate(timeout=40)
     assert proc.returncode == 2

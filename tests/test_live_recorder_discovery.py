@@ -11,7 +11,7 @@ import time
 import pytest
 
 pytest.importorskip('rosbags')
-pytest.importorskip('gear_sim.recorder')
+pytest.importorskip('gear_sim.ros.recorder_node')
 
 
 def test_unrecordable_discovered_type_is_skipped(tmp_path, ros_domain_id):
@@ -21,7 +21,7 @@ def test_unrecordable_discovered_type_is_skipped(tmp_path, ros_domain_id):
     from rosbags.typesys import Stores, get_typestore
     from std_msgs.msg import Int32, String
 
-    from gear_sim.recorder import BagRecorder
+    from gear_sim.ros.recorder_node import BagRecorder
 
     full = get_typestore(Stores.ROS2_JAZZY)
     store = get_typestore(Stores.EMPTY)

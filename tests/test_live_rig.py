@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip('gear_sim.stepper')
-pytest.importorskip('gear_analysis.pipeline')
+pytest.importorskip('gear_sim.dynamics.stepper')
+pytest.importorskip('gear_analysis.diagnosis.pipeline')
 pytest.importorskip('gear_msgs.msg')
 
 REPO = Path(__file__).resolve().parents[1]
@@ -32,13 +32,14 @@ def _env(ros_env):
     env = dict(ros_env)
     env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
                                          str(REPO / 'src/gear_analysis'),
+                                         str(REPO / 'src/gear_rig'),
                                          env.get('PYTHONPATH', '')])
     return env
 
 
 def _run_rig(env, tmp_path, scenario: str, duration_s: float, rtf: float):
     bag = tmp_path / 'bag'
-    cmd = [sys.executable, '-m', 'gear_sim.rig', 'run', REPO / 'config/scenarios' / scenario,
+    cmd = [sys.executable, '-m', 'gear_rig.launcher', 'run', REPO / 'config/scenarios' / scenario,
            '--duration', duration_s, '--real-time-factor', rtf, '--record', bag,
            '--log-dir', tmp_path / 'logs', '--wall-timeout', 240]
     res = subprocess.run([str(c) for c in cmd], env=env, capture_output=True, text=True,

@@ -5,7 +5,8 @@ changes parameters through the standard parameter services (``gear-rig set`` and
 function in process). References:
 
 * the node adds nothing to the physics, so its transmission-error blocks must equal, sample for
-  sample, those of a :class:`gear_sim.stepper.RigStepper` driven directly with the same block
+  sample, those of a :class:`gear_sim.dynamics.stepper.RigStepper` driven directly with the same
+  block
   size and the torque change applied at the sample the ground truth reports;
 * the change must be applied within a few blocks of the parameter service's answer, and the mean
   LTE must follow it (20 -> 80 N m: the mean |LTE| of the Table 1 rig grows by a factor of about
@@ -23,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip('gear_sim.stepper')
+pytest.importorskip('gear_sim.dynamics.stepper')
 pytest.importorskip('gear_msgs.msg')
 
 REPO = Path(__file__).resolve().parents[1]
@@ -36,6 +37,7 @@ def _env(ros_env):
     env = dict(ros_env)
     env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
                                          str(REPO / 'src/gear_analysis'),
+                                         str(REPO / 'src/gear_rig'),
                                          env.get('PYTHONPATH', '')])
     return env
 
@@ -48,7 +50,7 @@ class Probe:
         from gear_msgs.msg import GroundTruth, SignalBlock
         from rosgraph_msgs.msg import Clock
 
-        from gear_sim.node import block_qos, event_qos, latched_qos, stamp_to_s
+        from gear_sim.ros.simulator_node import block_qos, event_qos, latched_qos, stamp_to_s
 
         import threading
 
@@ -111,12 +113,13 @@ def probe():
 
 
 def _gear_rig(env, *args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, '-m', 'gear_sim.rig', *map(str, args)], env=env,
+    return subprocess.run([sys.executable, '-m', 'gear_rig.launcher', *map(str, args)], env=env,
                           capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
 
 
 def _start_simulator(ros_processes, env, *params):
-    args = [sys.executable, '-m', 'gear_sim.node', '--ros-args', '-p', f'config_file:={CONFIG}',
+    args = [sys.executable, '-m', 'gear_sim.ros.simulator_node', '--ros-args',
+            '-p', f'config_file:={CONFIG}',
             '-p', f'block_size:={BLOCK}']
     for p in params:
         args += ['-p', p]
@@ -156,7 +159,7 @@ def test_live_torque_change_and_rejected_parameters(ros_processes, ros_env, prob
         ('speed', '100'): 'reverses the rotation',
         ('config_file', 'x.yaml'): 'read-only',
     }
-    from gear_sim.rig import parse_value, set_parameter
+    from gear_rig.launcher import parse_value, set_parameter
 
     for i, ((name, value), reason) in enumerate(rejected.items()):
         if i < 2:  # the command line, as a user types it
@@ -191,7 +194,7 @@ def test_live_torque_change_and_rejected_parameters(ros_processes, ros_env, prob
 
     # the same physics, driven directly: sample for sample the same LTE
     from gear_sim.params import load_config
-    from gear_sim.stepper import RigStepper
+    from gear_sim.dynamics.stepper import RigStepper
 
     stepper = RigStepper(load_config(CONFIG))
     live = dict(probe.blocks)

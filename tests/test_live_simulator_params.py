@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip('gear_msgs.msg')
-pytest.importorskip('gear_sim.stepper')
+pytest.importorskip('gear_sim.dynamics.stepper')
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config/table1_rig.yaml'
@@ -20,7 +20,7 @@ CONFIG = REPO / 'config/table1_rig.yaml'
 def simulator(ros_domain_id):
     import rclpy
 
-    from gear_sim.node import SimulatorNode
+    from gear_sim.ros.simulator_node import SimulatorNode
 
     context = rclpy.Context()
     rclpy.init(context=context, args=['simulator', '--ros-args', '-p',

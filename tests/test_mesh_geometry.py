@@ -8,17 +8,17 @@ import pathlib
 
 import numpy as np
 import pytest
-from gear_sim.compliance import (
+from gear_sim.mesh.compliance import (
     _deflection,
     _force_from_overlap,
     _tooth_compliance,
     hertz_deflection,
     hertz_log_coefficient,
 )
-from gear_sim.contacts import _point_to_flank, pair_contact
-from gear_sim.errors import runout_centre_offset, tooth_index_errors
-from gear_sim.geometry import generate_half_profile, involute_function, pair_geometry
-from gear_sim.load_sharing import solve_load_sharing
+from gear_sim.mesh.contacts import _point_to_flank, pair_contact
+from gear_sim.faults import runout_centre_offset, tooth_index_errors
+from gear_sim.mesh.geometry import generate_half_profile, involute_function, pair_geometry
+from gear_sim.mesh.load_sharing import solve_load_sharing
 from gear_sim.params import ConfigError, load_config
 from scipy.optimize import brentq
 

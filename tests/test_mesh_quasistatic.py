@@ -2,19 +2,21 @@
 from __future__ import annotations
 
 import math
+import os
 import pathlib
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-from gear_sim.errors import tooth_index_errors
-from gear_sim.geometry import pair_geometry
-from gear_sim.mesh_tables import MeshTables
+from gear_sim.faults import tooth_index_errors
+from gear_sim.mesh.geometry import pair_geometry
+from gear_sim.mesh.tables import MeshTables
 from gear_sim.params import load_config
-from gear_sim.quasistatic import build_mesh_tables, solve_quasistatic
+from gear_sim.mesh.quasistatic import build_mesh_tables, solve_quasistatic
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+SRC_PATH = os.pathsep.join(str(ROOT / 'src' / p) for p in ('gear_sim', 'gear_rig'))
 BASE = ROOT / 'config' / 'table1_rig.yaml'
 INDEX = ROOT / 'config' / 'scenarios' / 'index_error_gear1.yaml'
 RUNOUT = ROOT / 'config' / 'scenarios' / 'runout_gear1.yaml'
@@ -257,10 +259,10 @@ def test_mesh_tables_are_fast():
 
 def test_cli_writes_npz_and_figures(tmp_path):
     out = tmp_path / 'qs.npz'
-    cmd = [sys.executable, '-m', 'gear_sim.cli', 'quasistatic', str(INDEX), '--torque', '10',
+    cmd = [sys.executable, '-m', 'gear_sim.cli.main', 'quasistatic', str(INDEX), '--torque', '10',
            '--torque', '100', '--positions-per-mesh-cycle', '16', '--output', str(out),
            '--plot', str(tmp_path / 'figs')]
-    env = {'PYTHONPATH': str(ROOT / 'src' / 'gear_sim'), 'PATH': '/usr/bin:/bin',
+    env = {'PYTHONPATH': SRC_PATH, 'PATH': '/usr/bin:/bin',
            'MPLBACKEND': 'Agg'}
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -280,10 +282,10 @@ def test_cli_writes_npz_and_figures(tmp_path):
 
 
 def test_core_does_not_import_rclpy():
-    code = ('import sys, gear_sim.quasistatic, gear_sim.cli_quasistatic; '
+    code = ('import sys, gear_sim.mesh.quasistatic, gear_sim.cli.quasistatic; '
             'sys.exit("rclpy" in sys.modules)')
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                          env={'PYTHONPATH': str(ROOT / 'src' / 'gear_sim'), 'PATH': '/usr/bin'})
+                          env={'PYTHONPATH': SRC_PATH, 'PATH': '/usr/bin'})
     assert proc.returncode == 0, proc.stderr
 
 

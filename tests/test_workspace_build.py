@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from conftest import REPO_ROOT, VENV
 
-PACKAGES = ('gear_msgs', 'gear_sim', 'gear_analysis')
+PACKAGES = ('gear_msgs', 'gear_rig', 'gear_sim', 'gear_analysis')
 SITE = f'lib/python{sys.version_info.major}.{sys.version_info.minor}/site-packages'
 
 
@@ -93,7 +93,8 @@ def test_ros2_run_lookup_finds_the_console_scripts(colcon_install):
     # The installed copy of the package is importable on its own (what the script runs).
     site = colcon_install / 'gear_sim' / SITE
     out = subprocess.run(
-        [sys.executable, '-c', 'import gear_sim.cli, gear_sim.params; print(gear_sim.__file__)'],
+        [sys.executable, '-c',
+         'import gear_sim.cli.main, gear_sim.params; print(gear_sim.__file__)'],
         env=dict(os.environ, PYTHONPATH=str(site)), cwd=colcon_install, capture_output=True,
         text=True, check=True, stdin=subprocess.DEVNULL).stdout.strip()
     assert Path(out).is_relative_to(site), out

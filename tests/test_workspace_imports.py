@@ -20,7 +20,8 @@ import sys
 from conftest import REPO_ROOT
 
 PACKAGES = {'gear_sim': REPO_ROOT / 'src' / 'gear_sim' / 'gear_sim',
-            'gear_analysis': REPO_ROOT / 'src' / 'gear_analysis' / 'gear_analysis'}
+            'gear_analysis': REPO_ROOT / 'src' / 'gear_analysis' / 'gear_analysis',
+            'gear_rig': REPO_ROOT / 'src' / 'gear_rig' / 'gear_rig'}
 ROS_FACING = re.compile(r'(^|_)(node|nodes|recorder|ros)(_|$)')
 
 PROBE = r"""
@@ -55,7 +56,7 @@ def core_modules() -> list[str]:
 
 def test_core_modules_include_the_known_cores():
     names = core_modules()
-    assert {'gear_sim.params', 'gear_sim.mesh_tables', 'gear_sim.cli'} <= set(names)
+    assert {'gear_sim.params', 'gear_sim.mesh.tables', 'gear_sim.cli.main'} <= set(names)
     assert not any(ROS_FACING.search(n.split('.')[-1]) for n in names)
 
 

@@ -70,13 +70,13 @@ def test_missing_system_tools_are_named_with_what_to_install(tmp_path):
     assert not (tmp_path / 'venv').exists()  # nothing was created
 
 
-def test_venv_is_an_ament_prefix_of_the_three_packages():
+def test_venv_is_an_ament_prefix_of_the_four_packages():
     # With no ROS environment at all, as after `make setup`: the venv's Python finds each package
     # through the ament index, and its share folder holds that package's manifest.
     code = (
         'import os\n'
         'from ament_index_python.packages import get_package_share_directory\n'
-        "for name in ('gear_msgs', 'gear_sim', 'gear_analysis'):\n"
+        "for name in ('gear_msgs', 'gear_rig', 'gear_sim', 'gear_analysis'):\n"
         '    share = get_package_share_directory(name)\n'
         "    text = open(os.path.join(share, 'package.xml')).read()\n"
         "    assert f'<name>{name}</name>' in text, name\n"
@@ -88,7 +88,8 @@ def test_venv_is_an_ament_prefix_of_the_three_packages():
                             capture_output=True, text=True, stdin=subprocess.DEVNULL, check=False)
     assert result.returncode == 0, result.stdout + result.stderr
     shares = result.stdout.split()
-    assert shares == [str(VENV / 'share' / n) for n in ('gear_msgs', 'gear_sim', 'gear_analysis')]
+    assert shares == [str(VENV / 'share' / n)
+                      for n in ('gear_msgs', 'gear_rig', 'gear_sim', 'gear_analysis')]
 
 
 def _load_script(name: str):

@@ -22,7 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'gear-analysis = gear_analysis.cli:main',
-            'analyzer = gear_analysis.node:main',
+            'analyzer = gear_analysis.ros.analyzer_node:main',
         ],
     },
 )

@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GroundTruth.msg"
   "msg/GearDiagnosis.msg"
   "msg/Diagnosis.msg"
+  "msg/TachPulses.msg"
   "srv/SetPaused.srv"
   DEPENDENCIES std_msgs builtin_interfaces
 )

@@ -21,10 +21,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'gear-sim = gear_sim.cli:main',
-            'gear-rig = gear_sim.rig:main',
-            'simulator = gear_sim.node:main',
-            'recorder = gear_sim.recorder:main',
+            'gear-sim = gear_sim.cli.main:main',
+            'simulator = gear_sim.ros.simulator_node:main',
+            'recorder = gear_sim.ros.recorder_node:main',
         ],
     },
 )

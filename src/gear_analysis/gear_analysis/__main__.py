@@ -1,6 +1,6 @@
 """``python -m gear_analysis``: the ``gear-analysis`` command."""
 import sys
 
-from .cli import main
+from gear_analysis.cli import main
 
 sys.exit(main())

@@ -2,7 +2,8 @@
 
 ``gear-analysis diagnose BAG [--json]`` prints the verdict per gear or pair; ``gear-analysis
 report BAG --output DIR`` writes PNG figures and ``index.md``. Both run
-:func:`gear_analysis.pipeline.analyze`, the call the live node makes. The JSON schema is in
+:func:`gear_analysis.diagnosis.pipeline.analyze`, the call the live node makes. The JSON schema is
+in
 README.md. Exit status: 0 on success, 2 on bad input (a clear message on stderr).
 """
 from __future__ import annotations
@@ -12,10 +13,11 @@ import json
 import sys
 from pathlib import Path
 
-from .bag_reader import DEFAULT_VIBRATION, ENCODERS_TOPIC, FALLBACK_VIBRATION
-from .bag_reader import TRANSMISSION_ERROR_TOPIC, read_bag, rig_signals_from_bag, truth_fault
-from .errors import AnalysisError
-from .pipeline import AnalysisSettings, analyze
+from gear_analysis.io.bag_reader import DEFAULT_VIBRATION, ENCODERS_TOPIC, FALLBACK_VIBRATION
+from gear_analysis.io.bag_reader import TRANSMISSION_ERROR_TOPIC, read_bag, rig_signals_from_bag
+from gear_analysis.io.bag_reader import truth_fault
+from gear_analysis.errors import AnalysisError
+from gear_analysis.diagnosis.pipeline import AnalysisSettings, analyze
 
 
 def _common(p: argparse.ArgumentParser) -> None:

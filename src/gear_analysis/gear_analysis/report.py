@@ -16,8 +16,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from .pipeline import Diagnosis  # noqa: E402
-from .spectra import amplitude_spectrum, order_spectrum  # noqa: E402
+from gear_analysis.diagnosis.pipeline import Diagnosis  # noqa: E402
+from gear_analysis.dsp.spectra import amplitude_spectrum, order_spectrum  # noqa: E402
 
 
 def _save(fig, out: Path, name: str) -> str:
@@ -34,7 +34,7 @@ def write_report(diagnosis: Diagnosis, output_dir, *, fs_hz: float, title: str =
     Parameters
     ----------
     diagnosis : Diagnosis
-        From :func:`gear_analysis.pipeline.analyze` with ``keep_products=True``.
+        From :func:`gear_analysis.diagnosis.pipeline.analyze` with ``keep_products=True``.
     output_dir : path-like
         Created if missing.
     fs_hz : float

@@ -1,0 +1,1 @@
+"""Condition metrics, features, the calibrated classifier and the analysis pipeline."""

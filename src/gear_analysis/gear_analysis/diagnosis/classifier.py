@@ -1,0 +1,76 @@
+"""Index error versus run-out: a documented, physically motivated decision rule.
+
+Per gear when the tooth counts differ (each on the TSA of its own shaft, where the other gear's
+once-per-turn signature averages out), per pair for a 1:1 pair (both gears turn in lock step and
+their once-per-turn signatures cannot be told apart: the verdict says ``target = 'pair'``).
+
+Rule (features from :func:`gear_analysis.diagnosis.features.lte_features`, constants from
+:mod:`gear_analysis.diagnosis.thresholds`)::
+
+    index_score  = min(staircase_ratio / index_ratio, index_um / index_um_threshold)
+    runout_score = min(runout_um / runout_um_threshold,
+                       (runout_um / once_per_turn_um) / runout_fraction)
+
+A score >= 1 means detected. Physics: index error is discrete per tooth, so its once-per-turn
+displacement is a staircase whose sidebands ``Z +- 1`` are tied to its order-1 line (both tests
+must pass: the staircase must be a large enough part of the once-per-turn line, and large in um).
+Run-out is a smooth once-per-turn displacement: it is what is left of the order-1 line after the
+staircase part is taken out, both in um and as a fraction of the line.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gear_analysis.diagnosis.features import LteFeatures
+from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds
+
+FAULT_HEALTHY = 'healthy'
+FAULT_INDEX_ERROR = 'index_error'
+FAULT_RUNOUT = 'runout'
+FAULT_BOTH = 'index_error+runout'
+FAULTS = (FAULT_HEALTHY, FAULT_INDEX_ERROR, FAULT_RUNOUT, FAULT_BOTH)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Scores and decisions for one gear or pair."""
+
+    index_error_score: float
+    runout_score: float
+
+    @property
+    def index_error_detected(self) -> bool:
+        """Index error detected (score >= 1)."""
+        return self.index_error_score >= 1.0
+
+    @property
+    def runout_detected(self) -> bool:
+        """Run-out detected (score >= 1)."""
+        return self.runout_score >= 1.0
+
+    @property
+    def fault(self) -> str:
+        """One of healthy, index_error, runout, index_error+runout."""
+        return fault_label(self.index_error_detected, self.runout_detected)
+
+
+def fault_label(index_error: bool, runout: bool) -> str:
+    """The fault string of two decisions."""
+    if index_error and runout:
+        return FAULT_BOTH
+    if index_error:
+        return FAULT_INDEX_ERROR
+    if runout:
+        return FAULT_RUNOUT
+    return FAULT_HEALTHY
+
+
+def classify(features: LteFeatures, thresholds: ClassifierThresholds = CALIBRATED) -> Verdict:
+    """Apply the decision rule of the module docstring."""
+    index_score = min(features.staircase_ratio / thresholds.index_ratio,
+                      features.index_um / thresholds.index_um)
+    once = features.once_per_turn_um
+    fraction = features.runout_um / once if once > 0 else 0.0
+    runout_score = min(features.runout_um / thresholds.runout_um,
+                       fraction / thresholds.runout_fraction)
+    return Verdict(index_error_score=float(index_score), runout_score=float(runout_score))

@@ -1,0 +1,211 @@
+"""Fault features of the loaded transmission error (LTE) and of a vibration signal's demodulation.
+
+All features are displacements along the line of action [um] or dimensionless ratios, so they
+hold across torque and speed; see README.md ("Condition monitoring") for the physics behind each.
+
+Notation: ``c_k`` are the complex order coefficients of the one-revolution TSA of the LTE on the
+shaft of the gear under test (:func:`gear_analysis.dsp.spectra.order_spectrum`), ``Z`` its teeth,
+and
+``r_b1`` the base radius of gear 1 (the LTE of eq. 5 is a gear-1 angle, so ``LTE r_b1`` is the
+displacement along the line of action).
+
+Why the sidebands ``Z +- 1`` separate the faults
+-----------------------------------------------
+Both faults displace the mesh once per turn, so both put a line at order 1 of the LTE.
+
+* Index error (eq. 3) is one constant per tooth: the displacement is a *staircase* (samples of
+  the smooth error held over a tooth pitch, smeared by load sharing during double contact). The
+  Fourier series of a held sequence of ``Z`` samples of ``Re(C e^{i n theta})`` has lines at
+  ``n`` and at ``k Z +- n``; with ``s(x) = sinc(x)`` (numpy's normalised sinc) and a step at the
+  tooth boundaries ``psi``::
+
+      c_{Z+n} = rho_+ e^{-i Z psi} c_n,   c_{Z-n} = rho_- e^{-i Z psi} conj(c_n),
+      rho_+- = s((Z +- n)/Z) / s(n/Z),   so   c_n^2 = c_{Z+n} conj(c_{Z-n}) / (rho_+ rho_-),
+
+  whatever the tooth-boundary phase: the order-``n`` line that a staircase explains follows from
+  its two sidebands, up to a sign. Smearing over the double-contact zone scales both sidebands by
+  a common gain ``kappa`` (calibrated, ``thresholds.py``).
+* Run-out (eq. 4) is smooth: no staircase. What it does put on ``Z +- 1`` is a modulation of the
+  mesh line (a mesh-phase shift ``Z u / r_b`` for a displacement ``u`` along the line of action,
+  ``c_{Z+-1} = i Z c_Z c_{+-1} / 2``; a centre-distance change, which modulates the mesh
+  stiffness): such sidebands have the *same* sign relative to ``c_1`` and ``conj(c_1)`` on both
+  sides, while a staircase's have opposite signs (``rho_+ < 0 < rho_-``). With
+  ``q_+ = c_{Z+1} / (rho_+ c_1)`` and ``q_- = c_{Z-1} / (rho_- conj(c_1))``, a staircase gives
+  ``q_+ = q_- = kappa e^{-iZ psi}``; ``staircase_ratio = |q_+ + q_-| / 2`` keeps it and cancels
+  the modulation part. (On gear_sim data the predicted mesh-phase term is absent from the LTE:
+  subtracting it made run-out look *more* like a staircase, so it is not subtracted.)
+
+The index amplitude uses the geometric mean of the two sidebands (``sqrt|c_{Z+1} c_{Z-1}|``),
+less a multiple of the local noise floor (median of ``|c|`` over the other orders near ``Z``), so
+a single spurious line does not make an index error.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from gear_analysis.dsp.demod import DemodResult, demodulate
+from gear_analysis.errors import AnalysisError
+from gear_analysis.dsp.spectra import order_spectrum
+
+
+@dataclass(frozen=True)
+class LteFeatures:
+    """Fault features of one LTE TSA record (one gear, or the pair).
+
+    Attributes
+    ----------
+    once_per_turn_um : float
+        ``|c_1| r_b1``: amplitude of the once-per-turn displacement along the LOA [um].
+    low_order_um : float
+        ``sqrt(sum_{n=1..3} |c_n|^2) r_b1`` [um].
+    mesh_um : float
+        ``|c_Z| r_b1``: first mesh harmonic of the LTE [um].
+    sideband_um : float
+        Geometric mean of the two sidebands ``Z +- 1`` [um].
+    sideband_floor_um : float
+        Median ``|c_k| r_b1`` over ``k = Z +- (2 .. Z/2 - 1)`` (noise and non-synchronous leakage)
+        [um].
+    staircase_ratio : float
+        ``|q_+ + q_-| / 2`` less ``f floor / (sqrt|rho_+ rho_-| once_per_turn)`` [1]: about
+        ``kappa`` for a pure index error, 0 for a smooth once-per-turn error.
+    index_um : float
+        Index-error amplitude at order 1 explained by the staircase, ``/ kappa`` [um].
+    runout_um : float
+        Once-per-turn amplitude left unexplained by the staircase [um] (the smaller of the two
+        sign choices).
+    """
+
+    once_per_turn_um: float
+    low_order_um: float
+    mesh_um: float
+    sideband_um: float
+    sideband_floor_um: float
+    staircase_ratio: float
+    index_um: float
+    runout_um: float
+
+    def as_dict(self) -> dict:
+        """Feature name -> value."""
+        return asdict(self)
+
+
+def staircase_ratios(n_teeth: int, order: int = 1) -> tuple[float, float]:
+    """``(rho_+, rho_-)`` of a sharp staircase at order ``n`` (see the module docstring)."""
+    z = float(n_teeth)
+    base = np.sinc(order / z)
+    return float(np.sinc((z + order) / z) / base), float(np.sinc((z - order) / z) / base)
+
+
+def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
+                 staircase_gain=1.0,
+                 floor_factor: float = 2.0) -> LteFeatures:
+    """Features of a one-revolution TSA of the LTE (eq. 5, gear-1 radians, direction of rotation).
+
+    Parameters
+    ----------
+    lte_record_rad : array_like, shape (N,)
+        TSA of the LTE on the shaft of the gear under test [rad of gear 1].
+    n_teeth : int
+        Teeth of the gear on that shaft [1].
+    base_radius_1_m : float
+        Base radius of gear 1 [m].
+    staircase_gain : float or callable
+        ``kappa``: sideband gain of the real (smeared) staircase relative to a sharp one [1], or
+        a function of ``mesh_um`` returning it (the smearing grows with the mesh deflection).
+    floor_factor : float
+        Multiple of the sideband noise floor subtracted before the staircase estimate [1].
+    """
+    spec = order_spectrum(lte_record_rad)
+    c = spec.coefficient
+    z = int(n_teeth)
+    if 2 * z + 2 >= c.size:
+        raise AnalysisError('the LTE record has too few samples per revolution for the features.')
+    scale_um = base_radius_1_m * 1e6
+    c1 = c[1]
+    c_plus, c_minus = c[z + 1], c[z - 1]
+    rho_p, rho_m = staircase_ratios(z, 1)
+    rho = np.sqrt(abs(rho_p * rho_m))
+    half = max(3, int(np.ceil(z / 2.0)))
+    near = [z + k for k in range(2, half)] + [z - k for k in range(2, half)]
+    floor = float(np.median(np.abs(c[near]))) if near else 0.0
+    once = float(abs(c1))
+    # Staircase-consistent part of the sidebands: for a staircase q+ = q- (= kappa e^{-iZ psi});
+    # a modulation of the mesh line (AM, or PM such as the mesh-phase shift of a displacement)
+    # puts sidebands of the same sign on both sides, where rho_+ and rho_- have opposite signs,
+    # and cancels in the sum.
+    if once > 0:
+        q_plus = c_plus / (rho_p * c1)
+        q_minus = c_minus / (rho_m * np.conj(c1))
+        symmetric = 0.5 * abs(q_plus + q_minus)
+        staircase_ratio = max(0.0, symmetric - floor_factor * floor / (rho * once))
+    else:
+        staircase_ratio = 0.0
+    sideband = float(np.sqrt(abs(c_plus) * abs(c_minus)))
+    excess = max(0.0, sideband - floor_factor * floor)
+    mesh_um = float(abs(c[z])) * scale_um
+    kappa = float(staircase_gain(mesh_um)) if callable(staircase_gain) else float(staircase_gain)
+    index_amp = excess / (rho * kappa)
+    # Complex order-1 line the staircase explains, up to sign, scaled to the floor-corrected size.
+    root = np.sqrt(c_plus * np.conj(c_minus) / (rho_p * rho_m) + 0j)
+    c1_index = root / abs(root) * index_amp if abs(root) > 0 else 0.0 * root
+    runout = min(abs(c1 - c1_index), abs(c1 + c1_index))
+    return LteFeatures(
+        once_per_turn_um=once * scale_um,
+        low_order_um=float(np.sqrt(np.sum(np.abs(c[1:4]) ** 2))) * scale_um,
+        mesh_um=mesh_um,
+        sideband_um=sideband * scale_um,
+        sideband_floor_um=floor * scale_um,
+        staircase_ratio=float(staircase_ratio),
+        index_um=float(index_amp) * scale_um,
+        runout_um=float(runout) * scale_um)
+
+
+@dataclass(frozen=True)
+class DemodFeatures:
+    """Shaft-order content of the AM and PM of one mesh harmonic (the paper's Figs. 21-23).
+
+    Attributes
+    ----------
+    am_order1 : float
+        Order-1 amplitude of the AM [1].
+    pm_order1_rad : float
+        Order-1 amplitude of the PM [rad].
+    pm_high_to_order1 : float
+        ``sqrt(sum_{k=2..B} |PM_k|^2) / |PM_1|`` [1]: broadband (tooth-wise) versus
+        once-per-turn phase modulation.
+    am_high_to_order1 : float
+        The same for the AM [1].
+    """
+
+    am_order1: float
+    pm_order1_rad: float
+    pm_high_to_order1: float
+    am_high_to_order1: float
+
+    def as_dict(self) -> dict:
+        """Feature name -> value."""
+        return asdict(self)
+
+
+def demod_features(record=None, *, n_teeth: int = 0, harmonic: int = 2,
+                   half_width_orders: int | None = None,
+                   result: DemodResult | None = None) -> DemodFeatures:
+    """AM/PM features of mesh harmonic ``m`` of a vibration TSA record.
+
+    Pass ``result`` instead of the record to reuse a demodulation already made.
+    """
+    if result is None:
+        result = demodulate(record, n_teeth=n_teeth, harmonic=harmonic,
+                            half_width_orders=half_width_orders)
+    am = result.am_spectrum().amplitude
+    pm = result.pm_spectrum().amplitude
+    b = result.half_width_orders
+
+    def ratio(a):
+        high = float(np.sqrt(np.sum(a[2:b + 1] ** 2)))
+        return high / a[1] if a[1] > 0 else float('inf')
+
+    return DemodFeatures(am_order1=float(am[1]), pm_order1_rad=float(pm[1]),
+                         pm_high_to_order1=float(ratio(pm)), am_high_to_order1=float(ratio(am)))

@@ -1,0 +1,1 @@
+"""Signal processing: order-tracked TSA, band filters, AM/PM demodulation, order spectra."""

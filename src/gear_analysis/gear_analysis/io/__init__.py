@@ -1,0 +1,1 @@
+"""Reading rig recordings (rosbag2 MCAP/SQLite) into arrays."""

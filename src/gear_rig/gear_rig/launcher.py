@@ -1,0 +1,578 @@
+"""``gear-rig``: one command for the live rig (what ``ros2 launch`` / ``ros2 param`` do elsewhere).
+
+Subcommands:
+
+``gear-rig run CONFIG [--duration S] [--record BAG] [--real-time-factor X] [--at T:PARAM=VALUE]``
+    Starts the simulator, the analysis node and (with ``--record``) the bag recorder as separate
+    processes, waits until every node is up and the subscriptions are matched, then un-pauses
+    the simulator, prints the live diagnoses, applies the ``--at`` parameter changes when the
+    simulated time (``/clock``) reaches them, and stops everything cleanly once ``--duration``
+    simulated seconds have been streamed and analysed: SIGINT, then SIGTERM, then SIGKILL, each
+    after a timeout; the recorder is stopped last, so it drains every message.
+``gear-rig set NODE PARAM VALUE``
+    Sets a parameter through the node's parameter service (``ros2 param set``). VALUE is parsed
+    as YAML; an integer given for a double parameter is converted, as are ``nan``/``inf``.
+    Prints ``Set parameter successful`` or ``Setting parameter failed: <reason>`` (exit 1).
+``gear-rig get NODE PARAM``
+    Prints a parameter's value and descriptor.
+``gear-rig reset`` / ``gear-rig pause`` / ``gear-rig resume``
+    Call the simulator's ``~/reset`` and ``~/set_paused`` services.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+SIM_NODE = 'gear_simulator'
+ANALYZER_NODE = 'gear_analyzer'
+RECORDER_NODE = 'gear_recorder'
+CLI_NODE_PREFIX = 'gear_rig_cli'
+#: topics the analysis node subscribes to with its default parameters
+ANALYZER_TOPICS = ('/gear_rig/encoders', '/gear_rig/transmission_error',
+                   '/gear_rig/bearing_forces', '/gear_rig/ground_truth')
+
+
+# ----------------------------------------------------------------------------------------------
+# Parameter and service clients
+# ----------------------------------------------------------------------------------------------
+
+def _node_name(text: str) -> str:
+    return text if text.startswith('/') else '/' + text
+
+
+def parse_value(text: str):
+    """A command-line value as ``ros2 param set`` reads it (YAML), plus ``nan``/``inf``."""
+    from gear_sim.params import yaml_load
+
+    lowered = text.strip().lower()
+    if lowered in ('nan', '+nan', '-nan', 'inf', '+inf', '-inf', 'infinity', '-infinity'):
+        return float(lowered)
+    try:
+        value = yaml_load(text)
+    except Exception:  # noqa: BLE001 - not YAML: a plain string
+        return text
+    return text if value is None else value
+
+
+def _wait_future(node, future, timeout_s: float):
+    import rclpy
+
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout_s)
+    if not future.done():
+        raise TimeoutError(f'no answer within {timeout_s:g} s')
+    return future.result()
+
+
+_PARAM_CLIENTS: dict = {}
+
+
+def _param_client(node, target: str):
+    """One AsyncParameterClient per (node, target), kept for the node's life.
+
+    rclpy 7.1 gives it no destroy method; its service clients go with the node.
+    """
+    from rclpy.parameter_client import AsyncParameterClient
+
+    key = (id(node), _node_name(target))
+    if key not in _PARAM_CLIENTS:
+        _PARAM_CLIENTS[key] = AsyncParameterClient(node, _node_name(target))
+    return _PARAM_CLIENTS[key]
+
+
+def set_parameter(node, target: str, name: str, value, *, timeout_s: float = 5.0):
+    """Set one parameter of ``target`` through its parameter services.
+
+    Returns
+    -------
+    (bool, str)
+        Whether it was accepted, and the node's reason when it was not.
+    """
+    from rcl_interfaces.msg import ParameterType
+    from rclpy.parameter import Parameter
+
+    client = _param_client(node, target)
+    if not client.wait_for_services(timeout_sec=timeout_s):
+        return False, f'node {_node_name(target)} has no parameter services (not running?)'
+    described = _wait_future(node, client.describe_parameters([name]), timeout_s)
+    descriptors = list(described.descriptors)
+    if (descriptors and descriptors[0].type == ParameterType.PARAMETER_DOUBLE
+            and isinstance(value, int) and not isinstance(value, bool)):
+        value = float(value)
+    try:
+        param = Parameter(name, value=value)
+    except TypeError as exc:
+        return False, f'cannot send {value!r}: {exc}'
+    result = _wait_future(node, client.set_parameters([param]), timeout_s)
+    res = result.results[0]
+    return bool(res.successful), res.reason
+
+
+def get_parameter(node, target: str, name: str, *, timeout_s: float = 5.0):
+    """``(value, descriptor)`` of a parameter of ``target``."""
+    from rclpy.parameter import parameter_value_to_python
+
+    client = _param_client(node, target)
+    if not client.wait_for_services(timeout_sec=timeout_s):
+        raise TimeoutError(f'node {_node_name(target)} has no parameter services')
+    values = _wait_future(node, client.get_parameters([name]), timeout_s).values
+    if not values:
+        raise TimeoutError(f'node {_node_name(target)} has no parameter {name}')
+    descs = _wait_future(node, client.describe_parameters([name]), timeout_s).descriptors
+    return parameter_value_to_python(values[0]), descs[0]
+
+
+def call_service(node, srv_type, name: str, request, *, timeout_s: float = 10.0):
+    """Call a service once; returns the response."""
+    client = node.create_client(srv_type, name)
+    try:
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            raise TimeoutError(f'service {name} not available')
+        return _wait_future(node, client.call_async(request), timeout_s)
+    finally:
+        node.destroy_client(client)
+
+
+def _with_cli_node(func):
+    """Run ``func(node)`` in a short-lived rclpy context; returns its result."""
+    import rclpy
+
+    rclpy.init(args=None)
+    node = rclpy.create_node(f'{CLI_NODE_PREFIX}_{os.getpid()}')
+    try:
+        return func(node)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def cmd_set(args) -> int:
+    """``gear-rig set NODE PARAM VALUE``."""
+    value = parse_value(args.value)
+    try:
+        ok, reason = _with_cli_node(
+            lambda node: set_parameter(node, args.node, args.param, value,
+                                       timeout_s=args.timeout))
+    except TimeoutError as exc:
+        print(f'Setting parameter failed: {exc}', file=sys.stderr)
+        return 1
+    if ok:
+        print('Set parameter successful')
+        return 0
+    print(f'Setting parameter failed: {reason}', file=sys.stderr)
+    return 1
+
+
+def cmd_get(args) -> int:
+    """``gear-rig get NODE PARAM``."""
+    try:
+        value, desc = _with_cli_node(
+            lambda node: get_parameter(node, args.node, args.param, timeout_s=args.timeout))
+    except TimeoutError as exc:
+        print(f'gear-rig get: {exc}', file=sys.stderr)
+        return 1
+    print(f'{args.param} = {value!r}')
+    if desc.description:
+        print(f'  {desc.description}')
+    for r in desc.floating_point_range:
+        print(f'  range [{r.from_value:g}, {r.to_value:g}]')
+    for r in desc.integer_range:
+        print(f'  range [{r.from_value}, {r.to_value}]')
+    return 0
+
+
+def cmd_service(args) -> int:
+    """``gear-rig reset|pause|resume``."""
+    if args.command == 'reset':
+        from std_srvs.srv import Trigger
+
+        srv, name, req = Trigger, f'/{SIM_NODE}/reset', Trigger.Request()
+    else:
+        from gear_msgs.srv import SetPaused
+
+        srv, name = SetPaused, f'/{SIM_NODE}/set_paused'
+        req = SetPaused.Request(paused=args.command == 'pause')
+    try:
+        resp = _with_cli_node(lambda node: call_service(node, srv, name, req,
+                                                        timeout_s=args.timeout))
+    except TimeoutError as exc:
+        print(f'gear-rig {args.command}: {exc}', file=sys.stderr)
+        return 1
+    print(resp.message)
+    return 0 if resp.success else 1
+
+
+# ----------------------------------------------------------------------------------------------
+# Process management
+# ----------------------------------------------------------------------------------------------
+
+class ManagedProcess:
+    """A child process with an ordered, escalating stop (SIGINT, SIGTERM, SIGKILL)."""
+
+    def __init__(self, name: str, argv: list[str], *, log_path: Path | None = None,
+                 env: dict | None = None) -> None:
+        self.name = name
+        self.argv = argv
+        self.log_path = log_path
+        self._log = open(log_path, 'w') if log_path else None  # noqa: SIM115 - closed in stop
+        # own process group: a Ctrl-C in the terminal reaches gear-rig only, which then stops
+        # the children in order instead of all at once
+        self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL,
+                                     stdout=self._log or subprocess.DEVNULL,
+                                     stderr=subprocess.STDOUT, env=env,
+                                     start_new_session=True)
+        self.killed = False
+
+    def alive(self) -> bool:
+        """Whether the process is still running."""
+        return self.proc.poll() is None
+
+    def stop(self, *, sigint_timeout_s: float = 15.0, sigterm_timeout_s: float = 5.0) -> int:
+        """Stop it: SIGINT, then SIGTERM, then SIGKILL; returns the exit status."""
+        for sig, timeout in ((signal.SIGINT, sigint_timeout_s),
+                             (signal.SIGTERM, sigterm_timeout_s), (signal.SIGKILL, 5.0)):
+            if self.proc.poll() is not None:
+                break
+            if sig == signal.SIGKILL:
+                self.killed = True
+            try:
+                self.proc.send_signal(sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                continue
+        if self._log:
+            self._log.close()
+            self._log = None
+        return self.proc.returncode if self.proc.returncode is not None else -9
+
+    def log_tail(self, n_lines: int = 20) -> str:
+        """The last lines of its log."""
+        if not self.log_path or not self.log_path.exists():
+            return ''
+        return '\n'.join(self.log_path.read_text(errors='replace').splitlines()[-n_lines:])
+
+
+def fastdds_shm_clean() -> None:
+    """Remove Fast DDS shared-memory segments of dead processes (after a SIGKILL)."""
+    tool = Path(sys.executable).with_name('fastdds')
+    if tool.exists():
+        subprocess.run([str(tool), 'shm', 'clean'], stdin=subprocess.DEVNULL,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=30,
+                       check=False)
+
+
+def _python_module(module: str) -> list[str]:
+    return [sys.executable, '-m', module]
+
+
+def write_node_params(path: Path, params: dict[str, dict]) -> Path:
+    """Write a ``--params-file`` (``node: ros__parameters: {...}``) for the child nodes."""
+    import yaml
+
+    doc = {node: {'ros__parameters': p} for node, p in params.items()}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def parse_at(text: str) -> tuple[float, str, str, str]:
+    """``'10:torque=80'`` -> ``(10.0, 'gear_simulator', 'torque', '80')``; ``T:NODE/P=V`` too."""
+    t, sep, rest = text.partition(':')
+    name, eq, value = rest.partition('=')
+    if not sep or not eq or not name:
+        raise argparse.ArgumentTypeError(f'--at expects T:PARAM=VALUE, got {text!r}')
+    node, _, param = name.rpartition('/')
+    try:
+        t_s = float(t)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f'--at: bad time {t!r}') from exc
+    return t_s, (node.strip('/') or SIM_NODE), param, value
+
+
+def format_diagnosis(msg) -> str:
+    """One line per gear of a ``gear_msgs/Diagnosis``."""
+    from gear_rig.contract.stamps import stamp_to_s
+
+    head = (f'[t={stamp_to_s(msg.header.stamp):7.3f} s] {msg.window_revolutions:.0f} rev at '
+            f'{msg.output_torque_n_m:g} N m, {msg.input_speed_rad_s:.4g} rad/s:')
+    parts = [f'{g.target}: {g.fault} (index score {g.index_error_score:.2f}, run-out score '
+             f'{g.runout_score:.2f})' for g in msg.gears]
+    return head + ' ' + '; '.join(parts)
+
+
+class RigMonitor:
+    """The ``gear-rig run`` node: watches /clock, diagnoses and /diagnostics."""
+
+    def __init__(self, node, *, print_diagnoses: bool = True) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from gear_msgs.msg import Diagnosis
+        from rosgraph_msgs.msg import Clock
+
+        from gear_rig.contract import channels
+        from gear_sim.ros.simulator_node import DIAGNOSIS_TOPIC, DIAGNOSTICS_TOPIC, event_qos
+
+        self.node = node
+        self.sim_time_s = 0.0
+        self.diagnoses: list = []
+        self.statuses: dict[str, dict] = {}
+        self.print_diagnoses = print_diagnoses
+        node.create_subscription(Clock, channels.CLOCK_TOPIC, self._on_clock, event_qos(10))
+        node.create_subscription(Diagnosis, DIAGNOSIS_TOPIC, self._on_diagnosis, event_qos(50))
+        node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
+                                 event_qos(50))
+
+    def _on_clock(self, msg) -> None:
+        from gear_rig.contract.stamps import stamp_to_s
+
+        self.sim_time_s = max(self.sim_time_s, stamp_to_s(msg.clock))
+
+    def _on_diagnosis(self, msg) -> None:
+        self.diagnoses.append(msg)
+        if self.print_diagnoses:
+            print(format_diagnosis(msg), flush=True)
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            self.statuses[status.name] = {'level': int.from_bytes(status.level, 'little')
+                                          if isinstance(status.level, bytes) else status.level,
+                                          'message': status.message,
+                                          **{kv.key: kv.value for kv in status.values}}
+
+    def status_of(self, node_name: str, part: str = 'stream') -> dict:
+        """The latest ``'<node_name>: <part>'`` diagnostic status (key-values, level, message)."""
+        return self.statuses.get(f'{node_name}: {part}', {})
+
+
+def _spin_until(node, predicate, timeout_s: float, *, poll_s: float = 0.05) -> bool:
+    import rclpy
+
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        if predicate():
+            return True
+        rclpy.spin_once(node, timeout_sec=poll_s)
+    return predicate()
+
+
+def cmd_run(args) -> int:
+    """``gear-rig run CONFIG ...``; returns the exit status."""
+    import rclpy
+
+    from gear_rig.contract import channels
+    from gear_sim.params import ConfigError, load_config
+
+    config = Path(args.config).resolve()
+    try:
+        load_config(config, args.set or [])  # fail fast, before any process starts
+    except ConfigError as exc:
+        print(f'gear-rig run: configuration error: {exc}', file=sys.stderr)
+        return 2
+    if args.record and Path(args.record).exists():
+        print(f'gear-rig run: {args.record} exists; refusing to overwrite', file=sys.stderr)
+        return 2
+    workdir = Path(tempfile.mkdtemp(prefix='gear_rig_'))
+    log_dir = Path(args.log_dir) if args.log_dir else workdir
+    log_dir.mkdir(parents=True, exist_ok=True)
+    sim_params = {'config_file': str(config), 'real_time_factor': float(args.real_time_factor),
+                  'duration_s': float(args.duration), 'start_paused': True,
+                  'scenario': args.scenario or config.stem}
+    if args.set:
+        sim_params['overrides'] = list(args.set)
+    if args.block_size:
+        sim_params['block_size'] = int(args.block_size)
+    ana_params = {'window_revolutions': int(args.window_revolutions)}
+    params_file = write_node_params(workdir / 'rig_nodes.yaml',
+                                    {SIM_NODE: sim_params, ANALYZER_NODE: ana_params})
+    ros_args = ['--ros-args', '--params-file', str(params_file)]
+    procs: list[ManagedProcess] = []
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=None, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = rclpy.create_node(f'{CLI_NODE_PREFIX}_{os.getpid()}')
+    status = 0
+    try:
+        monitor = RigMonitor(node, print_diagnoses=not args.quiet)
+        if args.record:
+            procs.append(ManagedProcess(
+                'recorder', _python_module('gear_sim.ros.recorder_node')
+                + ['--output', str(Path(args.record).resolve())] + ros_args,
+                log_path=log_dir / 'recorder.log'))
+        procs.append(ManagedProcess('analyzer',
+                                    _python_module('gear_analysis.ros.analyzer_node') + ros_args,
+                                    log_path=log_dir / 'analyzer.log'))
+        procs.append(ManagedProcess('simulator',
+                                    _python_module('gear_sim.ros.simulator_node') + ros_args,
+                                    log_path=log_dir / 'simulator.log'))
+        recording = bool(args.record)
+
+        schedule = sorted(args.at or [])
+        # discover the parameter services now: a client created mid-run needs a discovery
+        # round trip on a loaded machine before its first request is answered
+        param_clients = [_param_client(node, target) for target in {s[1] for s in schedule}]
+
+        def ready() -> bool:
+            if any(not p.alive() for p in procs):
+                return True
+            if not all(c.services_are_ready() for c in param_clients):
+                return False
+            names = set(node.get_node_names())
+            if not {SIM_NODE, ANALYZER_NODE} <= names:
+                return False
+            if args.record and RECORDER_NODE not in names:
+                return False
+            # the recorder takes every block topic, the analyser three of them; count the
+            # readers the simulator's writers have matched (a reader in the graph is not yet
+            # matched, and a block published before the match is lost to it)
+            sim = monitor.status_of(SIM_NODE)
+            rec = int(recording)
+            need = {t: rec for t in channels.BLOCK_TOPICS}
+            for topic in ANALYZER_TOPICS:
+                need[topic] = 1 + rec
+            need[channels.CLOCK_TOPIC] = 1 + rec  # this monitor reads /clock too
+            try:
+                return all(int(sim.get(f'matched:{t}', -1)) >= n for t, n in need.items())
+            except ValueError:
+                return False
+
+        if not _spin_until(node, ready, args.startup_timeout) or stop.is_set():
+            raise RuntimeError('nodes not ready within '
+                               f'{args.startup_timeout:g} s (see logs in {log_dir})')
+        dead = [p for p in procs if not p.alive()]
+        if dead:
+            raise RuntimeError(f'{dead[0].name} exited at start:\n{dead[0].log_tail()}')
+        from gear_msgs.srv import SetPaused
+
+        resp = call_service(node, SetPaused, f'/{SIM_NODE}/set_paused',
+                            SetPaused.Request(paused=False))
+        print(f'gear-rig: rig running ({resp.message}); logs in {log_dir}', flush=True)
+        t_wall0 = time.monotonic()
+        while not stop.is_set():
+            rclpy.spin_once(node, timeout_sec=0.05)
+            while schedule and monitor.sim_time_s >= schedule[0][0]:
+                t_s, target, param, value = schedule.pop(0)
+                ok, reason = set_parameter(node, target, param, parse_value(value))
+                print(f'gear-rig: [t={monitor.sim_time_s:7.3f} s] set {target} {param} '
+                      f'{value}: {"ok" if ok else "rejected: " + reason}', flush=True)
+            dead = [p for p in procs if not p.alive()]
+            if dead:
+                raise RuntimeError(f'{dead[0].name} exited (status {dead[0].proc.returncode}):'
+                                   f'\n{dead[0].log_tail()}')
+            sim_state = monitor.status_of(SIM_NODE).get('state')
+            if args.duration > 0 and sim_state == 'finished':
+                break
+            if args.wall_timeout and time.monotonic() - t_wall0 > args.wall_timeout:
+                print('gear-rig: wall-clock timeout reached', file=sys.stderr)
+                status = 1
+                break
+        if not stop.is_set():
+            # the simulator has finished (it publishes no more): let the analyser work through
+            # the blocks still queued for it and publish its last verdict
+            _spin_until(node, lambda: _analyzer_idle(monitor), args.drain_timeout)
+    except RuntimeError as exc:
+        print(f'gear-rig run: {exc}', file=sys.stderr)
+        status = 1
+    finally:
+        # simulator first (no new messages), then the analyser, the recorder last (it drains)
+        killed = False
+        for p in sorted(procs, key=lambda p: ('simulator', 'analyzer', 'recorder').index(p.name)):
+            rc = p.stop()
+            killed |= p.killed
+            if rc not in (0, -signal.SIGINT) and status == 0 and not stop.is_set():
+                print(f'gear-rig: {p.name} exited with status {rc}:\n{p.log_tail()}',
+                      file=sys.stderr)
+                status = 1
+        if killed:
+            fastdds_shm_clean()
+        recorder = next((p for p in procs if p.name == 'recorder'), None)
+        if recorder is not None:
+            tail = recorder.log_tail(3)
+            summary = [ln for ln in tail.splitlines() if ln.startswith('recorder: wrote')]
+            if summary:
+                print(f'gear-rig: {summary[-1]}', flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if stop.is_set() and status == 0:
+        status = 130
+    return status
+
+
+def _analyzer_idle(monitor: RigMonitor) -> bool:
+    """The analyser has consumed every sample the simulator published."""
+    sim = monitor.status_of(SIM_NODE)
+    ana = monitor.status_of(ANALYZER_NODE)
+    try:
+        return int(ana.get('samples_received', -1)) >= int(sim.get('samples_published', 0))
+    except ValueError:
+        return False
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``gear-rig`` argument parser."""
+    parser = argparse.ArgumentParser(prog='gear-rig', description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+
+    p = sub.add_parser('run', help='start simulator, analyser and recorder; print diagnoses')
+    p.add_argument('config', help='rig YAML file (e.g. config/scenarios/index_error_gear1.yaml)')
+    p.add_argument('--duration', type=float, default=0.0,
+                   help='simulated seconds to stream, then stop (default: until Ctrl-C)')
+    p.add_argument('--record', metavar='BAG', help='record every rig topic into this MCAP bag')
+    p.add_argument('--real-time-factor', type=float, default=1.0,
+                   help='1 = wall clock, >1 faster, 0 = as fast as possible (default 1)')
+    p.add_argument('--block-size', type=int, default=0,
+                   help='samples per block (default: the config simulation.block_size_samples)')
+    p.add_argument('--window-revolutions', type=int, default=8,
+                   help='revolutions per analysis window (default 8)')
+    p.add_argument('--set', action='append', metavar='KEY=VALUE',
+                   help='override a rig-file parameter (dotted key, YAML value); repeatable')
+    p.add_argument('--at', action='append', type=parse_at, metavar='T:PARAM=VALUE',
+                   help='set a node parameter when simulated time reaches T s, e.g. '
+                        '10:torque=80 (simulator) or 5:gear_analyzer/hop_revolutions=4')
+    p.add_argument('--scenario', help='label for the ground truth (default: config file stem)')
+    p.add_argument('--log-dir', help="folder for the nodes' logs (default: a temp folder)")
+    p.add_argument('--startup-timeout', type=float, default=60.0, help='[s] wall')
+    p.add_argument('--drain-timeout', type=float, default=30.0,
+                   help='[s] wall, for the analyser to finish the last blocks')
+    p.add_argument('--wall-timeout', type=float, default=0.0, help='[s] wall, 0 = none')
+    p.add_argument('--quiet', action='store_true', help='do not print each diagnosis')
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser('set', help='set a node parameter (ros2 param set)')
+    p.add_argument('node', help='node name, e.g. /gear_simulator')
+    p.add_argument('param', help='parameter name, e.g. torque')
+    p.add_argument('value', help='new value (YAML), e.g. 80')
+    p.add_argument('--timeout', type=float, default=10.0, help='[s] wall')
+    p.set_defaults(func=cmd_set)
+
+    p = sub.add_parser('get', help='print a node parameter and its descriptor')
+    p.add_argument('node')
+    p.add_argument('param')
+    p.add_argument('--timeout', type=float, default=10.0, help='[s] wall')
+    p.set_defaults(func=cmd_get)
+
+    for name, text in (('reset', 'restart the simulation (clock continues)'),
+                       ('pause', 'pause the simulator'), ('resume', 'resume the simulator')):
+        p = sub.add_parser(name, help=text)
+        p.add_argument('--timeout', type=float, default=10.0, help='[s] wall')
+        p.set_defaults(func=cmd_service)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``gear-rig`` console script."""
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The ``gear-sim`` command: ``quasistatic`` and ``simulate`` (offline, no ROS)."""

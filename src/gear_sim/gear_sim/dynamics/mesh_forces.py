@@ -1,0 +1,280 @@
+"""Dynamic mesh forces from the quasi-static stiffness tables and the rigid-body overlaps.
+
+Conventions are those of :mod:`gear_sim.mesh.tables` and :mod:`gear_sim.faults`: gear 1 at the
+origin, gear 2 at ``(a, 0)``, angles counter-clockwise (CCW) positive, tooth ``k`` (0-based, tooth
+``k + 1`` of the per-tooth tables) at angle ``theta + k * 2 pi / Z`` in the gear frame; at
+``theta_1 = theta_2 = 0`` tooth 1 of both gears sits on the pitch point (drive flanks in conjugate
+contact). ``s = sign(input speed)``: ``s = +1`` (gear 1 CCW) loads the left flanks (facing CCW),
+``s = -1`` the right ones.
+
+Rigid-body approach of a flank side ``sigma`` (+1 left, -1 right), exact for involutes with both
+geometric centres ``c_1, c_2`` anywhere (run-out of eq. 4 included)::
+
+    A_sigma = -(r_b1 + r_b2) (inv alpha' - inv alpha_w) + sigma [r_b1 (theta_1 - gamma)
+                                                            + r_b2 (theta_2 - gamma)]
+
+with ``d = |c_2 - c_1|``, ``gamma`` its direction, ``cos alpha' = (r_b1 + r_b2) / d`` the working
+pressure angle and ``inv`` the involute function (Litvin & Fuentes, *Gear Geometry and Applied
+Theory*, ch. 10). All pairs of involute teeth share it (equal base pitches). The line of action
+of side ``sigma`` is ``t = R(gamma) (sin alpha', sigma cos alpha')``; run-out therefore tilts it
+and changes ``alpha'`` once per turn.
+
+Overlap of tooth pair ``n`` (mesh-progress angle ``psi_n = s theta_1 - n theta_p1``; gear-1 tooth
+``k_1 = -s n mod Z_1`` with gear-2 tooth ``k_2 = s n mod Z_2`` on the drive side and ``s (n + 1)
+mod Z_2`` on the back side)::
+
+    overlap = A_sigma - gap(psi_n) + sigma cos(alpha_0) (e_1,sigma[k_1] + e_2,sigma[k_2])
+
+(eq. 2: a tooth displaced CCW along the pitch circle by ``e`` moves its left flank by ``e cos
+alpha_0`` along its normal, towards the mate, and its right flank away). Force of the contact::
+
+    F = max(0, k(psi, T) overlap + c dot(overlap)),   c = 2 zeta sqrt(k m_e)   (overlap > 0 only)
+
+``m_e = I_1 I_2 / (I_1 r_b2^2 + I_2 r_b1^2)`` is the torsional equivalent mass of the pair: a
+damping ratio ``zeta`` per contact, acting only in contact (a common mesh-damping model, e.g.
+Kahraman & Singh, J. Sound Vib. 142 (1990)). The force acts on gear 2 along ``t`` tilted by the
+tabulated normal angle (tip-rounding contacts), on gear 1 opposite; torques use the involute arms
+``r_b`` about the geometric centres plus the moment of the run-out offset about the shaft axis.
+
+Slots: pair ``n`` is reported in slot ``n mod n_slots`` (``drive_j``, ``back_j``), so a slot
+follows one pair through the mesh and is reused ``n_slots`` pitches later.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# Indices into the geometry vector ``geo`` of :func:`_mesh_forces`.
+G_RB1, G_RB2, G_A, G_ALW, G_THP, G_Z1, G_Z2, G_COSA0 = range(8)
+G_E1, G_TE1, G_E2, G_TE2, G_ME, G_ZETA, G_S, G_NSLOT = range(8, 16)
+G_PSI0, G_DPSI, G_NROLL, G_INVW = range(16, 20)
+# smallest finite gap of each side and a bound of the index-error term: a side whose rigid
+# approach stays below gap_min - err_max cannot touch and is skipped
+G_GMIN_DRIVE, G_GMIN_BACK, G_EMAX = range(20, 23)
+G_COSW, G_SINW = range(23, 25)    # cos, sin of the operating pressure angle
+N_GEO = 25
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _cos_sin(x):
+    """``(cos x, sin x)`` by Taylor polynomials for ``|x| <= 0.3``, library calls beyond.
+
+    The small range covers the tabulated normal angles of tip-rounding contacts; the
+    truncation error there is below 1e-19.
+    """
+    if abs(x) <= 0.3:
+        x2 = x * x
+        c = 1.0 - x2 * (1.0 / 2.0 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0 - x2 * (
+            1.0 / 40320.0 - x2 * (1.0 / 3628800.0 - x2 * (1.0 / 479001600.0
+                                                        - x2 / 87178291200.0))))))
+        s = x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0 - x2 * (
+            1.0 / 362880.0 - x2 * (1.0 / 39916800.0 - x2 * (1.0 / 6227020800.0
+                                                          - x2 / 1307674368000.0)))))))
+        return c, s
+    return math.cos(x), math.sin(x)
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, geo,
+                 torques, k_tab, gap_tab, ang_tab, e1, e2, gear_out, slot_out):
+    """Mesh forces on both gears and per contact.
+
+    Tables are stacked by flank side, index 0 drive and 1 back: ``k_tab (2, n_torque, n_roll)``,
+    ``gap_tab``, ``ang_tab (2, n_roll)``; index errors by flank, 0 left and 1 right:
+    ``e1 (2, Z1)``, ``e2 (2, Z2)`` (stacking avoids re-binding array variables in the loop,
+    which costs reference counting).
+
+    Writes ``gear_out[0:6] = (fx1, fy1, tz1, fx2, fy2, tz2)`` [N, N m] (torques about the shaft
+    axes) and ``slot_out[:2 n_slots]`` = the force of each contact slot, drive then back [N].
+    The effective pressure angle and the resultant follow from ``gear_out[3:5]``
+    (:func:`pressure_angle`), once per output sample rather than once per stage.
+    """
+    rb1 = geo[G_RB1]
+    rb2 = geo[G_RB2]
+    rsum = rb1 + rb2
+    thp = geo[G_THP]
+    z1 = int(geo[G_Z1])
+    z2 = int(geo[G_Z2])
+    cosa0 = geo[G_COSA0]
+    s = int(geo[G_S])
+    n_slots = int(geo[G_NSLOT])
+    psi0 = geo[G_PSI0]
+    dpsi = geo[G_DPSI]
+    n_roll = int(geo[G_NROLL])
+    m_e = geo[G_ME]
+    zeta = geo[G_ZETA]
+
+    # geometric centres (eq. 4) and their velocities
+    ex1 = 0.0
+    ey1 = 0.0
+    ex2 = 0.0
+    ey2 = 0.0
+    if geo[G_E1] != 0.0:
+        ex1 = geo[G_E1] * math.cos(th1 + geo[G_TE1])
+        ey1 = geo[G_E1] * math.sin(th1 + geo[G_TE1])
+    if geo[G_E2] != 0.0:
+        ex2 = geo[G_E2] * math.cos(th2 + geo[G_TE2])
+        ey2 = geo[G_E2] * math.sin(th2 + geo[G_TE2])
+    dx = geo[G_A] + x2 + ex2 - x1 - ex1
+    dy = y2 + ey2 - y1 - ey1
+    dvx = vx2 - ey2 * w2 - vx1 + ey1 * w1
+    dvy = vy2 + ex2 * w2 - vy1 - ex1 * w1
+    d = math.sqrt(dx * dx + dy * dy)
+    cg = dx / d
+    sg = dy / d
+    # The centres stay within a millimetre of nominal (divergence bound), so gamma and
+    # alpha' - alpha_w are below 0.03 rad: odd power series of atan and asin replace the
+    # library calls (truncation below 1e-15 rad; measured 3x cheaper than atan2 + acos + tan).
+    r = dy / dx
+    r2 = r * r
+    gamma = r * (1.0 - r2 * (1.0 / 3.0 - r2 * (0.2 - r2 * (1.0 / 7.0 - r2 / 9.0))))
+    cal = rsum / d
+    sal = math.sqrt(1.0 - cal * cal)
+    y = sal * geo[G_COSW] - cal * geo[G_SINW]          # sin(alpha' - alpha_w)
+    y2 = y * y
+    dalpha = y * (1.0 + y2 * (1.0 / 6.0 + y2 * (3.0 / 40.0 + y2 * (5.0 / 112.0
+                                                                  + y2 * 35.0 / 1152.0))))
+    centre_term = -rsum * (sal / cal - dalpha - geo[G_ALW] - geo[G_INVW])
+    roll_term = rb1 * (th1 - gamma) + rb2 * (th2 - gamma)
+    roll_rate = rb1 * w1 + rb2 * w2
+
+    # torque interpolation weights (clamped to the tabulated range)
+    n_t = torques.shape[0]
+    it = 0
+    wt = 0.0
+    if n_t > 1:
+        if torque <= torques[0]:
+            it = 0
+            wt = 0.0
+        elif torque >= torques[n_t - 1]:
+            it = n_t - 2
+            wt = 1.0
+        else:
+            while torques[it + 1] < torque:
+                it += 1
+            wt = (torque - torques[it]) / (torques[it + 1] - torques[it])
+
+    for i in range(2 * n_slots):
+        slot_out[i] = 0.0
+    f2x = 0.0
+    f2y = 0.0
+    tz1 = 0.0
+    tz2 = 0.0
+    inv_dpsi = 1.0 / dpsi
+    psi_max = psi0 + (n_roll - 1) * dpsi
+    s_th1 = s * th1
+    n_lo = int(math.ceil((s_th1 - psi_max) / thp))
+    n_hi = int(math.floor((s_th1 - psi0) / thp))
+    # tooth numbers of the pair before the first one: gear 1 -s n mod Z1, gear 2 s n mod Z2
+    # (drive side) and s (n + 1) mod Z2 (back side); they step by -s and +s per pair. The
+    # non-negative remainders come from a floating-point division, exact here (|n| << 2^52,
+    # a non-integer quotient is at least 1 / Z from an integer), instead of integer divisions.
+    m1 = float(-s * (n_lo - 1))
+    k1_first = int(m1 - z1 * math.floor(m1 / z1))
+    m2 = float(s * (n_lo - 1))
+    k2_first = int(m2 - z2 * math.floor(m2 / z2))
+    m3 = float(n_lo - 1)
+    slot_first = int(m3 - n_slots * math.floor(m3 / n_slots))        # (n_lo - 1) mod n_slots
+    slope_scale = s * w1 * inv_dpsi
+    for side in range(2):
+        sigma = s if side == 0 else -s
+        fl = 0 if sigma > 0 else 1
+        tx = cg * sal - sg * sigma * cal
+        ty = sg * sal + cg * sigma * cal
+        a_rigid = centre_term + sigma * roll_term
+        if a_rigid + geo[G_EMAX] <= geo[G_GMIN_DRIVE + side]:
+            continue
+        a_rate = dvx * (-tx) + dvy * (-ty) + sigma * roll_rate
+        err_scale = sigma * cosa0
+        f_side = 0.0
+        k1 = k1_first
+        k2 = k2_first
+        slot = slot_first
+        if side == 1:
+            k2 += s
+            if k2 < 0:
+                k2 += z2
+            elif k2 >= z2:
+                k2 -= z2
+        for n in range(n_lo, n_hi + 1):
+            k1 -= s
+            if k1 < 0:
+                k1 += z1
+            elif k1 >= z1:
+                k1 -= z1
+            k2 += s
+            if k2 < 0:
+                k2 += z2
+            elif k2 >= z2:
+                k2 -= z2
+            slot += 1
+            if slot == n_slots:
+                slot = 0
+            psi = s_th1 - n * thp
+            xr = (psi - psi0) * inv_dpsi
+            if xr < 0.0 or xr >= n_roll - 1:
+                continue
+            ir = int(xr)
+            g0 = gap_tab[side, ir]
+            g1 = gap_tab[side, ir + 1]
+            if not (math.isfinite(g0) and math.isfinite(g1)):
+                continue
+            wr = xr - ir
+            overlap = a_rigid - (g0 + (g1 - g0) * wr) + err_scale * (e1[fl, k1] + e2[fl, k2])
+            if overlap <= 0.0:
+                continue
+            if n_t > 1:
+                ka = k_tab[side, it, ir] + (k_tab[side, it, ir + 1] - k_tab[side, it, ir]) * wr
+                kb = (k_tab[side, it + 1, ir]
+                      + (k_tab[side, it + 1, ir + 1] - k_tab[side, it + 1, ir]) * wr)
+                k = ka + (kb - ka) * wt
+            else:
+                k = k_tab[side, 0, ir] + (k_tab[side, 0, ir + 1] - k_tab[side, 0, ir]) * wr
+            rate = a_rate - (g1 - g0) * slope_scale
+            force = k * overlap + 2.0 * zeta * math.sqrt(k * m_e) * rate
+            if force <= 0.0:
+                continue
+            # tabulated counter-clockwise for a counter-clockwise drive, on either flank side:
+            # mirrored (s = -1) for a clockwise one
+            ang = s * (ang_tab[side, ir] + (ang_tab[side, ir + 1] - ang_tab[side, ir]) * wr)
+            if ang != 0.0:
+                ca, sa = _cos_sin(ang)
+                f2x += force * (tx * ca - ty * sa)
+                f2y += force * (tx * sa + ty * ca)
+            else:
+                f2x += force * tx
+                f2y += force * ty
+            f_side += force
+            slot_out[side * n_slots + slot] = force
+        tz1 -= sigma * rb1 * f_side
+        tz2 -= sigma * rb2 * f_side
+    # moments of the run-out offsets about the shaft axes
+    tz1 += ex1 * (-f2y) - ey1 * (-f2x)
+    tz2 += ex2 * f2y - ey2 * f2x
+    gear_out[0] = -f2x
+    gear_out[1] = -f2y
+    gear_out[2] = tz1
+    gear_out[3] = f2x
+    gear_out[4] = f2y
+    gear_out[5] = tz2
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def pressure_angle(f2x, f2y):
+    """Effective pressure angle [rad] and magnitude [N] of the mesh resultant on gear 2.
+
+    The angle is measured from the normal to the nominal line of centres (0 when no tooth
+    touches).
+    """
+    total = math.sqrt(f2x * f2x + f2y * f2y)
+    if total > 0.0:
+        return math.atan2(f2x, abs(f2y)), total
+    return 0.0, total
+
+
+def n_contact_slots(pair_roll_rad: np.ndarray, pitch_angle_1_rad: float) -> int:
+    """Slots needed so that the pairs inside the tabulated roll range never share one [1]."""
+    span = float(pair_roll_rad[-1] - pair_roll_rad[0])
+    return int(math.floor(span / pitch_angle_1_rad)) + 1

@@ -1,0 +1,487 @@
+"""Streaming stepper of the 19-dof rig: the API the live node and the offline command drive.
+
+``RigStepper(cfg)`` builds the mesh tables (``gear_sim.mesh.quasistatic.build_mesh_tables``) over a
+grid of torques, the per-tooth index errors (``gear_sim.faults.tooth_index_errors``), starts from
+the quasi-static equilibrium with tooth 1 of both gears at the pitch point, and then
+``advance(n)`` returns the next ``n`` samples of every topic as a :class:`RigBlock`.
+Operating-point changes take effect between blocks as smooth ramps
+(``simulation.ramp_duration_s``, a C1 cubic), the stiffness tables being interpolated in torque,
+without a restart. A state that turns non-finite or leaves physical bounds raises
+:class:`SimulationDiverged`; nothing non-finite is ever returned.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import yaml
+
+from gear_rig.contract import channels
+from gear_sim.dynamics import integrator as it
+from gear_sim.dynamics import model as md
+from gear_sim.mesh.tables import MeshTables
+from gear_sim.params import SIM_NODE_NAME, RigConfig, config_to_dict
+from gear_sim.dynamics.sensors import HousingAccelerometers
+
+#: columns x, y of the four bearings in the bearing-force block (x, y, loa per bearing)
+_FORCE_XY_COLUMNS = np.array([0, 1, 3, 4, 6, 7, 9, 10], dtype=np.int64)
+
+#: output torques [N m] at which the stiffness tables are built (the operating torque is added)
+TABLE_TORQUES_N_M = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)
+
+
+class SimulationDiverged(RuntimeError):
+    """The simulated state became non-finite or left its physical bounds.
+
+    Attributes
+    ----------
+    time_s : float
+        Simulated time of the offending sample [s].
+    quantity : str
+        The offending state variable or output channel.
+    """
+
+    def __init__(self, time_s: float, quantity: str, reason: str) -> None:
+        super().__init__(f'simulation diverged at t = {time_s:.6f} s: {quantity} {reason}')
+        self.time_s = time_s
+        self.quantity = quantity
+
+
+@dataclass(frozen=True)
+class Signal:
+    """One topic's samples: ``data[i, c]`` is sample ``i`` of channel ``c``."""
+
+    channel_names: tuple[str, ...]
+    units: tuple[str, ...]
+    data: np.ndarray
+
+
+@dataclass(frozen=True)
+class RigBlock:
+    """Consecutive samples of every block topic, from stream sample ``first_sample_index``."""
+
+    first_sample_index: int
+    start_time_s: float
+    sample_rate_hz: float
+    signals: dict[str, Signal]
+
+    @property
+    def n_samples(self) -> int:
+        """Samples per channel in this block."""
+        return next(iter(self.signals.values())).data.shape[0]
+
+
+@dataclass(frozen=True)
+class GearFaultTruth:
+    """Mirror of gear_msgs/GearFault (the faults injected on one gear)."""
+
+    gear_index: int
+    n_teeth: int
+    index_error_amplitudes_m: tuple[float, ...]
+    index_error_reference_tooth: int
+    index_error_phase_rad: float
+    index_error_left_m: tuple[float, ...]
+    index_error_right_m: tuple[float, ...]
+    runout_eccentricity_m: float
+    runout_angle_rad: float
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """Mirror of gear_msgs/GroundTruth: operating point and injected faults.
+
+    ``stamp_s`` is the simulated time from which it holds (= ``first_sample_index / fs``).
+    """
+
+    stamp_s: float
+    first_sample_index: int
+    scenario: str
+    output_torque_n_m: float
+    input_speed_rad_s: float
+    shaft_frequency_hz: float
+    gear_mesh_frequency_hz: float
+    gear_faults: tuple[GearFaultTruth, ...]
+    config_yaml: str
+
+
+def _default_tables(cfg: RigConfig, torques: np.ndarray) -> MeshTables:
+    from gear_sim.mesh.quasistatic import build_mesh_tables
+
+    return build_mesh_tables(cfg, torques)
+
+
+def _default_index_errors(cfg: RigConfig) -> tuple[np.ndarray, ...]:
+    from gear_sim.faults import tooth_index_errors
+
+    e1 = tooth_index_errors(cfg.faults.gear_1, cfg.gears.n_teeth_1)
+    e2 = tooth_index_errors(cfg.faults.gear_2, cfg.gears.n_teeth_2)
+    return (np.asarray(e1[0], float), np.asarray(e1[1], float), np.asarray(e2[0], float),
+            np.asarray(e2[1], float))
+
+
+def table_torques(cfg: RigConfig) -> np.ndarray:
+    """Torque grid of the mesh tables: :data:`TABLE_TORQUES_N_M` plus the operating torque."""
+    t = set(TABLE_TORQUES_N_M)
+    if cfg.operating.output_torque_n_m > 0.0:
+        t.add(float(cfg.operating.output_torque_n_m))
+    return np.array(sorted(t))
+
+
+def rigid_rotation_state(model: md.SimModel, theta_in: float, speed: float) -> np.ndarray:
+    """State with every angle following a rigid rotation of the input and nothing displaced."""
+    z1, z2 = model.geo[md.mf.G_Z1], model.geo[md.mf.G_Z2]
+    u = np.zeros(md.N_STATE)
+    ratio = -z1 / z2
+    for i in (2, 5, 8):
+        u[i] = theta_in
+        u[md.N_DOF + i] = speed
+    for i in (11, 14, 17, 18):
+        u[i] = ratio * theta_in
+        u[md.N_DOF + i] = ratio * speed
+    return u
+
+
+def static_equilibrium(model: md.SimModel, prof: np.ndarray, t_s: float,
+                       u0: np.ndarray) -> np.ndarray:
+    """Quasi-static equilibrium of the free dofs at time ``t_s`` with the velocities of ``u0``.
+
+    Damped Newton solve (:func:`_newton`) of ``f(q) = 0`` for the 18 free dofs, starting from
+    ``u0`` moved by an estimate of the load deflections. At light loads, where the Hertzian
+    contacts barely close and the Jacobian is nearly singular, the solution is continued down
+    from 30 N m.
+    """
+    torque = it._load_torque(t_s, prof)
+    try:
+        return _static_solve(model, prof, t_s, u0, guess=True)
+    except SimulationDiverged:
+        if not 0.0 < torque < 30.0:
+            raise
+    u = u0
+    for i, tq in enumerate(np.geomspace(30.0, torque, 12)):
+        p = prof.copy()
+        p[md.R_TQ_0] = p[md.R_TQ_1] = tq
+        u = _static_solve(model, p, t_s, u0 if i == 0 else u, guess=i == 0)
+    return u
+
+
+def _newton(residual, x0: np.ndarray, *, tol: float = 1e-9, max_iter: int = 60,
+            h: float = 1e-6):
+    """Damped Newton-Raphson with a forward-difference Jacobian and step halving.
+
+    Own solver rather than ``scipy.optimize.root``: importing scipy.optimize costs more start-up
+    time than the whole solve. Least-squares steps cope with the singular directions of
+    unloaded contacts. Returns ``(x, max |residual|)``.
+    """
+    x = x0.astype(float).copy()
+    r = residual(x)
+    norm = float(np.max(np.abs(r)))
+    n = x.size
+    jac = np.empty((n, n))
+    for _ in range(max_iter):
+        if norm <= tol:
+            break
+        for j in range(n):
+            xp = x.copy()
+            xp[j] += h
+            jac[:, j] = (residual(xp) - r) / h
+        step = np.linalg.lstsq(jac, -r, rcond=1e-12)[0]
+        lam = 1.0
+        for _ in range(40):
+            xn = x + lam * step
+            rn = residual(xn)
+            nn = float(np.max(np.abs(rn)))
+            if np.isfinite(nn) and nn < norm:
+                break
+            lam *= 0.5
+        else:
+            break
+        if np.max(np.abs(xn - x)) < 1e-13 and nn >= 0.5 * norm:
+            x, r, norm = xn, rn, nn
+            break
+        x, r, norm = xn, rn, nn
+    return x, norm
+
+
+def _static_solve(model: md.SimModel, prof: np.ndarray, t_s: float, u0: np.ndarray, *,
+                  guess: bool) -> np.ndarray:
+
+    from gear_sim.dynamics.bearings import _bearing_force
+
+    cfg_s = model.par[md.P_S]
+    torque = it._load_torque(t_s, prof)
+    free = np.array([i for i in range(md.N_DOF) if i != md.PRESCRIBED_DOF])
+    scale = np.array([1e-6 if i % 3 != 2 else 1e-5 for i in free])
+    scale[-1] = 1e-5
+    u = u0.copy()
+    # first guess of the load deflections: mesh force F along the drive line, half per bearing
+    rb1, rb2 = model.geo[md.mf.G_RB1], model.geo[md.mf.G_RB2]
+    alw = model.geo[md.mf.G_ALW]
+    if guess and torque > 0.0:
+        force = torque / rb2
+        tx, ty = math.sin(alw), cfg_s * math.cos(alw)
+        kh, clr, nb = model.par[md.P_KH], model.par[md.P_CLR], int(model.par[md.P_NB])
+        lo, hi = clr, clr + 1e-3
+        for _ in range(200):        # bisection on the bearing deflection carrying F/2
+            mid = 0.5 * (lo + hi)
+            fx, fy = _bearing_force(mid, 0.0, 0.0, 0.0, 1.0, 0.0, kh, clr, nb, 0.0,
+                                    model.par[md.P_COSS], model.par[md.P_SINS])
+            if -fx < 0.5 * force:
+                lo = mid
+            else:
+                hi = mid
+        r_b = 0.5 * (lo + hi)
+        r_g = r_b + 0.25 * force / model.par[md.P_KB]
+        for shaft, sgn in ((md.SHAFT_NODES[0], -1.0), (md.SHAFT_NODES[1], 1.0)):
+            for node, r in zip(shaft, (r_b, r_g, r_b)):
+                u[node] = sgn * r * tx
+                u[node + 1] = sgn * r * ty
+        kt, kc = model.par[md.P_KT], model.par[md.P_KC]
+        t1 = torque * rb1 / rb2
+        u[5] = u[2] - cfg_s * t1 / kt
+        u[8] = u[5]
+        k_mesh = float(np.max(model.k_tab[0, -1])) if model.k_tab.size else 1e8
+        overlap = force / max(k_mesh, 1e6)
+        trans = (u[3] - u[12]) * tx + (u[4] - u[13]) * ty
+        u[14] = (cfg_s * (overlap - trans) - rb1 * u[5]) / rb2
+        u[11] = u[14]
+        u[17] = u[14] + cfg_s * torque / kt
+        u[18] = u[17] + cfg_s * torque / kc
+
+    du = np.empty(md.N_STATE)
+    work = (np.empty(6), np.empty(2 * model.n_slots + 2), np.empty(md.N_DOF), np.empty(8))
+    args = model.kernel_args()
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        uu = u.copy()
+        uu[free] = u[free] + x * scale
+        it._rhs(t_s, uu, du, model.par, prof, *args, *work)
+        return du[md.N_DOF + free] * model.par[md.P_MASS + free] * scale * 1e6
+
+    # The Hertz and mesh contacts make the residual only piecewise smooth: a forward-difference
+    # Jacobian straddling a contact's kink can stall the damped Newton (seen: residual 75 N at
+    # 28 N m with 13.7 um of run-out, h = 1e-6), so other difference steps get their turn.
+    for h in (1e-6, 1e-4, 1e-7):
+        x, res = _newton(residual, np.zeros(free.size), h=h)
+        if np.all(np.isfinite(x)) and res <= 1e-3:
+            break
+    if not np.all(np.isfinite(x)) or res > 1e-3:
+        raise SimulationDiverged(t_s, 'initial equilibrium', f'not found (residual {res:.3g} N)')
+    u[free] = u[free] + x * scale
+    return u
+
+
+class RigStepper:
+    """Streams the 19-dof rig block by block.
+
+    Parameters
+    ----------
+    cfg : RigConfig
+        The rig, its faults and the initial operating point.
+    mesh_tables : MeshTables, optional
+        Tables to use instead of building them from ``cfg`` (tests, parameter studies).
+    index_errors : tuple of 4 arrays, optional
+        ``(gear1_left, gear1_right, gear2_left, gear2_right)`` [m] instead of those of ``cfg``.
+    """
+
+    def __init__(self, cfg: RigConfig, *, mesh_tables: MeshTables | None = None,
+                 index_errors: tuple | None = None) -> None:
+        self.cfg = cfg
+        self.sample_rate_hz = float(cfg.simulation.output_sample_rate_hz)
+        self.substeps = int(cfg.simulation.substeps_per_sample)
+        self._tables = mesh_tables if mesh_tables is not None else _default_tables(
+            cfg, table_torques(cfg))
+        self._errors = (tuple(np.asarray(e, float) for e in index_errors)
+                        if index_errors is not None else _default_index_errors(cfg))
+        self._models: dict[int, md.SimModel] = {}
+        self.n_slots = self._model(1).n_slots
+        self._topics = channels.topic_channels(self.n_slots)
+        self._acc = HousingAccelerometers(cfg.sensors, self.sample_rate_hz, 8,
+                                          cfg.simulation.seed)
+        self.scenario = ''
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def _model(self, sign: int) -> md.SimModel:
+        if sign not in self._models:
+            self._models[sign] = md.build_model(self.cfg, self._tables, self._errors, sign=sign)
+        return self._models[sign]
+
+    @property
+    def sample_index(self) -> int:
+        """Index of the next sample :meth:`advance` returns."""
+        return self._sample
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time of the next sample [s]."""
+        return self._sample / self.sample_rate_hz
+
+    @property
+    def model(self) -> md.SimModel:
+        """The packed model of the current direction of rotation."""
+        return self._model(self._sign)
+
+    @property
+    def output_torque_n_m(self) -> float:
+        """Commanded load torque [N m] (the target of any ramp in progress)."""
+        return self._torque
+
+    @property
+    def input_speed_rad_s(self) -> float:
+        """Commanded input speed [rad/s] (the target of any ramp in progress)."""
+        return self._speed
+
+    @property
+    def state(self) -> np.ndarray:
+        """Copy of the state ``(q, dq/dt)`` at :attr:`time_s`."""
+        return self._u.copy()
+
+    def _start(self, torque: float, speed: float) -> None:
+        self._torque = float(torque)
+        self._speed = float(speed)
+        self._sign = md.speed_sign(speed)
+        dur = self.cfg.simulation.ramp_duration_s
+        self._prof = np.array([0.0, dur, speed, speed, 0.0, 0.0, dur, torque, torque])
+        self._sample = 0
+        model = self.model
+        u0 = rigid_rotation_state(model, 0.0, speed)
+        self._u = static_equilibrium(model, self._prof, 0.0, u0)
+        self._acc.reset()
+        self._gt_first_sample = 0
+
+    def reset(self) -> None:
+        """Back to sample 0 at the configured operating point, in quasi-static equilibrium."""
+        op = self.cfg.operating
+        self._start(op.output_torque_n_m, op.input_speed_rad_s)
+
+    def set_operating_point(self, *, output_torque_n_m: float | None = None,
+                            input_speed_rad_s: float | None = None) -> None:
+        """Change the load torque and/or input speed from the next sample on.
+
+        The change ramps smoothly over ``simulation.ramp_duration_s`` from the present values.
+        At sample 0 (before any :meth:`advance`) it sets the starting point instead (new
+        equilibrium). Reversing the direction of rotation needs :meth:`reset` first.
+
+        Raises
+        ------
+        ValueError
+            For a value out of its configured range or a reversal mid-run.
+        """
+        from gear_sim.params import OperatingParams
+
+        ranges = {f.name: f.metadata['range'] for f in dataclasses.fields(OperatingParams)}
+        torque = self._torque if output_torque_n_m is None else float(output_torque_n_m)
+        speed = self._speed if input_speed_rad_s is None else float(input_speed_rad_s)
+        for name, v in (('output_torque_n_m', torque), ('input_speed_rad_s', speed)):
+            lo, hi = ranges[name]
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise ValueError(f'{name} = {v!r} is out of range [{lo:g}, {hi:g}]')
+        if self._sample == 0:
+            self._start(torque, speed)
+            return
+        if md.speed_sign(speed) != self._sign and speed != 0.0:
+            raise ValueError('reversing the input speed mid-run is not supported; reset() and '
+                             'set the new speed before advancing')
+        t = self.time_s
+        th, w, _ = it._input_kinematics(t, self._prof)
+        tq = it._load_torque(t, self._prof)
+        dur = self.cfg.simulation.ramp_duration_s
+        self._prof = np.array([t, dur, w, speed, th, t, dur, tq, torque])
+        self._torque = torque
+        self._speed = speed
+        self._gt_first_sample = self._sample
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self, n_samples: int) -> RigBlock:
+        """Integrate and return the next ``n_samples`` samples of every block topic.
+
+        Raises
+        ------
+        SimulationDiverged
+            If the state becomes non-finite or leaves its bounds; the stepper then stays at the
+            sample before the failure, and no data of the failed block is returned.
+        """
+        n = int(n_samples)
+        if n < 1:
+            raise ValueError('n_samples must be at least 1.')
+        model = self.model
+        enc = np.empty((n, it.O_LTE - it.O_TH1))
+        te = np.empty((n, it.O_BEAR - it.O_LTE))
+        bear = np.empty((n, it.O_MESH - it.O_BEAR))
+        mesh = np.empty((n, it.n_outputs(model.n_slots) - it.O_MESH))
+        status = np.zeros(3, dtype=np.int64)
+        u = self._u.copy()
+        it._advance(u, self._sample, self.sample_rate_hz, self.substeps, n, model.par,
+                    self._prof, *model.kernel_args(), enc, te, bear, mesh, status,
+                    np.empty(it.work_shape(model.n_slots)))
+        if status[0] != it.ST_OK:
+            self._raise(status)
+        first = self._sample
+        self._u = u
+        self._sample += n
+        # x and y of the four bearings, read in place from the bearing-force block
+        acc = self._acc.process(bear, columns=_FORCE_XY_COLUMNS)
+        if not self._acc.finite:
+            raise SimulationDiverged(first / self.sample_rate_hz, 'accelerometers',
+                                     'non-finite')
+        cols = {
+            channels.ENCODERS_TOPIC: enc,
+            channels.TRANSMISSION_ERROR_TOPIC: te,
+            channels.BEARING_FORCES_TOPIC: bear,
+            channels.MESH_FORCES_TOPIC: mesh,
+            channels.ACCELEROMETERS_TOPIC: acc,
+        }
+        signals = {topic: Signal(names, units, np.ascontiguousarray(cols[topic]))
+                   for topic, (names, units) in self._topics.items()}
+        return RigBlock(first_sample_index=first, start_time_s=first / self.sample_rate_hz,
+                        sample_rate_hz=self.sample_rate_hz, signals=signals)
+
+    def _raise(self, status: np.ndarray) -> None:
+        code, row, idx = (int(v) for v in status)
+        t = (self._sample + row) / self.sample_rate_hz
+        if idx >= md.N_DOF:
+            name = 'd' + md.DOF_NAMES[idx - md.N_DOF] + '/dt'
+        elif idx >= 0:
+            name = md.DOF_NAMES[idx]
+        else:
+            names = (channels.ENCODER_CHANNELS + channels.TRANSMISSION_ERROR_CHANNELS
+                     + channels.BEARING_FORCE_CHANNELS
+                     + channels.mesh_force_channels(self.n_slots))
+            name = f'output {names[-1 - idx]}'
+        reason = {it.ST_NONFINITE: 'is not finite',
+                  it.ST_DISPLACEMENT: f'exceeds {it.MAX_DISPLACEMENT_M:g} m',
+                  it.ST_TWIST: f'twist exceeds {it.MAX_TWIST_RAD:g} rad',
+                  it.ST_VELOCITY: f'exceeds {it.MAX_SPEED_M_S:g} m/s'}.get(code, 'failed')
+        raise SimulationDiverged(t, name, reason)
+
+    # ------------------------------------------------------------------ ground truth
+    def ground_truth(self) -> GroundTruth:
+        """Operating point (commanded), injected faults and the full configuration."""
+        cfg = self.cfg
+        faults = []
+        for gi, (fault, z, el, er) in enumerate(
+                ((cfg.faults.gear_1, cfg.gears.n_teeth_1, self._errors[0], self._errors[1]),
+                 (cfg.faults.gear_2, cfg.gears.n_teeth_2, self._errors[2], self._errors[3])),
+                start=1):
+            faults.append(GearFaultTruth(
+                gear_index=gi, n_teeth=z,
+                index_error_amplitudes_m=tuple(fault.index_error_amplitudes_m),
+                index_error_reference_tooth=fault.index_error_reference_tooth,
+                index_error_phase_rad=fault.index_error_phase_rad,
+                index_error_left_m=tuple(float(v) for v in el),
+                index_error_right_m=tuple(float(v) for v in er),
+                runout_eccentricity_m=fault.runout_eccentricity_m,
+                runout_angle_rad=fault.runout_angle_rad))
+        params = config_to_dict(cfg)
+        params['operating'] = {'output_torque_n_m': self._torque,
+                               'input_speed_rad_s': self._speed}
+        text = yaml.safe_dump({SIM_NODE_NAME: {'ros__parameters': params}}, sort_keys=False)
+        f_shaft = abs(self._speed) / (2.0 * math.pi)
+        return GroundTruth(
+            stamp_s=self._gt_first_sample / self.sample_rate_hz,
+            first_sample_index=self._gt_first_sample, scenario=self.scenario,
+            output_torque_n_m=self._torque, input_speed_rad_s=self._speed,
+            shaft_frequency_hz=f_shaft, gear_mesh_frequency_hz=cfg.gears.n_teeth_1 * f_shaft,
+            gear_faults=tuple(faults), config_yaml=text)

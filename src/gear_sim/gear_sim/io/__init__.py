@@ -1,0 +1,1 @@
+"""Files the simulator writes: rosbag2 (MCAP) recordings of the rig."""

@@ -1,0 +1,295 @@
+"""``recorder``: record the rig's topics into a rosbag2 MCAP bag, without re-serialising.
+
+What ``ros2 bag record -s mcap`` does on a full ROS 2 install, for a machine that has only the
+rclpy wheels: every topic is subscribed with ``raw=True``, so the callback receives the CDR bytes
+as they came off the wire and hands them straight to :class:`rosbags.rosbag2.Writer` (rosbag2
+format version 9, MCAP storage). The message definitions stored in the bag come from
+:func:`gear_rig.contract.typestore.rig_typestore` (the standard Jazzy types plus gear_msgs), so
+the bag opens
+with rosbags' ``AnyReader`` and with the independent ``mcap`` + ``mcap_ros2`` readers.
+
+No message is silently lost:
+
+* the subscriptions are RELIABLE + KEEP_ALL (:func:`gear_sim.ros.simulator_node.recorder_qos`), so
+  a reader
+  that falls behind does not acknowledge what it has no room for and the reliable publisher
+  holds and resends it, instead of the oldest messages being dropped;
+* ``/gear_rig/ground_truth`` is subscribed TRANSIENT_LOCAL, so the latched operating point and
+  fault labels published before the recorder started are in the bag too;
+* SIGINT and SIGTERM only set a flag: the main loop then drains every message already received
+  (spinning until the executor stays idle for :data:`DRAIN_IDLE_S`), closes the bag (which
+  writes the MCAP summary and ``metadata.yaml``) and exits with status 0.
+
+Usage::
+
+    recorder --output BAG [--topic NAME[:TYPE] ...] [--ros-args ...]
+
+With no ``--topic`` the rig's topics are recorded
+(:func:`gear_sim.ros.simulator_node.rig_topic_types`); a
+topic given without a type is resolved by discovery (the recorder waits for a publisher).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+RECORDER_NODE_NAME = 'gear_recorder'
+#: the executor must stay idle this long after a stop signal before the bag is closed [s]
+DRAIN_IDLE_S = 0.3
+#: give up draining after this long (a publisher that never stops) [s]
+DRAIN_MAX_S = 10.0
+
+
+def message_class(type_name: str) -> type:
+    """Import the Python class of a ROS 2 message type name (``'gear_msgs/msg/SignalBlock'``).
+
+    Raises
+    ------
+    ValueError
+        If the name is not ``package/msg/Name`` or the package is not installed.
+    """
+    parts = type_name.split('/')
+    if len(parts) == 2:
+        parts = [parts[0], 'msg', parts[1]]
+    if len(parts) != 3 or parts[1] != 'msg' or not all(parts):
+        raise ValueError(f'message type must be package/msg/Name, got {type_name!r}')
+    try:
+        module = importlib.import_module(f'{parts[0]}.msg')
+        return getattr(module, parts[2])
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f'message type {type_name} is not installed: {exc}') from exc
+
+
+def _bag_qos(qos: QoSProfile):
+    """The rosbags ``Qos`` record of an rclpy profile (stored as offered_qos_profiles)."""
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+    zero = QosTime(0, 0)
+    return Qos(
+        history=QosHistory.KEEP_LAST if qos.history == HistoryPolicy.KEEP_LAST
+        else QosHistory.KEEP_ALL,
+        depth=qos.depth,
+        reliability=QosReliability.RELIABLE if qos.reliability == ReliabilityPolicy.RELIABLE
+        else QosReliability.BEST_EFFORT,
+        durability=QosDurability.TRANSIENT_LOCAL
+        if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL else QosDurability.VOLATILE,
+        deadline=zero, lifespan=zero, liveliness=QosLiveliness.AUTOMATIC,
+        liveliness_lease_duration=zero, avoid_ros_namespace_conventions=False)
+
+
+class BagRecorder(Node):
+    """Node that writes raw messages of a set of topics into an MCAP bag.
+
+    Parameters
+    ----------
+    output : path-like
+        Bag directory to create (must not exist).
+    topics : dict
+        ``{topic: type name or None}``; ``None`` means: resolve the type by discovery.
+    typestore : rosbags Typestore
+        Holds the definitions of every recorded type (for the bag's schemas).
+    latched : set of str
+        Topics to subscribe TRANSIENT_LOCAL (their publishers latch the last sample).
+    """
+
+    def __init__(self, output: str | Path, topics: dict[str, str | None], typestore, *,
+                 latched: set[str] = frozenset()) -> None:
+        super().__init__(RECORDER_NODE_NAME)
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        self._typestore = typestore
+        self._latched = set(latched)
+        self._writer = Writer(Path(output), version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._lock = threading.Lock()
+        self._closed = False
+        self._pending = dict(topics)
+        self.counts: dict[str, int] = {}
+        #: discovered topics whose type cannot be recorded, with the reason
+        self.unrecordable: dict[str, str] = {}
+        self._subscriptions_by_topic: dict[str, object] = {}
+        self.n_received = 0
+        for topic, type_name in topics.items():
+            if type_name is not None:
+                self._subscribe(topic, type_name)
+        if any(t is None for t in self._pending.values()):
+            self._discovery_timer = self.create_timer(0.2, self._discover)
+
+    @property
+    def missing_topics(self) -> list[str]:
+        """Topics still waiting for a publisher to tell their type."""
+        return sorted(self._pending)
+
+    def _discover(self) -> None:
+        found = dict(self.get_topic_names_and_types())
+        for topic in list(self._pending):
+            types = found.get(topic)
+            if types:
+                try:
+                    self._subscribe(topic, types[0])
+                except ValueError as exc:
+                    # a type this recorder cannot store must not stop it recording the rest
+                    self._pending.pop(topic, None)
+                    self.unrecordable[topic] = str(exc)
+                    self.get_logger().error(f'not recording {topic}: {exc}')
+        if not self._pending:
+            self._discovery_timer.cancel()
+
+    def _subscribe(self, topic: str, type_name: str) -> None:
+        from gear_sim.ros.simulator_node import recorder_qos
+
+        from rosbags.typesys.base import TypesysError
+
+        qos = recorder_qos(topic in self._latched)
+        msg_cls = message_class(type_name)
+        full_type = type_name if '/msg/' in type_name else type_name.replace('/', '/msg/')
+        try:
+            connection = self._writer.add_connection(
+                topic, full_type, typestore=self._typestore,
+                offered_qos_profiles=[_bag_qos(qos)])
+        except TypesysError as exc:
+            raise ValueError(f'no message definition of {full_type} for the bag: {exc}') \
+                from exc
+        self.counts[topic] = 0
+
+        def on_message(data: bytes, _topic: str = topic, _conn=connection) -> None:
+            # receive time on this node's clock (sim time with use_sim_time:=true), as rosbag2
+            stamp_ns = self.get_clock().now().nanoseconds
+            with self._lock:
+                if self._closed:
+                    return
+                self._writer.write(_conn, stamp_ns, data)
+                self.counts[_topic] += 1
+                self.n_received += 1
+
+        self._subscriptions_by_topic[topic] = self.create_subscription(
+            msg_cls, topic, on_message, qos, raw=True)
+        self._pending.pop(topic, None)
+        self.get_logger().info(f'recording {topic} [{full_type}]')
+
+    def close(self) -> None:
+        """Close the bag (idempotent): writes the MCAP summary and metadata.yaml."""
+        with self._lock:
+            if not self._closed:
+                self._closed = True
+                self._writer.close()
+
+
+def drain(executor, recorder: BagRecorder, *, idle_s: float = DRAIN_IDLE_S,
+          max_s: float = DRAIN_MAX_S) -> None:
+    """Spin until the middleware has had nothing for us for ``idle_s`` (or ``max_s`` passed) [s].
+
+    Idle means a whole ``spin_once`` wait of ``idle_s`` without a message: the wait returns as
+    soon as anything is ready, so on a starved machine a slow recorder is not mistaken for an
+    idle one (a wall-clock gap between two messages would be).
+    """
+    t_end = time.monotonic() + max_s
+    while time.monotonic() < t_end:
+        before = recorder.n_received
+        t0 = time.monotonic()
+        executor.spin_once(timeout_sec=idle_s)
+        if recorder.n_received == before and time.monotonic() - t0 >= 0.9 * idle_s:
+            return
+
+
+def parse_topics(specs: list[str] | None) -> dict[str, str | None]:
+    """``['/a:std_msgs/msg/String', '/b']`` -> ``{'/a': 'std_msgs/msg/String', '/b': None}``."""
+    out: dict[str, str | None] = {}
+    if not specs:
+        from gear_sim.ros.simulator_node import rig_topic_types
+
+        return dict(rig_topic_types())
+    for spec in specs:
+        topic, _, type_name = spec.partition(':')
+        if not topic.startswith('/'):
+            raise ValueError(f'topic must be absolute (start with /), got {topic!r}')
+        out[topic] = type_name or None
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Argument parser of ``recorder``."""
+    parser = argparse.ArgumentParser(prog='recorder', description=__doc__.splitlines()[0])
+    parser.add_argument('--output', '-o', required=True, help='bag directory to create')
+    parser.add_argument('--topic', action='append', metavar='NAME[:TYPE]',
+                        help='topic to record (repeatable); default: the rig topics')
+    parser.add_argument('--latched', action='append', metavar='NAME', default=[],
+                        help='subscribe this topic TRANSIENT_LOCAL (default: the rig ground '
+                             'truth when recording the rig topics)')
+    parser.add_argument('--quiet', action='store_true', help='no summary line on exit')
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``recorder`` console script; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    from rclpy.utilities import remove_ros_args
+
+    args = build_parser().parse_args(remove_ros_args(['recorder'] + argv)[1:])
+    try:
+        topics = parse_topics(args.topic)
+    except ValueError as exc:
+        print(f'recorder: {exc}', file=sys.stderr)
+        return 2
+    if Path(args.output).exists():
+        print(f'recorder: {args.output} exists; refusing to overwrite a bag', file=sys.stderr)
+        return 2
+    from gear_rig.contract.typestore import rig_typestore
+
+    stop = threading.Event()
+    # Own handlers instead of rclpy's: rclpy's SIGINT handler shuts the context down at once,
+    # which would lose the messages already received but not yet written.
+    rclpy.init(args=['recorder'] + argv, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    recorder = None
+    try:
+        latched = set(args.latched)
+        if not args.topic:
+            from gear_sim.ros.simulator_node import latched_topics
+
+            latched |= latched_topics()
+        recorder = BagRecorder(args.output, topics, rig_typestore(), latched=latched)
+        executor = SingleThreadedExecutor()
+        executor.add_node(recorder)
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        drain(executor, recorder)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f'recorder: {exc}', file=sys.stderr)
+        return 2
+    finally:
+        if recorder is not None:
+            recorder.close()
+            if not args.quiet:
+                total = sum(recorder.counts.values())
+                per_topic = ', '.join(f'{t}={n}' for t, n in sorted(recorder.counts.items()))
+                print(f'recorder: wrote {total} messages to {args.output} ({per_topic})',
+                      flush=True)
+                if recorder.missing_topics:
+                    print(f'recorder: never saw a publisher on {recorder.missing_topics}',
+                          file=sys.stderr)
+                for topic, why in sorted(recorder.unrecordable.items()):
+                    print(f'recorder: did not record {topic}: {why}', file=sys.stderr)
+            recorder.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
