@@ -69,8 +69,18 @@ gear_simulator:
       ramp_duration_s: 0.05
       block_size_samples: 750                   # 10 ms blocks
       seed: 1
-    sensors:                                    # virtual accelerometers on the bearing housings
+    sensors:                                    # housing accelerometers + DAQ, encoders, tachometers (measured chain)
       housing_mass_kg: 2.0
       housing_natural_frequency_hz: 6000.0
       housing_damping_ratio: 0.05
       accelerometer_noise_m_s2: 0.05
+      accelerometer_range_m_s2: 4900.0          # +-500 g (an IEPE accelerometer of 10 mV/g)
+      adc_bits: 24                              # a delta-sigma DAQ input
+      anti_alias_cutoff_per_fs: 0.4             # -3 dB at 30 kHz at 75 kHz
+      anti_alias_order: 6
+      encoder_lines_per_rev: 10000              # x4: 40000 counts/rev, 157 urad per count
+      encoder_graduation_error_rad: 5.0e-6      # about 1 arcsec RMS per line
+      encoder_eccentricity_m: 0.1e-6            # a disc centred to 0.1 um on its hub
+      encoder_radius_m: 0.025
+      tachometer_timer_resolution_s: 12.5e-9    # 80 MHz counter/timer input
+      tachometer_mark_angle_rad: 0.0

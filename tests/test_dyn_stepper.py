@@ -176,8 +176,10 @@ def test_cli_simulate_writes_bag_and_rejects_bad_parameters(tmp_path, capsys):
             if conn.topic == channels.GROUND_TRUTH_TOPIC:
                 gt = store.deserialize_cdr(raw, conn.msgtype)
     assert set(topics) == set(channels.BLOCK_TOPICS) | {channels.GROUND_TRUTH_TOPIC,
-                                                         channels.CLOCK_TOPIC}
+                                                         channels.CLOCK_TOPIC} | set(
+        channels.TACHOMETER_TOPICS.values())
     assert topics[channels.ENCODERS_TOPIC] == 3 and topics[channels.CLOCK_TOPIC] == 3
+    assert topics[channels.TACHOMETER_TOPICS['input']] == 3
     assert gt.scenario == 'runout_gear1' and gt.output_torque_n_m == 50.0
     assert gt.gear_faults[0].runout_eccentricity_m == 7e-6
     # bad parameters: a clear error naming the key, exit status 2; an existing bag: status 1

@@ -222,7 +222,12 @@ class SimulationParams:
 
 @dataclass(frozen=True)
 class SensorParams:
-    """Virtual accelerometers on the four bearing housings (one 2nd-order resonator per axis)."""
+    """The sensors: housing accelerometers and their DAQ, encoders, tachometers.
+
+    The housing is one 2nd-order resonator per axis; the rest is the measured chain of
+    :mod:`gear_sim.dynamics.measurement` (defaults of a good laboratory rig in
+    ``config/table1_rig.yaml``).
+    """
 
     housing_mass_kg: float = spec(1e-3, 1e4, 'kg', 'modal mass of each housing, per axis')
     housing_natural_frequency_hz: float = spec(10.0, 1e5, 'Hz',
@@ -230,6 +235,27 @@ class SensorParams:
     housing_damping_ratio: float = spec(1e-4, 1.0, '1', 'damping ratio of that resonance')
     accelerometer_noise_m_s2: float = spec(0.0, 1e3, 'm/s^2',
                                            'RMS of the white Gaussian sensor noise per sample')
+    # The measured chain (gear_sim.dynamics.measurement): DAQ, encoders, tachometers.
+    accelerometer_range_m_s2: float = spec(1.0, 1e6, 'm/s^2',
+                                           'measurement range +-; beyond it samples clip '
+                                           '(flagged in the clipped channel)')
+    adc_bits: int = spec(8, 32, '1', 'ADC resolution over the range (step 2 range / 2^bits)')
+    anti_alias_cutoff_per_fs: float = spec(0.01, 0.49, '1',
+                                           'DAQ anti-alias low-pass -3 dB frequency over the '
+                                           'output sample rate (a DAQ scales it with fs)')
+    anti_alias_order: int = spec(1, 16, '1', 'order of that Butterworth low-pass')
+    encoder_lines_per_rev: int = spec(1, 1000000, '1',
+                                      'encoder graduation lines per revolution (x4 quadrature)')
+    encoder_graduation_error_rad: float = spec(0.0, 1e-2, 'rad',
+                                               'RMS graduation error per line (seeded)')
+    encoder_eccentricity_m: float = spec(0.0, 1e-3, 'm',
+                                         'encoder disc eccentricity (once-per-revolution error)')
+    encoder_radius_m: float = spec(1e-3, 1.0, 'm', 'radius of the encoder graduation')
+    tachometer_timer_resolution_s: float = spec(0.0, 1e-3, 's',
+                                                'counter period of the tachometer pulse times')
+    tachometer_mark_angle_rad: float = spec(-2 * math.pi, 2 * math.pi, 'rad',
+                                            'shaft angle of the once-per-revolution mark, in '
+                                            'the direction of rotation')
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,17 @@ in either direction): multiply by ``sign(input speed)`` to compare.
 
 Bearing forces: force of the bearing on its housing [N], x, y and ``loa`` = the component along
 the nominal drive line of action ``(sin alpha_w, s cos alpha_w)``, ``s`` = sign of the input speed.
-Accelerometers: housing acceleration [m/s^2] per axis (virtual sensor, with noise).
+Accelerometers: housing acceleration [m/s^2] per axis, as a DAQ records it (housing response,
+anti-alias low-pass, noise, range and ADC: :mod:`gear_sim.dynamics.measurement`); the extra
+channel ``clipped`` holds a bit mask per sample, bit ``c`` set when channel ``c`` clipped.
+
+Measurements versus model truth: a real rig has ``/gear_rig/encoders`` (measured: x4 quadrature
+counts with graduation error and disc eccentricity), ``/gear_rig/accelerometers`` (measured) and
+the tachometers ``/gear_rig/tachometer/input`` and ``/gear_rig/tachometer/output``
+(``gear_msgs/TachPulses``, once-per-revolution pulse times). Model truth, which no real rig
+measures: ``/gear_rig/truth/encoders`` (the exact angles, same channels as the encoders),
+``/gear_rig/transmission_error`` (the exact LTE; :data:`TRUTH_TRANSMISSION_ERROR_TOPIC`),
+``/gear_rig/bearing_forces`` and ``/gear_rig/mesh_forces``.
 """
 from __future__ import annotations
 
@@ -34,14 +44,21 @@ BEARING_FORCES_TOPIC = '/gear_rig/bearing_forces'
 MESH_FORCES_TOPIC = '/gear_rig/mesh_forces'
 ACCELEROMETERS_TOPIC = '/gear_rig/accelerometers'
 GROUND_TRUTH_TOPIC = '/gear_rig/ground_truth'
+TRUTH_ENCODERS_TOPIC = '/gear_rig/truth/encoders'
+#: the exact LTE is model truth (a measured TE comes from the two encoders)
+TRUTH_TRANSMISSION_ERROR_TOPIC = TRANSMISSION_ERROR_TOPIC
+#: once-per-revolution tachometer of each shaft (gear_msgs/TachPulses)
+TACHOMETER_TOPICS = {'input': '/gear_rig/tachometer/input',
+                     'output': '/gear_rig/tachometer/output'}
 CLOCK_TOPIC = '/clock'
 
 #: the topics that carry gear_msgs/SignalBlock, in publication order
 BLOCK_TOPICS = (ENCODERS_TOPIC, TRANSMISSION_ERROR_TOPIC, BEARING_FORCES_TOPIC,
-                MESH_FORCES_TOPIC, ACCELEROMETERS_TOPIC)
+                MESH_FORCES_TOPIC, ACCELEROMETERS_TOPIC, TRUTH_ENCODERS_TOPIC)
 
 SIGNAL_BLOCK_TYPE = 'gear_msgs/msg/SignalBlock'
 GROUND_TRUTH_TYPE = 'gear_msgs/msg/GroundTruth'
+TACH_PULSES_TYPE = 'gear_msgs/msg/TachPulses'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 
 BEARINGS = ('1b1', '1b2', '2b1', '2b2')
@@ -52,8 +69,8 @@ TRANSMISSION_ERROR_CHANNELS = ('lte', 'lte_loa')
 TRANSMISSION_ERROR_UNITS = ('rad', 'm')
 BEARING_FORCE_CHANNELS = tuple(f'{b}_{c}' for b in BEARINGS for c in ('x', 'y', 'loa'))
 BEARING_FORCE_UNITS = ('N',) * len(BEARING_FORCE_CHANNELS)
-ACCELEROMETER_CHANNELS = tuple(f'{b}_{c}' for b in BEARINGS for c in ('x', 'y'))
-ACCELEROMETER_UNITS = ('m/s^2',) * len(ACCELEROMETER_CHANNELS)
+ACCELEROMETER_CHANNELS = tuple(f'{b}_{c}' for b in BEARINGS for c in ('x', 'y')) + ('clipped',)
+ACCELEROMETER_UNITS = ('m/s^2',) * (len(ACCELEROMETER_CHANNELS) - 1) + ('1',)
 
 
 def mesh_force_channels(n_slots: int) -> tuple[str, ...]:
@@ -76,4 +93,5 @@ def topic_channels(n_slots: int) -> dict[str, tuple[tuple[str, ...], tuple[str, 
         BEARING_FORCES_TOPIC: (BEARING_FORCE_CHANNELS, BEARING_FORCE_UNITS),
         MESH_FORCES_TOPIC: (mesh_force_channels(n_slots), mesh_force_units(n_slots)),
         ACCELEROMETERS_TOPIC: (ACCELEROMETER_CHANNELS, ACCELEROMETER_UNITS),
+        TRUTH_ENCODERS_TOPIC: (ENCODER_CHANNELS, ENCODER_UNITS),
     }

@@ -23,10 +23,7 @@ from gear_sim.dynamics import integrator as it
 from gear_sim.dynamics import model as md
 from gear_sim.mesh.tables import MeshTables
 from gear_sim.params import SIM_NODE_NAME, RigConfig, config_to_dict
-from gear_sim.dynamics.sensors import HousingAccelerometers
-
-#: columns x, y of the four bearings in the bearing-force block (x, y, loa per bearing)
-_FORCE_XY_COLUMNS = np.array([0, 1, 3, 4, 6, 7, 9, 10], dtype=np.int64)
+from gear_sim.dynamics.measurement import MeasurementChain
 
 #: output torques [N m] at which the stiffness tables are built (the operating torque is added)
 TABLE_TORQUES_N_M = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)
@@ -66,6 +63,8 @@ class RigBlock:
     start_time_s: float
     sample_rate_hz: float
     signals: dict[str, Signal]
+    #: tachometer pulses of the block (gear_sim.dynamics.measurement.TachBlock per shaft)
+    tach: tuple = ()
 
     @property
     def n_samples(self) -> int:
@@ -297,8 +296,9 @@ class RigStepper:
         self._models: dict[int, md.SimModel] = {}
         self.n_slots = self._model(1).n_slots
         self._topics = channels.topic_channels(self.n_slots)
-        self._acc = HousingAccelerometers(cfg.sensors, self.sample_rate_hz, 8,
-                                          cfg.simulation.seed)
+        # measured sensor chain (gear_sim.dynamics.measurement): exact outputs -> measured + truth
+        self._measure = MeasurementChain(cfg.sensors, self.sample_rate_hz, cfg.simulation.seed,
+                                         self.n_slots)
         self.scenario = ''
         self.reset()
 
@@ -348,7 +348,7 @@ class RigStepper:
         model = self.model
         u0 = rigid_rotation_state(model, 0.0, speed)
         self._u = static_equilibrium(model, self._prof, 0.0, u0)
-        self._acc.reset()
+        self._measure.reset()
         self._gt_first_sample = 0
 
     def reset(self) -> None:
@@ -421,22 +421,15 @@ class RigStepper:
         first = self._sample
         self._u = u
         self._sample += n
-        # x and y of the four bearings, read in place from the bearing-force block
-        acc = self._acc.process(bear, columns=_FORCE_XY_COLUMNS)
-        if not self._acc.finite:
+        # --- the one call into the measured sensor chain: exact outputs -> measured + truth ---
+        measured = self._measure.apply(enc, te, bear, mesh, first)
+        if not measured.finite:
             raise SimulationDiverged(first / self.sample_rate_hz, 'accelerometers',
                                      'non-finite')
-        cols = {
-            channels.ENCODERS_TOPIC: enc,
-            channels.TRANSMISSION_ERROR_TOPIC: te,
-            channels.BEARING_FORCES_TOPIC: bear,
-            channels.MESH_FORCES_TOPIC: mesh,
-            channels.ACCELEROMETERS_TOPIC: acc,
-        }
-        signals = {topic: Signal(names, units, np.ascontiguousarray(cols[topic]))
-                   for topic, (names, units) in self._topics.items()}
+        signals = {topic: Signal(*value) for topic, value in measured.signals.items()}
         return RigBlock(first_sample_index=first, start_time_s=first / self.sample_rate_hz,
-                        sample_rate_hz=self.sample_rate_hz, signals=signals)
+                        sample_rate_hz=self.sample_rate_hz, signals=signals,
+                        tach=measured.tach)
 
     def _raise(self, status: np.ndarray) -> None:
         code, row, idx = (int(v) for v in status)

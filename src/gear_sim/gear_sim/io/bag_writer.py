@@ -43,6 +43,16 @@ def signal_block_msg(store, block, topic: str, frame_id: str = 'gear_rig'):
         data_f32=np.empty(0, dtype=np.float32))
 
 
+def tach_pulses_msg(store, tb, frame_id: str = 'gear_rig'):
+    """``gear_msgs/TachPulses`` (rosbags type) of one shaft's pulses of a block (a TachBlock)."""
+    return store.types[channels.TACH_PULSES_TYPE](
+        header=_header(store, tb.interval_end_s, frame_id), shaft=str(tb.shaft),
+        first_pulse_index=int(tb.first_pulse_index),
+        interval_start_s=float(tb.interval_start_s), interval_end_s=float(tb.interval_end_s),
+        timer_resolution_s=float(tb.timer_resolution_s),
+        pulse_times_s=np.asarray(tb.pulse_times_s, dtype=np.float64))
+
+
 def _fault_fields(f) -> dict[str, Any]:
     return dict(gear_index=int(f.gear_index), n_teeth=int(f.n_teeth),
                 index_error_amplitudes_m=np.asarray(f.index_error_amplitudes_m, dtype=np.float64),
@@ -141,6 +151,9 @@ class RigBagWriter:
             channels.GROUND_TRUTH_TOPIC, channels.GROUND_TRUTH_TYPE, typestore=self.store)
         self._conns[channels.CLOCK_TOPIC] = self._writer.add_connection(
             channels.CLOCK_TOPIC, channels.CLOCK_TYPE, typestore=self.store)
+        for topic in channels.TACHOMETER_TOPICS.values():          # measured sensor chain
+            self._conns[topic] = self._writer.add_connection(
+                topic, channels.TACH_PULSES_TYPE, typestore=self.store)
 
     def close(self) -> None:
         """Finish the bag (writes the metadata)."""
@@ -165,6 +178,10 @@ class RigBagWriter:
                                  f'{block.first_sample_index}')
             self._write(topic, signal_block_msg(self.store, block, topic, self.frame_id),
                         channels.SIGNAL_BLOCK_TYPE, t)
+        for tb in getattr(block, 'tach', ()):                      # measured sensor chain
+            self._write(channels.TACHOMETER_TOPICS[tb.shaft],
+                        tach_pulses_msg(self.store, tb, self.frame_id),
+                        channels.TACH_PULSES_TYPE, t)
 
     def write_ground_truth(self, gt) -> None:
         """Write one ``/gear_rig/ground_truth`` message, logged at its stamp."""

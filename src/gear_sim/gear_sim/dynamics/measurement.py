@@ -1,0 +1,397 @@
+"""The measured sensor chain: what a real rig's DAQ records, made from the model's exact signals.
+
+:class:`MeasurementChain` turns one block of the stepper's exact outputs into the *measured*
+topics plus the model truth, in one call (:meth:`MeasurementChain.apply`):
+
+Accelerometers (``/gear_rig/accelerometers``), per housing axis, in this order:
+
+1. housing response to the bearing force (:mod:`gear_sim.dynamics.sensors`, a resonator);
+2. anti-alias low-pass of the DAQ: Butterworth of order ``n`` with its -3 dB point at
+   ``f_c = anti_alias_cutoff_per_fs * fs``, discretised by the bilinear transform with ``f_c`` prewarped (second-order sections,
+   state kept across blocks). Its gain is exactly
+   ``|H(f)|^2 = 1 / (1 + (tan(pi f / fs) / tan(pi f_c / fs))^(2n))``: -3.01 dB at ``f_c`` and a
+   zero of order ``n`` at the Nyquist frequency ``fs / 2`` (the bilinear transform maps
+   ``s = inf`` to ``z = -1``), so nothing at or near Nyquist reaches the record;
+3. white Gaussian noise of RMS ``accelerometer_noise_m_s2`` (the noise floor of the recorded
+   signal: sensor, amplifier and ADC noise referred to the output, so the setting is what a user
+   measures on a quiet record);
+4. the measurement range ``+-accelerometer_range_m_s2``: samples beyond it are clipped to it and
+   flagged in the extra channel ``clipped`` (bit ``c`` set when channel ``c`` clipped at that
+   sample; 0 on a clean sample), so a CM user sees exactly which samples are not to be trusted;
+5. an ADC of ``adc_bits`` bits over the range: mid-tread rounding to the step
+   ``2 range / 2^bits``.
+
+Encoders (``/gear_rig/encoders``), one disc per shaft (``theta_1``, ``theta_2``, ``theta_out``):
+``lines`` graduation lines per revolution read in x4 quadrature, i.e. ``4 lines`` counts per
+revolution of width ``q = 2 pi / (4 lines)``. The head reads the *apparent* angle
+``theta + g_j + (e / R) sin(theta - phi_e)`` where ``g_j`` is the graduation error of the line
+under the head (seeded, normal, RMS ``encoder_graduation_error_rad``, one value per line and disc)
+and ``e / R`` the disc eccentricity over the graduation radius (a once-per-revolution error; the
+phase ``phi_e`` of each disc is seeded). The reading is the centre of the count interval,
+``(floor(apparent / q) + 1/2) q``, so with no graduation or eccentricity error it lies within half
+a count of the truth.
+
+Tachometer: one once-per-revolution mark per shaft (input = gear 1, output = gear 2) at the angle
+``tachometer_mark_angle_rad`` counted in the direction of rotation. The pulse times are those of a
+DAQ counter/timer input: the instant the exact angle crosses the mark (linear interpolation between
+the two samples around it), rounded to the counter period ``tachometer_timer_resolution_s``. CM
+users expect pulse times from a keyphasor (order tracking needs exactly them; a sampled pulse train
+only bounds them to one sample), hence ``gear_msgs/TachPulses``.
+
+Model truth stays available: ``/gear_rig/truth/encoders`` carries the exact angles; the exact LTE,
+bearing and mesh forces are not measurable on a real rig (see
+:mod:`gear_rig.contract.channels`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from gear_rig.contract import channels
+from gear_sim.dynamics.sensors import housing_biquad
+from gear_sim.params import ConfigError, SensorParams
+
+#: columns x, y of the four bearings in the bearing-force block (x, y, loa per bearing)
+FORCE_XY_COLUMNS = np.array([0, 1, 3, 4, 6, 7, 9, 10], dtype=np.int64)
+#: the shafts with a tachometer, and the encoder channel (exact angle) each one watches
+TACH_SHAFTS = (('input', 0), ('output', 1))
+
+# Independent random streams from the one seed (numpy SeedSequence spawn keys).
+_STREAM_NOISE, _STREAM_GRADUATION, _STREAM_ECCENTRICITY = 1, 2, 3
+
+
+# ------------------------------------------------------------------------------------ filters
+def butterworth_lowpass_sos(order: int, cutoff_hz: float, sample_rate_hz: float) -> np.ndarray:
+    """Digital Butterworth low-pass as second-order sections (bilinear, cut-off prewarped).
+
+    Parameters
+    ----------
+    order : int
+        Filter order ``n`` >= 1 [1].
+    cutoff_hz : float
+        -3 dB frequency, below ``sample_rate_hz / 2`` [Hz].
+    sample_rate_hz : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    ndarray, shape (ceil(n/2), 6)
+        Sections ``b0 b1 b2 1 a1 a2`` (scipy's layout); a first-order section for odd ``n`` has
+        ``b2 = a2 = 0``.
+    """
+    fs = float(sample_rate_hz)
+    if not 0.0 < cutoff_hz < 0.5 * fs:
+        raise ConfigError(f'the anti-alias cut-off {cutoff_hz:g} Hz must lie in (0, fs/2 = '
+                          f'{0.5 * fs:g}) Hz')
+    k = 2.0 * fs
+    wc = k * math.tan(math.pi * cutoff_hz / fs)        # prewarped analog cut-off [rad/s]
+    sections = []
+    for i in range(order // 2):
+        # analog pole pair s^2 + 2 wc sin(theta) s + wc^2 (theta from the imaginary axis)
+        theta = math.pi * (2 * i + 1) / (2 * order)
+        a1s = 2.0 * wc * math.sin(theta)
+        a0 = k * k + a1s * k + wc * wc
+        b = wc * wc / a0
+        sections.append([b, 2.0 * b, b, 1.0, (2.0 * wc * wc - 2.0 * k * k) / a0,
+                         (k * k - a1s * k + wc * wc) / a0])
+    if order % 2:
+        a0 = k + wc
+        sections.append([wc / a0, wc / a0, 0.0, 1.0, (wc - k) / a0, 0.0])
+    return np.array(sections, dtype=np.float64)
+
+
+def butterworth_gain(f_hz, order: int, cutoff_hz: float, sample_rate_hz: float) -> np.ndarray:
+    """Exact magnitude of :func:`butterworth_lowpass_sos` at ``f_hz`` [1] (0 at Nyquist)."""
+    f = np.asarray(f_hz, dtype=float)
+    ratio = np.tan(np.pi * np.minimum(f, 0.5 * sample_rate_hz) / sample_rate_hz) / math.tan(
+        math.pi * cutoff_hz / sample_rate_hz)
+    with np.errstate(over='ignore'):
+        return 1.0 / np.sqrt(1.0 + ratio ** (2 * order))
+
+
+@njit(cache=True)
+def _accelerometer_chain(x, cols, hb, ha, hz, sos, zs, noise, z, rng_m_s2, step, y, flags):
+    """Housing biquad -> anti-alias SOS -> + noise -> clip -> ADC, per channel, in place.
+
+    ``hz`` (2, c) and ``zs`` (n_sec, 2, c) are the filter states (updated); ``z`` (n, c) the unit
+    normal draws (read only when noise > 0); ``y`` (n, c) the output; ``flags`` (n,) the clip
+    bit masks. Returns whether every filtered value was finite.
+    """
+    finite = True
+    n_sec = sos.shape[0]
+    for i in range(x.shape[0]):
+        mask = 0
+        for c in range(cols.shape[0]):
+            xi = x[i, cols[c]]
+            v = hb[0] * xi + hz[0, c]
+            hz[0, c] = hb[1] * xi - ha[1] * v + hz[1, c]
+            hz[1, c] = hb[2] * xi - ha[2] * v
+            for s in range(n_sec):
+                w = sos[s, 0] * v + zs[s, 0, c]
+                zs[s, 0, c] = sos[s, 1] * v - sos[s, 4] * w + zs[s, 1, c]
+                zs[s, 1, c] = sos[s, 2] * v - sos[s, 5] * w
+                v = w
+            if not math.isfinite(v):
+                finite = False
+            if noise > 0.0:
+                v += noise * z[i, c]
+            if v > rng_m_s2:
+                v = rng_m_s2
+                mask |= 1 << c
+            elif v < -rng_m_s2:
+                v = -rng_m_s2
+                mask |= 1 << c
+            if step > 0.0:
+                v = step * math.floor(v / step + 0.5)
+                if v > rng_m_s2:          # the top code of a mid-tread ADC
+                    v -= step
+            y[i, c] = v
+        flags[i] = mask
+    return finite
+
+
+class AccelerometerChain:
+    """Streaming accelerometer + DAQ chain for the eight housing axes.
+
+    Parameters
+    ----------
+    sensors : SensorParams
+        Housing, anti-alias, range, ADC and noise settings.
+    sample_rate_hz : float
+        DAQ sample rate (the output sample rate) [Hz].
+    seed : int
+        Seed of the noise stream.
+    n_channels : int
+        Force channels (x and y of four bearings: 8).
+    """
+
+    def __init__(self, sensors: SensorParams, sample_rate_hz: float, seed: int,
+                 n_channels: int = 8) -> None:
+        self.sensors = sensors
+        self.sample_rate_hz = float(sample_rate_hz)
+        self.n_channels = int(n_channels)
+        self.seed = int(seed)
+        self.hb, self.ha = housing_biquad(sensors, sample_rate_hz)
+        #: anti-alias -3 dB frequency [Hz]
+        self.anti_alias_cutoff_hz = sensors.anti_alias_cutoff_per_fs * self.sample_rate_hz
+        self.sos = butterworth_lowpass_sos(sensors.anti_alias_order, self.anti_alias_cutoff_hz,
+                                           sample_rate_hz)
+        self.adc_step_m_s2 = 2.0 * sensors.accelerometer_range_m_s2 / 2.0 ** sensors.adc_bits
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero the filter states and restart the noise stream from the seed."""
+        self._hz = np.zeros((2, self.n_channels))
+        self._zs = np.zeros((self.sos.shape[0], 2, self.n_channels))
+        self._rng = np.random.default_rng([self.seed, _STREAM_NOISE])
+        self.finite = True
+
+    def process(self, force_n: np.ndarray, columns: np.ndarray = FORCE_XY_COLUMNS
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """``(acceleration (n, c) [m/s^2], clip flags (n,))`` of a block of bearing forces [N]."""
+        x = np.ascontiguousarray(force_n, dtype=np.float64)
+        cols = np.asarray(columns, dtype=np.int64)
+        acc = np.empty((x.shape[0], self.n_channels))
+        flags = np.empty(x.shape[0], dtype=np.int64)
+        noise = float(self.sensors.accelerometer_noise_m_s2)
+        z = self._rng.standard_normal(acc.shape) if noise > 0.0 else acc
+        self.finite = bool(_accelerometer_chain(
+            x, cols, self.hb, self.ha, self._hz, self.sos, self._zs, noise, z,
+            float(self.sensors.accelerometer_range_m_s2), self.adc_step_m_s2, acc, flags))
+        return acc, flags
+
+
+# ------------------------------------------------------------------------------------ encoders
+class Encoders:
+    """Quadrature encoders (one disc per angle channel) with graduation error and eccentricity.
+
+    Parameters
+    ----------
+    sensors : SensorParams
+        Line count, graduation error, eccentricity and graduation radius.
+    seed : int
+        Seed of the graduation and eccentricity draws (fixed for the life of the rig).
+    n_discs : int
+        Angle channels measured (``theta_1``, ``theta_2``, ``theta_out``: 3).
+    """
+
+    def __init__(self, sensors: SensorParams, seed: int, n_discs: int = 3) -> None:
+        self.lines = int(sensors.encoder_lines_per_rev)
+        self.count_rad = 2.0 * math.pi / (4 * self.lines)
+        self.line_rad = 2.0 * math.pi / self.lines
+        g = np.random.default_rng([int(seed), _STREAM_GRADUATION]).standard_normal(
+            (n_discs, self.lines))
+        #: graduation error of every line [rad], shape (n_discs, lines)
+        self.graduation_error_rad = sensors.encoder_graduation_error_rad * g
+        #: once-per-revolution error amplitude e / R [rad]
+        self.eccentricity_rad = sensors.encoder_eccentricity_m / sensors.encoder_radius_m
+        #: phase phi_e of each disc's eccentricity [rad]
+        self.eccentricity_phase_rad = np.random.default_rng(
+            [int(seed), _STREAM_ECCENTRICITY]).uniform(0.0, 2.0 * math.pi, n_discs)
+
+    def apparent_angle(self, theta_rad: np.ndarray) -> np.ndarray:
+        """Angle the read head sees, before counting [rad], shape like ``theta_rad`` (n, discs)."""
+        theta = np.asarray(theta_rad, dtype=float)
+        line = np.floor(np.mod(theta, 2.0 * math.pi) / self.line_rad).astype(np.int64)
+        np.minimum(line, self.lines - 1, out=line)
+        disc = np.arange(theta.shape[1])
+        grad = self.graduation_error_rad[disc[None, :], line]
+        ecc = self.eccentricity_rad * np.sin(theta - self.eccentricity_phase_rad[None, :])
+        return theta + grad + ecc
+
+    def measure(self, theta_rad: np.ndarray) -> np.ndarray:
+        """Encoder readings [rad]: centre of the x4 count interval of the apparent angle."""
+        q = self.count_rad
+        return (np.floor(self.apparent_angle(theta_rad) / q) + 0.5) * q
+
+
+# ------------------------------------------------------------------------------------ tachometer
+@dataclass(frozen=True)
+class TachBlock:
+    """Once-per-revolution pulses of one shaft over one block; mirrors gear_msgs/TachPulses.
+
+    Attributes
+    ----------
+    shaft : str
+        ``'input'`` (gear 1) or ``'output'`` (gear 2).
+    first_pulse_index : int
+        Index of ``pulse_times_s[0]`` since the stream started (the next index when empty) [1].
+    interval_start_s, interval_end_s : float
+        Time the block covers, ``[start, end)`` [s].
+    timer_resolution_s : float
+        Counter period the times are rounded to [s].
+    pulse_times_s : ndarray
+        Pulse times, ascending [s].
+    """
+
+    shaft: str
+    first_pulse_index: int
+    interval_start_s: float
+    interval_end_s: float
+    timer_resolution_s: float
+    pulse_times_s: np.ndarray
+
+
+class Tachometers:
+    """Keyphasors on the input and output shafts, streaming (the last sample carries over)."""
+
+    def __init__(self, sensors: SensorParams, sample_rate_hz: float) -> None:
+        self.sample_rate_hz = float(sample_rate_hz)
+        self.resolution_s = float(sensors.tachometer_timer_resolution_s)
+        self.mark_rad = float(sensors.tachometer_mark_angle_rad)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous sample and restart the pulse counts."""
+        self._last: dict[str, float] = {}
+        self._count = {shaft: 0 for shaft, _ in TACH_SHAFTS}
+
+    def process(self, theta_exact: np.ndarray, first_sample_index: int) -> tuple[TachBlock, ...]:
+        """Pulses of a block of exact angles (n, >= 2) from stream ``first_sample_index`` on."""
+        fs = self.sample_rate_hz
+        t0 = first_sample_index / fs
+        out = []
+        for shaft, col in TACH_SHAFTS:
+            theta = np.asarray(theta_exact[:, col], dtype=float)
+            prev = self._last.get(shaft)
+            th = theta if prev is None else np.concatenate(([prev], theta))
+            i0 = first_sample_index - (0 if prev is None else 1)
+            direction = 1.0 if th[-1] >= th[0] else -1.0
+            # revolutions completed past the mark, in the direction of rotation
+            rev = np.floor((direction * th - self.mark_rad) / (2.0 * math.pi))
+            steps = np.flatnonzero(np.diff(rev) > 0)
+            times = []
+            for j in steps:
+                target = 2.0 * math.pi * rev[j + 1] + self.mark_rad
+                a, b = direction * th[j], direction * th[j + 1]
+                frac = (target - a) / (b - a) if b != a else 0.0
+                times.append((i0 + j + frac) / fs)
+            times = np.asarray(times, dtype=float)
+            if self.resolution_s > 0.0 and times.size:
+                times = np.round(times / self.resolution_s) * self.resolution_s
+            out.append(TachBlock(shaft=shaft, first_pulse_index=self._count[shaft],
+                                 interval_start_s=t0,
+                                 interval_end_s=(first_sample_index + theta.size) / fs,
+                                 timer_resolution_s=self.resolution_s, pulse_times_s=times))
+            self._count[shaft] += int(times.size)
+            self._last[shaft] = float(theta[-1])
+        return tuple(out)
+
+
+# ------------------------------------------------------------------------------------ the chain
+@dataclass(frozen=True)
+class MeasuredBlock:
+    """One block after the chain: every block topic's samples and the tachometer pulses.
+
+    Attributes
+    ----------
+    signals : dict
+        ``{topic: (channel_names, units, data (n, c))}`` for every topic of
+        :func:`gear_rig.contract.channels.topic_channels` (measured and truth).
+    tach : tuple of TachBlock
+        Pulses of the input and output shafts.
+    finite : bool
+        Whether the accelerometer chain stayed finite.
+    """
+
+    signals: dict
+    tach: tuple
+    finite: bool
+
+
+class MeasurementChain:
+    """All sensors of the rig: turns the stepper's exact outputs into measured + truth topics.
+
+    Parameters
+    ----------
+    sensors : SensorParams
+        The ``sensors`` section of the rig file.
+    sample_rate_hz : float
+        Output (DAQ) sample rate [Hz].
+    seed : int
+        ``simulation.seed``: noise, graduation and eccentricity draws.
+    n_slots : int
+        Mesh-force slots per flank side (names of the mesh-force topic).
+    """
+
+    def __init__(self, sensors: SensorParams, sample_rate_hz: float, seed: int,
+                 n_slots: int) -> None:
+        self.topics = channels.topic_channels(n_slots)
+        self.accelerometers = AccelerometerChain(sensors, sample_rate_hz, seed)
+        self.encoders = Encoders(sensors, seed, len(channels.ENCODER_CHANNELS))
+        self.tachometers = Tachometers(sensors, sample_rate_hz)
+
+    def reset(self) -> None:
+        """Restart noise, filter states and pulse counts (the discs' errors stay)."""
+        self.accelerometers.reset()
+        self.tachometers.reset()
+
+    def apply(self, encoders_rad: np.ndarray, transmission_error: np.ndarray,
+              bearing_forces_n: np.ndarray, mesh_forces: np.ndarray,
+              first_sample_index: int) -> MeasuredBlock:
+        """Measured and truth topics of one block of exact stepper outputs.
+
+        Parameters
+        ----------
+        encoders_rad, transmission_error, bearing_forces_n, mesh_forces : ndarray
+            The exact outputs, channels as in :mod:`gear_rig.contract.channels`.
+        first_sample_index : int
+            Stream index of the block's first sample [1].
+        """
+        acc, flags = self.accelerometers.process(bearing_forces_n)
+        measured_enc = self.encoders.measure(encoders_rad)
+        tach = self.tachometers.process(encoders_rad, int(first_sample_index))
+        data = {
+            channels.ENCODERS_TOPIC: measured_enc,
+            channels.TRUTH_ENCODERS_TOPIC: encoders_rad,
+            channels.TRANSMISSION_ERROR_TOPIC: transmission_error,
+            channels.BEARING_FORCES_TOPIC: bearing_forces_n,
+            channels.MESH_FORCES_TOPIC: mesh_forces,
+            channels.ACCELEROMETERS_TOPIC: np.column_stack((acc, flags.astype(np.float64))),
+        }
+        signals = {topic: (names, units, np.ascontiguousarray(data[topic]))
+                   for topic, (names, units) in self.topics.items()}
+        return MeasuredBlock(signals=signals, tach=tach, finite=self.accelerometers.finite)
