@@ -96,7 +96,8 @@ def test_analysis_core_imports_neither_rclpy_nor_gear_sim():
             'gear_analysis.report,'
             ' gear_analysis.io.bag_reader; bad = [m for m in ("rclpy", "gear_sim") if m in '
             'sys.modules]; print(bad); sys.exit(1 if bad else 0)')
-    env = {'PYTHONPATH': str(ROOT / 'src' / 'gear_analysis'), 'PATH': '/usr/bin:/bin'}
+    env = {'PYTHONPATH': f'{ROOT / "src" / "gear_analysis"}:{ROOT / "src" / "gear_rig"}',
+           'PATH': '/usr/bin:/bin'}
     proc = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -107,7 +108,8 @@ def test_diagnose_a_gear_sim_bag(tmp_path, capsys):
     # ground truth and configuration are read as a real recording's would be.
     pytest.importorskip('gear_sim.cli.simulate', reason='the simulator is not available')
     bag = tmp_path / 'index'
-    env = {'PYTHONPATH': f'{ROOT / "src" / "gear_sim"}:{ROOT / "src" / "gear_analysis"}',
+    env = {'PYTHONPATH': f'{ROOT / "src" / "gear_sim"}:{ROOT / "src" / "gear_analysis"}:'
+                         f'{ROOT / "src" / "gear_rig"}',
            'PATH': '/usr/bin:/bin', 'HOME': str(tmp_path)}
     proc = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'simulate',
                            str(ROOT / 'config' / 'scenarios' / 'index_error_gear1.yaml'),
@@ -117,10 +119,16 @@ def test_diagnose_a_gear_sim_bag(tmp_path, capsys):
     assert main(['diagnose', str(bag), '--json']) == 0
     out = json.loads(capsys.readouterr().out)
     assert out['ground_truth_fault'] == 'index_error'
-    assert out['source_topic'] == '/gear_rig/transmission_error:lte'
-    assert out['output_torque_n_m'] == pytest.approx(20.0)
-    (g,) = out['gears']
+    # the LTE rule reads the measured encoders, never the model's exact LTE
+    lte = out['sources']['lte']
+    assert lte['source_topic'] == '/gear_rig/encoders (LTE by eq. 5)'
+    assert lte['output_torque_n_m'] == pytest.approx(20.0)
+    (g,) = lte['gears']
     assert g['fault'] == 'index_error' and g['target'] == 'pair'
+    # vibration (tachometer + accelerometers) is the primary verdict and agrees here
+    assert out['source'] == 'vibration' and out['sources']['vibration']['source'] == 'vibration'
+    assert out['sources']['vibration']['gears'][0]['fault'] == 'index_error'
+    assert out['agree'] is True
 
 
 def test_bad_rate_and_geometry_are_analysis_errors():

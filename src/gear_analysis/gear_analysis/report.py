@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from gear_analysis.diagnosis.pipeline import Diagnosis  # noqa: E402
+from gear_analysis.dsp.demod import analytic_band  # noqa: E402
 from gear_analysis.dsp.spectra import amplitude_spectrum, order_spectrum  # noqa: E402
 
 
@@ -28,7 +29,8 @@ def _save(fig, out: Path, name: str) -> str:
 
 
 def write_report(diagnosis: Diagnosis, output_dir, *, fs_hz: float, title: str = '',
-                 n_teeth: int = 28, truth: str | None = None) -> Path:
+                 n_teeth: int = 28, truth: str | None = None,
+                 vibration: Diagnosis | None = None) -> Path:
     """Write the PNG figures and ``index.md`` of ``diagnosis`` into ``output_dir``.
 
     Parameters
@@ -45,6 +47,10 @@ def write_report(diagnosis: Diagnosis, output_dir, *, fs_hz: float, title: str =
         Teeth of gear 1 (mesh orders marked on the order plots) [1].
     truth : str, optional
         Ground-truth fault label, shown beside the verdict when known.
+    vibration : Diagnosis, optional
+        The vibration-source verdict (:func:`gear_analysis.diagnosis.sources.analyze_vibration`
+        with ``keep_products=True``): its TSA, GMF band, AM and PM and their order spectra are
+        drawn per target, and its verdict listed next to the LTE one.
 
     Returns
     -------
@@ -117,6 +123,41 @@ def write_report(diagnosis: Diagnosis, output_dir, *, fs_hz: float, title: str =
         figs.append(('AM and PM demodulation (paper Figs. 21-23)',
                      _save(fig, out, 'demodulation.png')))
 
+    vib_prod = vibration.products if vibration is not None else None
+    for target, res in (vib_prod.tsa.items() if vib_prod is not None else ()):
+        dm = vib_prod.demod[target]
+        z = vib_prod.n_teeth[target]
+        harmonic = dm.carrier_order // z
+        band = np.real(analytic_band(res.average, n_teeth=z, harmonic=harmonic,
+                                     half_width_orders=dm.half_width_orders))
+        deg = np.rad2deg(res.angle_rad)
+        fig, ax = plt.subplots(3, 2, figsize=(11, 8))
+        ax[0, 0].plot(deg, res.average - np.mean(res.average), lw=0.7)
+        ax[0, 0].set(xlabel='shaft angle [deg]', ylabel='[m/s^2]',
+                     title=f'TSA of {vib_prod.channel[target]} ({target}, '
+                           f'{res.n_revolutions} rev)')
+        osp = order_spectrum(res.average)
+        top = min(osp.orders.size, 8 * z)
+        ax[0, 1].semilogy(osp.orders[1:top], osp.amplitude[1:top] + 1e-12, '.-', lw=0.5, ms=2)
+        for g in z * np.arange(1, 8):
+            ax[0, 1].axvline(g, color='0.8', lw=0.5, zorder=0)
+        ax[0, 1].set(xlabel='shaft order', ylabel='[m/s^2]', title='TSA order spectrum')
+        ax[1, 0].plot(deg, band, lw=0.7)
+        ax[1, 0].set(xlabel='shaft angle [deg]', ylabel='[m/s^2]',
+                     title=f'GMF band: orders {dm.carrier_order} +- {dm.half_width_orders}')
+        b = dm.half_width_orders
+        am, pm = dm.am_spectrum(), dm.pm_spectrum()
+        ax[1, 1].bar(am.orders[1:b + 1], am.amplitude[1:b + 1])
+        ax[1, 1].set(xlabel='shaft order', ylabel='|AM| [1]', title='AM order spectrum')
+        ax[2, 0].plot(deg, dm.amplitude, lw=0.7, label='AM [1]')
+        ax[2, 0].plot(deg, dm.phase_rad, lw=0.7, label='PM [rad]')
+        ax[2, 0].legend(fontsize=8)
+        ax[2, 0].set(xlabel='shaft angle [deg]', title='AM and PM (Hilbert)')
+        ax[2, 1].bar(pm.orders[1:b + 1], pm.amplitude[1:b + 1])
+        ax[2, 1].set(xlabel='shaft order', ylabel='|PM| [rad]', title='PM order spectrum')
+        figs.append((f'Vibration source: TSA, GMF band, AM and PM ({target})',
+                     _save(fig, out, f'vibration_source_{target}.png')))
+
     names = list(diagnosis.metrics.keys())
     if names:
         fig, ax = plt.subplots(figsize=(9, 4))
@@ -155,6 +196,18 @@ def write_report(diagnosis: Diagnosis, output_dir, *, fs_hz: float, title: str =
     for g in diagnosis.gears:
         lines.append(f'| {g.target} | **{g.fault}** | {g.index_error_detected} '
                      f'({g.index_error_score:.3g}) | {g.runout_detected} ({g.runout_score:.3g}) |')
+    if vibration is not None:
+        lines += ['', f'Vibration source ({vibration.source_topic}; thresholds: '
+                      f'{vibration.thresholds_source}):', '',
+                  '| target | fault | index_error (score) | runout (score) |', '|---|---|---|---|']
+        for g in vibration.gears:
+            lines.append(f'| {g.target} | **{g.fault}** | {g.index_error_detected} '
+                         f'({g.index_error_score:.3g}) | {g.runout_detected} '
+                         f'({g.runout_score:.3g}) |')
+        for g in vibration.gears:
+            lines += ['', f'## Vibration features ({g.target})', '', '| feature | value |',
+                      '|---|---|']
+            lines += [f'| {k} | {v:.5g} |' for k, v in g.features().items()]
     lines += ['', '## Metrics', '', '| metric | value |', '|---|---|']
     lines += [f'| {k} | {v:.5g} |' for k, v in diagnosis.metrics.items()]
     for g in diagnosis.gears:

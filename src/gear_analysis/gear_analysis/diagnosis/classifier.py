@@ -7,15 +7,19 @@ their once-per-turn signatures cannot be told apart: the verdict says ``target =
 Rule (features from :func:`gear_analysis.diagnosis.features.lte_features`, constants from
 :mod:`gear_analysis.diagnosis.thresholds`)::
 
-    index_score  = min(staircase_ratio / index_ratio, index_um / index_um_threshold)
+    index_score  = max(min(staircase_ratio / index_ratio, index_um / index_um_threshold),
+                       tooth_step_um / tooth_um)
     runout_score = min(runout_um / runout_um_threshold,
                        (runout_um / once_per_turn_um) / runout_fraction)
 
 A score >= 1 means detected. Physics: index error is discrete per tooth, so its once-per-turn
 displacement is a staircase whose sidebands ``Z +- 1`` are tied to its order-1 line (both tests
 must pass: the staircase must be a large enough part of the once-per-turn line, and large in um).
-Run-out is a smooth once-per-turn displacement: it is what is left of the order-1 line after the
-staircase part is taken out, both in um and as a fraction of the line.
+A local pitch defect (one or a few displaced teeth) is broadband: its tooth sequence (the
+record averaged over each tooth pitch) deviates from a smooth once-per-turn sinusoid by the
+displaced teeth, which ``tooth_step_um`` measures. Run-out is a smooth once-per-turn
+displacement: it is what is left of the order-1 line after the staircase part is taken out,
+both in um and as a fraction of the line.
 """
 from __future__ import annotations
 
@@ -67,8 +71,9 @@ def fault_label(index_error: bool, runout: bool) -> str:
 
 def classify(features: LteFeatures, thresholds: ClassifierThresholds = CALIBRATED) -> Verdict:
     """Apply the decision rule of the module docstring."""
-    index_score = min(features.staircase_ratio / thresholds.index_ratio,
-                      features.index_um / thresholds.index_um)
+    index_score = max(min(features.staircase_ratio / thresholds.index_ratio,
+                          features.index_um / thresholds.index_um),
+                      features.tooth_step_um / thresholds.tooth_um)
     once = features.once_per_turn_um
     fraction = features.runout_um / once if once > 0 else 0.0
     runout_score = min(features.runout_um / thresholds.runout_um,

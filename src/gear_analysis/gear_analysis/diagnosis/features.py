@@ -74,7 +74,15 @@ class LteFeatures:
         Index-error amplitude at order 1 explained by the staircase, ``/ kappa`` [um].
     runout_um : float
         Once-per-turn amplitude left unexplained by the staircase [um] (the smaller of the two
-        sign choices).
+        sign choices); when the tooth sequence is not smooth (``tooth_step_um``), at most
+        ``|c_1|`` less the mean of the tooth sequence's orders 2 and 3 (a broadband per-tooth
+        error such as a local pitch defect carries about as much at order 1 as at its
+        neighbours).
+    tooth_step_um : float
+        Largest deviation of the tooth sequence from its mean and its once-per-turn sinusoid
+        [um]: the record averaged over each of the ``Z`` tooth pitches gives one value per
+        tooth; run-out (smooth, order 1) leaves nothing, a local pitch defect leaves the
+        displaced teeth.
     """
 
     once_per_turn_um: float
@@ -85,6 +93,7 @@ class LteFeatures:
     staircase_ratio: float
     index_um: float
     runout_um: float
+    tooth_step_um: float = 0.0
 
     def as_dict(self) -> dict:
         """Feature name -> value."""
@@ -146,11 +155,17 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
     excess = max(0.0, sideband - floor_factor * floor)
     mesh_um = float(abs(c[z])) * scale_um
     kappa = float(staircase_gain(mesh_um)) if callable(staircase_gain) else float(staircase_gain)
-    index_amp = excess / (rho * kappa)
+    # The staircase cannot explain more than the order-1 line there is: at high speed the
+    # sidebands also carry mesh dynamics (seen: 7 um "index" on a healthy 21/37 gear at 2250 rpm
+    # whose order-1 line was 0.2 um, which then left a 7 um "run-out" residual).
+    index_amp = min(excess / (rho * kappa), once)
     # Complex order-1 line the staircase explains, up to sign, scaled to the floor-corrected size.
     root = np.sqrt(c_plus * np.conj(c_minus) / (rho_p * rho_m) + 0j)
     c1_index = root / abs(root) * index_amp if abs(root) > 0 else 0.0 * root
     runout = min(abs(c1 - c1_index), abs(c1 + c1_index))
+    tooth_step, tooth_orders = _tooth_sequence(np.asarray(lte_record_rad, dtype=float), z)
+    if tooth_step > 0:
+        runout = min(runout, max(0.0, once - float(np.mean(tooth_orders[1:3]))))
     return LteFeatures(
         once_per_turn_um=once * scale_um,
         low_order_um=float(np.sqrt(np.sum(np.abs(c[1:4]) ** 2))) * scale_um,
@@ -159,7 +174,27 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
         sideband_floor_um=floor * scale_um,
         staircase_ratio=float(staircase_ratio),
         index_um=float(index_amp) * scale_um,
-        runout_um=float(runout) * scale_um)
+        runout_um=float(runout) * scale_um,
+        tooth_step_um=float(tooth_step) * scale_um)
+
+
+def _tooth_sequence(record: np.ndarray, z: int) -> tuple[float, np.ndarray]:
+    """``(max |tooth mean - mean - order-1 fit|, |c_1..c_3| of the tooth sequence)`` [rad]."""
+    # Resample the (band-limited) record onto 32 points per tooth pitch so that every pitch
+    # averages exactly as many points: unequal windows would leak a smooth error into orders 2+.
+    n, per = record.size, 32
+    m = z * per
+    spec = np.fft.rfft(record)
+    keep = np.zeros(m // 2 + 1, dtype=complex)
+    k = min(keep.size, spec.size)
+    keep[:k] = spec[:k]
+    if m % 2 == 0 and k == keep.size:
+        keep[-1] = keep[-1].real
+    e = (np.fft.irfft(keep, n=m) * (m / n)).reshape(z, per).mean(axis=1)
+    c = np.fft.rfft(e) * (2.0 / z)
+    k = np.arange(z)
+    smooth = np.mean(e) + np.real(c[1] * np.exp(2j * np.pi * k / z))
+    return float(np.max(np.abs(e - smooth))), np.abs(c[1:4])
 
 
 @dataclass(frozen=True)

@@ -96,6 +96,14 @@ class RigSignals:
         Simulated/recorded time of sample 0 [s].
     output_torque_n_m, input_speed_rad_s : float
         Operating point when known (ground truth), else NaN.
+    accelerometers : ndarray or None, shape (n, k)
+        Housing accelerometers [m/s^2] for the vibration source
+        (:mod:`gear_analysis.diagnosis.sources`).
+    accelerometer_names : tuple of str
+        Channel names of ``accelerometers`` (``1b1_x`` ...).
+    tach : dict
+        ``{'input' | 'output': (pulse_times_s, pulse_index)}``: once-per-revolution pulse times
+        [s] (same clock as ``start_time_s``) and their revolution numbers.
     """
 
     fs_hz: float
@@ -111,6 +119,9 @@ class RigSignals:
     start_time_s: float = 0.0
     output_torque_n_m: float = float('nan')
     input_speed_rad_s: float = float('nan')
+    accelerometers: np.ndarray | None = None
+    accelerometer_names: tuple = ()
+    tach: dict = field(default_factory=dict)
 
     @property
     def n_samples(self) -> int:
@@ -202,6 +213,7 @@ class Diagnosis:
     metrics_source: str
     thresholds_source: str
     products: AnalysisProducts | None = None
+    source: str = 'lte'
 
     def to_dict(self) -> dict:
         """JSON-ready mapping (the schema of ``gear-analysis diagnose --json``)."""
@@ -220,6 +232,7 @@ class Diagnosis:
             'metrics': {k: _json_float(v) for k, v in self.metrics.items()},
             'metrics_source': self.metrics_source,
             'thresholds_source': self.thresholds_source,
+            'source': self.source,
         }
 
 

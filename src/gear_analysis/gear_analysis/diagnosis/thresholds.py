@@ -32,6 +32,9 @@ class ClassifierThresholds:
         Unexplained fraction of the once-per-turn amplitude at which the run-out score reaches 1.
     source : str
         Where the numbers came from.
+    tooth_um : float
+        ``tooth_step_um`` at which a second index score reaches 1 [um] (a local pitch defect;
+        infinite: not used).
     """
 
     staircase_gain: float
@@ -42,6 +45,7 @@ class ClassifierThresholds:
     runout_um: float
     runout_fraction: float
     source: str
+    tooth_um: float = float('inf')
 
     def gain(self, mesh_um: float) -> float:
         """``kappa(mesh_um)``, kept within [0.02, 1] [1]."""
@@ -49,19 +53,23 @@ class ClassifierThresholds:
         return min(1.0, max(0.02, kappa))
 
 
-#: Calibrated on gear_sim data (commit b064579 of the dynamic core, Table 1 rig, 1:1 pair):
-#: ``scripts/make_classifier_dataset.py --cases 240 --seed 20261214`` (10 revolutions per run,
-#: 8-revolution window), tuned on a seeded random half (120 runs), rules in README.md.
-#: Held-out half (120 runs): 115/120 correct (95.8 %), no healthy case flagged; the misses are
-#: index error + run-out cases with a run-out well below the index error.
+#: Recalibrated for the measured encoders (LTE from the two quadrature encoders, not the model's
+#: exact LTE) on gear_sim runs over three pairs (28/28, 25/31, 21/37), 600-3000 rpm, 10-150 N m,
+#: eq. 3 with 1-3 harmonics, local pitch defects (per-tooth tables), run-out, combined faults:
+#: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
+#: --holdout-cases 120 --tune`` (10-revolution window), tuned on a seeded half of set A (197
+#: targets). Held-out half: 187/201 targets correct (93.0 %); set B: 197/200 (98.5 %); no healthy
+#: target flagged in either. The previous constants (commit b064579, 28/28 only, up to 1500 rpm,
+#: exact LTE, no per-tooth tables): 95.8 % on their own held-out half.
 CALIBRATED = ClassifierThresholds(
-    staircase_gain=0.4315,
-    staircase_gain_exponent=0.2193,
+    staircase_gain=0.1823,
+    staircase_gain_exponent=0.8267,
     floor_factor=2.0,
-    index_ratio=0.0129,
-    index_um=0.536,
-    runout_um=0.516,
-    runout_fraction=0.325,
-    source=('scripts/make_classifier_dataset.py --cases 240 --seed 20261214: tuned on 120 '
-            'gear_sim runs, held-out 120 (95.8 % correct, 0/40 healthy flagged)'),
+    index_ratio=0.001,
+    index_um=0.5,
+    runout_um=0.5,
+    runout_fraction=0.55,
+    tooth_um=0.696,
+    source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 197 '
+            'targets of gear_sim runs with measured encoders; held-out 93.0 %, set B 98.5 %'),
 )

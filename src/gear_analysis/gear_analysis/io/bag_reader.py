@@ -18,6 +18,7 @@ from gear_analysis.diagnosis.pipeline import RigSignals
 
 from gear_rig.contract.channels import ACCELEROMETERS_TOPIC, BEARING_FORCES_TOPIC, ENCODERS_TOPIC
 from gear_rig.contract.channels import GROUND_TRUTH_TOPIC, SIGNAL_BLOCK_TYPE
+from gear_rig.contract.channels import TACH_PULSES_TYPE, TACHOMETER_TOPICS
 from gear_rig.contract.channels import TRANSMISSION_ERROR_TOPIC
 from gear_rig.contract.stamps import stamp_to_s
 from gear_rig.contract.truth import GroundTruthError, NominalGearing, fault_flags
@@ -25,10 +26,13 @@ from gear_rig.contract.truth import gearing_from_config_yaml
 from gear_rig.contract.typestore import rig_typestore
 
 __all__ = ['ACCELEROMETERS_TOPIC', 'BEARING_FORCES_TOPIC', 'ENCODERS_TOPIC', 'GROUND_TRUTH_TOPIC',
-           'TRANSMISSION_ERROR_TOPIC', 'BagContents', 'TopicSamples', 'geometry_from_config_yaml',
-           'read_bag', 'rig_signals_from_bag', 'rig_typestore', 'truth_fault', 'write_block_bag']
-DEFAULT_VIBRATION = f'{BEARING_FORCES_TOPIC}:1b1_loa'
-FALLBACK_VIBRATION = f'{ACCELEROMETERS_TOPIC}:1b1_x'
+           'TACHOMETER_TOPICS', 'TRANSMISSION_ERROR_TOPIC', 'BagContents', 'TopicSamples',
+           'geometry_from_config_yaml', 'read_bag', 'rig_signals_from_bag', 'rig_typestore',
+           'truth_fault', 'write_block_bag']
+# the metrics come from a measured channel (the housing accelerometer on bearing 1b1, vertical
+# axis); a bag without accelerometers falls back to the model's bearing force
+DEFAULT_VIBRATION = f'{ACCELEROMETERS_TOPIC}:1b1_y'
+FALLBACK_VIBRATION = f'{BEARING_FORCES_TOPIC}:1b1_loa'
 
 @dataclass(frozen=True)
 class TopicSamples:
@@ -74,6 +78,8 @@ class BagContents:
     topics: dict
     ground_truth: list
     all_topics: tuple[str, ...]
+    #: ``{'input' | 'output': (pulse_times_s, pulse_index)}`` of the tachometer topics
+    tach: dict = None
 
 
 def _assemble(topic: str, blocks: list) -> TopicSamples:
@@ -116,20 +122,35 @@ def read_bag(path, topics=None) -> BagContents:
         raise MissingTopicError(f'no bag at {path}')
     blocks: dict[str, list] = {}
     truth = []
+    pulses: dict[str, list] = {}
     with AnyReader([path]) as reader:
         all_topics = tuple(sorted(c.topic for c in reader.connections))
         wanted = [c for c in reader.connections
                   if (c.msgtype == SIGNAL_BLOCK_TYPE and (topics is None or c.topic in topics))
-                  or c.topic == GROUND_TRUTH_TOPIC]
+                  or c.topic == GROUND_TRUTH_TOPIC or c.msgtype == TACH_PULSES_TYPE]
         for conn, _t, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == GROUND_TRUTH_TOPIC:
                 truth.append(msg)
+            elif conn.msgtype == TACH_PULSES_TYPE:
+                pulses.setdefault(str(msg.shaft), []).append(msg)
             else:
                 blocks.setdefault(conn.topic, []).append(msg)
     return BagContents(path=str(path),
                        topics={t: _assemble(t, b) for t, b in blocks.items()},
-                       ground_truth=truth, all_topics=all_topics)
+                       ground_truth=truth, all_topics=all_topics,
+                       tach={s: _tach_pulses(m) for s, m in pulses.items()})
+
+
+def _tach_pulses(msgs: list) -> tuple[np.ndarray, np.ndarray]:
+    """Pulse times and revolution numbers of one shaft's TachPulses messages (duplicates once)."""
+    times, index = {}, []
+    for m in msgs:
+        t = np.asarray(m.pulse_times_s, dtype=float)
+        for k, tk in enumerate(t):
+            times[int(m.first_pulse_index) + k] = float(tk)
+    index = np.array(sorted(times), dtype=np.int64)
+    return np.array([times[k] for k in index], dtype=float), index
 
 
 def geometry_from_config_yaml(text: str) -> NominalGearing:
@@ -148,7 +169,8 @@ def truth_fault(gt) -> str:
 
 
 def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VIBRATION,
-                         config_yaml: str | None = None) -> tuple[RigSignals, NominalGearing]:
+                         config_yaml: str | None = None, truth_lte: bool = False
+                         ) -> tuple[RigSignals, NominalGearing]:
     """Aligned :class:`RigSignals` and the gear geometry of a bag.
 
     Parameters
@@ -156,10 +178,17 @@ def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VI
     bag : BagContents
         From :func:`read_bag`.
     vibration : str or None
-        ``topic:channel`` for the metrics; with the default, a bag without bearing forces falls
-        back to the 1b1 accelerometer, then to none. A channel named explicitly must exist.
+        ``topic:channel`` for the metrics; with the default (the 1b1 accelerometer), a bag
+        without accelerometers falls back to the 1b1 line-of-action bearing force, then to none.
+        A channel named explicitly must exist.
     config_yaml : str, optional
         Parameter file text for the geometry when the bag has no ground truth.
+    truth_lte : bool
+        Use the model's exact LTE (``/gear_rig/transmission_error``, model truth) instead of
+        deriving it from the measured encoders (the default: what a real rig can do).
+
+    The housing accelerometers (all channels but ``clipped``) and the tachometer pulses are
+    passed on for the vibration source.
 
     Raises
     ------
@@ -192,7 +221,7 @@ def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VI
     keep = np.arange(index.size)
     lte = vib = None
     vib_name, vib_unit = '', ''
-    if TRANSMISSION_ERROR_TOPIC in bag.topics and \
+    if truth_lte and TRANSMISSION_ERROR_TOPIC in bag.topics and \
             'lte' in bag.topics[TRANSMISSION_ERROR_TOPIC].channel_names:
         common, ia, lte_v = aligned(TRANSMISSION_ERROR_TOPIC, 'lte')
         keep, lte = ia, lte_v
@@ -214,6 +243,19 @@ def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VI
         vib = v[kb]
         vib_name, vib_unit = spec, ts.units[ts.channel_names.index(channel)]
         break
+    acc = acc_names = None
+    if ACCELEROMETERS_TOPIC in bag.topics:
+        ts = bag.topics[ACCELEROMETERS_TOPIC]
+        acc_names = tuple(c for c in ts.channel_names if c != 'clipped')
+        if acc_names and ts.fs_hz == enc.fs_hz:
+            common, ia, ib = np.intersect1d(index[keep], ts.sample_index, assume_unique=True,
+                                            return_indices=True)
+            if lte is not None:
+                lte = lte[ia]
+            if vib is not None:
+                vib = vib[ia]
+            keep = keep[ia]
+            acc = ts.data[ib][:, [ts.channel_names.index(c) for c in acc_names]]
     start = enc.start_time_s + (int(index[keep[0]]) - int(index[0])) / enc.fs_hz
     signals = RigSignals(
         fs_hz=enc.fs_hz, sample_index=index[keep], theta_1_rad=theta_1[keep],
@@ -221,7 +263,9 @@ def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VI
         vibration_unit=vib_unit, lte_name=f'{TRANSMISSION_ERROR_TOPIC}:lte',
         encoder_name=ENCODERS_TOPIC, start_time_s=start,
         output_torque_n_m=float(gt.output_torque_n_m) if gt is not None else math.nan,
-        input_speed_rad_s=float(gt.input_speed_rad_s) if gt is not None else math.nan)
+        input_speed_rad_s=float(gt.input_speed_rad_s) if gt is not None else math.nan,
+        accelerometers=acc, accelerometer_names=acc_names if acc is not None else (),
+        tach=dict(bag.tach or {}))
     return signals, geometry
 
 

@@ -7,8 +7,8 @@ Accelerometers (``/gear_rig/accelerometers``), per housing axis, in this order:
 
 1. housing response to the bearing force (:mod:`gear_sim.dynamics.sensors`, a resonator);
 2. anti-alias low-pass of the DAQ: Butterworth of order ``n`` with its -3 dB point at
-   ``f_c = anti_alias_cutoff_per_fs * fs``, discretised by the bilinear transform with ``f_c`` prewarped (second-order sections,
-   state kept across blocks). Its gain is exactly
+   ``f_c = anti_alias_cutoff_per_fs * fs``, discretised by the bilinear transform with ``f_c``
+   prewarped (second-order sections, state kept across blocks). Its gain is exactly
    ``|H(f)|^2 = 1 / (1 + (tan(pi f / fs) / tan(pi f_c / fs))^(2n))``: -3.01 dB at ``f_c`` and a
    zero of order ``n`` at the Nyquist frequency ``fs / 2`` (the bilinear transform maps
    ``s = inf`` to ``z = -1``), so nothing at or near Nyquist reaches the record;

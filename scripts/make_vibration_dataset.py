@@ -1,0 +1,388 @@
+#!/usr/bin/env python3
+r"""Labelled set for the *measured* rig: vibration and LTE-from-measured-encoders verdicts.
+
+Simulates short runs with ``gear_sim`` through the measured sensor chain (accelerometers with DAQ,
+quadrature encoders with graduation error and eccentricity, tachometers) over three gear pairs
+(28/28, 25/31, 21/37), input speed 600-3000 rpm (both directions), torque 10-150 N m
+(log-uniform), fault amplitudes 2-15 um (log-uniform) on either gear: eq. 3 with 1-3 harmonics,
+per-tooth tables (1-3 displaced teeth, a local pitch defect: an index error), run-out, combined
+faults, and healthy runs; accelerometer noise 0.05, 0.5 or 2 m/s^2.
+
+Every run is analysed exactly as a bag is, by
+:func:`gear_analysis.diagnosis.sources.analyze_vibration` (tachometer order tracking) and
+:func:`gear_analysis.diagnosis.pipeline.analyze` on the *measured* encoders. Labels are per
+target (per gear; per pair for 1:1). The features and the LTE TSA records are cached as JSON
+under ``--cache`` (outside git), so the rules can be re-tuned without simulating again.
+
+``--seed A --tune`` tunes the vibration constants on a seeded half of set A and prints the
+confusion matrices of both sources on the other half; ``--holdout-seed B`` adds an
+independently seeded set B. Usage::
+
+    nice -n 10 .venv/bin/python scripts/make_vibration_dataset.py --cases 240 --jobs 2 \\
+        --holdout-seed 777 --holdout-cases 120 --tune
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT / 'src' / p) for p in ('gear_analysis', 'gear_sim', 'gear_rig')]
+
+from gear_analysis.diagnosis.classifier import FAULTS, classify, fault_label  # noqa: E402
+from gear_analysis.diagnosis.features import lte_features  # noqa: E402
+from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals  # noqa: E402
+from gear_analysis.diagnosis import sources  # noqa: E402
+from gear_analysis.diagnosis import vibration as vb  # noqa: E402
+from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds  # noqa: E402
+from gear_rig.contract import channels  # noqa: E402
+from gear_rig.contract.truth import NominalGearing  # noqa: E402
+
+PAIRS = ((28, 28), (25, 31), (21, 37))
+LABEL_WEIGHTS = {'healthy': 0.25, 'index_error': 0.35, 'runout': 0.25, 'index_error+runout': 0.15}
+WINDOW = 10
+
+
+def _index_fault(rng, z: int) -> dict:
+    amp = float(math.exp(rng.uniform(math.log(2e-6), math.log(15e-6))))
+    if rng.random() < 0.35:                      # a local pitch defect: 1-3 displaced teeth
+        table = [0.0] * z
+        first = int(rng.integers(0, z))
+        for j in range(int(rng.integers(1, 4))):
+            table[(first + j) % z] = amp * float(rng.choice([-1.0, 1.0]))
+        return {'index_error_left_table_m': table, 'index_error_right_table_m': table,
+                'kind': 'table'}
+    n = int(rng.integers(1, 4))
+    amps = [amp] + [float(rng.uniform(0.2, 0.6)) * amp for _ in range(n - 1)]
+    return {'index_error_amplitudes_m': amps,
+            'index_error_reference_tooth': int(rng.integers(1, z + 1)),
+            'index_error_phase_rad': float(rng.uniform(-math.pi, math.pi)), 'kind': f'eq3x{n}'}
+
+
+def make_cases(n: int, seed: int) -> list[dict]:
+    """``n`` case descriptions (seeded), pairs in turn."""
+    rng = np.random.default_rng(seed)
+    cases = []
+    for i in range(n):
+        z1, z2 = PAIRS[i % len(PAIRS)]
+        label = str(rng.choice(list(LABEL_WEIGHTS), p=list(LABEL_WEIGHTS.values())))
+        rpm = float(rng.uniform(600.0, 3000.0))
+        case = {'id': i, 'seed_set': seed, 'z1': z1, 'z2': z2, 'label': label,
+                'torque_n_m': float(math.exp(rng.uniform(math.log(10.0), math.log(150.0)))),
+                'speed_rad_s': float(rng.choice([-1.0, 1.0]) * rpm * 2 * math.pi / 60.0),
+                'accelerometer_noise_m_s2': float(rng.choice([0.05, 0.5, 2.0])),
+                'seed': int(rng.integers(1, 2**31 - 1)), 'faults': {'gear_1': {}, 'gear_2': {}},
+                'kinds': {}}
+        if 'index_error' in label:
+            gear = f'gear_{int(rng.integers(1, 3))}'
+            f = _index_fault(rng, z1 if gear == 'gear_1' else z2)
+            case['kinds'][gear] = f.pop('kind')
+            case['faults'][gear].update(f)
+        if 'runout' in label:
+            gear = f'gear_{int(rng.integers(1, 3))}'
+            case['faults'][gear].update({
+                'runout_eccentricity_m': float(math.exp(rng.uniform(math.log(2e-6),
+                                                                    math.log(15e-6)))),
+                'runout_angle_rad': float(rng.uniform(0.0, 2 * math.pi))})
+        cases.append(case)
+    return cases
+
+
+def target_labels(case: dict) -> dict:
+    """Truth per target: per gear, or the pair's union for 1:1."""
+    def flags(f):
+        return ('index_error_amplitudes_m' in f or 'index_error_left_table_m' in f,
+                'runout_eccentricity_m' in f)
+    g1, g2 = flags(case['faults']['gear_1']), flags(case['faults']['gear_2'])
+    if case['z1'] == case['z2']:
+        return {'pair': fault_label(g1[0] or g2[0], g1[1] or g2[1])}
+    return {'gear_1': fault_label(*g1), 'gear_2': fault_label(*g2)}
+
+
+_TABLES: dict = {}
+
+
+def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
+    """Run the measured rig for one case; signals as the bag reader builds them."""
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.params import load_config
+
+    sets = [f'gears.n_teeth_1={case["z1"]}', f'gears.n_teeth_2={case["z2"]}',
+            f'operating.output_torque_n_m={case["torque_n_m"]}',
+            f'operating.input_speed_rad_s={case["speed_rad_s"]}',
+            f'sensors.accelerometer_noise_m_s2={case["accelerometer_noise_m_s2"]}',
+            f'simulation.seed={case["seed"] % 100000}']
+    for gear, fault in case['faults'].items():
+        for key, value in fault.items():
+            sets.append(f'faults.{gear}.{key}={json.dumps(value)}')
+    cfg = load_config(ROOT / 'config' / 'table1_rig.yaml', sets)
+    key = (case['z1'], case['z2'])
+    stepper = RigStepper(cfg, mesh_tables=_TABLES.get(key))
+    _TABLES[key] = stepper._tables               # the mesh tables do not depend on the faults
+    fs = stepper.sample_rate_hz
+    shaft_hz = abs(case['speed_rad_s']) / (2 * math.pi)
+    n = int(math.ceil(fs * (WINDOW + 4) / shaft_hz))
+    block = stepper.advance(n)
+    enc = block.signals[channels.ENCODERS_TOPIC].data
+    acc = block.signals[channels.ACCELEROMETERS_TOPIC]
+    tach = {tb.shaft: (tb.pulse_times_s, tb.first_pulse_index + np.arange(tb.pulse_times_s.size))
+            for tb in block.tach}
+    signals = RigSignals(
+        fs_hz=fs, sample_index=np.arange(n), theta_1_rad=enc[:, 0], theta_2_rad=enc[:, 1],
+        accelerometers=acc.data[:, :8], accelerometer_names=acc.channel_names[:8], tach=tach,
+        vibration_name=channels.ACCELEROMETERS_TOPIC,
+        output_torque_n_m=case['torque_n_m'], input_speed_rad_s=case['speed_rad_s'])
+    geometry = NominalGearing(case['z1'], case['z2'], cfg.gears.module_m,
+                              cfg.gears.pressure_angle_rad)
+    return signals, geometry
+
+
+def run_case(args) -> dict:
+    """Simulate and analyse one case (cached as JSON)."""
+    case, cache = args
+    path = Path(cache) / f'set{case["seed_set"]}_case_{case["id"]:04d}.json'
+    if path.exists():
+        cached = json.loads(path.read_text())
+        if all(cached.get(k) == v for k, v in case.items()):
+            return cached
+    t0 = time.perf_counter()
+    try:
+        signals, geometry = simulate(case)
+    except Exception as exc:                      # a run the simulator cannot do: left out
+        out = dict(case)
+        out.update(sim_error=f'{type(exc).__name__}: {exc}', truth=target_labels(case),
+                   sim_wall_s=time.perf_counter() - t0, vib_wall_s=0.0)
+        path.write_text(json.dumps(out))
+        return out
+    t_sim = time.perf_counter() - t0
+    settings = AnalysisSettings(window_revolutions=WINDOW)
+    out = dict(case)
+    out['sim_wall_s'] = t_sim
+    out['truth'] = target_labels(case)
+    t0 = time.perf_counter()
+    try:
+        d = sources.analyze_vibration(signals, geometry, settings=settings)
+        out['vibration'] = {g.target: g.features() for g in d.gears}
+    except Exception as exc:                      # recorded, counted as a miss
+        out['vibration_error'] = f'{type(exc).__name__}: {exc}'
+    out['vib_wall_s'] = time.perf_counter() - t0
+    try:
+        d = sources.diagnose(signals, geometry, source='lte', settings=settings,
+                             keep_products=True).by_source['lte']
+        out['lte'] = {t: {'record': r.average.tolist(),
+                          'n_teeth': case['z1'] if t in ('pair', 'gear_1') else case['z2']}
+                      for t, r in d.products.lte_tsa.items()}
+    except Exception as exc:
+        out['lte_error'] = f'{type(exc).__name__}: {exc}'
+    path.write_text(json.dumps(out))
+    return out
+
+
+# ------------------------------------------------------------------------------ evaluation
+def vib_verdicts(r: dict, th: vb.VibrationThresholds) -> dict:
+    """Vibration verdict per target of a cached case."""
+    out = {}
+    for target in r['truth']:
+        f = r.get('vibration', {}).get(target)
+        if f is None:
+            out[target] = 'error'
+            continue
+        feats = _feat(f)
+        out[target] = vb.classify_vibration(feats, th).fault
+    return out
+
+
+def _lte_feats(r: dict, target: str, th: ClassifierThresholds):
+    rec = r.get('lte', {}).get(target)
+    if rec is None:
+        return None
+    g = NominalGearing(r['z1'], r['z2'], 3.175e-3, 0.3490658503988659)
+    return lte_features(np.asarray(rec['record']), n_teeth=rec['n_teeth'],
+                        base_radius_1_m=g.base_radius_m(1), staircase_gain=th.gain,
+                        floor_factor=th.floor_factor)
+
+
+def lte_verdicts(r: dict, th: ClassifierThresholds = CALIBRATED) -> dict:
+    """LTE (measured encoders) verdict per target."""
+    out = {}
+    for target in r['truth']:
+        f = _lte_feats(r, target, th)
+        out[target] = 'error' if f is None else classify(f, th).fault
+    return out
+
+
+def tune_lte(tune: list[dict]) -> ClassifierThresholds:
+    """The LTE rule's constants, by the steps of ``make_classifier_dataset.calibrate``.
+
+    Per target with its own tooth count; ``tooth_um`` and the ratio/fraction by grid search.
+    """
+    raw = ClassifierThresholds(1.0, 0.0, 2.0, 1.0, 1.0, 1.0, 0.5, 'raw')
+    rows = [(r, t, lab) for r in tune for t, lab in r['truth'].items()
+            if r.get('lte', {}).get(t) is not None]
+    labels = [lab for _, _, lab in rows]
+    feats = [_lte_feats(r, t, raw) for r, t, _ in rows]
+    pure = [(f.mesh_um, f.staircase_ratio) for f, lab in zip(feats, labels)
+            if lab == 'index_error' and f.staircase_ratio > 0]
+    b, log_a = np.polyfit(np.log([p[0] for p in pure]), np.log([p[1] for p in pure]), 1)
+    no_index = [f.staircase_ratio for f, lab in zip(feats, labels) if lab == 'runout']
+    with_index = [f.staircase_ratio for f, lab in zip(feats, labels) if 'index_error' in lab]
+    index_ratio = (math.sqrt(max(no_index) * min(with_index)) if max(no_index) < min(with_index)
+                   else float(np.median(no_index + with_index)))
+    th0 = ClassifierThresholds(float(math.exp(log_a)), float(b), 2.0, index_ratio, 0.5, 0.5,
+                               0.5, 'tmp')
+    feats = [_lte_feats(r, t, th0) for r, t, _ in rows]
+    healthy_idx = max(f.index_um for f, lab in zip(feats, labels) if lab == 'healthy')
+    healthy_ro = max(f.runout_um for f, lab in zip(feats, labels) if lab == 'healthy')
+    healthy_tooth = max(f.tooth_step_um for f, lab in zip(feats, labels) if lab == 'healthy')
+    best = None
+    for ratio in np.geomspace(1e-3, 0.5, 28):
+        for frac in np.linspace(0.05, 0.9, 18):
+            for tooth in healthy_tooth * np.array([1.2, 1.5, 2.0, 3.0]):
+                th = ClassifierThresholds(th0.staircase_gain, th0.staircase_gain_exponent, 2.0,
+                                          float(ratio), max(0.5, 1.2 * healthy_idx),
+                                          max(0.5, 1.2 * healthy_ro), float(frac), 'tmp',
+                                          tooth_um=float(tooth))
+                acc = np.mean([classify(f, th).fault == lab for f, lab in zip(feats, labels)])
+                if best is None or acc > best[0] + 1e-12:
+                    best = (acc, th)
+    th = best[1]
+    return ClassifierThresholds(
+        staircase_gain=round(th.staircase_gain, 4),
+        staircase_gain_exponent=round(th.staircase_gain_exponent, 4), floor_factor=2.0,
+        index_ratio=round(th.index_ratio, 4), index_um=round(th.index_um, 3),
+        runout_um=round(th.runout_um, 3), runout_fraction=round(th.runout_fraction, 3),
+        source='tuned', tooth_um=round(th.tooth_um, 3))
+
+
+def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
+    """Tune the vibration constants: best accuracy, no healthy target flagged.
+
+    ``index_snr`` is fixed at 8 (a sideband sum 8 standard errors out of the asynchronous
+    scatter); the two ratio thresholds are searched on a grid from just above the largest
+    healthy value. Documented in docs/_incoming/vibration.md.
+    """
+    rows = [(_feat(r['vibration'][t]), lab) for r in tune if 'vibration' in r
+            for t, lab in r['truth'].items()]
+    snr_thr = 8.0
+    healthy = [f for f, lab in rows if lab == 'healthy']
+    sig = [f for f in healthy if f.sideband_snr >= snr_thr]
+    mod_floor = max([f.modulation_ratio for f in sig], default=1e-4)
+    sb1_floor = max([f.sideband_1_ratio for f in sig], default=1e-5)
+    mods = np.array([f.modulation_ratio for f, _ in rows])
+    best = None
+    for idx_thr in np.geomspace(mod_floor * 1.05, max(mods.max(), mod_floor * 2), 80):
+        for ro_thr in np.geomspace(sb1_floor * 1.05, max(idx_thr, sb1_floor * 1.1), 40):
+            th = vb.VibrationThresholds(float(idx_thr), snr_thr, float(ro_thr), 'tmp')
+            acc = np.mean([vb.classify_vibration(f, th).fault == lab for f, lab in rows])
+            if best is None or acc > best[0] + 1e-12:
+                best = (acc, idx_thr, ro_thr)
+    return vb.VibrationThresholds(round(float(best[1]), 5), snr_thr, round(float(best[2]), 5),
+                                  'tuned')
+
+
+def _feat(f: dict) -> vb.VibrationFeatures:
+    return vb.VibrationFeatures(**{x.name: f[x.name] for x in
+                                   dataclasses.fields(vb.VibrationFeatures)})
+
+
+def confusion(results: list[dict], verdicts) -> tuple[np.ndarray, list]:
+    """Confusion matrix (rows truth, columns verdict, order FAULTS + error) and the misses."""
+    m = np.zeros((4, 5), dtype=int)
+    misses = []
+    for r in results:
+        v = verdicts(r)
+        for target, lab in r['truth'].items():
+            col = FAULTS.index(v[target]) if v[target] in FAULTS else 4
+            m[FAULTS.index(lab), col] += 1
+            if v[target] != lab:
+                misses.append((r['seed_set'], r['id'], f'{r["z1"]}/{r["z2"]}', target, lab,
+                               v[target], round(r['torque_n_m']),
+                               round(abs(r['speed_rad_s']) * 60 / 2 / math.pi),
+                               r['kinds']))
+    return m, misses
+
+
+def print_matrix(title: str, m: np.ndarray) -> float:
+    """Print a confusion matrix as a markdown table; returns the fraction correct."""
+    correct = int(np.trace(m[:, :4]))
+    frac = correct / max(1, m.sum())
+    print(f'\n{title}: {correct}/{int(m.sum())} correct ({100.0 * frac:.1f} %), healthy '
+          f'flagged: {int(m[0, 1:4].sum())}/{int(m[0].sum())}, errors: {int(m[:, 4].sum())}')
+    print('| truth \\ verdict | ' + ' | '.join(FAULTS) + ' | error |')
+    print('|---' * 6 + '|')
+    for i, name in enumerate(FAULTS):
+        print(f'| {name} | ' + ' | '.join(str(v) for v in m[i]) + ' |')
+    return frac
+
+
+def main(argv=None) -> int:
+    """Build (or reuse) the sets, tune, report."""
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--cases', type=int, default=240)
+    p.add_argument('--seed', type=int, default=20261216)
+    p.add_argument('--holdout-seed', type=int, default=None)
+    p.add_argument('--holdout-cases', type=int, default=120)
+    p.add_argument('--jobs', type=int, default=2)
+    p.add_argument('--cache', default='/tmp/gear_vibration_dataset')
+    p.add_argument('--tune', action='store_true', help='tune the vibration constants on half A')
+    p.add_argument('--show-misses', action='store_true')
+    args = p.parse_args(argv)
+    cache = Path(args.cache)
+    cache.mkdir(parents=True, exist_ok=True)
+    cases = make_cases(args.cases, args.seed)
+    if args.holdout_seed is not None:
+        cases += make_cases(args.holdout_cases, args.holdout_seed)
+    work = sorted([(c, str(cache)) for c in cases], key=lambda w: (w[0]['z1'], w[0]['id']))
+    t0 = time.perf_counter()
+    if args.jobs > 1:
+        with ProcessPoolExecutor(min(2, args.jobs)) as pool:
+            results = list(pool.map(run_case, work, chunksize=8))
+    else:
+        results = [run_case(w) for w in work]
+    print(f'{len(results)} cases ready in {time.perf_counter() - t0:.0f} s, cache {cache}')
+    failed = [r for r in results if 'sim_error' in r]
+    for r in failed:
+        print(f'  left out (simulation failed): set {r["seed_set"]} case {r["id"]}: '
+              f'{r["sim_error"][:120]}')
+    results = [r for r in results if 'sim_error' not in r]
+    set_a = sorted([r for r in results if r['seed_set'] == args.seed], key=lambda r: r['id'])
+    set_b = [r for r in results if r['seed_set'] == args.holdout_seed]
+    split = np.random.default_rng(args.seed + 1).permutation(len(set_a))
+    tune = [set_a[i] for i in sorted(split[: len(set_a) // 2])]
+    hold = [set_a[i] for i in sorted(split[len(set_a) // 2:])]
+    th = tune_vibration(tune) if args.tune else vb.VIBRATION_CALIBRATED
+    th = dataclasses.replace(th, source=(
+        f'scripts/make_vibration_dataset.py --cases {args.cases} --seed {args.seed}: tuned on '
+        f'{len(tune)} gear_sim runs (half of set A)') if args.tune else th.source)
+    print('\nvibration thresholds:', th)
+    th_lte = tune_lte(tune) if args.tune else CALIBRATED
+    print('\nLTE thresholds:', th_lte)
+    parts = [('tuning half of set A', tune), ('held-out half of set A', hold)]
+    if set_b:
+        parts.append((f'set B (seed {args.holdout_seed})', set_b))
+    for name, part in parts:
+        for src, fn in (('vibration', lambda r: vib_verdicts(r, th)),
+                        ('lte (measured encoders)', lambda r: lte_verdicts(r, th_lte))):
+            m, misses = confusion(part, fn)
+            print_matrix(f'{name}, source {src}', m)
+            if args.show_misses and misses:
+                for miss in misses:
+                    print('   miss', miss)
+    sim = [r['sim_wall_s'] for r in results]
+    vib = [r['vib_wall_s'] for r in results]
+    print(f'\nsimulation per run: median {np.median(sim):.2f} s; vibration analysis per run: '
+          f'median {np.median(vib) * 1e3:.0f} ms')
+    (cache / 'vibration_thresholds.json').write_text(json.dumps(th.__dict__, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

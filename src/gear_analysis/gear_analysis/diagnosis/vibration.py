@@ -1,0 +1,243 @@
+"""Index error versus run-out from vibration alone, with a documented decision rule.
+
+Tachometer order tracking, TSA per shaft, GMF harmonic band filtering, Hilbert AM/PM.
+
+Chain (what a condition-monitoring system does with a tachometer and housing accelerometers)
+--------------------------------------------------------------------------------------------
+1. **Order tracking** from the once-per-revolution tachometer of each shaft
+   (:func:`gear_analysis.dsp.order_tracking.angle_from_tach`), or from the measured encoders
+   when no tachometer was recorded.
+2. **TSA per shaft** (:func:`gear_analysis.dsp.tsa.tsa`) of the accelerometers on that shaft's
+   bearings (``1b1``, ``1b2`` for gear 1; ``2b1``, ``2b2`` for gear 2; all four for a 1:1 pair,
+   whose gears share every order), ``n_per_rev`` samples per revolution.
+3. **GMF harmonic bands**: for every mesh harmonic ``m = 1..M`` the orders ``m Z +- B``
+   (``B = ceil(Z/2) - 1``), and per order ``k`` the *synchronous power* of the revolutions'
+   order coefficients ``c_{r,k}`` (``r`` = revolution, ``R`` revolutions)::
+
+       S_k = (R |mean_r c_{r,k}|^2 - mean_r |c_{r,k}|^2) / (R - 1)
+
+   an unbiased estimate of ``|c_k|^2`` of the synchronous part alone: noise and every
+   non-synchronous line (bearing ball-pass modulation, the other shaft's orders) contribute
+   zero on average, where the plain TSA keeps ``1/R`` of their power.
+4. **Hilbert AM/PM** of the harmonic with the largest carrier
+   (:func:`gear_analysis.dsp.demod.demodulate`, carrier slope removed exactly): order-1 AM and
+   PM amplitudes and the tooth-wise (orders 2..B) share of the PM, reported as features.
+
+Features (per gear; per pair for 1:1), from the synchronous powers summed over the channels and
+harmonics: ``carrier = sum S_{mZ}``, ``sideband_1 = sum S_{mZ+-1}``,
+``sideband_high = sum_{k=2..B} S_{mZ+-k}``::
+
+    modulation_ratio  = sqrt((sideband_1 + sideband_high) / carrier)     [1]
+    sideband_1_ratio  = sqrt(sideband_1 / carrier)                        [1]
+    tooth_wise_ratio  = sqrt(sideband_high / sideband_1)                  [1]
+
+Physics of the rule
+-------------------
+An index error displaces whole teeth: the mesh excitation is a staircase along the line of
+action with one step per tooth. Its Fourier series has lines at ``k Z +- n`` for every order
+``n`` of the per-tooth error (``sinc``-weighted, :mod:`gear_analysis.diagnosis.features`), and
+those sit right next to the mesh harmonics, where the gear's dynamic response is large: strong
+sidebands, at ``+-1`` for eq. 3 with one harmonic, at ``+-n`` for ``n`` harmonics and at all
+``k <= B`` for a local pitch defect (one displaced tooth is broadband). Run-out is a smooth
+once-per-turn displacement (order 1 only, at 10-50 Hz, where the housing accelerometer's
+response ``(f / f_housing)^2`` is about ``1e-5``) plus a once-per-turn swing of the pressure angle
+and centre distance, which modulates the mesh only weakly: a small ``+-1`` sideband, no tooth-wise
+content. Hence::
+
+    index_score  = min(modulation_ratio / index_modulation, sideband_snr / index_snr)
+    runout_score = min(sideband_1_ratio / runout_sideband_1, sideband_snr / index_snr,
+                       index_modulation / modulation_ratio)
+
+(a score >= 1 means detected; ``sideband_snr >= index_snr`` makes sure the sidebands are
+synchronous content, not noise). The run-out band lies between the healthy floor and the index
+level; the second term keeps a strong (index) modulation from also counting as run-out, so this
+rule never reports index error + run-out: a combined fault reads as index error from vibration
+(its run-out part is what the LTE source resolves). Constants: :data:`VIBRATION_CALIBRATED`,
+tuned by ``scripts/make_vibration_dataset.py``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from gear_analysis.diagnosis.classifier import Verdict
+from gear_analysis.dsp.demod import DemodResult, demodulate
+from gear_analysis.dsp.tsa import TsaResult
+from gear_analysis.errors import AnalysisError
+
+#: accelerometer channels on each shaft's bearings
+SHAFT_ACCELEROMETERS = {1: ('1b1_x', '1b1_y', '1b2_x', '1b2_y'),
+                        2: ('2b1_x', '2b1_y', '2b2_x', '2b2_y')}
+
+
+@dataclass(frozen=True)
+class VibrationThresholds:
+    """Constants of the vibration rule (module docstring).
+
+    Attributes
+    ----------
+    index_modulation : float
+        ``modulation_ratio`` at which the index score reaches 1 [1].
+    index_snr : float
+        ``sideband_snr`` at which the index score reaches 1 [1].
+    runout_sideband_1 : float
+        ``sideband_1_ratio`` at which the run-out score reaches 1 [1].
+    source : str
+        Where the numbers came from.
+    """
+
+    index_modulation: float
+    index_snr: float
+    runout_sideband_1: float
+    source: str
+
+
+#: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
+#: 10-150 N m): ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed
+#: 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A (119 runs, 197 targets).
+#: ``index_modulation`` came out at the bottom of its grid: the significance test
+#: (``index_snr``) alone keeps every healthy target unflagged. ``runout_sideband_1`` likewise:
+#: no run-out signature rises above the noise in the housing accelerometers (see
+#: docs/_incoming/vibration.md), so this rule cannot report run-out on gear_sim data.
+VIBRATION_CALIBRATED = VibrationThresholds(
+    index_modulation=0.00011, index_snr=8.0, runout_sideband_1=1e-05,
+    source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 119 '
+            'gear_sim runs (half of set A)'))
+
+
+@dataclass(frozen=True)
+class VibrationFeatures:
+    """Vibration features of one gear (or the pair); see the module docstring.
+
+    Attributes
+    ----------
+    carrier_rms_m_s2 : float
+        ``sqrt(carrier)``: synchronous mesh-harmonic amplitude, RSS over channels and harmonics
+        [m/s^2].
+    modulation_ratio, sideband_1_ratio, tooth_wise_ratio : float
+        [1].
+    sideband_snr : float
+        The larger of ``sideband_1`` and ``sideband_high`` over its standard error (the
+        asynchronous scatter of the revolutions, :func:`synchronous_power`) [1]: how far the
+        sidebands stand out of the noise.
+    am_order1, pm_order1_rad, pm_tooth_wise_rad : float
+        Order-1 AM [1], order-1 PM [rad] and RSS of the PM orders 2..B [rad] of the strongest
+        harmonic of the strongest channel.
+    demod_harmonic : int
+        That harmonic [1].
+    n_revolutions : int
+        Revolutions averaged [1].
+    """
+
+    carrier_rms_m_s2: float
+    modulation_ratio: float
+    sideband_1_ratio: float
+    tooth_wise_ratio: float
+    sideband_snr: float
+    am_order1: float
+    pm_order1_rad: float
+    pm_tooth_wise_rad: float
+    demod_harmonic: int
+    n_revolutions: int
+
+    def as_dict(self) -> dict:
+        """Feature name -> value."""
+        return asdict(self)
+
+
+def synchronous_power(revolutions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unbiased synchronous power per order and its standard error [unit^2].
+
+    ``revolutions`` is ``(R, n_per_rev[, channels])``; coefficients are scaled so that a
+    synchronous cosine of amplitude ``a`` at order ``k`` gives ``S_k = a^2``. With ``A_k`` the
+    revolution-to-revolution variance of the coefficient (the asynchronous power), the mean
+    coefficient is ``c_k`` plus complex Gaussian scatter of variance ``A_k / R``, so ``S_k``
+    scatters by ``sqrt((A_k / R)^2 + 2 S_k A_k / R)``.
+
+    Returns
+    -------
+    power, standard_error : ndarray, shape (n_per_rev // 2 + 1, channels)
+    """
+    r = np.asarray(revolutions, dtype=float)
+    if r.ndim == 2:
+        r = r[..., None]
+    n_rev, n = r.shape[0], r.shape[1]
+    if n_rev < 2:
+        raise AnalysisError('the synchronous power needs at least two revolutions.')
+    c = np.fft.rfft(r, axis=1) * (2.0 / n)
+    mean = c.mean(axis=0)
+    total = np.mean(np.abs(c) ** 2, axis=0)
+    power = (n_rev * np.abs(mean) ** 2 - total) / (n_rev - 1)
+    async_power = (total - np.abs(mean) ** 2) * n_rev / (n_rev - 1)
+    a = async_power / n_rev
+    return power, np.sqrt(a * a + 2.0 * np.maximum(power, 0.0) * a)
+
+
+def n_mesh_harmonics(n_teeth: int, n_per_rev: int, max_harmonics: int = 6,
+                     antialias_fraction: float = 0.8) -> int:
+    """Mesh harmonics whose whole band lies below the TSA's anti-alias cut-off [1]."""
+    half = int(math.ceil(n_teeth / 2.0)) - 1
+    top = antialias_fraction * 0.5 * n_per_rev
+    m = int((top - half) // n_teeth)
+    if m < 1:
+        raise AnalysisError(f'n_per_rev = {n_per_rev} is too small for the mesh band of '
+                            f'{n_teeth} teeth.')
+    return min(max_harmonics, m)
+
+
+def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6
+                       ) -> tuple[VibrationFeatures, DemodResult]:
+    """Features of one shaft's accelerometer TSA (``res.revolutions`` (R, N, channels))."""
+    revs = res.revolutions if res.revolutions.ndim == 3 else res.revolutions[..., None]
+    n = revs.shape[1]
+    z = int(n_teeth)
+    half = int(math.ceil(z / 2.0)) - 1
+    m_max = n_mesh_harmonics(z, n, max_harmonics)
+    s, se = synchronous_power(revs)                        # (orders, channels)
+    harmonics = np.arange(1, m_max + 1)
+    car = s[harmonics * z].sum()
+    side1 = np.concatenate((harmonics * z + 1, harmonics * z - 1))
+    sideh = np.concatenate([harmonics * z + k for k in range(2, half + 1)]
+                           + [harmonics * z - k for k in range(2, half + 1)])
+    # sums of unbiased estimates (noise averages out in the sum; clipping each at 0 would not)
+    sb1, high = float(s[side1].sum()), float(s[sideh].sum())
+    # significance of each group on its own: a group polluted by deterministic asynchronous
+    # leakage (negative estimates) must not mask the other
+    snr = max(_snr(s[side1], se[side1]), _snr(s[sideh], se[sideh]))
+    sb1, high = max(sb1, 0.0), max(high, 0.0)
+    if not car > 0.0:
+        raise AnalysisError('no synchronous mesh carrier in the vibration: nothing to demodulate.')
+    # Demodulate the strongest harmonic of the strongest channel.
+    per = s[harmonics * z]                                # (m, channels)
+    m_i, ch = np.unravel_index(int(np.argmax(per)), per.shape)
+    avg = revs.mean(axis=0)[:, ch]
+    demod = demodulate(avg, n_teeth=z, harmonic=int(harmonics[m_i]), half_width_orders=half)
+    pm = demod.pm_spectrum().amplitude
+    am = demod.am_spectrum().amplitude
+    feats = VibrationFeatures(
+        carrier_rms_m_s2=float(math.sqrt(car)),
+        modulation_ratio=float(math.sqrt((sb1 + high) / car)),
+        sideband_1_ratio=float(math.sqrt(sb1 / car)),
+        tooth_wise_ratio=float(math.sqrt(high / sb1)) if sb1 > 0 else float('inf'),
+        sideband_snr=float(snr),
+        am_order1=float(am[1]), pm_order1_rad=float(pm[1]),
+        pm_tooth_wise_rad=float(np.sqrt(np.sum(pm[2:half + 1] ** 2))),
+        demod_harmonic=int(harmonics[m_i]), n_revolutions=int(revs.shape[0]))
+    return feats, demod
+
+
+def _snr(power: np.ndarray, standard_error: np.ndarray) -> float:
+    se = float(np.sqrt(np.sum(standard_error ** 2)))
+    return float(np.sum(power)) / se if se > 0 else float('inf')
+
+
+def classify_vibration(f: VibrationFeatures,
+                       th: VibrationThresholds = VIBRATION_CALIBRATED) -> Verdict:
+    """The rule of the module docstring."""
+    significance = f.sideband_snr / th.index_snr
+    index_score = min(f.modulation_ratio / th.index_modulation, significance)
+    runout_score = min(f.sideband_1_ratio / th.runout_sideband_1, significance,
+                       th.index_modulation / max(f.modulation_ratio, 1e-300))
+    return Verdict(index_error_score=float(index_score), runout_score=float(runout_score))

@@ -1,0 +1,180 @@
+"""Vibration diagnosis: synchronous power, order tracking, the rule, and the measured simulator.
+
+End to end: tachometer + accelerometers, and the LTE of the measured encoders.
+
+References: the unbiased estimator's expectation (a^2 for a synchronous cosine of amplitude a, 0
+for noise) and its standard error; angles of an analytic speed ramp; the issue's example (one
+tooth displaced by 10 um on both flanks, 28/28, 2000 rpm, 50 N m: a local pitch defect).
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gear_analysis.diagnosis import sources
+from gear_analysis.diagnosis import vibration as vb
+from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals
+from gear_analysis.dsp.order_tracking import angle_from_counts, angle_from_tach
+from gear_analysis.errors import MissingTopicError
+from gear_rig.contract import channels
+from gear_rig.contract.truth import NominalGearing
+
+ROOT = Path(__file__).resolve().parents[1]
+FS = 75000.0
+
+
+def test_synchronous_power_expectation_and_standard_error():
+    rng = np.random.default_rng(3)
+    n_rev, n = 40, 256
+    theta = 2 * np.pi * np.arange(n) / n
+    a, k, sigma = 0.3, 17, 1.0
+    revs = a * np.cos(k * theta + 0.5) + sigma * rng.standard_normal((n_rev, n))
+    power, se = vb.synchronous_power(revs)
+    # white noise of variance sigma^2 puts 2 sigma^2 / n per coefficient (scaled by 2/n)
+    a_noise = 2 * sigma ** 2 / n * 2
+    noise_bins = [j for j in range(5, 120) if j != k]
+    p_noise = power[noise_bins, 0]
+    # expectation 0 on noise bins: the mean of 114 estimates is within 4 standard errors
+    assert abs(np.mean(p_noise)) < 4 * np.mean(se[noise_bins, 0]) / math.sqrt(len(noise_bins))
+    # the scatter of the estimates on noise is A / sqrt(R (R - 1)) (the estimator is the mean
+    # of the R (R - 1) cross products of the revolutions); within 25 % for 114 samples. The
+    # reported standard error is that plus the 2 S A / R term evaluated at the (noisy) S itself:
+    # conservative on average, by at most 1.5 (A itself is estimated: 16 % scatter per bin).
+    expect = a_noise / math.sqrt(n_rev * (n_rev - 1))
+    assert np.std(p_noise) == pytest.approx(expect, rel=0.25)
+    assert 0.95 * expect < np.mean(se[noise_bins, 0]) < 1.5 * expect
+    # the synchronous line: a^2, within 4 standard errors
+    assert abs(power[k, 0] - a * a) < 4 * se[k, 0]
+    # whereas the plain TSA power keeps 1/R of the noise: biased by a_noise / R
+    tsa_power = np.abs(np.fft.rfft(revs.mean(axis=0)) * 2 / n) ** 2
+    assert np.mean(tsa_power[noise_bins]) == pytest.approx(a_noise / n_rev, rel=0.25)
+
+
+def test_angle_from_tachometer_on_a_speed_ramp():
+    # speed 20 -> 30 rev/s over 1 s: phi = 2 pi (20 t + 5 t^2)
+    t = np.arange(int(FS)) / FS
+    phi = 2 * np.pi * (20 * t + 5 * t ** 2)
+    k = np.arange(0, 25)
+    pulses = (-20 + np.sqrt(400 + 20 * k)) / 10        # phi(t_k) = 2 pi k
+    est, valid = angle_from_tach(t, pulses, k)
+    assert valid.sum() > 0.9 * t.size
+    err = est[valid] - phi[valid]
+    # linear interpolation within a revolution of a constant acceleration a = 10 rev/s^2:
+    # error at most 2 pi a T^2 / 8 with T <= 1/20 s the revolution time
+    assert np.max(np.abs(err)) < 2 * np.pi * 10 * (1 / 20) ** 2 / 8 * 1.01
+    assert np.all(np.isnan(est[~valid]))
+
+
+def test_angle_from_counts_smooths_quantised_slow_encoder():
+    q = 2 * np.pi / 4000
+    t = np.arange(20000) / FS
+    true = -(2 * np.pi * 5.0 * t + 0.02 * np.sin(2 * np.pi * 7 * t))   # < 1 count per sample
+    counts = (np.floor(true / q) + 0.5) * q
+    assert np.any(np.diff(counts) == 0)                 # not strictly monotonic
+    est = angle_from_counts(counts)
+    assert np.all(np.diff(est) < 0)
+    err = est - true
+    assert np.max(np.abs(err[10:-10])) < 0.5 * q
+    assert np.sqrt(np.mean(err ** 2)) < 0.3 * q / math.sqrt(12)
+
+
+def _features(**kw):
+    base = dict(carrier_rms_m_s2=10.0, modulation_ratio=0.1, sideband_1_ratio=0.1,
+                tooth_wise_ratio=1.0, sideband_snr=20.0, am_order1=0.0, pm_order1_rad=0.0,
+                pm_tooth_wise_rad=0.0, demod_harmonic=1, n_revolutions=10)
+    base.update(kw)
+    return vb.VibrationFeatures(**base)
+
+
+def test_rule_scores():
+    th = vb.VibrationThresholds(index_modulation=0.05, index_snr=8.0, runout_sideband_1=0.01,
+                                source='test')
+    v = vb.classify_vibration(_features(), th)
+    assert v.index_error_score == pytest.approx(min(0.1 / 0.05, 20 / 8))
+    assert v.fault == 'index_error' and not v.runout_detected
+    # significant but weak once-per-turn modulation: run-out
+    v = vb.classify_vibration(_features(modulation_ratio=0.02, sideband_1_ratio=0.02), th)
+    assert v.fault == 'runout' and v.runout_score == pytest.approx(min(2.0, 2.5, 2.5))
+    # strong sidebands in noise (not significant): nothing
+    assert vb.classify_vibration(_features(sideband_snr=3.0), th).fault == 'healthy'
+
+
+# ------------------------------------------------------------------------ measured simulator
+_TABLES: dict = {}
+
+
+def _simulate(z1: int, z2: int, rpm: float, torque: float, faults: dict, revolutions: int = 14):
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.params import load_config
+
+    sets = [f'gears.n_teeth_1={z1}', f'gears.n_teeth_2={z2}',
+            f'operating.output_torque_n_m={torque}',
+            f'operating.input_speed_rad_s={-rpm * 2 * math.pi / 60}']
+    sets += [f'faults.{k}={json.dumps(v)}' for k, v in faults.items()]
+    cfg = load_config(ROOT / 'config' / 'table1_rig.yaml', sets)
+    st = RigStepper(cfg, mesh_tables=_TABLES.get((z1, z2)))
+    _TABLES[(z1, z2)] = st._tables
+    n = int(FS * revolutions / (rpm / 60))
+    block = st.advance(n)
+    enc = block.signals[channels.ENCODERS_TOPIC].data
+    acc = block.signals[channels.ACCELEROMETERS_TOPIC]
+    tach = {tb.shaft: (tb.pulse_times_s, tb.first_pulse_index + np.arange(tb.pulse_times_s.size))
+            for tb in block.tach}
+    signals = RigSignals(fs_hz=FS, sample_index=np.arange(n), theta_1_rad=enc[:, 0],
+                         theta_2_rad=enc[:, 1], accelerometers=acc.data[:, :8],
+                         accelerometer_names=acc.channel_names[:8], tach=tach,
+                         output_torque_n_m=torque, input_speed_rad_s=-rpm * 2 * math.pi / 60)
+    return signals, NominalGearing(z1, z2, cfg.gears.module_m, cfg.gears.pressure_angle_rad)
+
+
+def _verdicts(signals, geometry):
+    res = sources.diagnose(signals, geometry, source='auto',
+                           settings=AnalysisSettings(window_revolutions=10))
+    return {src: {g.target: g.fault for g in d.gears} for src, d in res.by_source.items()}, res
+
+
+def test_local_pitch_defect_is_an_index_error_from_vibration_and_from_the_encoders():
+    # the issue's example: one tooth displaced by 10 um on both flanks, 28/28, 2000 rpm, 50 N m
+    table = [0.0] * 9 + [10e-6] + [0.0] * 18
+    signals, geometry = _simulate(28, 28, 2000.0, 50.0, {
+        'gear_1.index_error_left_table_m': table, 'gear_1.index_error_right_table_m': table})
+    v, res = _verdicts(signals, geometry)
+    assert v == {'vibration': {'pair': 'index_error'}, 'lte': {'pair': 'index_error'}}
+    assert res.agree is True
+    assert res.by_source['lte'].source_topic.startswith('encoders')
+
+
+def test_healthy_and_runout_from_the_measured_rig():
+    signals, geometry = _simulate(28, 28, 1200.0, 40.0, {})
+    v, _ = _verdicts(signals, geometry)
+    assert v == {'vibration': {'pair': 'healthy'}, 'lte': {'pair': 'healthy'}}
+    signals, geometry = _simulate(28, 28, 1200.0, 40.0, {'gear_2.runout_eccentricity_m': 10e-6})
+    v, res = _verdicts(signals, geometry)
+    # run-out is a smooth once-per-turn error: seen in the LTE of the measured encoders; the
+    # housing accelerometers do not see it (docs/_incoming/vibration.md), and say healthy
+    assert v['lte'] == {'pair': 'runout'}
+    assert v['vibration'] == {'pair': 'healthy'}
+    assert res.agree is False
+
+
+def test_unequal_pair_index_error_on_gear_2_by_vibration():
+    signals, geometry = _simulate(25, 31, 1500.0, 30.0, {
+        'gear_2.index_error_amplitudes_m': [8e-6], 'gear_2.index_error_reference_tooth': 4})
+    v, _ = _verdicts(signals, geometry)
+    assert v['vibration'] == {'gear_1': 'healthy', 'gear_2': 'index_error'}
+    assert v['lte'] == {'gear_1': 'healthy', 'gear_2': 'index_error'}
+
+
+def test_auto_lists_a_source_the_signals_do_not_allow():
+    signals, geometry = _simulate(28, 28, 1500.0, 20.0, {}, revolutions=12)
+    bare = RigSignals(fs_hz=FS, sample_index=signals.sample_index,
+                      theta_1_rad=signals.theta_1_rad, theta_2_rad=signals.theta_2_rad)
+    res = sources.diagnose(bare, geometry, source='auto')
+    assert list(res.by_source) == ['lte'] and 'vibration' in res.errors
+    assert res.agree is None
+    with pytest.raises(MissingTopicError):
+        sources.diagnose(bare, geometry, source='vibration')
