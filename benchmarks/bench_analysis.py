@@ -4,7 +4,14 @@ One call of :func:`gear_analysis.diagnosis.pipeline.analyze` (TSA of LTE + beari
 anti-alias
 filtering and spline resampling, features, classifier, all metrics, AM/PM demodulation) on a
 10-revolution window of the Table 1 rig at 1000 rpm (45,000 samples per channel), after one
-warm-up call (Numba JIT). Goal: at least 50x real time. Run::
+warm-up call (Numba JIT). Goal: at least 50x real time.
+
+Then the vibration diagnosis (:func:`gear_analysis.diagnosis.sources.analyze_vibration`:
+tachometer order tracking, TSA of the eight housing accelerometers, synchronous power of the GMF
+bands, Hilbert AM/PM, the rule) on the same 10-revolution window, eight accelerometer channels
+(the synthetic force through eight different gains, plus independent noise; the verdict of a
+1:1 pair uses the biaxial accelerometer on bearing 1b1) and the once-per-revolution pulse
+times. Goal: at least 50x real time. Run::
 
     PYTHONPATH=src/gear_analysis .venv/bin/python benchmarks/bench_analysis.py
 """
@@ -16,9 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'src' / 'gear_analysis'))
+sys.path[:0] = [str(Path(__file__).resolve().parents[1] / 'src' / p)
+                for p in ('gear_analysis', 'gear_rig')]
 
-from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals, analyze
+from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals, analyze  # noqa: E402
 from gear_rig.contract.truth import NominalGearing  # noqa
 from gear_analysis.synthetic import eq3_index_error, quasi_static_signals  # noqa: E402
 
@@ -56,6 +64,45 @@ def main() -> int:
     print(f'first call (incl. JIT cache load): {first_s * 1e3:.1f} ms')
     print(f'analyze(): median {median * 1e3:.2f} ms, best {best * 1e3:.2f} ms over 20 calls')
     print(f'throughput: {signal_s / median:.1f}x real time (median), '
+          f'{signal_s / best:.1f}x (best); goal 50x')
+
+    # --- vibration source: tachometer + 8 accelerometers
+    from gear_analysis.diagnosis.sources import analyze_vibration
+    from gear_analysis.diagnosis.vibration import SHAFT_ACCELEROMETERS
+
+    # The pulses bound the usable record (angle interpolated between them) and the TSA's
+    # zero-phase filter keeps clear of the ends: 12.6 turns with pulses 0..12 hold 10 complete.
+    n = int(FS_HZ * (REVOLUTIONS + 2.6) / SHAFT_HZ)
+    phi = 2 * np.pi * SHAFT_HZ * np.arange(n) / FS_HZ + 0.01
+    s = quasi_static_signals(phi, torque_n_m=20.0, modulation=0.05, force_noise_n=5.0,
+                             index_error_1_m=eq3_index_error(28, [7e-6], reference_tooth=10))
+    rng = np.random.default_rng(7)
+    names = tuple(f'{b}_{c}' for b in ('1b1', '1b2', '2b1', '2b2') for c in ('x', 'y'))
+    gains = np.linspace(0.5, 1.5, len(names))
+    acc = s['force_n'][:, None] * gains * 0.01 + 0.05 * rng.standard_normal((n, len(names)))
+    k = np.arange(REVOLUTIONS + 3)
+    pulses = (2 * np.pi * k - 0.01) / (2 * np.pi * SHAFT_HZ)
+    vib = RigSignals(fs_hz=FS_HZ, sample_index=np.arange(n), theta_1_rad=-phi,
+                     theta_2_rad=s['theta_2_rad'], accelerometers=acc, accelerometer_names=names,
+                     tach={'input': (pulses, k)},
+                     output_torque_n_m=20.0, input_speed_rad_s=-2 * np.pi * SHAFT_HZ)
+    t0 = time.perf_counter()
+    d = analyze_vibration(vib, geometry, settings=settings)
+    first_s = time.perf_counter() - t0
+    wall = []
+    for _ in range(20):
+        t0 = time.perf_counter()
+        d = analyze_vibration(vib, geometry, settings=settings)
+        wall.append(time.perf_counter() - t0)
+    signal_s = d.window.revolutions / SHAFT_HZ
+    best, median = min(wall), float(np.median(wall))
+    print(f'\nvibration source: {d.window.revolutions:g} revolutions = {signal_s:.3f} s of '
+          f'signal; {len(names)} accelerometer channels recorded, the verdict uses '
+          f'{", ".join(SHAFT_ACCELEROMETERS[1])} + the input tachometer; verdict '
+          f'{d.gears[0].fault}')
+    print(f'first call: {first_s * 1e3:.1f} ms; analyze_vibration(): median {median * 1e3:.2f} '
+          f'ms, best {best * 1e3:.2f} ms over 20 calls')
+    print(f'vibration throughput: {signal_s / median:.1f}x real time (median), '
           f'{signal_s / best:.1f}x (best); goal 50x')
     return 0
 

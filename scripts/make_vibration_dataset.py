@@ -125,8 +125,13 @@ def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
             sets.append(f'faults.{gear}.{key}={json.dumps(value)}')
     cfg = load_config(ROOT / 'config' / 'table1_rig.yaml', sets)
     key = (case['z1'], case['z2'])
-    stepper = RigStepper(cfg, mesh_tables=_TABLES.get(key))
-    _TABLES[key] = stepper._tables               # the mesh tables do not depend on the faults
+    if key not in _TABLES:
+        # The mesh tables depend on the gears only; one fixed torque grid per pair, so that a
+        # case's result does not depend on which case a worker process happened to run first.
+        from gear_sim.dynamics.stepper import TABLE_TORQUES_N_M
+        from gear_sim.mesh.quasistatic import build_mesh_tables
+        _TABLES[key] = build_mesh_tables(cfg, np.array(sorted(TABLE_TORQUES_N_M)))
+    stepper = RigStepper(cfg, mesh_tables=_TABLES[key])
     fs = stepper.sample_rate_hz
     shaft_hz = abs(case['speed_rad_s']) / (2 * math.pi)
     n = int(math.ceil(fs * (WINDOW + 4) / shaft_hz))

@@ -19,7 +19,7 @@ from gear_analysis.diagnosis import sources
 from gear_analysis.diagnosis import vibration as vb
 from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals
 from gear_analysis.dsp.order_tracking import angle_from_counts, angle_from_tach
-from gear_analysis.errors import MissingTopicError
+from gear_analysis.errors import AnalysisError, MissingTopicError
 from gear_rig.contract import channels
 from gear_rig.contract.truth import NominalGearing
 
@@ -167,6 +167,20 @@ def test_unequal_pair_index_error_on_gear_2_by_vibration():
     v, _ = _verdicts(signals, geometry)
     assert v['vibration'] == {'gear_1': 'healthy', 'gear_2': 'index_error'}
     assert v['lte'] == {'gear_1': 'healthy', 'gear_2': 'index_error'}
+
+
+def test_clipped_vibration_gives_no_verdict_but_the_lte_still_does():
+    signals, geometry = _simulate(28, 28, 1500.0, 20.0, {}, revolutions=12)
+    flags = np.zeros(signals.n_samples, dtype=np.int64)
+    flags[signals.n_samples // 2] = 1 << 1     # 1b1_y clipped once, inside the window
+    clipped = RigSignals(**{**signals.__dict__, 'accelerometer_clip_flags': flags})
+    with pytest.raises(AnalysisError, match='clipped'):
+        sources.diagnose(clipped, geometry, source='vibration')
+    res = sources.diagnose(clipped, geometry, source='auto')
+    assert list(res.by_source) == ['lte'] and 'clipped' in res.errors['vibration']
+    flags[signals.n_samples // 2] = 1 << 5     # a channel the verdict does not use
+    ok = sources.diagnose(clipped, geometry, source='vibration').by_source['vibration']
+    assert ok.gears[0].fault == 'healthy'
 
 
 def test_auto_lists_a_source_the_signals_do_not_allow():

@@ -101,6 +101,9 @@ class RigSignals:
         (:mod:`gear_analysis.diagnosis.sources`).
     accelerometer_names : tuple of str
         Channel names of ``accelerometers`` (``1b1_x`` ...).
+    accelerometer_clip_flags : ndarray of int or None, shape (n,)
+        The DAQ's clip bit mask per sample (bit ``c`` set when column ``c`` of
+        ``accelerometers`` clipped); None when not recorded.
     tach : dict
         ``{'input' | 'output': (pulse_times_s, pulse_index)}``: once-per-revolution pulse times
         [s] (same clock as ``start_time_s``) and their revolution numbers.
@@ -121,6 +124,7 @@ class RigSignals:
     input_speed_rad_s: float = float('nan')
     accelerometers: np.ndarray | None = None
     accelerometer_names: tuple = ()
+    accelerometer_clip_flags: np.ndarray | None = None
     tach: dict = field(default_factory=dict)
 
     @property

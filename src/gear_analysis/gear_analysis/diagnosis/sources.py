@@ -94,6 +94,9 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
     ------
     MissingTopicError
         No accelerometer channels.
+    AnalysisError
+        Clipped accelerometer samples in the window (the DAQ's ``clipped`` flags), or bad
+        input.
     InsufficientDataError
         Fewer complete revolutions than ``settings.window_revolutions`` on the input shaft.
     """
@@ -135,9 +138,17 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
             raise MissingTopicError(f'no accelerometer of {target} (wanted {", ".join(wanted)})')
         sel = sel_all
         phi = angles[gear][0][sel]
-        x = acc[sel][:, cols]
+        x = acc[np.ix_(sel, cols)]
         if not np.all(np.isfinite(x)):
             raise AnalysisError('the accelerometers have non-finite samples in the window.')
+        if signals.accelerometer_clip_flags is not None:
+            mask = sum(1 << c for c in cols)
+            hit = np.flatnonzero(np.asarray(signals.accelerometer_clip_flags)[sel] & mask)
+            if hit.size:
+                raise AnalysisError(
+                    f'{ACCELEROMETERS_TOPIC} clipped (beyond the measurement range) at '
+                    f'{hit.size} samples of the window from stream index '
+                    f'{int(index[sel[hit[0]]])} on: no verdict from clipped vibration')
         n_rev = w if gear == 1 else max(2, int(w * z1 / z2))
         if not geometry.is_one_to_one:
             # The other shaft's synchronous content (all but the orders both shafts share) is
@@ -191,8 +202,8 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
     return d
 
 
-#: a 1:1 pair shares every order: all four bearings' accelerometers average on shaft 1
-SHAFT_ALL = vb.SHAFT_ACCELEROMETERS[1] + vb.SHAFT_ACCELEROMETERS[2]
+#: a 1:1 pair shares every order: its verdict uses the input shaft's accelerometer
+SHAFT_ALL = vb.SHAFT_ACCELEROMETERS[1]
 
 
 def _foreign(x, phi_other, *, fs, settings, segments, z_self: int, z_other: int) -> np.ndarray:

@@ -67,9 +67,9 @@ from gear_analysis.dsp.demod import DemodResult, demodulate
 from gear_analysis.dsp.tsa import TsaResult
 from gear_analysis.errors import AnalysisError
 
-#: accelerometer channels on each shaft's bearings
-SHAFT_ACCELEROMETERS = {1: ('1b1_x', '1b1_y', '1b2_x', '1b2_y'),
-                        2: ('2b1_x', '2b1_y', '2b2_x', '2b2_y')}
+#: accelerometer channels used for each shaft: the biaxial accelerometer on the bearing next to
+#: the gear on the drive side (1b1, 2b1), as a CM system would mount one per shaft
+SHAFT_ACCELEROMETERS = {1: ('1b1_x', '1b1_y'), 2: ('2b1_x', '2b1_y')}
 
 
 @dataclass(frozen=True)

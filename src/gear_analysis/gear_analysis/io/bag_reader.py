@@ -243,7 +243,7 @@ def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VI
         vib = v[kb]
         vib_name, vib_unit = spec, ts.units[ts.channel_names.index(channel)]
         break
-    acc = acc_names = None
+    acc = acc_names = clip = None
     if ACCELEROMETERS_TOPIC in bag.topics:
         ts = bag.topics[ACCELEROMETERS_TOPIC]
         acc_names = tuple(c for c in ts.channel_names if c != 'clipped')
@@ -256,6 +256,8 @@ def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VI
                 vib = vib[ia]
             keep = keep[ia]
             acc = ts.data[ib][:, [ts.channel_names.index(c) for c in acc_names]]
+            if 'clipped' in ts.channel_names:
+                clip = ts.data[ib, ts.channel_names.index('clipped')].astype(np.int64)
     start = enc.start_time_s + (int(index[keep[0]]) - int(index[0])) / enc.fs_hz
     signals = RigSignals(
         fs_hz=enc.fs_hz, sample_index=index[keep], theta_1_rad=theta_1[keep],
@@ -265,6 +267,7 @@ def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VI
         output_torque_n_m=float(gt.output_torque_n_m) if gt is not None else math.nan,
         input_speed_rad_s=float(gt.input_speed_rad_s) if gt is not None else math.nan,
         accelerometers=acc, accelerometer_names=acc_names if acc is not None else (),
+        accelerometer_clip_flags=clip,
         tach=dict(bag.tach or {}))
     return signals, geometry
 
