@@ -150,6 +150,8 @@ def _accelerometer_chain(x, cols, hb, ha, hz, sos, zs, noise, z, rng_m_s2, step,
                     v -= step
             y[i, c] = v
         flags[i] = mask
+        if y.shape[1] > cols.shape[0]:        # the clipped column, when the caller made one
+            y[i, cols.shape[0]] = mask
     return finite
 
 
@@ -189,15 +191,20 @@ class AccelerometerChain:
         self._rng = np.random.default_rng([self.seed, _STREAM_NOISE])
         self.finite = True
 
-    def process(self, force_n: np.ndarray, columns: np.ndarray = FORCE_XY_COLUMNS
-                ) -> tuple[np.ndarray, np.ndarray]:
-        """``(acceleration (n, c) [m/s^2], clip flags (n,))`` of a block of bearing forces [N]."""
+    def process(self, force_n: np.ndarray, columns: np.ndarray = FORCE_XY_COLUMNS, *,
+                with_flag_column: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """``(acceleration (n, c) [m/s^2], clip flags (n,))`` of a block of bearing forces [N].
+
+        With ``with_flag_column`` the acceleration array has one more column holding the flags
+        (the topic's ``clipped`` channel), written in the same pass.
+        """
         x = np.ascontiguousarray(force_n, dtype=np.float64)
         cols = np.asarray(columns, dtype=np.int64)
-        acc = np.empty((x.shape[0], self.n_channels))
+        acc = np.empty((x.shape[0], self.n_channels + (1 if with_flag_column else 0)))
         flags = np.empty(x.shape[0], dtype=np.int64)
         noise = float(self.sensors.accelerometer_noise_m_s2)
-        z = self._rng.standard_normal(acc.shape) if noise > 0.0 else acc
+        z = (self._rng.standard_normal((x.shape[0], self.n_channels)) if noise > 0.0
+             else acc)
         self.finite = bool(_accelerometer_chain(
             x, cols, self.hb, self.ha, self._hz, self.sos, self._zs, noise, z,
             float(self.sensors.accelerometer_range_m_s2), self.adc_step_m_s2, acc, flags))
@@ -234,18 +241,35 @@ class Encoders:
 
     def apparent_angle(self, theta_rad: np.ndarray) -> np.ndarray:
         """Angle the read head sees, before counting [rad], shape like ``theta_rad`` (n, discs)."""
-        theta = np.asarray(theta_rad, dtype=float)
-        line = np.floor(np.mod(theta, 2.0 * math.pi) / self.line_rad).astype(np.int64)
-        np.minimum(line, self.lines - 1, out=line)
-        disc = np.arange(theta.shape[1])
-        grad = self.graduation_error_rad[disc[None, :], line]
-        ecc = self.eccentricity_rad * np.sin(theta - self.eccentricity_phase_rad[None, :])
-        return theta + grad + ecc
+        return self._run(theta_rad, count=False)
 
     def measure(self, theta_rad: np.ndarray) -> np.ndarray:
         """Encoder readings [rad]: centre of the x4 count interval of the apparent angle."""
-        q = self.count_rad
-        return (np.floor(self.apparent_angle(theta_rad) / q) + 0.5) * q
+        return self._run(theta_rad, count=True)
+
+    def _run(self, theta_rad, *, count: bool) -> np.ndarray:
+        theta = np.ascontiguousarray(theta_rad, dtype=np.float64)
+        out = np.empty_like(theta)
+        _encoder_kernel(theta, self.graduation_error_rad, self.line_rad, self.eccentricity_rad,
+                        self.eccentricity_phase_rad, self.count_rad if count else 0.0, out)
+        return out
+
+
+@njit(cache=True)
+def _encoder_kernel(theta, grad, line_rad, ecc_rad, ecc_phase, count_rad, out):
+    """Apparent angle (``count_rad`` = 0) or count-centre reading of every sample and disc."""
+    two_pi = 2.0 * math.pi
+    n_lines = grad.shape[1]
+    for i in range(theta.shape[0]):
+        for d in range(theta.shape[1]):
+            th = theta[i, d]
+            line = int(math.floor((th - two_pi * math.floor(th / two_pi)) / line_rad))
+            if line > n_lines - 1:
+                line = n_lines - 1
+            a = th + grad[d, line] + ecc_rad * math.sin(th - ecc_phase[d])
+            if count_rad > 0.0:
+                a = (math.floor(a / count_rad) + 0.5) * count_rad
+            out[i, d] = a
 
 
 # ------------------------------------------------------------------------------------ tachometer
@@ -381,7 +405,7 @@ class MeasurementChain:
         first_sample_index : int
             Stream index of the block's first sample [1].
         """
-        acc, flags = self.accelerometers.process(bearing_forces_n)
+        acc, _ = self.accelerometers.process(bearing_forces_n, with_flag_column=True)
         measured_enc = self.encoders.measure(encoders_rad)
         tach = self.tachometers.process(encoders_rad, int(first_sample_index))
         data = {
@@ -390,7 +414,7 @@ class MeasurementChain:
             channels.TRANSMISSION_ERROR_TOPIC: transmission_error,
             channels.BEARING_FORCES_TOPIC: bearing_forces_n,
             channels.MESH_FORCES_TOPIC: mesh_forces,
-            channels.ACCELEROMETERS_TOPIC: np.column_stack((acc, flags.astype(np.float64))),
+            channels.ACCELEROMETERS_TOPIC: acc,
         }
         signals = {topic: (names, units, np.ascontiguousarray(data[topic]))
                    for topic, (names, units) in self.topics.items()}
