@@ -7,6 +7,11 @@ started through the ``ros_processes`` fixture, which runs each one under ``timeo
 process group with no stdin, and at teardown kills whatever is left and removes the Fast DDS
 shared-memory segments that killed processes leave behind (``fastdds shm clean``, which removes
 only segments whose owner is dead, so it is safe next to other live ROS processes).
+
+Test groups (markers, registered in ``pytest.ini``): ``live`` for tests that use the ROS 2
+middleware, ``slow`` for tests over about 10 s; each module sets them with one ``pytestmark``
+line, and :func:`pytest_collection_modifyitems` adds ``live`` to any test that starts ROS
+processes through ``ros_processes``.
 """
 from __future__ import annotations
 
@@ -149,6 +154,19 @@ def ros_processes(ros_env):
     clean_fastdds_shared_memory()
     still_alive = [pgid for pgid in leftover if _group_alive(pgid)]
     assert not still_alive, f'processes survived SIGKILL: {still_alive}'
+
+
+#: fixtures that start ROS processes: a test that uses one is ``live`` even when its module's
+#: ``pytestmark`` forgets it, so the fast group (``-m "not live and not slow"``) never starts DDS.
+LIVE_FIXTURES = ('ros_processes',)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark every test that uses a fixture of :data:`LIVE_FIXTURES` as ``live``."""
+    for item in items:
+        if item.get_closest_marker('live') is None and \
+                any(name in getattr(item, 'fixturenames', ()) for name in LIVE_FIXTURES):
+            item.add_marker(pytest.mark.live)
 
 
 def pytest_sessionfinish(session, exitstatus):

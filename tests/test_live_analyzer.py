@@ -22,6 +22,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.live
+
 pytest.importorskip('gear_sim.dynamics.stepper')
 pytest.importorskip('gear_analysis.diagnosis.pipeline')
 pytest.importorskip('gear_msgs.msg')

@@ -11,6 +11,8 @@ import math
 
 import pytest
 
+pytestmark = pytest.mark.live
+
 pytest.importorskip('gear_msgs.msg')
 pytest.importorskip('gear_analysis.ros.analyzer_node')
 

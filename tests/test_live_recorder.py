@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.live
+
 REPO = Path(__file__).resolve().parents[1]
 TOPIC = '/live_test/blocks'
 N_SAMPLES = 750

@@ -10,6 +10,8 @@ import time
 
 import pytest
 
+pytestmark = pytest.mark.live
+
 pytest.importorskip('rosbags')
 pytest.importorskip('gear_sim.ros.recorder_node')
 

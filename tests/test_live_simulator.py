@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.live
+
 pytest.importorskip('gear_sim.dynamics.stepper')
 pytest.importorskip('gear_msgs.msg')
 

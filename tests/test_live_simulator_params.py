@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.live
+
 pytest.importorskip('gear_msgs.msg')
 pytest.importorskip('gear_sim.dynamics.stepper')
 

@@ -17,6 +17,8 @@ from pathlib import Path
 import pytest
 from conftest import REPO_ROOT, VENV
 
+pytestmark = pytest.mark.slow
+
 PACKAGES = ('gear_msgs', 'gear_rig', 'gear_sim', 'gear_analysis')
 SITE = f'lib/python{sys.version_info.major}.{sys.version_info.minor}/site-packages'
 

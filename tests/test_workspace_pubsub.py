@@ -17,6 +17,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
+
+pytestmark = pytest.mark.live
 
 N_BLOCKS = 50
 N_SAMPLES = 750

@@ -12,7 +12,10 @@ import shutil
 import subprocess
 import time
 
+import pytest
 from conftest import REPO_ROOT, VENV
+
+pytestmark = pytest.mark.slow
 
 SETUP = REPO_ROOT / 'scripts' / 'setup.sh'
 NOOP_LIMIT_S = 10.0  # "a no-op in seconds"; measured about 0.7 s on a 2-core machine
