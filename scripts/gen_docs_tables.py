@@ -113,12 +113,31 @@ def _channels_cell(names: tuple[str, ...], units: tuple[str, ...], n_slots: int)
     return '; '.join(parts)
 
 
+def _message_type(channels: Any, name: str) -> str | None:
+    """Type of topic constant ``name``: ``TOPIC_TYPES[topic]``, else ``X_TYPE`` for ``X_TOPIC``.
+
+    ``X`` is shortened word by word from the end (``TACH_INPUT_TOPIC`` -> ``TACH_INPUT_TYPE``,
+    then ``TACH_TYPE``), so topics that share a type can share one constant.
+    """
+    topic = getattr(channels, name)
+    mapping = getattr(channels, 'TOPIC_TYPES', None)
+    if isinstance(mapping, dict) and topic in mapping:
+        return mapping[topic]
+    words = name[:-len('_TOPIC')].split('_')
+    for n in range(len(words), 0, -1):
+        value = getattr(channels, '_'.join(words[:n]) + '_TYPE', None)
+        if isinstance(value, str):
+            return value
+    return None
+
+
 def topic_rows(channels: Any) -> list[tuple[str, str, str]]:
     """``(topic, message type, channels)`` of every topic named in ``channels``.
 
     Topics are the module-level string constants whose name ends in ``_TOPIC``, in definition
-    order. The type of a topic in ``BLOCK_TOPICS`` is ``SIGNAL_BLOCK_TYPE``; any other
-    ``X_TOPIC`` takes ``X_TYPE``. A topic without a type is an error (the contract is incomplete).
+    order. A topic in ``BLOCK_TOPICS`` or in ``topic_channels()`` is a ``SIGNAL_BLOCK_TYPE``
+    topic with those channels; any other takes its type from :func:`_message_type`. A topic
+    without a type is an error (the contract is incomplete).
     """
     names = [k for k, v in vars(channels).items() if k.endswith('_TOPIC') and isinstance(v, str)]
     block_topics = tuple(getattr(channels, 'BLOCK_TOPICS', ()))
@@ -130,11 +149,11 @@ def topic_rows(channels: Any) -> list[tuple[str, str, str]]:
         if topic in block_topics or topic in per_topic:
             msg_type = channels.SIGNAL_BLOCK_TYPE
         else:
-            type_name = name[:-len('_TOPIC')] + '_TYPE'
-            if not hasattr(channels, type_name):
+            msg_type = _message_type(channels, name)
+            if msg_type is None:
                 raise ValueError(f'{channels.__name__}.{name} = {topic!r} has no message type: '
-                                 f'define {type_name} or list it in BLOCK_TOPICS')
-            msg_type = getattr(channels, type_name)
+                                 f'define {name[:-len("_TOPIC")]}_TYPE, an entry of TOPIC_TYPES '
+                                 'or list it in BLOCK_TOPICS')
         if topic in per_topic:
             cell = _channels_cell(*per_topic[topic], _PROBE_SLOTS)
         elif topic in block_topics:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import re
+import types
 
 import pytest
 from conftest import REPO_ROOT
@@ -119,3 +120,62 @@ def test_topics_table_lists_every_topic_channel_and_unit():
             assert after[after.index('[') + 1:after.index(']')] == unit, (topic, name)
     assert rows[channels.GROUND_TRUTH_TOPIC][0] == '`gear_msgs/GroundTruth`'
     assert rows[channels.CLOCK_TOPIC][0] == '`rosgraph_msgs/Clock`'
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor of a markdown heading: lower case, punctuation dropped, spaces -> '-'."""
+    text = heading.strip().lower().replace('`', '')
+    return re.sub(r'[^\w\- ]', '', text).replace(' ', '-')
+
+
+def _anchors(path) -> set[str]:
+    anchors: set[str] = set()
+    in_code = False
+    for line in path.read_text(encoding='utf-8').splitlines():
+        if line.startswith('```'):
+            in_code = not in_code
+        elif not in_code and (m := re.match(r'#{1,6} (.+)', line)):
+            base = _slug(m[1])
+            slug, k = base, 0
+            while slug in anchors:   # repeated headings get -1, -2, ...
+                k += 1
+                slug = f'{base}-{k}'
+            anchors.add(slug)
+    return anchors
+
+
+def test_links_between_readme_and_docs_resolve():
+    pages = [README, *sorted((REPO_ROOT / 'docs').glob('*.md'))]
+    assert len(pages) >= 7   # README + setup, mesh, dynamics, analysis, live_rig, measurements
+    broken = []
+    for page in pages:
+        text = re.sub(r'```.*?```', '', page.read_text(encoding='utf-8'), flags=re.DOTALL)
+        for target in re.findall(r'\]\(([^)\s]+)\)', text):
+            if re.match(r'[a-z]+://', target):
+                continue
+            file_part, _, anchor = target.partition('#')
+            dest = (page.parent / file_part).resolve() if file_part else page
+            if not dest.exists():
+                broken.append(f'{page.name}: {target} (no such file)')
+            elif anchor and dest.suffix == '.md' and anchor not in _anchors(dest):
+                broken.append(f'{page.name}: {target} (no such heading)')
+    assert not broken, '\n'.join(broken)
+
+
+def test_topic_rows_of_a_contract_written_another_way():
+    # a contract with relative names, a shared type constant and a topic lacking a type: the
+    # generator must follow the first two and name the third
+    contract = types.ModuleType('contract')
+    contract.SIGNAL_BLOCK_TYPE = 'gear_msgs/msg/SignalBlock'
+    contract.TACH_TYPE = 'gear_msgs/msg/TachPulses'
+    contract.ENCODERS_TOPIC = 'gear_rig/encoders'
+    contract.TACH_INPUT_TOPIC = 'gear_rig/tach/input'
+    contract.BLOCK_TOPICS = (contract.ENCODERS_TOPIC,)
+    contract.topic_channels = lambda n: {contract.ENCODERS_TOPIC: (('theta_1', 'lte'),
+                                                                   ('rad', 'rad'))}
+    assert gen.topic_rows(contract) == [
+        ('gear_rig/encoders', 'gear_msgs/SignalBlock', '`theta_1`, `lte` [rad]'),
+        ('gear_rig/tach/input', 'gear_msgs/TachPulses', '-')]
+    contract.DIAGNOSIS_TOPIC = 'gear_rig/diagnosis'
+    with pytest.raises(ValueError, match='DIAGNOSIS_TOPIC .* define DIAGNOSIS_TYPE'):
+        gen.topic_rows(contract)
