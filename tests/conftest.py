@@ -169,6 +169,29 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.live)
 
 
+#: a test of the fast group (no ``slow``/``live`` marker) that takes longer is listed at the end
+#: of the run, so its module can be given ``pytestmark = pytest.mark.slow`` (a report, never a
+#: failure: how long a test takes depends on the machine)
+FAST_GROUP_LIMIT_S = 10.0
+_slow_unmarked: list[tuple[str, float]] = []
+
+
+def pytest_runtest_logreport(report):
+    """Remember fast-group tests whose call took over :data:`FAST_GROUP_LIMIT_S`."""
+    if report.when == 'call' and report.duration > FAST_GROUP_LIMIT_S and \
+            'slow' not in report.keywords and 'live' not in report.keywords:
+        _slow_unmarked.append((report.nodeid, report.duration))
+
+
+def pytest_terminal_summary(terminalreporter):
+    """List the unmarked tests over the limit (see :data:`FAST_GROUP_LIMIT_S`)."""
+    if _slow_unmarked:
+        terminalreporter.section('unmarked tests over %g s (consider pytest.mark.slow)'
+                                 % FAST_GROUP_LIMIT_S)
+        for nodeid, duration in _slow_unmarked:
+            terminalreporter.write_line(f'{duration:7.1f} s  {nodeid}')
+
+
 def pytest_sessionfinish(session, exitstatus):
     """Leave no zombie shared-memory segments behind, whatever the tests did."""
     if (VENV / 'tools' / 'fastdds').is_dir():
