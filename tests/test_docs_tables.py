@@ -179,3 +179,27 @@ def test_topic_rows_of_a_contract_written_another_way():
     contract.DIAGNOSIS_TOPIC = 'gear_rig/diagnosis'
     with pytest.raises(ValueError, match='DIAGNOSIS_TOPIC .* define DIAGNOSIS_TYPE'):
         gen.topic_rows(contract)
+
+
+def test_readme_architecture_names_every_package_folder_and_module():
+    # issue 13: "the README's architecture section matches the folders"; a new subpackage or
+    # top-level module must be added to the tree in README.md ("## Architecture")
+    text = README.read_text(encoding='utf-8')
+    start = text.index('## Architecture')
+    section = text[start:text.index('\n## ', start + 1)]
+    missing = []
+    for pkg in ('gear_rig', 'gear_sim', 'gear_analysis'):
+        # the package's own part of the tree: its header line and the indented lines below it
+        tree = re.search(rf'^src/{pkg}/{pkg}/\n((?:[ \t]+.*\n)+)', section, re.MULTILINE)
+        assert tree, f'no "src/{pkg}/{pkg}/" block in the README architecture tree'
+        root = REPO_ROOT / 'src' / pkg / pkg
+        for path in sorted(root.iterdir()):
+            if path.is_dir() and (path / '__init__.py').exists():
+                name = path.name + '/'
+            elif path.suffix == '.py' and path.stem not in ('__init__', '__main__'):
+                name = path.name
+            else:
+                continue
+            if not re.search(r'(?<![\w/])' + re.escape(name), tree[1]):
+                missing.append(f'src/{pkg}/{pkg}/{name}')
+    assert not missing, f'not in the README architecture tree: {missing}'
