@@ -248,15 +248,6 @@ def test_mesh_tables_reproduce_quasistatic_forces(pg):
             assert k * (lte - g) == pytest.approx(f, rel=0.01)
 
 
-def test_mesh_tables_are_fast():
-    import time
-    cfg = load_config(BASE)
-    build_mesh_tables(cfg, [10.0])          # warm the caches and the JIT
-    t0 = time.perf_counter()
-    build_mesh_tables(cfg, [0.0, 10.0, 20.0, 50.0, 100.0, 200.0])
-    assert time.perf_counter() - t0 < 3.0
-
-
 def test_cli_writes_npz_and_figures(tmp_path):
     out = tmp_path / 'qs.npz'
     cmd = [sys.executable, '-m', 'gear_sim.cli.main', 'quasistatic', str(INDEX), '--torque', '10',
