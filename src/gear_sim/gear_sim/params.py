@@ -24,6 +24,8 @@ import dataclasses
 import math
 import os
 import re
+import stat
+import sys
 import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -51,9 +53,74 @@ _Yaml12Loader.add_implicit_resolver(
     list('-+0123456789.'))
 
 
+def _construct_mapping_unique(loader: yaml.SafeLoader, node: yaml.MappingNode,
+                              deep: bool = False) -> dict:
+    """Mapping constructor that rejects a key given twice (PyYAML silently keeps the last)."""
+    seen: dict = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            hash(key)
+        except TypeError:
+            raise yaml.constructor.ConstructorError(
+                'while constructing a mapping', node.start_mark,
+                'found an unhashable key', key_node.start_mark) from None
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                'while constructing a mapping', node.start_mark,
+                f'found duplicate key {_short(key)} (first at line {seen[key] + 1})',
+                key_node.start_mark)
+        seen[key] = key_node.start_mark.line
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_Yaml12Loader.add_constructor('tag:yaml.org,2002:map', _construct_mapping_unique)
+
+#: Largest rig file read [bytes]; the shipped ones are about 5 kB.
+MAX_CONFIG_BYTES = 1 << 20
+#: Deepest ``extends`` chain followed (a file, its base, the base's base, ...).
+MAX_EXTENDS_DEPTH = 16
+#: Deepest nesting of mappings and lists accepted in a parameter file (the rig needs 4).
+MAX_NESTING_DEPTH = 32
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """``repr`` cut to ``limit`` characters (a 5000-digit number must not fill the terminal)."""
+    try:
+        text = repr(value)
+    except ValueError:           # an int beyond sys.int_info.str_digits_check_threshold
+        return f'<integer with more than {sys.get_int_max_str_digits()} digits>'
+    return text if len(text) <= limit else f'{text[:limit - 15]}... ({len(text)} chars)'
+
+
+def _nesting_depth(value: Any, limit: int) -> int:
+    """Nesting depth of mappings/lists, counted iteratively, stopping past ``limit``."""
+    stack = [(value, 1)]
+    deepest = 0
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, (Mapping, list, tuple)):
+            deepest = max(deepest, d)
+            if deepest > limit:
+                return deepest
+            items = v.values() if isinstance(v, Mapping) else v
+            stack.extend((c, d + 1) for c in items)
+    return deepest
+
+
 def yaml_load(text_or_stream: Any) -> Any:
-    """Parse YAML the way the ROS 2 parameter parser does (YAML 1.2 floats)."""
-    return yaml.load(text_or_stream, Loader=_Yaml12Loader)
+    """Parse YAML the way the ROS 2 parameter parser does (YAML 1.2 floats).
+
+    A key given twice in one mapping is an error (:class:`yaml.YAMLError`), as are integers
+    too long for Python to convert (``ValueError`` from ``int``, re-raised as a YAMLError) and
+    nesting so deep that the parser recurses out of stack.
+    """
+    try:
+        return yaml.load(text_or_stream, Loader=_Yaml12Loader)
+    except RecursionError:
+        raise yaml.YAMLError('nesting too deep for the YAML parser') from None
+    except ValueError as exc:    # int('5000 digits'): Exceeds the limit for integer conversion
+        raise yaml.YAMLError(f'unreadable value: {str(exc).splitlines()[0]}') from None
 
 
 class ConfigError(ValueError):
@@ -89,7 +156,9 @@ class GearPairParams:
                                            'rack dedendum in modules (sets the gear addendum)')
     rack_tip_radius_per_module: float = spec(0.0, 0.5, '1',
                                              'rack tip rounding radius in modules (fillet)')
-    gear_tip_radius_per_module: float = spec(0.0, 0.3, '1', 'gear tip rounding radius in modules')
+    gear_tip_radius_per_module: float = spec(0.01, 0.3, '1',
+                                             'gear tip rounding radius in modules (a sharp '
+                                             'corner, 0, is not modelled)')
     profile_shift_1: float = spec(-1.0, 1.0, '1', 'profile shift coefficient of gear 1')
     profile_shift_2: float = spec(-1.0, 1.0, '1', 'profile shift coefficient of gear 2')
     shaft_radius_m: float = spec(1e-3, 1.0, 'm', 'gear bore (shaft) radius')
@@ -262,38 +331,44 @@ def _check_scalar(key: str, value: Any, tp: Any, f: dataclasses.Field) -> Any:
     lo, hi = f.metadata['range']
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f'{key} must be an integer in {_range_text(f)}, got {value!r}')
+            raise ConfigError(f'{key} must be an integer in {_range_text(f)}, '
+                              f'got {_short(value)}')
         out: Any = int(value)
     elif tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f'{key} must be a number in {_range_text(f)}, got {value!r}')
-        out = float(value)
+            raise ConfigError(f'{key} must be a number in {_range_text(f)}, got {_short(value)}')
+        try:
+            out = float(value)
+        except OverflowError:    # an integer beyond the double range (1e308)
+            raise ConfigError(f'{key} = {_short(value)} is out of range '
+                              f'{_range_text(f)}') from None
         if not math.isfinite(out):
-            raise ConfigError(f'{key} must be finite, in {_range_text(f)}, got {value!r}')
+            raise ConfigError(f'{key} must be finite, in {_range_text(f)}, got {_short(value)}')
     elif tp is str:
         if not isinstance(value, str):
-            raise ConfigError(f'{key} must be a string, got {value!r}')
+            raise ConfigError(f'{key} must be a string, got {_short(value)}')
         return value
     elif tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f'{key} must be true or false, got {value!r}')
+            raise ConfigError(f'{key} must be true or false, got {_short(value)}')
         return value
     else:  # pragma: no cover - a programming error in the dataclass definitions
         raise TypeError(f'unsupported parameter type {tp!r} for {key}')
     if not lo <= out <= hi:
-        raise ConfigError(f'{key} = {value!r} is out of range {_range_text(f)}')
+        raise ConfigError(f'{key} = {_short(value)} is out of range {_range_text(f)}')
     return out
 
 
 def _build(cls: type, data: Any, prefix: str) -> Any:
     where = prefix.rstrip('.') or 'ros__parameters'
     if not isinstance(data, Mapping):
-        raise ConfigError(f'{where} must be a mapping of parameters, got {data!r}')
+        raise ConfigError(f'{where} must be a mapping of parameters, got {_short(data)}')
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields), key=str)   # YAML keys need not be strings
     if unknown:
-        raise ConfigError(f'unknown parameter {prefix}{unknown[0]} (allowed in {where}: '
+        raise ConfigError(f'unknown parameter {prefix}{_short(str(unknown[0])).strip(chr(39))} '
+                          f'(allowed in {where}: '
                           f'{", ".join(fields)})')
     kwargs = {}
     for name, f in fields.items():
@@ -313,7 +388,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
                 value = []
             if not isinstance(value, (list, tuple)):
                 raise ConfigError(f'{key} must be a list of numbers in {_range_text(f)}, '
-                                  f'got {value!r}')
+                                  f'got {_short(value)}')
             n_max = f.metadata['n_max']
             if n_max is not None and len(value) > n_max:
                 raise ConfigError(f'{key} has {len(value)} values, at most {n_max} allowed')
@@ -334,22 +409,58 @@ def _deep_merge(base: dict, overlay: Mapping, prefix: str = '') -> dict:
     return out
 
 
+def _read_text(path: str) -> str:
+    """Text of a rig file: a regular file, at most MAX_CONFIG_BYTES, UTF-8 (ConfigError if not)."""
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise ConfigError(f'cannot read config {path}: {exc.strerror}') from exc
+    if not stat.S_ISREG(st.st_mode):
+        raise ConfigError(f'cannot read config {path}: not a regular file')
+    if st.st_size > MAX_CONFIG_BYTES:
+        raise ConfigError(f'{path}: {st.st_size} bytes is too large for a parameter file '
+                          f'(at most {MAX_CONFIG_BYTES} bytes)')
+    try:
+        with open(path, 'rb') as fh:
+            raw = fh.read(MAX_CONFIG_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f'cannot read config {path}: {exc.strerror}') from exc
+    if raw[:2] in (b'\xff\xfe', b'\xfe\xff'):
+        raise ConfigError(f'{path}: the file is UTF-16 text; save it as UTF-8')
+    if b'\x00' in raw:
+        raise ConfigError(f'{path}: binary data (NUL bytes), not a YAML text file')
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b'\n') + 1
+        raise ConfigError(f'{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} on line {line});'
+                          ' save it as UTF-8') from None
+    return text.removeprefix('\ufeff')
+
+
 def read_parameter_file(path: str | os.PathLike, node_name: str = SIM_NODE_NAME,
                         _seen: tuple[str, ...] = ()) -> dict:
     """Read the ``ros__parameters`` mapping of ``node_name``, resolving ``extends`` chains.
 
     Other nodes' sections in the same file are left alone (they belong to those nodes).
+    The file must be UTF-8 text of at most :data:`MAX_CONFIG_BYTES`, without duplicate keys,
+    nested at most :data:`MAX_NESTING_DEPTH` deep; an ``extends`` chain may be at most
+    :data:`MAX_EXTENDS_DEPTH` files long. Anything else is a :class:`ConfigError`.
     """
     path = os.path.abspath(os.fspath(path))
     if path in _seen:
         raise ConfigError(f'{path}: circular "extends" chain')
+    if len(_seen) >= MAX_EXTENDS_DEPTH:
+        raise ConfigError(f'{path}: "extends" chain longer than {MAX_EXTENDS_DEPTH} files '
+                          f'(starting at {_seen[0]})')
+    text = _read_text(path)
     try:
-        with open(path, encoding='utf-8') as fh:
-            doc = yaml_load(fh)
-    except OSError as exc:
-        raise ConfigError(f'cannot read config {path}: {exc.strerror}') from exc
+        doc = yaml_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: invalid YAML: {exc}') from exc
+        detail = ' '.join(str(exc).split())
+        raise ConfigError(f'{path}: invalid YAML: {detail}') from None
+    if _nesting_depth(doc, MAX_NESTING_DEPTH) > MAX_NESTING_DEPTH:
+        raise ConfigError(f'{path}: nested more than {MAX_NESTING_DEPTH} levels deep')
     if not isinstance(doc, Mapping) or node_name not in doc:
         raise ConfigError(f'{path}: no "{node_name}:" section (the file must use the ROS 2 '
                           f'layout "{node_name}: ros__parameters: ...")')
@@ -359,28 +470,44 @@ def read_parameter_file(path: str | os.PathLike, node_name: str = SIM_NODE_NAME,
     params = section['ros__parameters'] or {}
     if not isinstance(params, Mapping):
         raise ConfigError(f'{path}: {node_name}.ros__parameters must be a mapping of '
-                          f'parameters, got {params!r}')
+                          f'parameters, got {_short(params)}')
     params = dict(params)
     base_ref = params.pop('extends', None)
     if base_ref is None:
         return params
-    if not isinstance(base_ref, str):
-        raise ConfigError(f'{path}: extends must be a file path, got {base_ref!r}')
+    if not isinstance(base_ref, str) or not base_ref.strip():
+        raise ConfigError(f'{path}: extends must be a file path, got {_short(base_ref)}')
     base_path = os.path.join(os.path.dirname(path), base_ref)
     base = read_parameter_file(base_path, node_name, _seen + (path,))
     return _deep_merge(base, params)
 
 
+_KEY_PART = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
+
+
 def parse_override(text: str) -> tuple[str, Any]:
-    """Parse one ``--set key=value`` (value in YAML syntax: ``7e-6``, ``[7e-6, 0]``, ``true``)."""
+    """Parse one ``--set key=value`` (value in YAML syntax: ``7e-6``, ``[7e-6, 0]``, ``true``).
+
+    The key is dotted names (``gears.module_m``); an empty or malformed part is an error.
+    """
     if '=' not in text:
-        raise ConfigError(f'--set expects key=value, got {text!r}')
+        raise ConfigError(f'--set expects key=value, got {_short(text)}')
     key, raw = text.split('=', 1)
     key = key.strip()
+    parts = key.split('.')
+    bad = [p for p in parts if not _KEY_PART.match(p)]
+    if bad:
+        raise ConfigError(f'--set {_short(key)}: malformed key (dotted names such as '
+                          f'gears.module_m, got part {_short(bad[0])})')
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f'--set {key}: value longer than {MAX_CONFIG_BYTES} characters')
     try:
         value = yaml_load(raw)
     except yaml.YAMLError as exc:
-        raise ConfigError(f'--set {key}: cannot parse value {raw!r}: {exc}') from exc
+        detail = ' '.join(str(exc).split())
+        raise ConfigError(f'--set {key}: cannot parse value {_short(raw)}: {detail}') from None
+    if _nesting_depth(value, MAX_NESTING_DEPTH) > MAX_NESTING_DEPTH:
+        raise ConfigError(f'--set {key}: value nested more than {MAX_NESTING_DEPTH} levels')
     return key, value
 
 
@@ -395,14 +522,18 @@ def apply_overrides(params: dict, overrides: Sequence[str]) -> dict:
         node = out
         parts = key.split('.')
         for i, part in enumerate(parts):
-            if not isinstance(node, dict) or part not in node:
+            if not isinstance(node, dict):
+                raise ConfigError(f'--set {key}: {".".join(parts[:i])} is a value, not a '
+                                  'parameter group')
+            if part not in node:
                 raise ConfigError(f'--set {key}: unknown parameter {".".join(parts[:i + 1])}')
             if i == len(parts) - 1:
-                if isinstance(node[part], dict):
+                if isinstance(node[part], Mapping):
                     raise ConfigError(f'--set {key}: is a parameter group, not a value')
                 node[part] = value
             else:
-                node[part] = dict(node[part])
+                if isinstance(node[part], Mapping):
+                    node[part] = dict(node[part])
                 node = node[part]
     return out
 
@@ -413,8 +544,14 @@ def config_from_dict(cls: type, params: Mapping) -> Any:
 
 
 def load_config(path: str | os.PathLike, overrides: Sequence[str] = (), *,
-                cls: type = RigConfig, node_name: str = SIM_NODE_NAME) -> Any:
+                cls: type = RigConfig, node_name: str = SIM_NODE_NAME,
+                check_validity: bool = True) -> Any:
     """Load a parameter file (and its ``extends`` chain), apply ``--set`` overrides, validate.
+
+    A :class:`RigConfig` is then checked for physical validity
+    (:func:`gear_sim.validity.check_rig`: geometry that the rack can generate and that meshes,
+    bearings whose balls fit, faults the backlash can take, a load the model can carry, a
+    sample rate that resolves the mesh) unless ``check_validity`` is false.
 
     Parameters
     ----------
@@ -426,6 +563,8 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = (), *,
         The dataclass to build; :class:`RigConfig` by default.
     node_name : str
         Node section to read.
+    check_validity : bool
+        Run :func:`gear_sim.validity.check_rig` on a :class:`RigConfig` (default).
 
     Raises
     ------
@@ -434,7 +573,12 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = (), *,
     """
     params = read_parameter_file(path, node_name)
     params = apply_overrides(params, overrides)
-    return config_from_dict(cls, params)
+    cfg = config_from_dict(cls, params)
+    if check_validity and isinstance(cfg, RigConfig):
+        from gear_sim.validity import check_rig
+
+        check_rig(cfg)
+    return cfg
 
 
 def config_to_dict(cfg: Any) -> dict:

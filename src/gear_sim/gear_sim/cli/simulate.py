@@ -41,26 +41,40 @@ def _peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+#: What to change when the start-up equilibrium is not found (the model's usual culprits).
+_EQUILIBRIUM_HINT = ('change what carries the load: more bearings.n_balls, a stiffer '
+                     'bearings.contact_stiffness_n_per_m1p5 or shaft, less clearance, or a '
+                     'smaller operating.output_torque_n_m; config/table1_rig.yaml solves')
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run the simulation; returns the exit status."""
+    """Run the simulation; returns the exit status (table in :mod:`gear_sim.cli.main`)."""
+    from gear_sim.cli.main import EXIT_MODEL, ModelError
     from gear_sim.params import ConfigError, load_config
     from gear_sim.io.bag_writer import RigBagWriter
     from gear_sim.dynamics.stepper import RigStepper, SimulationDiverged
 
     if not (math.isfinite(args.duration) and args.duration > 0.0):
         raise ConfigError(f'--duration must be a positive number of seconds, got {args.duration}')
-    if os.path.exists(args.output):
+    if os.path.lexists(args.output):
         print(f'gear-sim simulate: {args.output} exists; choose a new bag path', file=sys.stderr)
         return 1
     cfg = load_config(args.config, args.overrides)
-    scenario = args.scenario if args.scenario is not None else Path(args.config).stem
-    wall0 = time.monotonic()
-    stepper = RigStepper(cfg)
-    stepper.scenario = scenario
-    fs = stepper.sample_rate_hz
+    fs = float(cfg.simulation.output_sample_rate_hz)
     n_total = int(round(args.duration * fs))
     if n_total < 1:
         raise ConfigError(f'--duration {args.duration} s is shorter than one sample')
+    scenario = args.scenario if args.scenario is not None else Path(args.config).stem
+    wall0 = time.monotonic()
+    try:
+        stepper = RigStepper(cfg)
+    except SimulationDiverged as exc:
+        raise ModelError(f'no static equilibrium at start-up ({exc}); {_EQUILIBRIUM_HINT}') \
+            from None
+    except (ArithmeticError, ValueError) as exc:
+        raise ModelError(f'the mesh tables cannot be built for this rig ({type(exc).__name__}: '
+                         f'{exc}); move the geometry towards config/table1_rig.yaml') from None
+    stepper.scenario = scenario
     block = cfg.simulation.block_size_samples
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
     log(f'gear-sim simulate: {scenario}, {args.duration:g} s at {fs:g} Hz '
@@ -83,8 +97,9 @@ def run(args: argparse.Namespace) -> int:
                         f'({100.0 * done / n_total:5.1f} %), '
                         f'{sim / max(now - wall1, 1e-9):5.2f}x real time')
     except SimulationDiverged as exc:
-        print(f'gear-sim simulate: {exc}; the bag holds the samples before it', file=sys.stderr)
-        return 3
+        print(f'gear-sim simulate: model error: {exc}; the bag holds the samples before it',
+              file=sys.stderr)
+        return EXIT_MODEL
     wall = time.monotonic() - wall1
     log(f'gear-sim simulate: wrote {args.output} ({bag.n_messages} messages) in {wall:.1f} s, '
         f'{args.duration / max(wall, 1e-9):.2f}x real time, peak RSS {_peak_rss_mib():.0f} MiB')

@@ -289,6 +289,14 @@ def _gear(gp: GearPairParams, which: int, r_w: float, thinning: float) -> GearGe
         raise ConfigError('gears.rack_tip_radius_per_module = '
                           f'{gp.rack_tip_radius_per_module:g}: the rack tip roundings of one '
                           'rack tooth overlap (no flat rack tip left); reduce it')
+    if y_c >= r - 1e-12 * m and rho > 0.0:
+        # The rack tip-rounding centre on (or above) the rolling line: every normal of the tip
+        # arc passes through the pitch point at one instant, so the trochoidal fillet collapses
+        # to a point and the envelope is undefined.
+        x_max = gp.rack_addendum_per_module - gp.rack_tip_radius_per_module
+        raise ConfigError(f'{key_x} = {shift:g}: the rack tip-rounding centre reaches the rolling '
+                          f'line, so the rack generates no fillet; use {key_x} < {x_max:.3f} '
+                          '(rack_addendum_per_module - rack_tip_radius_per_module)')
     # Undercut (ISO 21771): the lowest point of the straight rack flank must not go below the
     # interference point of the generating line of action, i.e. the involute must start at a
     # non-negative roll length.
