@@ -2,13 +2,27 @@
 
 Reading uses :class:`rosbags.highlevel.AnyReader`, which decodes ``gear_msgs`` types from the
 definitions stored in the bag, so no compiled ``gear_msgs`` is needed. Every sampled topic is a
-``gear_msgs/msg/SignalBlock``: blocks are ordered by ``first_sample_index``; a jump in it is a gap
-(lost samples, reported and never averaged across); an overlap is an error.
+``gear_msgs/msg/SignalBlock``, read in recording order:
+
+* a jump forward in ``first_sample_index`` is a gap (lost samples, reported and never averaged
+  across);
+* a block identical to the one before it (same first index, length and samples) is a re-sent
+  copy and is counted and dropped;
+* any other step back in ``first_sample_index`` is a stream restart (the simulator's
+  ``~/reset`` starts again at sample 0): it begins a new *segment*. Segments are never merged:
+  one is analysed (the last, unless asked) and all are reported in
+  :attr:`BagContents.segments`.
+
+A bag that cannot be read is an :class:`~gear_analysis.errors.AnalysisError` with one line
+naming the reason. With ``recover=True`` an MCAP bag whose writer never closed it (killed
+recorder, truncated copy: no summary, no ``metadata.yaml``) is read up to its last complete
+chunk by :func:`gear_analysis.io.mcap_recovery.recover_mcap`, and
+:attr:`BagContents.recovery` says what was kept and lost.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +31,7 @@ from gear_analysis.errors import AnalysisError, GapError, MissingTopicError
 from gear_analysis.diagnosis.pipeline import RigSignals
 
 from gear_rig.contract.channels import ACCELEROMETERS_TOPIC, BEARING_FORCES_TOPIC, ENCODERS_TOPIC
-from gear_rig.contract.channels import GROUND_TRUTH_TOPIC, SIGNAL_BLOCK_TYPE
+from gear_rig.contract.channels import GROUND_TRUTH_TOPIC, GROUND_TRUTH_TYPE, SIGNAL_BLOCK_TYPE
 from gear_rig.contract.channels import TRANSMISSION_ERROR_TOPIC
 from gear_rig.contract.stamps import stamp_to_s
 from gear_rig.contract.truth import GroundTruthError, NominalGearing, fault_flags
@@ -29,6 +43,7 @@ __all__ = ['ACCELEROMETERS_TOPIC', 'BEARING_FORCES_TOPIC', 'ENCODERS_TOPIC', 'GR
            'read_bag', 'rig_signals_from_bag', 'rig_typestore', 'truth_fault', 'write_block_bag']
 DEFAULT_VIBRATION = f'{BEARING_FORCES_TOPIC}:1b1_loa'
 FALLBACK_VIBRATION = f'{ACCELEROMETERS_TOPIC}:1b1_x'
+
 
 @dataclass(frozen=True)
 class TopicSamples:
@@ -67,22 +82,113 @@ class TopicSamples:
 
 
 @dataclass(frozen=True)
+class StreamSegment:
+    """One uninterrupted stream of a topic (between restarts of the sample index).
+
+    Attributes
+    ----------
+    first_sample_index, end_sample_index : int
+        First sample and one past the last [1].
+    n_blocks : int
+        Blocks kept [1].
+    start_time_s : float
+        Header stamp of its first block [s].
+    """
+
+    first_sample_index: int
+    end_sample_index: int
+    n_blocks: int
+    start_time_s: float
+
+
+@dataclass(frozen=True)
 class BagContents:
-    """SignalBlock topics and ground-truth messages of a bag."""
+    """SignalBlock topics and ground-truth messages of a bag.
+
+    Attributes
+    ----------
+    path : str
+        The bag.
+    topics : dict
+        ``{topic: TopicSamples}`` of the analysed segment.
+    ground_truth : list
+        GroundTruth messages recorded up to the end of the analysed segment.
+    all_topics : tuple of str
+        Every topic in the bag.
+    segments : dict
+        ``{topic: tuple of StreamSegment}``, every segment in recording order.
+    segment : int
+        Index of the analysed segment in each topic's segments (negative: from the end).
+    duplicates : dict
+        ``{topic: number of re-sent blocks dropped}`` (only topics with any).
+    recovery : str or None
+        When the bag was recovered (``recover=True`` and not readable as it is): what was kept
+        and what was lost, in one line.
+    """
 
     path: str
     topics: dict
     ground_truth: list
     all_topics: tuple[str, ...]
+    segments: dict = field(default_factory=dict)
+    segment: int = -1
+    duplicates: dict = field(default_factory=dict)
+    recovery: str | None = None
+
+    @property
+    def n_segments(self) -> int:
+        """Most segments of any topic (1 for a bag without restarts) [1]."""
+        return max((len(v) for v in self.segments.values()), default=0)
 
 
-def _assemble(topic: str, blocks: list) -> TopicSamples:
-    blocks.sort(key=lambda b: int(b.first_sample_index))
+def _same_block(a, b) -> bool:
+    """Whether ``b`` is a re-sent copy of ``a`` (same first index, length and samples)."""
+    if int(a.first_sample_index) != int(b.first_sample_index) or \
+            int(a.n_samples) != int(b.n_samples):
+        return False
+    da, db = _block_values(a), _block_values(b)
+    return da.shape == db.shape and bool(np.array_equal(da, db))
+
+
+def _block_values(b) -> np.ndarray:
+    raw = b.data if len(b.data) else getattr(b, 'data_f32', b.data)
+    return np.asarray(raw, dtype=float)
+
+
+def split_segments(blocks: list) -> tuple[list[list], int]:
+    """Blocks in recording order -> segments (a step back in the index starts one), duplicates.
+
+    Returns
+    -------
+    segments : list of list
+        Blocks of each segment, in order.
+    n_duplicates : int
+        Re-sent copies dropped (a block identical to the one kept before it).
+    """
+    segments: list[list] = [[]]
+    n_dup = 0
+    next_index = None
+    for b in blocks:
+        first = int(b.first_sample_index)
+        if segments[-1] and _same_block(segments[-1][-1], b):
+            n_dup += 1
+            continue
+        if next_index is not None and first < next_index:
+            segments.append([])
+        segments[-1].append(b)
+        next_index = first + int(b.n_samples)
+    return [s for s in segments if s], n_dup
+
+
+def _assemble_segment(topic: str, blocks: list) -> TopicSamples:
+    """Samples of one segment (blocks in increasing index order, gaps allowed)."""
     names = tuple(blocks[0].channel_names)
     units = tuple(blocks[0].units)
     fs = float(blocks[0].sample_rate_hz)
     if not (math.isfinite(fs) and fs > 0.0):
         raise AnalysisError(f'{topic}: sample_rate_hz = {fs!r} (must be finite and > 0)')
+    if not names:
+        raise AnalysisError(f'{topic}: blocks have no channel names')
     kept, next_index = [], None
     for b in blocks:
         if tuple(b.channel_names) != names or float(b.sample_rate_hz) != fs:
@@ -90,12 +196,9 @@ def _assemble(topic: str, blocks: list) -> TopicSamples:
         first = int(b.first_sample_index)
         n = int(b.n_samples)
         if next_index is not None and first < next_index:
-            if first == kept[-1][0] and n == kept[-1][1].shape[0]:
-                continue                      # a duplicated block (re-sent): keep one copy
             raise GapError(f'{topic}: block at sample {first} overlaps the previous one '
                            f'(which ends before sample {next_index})')
-        raw = b.data if len(b.data) else getattr(b, 'data_f32', b.data)
-        data = np.asarray(raw, dtype=float)
+        data = _block_values(b)
         if data.size != n * len(names):
             raise AnalysisError(f'{topic}: block at sample {first} has {data.size} values, '
                                 f'expected {n} x {len(names)}')
@@ -107,29 +210,145 @@ def _assemble(topic: str, blocks: list) -> TopicSamples:
                         channel_names=names, units=units, start_time_s=kept[0][2])
 
 
-def read_bag(path, topics=None) -> BagContents:
-    """Read the SignalBlock topics (all, or those named) and the ground truth of a bag."""
+def _assemble(topic: str, blocks: list) -> TopicSamples:
+    """Samples of the last segment of a topic's blocks (in recording order)."""
+    segments, _ = split_segments(blocks)
+    return _assemble_segment(topic, segments[-1])
+
+
+def _one_line(exc: BaseException) -> str:
+    text = ' '.join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 300 else text[:297] + '...'
+
+
+def _read_indexed(path: Path, topics) -> tuple[tuple, list, list]:
+    """Messages through rosbags (a closed bag): ``(all_topics, blocks, truth)``."""
     from rosbags.highlevel import AnyReader
 
-    path = Path(path)
-    if not path.exists():
-        raise MissingTopicError(f'no bag at {path}')
-    blocks: dict[str, list] = {}
-    truth = []
+    blocks, truth = [], []
     with AnyReader([path]) as reader:
         all_topics = tuple(sorted(c.topic for c in reader.connections))
         wanted = [c for c in reader.connections
                   if (c.msgtype == SIGNAL_BLOCK_TYPE and (topics is None or c.topic in topics))
                   or c.topic == GROUND_TRUTH_TOPIC]
-        for conn, _t, raw in reader.messages(connections=wanted):
+        for conn, t, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, conn.msgtype)
-            if conn.topic == GROUND_TRUTH_TOPIC:
-                truth.append(msg)
-            else:
-                blocks.setdefault(conn.topic, []).append(msg)
-    return BagContents(path=str(path),
-                       topics={t: _assemble(t, b) for t, b in blocks.items()},
-                       ground_truth=truth, all_topics=all_topics)
+            (truth if conn.topic == GROUND_TRUTH_TOPIC else blocks).append((conn.topic, t, msg))
+    return all_topics, blocks, truth
+
+
+def _mcap_file(path: Path) -> Path | None:
+    if path.is_file():
+        return path if path.suffix == '.mcap' else None
+    found = sorted(path.glob('*.mcap'))
+    return found[0] if len(found) == 1 else None
+
+
+def _read_recovered(path: Path, topics) -> tuple[tuple, list, list, str]:
+    """Messages of an unclosed MCAP file, up to its last complete chunk."""
+    from gear_analysis.io.mcap_recovery import RecoveryError, recover_mcap
+
+    mcap = _mcap_file(path)
+    if mcap is None:
+        raise AnalysisError(f'{path}: nothing to recover (no single .mcap file)')
+    try:
+        rec = recover_mcap(mcap)
+    except RecoveryError as exc:
+        raise AnalysisError(f'{path}: cannot recover: {exc}') from None
+    store = rig_typestore()
+    chans = rec.channels
+    all_topics = tuple(sorted({c.topic for c in chans.values()}))
+    blocks, truth = [], []
+    for i, (cid, t, raw) in enumerate(rec.messages):
+        ch = chans[cid]
+        is_truth = ch.topic == GROUND_TRUTH_TOPIC and ch.msgtype == GROUND_TRUTH_TYPE
+        if not is_truth and not (ch.msgtype == SIGNAL_BLOCK_TYPE
+                                 and (topics is None or ch.topic in topics)):
+            continue
+        try:
+            msg = store.deserialize_cdr(raw, ch.msgtype)
+        except Exception as exc:  # noqa: BLE001 - any decoding failure is bad input
+            raise AnalysisError(f'{path}: recovered message {i} on {ch.topic} does not decode: '
+                                f'{_one_line(exc)}') from None
+        (truth if is_truth else blocks).append((ch.topic, t, msg))
+    return all_topics, blocks, truth, rec.summary()
+
+
+def read_bag(path, topics=None, *, recover: bool = False, segment: int = -1) -> BagContents:
+    """Read the SignalBlock topics (all, or those named) and the ground truth of a bag.
+
+    Parameters
+    ----------
+    path : path-like
+        Bag folder (or, with ``recover``, the ``.mcap`` file itself).
+    topics : collection of str, optional
+        SignalBlock topics to read (default all).
+    recover : bool
+        If the bag does not open as it is, read its MCAP file up to the last complete chunk.
+    segment : int
+        Stream segment to analyse (0-based, negative from the end; default the last).
+
+    Raises
+    ------
+    AnalysisError
+        One line: no bag, not a bag, a broken bag (and whether ``recover`` could help), a
+        segment that does not exist, inconsistent blocks.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise MissingTopicError(f'no bag at {path}')
+    recovery = None
+    if path.is_dir() and not recover and not (path / 'metadata.yaml').exists():
+        if _mcap_file(path) is not None:
+            raise AnalysisError(f'{path}: no metadata.yaml, so its writer did not close it (a '
+                                'killed recorder?); --recover reads its complete chunks')
+        what = 'is empty' if not any(path.iterdir()) else 'has no metadata.yaml'
+        raise AnalysisError(f'{path} {what}: not a rosbag2 bag folder')
+    try:
+        all_topics, blocks, truth = _read_indexed(path, topics)
+    except AnalysisError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - rosbags raises many types for broken files
+        if not recover:
+            hint = ('; if its writer was killed, --recover reads its complete chunks'
+                    if _mcap_file(path) is not None else '')
+            raise AnalysisError(f'{path}: not a readable bag ({type(exc).__name__}: '
+                                f'{_one_line(exc)}){hint}') from None
+        all_topics, blocks, truth, recovery = _read_recovered(path, topics)
+    by_topic: dict[str, list] = {}
+    for topic, t, msg in blocks:
+        by_topic.setdefault(topic, []).append((t, msg))
+    out_topics, segs, dups = {}, {}, {}
+    end_log_ns = None
+    for topic, items in by_topic.items():
+        segments, n_dup = split_segments([m for _, m in items])
+        if n_dup:
+            dups[topic] = n_dup
+        segs[topic] = tuple(_segment_info(s) for s in segments)
+        try:
+            chosen = segments[segment]
+        except IndexError:
+            raise AnalysisError(f'{path}: {topic} has {len(segments)} stream segment(s); '
+                                f'segment {segment} does not exist') from None
+        out_topics[topic] = _assemble_segment(topic, chosen)
+        last_ns = next(t for t, m in items if m is chosen[-1])
+        if topic == ENCODERS_TOPIC or end_log_ns is None:
+            end_log_ns = last_ns
+    if end_log_ns is not None and truth:
+        # the ground truth in force during the analysed segment: the last one before its end
+        truth_msgs = [m for _, t, m in truth if t <= end_log_ns] or [truth[0][2]]
+    else:
+        truth_msgs = [m for _, _, m in truth]
+    return BagContents(path=str(path), topics=out_topics, ground_truth=truth_msgs,
+                       all_topics=all_topics, segments=segs, segment=segment,
+                       duplicates=dups, recovery=recovery)
+
+
+def _segment_info(blocks: list) -> StreamSegment:
+    last = blocks[-1]
+    return StreamSegment(int(blocks[0].first_sample_index),
+                         int(last.first_sample_index) + int(last.n_samples), len(blocks),
+                         stamp_to_s(blocks[0].header.stamp))
 
 
 def geometry_from_config_yaml(text: str) -> NominalGearing:
@@ -138,6 +357,8 @@ def geometry_from_config_yaml(text: str) -> NominalGearing:
         return gearing_from_config_yaml(text)
     except GroundTruthError as exc:
         raise MissingTopicError(str(exc)) from exc
+    except (RecursionError, ValueError, TypeError) as exc:   # deep nesting, 5000-digit ints
+        raise MissingTopicError(f'the configuration cannot be read: {_one_line(exc)}') from None
 
 
 def truth_fault(gt) -> str:

@@ -8,6 +8,11 @@
   is its simulated time.
 * :func:`ground_truth_ros_msg`: the live node's ``gear_msgs.msg.GroundTruth`` (rclpy type) of a
   stepper; imported lazily, so this module never pulls in rclpy.
+* :func:`open_mcap_writer`: the rosbags MCAP writer that both the offline writer and the live
+  recorder use. It closes a chunk every :data:`CHUNK_BYTES` or :data:`CHUNK_DURATION_S` of log
+  time, whichever comes first, and flushes it to the file at once, so a process killed at any
+  moment (SIGKILL, power cut of the process) loses at most the chunk it was filling; the rest
+  is recovered by ``gear-analysis ... --recover`` (:mod:`gear_analysis.io.mcap_recovery`).
 """
 from __future__ import annotations
 
@@ -21,6 +26,55 @@ import numpy as np
 from gear_rig.contract import channels
 from gear_rig.contract.stamps import split_time, time_msg
 from gear_rig.contract.typestore import rig_typestore
+
+#: Largest chunk kept open [B] (rosbags alone closes chunks at 1 MiB and flushes nothing).
+CHUNK_BYTES = 256 * 1024
+#: Longest log-time span of one chunk [s]: a slow stream loses at most this much on a kill.
+CHUNK_DURATION_S = 1.0
+
+
+def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
+                     chunk_duration_s: float = CHUNK_DURATION_S):
+    """Open a rosbags rosbag2 MCAP writer whose complete chunks reach the file at once.
+
+    Parameters
+    ----------
+    path : path-like
+        Bag folder to create (must not exist).
+    chunk_bytes : int
+        Close the open chunk once it holds more than this many bytes [B].
+    chunk_duration_s : float
+        Close it once its messages span more than this log time [s].
+
+    Returns
+    -------
+    rosbags.rosbag2.Writer
+        Opened; use ``add_connection``, ``write`` and ``close`` as usual.
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.storage_mcap import McapWriter
+
+    limit_ns = int(chunk_duration_s * 1e9)
+
+    class _FlushingMcapWriter(McapWriter):
+        def write(self, connection, timestamp: int, data) -> None:
+            super().write(connection, timestamp, data)
+            chunk = self.chunk
+            if chunk.bio.tell() > chunk_bytes or \
+                    chunk.message_end_time - chunk.message_start_time > limit_ns:
+                self.close_chunk()
+
+        def close_chunk(self) -> None:
+            super().close_chunk()
+            self.bio.flush()   # the chunk and its message indexes are in the file now
+
+    class _RigWriter(Writer):
+        STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _FlushingMcapWriter}
+
+    writer = _RigWriter(Path(path), version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    return writer
+
 
 def _stamp(store, t_s: float):
     return time_msg(t_s, store.types['builtin_interfaces/msg/Time'])
@@ -130,10 +184,7 @@ class RigBagWriter:
 
     def open(self) -> None:
         """Create the bag and its connections."""
-        from rosbags.rosbag2 import StoragePlugin, Writer
-
-        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
+        self._writer = open_mcap_writer(self.path)
         for topic in self.topics:
             self._conns[topic] = self._writer.add_connection(
                 topic, channels.SIGNAL_BLOCK_TYPE, typestore=self.store)

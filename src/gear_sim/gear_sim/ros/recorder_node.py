@@ -106,12 +106,11 @@ class BagRecorder(Node):
     def __init__(self, output: str | Path, topics: dict[str, str | None], typestore, *,
                  latched: set[str] = frozenset()) -> None:
         super().__init__(RECORDER_NODE_NAME)
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from gear_sim.io.bag_writer import open_mcap_writer
 
         self._typestore = typestore
         self._latched = set(latched)
-        self._writer = Writer(Path(output), version=9, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
+        self._writer = open_mcap_writer(Path(output))   # a kill loses at most the open chunk
         self._lock = threading.Lock()
         self._closed = False
         self._pending = dict(topics)
