@@ -26,19 +26,11 @@ import os
 import signal
 import sys
 
+from gear_sim.cli.errors import EXIT_INPUT, EXIT_INTERNAL, EXIT_MODEL, EXIT_OUTPUT
+from gear_sim.cli.errors import ModelError, Terminated
 from gear_sim.params import ConfigError
 
 SUBCOMMAND_MODULES = ('gear_sim.cli.quasistatic', 'gear_sim.cli.simulate')
-
-EXIT_OK, EXIT_OUTPUT, EXIT_INPUT, EXIT_MODEL, EXIT_INTERNAL = 0, 1, 2, 3, 4
-
-
-class ModelError(RuntimeError):
-    """The model cannot solve this rig; the message says what to change (exit 3)."""
-
-
-class Terminated(BaseException):
-    """SIGTERM arrived (raised from the signal handler, so ``finally`` blocks run)."""
 
 
 def _on_sigterm(signum, frame):   # noqa: ARG001 - signal handler signature

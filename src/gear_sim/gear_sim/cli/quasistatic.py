@@ -131,7 +131,7 @@ def _check_size(cfg, n_torques: int, args) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sweep, write the npz and the figures; 3 if some position has no solution."""
-    from gear_sim.cli.main import ModelError
+    from gear_sim.cli.errors import ModelError
     from gear_sim.validity import check_load
 
     cfg = load_config(args.config, args.set)

@@ -49,7 +49,7 @@ _EQUILIBRIUM_HINT = ('change what carries the load: more bearings.n_balls, a sti
 
 def run(args: argparse.Namespace) -> int:
     """Run the simulation; returns the exit status (table in :mod:`gear_sim.cli.main`)."""
-    from gear_sim.cli.main import EXIT_MODEL, ModelError
+    from gear_sim.cli.errors import EXIT_MODEL, ModelError
     from gear_sim.params import ConfigError, load_config
     from gear_sim.io.bag_writer import RigBagWriter
     from gear_sim.dynamics.stepper import RigStepper, SimulationDiverged
