@@ -83,6 +83,8 @@ class Recovery:
                 f'chunks ({self.good_bytes} of {self.file_bytes} bytes)')
         if not self.closed:
             text += f'; the last {lost} bytes were lost ({self.stop_reason})'
+        elif lost:
+            text += f'; the data section is complete (the {lost} bytes after it hold indexes)'
         return text
 
 
