@@ -93,6 +93,11 @@ def _short(value: Any, limit: int = 60) -> str:
     return text if len(text) <= limit else f'{text[:limit - 15]}... ({len(text)} chars)'
 
 
+def _clip(text: str, limit: int = 80) -> str:
+    """A user-typed name cut to ``limit`` characters for an error message."""
+    return text if len(text) <= limit else f'{text[:limit - 15]}... ({len(text)} chars)'
+
+
 def _nesting_depth(value: Any, limit: int) -> int:
     """Nesting depth of mappings/lists, counted iteratively, stopping past ``limit``."""
     stack = [(value, 1)]
@@ -500,14 +505,15 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise ConfigError(f'--set {_short(key)}: malformed key (dotted names such as '
                           f'gears.module_m, got part {_short(bad[0])})')
     if len(raw) > MAX_CONFIG_BYTES:
-        raise ConfigError(f'--set {key}: value longer than {MAX_CONFIG_BYTES} characters')
+        raise ConfigError(f'--set {_clip(key)}: value longer than {MAX_CONFIG_BYTES} characters')
     try:
         value = yaml_load(raw)
     except yaml.YAMLError as exc:
         detail = ' '.join(str(exc).split())
-        raise ConfigError(f'--set {key}: cannot parse value {_short(raw)}: {detail}') from None
+        raise ConfigError(f'--set {_clip(key)}: cannot parse value {_short(raw)}: '
+                          f'{detail}') from None
     if _nesting_depth(value, MAX_NESTING_DEPTH) > MAX_NESTING_DEPTH:
-        raise ConfigError(f'--set {key}: value nested more than {MAX_NESTING_DEPTH} levels')
+        raise ConfigError(f'--set {_clip(key)}: value nested more than {MAX_NESTING_DEPTH} levels')
     return key, value
 
 
@@ -519,17 +525,19 @@ def apply_overrides(params: dict, overrides: Sequence[str]) -> dict:
     out = _deep_merge({}, params)
     for text in overrides:
         key, value = parse_override(text)
+        shown = _clip(key)
         node = out
         parts = key.split('.')
         for i, part in enumerate(parts):
             if not isinstance(node, dict):
-                raise ConfigError(f'--set {key}: {".".join(parts[:i])} is a value, not a '
+                raise ConfigError(f'--set {shown}: {_clip(".".join(parts[:i]))} is a value, not a '
                                   'parameter group')
             if part not in node:
-                raise ConfigError(f'--set {key}: unknown parameter {".".join(parts[:i + 1])}')
+                raise ConfigError(f'--set {shown}: unknown parameter '
+                                  f'{_clip(".".join(parts[:i + 1]))}')
             if i == len(parts) - 1:
                 if isinstance(node[part], Mapping):
-                    raise ConfigError(f'--set {key}: is a parameter group, not a value')
+                    raise ConfigError(f'--set {shown}: is a parameter group, not a value')
                 node[part] = value
             else:
                 if isinstance(node[part], Mapping):
