@@ -38,11 +38,12 @@ E_STEEL_PA = 206e9
 MIN_SAMPLES_PER_MESH_CYCLE = 6.0
 #: Bytes one quasi-static position costs per contact-window column, all arrays of the kernel
 #: outputs and the post-processing together (counted from quasistatic._run and
-#: solve_quasistatic: 6 (n, 2, W) float/int arrays plus about 8 (n, W) derived ones) [B].
+#: solve_quasistatic: 6 (n, 2, W) float/int arrays plus about 8 (n, W) derived ones) [B];
+#: conservative: 1.8x the measured growth of the peak RSS (docs: badinput "Measured").
 QUASISTATIC_BYTES_PER_POSITION_COLUMN = 8 * (12 + 8)
-#: Quasi-static positions solved per second on one core, measured on the Table 1 pair
-#: (README "Measured"; used only for the time estimate in messages) [1/s].
-QUASISTATIC_POSITIONS_PER_S = 2.0e4
+#: Quasi-static positions solved per second on one core, measured on Table 1 with 101/100 teeth
+#: (docs: badinput "Measured", 2026-12-16; only for the time estimate in messages) [1/s].
+QUASISTATIC_POSITIONS_PER_S = 1.75e4
 
 
 def check_rig(cfg: RigConfig) -> None:

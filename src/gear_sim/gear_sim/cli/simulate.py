@@ -97,8 +97,12 @@ def run(args: argparse.Namespace) -> int:
                         f'({100.0 * done / n_total:5.1f} %), '
                         f'{sim / max(now - wall1, 1e-9):5.2f}x real time')
     except SimulationDiverged as exc:
-        print(f'gear-sim simulate: model error: {exc}; the bag holds the samples before it',
-              file=sys.stderr)
+        # within the first 100 samples it is usually the step, not the physics
+        hint = ('; it diverged at once: the step may be too long for a stiff or strongly damped '
+                'mode, try a larger simulation.substeps_per_sample'
+                if exc.time_s * fs < 100 else '')
+        print(f'gear-sim simulate: model error: {exc}; the bag holds the samples before it'
+              f'{hint}', file=sys.stderr)
         return EXIT_MODEL
     wall = time.monotonic() - wall1
     log(f'gear-sim simulate: wrote {args.output} ({bag.n_messages} messages) in {wall:.1f} s, '
