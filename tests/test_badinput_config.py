@@ -44,6 +44,12 @@ def _one_line_error(call) -> str:
     ('gears.profile_shift_2=-1', r'profile_shift_2 >= -0\.552'),
     # a sharp tip (radius 0) has no defined contact normal in the model (was ZeroDivisionError)
     ('gears.gear_tip_radius_per_module=0', r'gear_tip_radius_per_module = 0 is out of range'),
+    # shifts -1/-1 on 200/200 teeth at 0.17 rad: inv(alpha_w) = inv(a) + 2 tan(a) (x1 + x2) /
+    # (z1 + z2) < 0, no working pressure angle (was "must be real number, not complex"); the
+    # limit -inv(0.17) 400 / (2 tan 0.17) = -0.0016566 * 400 / 0.343314 = -1.930
+    ('gears.pressure_angle_rad=0.17,gears.n_teeth_1=200,gears.n_teeth_2=200,'
+     'gears.profile_shift_1=-1,gears.profile_shift_2=-1',
+     r'profile_shift_2 = -2 leaves no working pressure angle .* must exceed -1\.930'),
     ('gears.module_m.=1', r"malformed key .*got part ''"),
     ('gears.module_m.x=1', r'gears\.module_m is a value, not a parameter group'),
     ('.gears=1', r'malformed key'),
@@ -54,7 +60,8 @@ def _one_line_error(call) -> str:
     ('gears.n_teeth_1=' + '[' * 2000, r'cannot parse value|nested'),
 ])
 def test_bad_overrides_are_one_line_errors(override, message):
-    text = _one_line_error(lambda: load_config(BASE, [override]))
+    overrides = override.split(',') if override.startswith('gears.pressure') else [override]
+    text = _one_line_error(lambda: load_config(BASE, overrides))
     assert re.search(message, text), text
 
 

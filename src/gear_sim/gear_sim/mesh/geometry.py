@@ -385,6 +385,14 @@ def pair_geometry(gears: GearPairParams) -> PairGeometry:
     m = gp.module_m
     inv_w = float(involute_function(a0)) + 2.0 * math.tan(a0) * (
         gp.profile_shift_1 + gp.profile_shift_2) / (z1 + z2)
+    if inv_w <= 0.0:
+        # inv(alpha_w) <= 0 has no working pressure angle: the negative shifts pull the centres
+        # closer than the teeth allow (the series start of the inverse would go complex)
+        x_sum_min = -float(involute_function(a0)) * (z1 + z2) / (2.0 * math.tan(a0))
+        raise ConfigError(f'gears.profile_shift_1 + gears.profile_shift_2 = '
+                          f'{gp.profile_shift_1 + gp.profile_shift_2:g} leaves no working '
+                          f'pressure angle (inv(alpha_w) = {inv_w:.3g} <= 0); the sum must '
+                          f'exceed {x_sum_min:.3f}')
     alpha_w = _inverse_involute(inv_w)
     r1, r2 = 0.5 * z1 * m, 0.5 * z2 * m
     centre = (r1 + r2) * math.cos(a0) / math.cos(alpha_w)
