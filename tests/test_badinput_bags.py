@@ -95,6 +95,14 @@ def test_random_bytes_and_bad_config_exit_2(tmp_path, good_bag, capsys):
                      'no such file')
 
 
+def test_unwritable_report_folder_is_exit_1(tmp_path, good_bag, capsys):
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('not a folder')
+    assert main(['report', str(good_bag), '--output', str(blocker / 'sub')]) == 1
+    err = capsys.readouterr().err.strip()
+    assert '\n' not in err and err.startswith('gear-analysis: cannot write the report: '), err
+
+
 def test_truncated_mcap_exit_2_without_recover_and_prefix_with_it(tmp_path, good_bag, capsys):
     size = _mcap(good_bag).stat().st_size
     full = read_bag(good_bag).topics[ENCODERS_TOPIC]

@@ -183,6 +183,10 @@ def test_gear_sim_exit_statuses_and_one_line(tmp_path, capsys):
         # 400/399 teeth: 159600 mesh cycles x 64 positions; refused before any allocation
         (['quasistatic', str(BASE), '--set', 'gears.n_teeth_1=400', '--set',
           'gears.n_teeth_2=399', '--output', out], 2, '159600 mesh cycles x 64 positions'),
+        (['quasistatic', str(BASE), '--mesh-cycles', '4', '--plot', str(tmp_path / 'p'),
+          '--output', out], 2, '--plot needs at least one revolution of gear 1'),
+        (['quasistatic', str(BASE), '--mesh-cycles', '0', '--output', out], 2,
+         '--mesh-cycles must be >= 1'),
         (['simulate', str(BASE), '--duration', 'nan', '--output', str(tmp_path / 'b')], 2,
          '--duration must be a positive'),
         (['simulate', str(_file(tmp_path, b'\xff\xfe\x00')), '--duration', '1', '--output',

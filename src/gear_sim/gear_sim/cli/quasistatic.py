@@ -116,6 +116,9 @@ def _check_size(cfg, n_torques: int, args) -> None:
     g = cfg.gears
     n_cyc = (hunting_mesh_cycles(g.n_teeth_1, g.n_teeth_2) if args.mesh_cycles is None
              else args.mesh_cycles)
+    if args.plot and n_cyc < g.n_teeth_1:
+        raise ConfigError(f'--plot needs at least one revolution of gear 1: --mesh-cycles >= '
+                          f'{g.n_teeth_1}, got {n_cyc}')
     cost = quasistatic_cost(g, n_torques, args.positions_per_mesh_cycle, n_cyc,
                             pair_geometry(g).contact_ratio)
     gib = cost.peak_bytes / 2**30
