@@ -93,6 +93,11 @@ def test_random_bytes_and_bad_config_exit_2(tmp_path, good_bag, capsys):
                          message)
     _exit_2_one_line(['diagnose', str(good_bag), '--config', str(tmp_path / 'none')], capsys,
                      'no such file')
+    _exit_2_one_line(['diagnose', str(good_bag), '--segment', '5'], capsys,
+                     'has 1 stream segment(s); segment 5 does not exist')
+    with pytest.raises(SystemExit) as info:      # argparse: usage and status 2
+        main(['diagnose', str(good_bag), '--revolutions', '0'])
+    assert info.value.code == 2 and 'must be at least 1' in capsys.readouterr().err
 
 
 def test_unwritable_report_folder_is_exit_1(tmp_path, good_bag, capsys):
@@ -201,7 +206,8 @@ KILLED_WRITER = textwrap.dedent("""
     for _ in feed.blocks(rig_signals(12.0)):
         if len(writer.storage.chunks) != chunks:
             chunks = len(writer.storage.chunks)
-            print('flushed', feed.n_messages, flush=True)
+            still_open = sum(len(v) for v in writer.storage.chunk.msgs.values())
+            print('flushed', feed.n_messages - still_open, flush=True)
     print('done', flush=True)
     while True:          # a recorder waiting for more: the parent kills it
         time.sleep(0.05)
@@ -221,14 +227,17 @@ def test_sigkilled_writer_gives_back_every_complete_chunk(tmp_path):
         if len(seen) >= 6 or line.startswith('done'):
             break
     os.killpg(proc.pid, signal.SIGKILL)
-    rest, err = proc.communicate(timeout=60)
+    proc.wait(timeout=60)
+    rest, err = proc.stdout.read(), proc.stderr.read()   # through the buffers iteration used
     seen += [int(x.split()[1]) for x in rest.splitlines() if x.startswith('flushed')]
     assert len(seen) >= 6, err
     assert not (bag / 'metadata.yaml').exists()
     rec = recover_mcap(next(bag.glob('*.mcap')))
     assert not rec.closed
     # every chunk the writer reported flushed is back: the kill lost at most the open one
-    assert len(rec.messages) in seen and len(rec.messages) >= seen[5]
+    # (or it struck between a flush and its report: then more than the last report is back)
+    n = len(rec.messages)
+    assert n >= seen[5] and (n in seen or n > max(seen)), (n, seen)
     got = read_bag(bag, recover=True)
     enc = got.topics[ENCODERS_TOPIC]
     np.testing.assert_array_equal(enc.sample_index, np.arange(enc.sample_index.size))

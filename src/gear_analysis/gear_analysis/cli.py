@@ -37,9 +37,20 @@ from gear_analysis.errors import AnalysisError
 from gear_analysis.diagnosis.pipeline import AnalysisSettings, analyze
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a whole number, got {text[:40]!r}') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be at least 1, got {value}')
+    return value
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument('bag', help='rosbag2 folder (MCAP or SQLite)')
-    p.add_argument('--revolutions', type=int, default=AnalysisSettings.window_revolutions,
+    p.add_argument('--revolutions', type=_positive_int,
+                   default=AnalysisSettings.window_revolutions,
                    help='complete input-shaft revolutions in the window, the most recent ones '
                         '(default %(default)s)')
     p.add_argument('--vibration', default=DEFAULT_VIBRATION,

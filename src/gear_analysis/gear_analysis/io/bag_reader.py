@@ -328,8 +328,9 @@ def read_bag(path, topics=None, *, recover: bool = False, segment: int = -1) -> 
         try:
             chosen = segments[segment]
         except IndexError:
+            shown = segment + 1 if segment >= 0 else segment
             raise AnalysisError(f'{path}: {topic} has {len(segments)} stream segment(s); '
-                                f'segment {segment} does not exist') from None
+                                f'segment {shown} does not exist (1 = first, -1 = last)') from None
         out_topics[topic] = _assemble_segment(topic, chosen)
         last_ns = next(t for t, m in items if m is chosen[-1])
         if topic == ENCODERS_TOPIC or end_log_ns is None:
