@@ -72,8 +72,9 @@ def run(args: argparse.Namespace) -> int:
         raise ModelError(f'no static equilibrium at start-up ({exc}); {_EQUILIBRIUM_HINT}') \
             from None
     except (ArithmeticError, ValueError) as exc:
-        raise ModelError(f'the mesh tables cannot be built for this rig ({type(exc).__name__}: '
-                         f'{exc}); move the geometry towards config/table1_rig.yaml') from None
+        raise ModelError(f'the model cannot be set up for this rig (mesh tables, bearings, '
+                         f'start-up state: {type(exc).__name__}: {exc}); move the values towards '
+                         'config/table1_rig.yaml') from None
     stepper.scenario = scenario
     block = cfg.simulation.block_size_samples
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
