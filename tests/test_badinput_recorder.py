@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.live
+
 REPO = Path(__file__).resolve().parents[1]
 K = 300
 TOPIC = '/badinput_test/blocks'

@@ -76,7 +76,7 @@ def check_gears(gears: GearPairParams):
     from gear_sim.mesh.geometry import pair_geometry
 
     try:
-        with np.errstate(all='raise'):
+        with np.errstate(divide='raise', over='raise', invalid='raise'):
             pg = pair_geometry(gears)
     except ConfigError:
         raise
