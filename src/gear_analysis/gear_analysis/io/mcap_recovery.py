@@ -14,6 +14,8 @@ importable (rosbags writes uncompressed chunks unless asked otherwise).
 """
 from __future__ import annotations
 
+import mmap
+import os
 import struct
 import zlib
 from dataclasses import dataclass, field
@@ -235,12 +237,18 @@ def recover_mcap(path: str | Path) -> Recovery:
     path = Path(path)
     try:
         with open(path, 'rb') as fh:
-            data = fh.read()
+            size = os.fstat(fh.fileno()).st_size
+            if size < len(MAGIC) or fh.read(len(MAGIC)) != MAGIC:
+                raise RecoveryError(f'{path} is not an MCAP file (no MCAP magic at its start)')
+            # mapped, not read: a long recording need not fit in memory twice
+            with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
+                return _scan(path, data)
     except OSError as exc:
         raise RecoveryError(f'cannot read {path}: {exc.strerror}') from None
+
+
+def _scan(path: Path, data) -> Recovery:
     out = Recovery(path=str(path), file_bytes=len(data))
-    if data[:len(MAGIC)] != MAGIC:
-        raise RecoveryError(f'{path} is not an MCAP file (no MCAP magic at its start)')
     reader = _Reader(out)
     p = len(MAGIC)
     out.good_bytes = p
