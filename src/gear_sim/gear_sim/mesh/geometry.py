@@ -289,6 +289,14 @@ def _gear(gp: GearPairParams, which: int, r_w: float, thinning: float) -> GearGe
         raise ConfigError('gears.rack_tip_radius_per_module = '
                           f'{gp.rack_tip_radius_per_module:g}: the rack tip roundings of one '
                           'rack tooth overlap (no flat rack tip left); reduce it')
+    if y_c >= r - 1e-12 * m and rho > 0.0:
+        # The rack tip-rounding centre on (or above) the rolling line: every normal of the tip
+        # arc passes through the pitch point at one instant, so the trochoidal fillet collapses
+        # to a point and the envelope is undefined.
+        x_max = gp.rack_addendum_per_module - gp.rack_tip_radius_per_module
+        raise ConfigError(f'{key_x} = {shift:g}: the rack tip-rounding centre reaches the rolling '
+                          f'line, so the rack generates no fillet; use {key_x} < {x_max:.3f} '
+                          '(rack_addendum_per_module - rack_tip_radius_per_module)')
     # Undercut (ISO 21771): the lowest point of the straight rack flank must not go below the
     # interference point of the generating line of action, i.e. the involute must start at a
     # non-negative roll length.
@@ -377,6 +385,14 @@ def pair_geometry(gears: GearPairParams) -> PairGeometry:
     m = gp.module_m
     inv_w = float(involute_function(a0)) + 2.0 * math.tan(a0) * (
         gp.profile_shift_1 + gp.profile_shift_2) / (z1 + z2)
+    if inv_w <= 0.0:
+        # inv(alpha_w) <= 0 has no working pressure angle: the negative shifts pull the centres
+        # closer than the teeth allow (the series start of the inverse would go complex)
+        x_sum_min = -float(involute_function(a0)) * (z1 + z2) / (2.0 * math.tan(a0))
+        raise ConfigError(f'gears.profile_shift_1 + gears.profile_shift_2 = '
+                          f'{gp.profile_shift_1 + gp.profile_shift_2:g} leaves no working '
+                          f'pressure angle (inv(alpha_w) = {inv_w:.3g} <= 0); the sum must '
+                          f'exceed {x_sum_min:.3f}')
     alpha_w = _inverse_involute(inv_w)
     r1, r2 = 0.5 * z1 * m, 0.5 * z2 * m
     centre = (r1 + r2) * math.cos(a0) / math.cos(alpha_w)
