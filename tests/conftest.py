@@ -7,6 +7,11 @@ started through the ``ros_processes`` fixture, which runs each one under ``timeo
 process group with no stdin, and at teardown kills whatever is left and removes the Fast DDS
 shared-memory segments that killed processes leave behind (``fastdds shm clean``, which removes
 only segments whose owner is dead, so it is safe next to other live ROS processes).
+
+Test groups (markers, registered in ``pytest.ini``): ``live`` for tests that use the ROS 2
+middleware, ``slow`` for tests over about 10 s; each module sets them with one ``pytestmark``
+line, and :func:`pytest_collection_modifyitems` adds ``live`` to any test that starts ROS
+processes through ``ros_processes``.
 """
 from __future__ import annotations
 
@@ -149,6 +154,42 @@ def ros_processes(ros_env):
     clean_fastdds_shared_memory()
     still_alive = [pgid for pgid in leftover if _group_alive(pgid)]
     assert not still_alive, f'processes survived SIGKILL: {still_alive}'
+
+
+#: fixtures that start ROS processes: a test that uses one is ``live`` even when its module's
+#: ``pytestmark`` forgets it, so the fast group (``-m "not live and not slow"``) never starts DDS.
+LIVE_FIXTURES = ('ros_processes',)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark every test that uses a fixture of :data:`LIVE_FIXTURES` as ``live``."""
+    for item in items:
+        if item.get_closest_marker('live') is None and \
+                any(name in getattr(item, 'fixturenames', ()) for name in LIVE_FIXTURES):
+            item.add_marker(pytest.mark.live)
+
+
+#: a test of the fast group (no ``slow``/``live`` marker) that takes longer is listed at the end
+#: of the run, so its module can be given ``pytestmark = pytest.mark.slow`` (a report, never a
+#: failure: how long a test takes depends on the machine)
+FAST_GROUP_LIMIT_S = 10.0
+_slow_unmarked: list[tuple[str, float]] = []
+
+
+def pytest_runtest_logreport(report):
+    """Remember fast-group tests whose call took over :data:`FAST_GROUP_LIMIT_S`."""
+    if report.when == 'call' and report.duration > FAST_GROUP_LIMIT_S and \
+            'slow' not in report.keywords and 'live' not in report.keywords:
+        _slow_unmarked.append((report.nodeid, report.duration))
+
+
+def pytest_terminal_summary(terminalreporter):
+    """List the unmarked tests over the limit (see :data:`FAST_GROUP_LIMIT_S`)."""
+    if _slow_unmarked:
+        terminalreporter.section('unmarked tests over %g s (consider pytest.mark.slow)'
+                                 % FAST_GROUP_LIMIT_S)
+        for nodeid, duration in _slow_unmarked:
+            terminalreporter.write_line(f'{duration:7.1f} s  {nodeid}')
 
 
 def pytest_sessionfinish(session, exitstatus):

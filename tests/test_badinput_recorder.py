@@ -1,0 +1,132 @@
+"""A recorder node killed with SIGKILL leaves a bag that gives back all but its open chunk.
+
+The real ``gear_sim.ros.recorder_node`` records K ``SignalBlock`` messages of known, seeded
+contents from a publisher process; once its MCAP file holds every complete chunk of those K
+messages it is SIGKILLed (no shutdown, no summary, no ``metadata.yaml``). rosbags cannot open
+the bag; ``read_bag(..., recover=True)`` must return a gap-free, bit-identical prefix of the K
+blocks that holds at least every block that was in a complete chunk before the kill (read
+while the recorder wrote), which is all but what one open chunk (``CHUNK_BYTES``) can hold.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.live
+
+REPO = Path(__file__).resolve().parents[1]
+K = 300
+TOPIC = '/badinput_test/blocks'
+N_SAMPLES = 750
+N_CHANNELS = 3
+SEED = 11
+
+# Publishes K blocks of seeded samples, reliable, and waits until the recorder acknowledged all.
+PUBLISHER = textwrap.dedent("""
+    import array, sys, time
+    import numpy as np
+    import rclpy
+    from rclpy.duration import Duration
+    from gear_msgs.msg import SignalBlock
+    from gear_sim.ros.simulator_node import block_qos
+    k, topic, n, c, seed = (int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), int(sys.argv[4]),
+                            int(sys.argv[5]))
+    rclpy.init()
+    node = rclpy.create_node('badinput_test_publisher')
+    pub = node.create_publisher(SignalBlock, topic, block_qos())
+    while pub.get_subscription_count() == 0:
+        time.sleep(0.02)
+    rng = np.random.default_rng(seed)
+    for i in range(k):
+        msg = SignalBlock(sample_rate_hz=75000.0, first_sample_index=i * n, n_samples=n,
+                          channel_names=['a', 'b', 'c'][:c], units=['m'] * c)
+        msg.header.stamp.sec = i
+        msg.data = array.array('d', rng.standard_normal(n * c).tobytes())
+        pub.publish(msg)
+    ok = pub.wait_for_all_acked(Duration(seconds=60))
+    print('acked' if ok else 'NOT ACKED', flush=True)
+    node.destroy_node()
+    rclpy.shutdown()
+""")
+
+
+def _env(ros_env) -> dict:
+    env = dict(ros_env)
+    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
+                                         str(REPO / 'src/gear_analysis'),
+                                         str(REPO / 'src/gear_rig'),
+                                         env.get('PYTHONPATH', '')])
+    return env
+
+
+def _expected_blocks(k: int) -> np.ndarray:
+    rng = np.random.default_rng(SEED)
+    return np.stack([rng.standard_normal(N_SAMPLES * N_CHANNELS) for _ in range(k)])
+
+
+def _record_bytes() -> int:
+    """File bytes one block costs at most: CDR + message record (31 B) + index entry (16 B)."""
+    from gear_rig.contract.channels import SIGNAL_BLOCK_TYPE
+    from gear_rig.contract.typestore import rig_typestore
+
+    store = rig_typestore()
+    t = store.types
+    msg = t[SIGNAL_BLOCK_TYPE](
+        header=t['std_msgs/msg/Header'](stamp=t['builtin_interfaces/msg/Time'](sec=K, nanosec=0),
+                                        frame_id=''),
+        sample_rate_hz=75000.0, first_sample_index=K * N_SAMPLES, n_samples=N_SAMPLES,
+        channel_names=['a', 'b', 'c'], units=['m'] * 3, data=np.zeros(N_SAMPLES * N_CHANNELS),
+        data_f32=np.empty(0, dtype=np.float32))
+    return len(store.serialize_cdr(msg, SIGNAL_BLOCK_TYPE)) + 31 + 16
+
+
+def test_sigkilled_recorder_bag_is_recovered_up_to_its_last_chunk(tmp_path, ros_processes,
+                                                                   ros_env):
+    from gear_analysis.errors import AnalysisError
+    from gear_analysis.io.bag_reader import read_bag
+    from gear_analysis.io.mcap_recovery import recover_mcap
+    from gear_sim.io.bag_writer import CHUNK_BYTES
+
+    env = _env(ros_env)
+    bag = tmp_path / 'bag'
+    recorder = ros_processes.start(
+        [sys.executable, '-m', 'gear_sim.ros.recorder_node', '--output', bag,
+         '--topic', f'{TOPIC}:gear_msgs/msg/SignalBlock'], timeout_s=120, env=env)
+    publisher = ros_processes.start([sys.executable, '-c', PUBLISHER, K, TOPIC, N_SAMPLES,
+                                     N_CHANNELS, SEED], timeout_s=90, env=env)
+    out, err = publisher.communicate(timeout=100)
+    assert publisher.returncode == 0 and 'acked' in out, err
+    # Wait until the complete chunks in the file (read as recovery reads them, while the
+    # recorder writes) hold all but what one open chunk can hold. No deadline of our own: a
+    # recorder that never gets there is ended by its timeout(1) and fails the poll() check.
+    lost = math.ceil(CHUNK_BYTES / (_record_bytes() - 16)) + 1
+    mcap = bag / f'{bag.name}.mcap'
+    before = 0
+    while before < K - lost:
+        assert recorder.poll() is None, recorder.communicate()
+        time.sleep(0.05)
+        before = len(recover_mcap(mcap).messages) if mcap.exists() else 0
+    os.killpg(recorder.pid, signal.SIGKILL)       # the recorder and its timeout(1) wrapper
+    recorder.communicate(timeout=30)
+    assert not (bag / 'metadata.yaml').exists()
+    with pytest.raises(AnalysisError, match='--recover'):
+        read_bag(bag)
+    got = read_bag(bag, recover=True)
+    ts = got.topics[TOPIC]
+    n_blocks = ts.sample_index.size // N_SAMPLES
+    assert ts.sample_index.size == n_blocks * N_SAMPLES
+    np.testing.assert_array_equal(ts.sample_index, np.arange(n_blocks * N_SAMPLES))
+    expected = _expected_blocks(K)
+    np.testing.assert_array_equal(ts.data.reshape(n_blocks, -1), expected[:n_blocks])
+    # every block in a complete chunk before the kill is back, and the kill lost at most what
+    # one open chunk holds
+    assert n_blocks >= before >= K - lost, (n_blocks, before, lost, got.recovery)
+    assert 'bytes were lost' in got.recovery or n_blocks == K
