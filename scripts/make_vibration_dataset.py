@@ -49,6 +49,8 @@ from gear_rig.contract.truth import NominalGearing  # noqa: E402
 PAIRS = ((28, 28), (25, 31), (21, 37))
 LABEL_WEIGHTS = {'healthy': 0.25, 'index_error': 0.35, 'runout': 0.25, 'index_error+runout': 0.15}
 WINDOW = 10
+#: bumped when the vibration features change (cached runs of an older version are redone)
+FEATURES_VERSION = 2
 
 
 def _index_fault(rng, z: int) -> dict:
@@ -80,7 +82,7 @@ def make_cases(n: int, seed: int) -> list[dict]:
                 'speed_rad_s': float(rng.choice([-1.0, 1.0]) * rpm * 2 * math.pi / 60.0),
                 'accelerometer_noise_m_s2': float(rng.choice([0.05, 0.5, 2.0])),
                 'seed': int(rng.integers(1, 2**31 - 1)), 'faults': {'gear_1': {}, 'gear_2': {}},
-                'kinds': {}}
+                'kinds': {}, 'features_version': FEATURES_VERSION}
         if 'index_error' in label:
             gear = f'gear_{int(rng.integers(1, 3))}'
             f = _index_fault(rng, z1 if gear == 'gear_1' else z2)
@@ -289,8 +291,20 @@ def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
             acc = np.mean([vb.classify_vibration(f, th).fault == lab for f, lab in rows])
             if best is None or acc > best[0] + 1e-12:
                 best = (acc, idx_thr, ro_thr)
-    return vb.VibrationThresholds(round(float(best[1]), 5), snr_thr, round(float(best[2]), 5),
-                                  'tuned')
+    th = vb.VibrationThresholds(round(float(best[1]), 5), snr_thr, round(float(best[2]), 5),
+                                'tuned')
+    # then the joint order-1 PM significance (pm1_snr): from just above the largest healthy
+    # value, the lowest threshold of the best accuracy
+    pm_floor = max(f.pm1_snr for f in healthy)
+    best = None
+    for pm_thr in pm_floor * np.geomspace(1.05, 8.0, 60):
+        cand = dataclasses.replace(th, index_pm_snr=float(pm_thr))
+        acc = np.mean([vb.classify_vibration(f, cand).fault == lab for f, lab in rows])
+        if best is None or acc > best[0] + 1e-12:
+            best = (acc, pm_thr)
+    if best[0] > np.mean([vb.classify_vibration(f, th).fault == lab for f, lab in rows]) + 1e-12:
+        th = dataclasses.replace(th, index_pm_snr=round(float(best[1]), 3))
+    return th
 
 
 def _feat(f: dict) -> vb.VibrationFeatures:

@@ -103,6 +103,54 @@ def test_rule_scores():
     assert vb.classify_vibration(_features(sideband_snr=3.0), th).fault == 'healthy'
 
 
+def test_rule_pm_term_flags_an_index_error_the_sidebands_miss():
+    th = vb.VibrationThresholds(index_modulation=0.05, index_snr=8.0, runout_sideband_1=0.01,
+                                source='test', index_pm_snr=4.0)
+    quiet = _features(sideband_snr=3.0)
+    assert vb.classify_vibration(quiet, th).fault == 'healthy'
+    v = vb.classify_vibration(_features(sideband_snr=3.0, pm1_snr=6.0), th)
+    assert v.fault == 'index_error' and v.index_error_score == pytest.approx(6.0 / 4.0)
+    # the default (infinite) threshold leaves the rule as it was
+    th_off = vb.VibrationThresholds(0.05, 8.0, 0.01, 'test')
+    assert vb.classify_vibration(_features(sideband_snr=3.0, pm1_snr=60.0), th_off).fault == \
+        'healthy'
+
+
+def test_order1_modulation_recovers_am_and_pm_of_every_harmonic():
+    # x(phi) = (1 + a cos(phi + pa)) sum_m A_m cos(m Z phi + p cos(phi + pp)) + noise: the
+    # order-1 AM a e^{i pa} and PM p e^{i pp} (small-modulation identities of the docstring;
+    # the neglected terms are O(p^2) = 1e-6 relative). Two channels, the second with the AM of
+    # opposite sign (a force whose direction swings): am1_xy_diff_snr sees it.
+    rng = np.random.default_rng(11)
+    z, n, n_rev = 13, 512, 30
+    phi = 2 * np.pi * np.arange(n) / n
+    a, pa, p, pp = 2e-3, 0.7, 1e-3, -1.1
+    harmonics = np.arange(1, 5)
+    amps = np.array([1.0, 0.6, 0.3, 0.2])
+
+    def channel(sign):
+        car = sum(A * np.cos(m * z * phi + p * np.cos(phi + pp)) for A, m in zip(amps, harmonics))
+        return (1 + sign * a * np.cos(phi + pa)) * car
+
+    sigma = 0.02
+    clean = np.stack([channel(1.0), channel(-1.0)], axis=-1)
+    revs = clean[None] + sigma * rng.standard_normal((n_rev, n, 2))
+    am, am_var, pm, pm_var = vb.order1_modulation(revs, z, harmonics)
+    # noise per coefficient (scaled 2/n): var = 2 sigma^2 / n * 2 per coefficient per rev; the
+    # estimate's standard deviation is sqrt(var_u + var_l) / |c0| / sqrt(R), combined over m
+    sd = np.sqrt(am_var)
+    expect_var = 1.0 / np.sum(amps ** 2 / (2 * (4 * sigma ** 2 / n) / n_rev))
+    assert am_var == pytest.approx([expect_var] * 2, rel=0.3)
+    for ch, sign in ((0, 1.0), (1, -1.0)):
+        assert abs(am[ch] - sign * a * np.exp(1j * pa)) < 4 * sd[ch]
+        assert abs(pm[ch] - p * np.exp(1j * pp)) < 4 * np.sqrt(pm_var[ch])
+    # the features: the x/y AM difference is 2a over its standard error
+    res = type('R', (), {'revolutions': revs})()
+    feats, _ = vb.vibration_features(res, n_teeth=z, max_harmonics=4)
+    assert feats.am1_xy_diff_snr == pytest.approx(2 * a / np.sqrt(2 * expect_var), rel=0.3)
+    assert feats.pm1_snr == pytest.approx(p / np.sqrt(expect_var) * math.sqrt(2), rel=0.3)
+
+
 # ------------------------------------------------------------------------ measured simulator
 _TABLES: dict = {}
 

@@ -44,16 +44,25 @@ response ``(f / f_housing)^2`` is about ``1e-5``) plus a once-per-turn swing of 
 and centre distance, which modulates the mesh only weakly: a small ``+-1`` sideband, no tooth-wise
 content. Hence::
 
-    index_score  = min(modulation_ratio / index_modulation, sideband_snr / index_snr)
+    index_score  = max(min(modulation_ratio / index_modulation, sideband_snr / index_snr),
+                       pm1_snr / index_pm_snr)
     runout_score = min(sideband_1_ratio / runout_sideband_1, sideband_snr / index_snr,
                        index_modulation / modulation_ratio)
 
 (a score >= 1 means detected; ``sideband_snr >= index_snr`` makes sure the sidebands are
-synchronous content, not noise). The run-out band lies between the healthy floor and the index
-level; the second term keeps a strong (index) modulation from also counting as run-out, so this
-rule never reports index error + run-out: a combined fault reads as index error from vibration
-(its run-out part is what the LTE source resolves). Constants: :data:`VIBRATION_CALIBRATED`,
-tuned by ``scripts/make_vibration_dataset.py``.
+synchronous content, not noise). The second index term is the joint order-1 phase modulation of all
+mesh harmonics (:func:`order1_modulation`, inverse-variance weighted over the harmonics): a tooth
+displaced along the line of action shifts the mesh phase, ``2 pi m delta / p_b`` at harmonic ``m``;
+combining the harmonics finds eq. 3 index errors whose sideband power alone is below ``index_snr``.
+Run-out in gear_sim modulates the *direction* of the mesh force (line of centres, operating
+pressure angle), i.e. opposite-signed AM in the x and y axes (``am1_xy_diff_snr``), but at 15 um
+that AM is about one standard error of the rig's own asynchronous scatter over 20 revolutions, even
+without sensor noise (``scripts/runout_visibility.py``): it is reported as a feature, not used by
+the rule. The run-out band lies between the healthy floor and the index level; the last run-out
+term keeps a strong (index) modulation from also counting as run-out, so this rule never reports
+index error + run-out: a combined fault reads as index error from vibration (its run-out part is
+what the LTE source resolves). Constants: :data:`VIBRATION_CALIBRATED`, tuned by
+``scripts/make_vibration_dataset.py``.
 """
 from __future__ import annotations
 
@@ -86,12 +95,15 @@ class VibrationThresholds:
         ``sideband_1_ratio`` at which the run-out score reaches 1 [1].
     source : str
         Where the numbers came from.
+    index_pm_snr : float
+        ``pm1_snr`` at which the index score reaches 1 on its own [1] (infinite: not used).
     """
 
     index_modulation: float
     index_snr: float
     runout_sideband_1: float
     source: str
+    index_pm_snr: float = math.inf
 
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
@@ -101,10 +113,12 @@ class VibrationThresholds:
 #: (``index_snr``) alone keeps every healthy target unflagged. ``runout_sideband_1`` likewise:
 #: no run-out signature rises above the noise in the housing accelerometers (see
 #: docs/_incoming/vibration.md), so this rule cannot report run-out on gear_sim data.
+#: ``index_pm_snr`` (the joint order-1 PM of every mesh harmonic, :func:`order1_modulation`)
+#: came out at 1.05 x the largest healthy ``pm1_snr`` of the tuning half (3.61).
 VIBRATION_CALIBRATED = VibrationThresholds(
     index_modulation=0.00011, index_snr=8.0, runout_sideband_1=1e-05,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 119 '
-            'gear_sim runs (half of set A)'))
+            'gear_sim runs (half of set A)'), index_pm_snr=3.795)
 
 
 @dataclass(frozen=True)
@@ -129,6 +143,17 @@ class VibrationFeatures:
         That harmonic [1].
     n_revolutions : int
         Revolutions averaged [1].
+    am1_snr, pm1_snr : float
+        Significance of the order-1 AM and PM of the mesh harmonics, estimated jointly
+        (:func:`order1_modulation`): ``sqrt(sum over channels of |X|^2 / var X)`` with ``X``
+        the inverse-variance weighted mean over the harmonics [1] (about 1 per channel for
+        noise alone).
+    am1_xy_diff_snr : float
+        Significance of the *difference* of the order-1 AM of the x and y axes of an
+        accelerometer, ``|AM_x - AM_y| / sqrt(var AM_x + var AM_y)`` [1]: a once-per-turn swing
+        of the mesh force's direction (run-out: line of centres and operating pressure angle)
+        modulates the two axes with opposite signs, a change of its magnitude (index error)
+        with the same sign.
     """
 
     carrier_rms_m_s2: float
@@ -141,6 +166,9 @@ class VibrationFeatures:
     pm_tooth_wise_rad: float
     demod_harmonic: int
     n_revolutions: int
+    am1_snr: float = 0.0
+    pm1_snr: float = 0.0
+    am1_xy_diff_snr: float = 0.0
 
     def as_dict(self) -> dict:
         """Feature name -> value."""
@@ -216,6 +244,9 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6
     demod = demodulate(avg, n_teeth=z, harmonic=int(harmonics[m_i]), half_width_orders=half)
     pm = demod.pm_spectrum().amplitude
     am = demod.am_spectrum().amplitude
+    am1, am1_var, pm1, pm1_var = order1_modulation(revs, z, harmonics)
+    diff = [abs(am1[i] - am1[i + 1]) / math.sqrt(am1_var[i] + am1_var[i + 1])
+            for i in range(0, am1.size - 1, 2)]
     feats = VibrationFeatures(
         carrier_rms_m_s2=float(math.sqrt(car)),
         modulation_ratio=float(math.sqrt((sb1 + high) / car)),
@@ -224,8 +255,47 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6
         sideband_snr=float(snr),
         am_order1=float(am[1]), pm_order1_rad=float(pm[1]),
         pm_tooth_wise_rad=float(np.sqrt(np.sum(pm[2:half + 1] ** 2))),
-        demod_harmonic=int(harmonics[m_i]), n_revolutions=int(revs.shape[0]))
+        demod_harmonic=int(harmonics[m_i]), n_revolutions=int(revs.shape[0]),
+        am1_snr=float(math.sqrt(np.sum(np.abs(am1) ** 2 / am1_var))),
+        pm1_snr=float(math.sqrt(np.sum(np.abs(pm1) ** 2 / pm1_var))),
+        am1_xy_diff_snr=float(math.sqrt(np.sum(np.square(diff)))) if diff else 0.0)
     return feats, demod
+
+
+def order1_modulation(revs: np.ndarray, n_teeth: int, harmonics: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Order-1 AM and PM of the mesh harmonics, averaged over the harmonics per channel.
+
+    With the synchronous order coefficients ``c0 = c_{mZ}``, ``u = c_{mZ+1}``, ``l = c_{mZ-1}``
+    (mean over the revolutions), a carrier ``cos(mZ phi)`` with AM ``a cos(phi + phi_a)`` and
+    PM ``p cos(phi + phi_p)`` has ``u / c0 + conj(l / c0) = a e^{i phi_a}`` and
+    ``(u / c0 - conj(l / c0)) / i = p e^{i phi_p}`` (small modulation). The variance of each
+    is ``(var u + var l) / |c0|^2`` with ``var`` the revolution-to-revolution scatter of the
+    coefficient over ``R``. Per channel, the harmonics are combined with inverse-variance
+    weights (a once-per-turn change of the force's direction or magnitude is common to every
+    harmonic).
+
+    Returns
+    -------
+    am, am_var, pm, pm_var : ndarray, shape (channels,)
+        Complex order-1 AM [1] and PM [rad] and their variances.
+    """
+    r = revs if revs.ndim == 3 else revs[..., None]
+    n_rev, n = r.shape[0], r.shape[1]
+    z = int(n_teeth)
+    idx = np.concatenate([harmonics * z, harmonics * z + 1, harmonics * z - 1])
+    c = np.fft.rfft(r, axis=1)[:, idx, :] * (2.0 / n)         # (R, 3M, channels)
+    mean = c.mean(axis=0)
+    var = np.sum(np.abs(c - mean) ** 2, axis=0) / max(1, n_rev - 1) / n_rev
+    m = harmonics.size
+    c0, u, lo = mean[:m], mean[m:2 * m], mean[2 * m:]
+    v = (var[m:2 * m] + var[2 * m:]) / np.maximum(np.abs(c0) ** 2, 1e-300)
+    ru, rl = u / c0, np.conj(lo / c0)
+    w = 1.0 / np.maximum(v, 1e-300)
+    am = np.sum(w * (ru + rl), axis=0) / np.sum(w, axis=0)
+    pm = np.sum(w * (ru - rl) / 1j, axis=0) / np.sum(w, axis=0)
+    var_mean = 1.0 / np.sum(w, axis=0)
+    return am, var_mean, pm, var_mean
 
 
 def _snr(power: np.ndarray, standard_error: np.ndarray) -> float:
@@ -237,7 +307,8 @@ def classify_vibration(f: VibrationFeatures,
                        th: VibrationThresholds = VIBRATION_CALIBRATED) -> Verdict:
     """The rule of the module docstring."""
     significance = f.sideband_snr / th.index_snr
-    index_score = min(f.modulation_ratio / th.index_modulation, significance)
+    index_score = max(min(f.modulation_ratio / th.index_modulation, significance),
+                      f.pm1_snr / th.index_pm_snr)
     runout_score = min(f.sideband_1_ratio / th.runout_sideband_1, significance,
                        th.index_modulation / max(f.modulation_ratio, 1e-300))
     return Verdict(index_error_score=float(index_score), runout_score=float(runout_score))
