@@ -50,7 +50,7 @@ PAIRS = ((28, 28), (25, 31), (21, 37))
 LABEL_WEIGHTS = {'healthy': 0.25, 'index_error': 0.35, 'runout': 0.25, 'index_error+runout': 0.15}
 WINDOW = 10
 #: bumped when the vibration features change (cached runs of an older version are redone)
-FEATURES_VERSION = 2
+FEATURES_VERSION = 3
 
 
 def _index_fault(rng, z: int) -> dict:
@@ -136,7 +136,7 @@ def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
     stepper = RigStepper(cfg, mesh_tables=_TABLES[key])
     fs = stepper.sample_rate_hz
     shaft_hz = abs(case['speed_rad_s']) / (2 * math.pi)
-    n = int(math.ceil(fs * (WINDOW + 4) / shaft_hz))
+    n = int(math.ceil(fs * (case.get('window', WINDOW) + 4) / shaft_hz))
     block = stepper.advance(n)
     enc = block.signals[channels.ENCODERS_TOPIC].data
     acc = block.signals[channels.ACCELEROMETERS_TOPIC]
@@ -170,7 +170,7 @@ def run_case(args) -> dict:
         path.write_text(json.dumps(out))
         return out
     t_sim = time.perf_counter() - t0
-    settings = AnalysisSettings(window_revolutions=WINDOW)
+    settings = AnalysisSettings(window_revolutions=case.get('window', WINDOW))
     out = dict(case)
     out['sim_wall_s'] = t_sim
     out['truth'] = target_labels(case)
@@ -304,6 +304,16 @@ def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
             best = (acc, pm_thr)
     if best[0] > np.mean([vb.classify_vibration(f, th).fault == lab for f, lab in rows]) + 1e-12:
         th = dataclasses.replace(th, index_pm_snr=round(float(best[1]), 3))
+    # then the tooth-wise PM z-score (pm_high_z), the same way
+    z_floor = max(3.0, max(f.pm_high_z for f in healthy))
+    best = None
+    for z_thr in z_floor * np.geomspace(1.05, 8.0, 60):
+        cand = dataclasses.replace(th, index_pm_high_z=float(z_thr))
+        acc = np.mean([vb.classify_vibration(f, cand).fault == lab for f, lab in rows])
+        if best is None or acc > best[0] + 1e-12:
+            best = (acc, z_thr)
+    if best[0] > np.mean([vb.classify_vibration(f, th).fault == lab for f, lab in rows]) + 1e-12:
+        th = dataclasses.replace(th, index_pm_high_z=round(float(best[1]), 3))
     return th
 
 
@@ -353,12 +363,17 @@ def main(argv=None) -> int:
     p.add_argument('--cache', default='/tmp/gear_vibration_dataset')
     p.add_argument('--tune', action='store_true', help='tune the vibration constants on half A')
     p.add_argument('--show-misses', action='store_true')
+    p.add_argument('--window', type=int, default=WINDOW,
+                   help='revolutions analysed per run (default %(default)s); use another --cache')
     args = p.parse_args(argv)
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
     cases = make_cases(args.cases, args.seed)
     if args.holdout_seed is not None:
         cases += make_cases(args.holdout_cases, args.holdout_seed)
+    if args.window != WINDOW:
+        for c in cases:                # same cases, analysed over a longer window
+            c['window'] = args.window
     work = sorted([(c, str(cache)) for c in cases], key=lambda w: (w[0]['z1'], w[0]['id']))
     t0 = time.perf_counter()
     if args.jobs > 1:

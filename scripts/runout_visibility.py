@@ -5,7 +5,11 @@ Simulates the Table 1 rig (28/28) through the measured chain, healthy and with 1
 on gear 1, same seed (so the noise is the same sequence), and prints from the tachometer TSA over
 10 revolutions: the order-1 line of the 1b1 line-of-action bearing force (model truth), of the
 1b1_y accelerometer, and the accelerometer's synchronous sideband power at ``m Z +- 1``
-(m = 1..6) with its standard error. Usage::
+(m = 1..6) with its standard error. A second table, without sensor noise
+(``sensors.accelerometer_noise_m_s2 = 0``) and over 20 revolutions, gives the order-1 AM of the
+mesh harmonics of the 1b1 x and y axes
+(:func:`gear_analysis.diagnosis.vibration.order1_modulation`) that the run-out adds (run-out minus
+healthy, same seed) against the AM's standard error (the rig's own asynchronous scatter). Usage::
 
     nice -n 10 .venv/bin/python scripts/runout_visibility.py
 """
@@ -21,7 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / 'src' / p) for p in ('gear_analysis', 'gear_sim', 'gear_rig')]
 
-from gear_analysis.diagnosis.vibration import synchronous_power  # noqa: E402
+from gear_analysis.diagnosis.vibration import order1_modulation, synchronous_power  # noqa: E402
 from gear_analysis.dsp.order_tracking import angle_from_tach  # noqa: E402
 from gear_analysis.dsp.tsa import tsa  # noqa: E402
 from gear_rig.contract import channels  # noqa: E402
@@ -29,25 +33,30 @@ from gear_rig.contract import channels  # noqa: E402
 Z = 28
 
 
-def run(torque: float, rpm: float, faults: dict, tables=None):
-    """TSA records of (force 1b1_loa, accelerometer 1b1_y) and the mesh tables."""
+def run(torque: float, rpm: float, faults: dict, tables=None, *, noise: bool = True,
+        revolutions: int = 10):
+    """TSA records of (force 1b1_loa, accelerometer 1b1_y, 1b1_x) and the mesh tables."""
     from gear_sim.dynamics.stepper import RigStepper
     from gear_sim.params import load_config
 
     sets = [f'operating.output_torque_n_m={torque}',
             f'operating.input_speed_rad_s={-rpm * 2 * math.pi / 60}']
+    if not noise:
+        sets.append('sensors.accelerometer_noise_m_s2=0.0')
     sets += [f'faults.{k}={json.dumps(v)}' for k, v in faults.items()]
     st = RigStepper(load_config(ROOT / 'config' / 'table1_rig.yaml', sets), mesh_tables=tables)
     fs = st.sample_rate_hz
-    n = int(fs * 13 / (rpm / 60))
+    n = int(fs * (revolutions + 3) / (rpm / 60))
     b = st.advance(n)
     tach = next(tb for tb in b.tach if tb.shaft == 'input')
     t = np.arange(n) / fs
     phi, valid = angle_from_tach(t, tach.pulse_times_s, np.arange(tach.pulse_times_s.size))
     force = b.signals[channels.BEARING_FORCES_TOPIC].data[:, 2]
-    acc = b.signals[channels.ACCELEROMETERS_TOPIC].data[:, 1]
-    res = tsa(np.column_stack([force, acc])[valid], phi[valid], fs=fs, n_per_rev=1024,
-              n_revolutions=10)
+    acc = b.signals[channels.ACCELEROMETERS_TOPIC]
+    ay = acc.data[:, acc.channel_names.index('1b1_y')]
+    ax = acc.data[:, acc.channel_names.index('1b1_x')]
+    res = tsa(np.column_stack([force, ay, ax])[valid], phi[valid], fs=fs, n_per_rev=1024,
+              n_revolutions=revolutions)
     return res, st._tables
 
 
@@ -68,6 +77,19 @@ def main() -> int:
                 print(f'| {torque:g} | {rpm:g} | {name} | {abs(c[1, 0]):.3g} | '
                       f'{abs(c[1, 1]):.2g} | {p[side, 0].sum():.3g} | '
                       f'{math.sqrt(np.sum(se[side, 0] ** 2)):.2g} |')
+    print('\nNo sensor noise, 20 revolutions: order-1 AM of mesh harmonics 1..6 (jointly)')
+    print('| torque [N m] | rpm | axis | AM added by 15 um run-out [1] | AM standard error [1] |')
+    print('|---|---|---|---|---|')
+    for torque, rpm in ((40.0, 1500.0), (100.0, 2500.0)):
+        am = {}
+        for name, faults in (('healthy', {}), ('runout', {
+                'gear_1.runout_eccentricity_m': 15e-6, 'gear_1.runout_angle_rad': 2.0})):
+            res, tables = run(torque, rpm, faults, tables, noise=False, revolutions=20)
+            am[name] = order1_modulation(res.revolutions[..., 1:], Z, np.arange(1, 7))
+        for i, axis in ((1, 'x'), (0, 'y')):
+            added = abs(am['runout'][0][i] - am['healthy'][0][i])
+            print(f'| {torque:g} | {rpm:g} | {axis} | {added:.2g} | '
+                  f'{math.sqrt(am["healthy"][1][i]):.2g} |')
     return 0
 
 

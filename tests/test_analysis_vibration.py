@@ -110,10 +110,13 @@ def test_rule_pm_term_flags_an_index_error_the_sidebands_miss():
     assert vb.classify_vibration(quiet, th).fault == 'healthy'
     v = vb.classify_vibration(_features(sideband_snr=3.0, pm1_snr=6.0), th)
     assert v.fault == 'index_error' and v.index_error_score == pytest.approx(6.0 / 4.0)
-    # the default (infinite) threshold leaves the rule as it was
+    th_z = vb.VibrationThresholds(0.05, 8.0, 0.01, 'test', index_pm_high_z=5.0)
+    v = vb.classify_vibration(_features(sideband_snr=3.0, pm_high_z=10.0), th_z)
+    assert v.fault == 'index_error' and v.index_error_score == pytest.approx(2.0)
+    # the default (infinite) thresholds leave the rule as it was
     th_off = vb.VibrationThresholds(0.05, 8.0, 0.01, 'test')
-    assert vb.classify_vibration(_features(sideband_snr=3.0, pm1_snr=60.0), th_off).fault == \
-        'healthy'
+    assert vb.classify_vibration(_features(sideband_snr=3.0, pm1_snr=60.0, pm_high_z=60.0),
+                                 th_off).fault == 'healthy'
 
 
 def test_order1_modulation_recovers_am_and_pm_of_every_harmonic():
@@ -149,6 +152,33 @@ def test_order1_modulation_recovers_am_and_pm_of_every_harmonic():
     feats, _ = vb.vibration_features(res, n_teeth=z, max_harmonics=4)
     assert feats.am1_xy_diff_snr == pytest.approx(2 * a / np.sqrt(2 * expect_var), rel=0.3)
     assert feats.pm1_snr == pytest.approx(p / np.sqrt(expect_var) * math.sqrt(2), rel=0.3)
+
+
+def test_tooth_wise_pm_z_score_is_standard_on_noise_and_large_for_one_displaced_tooth():
+    # one tooth of 13 late by delta: the mesh phase steps by 2 pi m delta / p_b during that
+    # tooth's pitch; every order 1..Z/2 of the PM gets about the same share (a rectangle of
+    # width 1/Z). Noise alone: the z-score's expectation is 0 and its scatter 1 (each term
+    # |PM_k|^2 / var_k ~ Exp(1)); over 40 seeded draws the mean is within 4 / sqrt(40).
+    z, n, n_rev = 13, 512, 30
+    phi = 2 * np.pi * np.arange(n) / n
+    harmonics = np.arange(1, 5)
+    tooth = ((phi // (2 * np.pi / z)) == 5).astype(float)
+    step = 0.02 * tooth                                     # [rad] of mesh phase at m = 1
+
+    def record(rng, phase):
+        car = sum(np.cos(m * z * phi + m * phase) for m in harmonics)
+        return car[None, :, None] + 0.05 * rng.standard_normal((n_rev, n, 2))
+
+    rng = np.random.default_rng(5)
+    res = type('R', (), {})()
+    zs = []
+    for _ in range(40):
+        res.revolutions = record(rng, 0.0)
+        zs.append(vb.vibration_features(res, n_teeth=z, max_harmonics=4)[0].pm_high_z)
+    assert abs(np.mean(zs)) < 4 / math.sqrt(40)
+    assert 0.6 < np.std(zs) < 1.6
+    res.revolutions = record(rng, step)
+    assert vb.vibration_features(res, n_teeth=z, max_harmonics=4)[0].pm_high_z > 20
 
 
 # ------------------------------------------------------------------------ measured simulator

@@ -45,23 +45,25 @@ and centre distance, which modulates the mesh only weakly: a small ``+-1`` sideb
 content. Hence::
 
     index_score  = max(min(modulation_ratio / index_modulation, sideband_snr / index_snr),
-                       pm1_snr / index_pm_snr)
+                       pm1_snr / index_pm_snr, pm_high_z / index_pm_high_z)
     runout_score = min(sideband_1_ratio / runout_sideband_1, sideband_snr / index_snr,
                        index_modulation / modulation_ratio)
 
 (a score >= 1 means detected; ``sideband_snr >= index_snr`` makes sure the sidebands are
-synchronous content, not noise). The second index term is the joint order-1 phase modulation of all
-mesh harmonics (:func:`order1_modulation`, inverse-variance weighted over the harmonics): a tooth
-displaced along the line of action shifts the mesh phase, ``2 pi m delta / p_b`` at harmonic ``m``;
-combining the harmonics finds eq. 3 index errors whose sideband power alone is below ``index_snr``.
-Run-out in gear_sim modulates the *direction* of the mesh force (line of centres, operating
-pressure angle), i.e. opposite-signed AM in the x and y axes (``am1_xy_diff_snr``), but at 15 um
-that AM is about one standard error of the rig's own asynchronous scatter over 20 revolutions, even
-without sensor noise (``scripts/runout_visibility.py``): it is reported as a feature, not used by
-the rule. The run-out band lies between the healthy floor and the index level; the last run-out
-term keeps a strong (index) modulation from also counting as run-out, so this rule never reports
-index error + run-out: a combined fault reads as index error from vibration (its run-out part is
-what the LTE source resolves). Constants: :data:`VIBRATION_CALIBRATED`, tuned by
+synchronous content, not noise). The second index term is the joint order-1 phase modulation of
+all mesh harmonics (:func:`order1_modulation`, inverse-variance weighted over the harmonics): a
+tooth displaced along the line of action shifts the mesh phase, ``2 pi m delta / p_b`` at harmonic
+``m``; combining the harmonics finds eq. 3 index errors whose sideband power alone is below
+``index_snr``. The third is the same for the PM orders 2..B (``pm_high_z``): a local pitch defect
+(one displaced tooth) puts about equal PM at every order. Run-out in gear_sim modulates the
+*direction* of the mesh force (line of centres, operating pressure angle), i.e. opposite-signed AM
+in the x and y axes (``am1_xy_diff_snr``), but at 15 um that AM is about one standard error of the
+rig's own asynchronous scatter over 20 revolutions, even without sensor noise
+(``scripts/runout_visibility.py``): it is reported as a feature, not used by the rule. The run-out
+band lies between the healthy floor and the index level; the last run-out term keeps a strong
+(index) modulation from also counting as run-out, so this rule never reports index error +
+run-out: a combined fault reads as index error from vibration (its run-out part is what the LTE
+source resolves). Constants: :data:`VIBRATION_CALIBRATED`, tuned by
 ``scripts/make_vibration_dataset.py``.
 """
 from __future__ import annotations
@@ -97,6 +99,8 @@ class VibrationThresholds:
         Where the numbers came from.
     index_pm_snr : float
         ``pm1_snr`` at which the index score reaches 1 on its own [1] (infinite: not used).
+    index_pm_high_z : float
+        ``pm_high_z`` at which the index score reaches 1 on its own [1] (infinite: not used).
     """
 
     index_modulation: float
@@ -104,6 +108,7 @@ class VibrationThresholds:
     runout_sideband_1: float
     source: str
     index_pm_snr: float = math.inf
+    index_pm_high_z: float = math.inf
 
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
@@ -114,11 +119,12 @@ class VibrationThresholds:
 #: no run-out signature rises above the noise in the housing accelerometers (see
 #: docs/_incoming/vibration.md), so this rule cannot report run-out on gear_sim data.
 #: ``index_pm_snr`` (the joint order-1 PM of every mesh harmonic, :func:`order1_modulation`)
-#: came out at 1.05 x the largest healthy ``pm1_snr`` of the tuning half (3.61).
+#: came out at 1.05 x the largest healthy ``pm1_snr`` of the tuning half (3.61),
+#: ``index_pm_high_z`` (tooth-wise PM) at 1.05 x the largest healthy ``pm_high_z`` (17.6).
 VIBRATION_CALIBRATED = VibrationThresholds(
     index_modulation=0.00011, index_snr=8.0, runout_sideband_1=1e-05,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 119 '
-            'gear_sim runs (half of set A)'), index_pm_snr=3.795)
+            'gear_sim runs (half of set A)'), index_pm_snr=3.795, index_pm_high_z=18.469)
 
 
 @dataclass(frozen=True)
@@ -154,6 +160,11 @@ class VibrationFeatures:
         of the mesh force's direction (run-out: line of centres and operating pressure angle)
         modulates the two axes with opposite signs, a change of its magnitude (index error)
         with the same sign.
+    pm_high_z : float
+        Tooth-wise phase modulation (orders 2..B of every harmonic, :func:`order1_modulation`
+        with ``order`` = 2..B): ``(sum |PM_k|^2 / var_k - d) / sqrt(d)`` over the ``d`` terms
+        (orders x channels) [1], about N(0, 1) for noise alone; a local pitch defect (one tooth
+        displaced: every order alike) raises it.
     """
 
     carrier_rms_m_s2: float
@@ -169,6 +180,7 @@ class VibrationFeatures:
     am1_snr: float = 0.0
     pm1_snr: float = 0.0
     am1_xy_diff_snr: float = 0.0
+    pm_high_z: float = 0.0
 
     def as_dict(self) -> dict:
         """Feature name -> value."""
@@ -244,7 +256,16 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6
     demod = demodulate(avg, n_teeth=z, harmonic=int(harmonics[m_i]), half_width_orders=half)
     pm = demod.pm_spectrum().amplitude
     am = demod.am_spectrum().amplitude
-    am1, am1_var, pm1, pm1_var = order1_modulation(revs, z, harmonics)
+    coef = np.fft.rfft(revs, axis=1) * (2.0 / n)
+    am1, am1_var, pm1, pm1_var = order1_modulation(revs, z, harmonics, coefficients=coef)
+    # tooth-wise PM (orders 2..B): sum of |PM_k|^2 / var over orders and channels, as a z-score
+    # against its noise-only expectation (each term ~ Exp(1): mean d, variance d for d terms)
+    terms = [np.abs(p_k) ** 2 / v_k for p_k, v_k in
+             (order1_modulation(revs, z, harmonics, order=k, coefficients=coef)[2:]
+              for k in range(2, half + 1))]
+    d_terms = sum(t.size for t in terms)
+    pm_high_z = ((float(sum(np.sum(t) for t in terms)) - d_terms) / math.sqrt(d_terms)
+                 if d_terms else 0.0)
     diff = [abs(am1[i] - am1[i + 1]) / math.sqrt(am1_var[i] + am1_var[i + 1])
             for i in range(0, am1.size - 1, 2)]
     feats = VibrationFeatures(
@@ -258,13 +279,19 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6
         demod_harmonic=int(harmonics[m_i]), n_revolutions=int(revs.shape[0]),
         am1_snr=float(math.sqrt(np.sum(np.abs(am1) ** 2 / am1_var))),
         pm1_snr=float(math.sqrt(np.sum(np.abs(pm1) ** 2 / pm1_var))),
-        am1_xy_diff_snr=float(math.sqrt(np.sum(np.square(diff)))) if diff else 0.0)
+        am1_xy_diff_snr=float(math.sqrt(np.sum(np.square(diff)))) if diff else 0.0,
+        pm_high_z=float(pm_high_z))
     return feats, demod
 
 
-def order1_modulation(revs: np.ndarray, n_teeth: int, harmonics: np.ndarray
+def order1_modulation(revs: np.ndarray, n_teeth: int, harmonics: np.ndarray, order: int = 1,
+                      coefficients: np.ndarray | None = None
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Order-1 AM and PM of the mesh harmonics, averaged over the harmonics per channel.
+
+    ``order`` > 1 gives the AM and PM at that order instead (``c_{mZ +- order}``);
+    ``coefficients``, the ``rfft`` of ``revs`` along the revolution (scaled ``2 / n``), saves
+    recomputing it.
 
     With the synchronous order coefficients ``c0 = c_{mZ}``, ``u = c_{mZ+1}``, ``l = c_{mZ-1}``
     (mean over the revolutions), a carrier ``cos(mZ phi)`` with AM ``a cos(phi + phi_a)`` and
@@ -283,8 +310,12 @@ def order1_modulation(revs: np.ndarray, n_teeth: int, harmonics: np.ndarray
     r = revs if revs.ndim == 3 else revs[..., None]
     n_rev, n = r.shape[0], r.shape[1]
     z = int(n_teeth)
-    idx = np.concatenate([harmonics * z, harmonics * z + 1, harmonics * z - 1])
-    c = np.fft.rfft(r, axis=1)[:, idx, :] * (2.0 / n)         # (R, 3M, channels)
+    k = int(order)
+    idx = np.concatenate([harmonics * z, harmonics * z + k, harmonics * z - k])
+    if coefficients is None:
+        c = np.fft.rfft(r, axis=1)[:, idx, :] * (2.0 / n)     # (R, 3M, channels)
+    else:
+        c = coefficients[:, idx, :]
     mean = c.mean(axis=0)
     var = np.sum(np.abs(c - mean) ** 2, axis=0) / max(1, n_rev - 1) / n_rev
     m = harmonics.size
@@ -308,7 +339,7 @@ def classify_vibration(f: VibrationFeatures,
     """The rule of the module docstring."""
     significance = f.sideband_snr / th.index_snr
     index_score = max(min(f.modulation_ratio / th.index_modulation, significance),
-                      f.pm1_snr / th.index_pm_snr)
+                      f.pm1_snr / th.index_pm_snr, f.pm_high_z / th.index_pm_high_z)
     runout_score = min(f.sideband_1_ratio / th.runout_sideband_1, significance,
                        th.index_modulation / max(f.modulation_ratio, 1e-300))
     return Verdict(index_error_score=float(index_score), runout_score=float(runout_score))
