@@ -260,12 +260,9 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6
     am1, am1_var, pm1, pm1_var = order1_modulation(revs, z, harmonics, coefficients=coef)
     # tooth-wise PM (orders 2..B): sum of |PM_k|^2 / var over orders and channels, as a z-score
     # against its noise-only expectation (each term ~ Exp(1): mean d, variance d for d terms)
-    terms = [np.abs(p_k) ** 2 / v_k for p_k, v_k in
-             (order1_modulation(revs, z, harmonics, order=k, coefficients=coef)[2:]
-              for k in range(2, half + 1))]
-    d_terms = sum(t.size for t in terms)
-    pm_high_z = ((float(sum(np.sum(t) for t in terms)) - d_terms) / math.sqrt(d_terms)
-                 if d_terms else 0.0)
+    terms = _pm_terms(coef, z, harmonics, np.arange(2, half + 1))
+    d_terms = terms.size
+    pm_high_z = (float(np.sum(terms)) - d_terms) / math.sqrt(d_terms) if d_terms else 0.0
     diff = [abs(am1[i] - am1[i + 1]) / math.sqrt(am1_var[i] + am1_var[i + 1])
             for i in range(0, am1.size - 1, 2)]
     feats = VibrationFeatures(
@@ -327,6 +324,36 @@ def order1_modulation(revs: np.ndarray, n_teeth: int, harmonics: np.ndarray, ord
     pm = np.sum(w * (ru - rl) / 1j, axis=0) / np.sum(w, axis=0)
     var_mean = 1.0 / np.sum(w, axis=0)
     return am, var_mean, pm, var_mean
+
+
+def _pm_terms(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, orders: np.ndarray
+              ) -> np.ndarray:
+    """``|PM_k|^2 / var PM_k`` per order ``k`` and channel [1].
+
+    :func:`order1_modulation` for every order at once, from the coefficients ``coef``
+    ``(R, orders, channels)``.
+    """
+    if orders.size == 0:
+        return np.zeros((0, coef.shape[2]))
+    n_rev = coef.shape[0]
+    z = int(n_teeth)
+    base = harmonics * z                                          # (M,)
+    up = base[None, :] + orders[:, None]                          # (K, M)
+    lo = base[None, :] - orders[:, None]
+    c_base = coef[:, base, :]                                      # (R, M, C)
+    c_up, c_lo = coef[:, up, :], coef[:, lo, :]                    # (R, K, M, C)
+
+    def mean_var(c):
+        m = c.mean(axis=0)
+        return m, np.sum(np.abs(c - m) ** 2, axis=0) / max(1, n_rev - 1) / n_rev
+
+    c0 = c_base.mean(axis=0)[None]                                 # (1, M, C)
+    u, vu = mean_var(c_up)
+    lw, vl = mean_var(c_lo)
+    v = (vu + vl) / np.maximum(np.abs(c0) ** 2, 1e-300)
+    w = 1.0 / np.maximum(v, 1e-300)
+    pm = np.sum(w * (u / c0 - np.conj(lw / c0)) / 1j, axis=1) / np.sum(w, axis=1)   # (K, C)
+    return np.abs(pm) ** 2 * np.sum(w, axis=1)
 
 
 def _snr(power: np.ndarray, standard_error: np.ndarray) -> float:
