@@ -32,6 +32,8 @@ from typing import Any
 import yaml
 
 SIM_NODE_NAME = 'gear_simulator'
+#: values of simulation.integrator (gear_sim.dynamics.integrator.INTEGRATORS)
+INTEGRATORS = ('ode3', 'verlet')
 
 
 class _Yaml12Loader(yaml.SafeLoader):
@@ -210,7 +212,9 @@ class SimulationParams:
     """Numerical settings of the dynamic simulation (not physical: choices of this model)."""
 
     output_sample_rate_hz: float = spec(1e3, 1e6, 'Hz', 'output sample rate (paper: 75 kHz)')
-    substeps_per_sample: int = spec(1, 256, '1', 'ODE3 integration steps per output sample')
+    integrator: str = spec(0, 0, '', 'time integrator: verlet (one right-hand side per '
+                                     'step) or ode3 (Bogacki-Shampine, three)')
+    substeps_per_sample: int = spec(1, 256, '1', 'integration steps per output sample')
     mesh_damping_ratio: float = spec(0.0, 0.5, '1',
                                      'viscous damping ratio of each tooth contact, on its '
                                      'stiffness and the torsional equivalent mass')
@@ -218,6 +222,11 @@ class SimulationParams:
                                   'duration of the smooth ramp of a torque or speed change')
     block_size_samples: int = spec(1, 100000, '1', 'samples per published/recorded block')
     seed: int = spec(0, 2**31 - 1, '1', 'seed of the sensor-noise generator')
+
+    def __post_init__(self) -> None:
+        if self.integrator not in INTEGRATORS:
+            raise ConfigError(f'simulation.integrator = {self.integrator!r} is not one of '
+                              f'{", ".join(INTEGRATORS)}')
 
 
 @dataclass(frozen=True)

@@ -1,20 +1,41 @@
-"""Right-hand side of eq. 1 and the fixed-step Bogacki-Shampine (ODE3) integrator, in Numba.
+"""Right-hand side of eq. 1 and its two fixed-step integrators (ODE3, Verlet), in Numba.
 
-RHS contract: ``_rhs(t, u, du, par, prof, geo, <tables>, <index errors>, gear_f, slots)`` with
-``u = (q, dq/dt)`` of length 38 (dof order of :mod:`gear_sim.dynamics.model`), ``du`` written in
-place;
-``gear_f`` (6) and ``slots`` (2 n_slots + 2) are scratch arrays for the mesh kernel.
-The prescribed input angle (dof 2) and the load torque follow smooth ramps described by ``prof``
-(:func:`_input_kinematics`, :func:`_load_torque`); the RHS takes the prescribed dof from them,
+Layers (stumpy's): private ``@njit`` kernels over caller-allocated float64 arrays
+(:func:`_forces`, :func:`_deriv`, the per-lane steps :func:`step` / :func:`begin`, the block
+loop :func:`_advance`), and a public wrapper :func:`advance` that validates, allocates and
+returns an :class:`AdvanceResult`.
+
+RHS contract: ``_deriv(t, u, du, km, prof, gear_f, slots, bear_f, aux, direct, damped)`` with
+``u = (q, dq/dt)`` of length 38 (dof order and names of :mod:`gear_sim.dynamics.model`), ``du``
+written in place; ``km`` is the packed :class:`~gear_sim.dynamics.model.KernelModel`, ``prof``
+the :class:`~gear_sim.dynamics.model.OperatingProfile`; ``gear_f`` (6), ``slots``
+(2 n_slots + 2) and ``bear_f`` (8) receive the mesh, slot and bearing forces of the evaluation.
+The prescribed input angle and the load torque follow the profile's smooth ramps
+(:func:`input_kinematics`, :func:`load_torque`); the RHS takes the prescribed dof from them,
 whatever ``u`` holds there.
 
-ODE3 is the Bogacki-Shampine pair used as a fixed-step method (Bogacki & Shampine, Appl. Math.
-Lett. 2 (1989) 321; the paper's Simulink solver "ode3"): third order, three new evaluations per
-step thanks to first-same-as-last.
+Integrators (``simulation.integrator``):
+
+* ``ode3``: the Bogacki-Shampine pair used as a fixed-step method (Bogacki & Shampine, Appl.
+  Math. Lett. 2 (1989) 321; the paper's Simulink solver "ode3"): third order, three new
+  evaluations per step thanks to first-same-as-last.
+* ``verlet``: velocity Verlet, i.e. the explicit Newmark method (beta = 0, gamma = 1/2;
+  Newmark, J. Eng. Mech. Div. ASCE 85 (1959) 67), with the constant viscous damping ``C v``
+  implicit as in Newmark's own form: ``(M + h/2 C) v_n+1 = M (v_n+1/2 + h/2 M^-1 F_n+1)``
+  with ``F`` every other force, solved with the precomputed matrix of
+  :func:`gear_sim.dynamics.model.damping_solve`. One evaluation per step, second order; for
+  gamma = 1/2 viscous damping leaves the stability limit at ``omega h = 2`` (Hughes, *The
+  Finite Element Method*, 1987, sec. 9.1, eq. 9.1.36), whereas an explicit damping term
+  lowers it (heavily damped output coupling: ``h c / I = 0.57`` at 75 kHz). The velocity in
+  the contact damping of the mesh (nonlinear, not in C) is the second-order predictor
+  ``v_n + h a_n`` (the modified velocity Verlet of Groot & Warren, J. Chem. Phys. 107 (1997)
+  4423, with lambda = 1); the lagged ``v_n+1/2`` (lambda = 1/2) costs a first-order error in
+  that damping.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import literal_unroll, njit
@@ -22,7 +43,7 @@ from numba import literal_unroll, njit
 from gear_sim.dynamics import model as md
 from gear_sim.dynamics.bearings import _bearing_forces4, _rotate_small
 from gear_sim.dynamics.mesh_forces import (G_COSW, G_NSLOT, G_RB1, G_RB2, G_SINW, G_Z1, G_Z2,
-                                  _mesh_forces, pressure_angle)
+                                           _mesh_forces, pressure_angle)
 
 # Output columns per sample (the mesh slots follow at O_MESH).
 O_TH1, O_TH2, O_THOUT, O_LTE, O_LTE_LOA = range(5)
@@ -35,11 +56,22 @@ def n_outputs(n_slots: int) -> int:
     return O_MESH + 2 * n_slots + 2
 
 
+#: integrators of ``simulation.integrator`` (index = the kernels' method code)
+INTEGRATORS = ('ode3', 'verlet')
+M_ODE3, M_VERLET = range(2)
+#: right-hand-side evaluations per step
+EVALUATIONS_PER_STEP = {'ode3': 3, 'verlet': 1}
+
 # Divergence codes returned by _advance in status[0].
 ST_OK, ST_NONFINITE, ST_DISPLACEMENT, ST_TWIST, ST_VELOCITY = range(5)
 MAX_DISPLACEMENT_M = 1e-3      # 130 times the bearing clearance: nothing physical goes there
 MAX_TWIST_RAD = 0.2            # elastic twist of a shaft segment or coupling
 MAX_SPEED_M_S = 50.0           # translational speed of a node
+
+# Rows of the kernels' work array (work_shape): forces of the last evaluation, the stages
+# (W_K1 always holds du/dt at the current state), a stage state, the auxiliary vector.
+W_GEAR, W_SLOTS, W_BEAR, W_K1, W_K2, W_K3, W_Y, W_AUX = range(8)
+N_WORK_ROWS = 8
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -53,27 +85,33 @@ def _smooth_step(x):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _input_kinematics(t, prof):
-    """Prescribed input angle [rad], speed [rad/s] and acceleration [rad/s^2] at time t [s]."""
-    dur = prof[md.R_SP_DUR]
-    tau = t - prof[md.R_SP_T0]
-    dw = prof[md.R_SP_W1] - prof[md.R_SP_W0]
+def input_kinematics(t, prof):
+    """Prescribed input angle [rad], speed [rad/s] and acceleration [rad/s^2] at time t [s].
+
+    ``prof`` is an :class:`~gear_sim.dynamics.model.OperatingProfile`.
+    """
+    dur = prof.speed_ramp_s
+    tau = t - prof.speed_t0_s
+    dw = prof.speed_end_rad_s - prof.speed_start_rad_s
     step, integral, slope = _smooth_step(tau / dur)
-    theta = prof[md.R_SP_TH0] + prof[md.R_SP_W0] * tau + dw * dur * integral
-    return theta, prof[md.R_SP_W0] + dw * step, dw * slope / dur
+    theta = prof.angle_t0_rad + prof.speed_start_rad_s * tau + dw * dur * integral
+    return theta, prof.speed_start_rad_s + dw * step, dw * slope / dur
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _load_torque(t, prof):
-    """Load torque magnitude [N m] at time t [s] (smooth ramp)."""
-    step, _, _ = _smooth_step((t - prof[md.R_TQ_T0]) / prof[md.R_TQ_DUR])
-    return prof[md.R_TQ_0] + (prof[md.R_TQ_1] - prof[md.R_TQ_0]) * step
+def load_torque(t, prof):
+    """Load torque magnitude [N m] at time t [s] (smooth ramp of the profile)."""
+    step, _, _ = _smooth_step((t - prof.torque_t0_s) / prof.torque_ramp_s)
+    return prof.torque_start_n_m + (prof.torque_end_n_m - prof.torque_start_n_m) * step
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots,
-            bear_f, aux, direct):
+def _forces(t, u, km, prof, gear_f, slots, bear_f, aux, direct, damped):
     """Generalised forces (19-tuple) of eq. 1; the bearing forces on the nodes go to bear_f (8).
+
+    With ``damped`` false the constant viscous damping ``-C v`` is left out (shaft, coupling
+    and housing dampers; the Verlet step treats it implicitly), the contact damping of the
+    mesh stays in.
 
     ``aux`` is the scratch of :func:`_prepare_aux`. Its cage part holds a reference
     ``(theta_1b1, cos, sin, theta_2b2, cos, sin)`` of the two shafts' cage angles: with
@@ -88,17 +126,33 @@ def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear
     registers.
     """
     n = md.N_DOF
-    q0, q1, q2, q3, q4, q5 = u[0], u[1], u[2], u[3], u[4], u[5]
-    q6, q7, q8, q9, q10, q11 = u[6], u[7], u[8], u[9], u[10], u[11]
-    q12, q13, q14, q15, q16, q17, q18 = u[12], u[13], u[14], u[15], u[16], u[17], u[18]
-    v0, v1, v2, v3, v4, v5 = u[n], u[n + 1], u[n + 2], u[n + 3], u[n + 4], u[n + 5]
-    v6, v7, v8, v9, v10 = u[n + 6], u[n + 7], u[n + 8], u[n + 9], u[n + 10]
-    v11, v12, v13, v14 = u[n + 11], u[n + 12], u[n + 13], u[n + 14]
-    v15, v16, v17, v18 = u[n + 15], u[n + 16], u[n + 17], u[n + 18]
+    # locals numbered by dof (md.X_1B1 = 0 ... md.TH_OUT = 18; see the model's docstring)
+    q0, q1, q2 = u[md.X_1B1], u[md.Y_1B1], u[md.TH_1B1]
+    q3, q4, q5 = u[md.X_1R1], u[md.Y_1R1], u[md.TH_1R1]
+    q6, q7, q8 = u[md.X_1B2], u[md.Y_1B2], u[md.TH_1B2]
+    q9, q10, q11 = u[md.X_2B1], u[md.Y_2B1], u[md.TH_2B1]
+    q12, q13, q14 = u[md.X_2R1], u[md.Y_2R1], u[md.TH_2R1]
+    q15, q16, q17 = u[md.X_2B2], u[md.Y_2B2], u[md.TH_2B2]
+    q18 = u[md.TH_OUT]
+    v0, v1, v2 = u[n + md.X_1B1], u[n + md.Y_1B1], u[n + md.TH_1B1]
+    v3, v4, v5 = u[n + md.X_1R1], u[n + md.Y_1R1], u[n + md.TH_1R1]
+    v6, v7, v8 = u[n + md.X_1B2], u[n + md.Y_1B2], u[n + md.TH_1B2]
+    v9, v10, v11 = u[n + md.X_2B1], u[n + md.Y_2B1], u[n + md.TH_2B1]
+    v12, v13, v14 = u[n + md.X_2R1], u[n + md.Y_2R1], u[n + md.TH_2R1]
+    v15, v16, v17 = u[n + md.X_2B2], u[n + md.Y_2B2], u[n + md.TH_2B2]
+    v18 = u[n + md.TH_OUT]
+    par = km.par
     kb = par[md.P_KB]
-    cb = par[md.P_CB]
     kt = par[md.P_KT]
-    ct = par[md.P_CT]
+    cb = 0.0
+    ct = 0.0
+    cc = 0.0
+    ch = 0.0
+    if damped:
+        cb = par[md.P_CB]
+        ct = par[md.P_CT]
+        cc = par[md.P_CC]
+        ch = par[md.P_CH]
     # shafts: bearing - gear - bearing, x and y bending, torsion; l = force of the link on
     # the gear (the bearing node gets -l)
     l0x = kb * (q0 - q3) + cb * (v0 - v3)
@@ -113,12 +167,12 @@ def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear
     l15x = kb * (q15 - q12) + cb * (v15 - v12)
     l15y = kb * (q16 - q13) + cb * (v16 - v13)
     l15t = kt * (q17 - q14) + ct * (v17 - v14)
-    lc = par[md.P_KC] * (q17 - q18) + par[md.P_CC] * (v17 - v18)
+    lc = par[md.P_KC] * (q17 - q18) + cc * (v17 - v18)
     # mesh (first: its long chain of dependent square roots and divisions then overlaps the
     # independent bearing work that follows)
-    torque = _load_torque(t, prof)
+    torque = load_torque(t, prof)
     _mesh_forces(q3, q4, q5, v3, v4, v5, q12, q13, q14, v12, v13, v14,
-                 torque, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots)
+                 torque, km, gear_f, slots)
     # bearings: balls at the cage angle of the node's own rotation (one sine/cosine per shaft)
     kappa = par[md.P_CAGE]
     if direct:
@@ -143,7 +197,6 @@ def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear
         q0, q1, c_a, s_a, q6, q7, c_b, s_b, q9, q10, c_c, s_c, q15, q16, c_d, s_d,
         par[md.P_KH], par[md.P_CLR], n_b, aux[A_BALL:A_BALL + n_b],
         aux[A_BALL + n_b:A_BALL + 2 * n_b])
-    ch = par[md.P_CH]
     fx0 -= ch * v0
     fy0 -= ch * v1
     fx6 -= ch * v6
@@ -171,18 +224,17 @@ def _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _deriv(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots,
-           bear_f, aux, direct):
+def _deriv(t, u, du, km, prof, gear_f, slots, bear_f, aux, direct, damped):
     """du/dt of eq. 1 (see :func:`_rhs`).
 
-    ``aux`` comes from :func:`_prepare_aux`; ``direct`` is as in :func:`_forces`.
+    ``aux`` comes from :func:`_prepare_aux`; ``direct`` and ``damped`` are as in
+    :func:`_forces`.
     """
     n = md.N_DOF
-    th, w, acc = _input_kinematics(t, prof)
+    th, w, acc = input_kinematics(t, prof)
     u[md.PRESCRIBED_DOF] = th
     u[n + md.PRESCRIBED_DOF] = w
-    f = _forces(t, u, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots,
-                bear_f, aux, direct)
+    f = _forces(t, u, km, prof, gear_f, slots, bear_f, aux, direct, damped)
     for i in range(n):
         du[i] = u[n + i]
     for i in literal_unroll(_DOF_INDEX):
@@ -225,30 +277,29 @@ def _prepare_aux(par, aux):
 
 
 @njit(cache=True, error_model='numpy')
-def _rhs(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots, f,
-         bear_f):
+def _rhs(t, u, du, km, prof):
     """du/dt of eq. 1 with the prescribed input dof; u is read with that dof replaced.
 
-    The entry for tests, the equilibrium solve and scipy (``f``, 19, is unused scratch, kept
-    for the callers); :func:`_advance` runs the same :func:`_deriv` with its auxiliary vector
-    prepared once per block.
+    The entry for tests, the equilibrium solve and scipy (allocates its scratch);
+    :func:`_advance` runs the same :func:`_deriv` with its work array prepared once per block.
     """
-    aux = np.empty(A_BALL + 2 * int(par[md.P_NB]))
-    _prepare_aux(par, aux)
-    _deriv(t, u, du, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots,
-           bear_f, aux, True)
+    aux = np.empty(A_BALL + 2 * int(km.par[md.P_NB]))
+    _prepare_aux(km.par, aux)
+    _deriv(t, u, du, km, prof, np.empty(6), np.empty(2 * int(km.geo[G_NSLOT]) + 2),
+           np.empty(8), aux, True, True)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _record(u, par, geo, gear_f, slots, bear_f, enc, te, bear, mesh, r):
+def _record(u, km, gear_f, slots, bear_f, enc, te, bear, mesh, r):
     """Row ``r`` of the four topic arrays from a state and the forces evaluated on it.
 
     Columns: ``enc`` (theta_1, theta_2, theta_out), ``te`` (lte, lte_loa), ``bear`` (x, y, loa of
     the force on each housing), ``mesh`` (drive slots, back slots, pressure angle, total); their
     concatenation is the O_* layout. Returns the first non-finite column of that layout, or -1.
     """
-    th1 = u[5]
-    th2 = u[14]
+    geo = km.geo
+    th1 = u[md.TH_1R1]
+    th2 = u[md.TH_2R1]
     enc[r, 0] = th1
     enc[r, 1] = th2
     enc[r, 2] = u[md.OUTPUT_DOF]
@@ -256,7 +307,7 @@ def _record(u, par, geo, gear_f, slots, bear_f, enc, te, bear, mesh, r):
     te[r, 0] = th1 + geo[G_Z2] / geo[G_Z1] * th2
     te[r, 1] = geo[G_RB1] * th1 + geo[G_RB2] * th2
     nx = geo[G_SINW]
-    ny = par[md.P_S] * geo[G_COSW]
+    ny = km.par[md.P_S] * geo[G_COSW]
     for ib in range(4):
         hx = -bear_f[2 * ib]
         hy = -bear_f[2 * ib + 1]
@@ -284,6 +335,10 @@ def _record(u, par, geo, gear_f, slots, bear_f, enc, te, bear, mesh, r):
     return -1
 
 
+_TRANSLATIONS = md.TRANSLATION_DOFS
+_TWISTS = md.TWIST_PAIRS
+
+
 @njit(cache=True, error_model='numpy')
 def _check(u, status, sample):
     """Divergence check of a state; fills status = (code, sample, dof) and returns the code."""
@@ -294,19 +349,18 @@ def _check(u, status, sample):
             status[1] = sample
             status[2] = i
             return ST_NONFINITE
-    for i in range(n - 1):
-        if i % 3 != 2:
-            if abs(u[i]) > MAX_DISPLACEMENT_M:
-                status[0] = ST_DISPLACEMENT
-                status[1] = sample
-                status[2] = i
-                return ST_DISPLACEMENT
-            if abs(u[n + i]) > MAX_SPEED_M_S:
-                status[0] = ST_VELOCITY
-                status[1] = sample
-                status[2] = n + i
-                return ST_VELOCITY
-    for i, j in ((2, 5), (8, 5), (11, 14), (17, 14), (18, 17)):
+    for i in _TRANSLATIONS:
+        if abs(u[i]) > MAX_DISPLACEMENT_M:
+            status[0] = ST_DISPLACEMENT
+            status[1] = sample
+            status[2] = i
+            return ST_DISPLACEMENT
+        if abs(u[n + i]) > MAX_SPEED_M_S:
+            status[0] = ST_VELOCITY
+            status[1] = sample
+            status[2] = n + i
+            return ST_VELOCITY
+    for i, j in _TWISTS:
         if abs(u[i] - u[j]) > MAX_TWIST_RAD:
             status[0] = ST_TWIST
             status[1] = sample
@@ -315,90 +369,308 @@ def _check(u, status, sample):
     return ST_OK
 
 
+# --------------------------------------------------------------------------------------------
+# per-lane steps: pure functions over caller-allocated arrays (also the data-set lanes' kernel)
+# --------------------------------------------------------------------------------------------
+
+@njit(cache=True, inline='always', error_model='numpy')
+def begin(t, u, km, prof, work):
+    """Prepare ``work`` for stepping from state ``u`` at time ``t`` [s] (either integrator).
+
+    Fills the auxiliary row and evaluates du/dt at ``(t, u)`` into ``work[W_K1]`` (all damping
+    explicit: a true derivative), the forces of that state into the force rows; sets the
+    prescribed dof of ``u``.
+    """
+    n = u.shape[0]
+    aux = work[W_AUX, :A_BALL + 2 * int(km.par[md.P_NB])]
+    _prepare_aux(km.par, aux)
+    _deriv(t, u, work[W_K1, :n], km, prof, work[W_GEAR, :6], work[W_SLOTS, :],
+           work[W_BEAR, :8], aux, True, True)
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _step_ode3(t, h, u, km, prof, work):
+    n = u.shape[0]
+    gear_f = work[W_GEAR, :6]
+    slots = work[W_SLOTS, :]
+    bear_f = work[W_BEAR, :8]
+    k1 = work[W_K1, :n]
+    k2 = work[W_K2, :n]
+    k3 = work[W_K3, :n]
+    y = work[W_Y, :n]
+    aux = work[W_AUX, :A_BALL + 2 * int(km.par[md.P_NB])]
+    # the three new stages of a step in one loop around one inlined RHS (no call with a
+    # hundred scalar arguments per evaluation); the last is the FSAL evaluation at the new
+    # point, the next step's first stage, with its cage angles computed directly (the
+    # reference of the next step's stages)
+    for stage in range(3):
+        if stage == 0:
+            for i in range(n):
+                y[i] = u[i] + 0.5 * h * k1[i]
+            tt = t + 0.5 * h
+            src = y
+            dst = k2
+        elif stage == 1:
+            for i in range(n):
+                y[i] = u[i] + 0.75 * h * k2[i]
+            tt = t + 0.75 * h
+            src = y
+            dst = k3
+        else:
+            for i in range(n):
+                u[i] += h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i] + 4.0 / 9.0 * k3[i])
+            tt = t + h
+            src = u
+            dst = k1
+        _deriv(tt, src, dst, km, prof, gear_f, slots, bear_f, aux, stage == 2, True)
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _step_verlet(t, h, u, km, prof, dsolve, work):
+    nd = md.N_DOF
+    gear_f = work[W_GEAR, :6]
+    slots = work[W_SLOTS, :]
+    bear_f = work[W_BEAR, :8]
+    k1 = work[W_K1, :2 * nd]
+    s = work[W_K2, :nd]
+    y = work[W_Y, :2 * nd]
+    aux = work[W_AUX, :A_BALL + 2 * int(km.par[md.P_NB])]
+    # kick and drift with a_n (k1), predictor v_n + h a_n for the velocity-dependent forces
+    for i in range(nd):
+        a = k1[nd + i]
+        vh = u[nd + i] + 0.5 * h * a
+        y[nd + i] = u[nd + i] + h * a
+        u[nd + i] = vh
+        u[i] += h * vh
+        y[i] = u[i]
+    # forces at the new positions without the constant viscous damping: k1 = (., M^-1 F)
+    _deriv(t + h, y, k1, km, prof, gear_f, slots, bear_f, aux, True, False)
+    # implicit damping: v_new = G (v_half + h/2 M^-1 F), prescribed row: its speed
+    for i in range(nd):
+        s[i] = u[nd + i] + 0.5 * h * k1[nd + i]
+    s[md.PRESCRIBED_DOF] = y[nd + md.PRESCRIBED_DOF]
+    row_start = dsolve.row_start
+    col = dsolve.col
+    val = dsolve.val
+    for i in range(nd):
+        acc = 0.0
+        for k in range(row_start[i], row_start[i + 1]):
+            acc += val[k] * s[col[k]]
+        # a_n+1 from the kick it makes (M a = F - C v_new exactly)
+        k1[nd + i] = 2.0 / h * (acc - u[nd + i])
+        k1[i] = acc
+        u[nd + i] = acc
+    u[md.PRESCRIBED_DOF] = y[md.PRESCRIBED_DOF]
+    # housing dampers on the final velocities, for the recorded bearing forces
+    ch = km.par[md.P_CH]
+    for ib in range(4):
+        b = md.BEARING_DOF[ib]
+        bear_f[2 * ib] -= ch * u[nd + b]
+        bear_f[2 * ib + 1] -= ch * u[nd + b + 1]
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def step(method, t, h, u, km, prof, dsolve, work):
+    """Advance state ``u`` in place by one step ``h`` [s] from time ``t`` [s].
+
+    Parameters
+    ----------
+    method : int
+        ``M_ODE3`` or ``M_VERLET`` (index into :data:`INTEGRATORS`).
+    t, h : float
+        Time of ``u`` and step [s].
+    u : ndarray, shape (38,)
+        State ``(q, dq/dt)``, updated in place.
+    km : KernelModel
+        The packed model.
+    prof : OperatingProfile
+        Prescribed speed and load torque.
+    dsolve : DampingSolve
+        ``model.damping_solve(h)`` (sparse rows; read by ``verlet`` only).
+    work : ndarray, shape :func:`work_shape`
+        Prepared by :func:`begin` at the first state; afterwards ``work[W_K1]`` holds du/dt and
+        the rows ``W_GEAR``, ``W_SLOTS``, ``W_BEAR`` the forces of the new state (what
+        :func:`_record` reads).
+    """
+    if method == M_VERLET:
+        _step_verlet(t, h, u, km, prof, dsolve, work)
+    else:
+        _step_ode3(t, h, u, km, prof, work)
+
+
 @njit(cache=True, error_model='numpy', _nrt=False)
-def _advance(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_tab, gap_tab,
-             ang_tab, e1, e2, enc, te, bear, mesh, status, work):
+def _advance(u, first_sample, fs, n_sub, n_samples, method, km, prof, dsolve, enc, te, bear,
+             mesh, status, work):
     """Record ``n_samples`` output rows and integrate ``u`` in place from sample to sample.
 
     The rows go to the four topic arrays of :func:`_record` (``enc (n, 3)``, ``te (n, 2)``,
     ``bear (n, 12)``, ``mesh (n, 2 n_slots + 2)``, C-contiguous: the blocks' data as they are).
     Sample ``i`` of the stream is the state at ``t = i / fs`` [s]; row ``r`` is
     stream sample ``first_sample + r``, and on return ``u`` holds the state of sample
-    ``first_sample + n_samples``. ``n_sub`` ODE3 steps of ``h = 1 / (fs n_sub)`` lie between
-    samples. Stops at the first sample whose state fails :func:`_check` (status[0] != 0);
-    rows from that one on are left untouched. ``work`` is caller-allocated scratch, shape
-    :func:`work_shape` (no allocation inside: compiled without the Numba runtime).
+    ``first_sample + n_samples``. ``n_sub`` steps of ``h = 1 / (fs n_sub)`` of integrator
+    ``method`` lie between samples. Stops at the first sample whose state fails :func:`_check`
+    (status[0] != 0); rows from that one on are left untouched. ``work`` is caller-allocated
+    scratch, shape :func:`work_shape` (no allocation inside: compiled without the Numba
+    runtime).
     """
-    n = u.shape[0]
-    gear_f = work[0, :6]
-    slots = work[1, :]
-    bear_f = work[3, :8]
-    k1 = work[4, :n]
-    k2 = work[5, :n]
-    k3 = work[6, :n]
-    y = work[7, :n]
-    aux = work[8, :A_BALL + 2 * int(par[md.P_NB])]
-    _prepare_aux(par, aux)
     h = 1.0 / (fs * n_sub)
     status[0] = ST_OK
-    t0 = first_sample / fs
-    _deriv(t0, u, k1, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2, gear_f, slots,
-           bear_f, aux, True)
+    begin(first_sample / fs, u, km, prof, work)
+    gear_f = work[W_GEAR, :6]
+    slots = work[W_SLOTS, :]
+    bear_f = work[W_BEAR, :8]
     for r in range(n_samples):
         sample = first_sample + r
         if _check(u, status, r) != ST_OK:
             return
-        # the forces of the last evaluation (FSAL) belong to this very state
-        bad = _record(u, par, geo, gear_f, slots, bear_f, enc, te, bear, mesh, r)
+        # the forces of the last evaluation belong to this very state
+        bad = _record(u, km, gear_f, slots, bear_f, enc, te, bear, mesh, r)
         if bad >= 0:
             status[0] = ST_NONFINITE
             status[1] = r
             status[2] = -1 - bad
             return
         for j in range(n_sub):
-            ts = (sample + j / n_sub) / fs
-            # the three new stages of a step in one loop around one inlined RHS (no call with
-            # a hundred scalar arguments per evaluation); the last is the FSAL evaluation at
-            # the new point, the next step's first stage, with its cage angles computed
-            # directly (the reference of the next step's stages)
-            for stage in range(3):
-                if stage == 0:
-                    for i in range(n):
-                        y[i] = u[i] + 0.5 * h * k1[i]
-                    tt = ts + 0.5 * h
-                    src = y
-                    dst = k2
-                elif stage == 1:
-                    for i in range(n):
-                        y[i] = u[i] + 0.75 * h * k2[i]
-                    tt = ts + 0.75 * h
-                    src = y
-                    dst = k3
-                else:
-                    for i in range(n):
-                        u[i] += h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i] + 4.0 / 9.0 * k3[i])
-                    tt = (sample + (j + 1) / n_sub) / fs
-                    src = u
-                    dst = k1
-                _deriv(tt, src, dst, par, prof, geo, torques, k_tab, gap_tab, ang_tab, e1, e2,
-                       gear_f, slots, bear_f, aux, stage == 2)
+            step(method, (sample + j / n_sub) / fs, h, u, km, prof, dsolve, work)
     t_end = (first_sample + n_samples) / fs
     if _check(u, status, n_samples) != ST_OK:
         return
-    th, w, _ = _input_kinematics(t_end, prof)
+    th, w, _ = input_kinematics(t_end, prof)
     u[md.PRESCRIBED_DOF] = th
     u[md.N_DOF + md.PRESCRIBED_DOF] = w
 
 
-def work_shape(n_slots: int, n_balls: int = 40) -> tuple[int, int]:
-    """Shape of the scratch array of :func:`_advance` (``n_balls``: balls per bearing)."""
-    return (9, max(md.N_STATE, 2 * n_slots + 2, aux_size(n_balls)))
+def work_shape(n_slots: int, n_balls: int) -> tuple[int, int]:
+    """Shape of the scratch array of :func:`begin`, :func:`step`, :func:`_advance`."""
+    return (N_WORK_ROWS, max(md.N_STATE, 2 * n_slots + 2, aux_size(n_balls)))
 
 
-def rhs(model: md.SimModel, t_s: float, u: np.ndarray, prof: np.ndarray) -> np.ndarray:
+# --------------------------------------------------------------------------------------------
+# public wrappers: validate, allocate, return typed results
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class AdvanceResult:
+    """Outcome of :func:`advance`.
+
+    Attributes
+    ----------
+    state : ndarray, shape (38,)
+        State after the last good sample (the input state if the first one failed).
+    encoders, transmission_error, bearing_forces, mesh_forces : ndarray
+        The rows of every sample (columns as in :func:`_record`); on failure only the rows
+        before ``failed_row`` hold data.
+    status : int
+        ``ST_OK`` or the divergence code (``ST_*``).
+    failed_row : int
+        Row of the failing sample (``n_samples`` if only the final state failed).
+    failed_index : int
+        State index (0..37) that failed, or ``-1 - column`` of a non-finite output column.
+    """
+
+    state: np.ndarray
+    encoders: np.ndarray
+    transmission_error: np.ndarray
+    bearing_forces: np.ndarray
+    mesh_forces: np.ndarray
+    status: int
+    failed_row: int
+    failed_index: int
+
+    @property
+    def ok(self) -> bool:
+        """Whether every sample was good."""
+        return self.status == ST_OK
+
+
+def integrator_code(name: str) -> int:
+    """Kernel method code of an integrator name (one of :data:`INTEGRATORS`)."""
+    if name not in INTEGRATORS:
+        raise ValueError(f'integrator must be one of {", ".join(INTEGRATORS)}, got {name!r}')
+    return INTEGRATORS.index(name)
+
+
+def advance(model: md.SimModel, state: np.ndarray, first_sample: int, n_samples: int,
+            profile: md.OperatingProfile, *, sample_rate_hz: float, substeps: int,
+            integrator: str) -> AdvanceResult:
+    """Integrate ``n_samples`` output samples of the 19-dof model from ``state``.
+
+    Parameters
+    ----------
+    model : SimModel
+        The packed model (:func:`gear_sim.dynamics.model.build_model`).
+    state : ndarray, shape (38,)
+        State ``(q, dq/dt)`` of stream sample ``first_sample``; not modified.
+    first_sample : int
+        Stream index of the first row (its time is ``first_sample / sample_rate_hz``).
+    n_samples : int
+        Rows to record (at least 1).
+    profile : OperatingProfile
+        Prescribed input speed and load torque.
+    sample_rate_hz : float
+        Output sample rate [Hz].
+    substeps : int
+        Integration steps per output sample (at least 1).
+    integrator : str
+        One of :data:`INTEGRATORS`.
+
+    Raises
+    ------
+    ValueError
+        For a state of the wrong shape or non-finite, a bad count, rate or integrator.
+    """
+    method = integrator_code(integrator)
+    u = np.array(state, dtype=np.float64)
+    if u.shape != (md.N_STATE,) or not np.all(np.isfinite(u)):
+        raise ValueError(f'state must be {md.N_STATE} finite values.')
+    n = int(n_samples)
+    if n < 1 or int(first_sample) < 0:
+        raise ValueError('n_samples must be at least 1 and first_sample non-negative.')
+    fs = float(sample_rate_hz)
+    n_sub = int(substeps)
+    if not (math.isfinite(fs) and fs > 0.0) or n_sub < 1:
+        raise ValueError('sample_rate_hz must be positive and substeps at least 1.')
+    if not isinstance(profile, md.OperatingProfile):
+        raise ValueError('profile must be an OperatingProfile.')
+    prof = md.OperatingProfile(*(float(v) for v in profile))
+    h = 1.0 / (fs * n_sub)
+    enc = np.empty((n, O_LTE - O_TH1))
+    te = np.empty((n, O_BEAR - O_LTE))
+    bear = np.empty((n, O_MESH - O_BEAR))
+    mesh = np.empty((n, n_outputs(model.n_slots) - O_MESH))
+    status = np.zeros(3, dtype=np.int64)
+    work = np.zeros(work_shape(model.n_slots, int(model.par[md.P_NB])))
+    start = u.copy()
+    _advance(u, int(first_sample), fs, n_sub, n, method, model.kernel, prof,
+             model.damping_solve(h), enc, te, bear, mesh, status, work)
+    code, row, idx = (int(v) for v in status)
+    return AdvanceResult(state=u if code == ST_OK else start, encoders=enc,
+                         transmission_error=te, bearing_forces=bear, mesh_forces=mesh,
+                         status=code, failed_row=row, failed_index=idx)
+
+
+def rhs(model: md.SimModel, t_s: float, u: np.ndarray,
+        profile: md.OperatingProfile) -> np.ndarray:
     """Python-callable du/dt (for scipy solvers and tests); ``u`` is not modified."""
     uu = np.array(u, dtype=np.float64)
     du = np.empty_like(uu)
-    _rhs(float(t_s), uu, du, model.par, prof, *model.kernel_args(), np.empty(6),
-         np.empty(2 * model.n_slots + 2), np.empty(md.N_DOF), np.empty(8))
+    _rhs(float(t_s), uu, du, model.kernel, profile)
     return du
+
+
+def mesh_and_bearing_forces(model: md.SimModel, t_s: float, u: np.ndarray,
+                            profile: md.OperatingProfile) -> tuple[np.ndarray, np.ndarray]:
+    """Slot forces (2 n_slots) [N] and bearing forces on the nodes (8) [N] of a state."""
+    km = model.kernel
+    aux = np.empty(aux_size(int(model.par[md.P_NB])))
+    _prepare_aux(model.par, aux)
+    slots = np.zeros(2 * model.n_slots + 2)
+    bear_f = np.empty(8)
+    _deriv_py(float(t_s), np.array(u, dtype=np.float64), np.empty(md.N_STATE), km, profile,
+              np.empty(6), slots, bear_f, aux)
+    return slots[:2 * model.n_slots], bear_f
+
+
+@njit(cache=True, error_model='numpy')
+def _deriv_py(t, u, du, km, prof, gear_f, slots, bear_f, aux):
+    _deriv(t, u, du, km, prof, gear_f, slots, bear_f, aux, True, True)

@@ -77,20 +77,28 @@ def _cos_sin(x):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, geo,
-                 torques, k_tab, gap_tab, ang_tab, e1, e2, gear_out, slot_out):
+def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, km, gear_out,
+                 slot_out):
     """Mesh forces on both gears and per contact.
 
-    Tables are stacked by flank side, index 0 drive and 1 back: ``k_tab (2, n_torque, n_roll)``,
-    ``gap_tab``, ``ang_tab (2, n_roll)``; index errors by flank, 0 left and 1 right:
-    ``e1 (2, Z1)``, ``e2 (2, Z2)`` (stacking avoids re-binding array variables in the loop,
-    which costs reference counting).
+    ``km`` is the packed model (:class:`gear_sim.dynamics.model.KernelModel`, read by field
+    name). Tables are stacked by flank side, index 0 drive and 1 back:
+    ``k_tab (2, n_torque, n_roll)``, ``gap_tab``, ``ang_tab (2, n_roll)``; index errors by
+    flank, 0 left and 1 right: ``e1 (2, Z1)``, ``e2 (2, Z2)`` (stacking avoids re-binding array
+    variables in the loop, which costs reference counting).
 
     Writes ``gear_out[0:6] = (fx1, fy1, tz1, fx2, fy2, tz2)`` [N, N m] (torques about the shaft
     axes) and ``slot_out[:2 n_slots]`` = the force of each contact slot, drive then back [N].
     The effective pressure angle and the resultant follow from ``gear_out[3:5]``
     (:func:`pressure_angle`), once per output sample rather than once per stage.
     """
+    geo = km.geo
+    torques = km.torques
+    k_tab = km.k_tab
+    gap_tab = km.gap_tab
+    ang_tab = km.ang_tab
+    e1 = km.e1
+    e2 = km.e2
     rb1 = geo[G_RB1]
     rb2 = geo[G_RB2]
     rsum = rb1 + rb2

@@ -27,7 +27,8 @@ Choices the paper leaves open (see README.md ("Dynamic simulator")):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -37,14 +38,25 @@ from gear_sim.params import RigConfig
 
 N_DOF = 19
 N_STATE = 2 * N_DOF
+# Named degrees of freedom (indices into q; the velocity of dof i is u[N_DOF + i]).
+(X_1B1, Y_1B1, TH_1B1, X_1R1, Y_1R1, TH_1R1, X_1B2, Y_1B2, TH_1B2,
+ X_2B1, Y_2B1, TH_2B1, X_2R1, Y_2R1, TH_2R1, X_2B2, Y_2B2, TH_2B2, TH_OUT) = range(N_DOF)
 BEARING_NAMES = ('1b1', '1b2', '2b1', '2b2')
 #: first dof (x) of each bearing node, in BEARING_NAMES order
-BEARING_DOF = (0, 6, 9, 15)
-GEAR_DOF = (3, 12)
-SHAFT_NODES = ((0, 3, 6), (9, 12, 15))
-PRESCRIBED_DOF = 2
-OUTPUT_DOF = 18
-COUPLED_DOF = 17
+BEARING_DOF = (X_1B1, X_1B2, X_2B1, X_2B2)
+GEAR_DOF = (X_1R1, X_2R1)
+SHAFT_NODES = ((X_1B1, X_1R1, X_1B2), (X_2B1, X_2R1, X_2B2))
+PRESCRIBED_DOF = TH_1B1
+OUTPUT_DOF = TH_OUT
+COUPLED_DOF = TH_2B2
+#: rotation dofs of shaft 1 and of shaft 2 with the output (a rigid rotation moves them alike)
+SHAFT_1_ANGLES = (TH_1B1, TH_1R1, TH_1B2)
+SHAFT_2_ANGLES = (TH_2B1, TH_2R1, TH_2B2, TH_OUT)
+ANGLE_DOFS = SHAFT_1_ANGLES + SHAFT_2_ANGLES
+TRANSLATION_DOFS = tuple(i for i in range(N_DOF) if i not in ANGLE_DOFS)
+#: (dof, reference dof) of every elastic twist: shaft segments and the output coupling
+TWIST_PAIRS = ((TH_1B1, TH_1R1), (TH_1B2, TH_1R1), (TH_2B1, TH_2R1), (TH_2B2, TH_2R1),
+               (TH_OUT, TH_2B2))
 DOF_NAMES = tuple(f'{c}_{n}' for n in ('1b1', '1R1', '1b2', '2b1', '2R1', '2b2')
                   for c in ('x', 'y', 'theta')) + ('theta_out',)
 
@@ -54,9 +66,61 @@ DOF_NAMES = tuple(f'{c}_{n}' for n in ('1b1', '1R1', '1b2', '2b1', '2R1', '2b2')
 P_MASS = 15                  # 19 entries: diagonal of M
 N_PAR = P_MASS + N_DOF
 
-# Indices into the operating-profile vector ``prof`` (smooth ramps, see integrator).
-(R_SP_T0, R_SP_DUR, R_SP_W0, R_SP_W1, R_SP_TH0, R_TQ_T0, R_TQ_DUR, R_TQ_0, R_TQ_1) = range(9)
-N_PROF = 9
+
+
+class OperatingProfile(NamedTuple):
+    """Prescribed input speed and load torque as two smooth ramps (C1 cubic, ``3x^2 - 2x^3``).
+
+    The packed type the kernels take (a Numba named tuple of floats): the input speed ramps
+    from ``speed_start_rad_s`` at ``speed_t0_s`` to ``speed_end_rad_s`` over ``speed_ramp_s``,
+    the input angle is ``angle_t0_rad`` at ``speed_t0_s``; the load torque ramps from
+    ``torque_start_n_m`` at ``torque_t0_s`` to ``torque_end_n_m`` over ``torque_ramp_s``.
+    Before a ramp the start value holds, after it the end value
+    (:func:`gear_sim.dynamics.integrator.input_kinematics`,
+    :func:`gear_sim.dynamics.integrator.load_torque`).
+    """
+
+    speed_t0_s: float
+    speed_ramp_s: float
+    speed_start_rad_s: float
+    speed_end_rad_s: float
+    angle_t0_rad: float
+    torque_t0_s: float
+    torque_ramp_s: float
+    torque_start_n_m: float
+    torque_end_n_m: float
+
+    @classmethod
+    def steady(cls, speed_rad_s: float, torque_n_m: float, ramp_s: float) -> OperatingProfile:
+        """Constant speed and torque from t = 0 (angle 0 at t = 0)."""
+        return cls(0.0, float(ramp_s), float(speed_rad_s), float(speed_rad_s), 0.0, 0.0,
+                   float(ramp_s), float(torque_n_m), float(torque_n_m))
+
+    @classmethod
+    def ramp(cls, t_s: float, angle_rad: float, speed_rad_s: float, target_speed_rad_s: float,
+             torque_n_m: float, target_torque_n_m: float, ramp_s: float) -> OperatingProfile:
+        """Ramps from the present angle, speed and torque at ``t_s`` to the targets."""
+        return cls(float(t_s), float(ramp_s), float(speed_rad_s), float(target_speed_rad_s),
+                   float(angle_rad), float(t_s), float(ramp_s), float(torque_n_m),
+                   float(target_torque_n_m))
+
+    def with_torque(self, torque_n_m: float) -> OperatingProfile:
+        """The same speed profile under a constant torque (continuation of the equilibrium)."""
+        return self._replace(torque_start_n_m=float(torque_n_m),
+                             torque_end_n_m=float(torque_n_m))
+
+
+class KernelModel(NamedTuple):
+    """The packed model arrays in one argument of the kernels (see :class:`SimModel`)."""
+
+    par: np.ndarray
+    geo: np.ndarray
+    torques: np.ndarray
+    k_tab: np.ndarray
+    gap_tab: np.ndarray
+    ang_tab: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
 
 
 def mass_diagonal(cfg: RigConfig) -> np.ndarray:
@@ -147,11 +211,91 @@ class SimModel:
     n_slots: int
     sign: int
     tables: MeshTables
+    _solves: dict = field(default_factory=dict, repr=False, compare=False)
 
-    def kernel_args(self) -> tuple:
-        """The arrays in the order the kernels take them (after ``par``, ``prof``)."""
-        return (self.geo, self.torques, self.k_tab, self.gap_tab, self.ang_tab, self.e1,
-                self.e2)
+    @property
+    def kernel(self) -> KernelModel:
+        """The arrays as the kernels take them, in one named tuple."""
+        return KernelModel(self.par, self.geo, self.torques, self.k_tab, self.gap_tab,
+                           self.ang_tab, self.e1, self.e2)
+
+    def damping_solve(self, step_s: float) -> DampingSolve:
+        """``(M + h/2 C)^-1 D`` of the implicit linear damping, step ``h`` (cached per step).
+
+        See :func:`damping_solve`.
+        """
+        key = float(step_s)
+        if key not in self._solves:
+            self._solves[key] = damping_solve(self.par, key)
+        return self._solves[key]
+
+
+def damping_matrix(par: np.ndarray) -> np.ndarray:
+    """Constant viscous damping matrix C of eq. 1 [SI] from the packed parameters.
+
+    The same C as :func:`linear_matrices` (shaft bending and torsion, output coupling, bearing
+    housing dampers), assembled from ``par`` so that the kernels' inputs are its only source.
+    """
+    c = np.zeros((N_DOF, N_DOF))
+
+    def link(i: int, j: int, v: float) -> None:
+        c[i, i] += v
+        c[j, j] += v
+        c[i, j] -= v
+        c[j, i] -= v
+
+    for b1, g, b2 in SHAFT_NODES:
+        for b in (b1, b2):
+            link(b, g, par[P_CB])
+            link(b + 1, g + 1, par[P_CB])
+            link(b + 2, g + 2, par[P_CT])
+    link(COUPLED_DOF, OUTPUT_DOF, par[P_CC])
+    for b in BEARING_DOF:
+        c[b, b] += par[P_CH]
+        c[b + 1, b + 1] += par[P_CH]
+    return c
+
+
+class DampingSolve(NamedTuple):
+    """Sparse rows (CSR) of the matrix ``G`` of :func:`damping_solve`.
+
+    Row ``i`` holds ``val[row_start[i]:row_start[i + 1]]`` in the columns ``col[...]``.
+    """
+
+    row_start: np.ndarray
+    col: np.ndarray
+    val: np.ndarray
+
+    def dense(self) -> np.ndarray:
+        """``G`` as a dense (19, 19) array."""
+        g = np.zeros((N_DOF, N_DOF))
+        for i in range(N_DOF):
+            sl = slice(self.row_start[i], self.row_start[i + 1])
+            g[i, self.col[sl]] = self.val[sl]
+        return g
+
+
+def damping_solve(par: np.ndarray, step_s: float) -> DampingSolve:
+    """Matrix ``G`` with ``v_new = G s`` for the implicit linear damping of a Verlet step.
+
+    The step solves ``(M + h/2 C) v_new = M s`` for the free dofs, ``s = v_half + h/2 M^-1 F``
+    (``F``: every force but ``-C v``), with the prescribed dof's row replaced by
+    ``v_new = s`` (the kernel puts the prescribed speed there). ``G = A^-1 D`` with ``A`` that
+    matrix and ``D = diag(M)`` except 1 in the prescribed row. C only couples the dofs of one
+    shaft and axis (and the output coupling), so ``G`` is block-sparse (45 of 361 entries for
+    Table 1); its exact zeros are dropped (CSR, :class:`DampingSolve`).
+    """
+    m = par[P_MASS:P_MASS + N_DOF]
+    a = np.diag(m) + 0.5 * float(step_s) * damping_matrix(par)
+    a[PRESCRIBED_DOF, :] = 0.0
+    a[PRESCRIBED_DOF, PRESCRIBED_DOF] = 1.0
+    d = m.copy()
+    d[PRESCRIBED_DOF] = 1.0
+    g = np.linalg.solve(a, np.diag(d))
+    rows, cols = np.nonzero(g)
+    start = np.searchsorted(rows, np.arange(N_DOF + 1)).astype(np.int64)
+    return DampingSolve(row_start=start, col=cols.astype(np.int64),
+                        val=np.ascontiguousarray(g[rows, cols]))
 
 
 def _f64(a) -> np.ndarray:

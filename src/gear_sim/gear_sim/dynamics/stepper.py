@@ -1,8 +1,9 @@
 """Streaming stepper of the 19-dof rig: the API the live node and the offline command drive.
 
-``RigStepper(cfg)`` builds the mesh tables (``gear_sim.mesh.quasistatic.build_mesh_tables``) over a
-grid of torques, the per-tooth index errors (``gear_sim.faults.tooth_index_errors``), starts from
-the quasi-static equilibrium with tooth 1 of both gears at the pitch point, and then
+``RigStepper(cfg)`` takes the mesh tables (``gear_sim.mesh.quasistatic.build_mesh_tables``,
+through the on-disk cache of :mod:`gear_sim.mesh.table_cache`) over a grid of torques, the
+per-tooth index errors (``gear_sim.faults.tooth_index_errors``), starts from the quasi-static
+equilibrium with tooth 1 of both gears at the pitch point, and then
 ``advance(n)`` returns the next ``n`` samples of every topic as a :class:`RigBlock`.
 Operating-point changes take effect between blocks as smooth ramps
 (``simulation.ramp_duration_s``, a C1 cubic), the stiffness tables being interpolated in torque,
@@ -107,9 +108,9 @@ class GroundTruth:
 
 
 def _default_tables(cfg: RigConfig, torques: np.ndarray) -> MeshTables:
-    from gear_sim.mesh.quasistatic import build_mesh_tables
+    from gear_sim.mesh.table_cache import cached_mesh_tables
 
-    return build_mesh_tables(cfg, torques)
+    return cached_mesh_tables(cfg, torques)
 
 
 def _default_index_errors(cfg: RigConfig) -> tuple[np.ndarray, ...]:
@@ -134,16 +135,16 @@ def rigid_rotation_state(model: md.SimModel, theta_in: float, speed: float) -> n
     z1, z2 = model.geo[md.mf.G_Z1], model.geo[md.mf.G_Z2]
     u = np.zeros(md.N_STATE)
     ratio = -z1 / z2
-    for i in (2, 5, 8):
+    for i in md.SHAFT_1_ANGLES:
         u[i] = theta_in
         u[md.N_DOF + i] = speed
-    for i in (11, 14, 17, 18):
+    for i in md.SHAFT_2_ANGLES:
         u[i] = ratio * theta_in
         u[md.N_DOF + i] = ratio * speed
     return u
 
 
-def static_equilibrium(model: md.SimModel, prof: np.ndarray, t_s: float,
+def static_equilibrium(model: md.SimModel, prof: md.OperatingProfile, t_s: float,
                        u0: np.ndarray) -> np.ndarray:
     """Quasi-static equilibrium of the free dofs at time ``t_s`` with the velocities of ``u0``.
 
@@ -152,7 +153,7 @@ def static_equilibrium(model: md.SimModel, prof: np.ndarray, t_s: float,
     contacts barely close and the Jacobian is nearly singular, the solution is continued down
     from 30 N m.
     """
-    torque = it._load_torque(t_s, prof)
+    torque = it.load_torque(t_s, prof)
     try:
         return _static_solve(model, prof, t_s, u0, guess=True)
     except SimulationDiverged:
@@ -160,9 +161,7 @@ def static_equilibrium(model: md.SimModel, prof: np.ndarray, t_s: float,
             raise
     u = u0
     for i, tq in enumerate(np.geomspace(30.0, torque, 12)):
-        p = prof.copy()
-        p[md.R_TQ_0] = p[md.R_TQ_1] = tq
-        u = _static_solve(model, p, t_s, u0 if i == 0 else u, guess=i == 0)
+        u = _static_solve(model, prof.with_torque(tq), t_s, u0 if i == 0 else u, guess=i == 0)
     return u
 
 
@@ -204,16 +203,15 @@ def _newton(residual, x0: np.ndarray, *, tol: float = 1e-9, max_iter: int = 60,
     return x, norm
 
 
-def _static_solve(model: md.SimModel, prof: np.ndarray, t_s: float, u0: np.ndarray, *,
+def _static_solve(model: md.SimModel, prof: md.OperatingProfile, t_s: float, u0: np.ndarray, *,
                   guess: bool) -> np.ndarray:
 
     from gear_sim.dynamics.bearings import _bearing_force
 
     cfg_s = model.par[md.P_S]
-    torque = it._load_torque(t_s, prof)
+    torque = it.load_torque(t_s, prof)
     free = np.array([i for i in range(md.N_DOF) if i != md.PRESCRIBED_DOF])
-    scale = np.array([1e-6 if i % 3 != 2 else 1e-5 for i in free])
-    scale[-1] = 1e-5
+    scale = np.array([1e-5 if i in md.ANGLE_DOFS else 1e-6 for i in free])
     u = u0.copy()
     # first guess of the load deflections: mesh force F along the drive line, half per bearing
     rb1, rb2 = model.geo[md.mf.G_RB1], model.geo[md.mf.G_RB2]
@@ -239,24 +237,23 @@ def _static_solve(model: md.SimModel, prof: np.ndarray, t_s: float, u0: np.ndarr
                 u[node + 1] = sgn * r * ty
         kt, kc = model.par[md.P_KT], model.par[md.P_KC]
         t1 = torque * rb1 / rb2
-        u[5] = u[2] - cfg_s * t1 / kt
-        u[8] = u[5]
+        u[md.TH_1R1] = u[md.TH_1B1] - cfg_s * t1 / kt
+        u[md.TH_1B2] = u[md.TH_1R1]
         k_mesh = float(np.max(model.k_tab[0, -1])) if model.k_tab.size else 1e8
         overlap = force / max(k_mesh, 1e6)
-        trans = (u[3] - u[12]) * tx + (u[4] - u[13]) * ty
-        u[14] = (cfg_s * (overlap - trans) - rb1 * u[5]) / rb2
-        u[11] = u[14]
-        u[17] = u[14] + cfg_s * torque / kt
-        u[18] = u[17] + cfg_s * torque / kc
+        trans = (u[md.X_1R1] - u[md.X_2R1]) * tx + (u[md.Y_1R1] - u[md.Y_2R1]) * ty
+        u[md.TH_2R1] = (cfg_s * (overlap - trans) - rb1 * u[md.TH_1R1]) / rb2
+        u[md.TH_2B1] = u[md.TH_2R1]
+        u[md.TH_2B2] = u[md.TH_2R1] + cfg_s * torque / kt
+        u[md.TH_OUT] = u[md.TH_2B2] + cfg_s * torque / kc
 
     du = np.empty(md.N_STATE)
-    work = (np.empty(6), np.empty(2 * model.n_slots + 2), np.empty(md.N_DOF), np.empty(8))
-    args = model.kernel_args()
+    km = model.kernel
 
     def residual(x: np.ndarray) -> np.ndarray:
         uu = u.copy()
         uu[free] = u[free] + x * scale
-        it._rhs(t_s, uu, du, model.par, prof, *args, *work)
+        it._rhs(t_s, uu, du, km, prof)
         return du[md.N_DOF + free] * model.par[md.P_MASS + free] * scale * 1e6
 
     # The Hertz and mesh contacts make the residual only piecewise smooth: a forward-difference
@@ -290,6 +287,8 @@ class RigStepper:
         self.cfg = cfg
         self.sample_rate_hz = float(cfg.simulation.output_sample_rate_hz)
         self.substeps = int(cfg.simulation.substeps_per_sample)
+        self.integrator = cfg.simulation.integrator
+        it.integrator_code(self.integrator)
         self._tables = mesh_tables if mesh_tables is not None else _default_tables(
             cfg, table_torques(cfg))
         self._errors = (tuple(np.asarray(e, float) for e in index_errors)
@@ -319,6 +318,16 @@ class RigStepper:
         return self._sample / self.sample_rate_hz
 
     @property
+    def mesh_tables(self) -> MeshTables:
+        """The mesh tables in use (the same for every fault and operating point of a rig)."""
+        return self._tables
+
+    @property
+    def profile(self) -> md.OperatingProfile:
+        """The prescribed speed and load-torque ramps in effect."""
+        return self._prof
+
+    @property
     def model(self) -> md.SimModel:
         """The packed model of the current direction of rotation."""
         return self._model(self._sign)
@@ -343,7 +352,7 @@ class RigStepper:
         self._speed = float(speed)
         self._sign = md.speed_sign(speed)
         dur = self.cfg.simulation.ramp_duration_s
-        self._prof = np.array([0.0, dur, speed, speed, 0.0, 0.0, dur, torque, torque])
+        self._prof = md.OperatingProfile.steady(speed, torque, dur)
         self._sample = 0
         model = self.model
         u0 = rigid_rotation_state(model, 0.0, speed)
@@ -385,10 +394,10 @@ class RigStepper:
             raise ValueError('reversing the input speed mid-run is not supported; reset() and '
                              'set the new speed before advancing')
         t = self.time_s
-        th, w, _ = it._input_kinematics(t, self._prof)
-        tq = it._load_torque(t, self._prof)
-        dur = self.cfg.simulation.ramp_duration_s
-        self._prof = np.array([t, dur, w, speed, th, t, dur, tq, torque])
+        th, w, _ = it.input_kinematics(t, self._prof)
+        tq = it.load_torque(t, self._prof)
+        self._prof = md.OperatingProfile.ramp(t, th, w, speed, tq, torque,
+                                              self.cfg.simulation.ramp_duration_s)
         self._torque = torque
         self._speed = speed
         self._gt_first_sample = self._sample
@@ -406,21 +415,16 @@ class RigStepper:
         n = int(n_samples)
         if n < 1:
             raise ValueError('n_samples must be at least 1.')
-        model = self.model
-        enc = np.empty((n, it.O_LTE - it.O_TH1))
-        te = np.empty((n, it.O_BEAR - it.O_LTE))
-        bear = np.empty((n, it.O_MESH - it.O_BEAR))
-        mesh = np.empty((n, it.n_outputs(model.n_slots) - it.O_MESH))
-        status = np.zeros(3, dtype=np.int64)
-        u = self._u.copy()
-        it._advance(u, self._sample, self.sample_rate_hz, self.substeps, n, model.par,
-                    self._prof, *model.kernel_args(), enc, te, bear, mesh, status,
-                    np.empty(it.work_shape(model.n_slots)))
-        if status[0] != it.ST_OK:
-            self._raise(status)
+        res = it.advance(self.model, self._u, self._sample, n, self._prof,
+                         sample_rate_hz=self.sample_rate_hz, substeps=self.substeps,
+                         integrator=self.integrator)
+        if not res.ok:
+            self._raise(res.status, res.failed_row, res.failed_index)
         first = self._sample
-        self._u = u
+        self._u = res.state
         self._sample += n
+        enc, te, bear, mesh = (res.encoders, res.transmission_error, res.bearing_forces,
+                               res.mesh_forces)
         # x and y of the four bearings, read in place from the bearing-force block
         acc = self._acc.process(bear, columns=_FORCE_XY_COLUMNS)
         if not self._acc.finite:
@@ -438,8 +442,7 @@ class RigStepper:
         return RigBlock(first_sample_index=first, start_time_s=first / self.sample_rate_hz,
                         sample_rate_hz=self.sample_rate_hz, signals=signals)
 
-    def _raise(self, status: np.ndarray) -> None:
-        code, row, idx = (int(v) for v in status)
+    def _raise(self, code: int, row: int, idx: int) -> None:
         t = (self._sample + row) / self.sample_rate_hz
         if idx >= md.N_DOF:
             name = 'd' + md.DOF_NAMES[idx - md.N_DOF] + '/dt'
