@@ -2,19 +2,27 @@
 
 Prints, in one run on this machine:
 
-1. the real-time factor (simulated s per wall s) of one 75 kHz run at default accuracy,
-2. the same right-hand side driven by scipy ``solve_ivp(RK23, max_step=1/75000)`` (short span)
-   as the baseline, and the ratio of the two,
-3. the aggregate real-time factor of a batch of parameter sets on all cores
-   (``multiprocessing``, one process per core),
-4. the JIT warm start with the on-disk cache (a fresh process: import + first kernel calls).
+1. the speed of one 75 kHz run (Table 1 rig, 20 N m, 1000 rpm, the stepper with sensors) for
+   each integrator setting, by wall clock and by this process's CPU time (less sensitive to
+   other load on a shared machine), best of ``--repeats`` interleaved repetitions;
+2. the accuracy table over the operating grid (torque 10-150 N m x 500-3000 rpm x healthy /
+   index error / run-out, plus two light-load points with contact loss) against ODE3 with
+   8 sub-steps per sample: mean-LTE error and the worst of the GMF 1-3 amplitude errors of the
+   LTE and of the 1b1 line-of-action bearing force, with the criteria of the dynamics issue
+   (mean 1 %, amplitudes 5 %); and a reference check (ODE3 x 16 against x 8);
+3. the warm start: a fresh process with the Numba and mesh-table caches on disk, from the first
+   import to the first sample of a ``RigStepper``;
+4. optionally (``--jobs N``) the aggregate real-time factor of N parameter sets on all cores.
 
-Usage: ``PYTHONPATH=src/gear_sim python benchmarks/bench_dynamics.py [--seconds S]``.
-Goals of issue 4: 20x real time for one run, 40x aggregate, warm start under 1 s.
+Usage: ``PYTHONPATH=src/gear_rig:src/gear_sim python benchmarks/bench_dynamics.py
+[--seconds S] [--quick]``. Goals of issue 14: default >= 30x real time, warm start < 0.5 s.
 """
 from __future__ import annotations
 
 import argparse
+import datetime
+import itertools
+import math
 import multiprocessing as mp
 import os
 import subprocess
@@ -26,48 +34,151 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config' / 'table1_rig.yaml'
+FS = 75000.0
+#: (integrator, sub-steps per sample) settings compared
+SETTINGS = (('ode3', 1), ('verlet', 1), ('verlet', 2))
+REFERENCE = ('ode3', 8)
+FAULTS = {
+    'healthy': (),
+    'index': ('faults.gear_1.index_error_amplitudes_m=[7e-6]',
+              'faults.gear_2.index_error_amplitudes_m=[5e-6]',
+              'faults.gear_2.index_error_phase_rad=3.141592653589793'),
+    'runout': ('faults.gear_1.runout_eccentricity_m=7e-6', 'faults.gear_1.runout_angle_rad=4.712'),
+}
+GRID_TORQUES = (10.0, 40.0, 150.0)
+GRID_RPM = (500.0, 1500.0, 3000.0)
+#: light-load points near the mesh resonance where the drive flanks lose contact
+CONTACT_LOSS_POINTS = ((10.0, 2750.0, 'runout'), (20.0, 2750.0, 'runout'))
+
+
+def _config(overrides=()):
+    from gear_sim.params import load_config
+
+    return load_config(CONFIG, list(overrides))
 
 
 def _stepper(overrides=(), tables=None):
-    from gear_sim.params import load_config
     from gear_sim.dynamics.stepper import RigStepper
 
-    return RigStepper(load_config(CONFIG, list(overrides)), mesh_tables=tables)
+    return RigStepper(_config(overrides), mesh_tables=tables)
 
 
-def single_run(seconds: float, tables) -> tuple[float, float]:
-    """Real-time factor by wall clock and by this process's CPU time (load-independent)."""
-    st = _stepper(tables=tables)
-    st.advance(750)                      # compile/load outside the timing
-    n = int(seconds * st.sample_rate_hz)
-    t0 = time.perf_counter()
-    c0 = time.process_time()
-    done = 0
-    while done < n:
-        done += st.advance(min(750, n - done)).n_samples
-    return (seconds / (time.perf_counter() - t0), seconds / (time.process_time() - c0))
+def _setting(integrator, substeps):
+    return (f'simulation.integrator={integrator}', f'simulation.substeps_per_sample={substeps}')
 
 
-def scipy_baseline(span_s: float, tables) -> float:
-    from scipy.integrate import solve_ivp
+def single_runs(seconds: float, repeats: int) -> dict:
+    """Best wall and CPU real-time factors of each setting (interleaved repetitions)."""
+    steppers = {}
+    for s in SETTINGS:
+        st = _stepper(_setting(*s))
+        st.advance(750)                     # load the kernels outside the timing
+        steppers[s] = st
+    n = int(seconds * FS)
+    best = {s: (0.0, 0.0) for s in SETTINGS}
+    for _ in range(repeats):
+        for s, st in steppers.items():
+            st.reset()
+            t0 = time.perf_counter()
+            c0 = time.process_time()
+            done = 0
+            while done < n:
+                done += st.advance(min(750, n - done)).n_samples
+            wall = seconds / (time.perf_counter() - t0)
+            cpu = seconds / (time.process_time() - c0)
+            best[s] = (max(best[s][0], wall), max(best[s][1], cpu))
+    return best
 
-    from gear_sim.dynamics import integrator as it
 
-    st = _stepper(tables=tables)
-    model, prof = st.model, st._prof
-    u0 = st.state
-    it.rhs(model, 0.0, u0, prof)
-    t0 = time.perf_counter()
-    sol = solve_ivp(lambda t, u: it.rhs(model, t, u, prof), (0.0, span_s), u0, method='RK23',
-                    max_step=1.0 / 75000.0, t_eval=np.arange(int(span_s * 75000)) / 75000.0)
-    wall = time.perf_counter() - t0
-    assert sol.success, sol.message
-    return span_s / wall
+def _response(tables, torque, rpm, fault, integrator, substeps):
+    from gear_rig.contract import channels
+    from gear_sim.dynamics.stepper import RigStepper
+
+    cfg = _config((f'operating.output_torque_n_m={torque}',
+                   f'operating.input_speed_rad_s={-rpm * 2.0 * math.pi / 60.0}',
+                   *_setting(integrator, substeps), *FAULTS[fault]))
+    st = RigStepper(cfg, mesh_tables=tables)
+    rev = int(round(FS * 60.0 / rpm))
+    n_rev = max(1, int(round(3000.0 / rpm)))          # at least 20 ms analysed
+    st.advance(max(rev // 2, 2250))                   # settle from the static start
+    blk = st.advance(rev * n_rev)
+    lte = blk.signals[channels.TRANSMISSION_ERROR_TOPIC].data[:, 0]
+    bear = blk.signals[channels.BEARING_FORCES_TOPIC]
+    force = bear.data[:, bear.channel_names.index('1b1_loa')]
+    drive = blk.signals[channels.MESH_FORCES_TOPIC].data[:, :st.n_slots].sum(axis=1)
+    z = cfg.gears.n_teeth_1
+
+    def gmf(x):
+        a = 2.0 * np.abs(np.fft.rfft(x - np.mean(x))) / x.size
+        return np.array([a[m * z * n_rev] for m in (1, 2, 3)])
+
+    return np.mean(lte), gmf(lte), gmf(force), float(np.mean(drive <= 0.0)), st.mesh_tables
+
+
+def _errors(res, ref):
+    mean = 100.0 * abs(res[0] / ref[0] - 1.0)
+    lte = 100.0 * np.max(np.abs(res[1] / ref[1] - 1.0))
+    force = 100.0 * np.max(np.abs(res[2] / ref[2] - 1.0))
+    return mean, lte, force, mean < 1.0 and lte < 5.0 and force < 5.0
+
+
+def accuracy_grid(quick: bool):
+    points = list(itertools.product(GRID_TORQUES, GRID_RPM, FAULTS)) + list(CONTACT_LOSS_POINTS)
+    if quick:
+        points = [(20.0, 1000.0, 'index'), (150.0, 3000.0, 'healthy'), CONTACT_LOSS_POINTS[0]]
+    tables: dict[float, object] = {}
+    passed = {s: 0 for s in SETTINGS}
+    head = ' '.join(f'| {s[0]} x{s[1]}: mean/LTE/force %   ' for s in SETTINGS)
+    print(f'torque  rpm fault    loss  | ref x16 vs x8 % {head}')
+    for torque, rpm, fault in points:
+        ref = _response(tables.get(torque), torque, rpm, fault, *REFERENCE)
+        tables[torque] = ref[4]
+        fine = _response(tables[torque], torque, rpm, fault, 'ode3', 16)
+        em, el, ef, _ = _errors(fine, ref)
+        line = (f'{torque:6.0f} {rpm:4.0f} {fault:8s} {ref[3]:5.3f} '
+                f'| {em:5.3f}/{el:5.2f}/{ef:5.2f}  ')
+        for s in SETTINGS:
+            em, el, ef, ok = _errors(_response(tables[torque], torque, rpm, fault, *s), ref)
+            passed[s] += ok
+            line += f' | {em:6.3f}/{el:6.2f}/{ef:6.2f} {"ok" if ok else "NO"}  '
+        print(line, flush=True)
+    print('points meeting the criteria: ' + ', '.join(
+        f'{s[0]} x{s[1]} {passed[s]}/{len(points)}' for s in SETTINGS))
+
+
+_WARM = """
+import time
+t0 = time.perf_counter()
+from gear_sim.dynamics.stepper import RigStepper
+from gear_sim.params import load_config
+t1 = time.perf_counter()
+st = RigStepper(load_config({cfg!r}))
+t2 = time.perf_counter()
+st.advance(1)
+t3 = time.perf_counter()
+print(f'{{t1 - t0:.4f}} {{t2 - t1:.4f}} {{t3 - t2:.4f}}')
+"""
+
+
+def warm_start(repeats: int = 3) -> tuple[float, float, float]:
+    """Best (imports, stepper construction, first sample) [s] of fresh processes."""
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src' / 'gear_rig'),
+                                         str(REPO / 'src' / 'gear_sim'),
+                                         env.get('PYTHONPATH', '')])
+    code = _WARM.format(cfg=str(CONFIG))
+    subprocess.run([sys.executable, '-c', code], env=env, check=True, capture_output=True)
+    runs = []
+    for _ in range(repeats):
+        out = subprocess.run([sys.executable, '-c', code], env=env, check=True,
+                             capture_output=True, text=True).stdout.split()
+        runs.append(tuple(float(v) for v in out))
+    return min(runs, key=sum)
 
 
 def _batch_job(args):
-    torque, seconds, tables = args
-    st = _stepper([f'operating.output_torque_n_m={torque}'], tables=tables)
+    torque, seconds = args
+    st = _stepper([f'operating.output_torque_n_m={torque}'])
     n = int(seconds * st.sample_rate_hz)
     done = 0
     while done < n:
@@ -75,11 +186,10 @@ def _batch_job(args):
     return seconds
 
 
-def batch(seconds: float, n_jobs: int, tables) -> tuple[float, int]:
+def batch(seconds: float, n_jobs: int) -> tuple[float, int]:
     n_proc = os.cpu_count() or 1
-    jobs = [(float(t), seconds, tables) for t in np.linspace(10.0, 200.0, n_jobs)]
-    ctx = mp.get_context('fork')
-    with ctx.Pool(n_proc) as pool:
+    jobs = [(float(t), seconds) for t in np.linspace(10.0, 200.0, n_jobs)]
+    with mp.get_context('fork').Pool(n_proc) as pool:
         pool.map(_batch_job, jobs[:n_proc])          # warm the workers' kernels
         t0 = time.perf_counter()
         total = sum(pool.map(_batch_job, jobs))
@@ -87,63 +197,35 @@ def batch(seconds: float, n_jobs: int, tables) -> tuple[float, int]:
     return total / wall, n_proc
 
 
-_WARM = """
-import time
-t0 = time.perf_counter()
-import numpy as np
-from gear_sim.dynamics import integrator as it
-from gear_sim.dynamics import model as md
-from gear_sim.dynamics import stepper
-from gear_sim.params import load_config
-t1 = time.perf_counter()
-cfg = load_config({cfg!r})
-tables = stepper._default_tables(cfg, stepper.table_torques(cfg))
-t2 = time.perf_counter()
-st = stepper.RigStepper(cfg, mesh_tables=tables)
-st.advance(1)
-t3 = time.perf_counter()
-print(f'{{t1 - t0:.3f}} {{t2 - t1:.3f}} {{t3 - t2:.3f}}')
-"""
-
-
-def warm_start() -> tuple[float, float, float]:
-    env = dict(os.environ)
-    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src' / 'gear_sim'),
-                                         env.get('PYTHONPATH', '')])
-    code = _WARM.format(cfg=str(CONFIG))
-    subprocess.run([sys.executable, '-c', code], env=env, check=True, capture_output=True)
-    out = subprocess.run([sys.executable, '-c', code], env=env, check=True, capture_output=True,
-                         text=True).stdout.split()
-    return tuple(float(v) for v in out)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--seconds', type=float, default=2.0, help='simulated s per run')
-    parser.add_argument('--scipy-span', type=float, default=0.005, help='scipy span [s]')
-    parser.add_argument('--jobs', type=int, default=4, help='parameter sets in the batch')
+    parser.add_argument('--seconds', type=float, default=1.0, help='simulated s per speed run')
+    parser.add_argument('--repeats', type=int, default=3, help='interleaved speed repetitions')
+    parser.add_argument('--quick', action='store_true', help='three grid points only')
+    parser.add_argument('--jobs', type=int, default=0, help='parameter sets in the batch (0: no)')
     args = parser.parse_args()
-    from gear_sim.params import load_config
-    from gear_sim.dynamics.stepper import _default_tables, table_torques
-
-    cfg = load_config(CONFIG)
-    tables = _default_tables(cfg, table_torques(cfg))
-    print(f'machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}')
-    print(f'default accuracy: {cfg.simulation.substeps_per_sample} ODE3 step(s) per sample '
-          f'at {cfg.simulation.output_sample_rate_hz:g} Hz')
-    rtf, rtf_cpu = single_run(args.seconds, tables)
-    print(f'single run ({args.seconds:g} s simulated): {rtf:.2f}x real time by wall clock, '
-          f'{rtf_cpu:.2f}x per CPU second of this process (goal 20x)')
-    base = scipy_baseline(args.scipy_span, tables)
-    print(f'scipy solve_ivp RK23 max_step 1/75000 ({args.scipy_span * 1e3:g} ms): '
-          f'{base:.4f}x real time; Numba ODE3 / scipy = {rtf / base:.0f}')
-    agg, n_proc = batch(args.seconds / 2, args.jobs, tables)
-    print(f'batch of {args.jobs} parameter sets on {n_proc} processes: {agg:.2f}x real time '
-          f'aggregate (goal 40x)')
-    imp, tab, first = warm_start()
-    print(f'warm start (fresh process, JIT cache on disk): imports {imp:.2f} s, first kernel '
-          f'calls + equilibrium {first:.2f} s, total {imp + first:.2f} s (goal < 1 s); '
-          f'mesh tables (mesh model) {tab:.2f} s more')
+    cfg = _config()
+    default = (cfg.simulation.integrator, cfg.simulation.substeps_per_sample)
+    print(f'{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, '
+          f'{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}')
+    print(f'default: {default[0]} x{default[1]} per sample at '
+          f'{cfg.simulation.output_sample_rate_hz:g} Hz')
+    best = single_runs(args.seconds, args.repeats)
+    base = best[('ode3', 1)]
+    for s, (wall, cpu) in best.items():
+        mark = ' (default)' if s == default else ''
+        print(f'one 75 kHz run, {s[0]} x{s[1]}{mark}: {wall:6.2f}x real time by wall clock, '
+              f'{cpu:6.2f}x per CPU second; vs ode3 x1: {wall / base[0]:.2f} (wall), '
+              f'{cpu / base[1]:.2f} (CPU)')
+    accuracy_grid(args.quick)
+    imp, build, first = warm_start()
+    print(f'warm start (fresh process, Numba and mesh-table caches on disk): imports '
+          f'{imp:.3f} s, RigStepper (tables from disk, equilibrium, kernel loads) {build:.3f} s, '
+          f'first sample {first:.3f} s, total {imp + build + first:.3f} s (goal < 0.5 s)')
+    if args.jobs:
+        agg, n_proc = batch(args.seconds / 2, args.jobs)
+        print(f'batch of {args.jobs} parameter sets on {n_proc} processes: {agg:.2f}x real '
+              f'time aggregate')
 
 
 if __name__ == '__main__':

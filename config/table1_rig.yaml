@@ -64,7 +64,7 @@ gear_simulator:
         runout_angle_rad: 0.0
     simulation:                                 # numerical choices of the dynamic model (README.md ("Dynamic simulator"))
       output_sample_rate_hz: 75000.0            # the paper's 75 kHz
-      integrator: verlet                        # one RHS per step; ode3 = the paper's solver (docs: dynamics)
+      integrator: ode3                          # the paper's solver; verlet: one RHS per step (docs: dynamics)
       substeps_per_sample: 1                    # converged: see README.md ("Dynamic simulator")
       mesh_damping_ratio: 0.05
       ramp_duration_s: 0.05

@@ -1,4 +1,7 @@
-"""The ODE3 integrator: convergence, free vibration vs eigenvalues, no-JIT run, divergence."""
+"""Both integrators (ODE3, Verlet): convergence, eigenvalues, no-JIT run, divergence.
+
+Also the implicit damping solve, the per-lane step and the kernel boundary.
+"""
 from __future__ import annotations
 
 import json
@@ -24,24 +27,39 @@ def _gmf_amplitudes(x, n_rev, z):
     return np.array([a[m * z * n_rev] for m in (1, 2, 3)])
 
 
-def test_default_step_converged_against_eight_times_smaller():
-    """Item 4 of the issue: 100 N m, 1000 rpm, default step vs 8x smaller step."""
+def _converged_against_reference(torque, integrator, substeps, fault=()):
+    """Mean LTE and GMF 1-3 of LTE and 1b1 LOA force: a method vs ODE3 with 8 sub-steps."""
     results = []
-    base = config('operating.output_torque_n_m=100', f'operating.input_speed_rad_s={-SPEED}')
     tables = None
-    for factor in (1, 8):
-        sub = base.simulation.substeps_per_sample * factor
-        cfg = config('operating.output_torque_n_m=100', f'operating.input_speed_rad_s={-SPEED}',
-                     f'simulation.substeps_per_sample={sub}')
+    for integ, sub in ((integrator, substeps), ('ode3', 8)):
+        cfg = config(f'operating.output_torque_n_m={torque}',
+                     f'operating.input_speed_rad_s={-SPEED}',
+                     f'simulation.integrator={integ}', f'simulation.substeps_per_sample={sub}',
+                     *fault)
         st = RigStepper(cfg, mesh_tables=tables)
-        tables = st.model.tables
+        tables = st.mesh_tables
         st.advance(REV // 2)
         blk = st.advance(REV)
         lte = blk.signals[channels.TRANSMISSION_ERROR_TOPIC].data[:, 0]
         bear = blk.signals[channels.BEARING_FORCES_TOPIC]
         f1b1 = bear.data[:, bear.channel_names.index('1b1_loa')]
         results.append((np.mean(lte), _gmf_amplitudes(lte, 1, 28), _gmf_amplitudes(f1b1, 1, 28)))
-    (m0, l0, f0), (m1, l1, f1) = results
+    return results
+
+
+# The convergence criteria of the dynamics issue (mean LTE 1 %, GMF 1-3 amplitudes 5 %) at
+# 1000 rpm with index errors, for the settings the benchmark's grid measured as converged
+# (benchmarks/bench_dynamics.py prints the whole grid).
+INDEX_FAULT = ('faults.gear_1.index_error_amplitudes_m=[7e-6]',
+               'faults.gear_2.index_error_amplitudes_m=[5e-6]',
+               'faults.gear_2.index_error_phase_rad=3.141592653589793')
+
+
+@pytest.mark.parametrize('torque, integrator, substeps', [
+    (100.0, 'ode3', 1), (100.0, 'verlet', 1), (20.0, 'verlet', 2)])
+def test_step_converged_against_ode3_with_eight_substeps(torque, integrator, substeps):
+    (m0, l0, f0), (m1, l1, f1) = _converged_against_reference(torque, integrator, substeps,
+                                                             INDEX_FAULT)
     assert abs(m0 / m1 - 1.0) < 0.01
     np.testing.assert_allclose(l0, l1, rtol=0.05)
     np.testing.assert_allclose(f0, f1, rtol=0.05)
@@ -87,13 +105,15 @@ def _tangent_stiffness(cfg, st):
     return k + k_mesh * np.outer(g, g)
 
 
+@pytest.mark.parametrize('integrator, substeps', [('ode3', 4), ('verlet', 1)])
 @pytest.mark.parametrize('mode_pick', ['lowest', 'mesh', 'high'])
-def test_free_vibration_matches_linearised_eigenvalues(mode_pick):
+def test_free_vibration_matches_linearised_eigenvalues(mode_pick, integrator, substeps):
     cfg = config('operating.output_torque_n_m=100', 'operating.input_speed_rad_s=0.0',
                  'dynamics.shaft_bending_damping_n_s_per_m=0.0',
                  'dynamics.coupling_damping_n_m_s_per_rad=0.0',
                  'bearings.housing_damping_n_s_per_m=0.0', 'simulation.mesh_damping_ratio=0.0',
-                 'simulation.substeps_per_sample=4')
+                 f'simulation.integrator={integrator}',
+                 f'simulation.substeps_per_sample={substeps}')
     tables = rectangular_tables(cfg, eps=1.6)
     st = RigStepper(cfg, mesh_tables=tables, index_errors=zero_errors(cfg))
     free = [i for i in range(md.N_DOF) if i != md.PRESCRIBED_DOF]
@@ -113,6 +133,15 @@ def test_free_vibration_matches_linearised_eigenvalues(mode_pick):
     u = u0.copy()
     u[free] += scale * shape
     st._u = u
+    h = 1.0 / (75000.0 * substeps)
+    w = 2 * np.pi * freq[pick]
+    if integrator == 'verlet':
+        # Verlet (central difference) oscillates at 2 asin(omega h / 2) / h, without decay
+        # (Hughes 1987, sec. 9.1): 2.5 % above the eigenvalue for the 'high' mode, well
+        # resolved by the 2e-3 tolerance below
+        f_expected = 2.0 * math.asin(0.5 * w * h) / h / (2 * np.pi)
+    else:
+        f_expected = freq[pick]
     n_per = 75000.0 / freq[pick]
     n = int(40 * n_per)
     eta = np.empty(n)
@@ -125,15 +154,16 @@ def test_free_vibration_matches_linearised_eigenvalues(mode_pick):
     idx = np.nonzero(s[:-1] * s[1:] < 0)[0]
     tz = idx + eta[idx] / (eta[idx] - eta[idx + 1])
     f_sim = 75000.0 * (len(tz) - 1) / (2.0 * (tz[-1] - tz[0]))
-    assert f_sim == pytest.approx(freq[pick], rel=2e-3), (pick, freq[pick], f_sim)
+    assert f_sim == pytest.approx(f_expected, rel=2e-3), (pick, f_expected, f_sim)
     # no damping: the modal amplitude only decays by ODE3's own amplification factor
-    # |1 + z + z^2/2 + z^3/6| per step, z = i omega h (a few percent for the highest mode); the
-    # small extra margin covers beating with neighbours (the analytic tangent is not exact)
-    w = 2 * int(n_per)
-    ratio = np.max(np.abs(eta[-w:])) / np.max(np.abs(eta[:w]))
-    z = 1j * 2 * np.pi * freq[pick] / (75000.0 * cfg.simulation.substeps_per_sample)
-    steps = (n - w) * cfg.simulation.substeps_per_sample
-    predicted = abs(1 + z + z ** 2 / 2 + z ** 3 / 6) ** steps
+    # |1 + z + z^2/2 + z^3/6| per step, z = i omega h (a few percent for the highest mode), and
+    # not at all with Verlet (|amplification| = 1 for omega h < 2); the small extra margin
+    # covers beating with neighbours (the analytic tangent is not exact)
+    win = 2 * int(n_per)
+    ratio = np.max(np.abs(eta[-win:])) / np.max(np.abs(eta[:win]))
+    z = 1j * w * h
+    steps = (n - win) * substeps
+    predicted = abs(1 + z + z ** 2 / 2 + z ** 3 / 6) ** steps if integrator == 'ode3' else 1.0
     assert predicted - 0.03 < ratio < min(predicted + 0.03, 1.005), (ratio, predicted)
 
 
@@ -143,22 +173,25 @@ sys.path.insert(0, sys.argv[1])
 import numpy as np
 from test_dyn_reference import config, rectangular_tables, zero_errors
 from gear_sim.dynamics.stepper import RigStepper
-cfg = config('operating.output_torque_n_m=50', 'faults.gear_1.runout_eccentricity_m=5e-6')
+cfg = config('operating.output_torque_n_m=50', 'faults.gear_1.runout_eccentricity_m=5e-6',
+             'simulation.integrator=' + sys.argv[2])
 st = RigStepper(cfg, mesh_tables=rectangular_tables(cfg), index_errors=zero_errors(cfg))
 blk = st.advance(6)
 print(json.dumps({t: s.data.tolist() for t, s in blk.signals.items()}))
 """
 
 
-def test_short_run_without_jit_matches_compiled():
+@pytest.mark.parametrize('integrator', ['ode3', 'verlet'])
+def test_short_run_without_jit_matches_compiled(integrator):
     env = dict(os.environ, NUMBA_DISABLE_JIT='1')
     env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src' / 'gear_sim'),
                                          env.get('PYTHONPATH', '')])
-    proc = subprocess.run([sys.executable, '-c', _NOJIT_SCRIPT, str(REPO / 'tests')], env=env,
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([sys.executable, '-c', _NOJIT_SCRIPT, str(REPO / 'tests'), integrator],
+                          env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     pure = json.loads(proc.stdout.strip().splitlines()[-1])
-    cfg = config('operating.output_torque_n_m=50', 'faults.gear_1.runout_eccentricity_m=5e-6')
+    cfg = config('operating.output_torque_n_m=50', 'faults.gear_1.runout_eccentricity_m=5e-6',
+                 f'simulation.integrator={integrator}')
     st = RigStepper(cfg, mesh_tables=rectangular_tables(cfg), index_errors=zero_errors(cfg))
     blk = st.advance(6)
     for topic, sig in blk.signals.items():
@@ -168,10 +201,12 @@ def test_short_run_without_jit_matches_compiled():
                                    atol=1e-7 * np.max(np.abs(ref)) + 1e-12, err_msg=topic)
 
 
-def test_divergence_raises_with_time_and_quantity_and_returns_nothing():
-    # a 320 kHz bearing-node mode with one step per 75 kHz sample: explicit ODE3 is unstable
+@pytest.mark.parametrize('integrator', ['ode3', 'verlet'])
+def test_divergence_raises_with_time_and_quantity_and_returns_nothing(integrator):
+    # a 320 kHz bearing-node mode with one step per 75 kHz sample (omega h = 27): both explicit
+    # methods are unstable (ODE3 beyond |z| = 1.73, Verlet beyond omega h = 2)
     cfg = config('dynamics.shaft_bending_stiffness_n_per_m=1e12',
-                 'operating.output_torque_n_m=100')
+                 'operating.output_torque_n_m=100', f'simulation.integrator={integrator}')
     st = RigStepper(cfg)
     with pytest.raises(SimulationDiverged) as info:
         for _ in range(50):
@@ -185,3 +220,69 @@ def test_divergence_raises_with_time_and_quantity_and_returns_nothing():
     assert np.all(np.isfinite(st.state))
     with pytest.raises(SimulationDiverged):
         st.advance(100)
+
+
+def test_damping_solve_inverts_the_linear_damping_of_eq_1():
+    """G of the implicit damping against M and C assembled from the configuration."""
+    cfg = config('dynamics.shaft_torsional_damping_n_m_s_per_rad=0.7')
+    st = RigStepper(cfg)
+    m, c, _ = md.linear_matrices(cfg)
+    h = 1.0 / 75000.0
+    g = st.model.damping_solve(h).dense()
+    a = m + 0.5 * h * c
+    free = [i for i in range(md.N_DOF) if i != md.PRESCRIBED_DOF]
+    # (M + h/2 C) G s = M s on the free rows for s with the prescribed entry 0 ...
+    lhs = (a @ g)[np.ix_(free, free)]
+    np.testing.assert_allclose(lhs, m[np.ix_(free, free)], rtol=0, atol=1e-12 * m.max())
+    # ... the prescribed speed passes through, and its damping reaches its shaft neighbour
+    assert g[md.PRESCRIBED_DOF, md.PRESCRIBED_DOF] == 1.0
+    assert g[md.TH_1R1, md.PRESCRIBED_DOF] != 0.0
+    # sparse: C couples only the dofs of one shaft and axis (and the output coupling)
+    assert np.count_nonzero(g) < 0.2 * g.size
+
+
+@pytest.mark.parametrize('integrator', ['ode3', 'verlet'])
+def test_lane_step_reproduces_advance(integrator):
+    """Begin + step over caller-allocated arrays is the integrator advance() runs."""
+    from gear_sim.dynamics import integrator as it
+
+    cfg = config('operating.output_torque_n_m=50', 'faults.gear_1.runout_eccentricity_m=5e-6')
+    st = RigStepper(cfg)
+    model, prof, u0 = st.model, st.profile, st.state
+    res = it.advance(model, u0, 0, 40, prof, sample_rate_hz=75000.0, substeps=1,
+                     integrator=integrator)
+    u = u0.copy()
+    work = np.zeros(it.work_shape(model.n_slots, cfg.bearings.n_balls))
+    h = 1.0 / 75000.0
+    dsolve = model.damping_solve(h)
+    code = it.integrator_code(integrator)
+    it.begin(0.0, u, model.kernel, prof, work)
+    for k in range(40):
+        it.step(code, k / 75000.0, h, u, model.kernel, prof, dsolve, work)
+    th, w, _ = it.input_kinematics(40 / 75000.0, prof)
+    u[md.PRESCRIBED_DOF] = th
+    u[md.N_DOF + md.PRESCRIBED_DOF] = w
+    np.testing.assert_allclose(u, res.state, rtol=1e-13, atol=1e-18)
+
+
+def test_advance_validates_its_inputs():
+    from gear_sim.dynamics import integrator as it
+    from gear_sim.params import ConfigError
+
+    st = RigStepper(config())
+    kw = dict(sample_rate_hz=75000.0, substeps=1, integrator='verlet')
+    with pytest.raises(ValueError, match='state'):
+        it.advance(st.model, np.zeros(37), 0, 10, st.profile, **kw)
+    bad = st.state
+    bad[3] = np.nan
+    with pytest.raises(ValueError, match='finite'):
+        it.advance(st.model, bad, 0, 10, st.profile, **kw)
+    with pytest.raises(ValueError, match='n_samples'):
+        it.advance(st.model, st.state, 0, 0, st.profile, **kw)
+    with pytest.raises(ValueError, match='integrator'):
+        it.advance(st.model, st.state, 0, 10, st.profile,
+                   **dict(kw, integrator='rk4'))
+    with pytest.raises(ValueError, match='OperatingProfile'):
+        it.advance(st.model, st.state, 0, 10, tuple(st.profile), **kw)
+    with pytest.raises(ConfigError, match='simulation.integrator'):
+        config('simulation.integrator=rk4')

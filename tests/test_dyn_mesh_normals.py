@@ -47,8 +47,9 @@ def _tilt(speed: float, side: int) -> tuple[float, float]:
     th2 = (sigma * (np.interp(p, psi, gaps) + 1e-6) - rb1 * th1) / rb2
     out = np.zeros(6)
     slots = np.zeros(2 * m.n_slots)
-    mf._mesh_forces(0.0, 0.0, th1, 0.0, 0.0, 0.0, 0.0, 0.0, th2, 0.0, 0.0, 0.0, 10.0, m.geo,
-                    m.torques, m.k_tab, gap_tab, m.ang_tab, m.e1, m.e2, out, slots)
+    km = m.kernel._replace(gap_tab=gap_tab)
+    mf._mesh_forces(0.0, 0.0, th1, 0.0, 0.0, 0.0, 0.0, 0.0, th2, 0.0, 0.0, 0.0, 10.0, km, out,
+                    slots)
     assert slots[side * m.n_slots:(side + 1) * m.n_slots].sum() > 0.0
     assert slots[(1 - side) * m.n_slots:(2 - side) * m.n_slots].sum() == 0.0
     alw = tab.operating_pressure_angle_rad

@@ -266,7 +266,7 @@ def test_numba_rhs_matches_numpy_reference(case, back_contact):
     tables = rectangular_tables(cfg, **table_kw)
     errors = _faulty_errors(cfg) if faulty else zero_errors(cfg)
     st = RigStepper(cfg, mesh_tables=tables, index_errors=errors)
-    model, prof, sign = st.model, st._prof.copy(), st.model.sign
+    model, prof, sign = st.model, st.profile, st.model.sign
     torque = cfg.operating.output_torque_n_m
     speed = cfg.operating.input_speed_rad_s
     rng = np.random.default_rng(11)
@@ -289,7 +289,7 @@ def test_numba_rhs_matches_numpy_reference(case, back_contact):
             u[14] -= sign * (cfg.gears.backlash_m * math.cos(cfg.gears.pressure_angle_rad)
                              + 60e-6) / rb2
         t = 0.013 * trial
-        theta_in = prof[md.R_SP_TH0] + speed * t
+        theta_in = prof.angle_t0_rad + speed * t
         du = it.rhs(model, t, u, prof)
         du_ref, scale = reference_rhs(cfg, tables, errors, sign, t, u, theta_in, speed, 0.0,
                                       torque)
@@ -297,10 +297,7 @@ def test_numba_rhs_matches_numpy_reference(case, back_contact):
         err = np.abs(du - du_ref) / np.maximum(scale, 1e-300)
         worst = int(np.argmax(err))
         assert err[worst] <= 1e-12, (worst, du[worst], du_ref[worst], err[worst])
-        slots = np.empty(2 * model.n_slots + 2)
-        u2 = u.copy()
-        it._rhs(t, u2, np.empty(2 * n), model.par, prof, *model.kernel_args(), np.empty(6),
-                slots, np.empty(n), np.empty(8))
+        slots, _ = it.mesh_and_bearing_forces(model, t, u, prof)
         side = slice(model.n_slots, 2 * model.n_slots) if back_contact else slice(0,
                                                                                  model.n_slots)
         checked_contacts += int(np.count_nonzero(slots[side]))
@@ -310,9 +307,11 @@ def test_numba_rhs_matches_numpy_reference(case, back_contact):
 
 def test_prescribed_ramp_is_smooth_and_integrates_its_speed():
     # ramp 10 -> 30 rad/s over 0.2 s from t0 = 0.1 s, angle 1.0 rad at t0
-    prof = np.array([0.1, 0.2, 10.0, 30.0, 1.0, 0.0, 1.0, 0.0, 0.0])
+    prof = md.OperatingProfile(speed_t0_s=0.1, speed_ramp_s=0.2, speed_start_rad_s=10.0,
+                               speed_end_rad_s=30.0, angle_t0_rad=1.0, torque_t0_s=0.0,
+                               torque_ramp_s=1.0, torque_start_n_m=0.0, torque_end_n_m=0.0)
     t = np.linspace(0.0, 0.5, 50001)
-    th, w, a = np.array([it._input_kinematics(x, prof) for x in t]).T
+    th, w, a = np.array([it.input_kinematics(x, prof) for x in t]).T
     # speed is the derivative of the angle, acceleration that of the speed (central differences)
     dt = t[1] - t[0]
     np.testing.assert_allclose(np.gradient(th, dt)[1:-1], w[1:-1], atol=2e-6)

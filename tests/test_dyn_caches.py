@@ -1,0 +1,120 @@
+"""On-disk caches: the mesh tables (key, invalidation, corrupt files) and the Numba kernels.
+
+The Numba test edits a copy of the dynamics package (an inlined kernel in another file than the
+cached entry point) and checks that the next fresh process compiles the edited code instead of
+loading the old machine code; the mesh-table tests compare the cached tables with a fresh build
+array for array.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+
+from gear_sim.mesh import table_cache
+from gear_sim.mesh.quasistatic import build_mesh_tables
+from test_dyn_reference import REPO, config
+
+N_ROLL = 33               # a coarse roll grid keeps each build short; the key includes it
+TORQUES = (10.0, 100.0)
+
+
+def _assert_same(a, b):
+    for f in dataclasses.fields(a):
+        np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name), err_msg=f.name)
+
+
+def test_mesh_tables_cached_equal_the_build_and_are_reused(tmp_path):
+    cfg = config()
+    first = table_cache.cached_mesh_tables(cfg, TORQUES, n_roll=N_ROLL, directory=tmp_path)
+    files = list(tmp_path.glob('*.npz'))
+    assert len(files) == 1
+    _assert_same(first, build_mesh_tables(cfg, TORQUES, n_roll=N_ROLL))
+    # a second call reads the file: make it recognisable and see it come back
+    stamp = os.stat(files[0]).st_mtime_ns
+    again = table_cache.cached_mesh_tables(cfg, TORQUES, n_roll=N_ROLL, directory=tmp_path)
+    _assert_same(first, again)
+    assert os.stat(files[0]).st_mtime_ns == stamp
+    # faults and operating point do not enter the key (the tables are healthy, nominal)
+    faulty = config('faults.gear_1.runout_eccentricity_m=7e-6', 'operating.output_torque_n_m=70')
+    assert (table_cache.table_key(faulty.gears, TORQUES, N_ROLL)
+            == table_cache.table_key(cfg.gears, TORQUES, N_ROLL))
+
+
+def test_mesh_table_key_changes_with_every_input(monkeypatch):
+    cfg = config()
+    base = table_cache.table_key(cfg.gears, TORQUES, N_ROLL)
+    other = config('gears.backlash_m=1.5e-4').gears
+    assert table_cache.table_key(other, TORQUES, N_ROLL) != base
+    # the smallest change of a float changes the key (exact hex, not a rounded repr)
+    nudged = dataclasses.replace(cfg.gears, module_m=np.nextafter(cfg.gears.module_m, 1.0))
+    assert table_cache.table_key(nudged, TORQUES, N_ROLL) != base
+    assert table_cache.table_key(cfg.gears, (10.0, 101.0), N_ROLL) != base
+    assert table_cache.table_key(cfg.gears, TORQUES, N_ROLL + 2) != base
+    assert table_cache.table_key(cfg.gears, TORQUES[::-1], N_ROLL) == base
+    # a code change (the source hash) changes it too
+    monkeypatch.setattr(table_cache, '_CODE_VERSION', ['edited source'])
+    assert table_cache.table_key(cfg.gears, TORQUES, N_ROLL) != base
+    sources = {p.name for p in table_cache.SOURCE_FILES}
+    assert {'quasistatic.py', 'compliance.py', 'contacts.py', 'tables.py', 'faults.py'} <= sources
+
+
+def test_corrupt_cache_file_is_rebuilt(tmp_path):
+    cfg = config()
+    good = table_cache.cached_mesh_tables(cfg, TORQUES, n_roll=N_ROLL, directory=tmp_path)
+    (path,) = tmp_path.glob('*.npz')
+    path.write_bytes(b'not an npz file')
+    rebuilt = table_cache.cached_mesh_tables(cfg, TORQUES, n_roll=N_ROLL, directory=tmp_path)
+    _assert_same(good, rebuilt)
+    _assert_same(good, table_cache._load(path))        # and the file was replaced
+
+
+_JIT_SCRIPT = r"""
+import sys
+import numpy as np
+from numba.core import caching
+sys.path.insert(0, sys.argv[1])
+from test_dyn_reference import config, rectangular_tables, zero_errors
+from gear_sim.dynamics import integrator as it
+from gear_sim.dynamics.stepper import RigStepper
+cfg = config('operating.output_torque_n_m=50')
+st = RigStepper(cfg, mesh_tables=rectangular_tables(cfg), index_errors=zero_errors(cfg))
+du = it.rhs(st.model, 0.0, st.state, st.profile)
+print(repr(float(du[19])), sum(it._rhs.stats.cache_hits.values()), it.__file__)
+"""
+
+
+def _run_rhs(pkg_root, cache_dir):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
+    env['PYTHONPATH'] = os.pathsep.join([str(pkg_root), str(REPO / 'src' / 'gear_rig')])
+    proc = subprocess.run([sys.executable, '-c', _JIT_SCRIPT, str(REPO / 'tests')], env=env,
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    value, hits, path = proc.stdout.split()
+    assert path.startswith(str(pkg_root))
+    return float(value), int(hits)
+
+
+def test_numba_cache_recompiles_when_an_inlined_kernel_in_another_file_changes(tmp_path):
+    pkg_root = tmp_path / 'src'
+    shutil.copytree(REPO / 'src' / 'gear_sim' / 'gear_sim', pkg_root / 'gear_sim',
+                    ignore=shutil.ignore_patterns('__pycache__'))
+    cache = tmp_path / 'numba_cache'
+    before, hits = _run_rhs(pkg_root, cache)
+    assert hits == 0                          # compiled and stored
+    again, hits = _run_rhs(pkg_root, cache)
+    assert hits == 1 and again == before      # loaded from the cache
+    # double every Hertz ball load of the bearings in bearings.py, inlined into _rhs of
+    # integrator.py: the 1b1 node's acceleration (du[19], x) changes
+    path = pkg_root / 'gear_sim' / 'dynamics' / 'bearings.py'
+    text = path.read_text()
+    old = '        load = stiffness * delta * math.sqrt(delta)\n        pc += load * cj'
+    assert text.count(old) == 1
+    path.write_text(text.replace(old, '        load = 2.0 * stiffness * delta * math.sqrt('
+                                      'delta)\n        pc += load * cj'))
+    edited, hits = _run_rhs(pkg_root, cache)
+    assert hits == 0 and edited != before
