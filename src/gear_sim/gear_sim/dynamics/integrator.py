@@ -498,6 +498,21 @@ def step(method, t, h, u, km, prof, dsolve, work):
         _step_ode3(t, h, u, km, prof, work)
 
 
+@njit(cache=True, inline='always', error_model='numpy')
+def record(u, km, work, enc, te, bear, mesh, r):
+    """Row ``r`` of the output arrays from state ``u`` and the force rows of ``work``.
+
+    Valid right after :func:`begin` or :func:`step` produced ``u`` (see :func:`_record`);
+    returns the first non-finite output column or -1.
+    """
+    return _record(u, km, work[W_GEAR, :6], work[W_SLOTS, :], work[W_BEAR, :8], enc, te, bear,
+                   mesh, r)
+
+
+#: divergence check of a state for lane drivers: ``check(u, status, sample) -> code``
+check = _check
+
+
 @njit(cache=True, error_model='numpy', _nrt=False)
 def _advance(u, first_sample, fs, n_sub, n_samples, method, km, prof, dsolve, enc, te, bear,
              mesh, status, work):
@@ -516,15 +531,12 @@ def _advance(u, first_sample, fs, n_sub, n_samples, method, km, prof, dsolve, en
     h = 1.0 / (fs * n_sub)
     status[0] = ST_OK
     begin(first_sample / fs, u, km, prof, work)
-    gear_f = work[W_GEAR, :6]
-    slots = work[W_SLOTS, :]
-    bear_f = work[W_BEAR, :8]
     for r in range(n_samples):
         sample = first_sample + r
         if _check(u, status, r) != ST_OK:
             return
         # the forces of the last evaluation belong to this very state
-        bad = _record(u, km, gear_f, slots, bear_f, enc, te, bear, mesh, r)
+        bad = record(u, km, work, enc, te, bear, mesh, r)
         if bad >= 0:
             status[0] = ST_NONFINITE
             status[1] = r

@@ -26,6 +26,7 @@ Choices the paper leaves open (see README.md ("Dynamic simulator")):
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -213,9 +214,9 @@ class SimModel:
     tables: MeshTables
     _solves: dict = field(default_factory=dict, repr=False, compare=False)
 
-    @property
+    @functools.cached_property
     def kernel(self) -> KernelModel:
-        """The arrays as the kernels take them, in one named tuple."""
+        """The arrays as the kernels take them, in one named tuple (built once)."""
         return KernelModel(self.par, self.geo, self.torques, self.k_tab, self.gap_tab,
                            self.ang_tab, self.e1, self.e2)
 
