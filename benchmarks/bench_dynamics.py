@@ -160,6 +160,38 @@ print(f'{{t1 - t0:.4f}} {{t2 - t1:.4f}} {{t3 - t2:.4f}}')
 """
 
 
+_FLOOR = """
+import time
+t0 = time.perf_counter()
+import sys
+sys.path.insert(0, {folder!r})
+import numba_floor_kernel
+numba_floor_kernel.add(1.0, 2.0)
+print(f'{{time.perf_counter() - t0:.4f}}')
+"""
+_FLOOR_KERNEL = """
+from numba import njit
+
+
+@njit(cache=True)
+def add(a, b):
+    return a + b
+"""
+
+
+def numba_floor(repeats: int = 3) -> float:
+    """Best time [s] of a fresh process that imports Numba and calls one cached kernel."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as folder:
+        Path(folder, 'numba_floor_kernel.py').write_text(_FLOOR_KERNEL)
+        code = _FLOOR.format(folder=folder)
+        subprocess.run([sys.executable, '-c', code], check=True, capture_output=True)
+        return min(float(subprocess.run([sys.executable, '-c', code], check=True,
+                                        capture_output=True, text=True).stdout)
+                   for _ in range(repeats))
+
+
 def warm_start(repeats: int = 3) -> tuple[float, float, float]:
     """Best (imports, stepper construction, first sample) [s] of fresh processes."""
     env = dict(os.environ)
@@ -202,6 +234,7 @@ def main() -> None:
     parser.add_argument('--seconds', type=float, default=1.0, help='simulated s per speed run')
     parser.add_argument('--repeats', type=int, default=3, help='interleaved speed repetitions')
     parser.add_argument('--quick', action='store_true', help='three grid points only')
+    parser.add_argument('--warm-only', action='store_true', help='only the warm start')
     parser.add_argument('--jobs', type=int, default=0, help='parameter sets in the batch (0: no)')
     args = parser.parse_args()
     cfg = _config()
@@ -210,18 +243,21 @@ def main() -> None:
           f'{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}')
     print(f'default: {default[0]} x{default[1]} per sample at '
           f'{cfg.simulation.output_sample_rate_hz:g} Hz')
-    best = single_runs(args.seconds, args.repeats)
-    base = best[('ode3', 1)]
-    for s, (wall, cpu) in best.items():
-        mark = ' (default)' if s == default else ''
-        print(f'one 75 kHz run, {s[0]} x{s[1]}{mark}: {wall:6.2f}x real time by wall clock, '
-              f'{cpu:6.2f}x per CPU second; vs ode3 x1: {wall / base[0]:.2f} (wall), '
-              f'{cpu / base[1]:.2f} (CPU)')
-    accuracy_grid(args.quick)
+    if not args.warm_only:
+        best = single_runs(args.seconds, args.repeats)
+        base = best[('ode3', 1)]
+        for s, (wall, cpu) in best.items():
+            mark = ' (default)' if s == default else ''
+            print(f'one 75 kHz run, {s[0]} x{s[1]}{mark}: {wall:6.2f}x real time by wall '
+                  f'clock, {cpu:6.2f}x per CPU second; vs ode3 x1: {wall / base[0]:.2f} '
+                  f'(wall), {cpu / base[1]:.2f} (CPU)')
+        accuracy_grid(args.quick)
     imp, build, first = warm_start()
     print(f'warm start (fresh process, Numba and mesh-table caches on disk): imports '
           f'{imp:.3f} s, RigStepper (tables from disk, equilibrium, kernel loads) {build:.3f} s, '
           f'first sample {first:.3f} s, total {imp + build + first:.3f} s (goal < 0.5 s)')
+    print(f'  floor of any Numba program here (fresh process: import numba, load one cached '
+          f'kernel): {numba_floor():.3f} s')
     if args.jobs:
         agg, n_proc = batch(args.seconds / 2, args.jobs)
         print(f'batch of {args.jobs} parameter sets on {n_proc} processes: {agg:.2f}x real '

@@ -212,8 +212,8 @@ class SimulationParams:
     """Numerical settings of the dynamic simulation (not physical: choices of this model)."""
 
     output_sample_rate_hz: float = spec(1e3, 1e6, 'Hz', 'output sample rate (paper: 75 kHz)')
-    integrator: str = spec(0, 0, '', 'time integrator: verlet (one right-hand side per '
-                                     'step) or ode3 (Bogacki-Shampine, three)')
+    integrator: str = spec(0, 0, '-', 'time integrator, one of: ode3 (Bogacki-Shampine, three '
+                                      'right-hand sides per step), verlet (one)')
     substeps_per_sample: int = spec(1, 256, '1', 'integration steps per output sample')
     mesh_damping_ratio: float = spec(0.0, 0.5, '1',
                                      'viscous damping ratio of each tooth contact, on its '
