@@ -114,12 +114,13 @@ def _forces(t, u, km, prof, gear_f, slots, bear_f, aux, direct, damped):
     mesh stays in.
 
     ``aux`` is the scratch of :func:`_prepare_aux`. Its cage part holds a reference
-    ``(theta_1b1, cos, sin, theta_2b2, cos, sin)`` of the two shafts' cage angles: with
-    ``direct`` the cosines and sines are computed by the library and stored there, otherwise
-    they are rotated from it by the small difference of angle
-    (:func:`gear_sim.dynamics.bearings._rotate_small`; the stages of a step lie within a step of
-    the
-    reference, computed directly at each output sample).
+    ``(theta_1b1, cos, sin, theta_2b2, cos, sin)`` of the two shafts' cage angles. ``direct``
+    is one of ``CAGE_DIRECT`` (the cosines and sines computed by the library and stored
+    there), ``CAGE_ROTATE`` (rotated from the reference by the small difference of angle,
+    :func:`gear_sim.dynamics.bearings._rotate_small`: ODE3's stages lie within a step of its
+    reference, computed directly at every step's end) or ``CAGE_CHAIN`` (rotated, and stored as
+    the next reference: Verlet's one evaluation per step, refreshed directly every
+    :data:`CAGE_REFRESH_STEPS` steps so that rounding cannot accumulate).
 
     Written with scalar locals: every state component is read once before anything is stored
     (no array of the caller can then alias a later load) and the forces are summed in
@@ -175,7 +176,7 @@ def _forces(t, u, km, prof, gear_f, slots, bear_f, aux, direct, damped):
                  torque, km, gear_f, slots)
     # bearings: balls at the cage angle of the node's own rotation (one sine/cosine per shaft)
     kappa = par[md.P_CAGE]
-    if direct:
+    if direct == CAGE_DIRECT:
         c_a = math.cos(kappa * q2)
         s_a = math.sin(kappa * q2)
         c_d = math.cos(kappa * q17)
@@ -190,6 +191,13 @@ def _forces(t, u, km, prof, gear_f, slots, bear_f, aux, direct, damped):
         c_a, s_a = _rotate_small(aux[A_CAGE + 1], aux[A_CAGE + 2], kappa * (q2 - aux[A_CAGE]))
         c_d, s_d = _rotate_small(aux[A_CAGE + 4], aux[A_CAGE + 5],
                                  kappa * (q17 - aux[A_CAGE + 3]))
+        if direct == CAGE_CHAIN:
+            aux[A_CAGE] = q2
+            aux[A_CAGE + 1] = c_a
+            aux[A_CAGE + 2] = s_a
+            aux[A_CAGE + 3] = q17
+            aux[A_CAGE + 4] = c_d
+            aux[A_CAGE + 5] = s_d
     c_b, s_b = _rotate_small(c_a, s_a, kappa * (q8 - q2))
     n_b = int(par[md.P_NB])
     c_c, s_c = _rotate_small(c_d, s_d, kappa * (q11 - q17))
@@ -247,7 +255,11 @@ def _deriv(t, u, du, km, prof, gear_f, slots, bear_f, aux, direct, damped):
 # _forces), cosines then sines of the ball positions 2 pi j / Z_b relative to ball 0.
 A_INVM = 0
 A_CAGE = md.N_DOF
-A_BALL = A_CAGE + 6
+A_CNT = A_CAGE + 6          # Verlet steps since the last direct cage-angle evaluation
+A_BALL = A_CNT + 1
+# cage-angle modes of _forces
+CAGE_ROTATE, CAGE_DIRECT, CAGE_CHAIN = range(3)
+CAGE_REFRESH_STEPS = 64
 _DOF_INDEX = tuple(range(md.N_DOF))
 
 
@@ -286,7 +298,7 @@ def _rhs(t, u, du, km, prof):
     aux = np.empty(A_BALL + 2 * int(km.par[md.P_NB]))
     _prepare_aux(km.par, aux)
     _deriv(t, u, du, km, prof, np.empty(6), np.empty(2 * int(km.geo[G_NSLOT]) + 2),
-           np.empty(8), aux, True, True)
+           np.empty(8), aux, CAGE_DIRECT, True)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -384,8 +396,9 @@ def begin(t, u, km, prof, work):
     n = u.shape[0]
     aux = work[W_AUX, :A_BALL + 2 * int(km.par[md.P_NB])]
     _prepare_aux(km.par, aux)
+    aux[A_CNT] = 0.0
     _deriv(t, u, work[W_K1, :n], km, prof, work[W_GEAR, :6], work[W_SLOTS, :],
-           work[W_BEAR, :8], aux, True, True)
+           work[W_BEAR, :8], aux, CAGE_DIRECT, True)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -422,7 +435,10 @@ def _step_ode3(t, h, u, km, prof, work):
             tt = t + h
             src = u
             dst = k1
-        _deriv(tt, src, dst, km, prof, gear_f, slots, bear_f, aux, stage == 2, True)
+        # (mode by arithmetic: Numba's literal typing rejects a variable bound to two
+        # different integer constants)
+        mode = CAGE_ROTATE + (CAGE_DIRECT - CAGE_ROTATE) * int(stage == 2)
+        _deriv(tt, src, dst, km, prof, gear_f, slots, bear_f, aux, mode, True)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -444,7 +460,13 @@ def _step_verlet(t, h, u, km, prof, dsolve, work):
         u[i] += h * vh
         y[i] = u[i]
     # forces at the new positions without the constant viscous damping: k1 = (., M^-1 F)
-    _deriv(t + h, y, k1, km, prof, gear_f, slots, bear_f, aux, True, False)
+    count = aux[A_CNT] + 1.0
+    refresh = count >= CAGE_REFRESH_STEPS
+    if refresh:
+        count = 0.0
+    aux[A_CNT] = count
+    mode = CAGE_CHAIN + (CAGE_DIRECT - CAGE_CHAIN) * int(refresh)
+    _deriv(t + h, y, k1, km, prof, gear_f, slots, bear_f, aux, mode, False)
     # implicit damping: v_new = G (v_half + h/2 M^-1 F), prescribed row: its speed
     for i in range(nd):
         s[i] = u[nd + i] + 0.5 * h * k1[nd + i]
@@ -685,4 +707,4 @@ def mesh_and_bearing_forces(model: md.SimModel, t_s: float, u: np.ndarray,
 
 @njit(cache=True, error_model='numpy')
 def _deriv_py(t, u, du, km, prof, gear_f, slots, bear_f, aux):
-    _deriv(t, u, du, km, prof, gear_f, slots, bear_f, aux, True, True)
+    _deriv(t, u, du, km, prof, gear_f, slots, bear_f, aux, CAGE_DIRECT, True)
