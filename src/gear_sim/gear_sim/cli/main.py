@@ -5,6 +5,7 @@ subparser whose ``func(args) -> int`` runs it:
 
 * ``gear-sim quasistatic``: quasi-static mesh sweep (``gear_sim.cli.quasistatic``)
 * ``gear-sim simulate``: dynamic run straight to an MCAP bag (``gear_sim.cli.simulate``)
+* ``gear-sim sweep``: labelled data sets on Dask (``gear_sim.cli.sweep``)
 """
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import sys
 
 from gear_sim.params import ConfigError
 
-SUBCOMMAND_MODULES = ('gear_sim.cli.quasistatic', 'gear_sim.cli.simulate')
+SUBCOMMAND_MODULES = ('gear_sim.cli.quasistatic', 'gear_sim.cli.simulate', 'gear_sim.cli.sweep')
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -3,10 +3,15 @@
 ::
 
     gear-sim simulate CONFIG --duration S [--set key=value ...] --output BAG [--scenario NAME]
+        [--profile PROFILE.yaml] [--topics all|cm|T1,T2] [--float32] [--compression none|zstd]
 
 Streams block by block (``simulation.block_size_samples``), so memory does not grow with the
 duration; writes the same topics and messages as the live simulator (see
-:mod:`gear_rig.contract.channels`), ground truth first. Progress goes to stderr.
+:mod:`gear_rig.contract.channels`), ground truth first and again at every change of an
+operating profile (:mod:`gear_sim.dynamics.profiles`). Compact bags: ``--topics cm`` (no
+per-contact mesh forces), ``--float32`` (``SignalBlock.data_f32``), ``--compression zstd``
+(MCAP chunks). The bag is written as ``.NAME.partial`` and renamed when complete (after a
+divergence it holds the samples before it). Progress goes to stderr.
 """
 from __future__ import annotations
 
@@ -31,8 +36,49 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument('--scenario', default=None,
                    help='ground-truth scenario label (default: the config file name)')
     p.add_argument('--quiet', action='store_true', help='no progress output')
+    add_bag_options(p)
+    p.add_argument('--profile', default=None, metavar='YAML',
+                   help='operating profile: a YAML file holding a mapping with "kind" '
+                        '(constant, steps, ramp, run_up, run_down, load_cycle)')
     p.set_defaults(func=run)
     return p
+
+
+def add_bag_options(p: argparse.ArgumentParser) -> None:
+    """The compact-bag options shared by the offline commands (and the recorder's parameters)."""
+    p.add_argument('--topics', default='all', metavar='PRESET|LIST',
+                   help='block topics to write: all (default), cm (no per-contact mesh forces) '
+                        'or a comma-separated list (encoders,accelerometers,...)')
+    p.add_argument('--float32', action='store_true',
+                   help='store signal blocks as float32 (SignalBlock.data_f32; the encoders '
+                        'stay float64)')
+    p.add_argument('--compression', default='none', choices=('none', 'zstd'),
+                   help='MCAP chunk compression (default none)')
+
+
+def bag_options(args: argparse.Namespace):
+    """:class:`~gear_sim.io.bag_writer.BagOptions` of the parsed options (ConfigError if bad)."""
+    from gear_sim.io.bag_writer import BagOptions
+    from gear_sim.params import ConfigError
+
+    try:
+        return BagOptions.from_strings(args.topics, args.float32, args.compression)
+    except ValueError as exc:
+        raise ConfigError(f'--topics: {exc}') from exc
+
+
+def load_profile_file(path: str, *, duration_s: float, default_ramp_s: float):
+    """The operating profile of a YAML file (ConfigError naming the file and key)."""
+    from gear_sim.dynamics.profiles import profile_from_dict
+    from gear_sim.params import ConfigError, yaml_load
+
+    try:
+        with open(path, encoding='utf-8') as fh:
+            spec = yaml_load(fh)
+    except OSError as exc:
+        raise ConfigError(f'cannot read profile {path}: {exc.strerror}') from exc
+    return profile_from_dict(spec, duration_s=duration_s, default_ramp_s=default_ramp_s,
+                             where=f'{path}: profile')
 
 
 def _peak_rss_mib() -> float:
@@ -43,16 +89,23 @@ def _peak_rss_mib() -> float:
 
 def run(args: argparse.Namespace) -> int:
     """Run the simulation; returns the exit status."""
-    from gear_sim.params import ConfigError, load_config
-    from gear_sim.io.bag_writer import RigBagWriter
+    from gear_sim.dynamics import profiles
     from gear_sim.dynamics.stepper import RigStepper, SimulationDiverged
+    from gear_sim.io.simulate_bag import simulate_to_bag
+    from gear_sim.params import ConfigError, load_config
 
     if not (math.isfinite(args.duration) and args.duration > 0.0):
         raise ConfigError(f'--duration must be a positive number of seconds, got {args.duration}')
     if os.path.exists(args.output):
         print(f'gear-sim simulate: {args.output} exists; choose a new bag path', file=sys.stderr)
         return 1
+    options = bag_options(args)
     cfg = load_config(args.config, args.overrides)
+    profile = profiles.CONSTANT
+    if args.profile is not None:
+        profile = load_profile_file(args.profile, duration_s=args.duration,
+                                    default_ramp_s=cfg.simulation.ramp_duration_s)
+        cfg = load_config(args.config, list(args.overrides) + profiles.start_overrides(profile))
     scenario = args.scenario if args.scenario is not None else Path(args.config).stem
     wall0 = time.monotonic()
     stepper = RigStepper(cfg)
@@ -61,31 +114,30 @@ def run(args: argparse.Namespace) -> int:
     n_total = int(round(args.duration * fs))
     if n_total < 1:
         raise ConfigError(f'--duration {args.duration} s is shorter than one sample')
-    block = cfg.simulation.block_size_samples
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr, flush=True))
     log(f'gear-sim simulate: {scenario}, {args.duration:g} s at {fs:g} Hz '
-        f'({stepper.substeps} ODE3 steps per sample), set-up {time.monotonic() - wall0:.1f} s')
+        f'({stepper.substeps} ODE3 steps per sample), profile {profile.kind}, '
+        f'set-up {time.monotonic() - wall0:.1f} s')
     wall1 = time.monotonic()
-    last = wall1
+    last = [wall1]
+
+    def progress(done: int) -> None:
+        now = time.monotonic()
+        if now - last[0] >= 1.0 or done == n_total:
+            last[0] = now
+            sim = done / fs
+            log(f'  {sim:8.3f} / {args.duration:g} s simulated '
+                f'({100.0 * done / n_total:5.1f} %), '
+                f'{sim / max(now - wall1, 1e-9):5.2f}x real time')
+
     try:
-        with RigBagWriter(args.output) as bag:
-            bag.write_ground_truth(stepper.ground_truth())
-            done = 0
-            while done < n_total:
-                blk = stepper.advance(min(block, n_total - done))
-                bag.write_block(blk)
-                done += blk.n_samples
-                now = time.monotonic()
-                if now - last >= 1.0 or done == n_total:
-                    last = now
-                    sim = done / fs
-                    log(f'  {sim:8.3f} / {args.duration:g} s simulated '
-                        f'({100.0 * done / n_total:5.1f} %), '
-                        f'{sim / max(now - wall1, 1e-9):5.2f}x real time')
+        stats = simulate_to_bag(stepper, args.output, n_total, profile=profile,
+                                options=options, progress=progress, keep_partial=True)
     except SimulationDiverged as exc:
         print(f'gear-sim simulate: {exc}; the bag holds the samples before it', file=sys.stderr)
         return 3
     wall = time.monotonic() - wall1
-    log(f'gear-sim simulate: wrote {args.output} ({bag.n_messages} messages) in {wall:.1f} s, '
+    log(f'gear-sim simulate: wrote {args.output} ({stats["n_messages"]} messages, '
+        f'{stats["bytes"] / 1e6:.1f} MB) in {wall:.1f} s, '
         f'{args.duration / max(wall, 1e-9):.2f}x real time, peak RSS {_peak_rss_mib():.0f} MiB')
     return 0

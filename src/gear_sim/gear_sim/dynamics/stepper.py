@@ -357,10 +357,13 @@ class RigStepper:
         self._start(op.output_torque_n_m, op.input_speed_rad_s)
 
     def set_operating_point(self, *, output_torque_n_m: float | None = None,
-                            input_speed_rad_s: float | None = None) -> None:
+                            input_speed_rad_s: float | None = None,
+                            ramp_duration_s: float | None = None) -> None:
         """Change the load torque and/or input speed from the next sample on.
 
-        The change ramps smoothly over ``simulation.ramp_duration_s`` from the present values.
+        The change ramps smoothly over ``simulation.ramp_duration_s`` (or ``ramp_duration_s``
+        [s], >= 1e-4: the hook of the operating profiles, :mod:`gear_sim.dynamics.profiles`)
+        from the present values.
         At sample 0 (before any :meth:`advance`) it sets the starting point instead (new
         equilibrium). Reversing the direction of rotation needs :meth:`reset` first.
 
@@ -388,6 +391,12 @@ class RigStepper:
         th, w, _ = it._input_kinematics(t, self._prof)
         tq = it._load_torque(t, self._prof)
         dur = self.cfg.simulation.ramp_duration_s
+        # --- hook of the operating profiles (datasets, issue 10): a per-change ramp duration
+        if ramp_duration_s is not None:
+            dur = float(ramp_duration_s)
+            if not (math.isfinite(dur) and dur >= 1e-4):
+                raise ValueError(f'ramp_duration_s = {ramp_duration_s!r} must be >= 1e-4 s')
+        # --- end of hook
         self._prof = np.array([t, dur, w, speed, th, t, dur, tq, torque])
         self._torque = torque
         self._speed = speed

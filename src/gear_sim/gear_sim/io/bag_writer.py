@@ -8,11 +8,16 @@
   is its simulated time.
 * :func:`ground_truth_ros_msg`: the live node's ``gear_msgs.msg.GroundTruth`` (rclpy type) of a
   stepper; imported lazily, so this module never pulls in rclpy.
+* compact bags (:class:`BagOptions`): a topic selection (preset ``cm``: everything but the
+  per-contact mesh forces), float32 signal blocks (``SignalBlock.data_f32``; exactly one of
+  ``data`` / ``data_f32`` is filled) and MCAP chunk compression (zstd, rosbags' storage
+  compression mode).
 """
 from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +27,84 @@ from gear_rig.contract import channels
 from gear_rig.contract.stamps import split_time, time_msg
 from gear_rig.contract.typestore import rig_typestore
 
+#: topic presets of :func:`resolve_topics`: ``all`` and ``cm`` (condition monitoring: no
+#: per-contact mesh forces, the one topic a real rig could not measure)
+TOPIC_PRESETS = {
+    'all': channels.BLOCK_TOPICS,
+    'cm': (channels.ENCODERS_TOPIC, channels.TRANSMISSION_ERROR_TOPIC,
+           channels.BEARING_FORCES_TOPIC, channels.ACCELEROMETERS_TOPIC),
+}
+#: topics kept in float64 by ``float32=True``: unwrapped angles grow without bound (float32 has
+#: a resolution of 3e-5 rad at 500 rad, coarser than the transmission error it must resolve)
+FLOAT64_ALWAYS = (channels.ENCODERS_TOPIC,)
+COMPRESSIONS = ('none', 'zstd')
+
+
+@dataclass(frozen=True)
+class BagOptions:
+    """What a rig bag holds and how it is stored (the same options for every writer).
+
+    Attributes
+    ----------
+    topics : tuple of str
+        Block topics to write (see :func:`resolve_topics`).
+    float32 : bool
+        Store signal blocks as float32 in ``SignalBlock.data_f32`` (``data`` left empty), except
+        the topics of :data:`FLOAT64_ALWAYS`.
+    compression : str
+        ``none`` or ``zstd`` (MCAP chunk compression: every reader of MCAP decodes it).
+    """
+
+    topics: tuple = channels.BLOCK_TOPICS
+    float32: bool = False
+    compression: str = 'none'
+
+    def __post_init__(self) -> None:
+        if self.compression not in COMPRESSIONS:
+            raise ValueError(f'compression must be one of {", ".join(COMPRESSIONS)}, got '
+                             f'{self.compression!r}')
+        unknown = [t for t in self.topics if t not in channels.BLOCK_TOPICS]
+        if unknown or not self.topics:
+            raise ValueError(f'unknown block topic {unknown[0] if unknown else "(none)"} '
+                             f'(allowed: {", ".join(channels.BLOCK_TOPICS)})')
+
+    def is_float32(self, topic: str) -> bool:
+        """Whether ``topic`` is written as float32."""
+        return self.float32 and topic not in FLOAT64_ALWAYS
+
+    @classmethod
+    def from_strings(cls, topics: str = 'all', float32: bool = False,
+                     compression: str = 'none') -> BagOptions:
+        """Options from command-line strings (``topics``: preset or comma-separated names)."""
+        return cls(topics=resolve_topics(topics), float32=bool(float32),
+                   compression=str(compression))
+
+
+def resolve_topics(text) -> tuple[str, ...]:
+    """Block topics of a preset name (``all``, ``cm``) or a comma-separated list of topics.
+
+    Short names without the ``/gear_rig/`` prefix are accepted (``encoders,accelerometers``).
+    """
+    if isinstance(text, (list, tuple)):
+        names = [str(t) for t in text]
+    else:
+        text = str(text).strip()
+        if text in TOPIC_PRESETS:
+            return tuple(TOPIC_PRESETS[text])
+        names = [t.strip() for t in text.split(',') if t.strip()]
+    out = []
+    for name in names:
+        full = name if name.startswith('/') else f'/gear_rig/{name}'
+        if full not in channels.BLOCK_TOPICS:
+            raise ValueError(f'unknown topic {name!r} (presets: {", ".join(TOPIC_PRESETS)}; '
+                             f'topics: {", ".join(channels.BLOCK_TOPICS)})')
+        if full not in out:
+            out.append(full)
+    if not out:
+        raise ValueError('no topics selected')
+    return tuple(out)
+
+
 def _stamp(store, t_s: float):
     return time_msg(t_s, store.types['builtin_interfaces/msg/Time'])
 
@@ -30,17 +113,24 @@ def _header(store, t_s: float, frame_id: str):
     return store.types['std_msgs/msg/Header'](stamp=_stamp(store, t_s), frame_id=frame_id)
 
 
-def signal_block_msg(store, block, topic: str, frame_id: str = 'gear_rig'):
-    """``gear_msgs/SignalBlock`` (rosbags type) of one topic of a RigBlock."""
+def signal_block_msg(store, block, topic: str, frame_id: str = 'gear_rig', *,
+                     float32: bool = False):
+    """``gear_msgs/SignalBlock`` (rosbags type) of one topic of a RigBlock.
+
+    With ``float32`` the samples go to ``data_f32`` (rounded to nearest) and ``data`` is empty;
+    otherwise the reverse.
+    """
     sig = block.signals[topic]
+    flat = np.ascontiguousarray(sig.data, dtype=np.float64).reshape(-1)
+    empty64, empty32 = np.empty(0, dtype=np.float64), np.empty(0, dtype=np.float32)
     return store.types[channels.SIGNAL_BLOCK_TYPE](
         header=_header(store, block.start_time_s, frame_id),
         sample_rate_hz=float(block.sample_rate_hz),
         first_sample_index=int(block.first_sample_index),
         n_samples=int(sig.data.shape[0]),
         channel_names=list(sig.channel_names), units=list(sig.units),
-        data=np.ascontiguousarray(sig.data, dtype=np.float64).reshape(-1),
-        data_f32=np.empty(0, dtype=np.float32))
+        data=empty64 if float32 else flat,
+        data_f32=flat.astype(np.float32) if float32 else empty32)
 
 
 def _fault_fields(f) -> dict[str, Any]:
@@ -107,15 +197,23 @@ class RigBagWriter:
         ``header.frame_id`` of every message.
     topics : sequence of str, optional
         Block topics to write (default: all of :data:`gear_rig.contract.channels.BLOCK_TOPICS`).
+    options : BagOptions, optional
+        Compact-bag options; its ``topics`` replace ``topics`` when given.
+    custom_data : dict of str, optional
+        Key/value strings stored in the bag's ``metadata.yaml`` (``custom_data``), e.g. the
+        operating profile.
     """
 
     def __init__(self, path: str | os.PathLike, *, frame_id: str = 'gear_rig',
-                 topics=channels.BLOCK_TOPICS) -> None:
+                 topics=channels.BLOCK_TOPICS, options: BagOptions | None = None,
+                 custom_data: dict | None = None) -> None:
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f'{self.path} exists; choose a new bag path')
         self.frame_id = frame_id
-        self.topics = tuple(topics)
+        self.options = options if options is not None else BagOptions(topics=tuple(topics))
+        self.topics = tuple(self.options.topics)
+        self.custom_data = dict(custom_data or {})
         self.store = rig_typestore()
         self._writer = None
         self._conns: dict[str, Any] = {}
@@ -133,6 +231,7 @@ class RigBagWriter:
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        _configure_compact(self._writer, self.options, self.custom_data)
         self._writer.open()
         for topic in self.topics:
             self._conns[topic] = self._writer.add_connection(
@@ -163,13 +262,24 @@ class RigBagWriter:
             if not np.all(np.isfinite(sig.data)):   # never write non-finite data
                 raise ValueError(f'{topic}: non-finite samples in block '
                                  f'{block.first_sample_index}')
-            self._write(topic, signal_block_msg(self.store, block, topic, self.frame_id),
+            self._write(topic, signal_block_msg(self.store, block, topic, self.frame_id,
+                                                float32=self.options.is_float32(topic)),
                         channels.SIGNAL_BLOCK_TYPE, t)
 
     def write_ground_truth(self, gt) -> None:
         """Write one ``/gear_rig/ground_truth`` message, logged at its stamp."""
         self._write(channels.GROUND_TRUTH_TOPIC, ground_truth_msg(self.store, gt, self.frame_id),
                     channels.GROUND_TRUTH_TYPE, gt.stamp_s)
+
+
+def _configure_compact(writer, options: BagOptions, custom_data: dict) -> None:
+    """Compression and custom data of a not yet opened rosbags ``Writer``."""
+    if options.compression == 'zstd':
+        from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    for key, value in custom_data.items():
+        writer.set_custom_data(str(key), str(value))
 
 
 def read_block_topic(path: str | os.PathLike,
@@ -198,7 +308,8 @@ def read_block_topic(path: str | os.PathLike,
             expect = msg.first_sample_index + msg.n_samples
             names = tuple(msg.channel_names)
             fs = float(msg.sample_rate_hz)
-            chunks.append(np.asarray(msg.data).reshape(msg.n_samples, n_ch))
+            raw = msg.data if len(msg.data) else msg.data_f32
+            chunks.append(np.asarray(raw, dtype=np.float64).reshape(msg.n_samples, n_ch))
     if not chunks:
         raise ValueError(f'{topic}: no messages in {path}')
     return np.concatenate(chunks), names, fs, first

@@ -1,0 +1,320 @@
+"""Lane-batched integration: several parameter sets advanced in lock-step by one Numba kernel.
+
+The kernel :func:`_advance_lanes` is the per-step structure of
+:func:`gear_sim.dynamics.integrator._advance` (check and record every output sample, then the
+ODE3 stages of each sub-step around one inlined :func:`~gear_sim.dynamics.integrator._deriv`)
+with a loop over the lanes as the innermost loop around each stage: every lane performs the
+very operations of a single run in the same order, so its results equal the single-run
+kernel's (bit for bit on the same machine; the tests require 1e-12 relative). The lanes share
+the mesh tables (same gears, torque grid and direction of rotation) and the simulation
+settings; everything else (stiffnesses, dampings, masses, run-out, index errors, operating
+profile, state) is per lane. A lane that diverges stops there with its own status; the others
+go on.
+
+:class:`BatchedStepper` is the streaming API: one :class:`~gear_sim.dynamics.stepper.RigStepper`
+per lane keeps each lane's operating point, equilibrium start, accelerometers and ground truth;
+``advance(n)`` replaces their single-run kernel calls by one lane-batched call and returns one
+:class:`~gear_sim.dynamics.stepper.RigBlock` (or the lane's
+:class:`~gear_sim.dynamics.stepper.SimulationDiverged`) per lane.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from gear_rig.contract import channels
+from gear_sim.dynamics import integrator as it
+from gear_sim.dynamics import model as md
+from gear_sim.dynamics.stepper import (_FORCE_XY_COLUMNS, RigBlock, RigStepper, Signal,
+                                       SimulationDiverged, table_torques)
+
+
+@njit(cache=True, error_model='numpy', _nrt=False)
+def _advance_lanes(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_tab,
+                   gap_tab, ang_tab, e1, e2, enc, te, bear, mesh, status, work, active):
+    """Advance ``L`` lanes by ``n_samples`` output samples (see the module doc).
+
+    Shapes (``L`` lanes): ``u (L, 38)``, ``par (L, N_PAR)``, ``prof (L, N_PROF)``,
+    ``geo (L, N_GEO)``, ``e1 (L, 2, Z1)``, ``e2 (L, 2, Z2)``; shared ``torques``, ``k_tab``,
+    ``gap_tab``, ``ang_tab``; outputs ``enc (L, n, 3)``, ``te (L, n, 2)``, ``bear (L, n, 12)``,
+    ``mesh (L, n, 2 n_slots + 2)``; ``status (L, 3)`` as in ``_advance``; ``work
+    (L, 9, W)`` as ``integrator.work_shape``; ``active (L,)``: lanes to advance (a lane that
+    fails is set inactive and keeps the state of the failing sample).
+    """
+    n_lanes = u.shape[0]
+    n = u.shape[1]
+    h = 1.0 / (fs * n_sub)
+    t0 = first_sample / fs
+    for lane in range(n_lanes):
+        status[lane, 0] = it.ST_OK
+        if active[lane]:
+            w = work[lane]
+            it._prepare_aux(par[lane], w[8, :it.A_BALL + 2 * int(par[lane, md.P_NB])])
+            it._deriv(t0, u[lane], w[4, :n], par[lane], prof[lane], geo[lane], torques, k_tab,
+                      gap_tab, ang_tab, e1[lane], e2[lane], w[0, :6], w[1, :], w[3, :8],
+                      w[8, :it.A_BALL + 2 * int(par[lane, md.P_NB])], True)
+    for r in range(n_samples):
+        sample = first_sample + r
+        for lane in range(n_lanes):
+            if not active[lane]:
+                continue
+            w = work[lane]
+            if it._check(u[lane], status[lane], r) != it.ST_OK:
+                active[lane] = False
+                continue
+            bad = it._record(u[lane], par[lane], geo[lane], w[0, :6], w[1, :], w[3, :8],
+                             enc[lane], te[lane], bear[lane], mesh[lane], r)
+            if bad >= 0:
+                status[lane, 0] = it.ST_NONFINITE
+                status[lane, 1] = r
+                status[lane, 2] = -1 - bad
+                active[lane] = False
+        for j in range(n_sub):
+            ts = (sample + j / n_sub) / fs
+            for stage in range(3):
+                for lane in range(n_lanes):
+                    if not active[lane]:
+                        continue
+                    w = work[lane]
+                    ul = u[lane]
+                    k1 = w[4, :n]
+                    k2 = w[5, :n]
+                    k3 = w[6, :n]
+                    y = w[7, :n]
+                    if stage == 0:
+                        for i in range(n):
+                            y[i] = ul[i] + 0.5 * h * k1[i]
+                        tt = ts + 0.5 * h
+                        src = y
+                        dst = k2
+                    elif stage == 1:
+                        for i in range(n):
+                            y[i] = ul[i] + 0.75 * h * k2[i]
+                        tt = ts + 0.75 * h
+                        src = y
+                        dst = k3
+                    else:
+                        for i in range(n):
+                            ul[i] += h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i]
+                                          + 4.0 / 9.0 * k3[i])
+                        tt = (sample + (j + 1) / n_sub) / fs
+                        src = ul
+                        dst = k1
+                    it._deriv(tt, src, dst, par[lane], prof[lane], geo[lane], torques, k_tab,
+                              gap_tab, ang_tab, e1[lane], e2[lane], w[0, :6], w[1, :],
+                              w[3, :8], w[8, :it.A_BALL + 2 * int(par[lane, md.P_NB])],
+                              stage == 2)
+    t_end = (first_sample + n_samples) / fs
+    for lane in range(n_lanes):
+        if not active[lane]:
+            continue
+        if it._check(u[lane], status[lane], n_samples) != it.ST_OK:
+            active[lane] = False
+            continue
+        th, wv, _ = it._input_kinematics(t_end, prof[lane])
+        u[lane, md.PRESCRIBED_DOF] = th
+        u[lane, md.N_DOF + md.PRESCRIBED_DOF] = wv
+
+
+def lane_key(cfg) -> tuple:
+    """Cases with equal keys can share a batch: gears, table torques, direction, settings."""
+    sim = cfg.simulation
+    return (cfg.gears, tuple(table_torques(cfg)), md.speed_sign(cfg.operating.input_speed_rad_s),
+            sim.output_sample_rate_hz, sim.substeps_per_sample, sim.block_size_samples,
+            cfg.faults.gear_1.__class__, cfg.bearings.n_balls)
+
+
+class BatchedStepper:
+    """Lock-step streaming of several rigs sharing mesh tables (see the module doc).
+
+    Parameters
+    ----------
+    cfgs : sequence of RigConfig
+        One per lane; all with the same :func:`lane_key`.
+    mesh_tables : MeshTables, optional
+        The shared tables (built from ``cfgs[0]`` if omitted).
+    """
+
+    def __init__(self, cfgs, *, mesh_tables=None) -> None:
+        cfgs = list(cfgs)
+        if not cfgs:
+            raise ValueError('at least one lane is needed')
+        keys = {lane_key(c) for c in cfgs}
+        if len(keys) != 1:
+            raise ValueError('the lanes of a batch must share gears, table torques, direction '
+                             'of rotation and simulation settings')
+        first = RigStepper(cfgs[0], mesh_tables=mesh_tables)
+        self.steppers = [first] + [RigStepper(c, mesh_tables=first._tables) for c in cfgs[1:]]
+        self.n_lanes = len(self.steppers)
+        self.sample_rate_hz = first.sample_rate_hz
+        self.substeps = first.substeps
+        self.n_slots = first.n_slots
+        self.failed: list[SimulationDiverged | None] = [None] * self.n_lanes
+        self._work = np.zeros((self.n_lanes,) + it.work_shape(
+            self.n_slots, max(c.bearings.n_balls for c in cfgs)))
+
+    @property
+    def sample_index(self) -> int:
+        """Index of the next sample of the lanes still running (all in lock-step)."""
+        running = [s.sample_index for s, f in zip(self.steppers, self.failed) if f is None]
+        return running[0] if running else max(s.sample_index for s in self.steppers)
+
+    def advance(self, n_samples: int) -> list:
+        """The next ``n_samples`` of every lane.
+
+        Per lane: a RigBlock, its SimulationDiverged (once), then ``None`` once it has failed.
+        """
+        n = int(n_samples)
+        if n < 1:
+            raise ValueError('n_samples must be at least 1.')
+        lanes = self.steppers
+        models = [s.model for s in lanes]
+        m0 = models[0]
+        nl = self.n_lanes
+        active = np.array([f is None for f in self.failed])
+        if not active.any():
+            raise RuntimeError('every lane of the batch has failed')
+        first = self.sample_index
+        u = np.stack([s._u for s in lanes])
+        par = np.stack([m.par for m in models])
+        prof = np.stack([s._prof for s in lanes])
+        geo = np.stack([m.geo for m in models])
+        e1 = np.stack([m.e1 for m in models])
+        e2 = np.stack([m.e2 for m in models])
+        enc = np.empty((nl, n, it.O_LTE - it.O_TH1))
+        te = np.empty((nl, n, it.O_BEAR - it.O_LTE))
+        bear = np.empty((nl, n, it.O_MESH - it.O_BEAR))
+        mesh = np.empty((nl, n, it.n_outputs(self.n_slots) - it.O_MESH))
+        status = np.zeros((nl, 3), dtype=np.int64)
+        _advance_lanes(u, first, self.sample_rate_hz, self.substeps, n, par, prof, geo,
+                       m0.torques, m0.k_tab, m0.gap_tab, m0.ang_tab, e1, e2, enc, te, bear,
+                       mesh, status, self._work, active)
+        out = []
+        for lane, s in enumerate(lanes):
+            if self.failed[lane] is not None:
+                out.append(None)
+                continue
+            if status[lane, 0] != it.ST_OK:
+                try:
+                    s._raise(status[lane])
+                except SimulationDiverged as exc:
+                    self.failed[lane] = exc
+                out.append(self.failed[lane])
+                continue
+            out.append(self._finish(s, u[lane], enc[lane], te[lane], bear[lane], mesh[lane],
+                                    first, n, lane))
+        return out
+
+    def _finish(self, s: RigStepper, u, enc, te, bear, mesh, first: int, n: int, lane: int):
+        """Move the lane's stepper on by ``n`` samples; its RigBlock (as RigStepper.advance)."""
+        s._u = u.copy()
+        s._sample = first + n
+        acc = s._acc.process(bear, columns=_FORCE_XY_COLUMNS)
+        if not s._acc.finite:
+            self.failed[lane] = SimulationDiverged(first / s.sample_rate_hz, 'accelerometers',
+                                                   'non-finite')
+            return self.failed[lane]
+        cols = {
+            channels.ENCODERS_TOPIC: enc,
+            channels.TRANSMISSION_ERROR_TOPIC: te,
+            channels.BEARING_FORCES_TOPIC: bear,
+            channels.MESH_FORCES_TOPIC: mesh,
+            channels.ACCELEROMETERS_TOPIC: acc,
+        }
+        signals = {topic: Signal(names, units, np.ascontiguousarray(cols[topic]))
+                   for topic, (names, units) in s._topics.items()}
+        return RigBlock(first_sample_index=first, start_time_s=first / s.sample_rate_hz,
+                        sample_rate_hz=s.sample_rate_hz, signals=signals)
+
+
+def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
+                           mesh_tables=None) -> list[dict]:
+    """Simulate sweep cases as the lanes of one batch, each into its own bag.
+
+    Each lane follows its own operating profile (blocks are cut at the union of the lanes'
+    event samples, so every lane's events act at their own samples, as in a single run). Bags
+    are written to ``.partial/<name>`` and renamed when complete; a lane that diverges or
+    fails is reported with its reason (and its partial bag removed) while the others go on.
+
+    Returns
+    -------
+    list of dict
+        Per case: ``case_id``, ``status`` (``done``/``failed``), ``error``, ``n_messages``,
+        ``bag_bytes``, ``sim_s``.
+    """
+    import os
+    import shutil
+
+    from gear_sim.dynamics.profiles import apply_event
+    from gear_sim.io.bag_writer import RigBagWriter
+    from gear_sim.io.simulate_bag import PROFILE_KEY, partial_path
+
+    batch = BatchedStepper([c.cfg for c in cases], mesh_tables=mesh_tables)
+    fs = batch.sample_rate_hz
+    block = cases[0].cfg.simulation.block_size_samples
+    n_total = int(round(duration_s * fs))
+    writers, errors = [], [None] * len(cases)
+    for lane, (c, path) in enumerate(zip(cases, paths)):
+        batch.steppers[lane].scenario = c.case_id
+        tmp = partial_path(path)
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.parent.mkdir(parents=True, exist_ok=True)
+        w = RigBagWriter(tmp, options=options, custom_data={PROFILE_KEY: c.profile.to_yaml()})
+        w.open()
+        w.write_ground_truth(batch.steppers[lane].ground_truth())
+        writers.append(w)
+    # an event at sample 0 takes effect at sample 1 (as in profiles.drive)
+    events = [sorted(((max(1, c.profile.event_sample(e, fs)), e) for e in c.profile.events
+                      if c.profile.event_sample(e, fs) < n_total), key=lambda p: p[0])
+              for c in cases]
+    nxt = [0] * len(cases)
+    done = 0
+
+    def fail(lane: int, exc: BaseException) -> None:
+        errors[lane] = f'{type(exc).__name__}: {exc}'
+        batch.failed[lane] = batch.failed[lane] or exc
+
+    while done < n_total and any(e is None for e in errors):
+        for lane, ev in enumerate(events):
+            while errors[lane] is None and nxt[lane] < len(ev) and ev[nxt[lane]][0] <= done:
+                try:
+                    apply_event(batch.steppers[lane], ev[nxt[lane]][1])
+                    writers[lane].write_ground_truth(batch.steppers[lane].ground_truth())
+                except Exception as exc:     # noqa: BLE001 - that lane fails, others go on
+                    fail(lane, exc)
+                nxt[lane] += 1
+        n = min(block, n_total - done)
+        for lane, ev in enumerate(events):
+            if errors[lane] is None and nxt[lane] < len(ev):
+                n = min(n, max(1, ev[nxt[lane]][0] - done))
+        blocks = batch.advance(n)
+        for lane, blk in enumerate(blocks):
+            if errors[lane] is not None:
+                continue
+            if isinstance(blk, BaseException):
+                fail(lane, blk)
+                continue
+            try:
+                writers[lane].write_block(blk)
+            except Exception as exc:         # noqa: BLE001
+                fail(lane, exc)
+        done += n
+    results = []
+    for lane, (c, path, w) in enumerate(zip(cases, paths, writers)):
+        w.close()
+        tmp = partial_path(path)
+        if errors[lane] is None:
+            os.replace(tmp, path)
+            size = sum(f.stat().st_size for f in path.rglob('*') if f.is_file())
+            results.append(dict(case_id=c.case_id, status='done', error=None,
+                                n_messages=w.n_messages, bag_bytes=size, sim_s=duration_s))
+        else:
+            shutil.rmtree(tmp, ignore_errors=True)
+            results.append(dict(case_id=c.case_id, status='failed', error=errors[lane],
+                                n_messages=0, bag_bytes=0, sim_s=0.0))
+    try:
+        partial_path(paths[0]).parent.rmdir()
+    except OSError:
+        pass
+    return results

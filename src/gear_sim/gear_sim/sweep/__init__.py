@@ -1,0 +1,1 @@
+"""Labelled data sets at scale: sweep specs, the Dask runner, the manifest (``gear-sim sweep``)."""
