@@ -1,0 +1,108 @@
+"""Compact bags: topic presets, float32 in SignalBlock.data_f32, MCAP zstd chunks, profiles."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gear_analysis.io.bag_reader import read_bag
+from gear_rig.contract import channels
+from gear_sim.cli.main import main
+from gear_sim.dynamics.stepper import RigStepper
+from gear_sim.io.bag_writer import BagOptions, resolve_topics
+from gear_sim.io.simulate_bag import PROFILE_KEY, simulate_to_bag
+from test_dyn_reference import TABLE1, config
+
+N = 1500        # 20 ms at 75 kHz
+
+
+@pytest.fixture(scope='module')
+def pair(tmp_path_factory):
+    """The same run written as a full float64 bag and a compact (cm, float32, zstd) one."""
+    root = tmp_path_factory.mktemp('bags')
+    cfg = config('faults.gear_1.index_error_amplitudes_m=[7e-6]')
+    full, compact = root / 'full', root / 'compact'
+    simulate_to_bag(RigStepper(cfg), full, N)
+    opts = BagOptions(topics=resolve_topics('cm'), float32=True, compression='zstd')
+    simulate_to_bag(RigStepper(cfg), compact, N, options=opts)
+    return full, compact
+
+
+def test_float32_zstd_bag_reads_back_within_float32_rounding(pair):
+    full, compact = pair
+    a, b = read_bag(full), read_bag(compact)
+    assert sorted(b.topics) == sorted(resolve_topics('cm'))
+    assert channels.MESH_FORCES_TOPIC in a.topics and channels.MESH_FORCES_TOPIC not in b.topics
+    for topic, ts in b.topics.items():
+        ref = a.topics[topic].data
+        assert ts.data.shape == ref.shape == (N, len(ts.channel_names))
+        if topic == channels.ENCODERS_TOPIC:        # kept float64: bit-exact
+            np.testing.assert_array_equal(ts.data, ref)
+            continue
+        # round-to-nearest float32: the stored value is float32(x) exactly, so the error is
+        # at most half an ulp, 2^-24 relative
+        np.testing.assert_array_equal(ts.data, ref.astype(np.float32).astype(np.float64))
+        assert np.all(np.abs(ts.data - ref) <= 2.0 ** -24 * np.abs(ref))
+        assert np.any(ts.data != ref)              # really rounded
+
+
+def test_compact_bag_is_mcap_with_zstd_chunks_and_smaller(pair):
+    from mcap.reader import make_reader
+
+    full, compact = pair
+    size = {p: sum(f.stat().st_size for f in p.rglob('*') if f.is_file()) for p in pair}
+    assert size[compact] < 0.5 * size[full]
+    (mcap_file,) = compact.glob('*.mcap')
+    assert mcap_file.name == 'compact.mcap'
+    with open(mcap_file, 'rb') as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        assert {c.compression for c in summary.chunk_indexes} == {'zstd'}
+        n = sum(1 for _ in reader.iter_messages())
+    assert n == sum(summary.statistics.channel_message_counts.values()) > 0
+    with open(next(full.glob('*.mcap')), 'rb') as fh:
+        assert {c.compression for c in make_reader(fh).get_summary().chunk_indexes} == {''}
+
+
+def test_data_and_data_f32_exactly_one_filled(pair):
+    from rosbags.highlevel import AnyReader
+
+    _, compact = pair
+    with AnyReader([compact]) as reader:
+        conns = [c for c in reader.connections if c.msgtype == channels.SIGNAL_BLOCK_TYPE]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            n = msg.n_samples * len(msg.channel_names)
+            if conn.topic == channels.ENCODERS_TOPIC:
+                assert len(msg.data) == n and len(msg.data_f32) == 0
+            else:
+                assert len(msg.data) == 0 and len(msg.data_f32) == n
+                assert msg.data_f32.dtype == np.float32
+
+
+def test_resolve_topics():
+    assert resolve_topics('all') == channels.BLOCK_TOPICS
+    assert resolve_topics('encoders,accelerometers') == (channels.ENCODERS_TOPIC,
+                                                         channels.ACCELEROMETERS_TOPIC)
+    with pytest.raises(ValueError, match='unknown topic'):
+        resolve_topics('encoders,vibrations')
+
+
+def test_simulate_cli_profile_and_compact_options(tmp_path):
+    prof = tmp_path / 'steps.yaml'
+    prof.write_text('kind: steps\nsteps:\n  - {time_s: 0.01, output_torque_n_m: 40.0, '
+                    'ramp_s: 0.005}\n')
+    out = tmp_path / 'bag'
+    rc = main(['simulate', str(TABLE1), '--duration', '0.03', '--output', str(out), '--quiet',
+               '--topics', 'cm', '--float32', '--compression', 'zstd', '--profile', str(prof)])
+    assert rc == 0
+    bag = read_bag(out)
+    # ground truth at the start and at the step (sample 750), with the commanded target
+    assert [(g.first_sample_index, g.output_torque_n_m) for g in bag.ground_truth] == \
+        [(0, 20.0), (750, 40.0)]
+    from gear_sim.params import yaml_load
+
+    meta = yaml_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert yaml_load(meta['custom_data'][PROFILE_KEY])['kind'] == 'steps'
+    assert not (tmp_path / '.partial').exists()
+    assert main(['simulate', str(TABLE1), '--duration', '0.01', '--output', str(tmp_path / 'x'),
+                 '--topics', 'vibration', '--quiet']) == 2
