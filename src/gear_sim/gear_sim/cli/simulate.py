@@ -47,8 +47,9 @@ def register(subparsers) -> argparse.ArgumentParser:
 def add_bag_options(p: argparse.ArgumentParser) -> None:
     """The compact-bag options shared by the offline commands (and the recorder's parameters)."""
     p.add_argument('--topics', default='all', metavar='PRESET|LIST',
-                   help='block topics to write: all (default), cm (no per-contact mesh forces) '
-                        'or a comma-separated list (encoders,accelerometers,...)')
+                   help='block topics to write: all (default), cm (no per-contact mesh forces), '
+                        'sensors (encoders, transmission error, accelerometers) or a '
+                        'comma-separated list (encoders,accelerometers,...)')
     p.add_argument('--float32', action='store_true',
                    help='store signal blocks as float32 (SignalBlock.data_f32; the encoders '
                         'stay float64)')

@@ -27,12 +27,15 @@ from gear_rig.contract import channels
 from gear_rig.contract.stamps import split_time, time_msg
 from gear_rig.contract.typestore import rig_typestore
 
-#: topic presets of :func:`resolve_topics`: ``all`` and ``cm`` (condition monitoring: no
-#: per-contact mesh forces, the one topic a real rig could not measure)
+#: topic presets of :func:`resolve_topics`: ``all``; ``cm`` (condition monitoring: everything
+#: but the per-contact mesh forces); ``sensors`` (what a test rig measures: encoders, the
+#: transmission error derived from them, housing accelerometers; no simulated forces)
 TOPIC_PRESETS = {
     'all': channels.BLOCK_TOPICS,
     'cm': (channels.ENCODERS_TOPIC, channels.TRANSMISSION_ERROR_TOPIC,
            channels.BEARING_FORCES_TOPIC, channels.ACCELEROMETERS_TOPIC),
+    'sensors': (channels.ENCODERS_TOPIC, channels.TRANSMISSION_ERROR_TOPIC,
+                channels.ACCELEROMETERS_TOPIC),
 }
 #: topics kept in float64 by ``float32=True``: unwrapped angles grow without bound (float32 has
 #: a resolution of 3e-5 rad at 500 rad, coarser than the transmission error it must resolve)

@@ -1,0 +1,195 @@
+"""Benchmark of labelled data sets at scale (issue 10; not a test).
+
+Prints, in one run:
+
+1. the baseline: one single-run ``gear-sim simulate`` (the stepper writing a full float64 bag,
+   as the command does) and the bare single-run kernel, real-time factor (simulated s / wall s);
+2. the lane-batched kernel's aggregate real-time factor for lane widths x process counts
+   (each process one :class:`~gear_sim.dynamics.batched.BatchedStepper`, started together),
+   and its ratio to the baseline;
+3. bag size per simulated second for the topic presets, float32 and zstd;
+4. a whole ``gear-sim sweep`` of ``--cases`` cases (CM preset, float32, zstd) on a local Dask
+   cluster: aggregate real-time factor including the cluster's start.
+
+Usage: ``PYTHONPATH=src/gear_rig:src/gear_sim:src/gear_analysis python
+benchmarks/bench_datasets.py [--seconds S] [--widths 1,2,4,8] [--processes 1,2] [--cases 16]``.
+Goals: lane-batched aggregate >= 100x on 2 cores, sweep >= 40x aggregate, CM bag <= 6 MB/s.
+"""
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / 'config' / 'table1_rig.yaml'
+FS = 75000.0
+
+#: lanes sharing the tables: faults and noise seeds differ
+LANE_OVERRIDES = (
+    [],
+    ['faults.gear_1.index_error_amplitudes_m=[7e-6]'],
+    ['faults.gear_2.runout_eccentricity_m=5e-6'],
+    ['faults.gear_1.runout_eccentricity_m=3e-6', 'simulation.seed=4'],
+)
+
+
+def _cfg(i: int):
+    from gear_sim.params import load_config
+
+    o = list(LANE_OVERRIDES[i % len(LANE_OVERRIDES)])
+    if not any(x.startswith('simulation.seed') for x in o):
+        o.append(f'simulation.seed={10 + i}')
+    return load_config(CONFIG, o)
+
+
+def _bytes(path: Path) -> int:
+    return sum(f.stat().st_size for f in path.rglob('*') if f.is_file())
+
+
+def baseline(seconds: float, tmp: Path) -> dict:
+    """One simulate (stepper + full float64 bag) and the bare kernel, in this process."""
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.io.simulate_bag import simulate_to_bag
+
+    st = RigStepper(_cfg(0))
+    simulate_to_bag(st, tmp / 'warm', 750)   # JIT, typestore and writer warm
+    st.reset()
+    n = int(seconds * FS)
+    w0, c0 = time.perf_counter(), time.process_time()
+    simulate_to_bag(st, tmp / 'baseline', n)
+    sim_wall, sim_cpu = time.perf_counter() - w0, time.process_time() - c0
+    st.reset()
+    w0, c0 = time.perf_counter(), time.process_time()
+    done = 0
+    while done < n:
+        done += st.advance(min(750, n - done)).n_samples
+    k_wall, k_cpu = time.perf_counter() - w0, time.process_time() - c0
+    return {'simulate_rtf': seconds / sim_wall, 'simulate_cpu_rtf': seconds / sim_cpu,
+            'kernel_rtf': seconds / k_wall, 'kernel_cpu_rtf': seconds / k_cpu,
+            'full_mb_per_s': _bytes(tmp / 'baseline') / seconds / 1e6}
+
+
+def _lane_worker(args):
+    width, seconds, barrier = args
+    from gear_sim.dynamics.batched import BatchedStepper
+
+    b = BatchedStepper([_cfg(i) for i in range(width)])
+    b.advance(10)                          # JIT warm
+    n = int(seconds * FS)
+    barrier.wait()
+    w0, c0 = time.perf_counter(), time.process_time()
+    done = 0
+    while done < n:
+        k = min(750, n - done)
+        b.advance(k)
+        done += k
+    return time.perf_counter() - w0, time.process_time() - c0
+
+
+def lanes(width: int, procs: int, seconds: float) -> tuple[float, float]:
+    """Aggregate real-time factor (wall, CPU) of ``procs`` processes x ``width`` lanes."""
+    ctx = mp.get_context('spawn')
+    with ctx.Manager() as mgr:
+        barrier = mgr.Barrier(procs)
+        with ctx.Pool(procs) as pool:
+            res = pool.map(_lane_worker, [(width, seconds, barrier)] * procs)
+    wall = max(r[0] for r in res)
+    cpu = sum(r[1] for r in res)
+    total = procs * width * seconds
+    return total / wall, total / cpu * procs
+
+
+def bag_sizes(seconds: float, tmp: Path) -> list[tuple[str, float, float]]:
+    """MB per simulated second and write real-time factor for the compact-bag options."""
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.io.bag_writer import BagOptions, resolve_topics
+    from gear_sim.io.simulate_bag import simulate_to_bag
+
+    out = []
+    for name, topics, f32, comp in (('all, float64', 'all', False, 'none'),
+                                    ('cm, float64', 'cm', False, 'none'),
+                                    ('cm, float32', 'cm', True, 'none'),
+                                    ('cm, float64, zstd', 'cm', False, 'zstd'),
+                                    ('cm, float32, zstd', 'cm', True, 'zstd'),
+                                    ('sensors, float32, zstd', 'sensors', True, 'zstd')):
+        st = RigStepper(_cfg(1))
+        path = tmp / f'size_{topics}_{int(f32)}_{comp}'
+        w0 = time.perf_counter()
+        simulate_to_bag(st, path, int(seconds * FS),
+                        options=BagOptions(resolve_topics(topics), f32, comp))
+        out.append((name, _bytes(path) / seconds / 1e6, seconds / (time.perf_counter() - w0)))
+    return out
+
+
+def sweep(n_cases: int, seconds: float, width: int, workers: int, tmp: Path) -> float:
+    """Aggregate real-time factor of a whole sweep (cluster start included)."""
+    from gear_sim.sweep.runner import run_sweep
+    from gear_sim.sweep.spec import load_spec
+
+    amps = [0.0, 3e-6, 6e-6, 9e-6]
+    n_ecc = max(1, n_cases // len(amps))
+    ecc = [1e-6 * k for k in range(n_ecc)]
+    spec = tmp / 'sweep.yaml'
+    spec.write_text(
+        f'base: {CONFIG}\nduration_s: {seconds}\nseed: 1\nlane_width: {width}\n'
+        f'grid:\n  faults.gear_1.runout_eccentricity_m: {ecc}\n'
+        f'  faults.gear_2.index_error_amplitudes_m: {[[a] if a else [] for a in amps]}\n'
+        'bag: {topics: cm, float32: true, compression: zstd}\n')
+    s = load_spec(spec)
+    w0 = time.perf_counter()
+    rc = run_sweep(s, str(tmp / 'sweep'), workers=workers, progress=False)
+    wall = time.perf_counter() - w0
+    if rc != 0:
+        print(f'  sweep exit status {rc}', file=sys.stderr)
+    return len(s.cases) * seconds / wall
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--seconds', type=float, default=1.0, help='simulated s per run or lane')
+    p.add_argument('--widths', default='1,2,4,8', help='lane widths')
+    p.add_argument('--processes', default='1,2', help='process counts')
+    p.add_argument('--cases', type=int, default=16, help='sweep cases')
+    p.add_argument('--sweep-seconds', type=float, default=1.0, help='simulated s per case')
+    p.add_argument('--sweep-width', type=int, default=4, help='lane width of the sweep')
+    args = p.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix='bench_datasets_'))
+    try:
+        print(f'bench_datasets: {time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())}, '
+              f'{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}')
+        b = baseline(args.seconds, tmp)
+        print(f'1. baseline, one single-run simulate (full float64 bag): '
+              f'{b["simulate_rtf"]:.1f}x real time (CPU time: {b["simulate_cpu_rtf"]:.1f}x); '
+              f'the bare kernel {b["kernel_rtf"]:.1f}x (CPU {b["kernel_cpu_rtf"]:.1f}x); '
+              f'bag {b["full_mb_per_s"]:.1f} MB/s')
+        print('2. lane-batched kernel, aggregate real-time factor (goal >= 100x on 2 cores)')
+        print(f'   {"lanes":>5} {"procs":>5} {"wall":>8} {"CPU":>8} {"/ simulate":>11}')
+        best = (0.0, 0, 0)
+        for procs in (int(x) for x in args.processes.split(',')):
+            for width in (int(x) for x in args.widths.split(',')):
+                rtf, cpu = lanes(width, procs, args.seconds)
+                best = max(best, (rtf, width, procs))
+                print(f'   {width:>5} {procs:>5} {rtf:>7.1f}x {cpu:>7.1f}x '
+                      f'{rtf / b["simulate_rtf"]:>10.2f}x')
+        print(f'   best: {best[0]:.1f}x with {best[1]} lanes x {best[2]} processes')
+        print('3. bag size per simulated second (goal <= 6 MB/s for the CM preset)')
+        for name, mb, rtf in bag_sizes(min(args.seconds, 1.0), tmp):
+            print(f'   {name:<24} {mb:6.2f} MB/s   (written at {rtf:.1f}x real time)')
+        rtf = sweep(args.cases, args.sweep_seconds, args.sweep_width, 2, tmp)
+        print(f'4. sweep of {args.cases} cases x {args.sweep_seconds:g} s, CM float32 zstd, '
+              f'lane width {args.sweep_width}, 2 workers: {rtf:.1f}x aggregate real time '
+              f'(cluster start included; goal >= 40x), {rtf / b["simulate_rtf"]:.2f}x the '
+              'single-run simulate')
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
