@@ -195,3 +195,29 @@ def test_sigint_then_resume_gives_the_uninterrupted_manifest_and_bags(tmp_path):
             np.testing.assert_array_equal(ba.topics[t].data, bb.topics[t].data, err_msg=t)
         assert [g.output_torque_n_m for g in ba.ground_truth] == \
             [g.output_torque_n_m for g in bb.ground_truth]
+
+
+def test_running_scheduler_by_address_and_csv_manifest(tmp_path):
+    """The same spec on a scheduler given by address (here a local one started by the test)."""
+    from distributed import LocalCluster
+
+    spec = load_spec(_write(tmp_path, SMALL.replace('duration_s: 0.03', 'duration_s: 0.02')))
+    out = tmp_path / 'out'
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        rc = run_sweep(spec, str(out), scheduler=cluster.scheduler_address,
+                       manifest_format='csv', progress=False)
+    assert rc == 1
+    rows = read_manifest(out / 'manifest.csv')
+    assert [r['status'] for r in rows] == ['done', 'failed', 'done']
+    assert rows[0]['faults.gear_1.index_error_amplitudes_m'] == '[7e-06]'
+    assert [r.case_id for r in open_dataset(out)] == ['case_00000', 'case_00002']
+
+
+def test_another_spec_in_the_same_folder_is_refused(tmp_path):
+    out = tmp_path / 'out'
+    one = load_spec(_write(tmp_path, SMALL.replace('duration_s: 0.03', 'duration_s: 0.01')))
+    assert run_sweep(one, str(out), workers=1, progress=False) == 1
+    other = load_spec(_write(tmp_path, SMALL.replace('duration_s: 0.03', 'duration_s: 0.02'),
+                             'other.yaml'))
+    assert run_sweep(other, str(out), workers=1, progress=False) == 2

@@ -155,6 +155,28 @@ def _bag_complete(output: Path, row: dict) -> bool:
         return False
 
 
+def _local_cluster(workers: int):
+    """A LocalCluster of worker processes that ignore SIGINT.
+
+    A Ctrl-C in a terminal reaches the whole process group: the workers ignore it (the
+    disposition is inherited by the processes the cluster starts) and the driver alone handles
+    it, cancelling the tasks and closing the cluster, so no worker prints a traceback.
+    """
+    import signal
+    import threading
+
+    from distributed import LocalCluster
+
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
+
+
 def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str | None = None,
               manifest_format: str = 'parquet', retry_failed: bool = False,
               progress: bool = True, lane_width: int | None = None) -> int:
@@ -179,7 +201,7 @@ def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str 
     lane_width : int, optional
         Overrides the spec's ``lane_width``.
     """
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
     from tqdm import tqdm
 
     out = Path(output).resolve()
@@ -234,8 +256,7 @@ def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str 
         if scheduler:
             client = Client(scheduler)
         else:
-            cluster = LocalCluster(n_workers=max(1, int(workers)), threads_per_worker=1,
-                                   processes=True, dashboard_address=None)
+            cluster = _local_cluster(max(1, int(workers)))
             client = Client(cluster)
         futures = [client.submit(run_task, t, str(out), spec.duration_s, spec.bag,
                                  pure=False, key=f'sweep-{t[0].case_id}-{len(t)}')
