@@ -120,10 +120,10 @@ def bag_sizes(seconds: float, tmp: Path) -> list[tuple[str, float, float]]:
                                     ('sensors, float32, zstd', 'sensors', True, 'zstd')):
         st = RigStepper(_cfg(1))
         path = tmp / f'size_{topics}_{int(f32)}_{comp}'
-        w0 = time.perf_counter()
+        c0 = time.process_time()
         simulate_to_bag(st, path, int(seconds * FS),
                         options=BagOptions(resolve_topics(topics), f32, comp))
-        out.append((name, _bytes(path) / seconds / 1e6, seconds / (time.perf_counter() - w0)))
+        out.append((name, _bytes(path) / seconds / 1e6, (time.process_time() - c0) / seconds))
     return out
 
 
@@ -179,8 +179,10 @@ def main() -> int:
                       f'{rtf / b["simulate_rtf"]:>10.2f}x')
         print(f'   best: {best[0]:.1f}x with {best[1]} lanes x {best[2]} processes')
         print('3. bag size per simulated second (goal <= 6 MB/s for the CM preset)')
-        for name, mb, rtf in bag_sizes(min(args.seconds, 1.0), tmp):
-            print(f'   {name:<24} {mb:6.2f} MB/s   (written at {rtf:.1f}x real time)')
+        print(f'   (CPU s per simulated s: simulating and writing; the bare kernel takes '
+              f'{1.0 / b["kernel_cpu_rtf"]:.3f})')
+        for name, mb, cpu in bag_sizes(min(args.seconds, 1.0), tmp):
+            print(f'   {name:<24} {mb:6.2f} MB/s   {cpu:.3f} CPU s/s')
         rtf = sweep(args.cases, args.sweep_seconds, args.sweep_width, 2, tmp)
         print(f'4. sweep of {args.cases} cases x {args.sweep_seconds:g} s, CM float32 zstd, '
               f'lane width {args.sweep_width}, 2 workers: {rtf:.1f}x aggregate real time '

@@ -106,3 +106,25 @@ def test_simulate_cli_profile_and_compact_options(tmp_path):
     assert not (tmp_path / '.partial').exists()
     assert main(['simulate', str(TABLE1), '--duration', '0.01', '--output', str(tmp_path / 'x'),
                  '--topics', 'vibration', '--quiet']) == 2
+
+
+def test_recorder_helper_reencodes_raw_blocks_as_float32(pair):
+    """What a recorder storing raw CDR does for --float32: same block, samples in data_f32."""
+    from rosbags.rosbag2 import Reader
+
+    from gear_rig.contract.typestore import rig_typestore
+    from gear_sim.io.bag_writer import float32_signal_block_cdr
+
+    full, _ = pair
+    store = rig_typestore()
+    with Reader(full) as reader:
+        conn = next(c for c in reader.connections if c.topic == channels.BEARING_FORCES_TOPIC)
+        _, _, raw = next(reader.messages(connections=[conn]))
+    out = store.deserialize_cdr(float32_signal_block_cdr(store, raw), channels.SIGNAL_BLOCK_TYPE)
+    ref = store.deserialize_cdr(raw, channels.SIGNAL_BLOCK_TYPE)
+    assert len(out.data) == 0 and out.data_f32.dtype == np.float32
+    np.testing.assert_array_equal(out.data_f32, ref.data.astype(np.float32))
+    assert (out.first_sample_index, out.n_samples, out.channel_names) == \
+        (ref.first_sample_index, ref.n_samples, ref.channel_names)
+    again = float32_signal_block_cdr(store, float32_signal_block_cdr(store, raw))
+    assert again == float32_signal_block_cdr(store, raw)

@@ -275,6 +275,30 @@ class RigBagWriter:
                     channels.GROUND_TRUTH_TYPE, gt.stamp_s)
 
 
+def float32_signal_block_cdr(store, raw: bytes | memoryview) -> bytes:
+    """A serialized ``SignalBlock`` re-encoded with its samples in ``data_f32``.
+
+    For recorders that store raw messages off the wire (``--float32``): the float64 ``data`` is
+    rounded to float32 (nearest) into ``data_f32`` and emptied; a block already in float32 is
+    returned unchanged. Everything else (header, names, units, indices) is kept.
+    """
+    msg = store.deserialize_cdr(bytes(raw), channels.SIGNAL_BLOCK_TYPE)
+    if len(msg.data) == 0:
+        return bytes(raw)
+    msg.data_f32 = np.asarray(msg.data, dtype=np.float64).astype(np.float32)
+    msg.data = np.empty(0, dtype=np.float64)
+    return bytes(store.serialize_cdr(msg, channels.SIGNAL_BLOCK_TYPE))
+
+
+def configure_writer(writer, options: BagOptions, custom_data: dict | None = None) -> None:
+    """Apply the compact-bag compression (and custom data) to a not yet opened rosbags Writer.
+
+    The recorder's entry point: ``Writer(...)``, ``configure_writer(writer, options)``, then
+    ``writer.open()``.
+    """
+    _configure_compact(writer, options, custom_data or {})
+
+
 def _configure_compact(writer, options: BagOptions, custom_data: dict) -> None:
     """Compression and custom data of a not yet opened rosbags ``Writer``."""
     if options.compression == 'zstd':
