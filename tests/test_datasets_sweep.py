@@ -221,3 +221,47 @@ def test_another_spec_in_the_same_folder_is_refused(tmp_path):
     other = load_spec(_write(tmp_path, SMALL.replace('duration_s: 0.03', 'duration_s: 0.02'),
                              'other.yaml'))
     assert run_sweep(other, str(out), workers=1, progress=False) == 2
+
+
+LANES_SPEC = f"""
+base: {TABLE1}
+duration_s: 0.04
+seed: 5
+cases:
+  - {{faults.gear_1.index_error_amplitudes_m: [7.0e-6]}}
+  - {{profile: {{kind: steps, steps: [{{time_s: 0.013, output_torque_n_m: 35.0, ramp_s: 0.004}}]}}}}
+  - {{faults.gear_2.runout_eccentricity_m: 4.0e-6,
+     profile: {{kind: run_up, start_s: 0.0, duration_s: 0.04, from_speed_rad_s: -100.0,
+                to_speed_rad_s: -115.0}}}}
+  - {{profile: {{kind: load_cycle, low_n_m: 20.0, high_n_m: 30.0, period_s: 0.02, duty: 0.5,
+                ramp_s: 0.003}}}}
+  - {{operating.output_torque_n_m: 80.0}}
+bag: {{topics: all}}
+"""
+
+
+def test_lane_batched_sweep_writes_the_bags_of_single_runs(tmp_path):
+    """Lanes with their own profiles (events at other samples) give the single-run bags."""
+    spec = load_spec(_write(tmp_path, LANES_SPEC))
+    assert run_sweep(spec, str(tmp_path / 'one'), workers=1, progress=False) == 0
+    assert run_sweep(spec, str(tmp_path / 'lanes'), workers=1, progress=False,
+                     lane_width=4) == 0
+    from gear_sim.sweep.runner import plan_tasks
+
+    # the 80 N m case has other tables: a task of its own
+    assert [[c.case_id[-1] for c in t] for t in plan_tasks(list(spec.cases), 4)] == \
+        [['0', '1', '2', '3'], ['4']]
+    a = read_manifest(tmp_path / 'one' / 'manifest.parquet')
+    b = read_manifest(tmp_path / 'lanes' / 'manifest.parquet')
+    assert _comparable(a) == _comparable(b)
+    for r in a:
+        ba, bb = read_bag(tmp_path / 'one' / r['bag']), read_bag(tmp_path / 'lanes' / r['bag'])
+        assert sorted(ba.topics) == sorted(bb.topics) and len(ba.topics) == 5
+        for t in ba.topics:
+            np.testing.assert_array_equal(ba.topics[t].data, bb.topics[t].data, err_msg=t)
+        assert [(g.first_sample_index, g.output_torque_n_m, g.input_speed_rad_s)
+                for g in ba.ground_truth] == \
+            [(g.first_sample_index, g.output_torque_n_m, g.input_speed_rad_s)
+             for g in bb.ground_truth]
+    truths = read_bag(tmp_path / 'lanes' / 'bags' / 'case_00003').ground_truth
+    assert [g.output_torque_n_m for g in truths] == [20.0, 30.0, 20.0, 30.0, 20.0]

@@ -227,14 +227,29 @@ class BatchedStepper:
                         sample_rate_hz=s.sample_rate_hz, signals=signals)
 
 
+def _join(pieces: list) -> RigBlock:
+    """One RigBlock of consecutive pieces of a lane."""
+    if len(pieces) == 1:
+        return pieces[0]
+    first = pieces[0]
+    signals = {t: Signal(sig.channel_names, sig.units,
+                         np.concatenate([p.signals[t].data for p in pieces]))
+               for t, sig in first.signals.items()}
+    return RigBlock(first_sample_index=first.first_sample_index,
+                    start_time_s=first.start_time_s, sample_rate_hz=first.sample_rate_hz,
+                    signals=signals)
+
+
 def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
                            mesh_tables=None) -> list[dict]:
     """Simulate sweep cases as the lanes of one batch, each into its own bag.
 
-    Each lane follows its own operating profile (blocks are cut at the union of the lanes'
-    event samples, so every lane's events act at their own samples, as in a single run). Bags
-    are written to ``.partial/<name>`` and renamed when complete; a lane that diverges or
-    fails is reported with its reason (and its partial bag removed) while the others go on.
+    Each lane follows its own operating profile. The batch advances to the union of the lanes'
+    block boundaries (:func:`gear_sim.dynamics.profiles.schedule`) and every lane joins its
+    pieces back into its own blocks, so each bag holds exactly the messages of the single run
+    (same blocks, same ground truths). Bags are written to ``.partial/<name>`` and renamed when
+    complete; a lane that diverges or fails is reported with its reason (and its partial bag
+    removed) while the others go on.
 
     Returns
     -------
@@ -245,7 +260,7 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
     import os
     import shutil
 
-    from gear_sim.dynamics.profiles import apply_event
+    from gear_sim.dynamics.profiles import apply_event, schedule
     from gear_sim.io.bag_writer import RigBagWriter
     from gear_sim.io.simulate_bag import PROFILE_KEY, partial_path
 
@@ -254,6 +269,18 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
     block = cases[0].cfg.simulation.block_size_samples
     n_total = int(round(duration_s * fs))
     writers, errors = [], [None] * len(cases)
+    # per lane: {sample: [events]} and the ends of its blocks
+    plans = []
+    for c in cases:
+        events, ends, at = {}, [], 0
+        for kind, item in schedule(c.profile, n_total, block, fs):
+            if kind == 'event':
+                events.setdefault(at, []).append(item)
+            else:
+                at += item
+                ends.append(at)
+        plans.append((events, ends))
+    cuts = sorted({e for _, ends in plans for e in ends})
     for lane, (c, path) in enumerate(zip(cases, paths)):
         batch.steppers[lane].scenario = c.case_id
         tmp = partial_path(path)
@@ -264,42 +291,41 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
         w.open()
         w.write_ground_truth(batch.steppers[lane].ground_truth())
         writers.append(w)
-    # an event at sample 0 takes effect at sample 1 (as in profiles.drive)
-    events = [sorted(((max(1, c.profile.event_sample(e, fs)), e) for e in c.profile.events
-                      if c.profile.event_sample(e, fs) < n_total), key=lambda p: p[0])
-              for c in cases]
-    nxt = [0] * len(cases)
-    done = 0
+    pieces: list[list] = [[] for _ in cases]
+    next_end = [0] * len(cases)
 
     def fail(lane: int, exc: BaseException) -> None:
         errors[lane] = f'{type(exc).__name__}: {exc}'
         batch.failed[lane] = batch.failed[lane] or exc
 
-    while done < n_total and any(e is None for e in errors):
-        for lane, ev in enumerate(events):
-            while errors[lane] is None and nxt[lane] < len(ev) and ev[nxt[lane]][0] <= done:
+    done = 0
+    for cut in cuts:
+        if all(e is not None for e in errors):
+            break
+        for lane, (events, _) in enumerate(plans):
+            for ev in events.get(done, ()) if errors[lane] is None else ():
                 try:
-                    apply_event(batch.steppers[lane], ev[nxt[lane]][1])
+                    apply_event(batch.steppers[lane], ev)
                     writers[lane].write_ground_truth(batch.steppers[lane].ground_truth())
                 except Exception as exc:     # noqa: BLE001 - that lane fails, others go on
                     fail(lane, exc)
-                nxt[lane] += 1
-        n = min(block, n_total - done)
-        for lane, ev in enumerate(events):
-            if errors[lane] is None and nxt[lane] < len(ev):
-                n = min(n, max(1, ev[nxt[lane]][0] - done))
-        blocks = batch.advance(n)
+        blocks = batch.advance(cut - done)
+        done = cut
         for lane, blk in enumerate(blocks):
             if errors[lane] is not None:
                 continue
             if isinstance(blk, BaseException):
                 fail(lane, blk)
                 continue
-            try:
-                writers[lane].write_block(blk)
-            except Exception as exc:         # noqa: BLE001
-                fail(lane, exc)
-        done += n
+            pieces[lane].append(blk)
+            ends = plans[lane][1]
+            if ends[next_end[lane]] == done:       # the lane's own block is complete
+                next_end[lane] += 1
+                try:
+                    writers[lane].write_block(_join(pieces[lane]))
+                except Exception as exc:         # noqa: BLE001
+                    fail(lane, exc)
+                pieces[lane] = []
     results = []
     for lane, (c, path, w) in enumerate(zip(cases, paths, writers)):
         w.close()

@@ -254,32 +254,45 @@ def apply_event(stepper, event: ProfileEvent) -> None:
                                 ramp_duration_s=event.ramp_s)
 
 
+def schedule(profile: OperatingProfile, n_total: int, block_size: int,
+             fs: float) -> Iterator[tuple[str, Any]]:
+    """The work of a run from sample 0: ``('event', ProfileEvent)`` and ``('advance', n)``.
+
+    Blocks of at most ``block_size`` samples, cut where an event takes effect. An event at
+    sample 0 takes effect at sample 1: at sample 0 the stepper would restart at the target
+    (new equilibrium) instead of ramping to it. :func:`drive` follows it with one stepper, the
+    lane-batched runs with one schedule per lane.
+    """
+    pending = sorted((e for e in profile.events if profile.event_sample(e, fs) < n_total),
+                     key=lambda e: profile.event_sample(e, fs))
+    i = 0
+    done = 0
+    while done < n_total:
+        while done > 0 and i < len(pending) and profile.event_sample(pending[i], fs) <= done:
+            yield 'event', pending[i]
+            i += 1
+        n = min(block_size, n_total - done)
+        if i < len(pending):
+            n = min(n, max(1, profile.event_sample(pending[i], fs) - done))
+        yield 'advance', n
+        done += n
+
+
 def drive(stepper, profile: OperatingProfile, n_total: int,
           block_size: int) -> Iterator[tuple[str, Any]]:
     """Advance ``stepper`` by ``n_total`` samples through ``profile``.
 
     Yields ``('truth', GroundTruth)`` first and at every event (the commanded targets from
     that sample on), and ``('block', RigBlock)`` of at most ``block_size`` samples, a block
-    being cut where an event takes effect. The stepper must start at sample 0 at the
-    profile's starting point (:func:`start_overrides` applied to its configuration).
+    being cut where an event takes effect (:func:`schedule`). The stepper must start at sample
+    0 at the profile's starting point (:func:`start_overrides` applied to its configuration).
     """
-    fs = stepper.sample_rate_hz
-    pending = sorted(profile.events, key=lambda e: profile.event_sample(e, fs))
-    pending = [e for e in pending if profile.event_sample(e, fs) < n_total]
-    i = 0
+    if stepper.sample_index != 0:
+        raise ValueError('drive() starts at sample 0; reset() the stepper first')
     yield 'truth', stepper.ground_truth()
-    done = stepper.sample_index
-    end = done + n_total
-    while done < end:
-        # an event at sample 0 takes effect at sample 1: at sample 0 the stepper would restart
-        # at the target (new equilibrium) instead of ramping to it
-        while done > 0 and i < len(pending) and profile.event_sample(pending[i], fs) <= done:
-            apply_event(stepper, pending[i])
+    for kind, item in schedule(profile, n_total, block_size, stepper.sample_rate_hz):
+        if kind == 'event':
+            apply_event(stepper, item)
             yield 'truth', stepper.ground_truth()
-            i += 1
-        n = min(block_size, end - done)
-        if i < len(pending):
-            n = min(n, max(1, profile.event_sample(pending[i], fs) - done))
-        blk = stepper.advance(n)
-        done += blk.n_samples
-        yield 'block', blk
+        else:
+            yield 'block', stepper.advance(item)
