@@ -76,3 +76,16 @@ def test_a_diverging_lane_is_reported_and_the_others_go_on(cfgs):
 def test_lanes_must_share_tables():
     with pytest.raises(ValueError, match='share gears'):
         BatchedStepper([config(), config('operating.output_torque_n_m=80.0')])
+
+
+def test_verlet_lanes_equal_single_runs():
+    """The lanes use whichever integrator the configurations select (here Verlet)."""
+    cfgs = [config('simulation.integrator=verlet', *o) for o in LANES]
+    batch = BatchedStepper(cfgs)
+    singles = [RigStepper(c, mesh_tables=batch.steppers[0]._tables) for c in cfgs]
+    for k, n in enumerate((250, 400)):
+        blocks = batch.advance(n)
+        for lane, s in enumerate(singles):
+            _assert_same(blocks[lane], s.advance(n), f'verlet lane {lane} block {k}')
+    with pytest.raises(ValueError, match='share gears'):
+        BatchedStepper([cfgs[0], config()])          # ode3 and verlet lanes do not mix

@@ -6,6 +6,7 @@ import pytest
 
 from gear_analysis.dsp.tsa import tsa
 from gear_sim.dynamics import integrator as it
+from gear_sim.dynamics import model as md
 from gear_sim.dynamics import profiles
 from gear_sim.dynamics.stepper import RigStepper
 from gear_sim.params import ConfigError
@@ -45,8 +46,8 @@ def test_mean_speed_of_a_cubic_ramp_is_exact():
                                     'from_speed_rad_s': -60.0, 'to_speed_rad_s': -140.0},
                                    duration_s=0.8, default_ramp_s=0.05)
     t = (np.arange(8000) + 0.5) * 1e-4       # midpoint rule, error O(dt^2)
-    prof = np.array([0.1, 0.4, -60.0, -140.0, 0.0, 0.0, 1.0, 0.0, 0.0])
-    w = np.array([it._input_kinematics(x, prof)[1] for x in t])
+    prof = md.OperatingProfile(0.1, 0.4, -60.0, -140.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+    w = np.array([it.input_kinematics(x, prof)[1] for x in t])
     # (0.1 s x 60 + 0.4 s x 100 (the ramp averages its ends) + 0.3 s x 140) / 0.8 s = 110
     assert p.mean_abs_speed_rad_s(-60.0, 0.8) == pytest.approx(110.0, rel=1e-12)
     assert np.mean(np.abs(w)) == pytest.approx(110.0, rel=1e-6)

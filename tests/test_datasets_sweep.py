@@ -229,7 +229,8 @@ duration_s: 0.04
 seed: 5
 cases:
   - {{faults.gear_1.index_error_amplitudes_m: [7.0e-6]}}
-  - {{profile: {{kind: steps, steps: [{{time_s: 0.013, output_torque_n_m: 35.0, ramp_s: 0.004}}]}}}}
+  - {{profile: {{kind: steps,
+                steps: [{{time_s: 0.013, output_torque_n_m: 35.0, ramp_s: 0.004}}]}}}}
   - {{faults.gear_2.runout_eccentricity_m: 4.0e-6,
      profile: {{kind: run_up, start_s: 0.0, duration_s: 0.04, from_speed_rad_s: -100.0,
                 to_speed_rad_s: -115.0}}}}

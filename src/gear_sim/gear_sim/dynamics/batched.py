@@ -1,11 +1,12 @@
 """Lane-batched integration: several parameter sets advanced in lock-step by one Numba kernel.
 
-The kernel :func:`_advance_lanes` is the per-step structure of
+The kernel :func:`_advance_lanes` is the per-sample structure of
 :func:`gear_sim.dynamics.integrator._advance` (check and record every output sample, then the
-ODE3 stages of each sub-step around one inlined :func:`~gear_sim.dynamics.integrator._deriv`)
-with a loop over the lanes as the innermost loop around each stage: every lane performs the
-very operations of a single run in the same order, so its results equal the single-run
-kernel's (bit for bit on the same machine; the tests require 1e-12 relative). The lanes share
+sub-steps) with a loop over the lanes as the innermost loop around each call of the
+integrator's per-lane step :func:`gear_sim.dynamics.integrator.step` (whichever
+``simulation.integrator`` the lanes use: ODE3 or Verlet): every lane performs the very
+operations of a single run in the same order, so its results equal the single-run kernel's
+(bit for bit on the same machine; the tests require 1e-12 relative). The lanes share
 the mesh tables (same gears, torque grid and direction of rotation) and the simulation
 settings; everything else (stiffnesses, dampings, masses, run-out, index errors, operating
 profile, state) is per lane. A lane that diverges stops there with its own status; the others
@@ -29,30 +30,48 @@ from gear_sim.dynamics.stepper import (_FORCE_XY_COLUMNS, RigBlock, RigStepper, 
                                        SimulationDiverged, table_torques)
 
 
+@njit(cache=True, inline='always', error_model='numpy')
+def _lane_model(km, lane, par, geo, e1, e2):
+    """The KernelModel of one lane: its own par, geo and index errors, the shared tables."""
+    return md.KernelModel(par[lane], geo[lane], km.torques, km.k_tab, km.gap_tab, km.ang_tab,
+                          e1[lane], e2[lane])
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _lane_profile(prof, lane):
+    """The OperatingProfile of one lane from its packed row (the named tuple's field order)."""
+    p = prof[lane]
+    return md.OperatingProfile(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8])
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _lane_damping(ds, lane, row_start, col, val):
+    """The DampingSolve (CSR rows) of one lane from the padded per-lane arrays."""
+    return md.DampingSolve(row_start[lane], col[lane], val[lane])
+
+
 @njit(cache=True, error_model='numpy', _nrt=False)
-def _advance_lanes(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torques, k_tab,
-                   gap_tab, ang_tab, e1, e2, enc, te, bear, mesh, status, work, active):
+def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, e1, e2, prof,
+                   ds, ds_start, ds_col, ds_val, enc, te, bear, mesh, status, work, active):
     """Advance ``L`` lanes by ``n_samples`` output samples (see the module doc).
 
-    Shapes (``L`` lanes): ``u (L, 38)``, ``par (L, N_PAR)``, ``prof (L, N_PROF)``,
-    ``geo (L, N_GEO)``, ``e1 (L, 2, Z1)``, ``e2 (L, 2, Z2)``; shared ``torques``, ``k_tab``,
-    ``gap_tab``, ``ang_tab``; outputs ``enc (L, n, 3)``, ``te (L, n, 2)``, ``bear (L, n, 12)``,
-    ``mesh (L, n, 2 n_slots + 2)``; ``status (L, 3)`` as in ``_advance``; ``work
-    (L, 9, W)`` as ``integrator.work_shape``; ``active (L,)``: lanes to advance (a lane that
-    fails is set inactive and keeps the state of the failing sample).
+    The per-sample structure of ``integrator._advance`` with the lane loop innermost around
+    each step of :func:`gear_sim.dynamics.integrator.step`. Shapes (``L`` lanes):
+    ``u (L, 38)``; ``km`` the KernelModel of lane 0 (its tables are shared); per lane
+    ``par (L, N_PAR)``, ``geo (L, N_GEO)``, ``e1 (L, 2, Z1)``, ``e2 (L, 2, Z2)``,
+    ``prof (L, 9)`` (OperatingProfile fields), the damping solves ``ds_start (L, 20)``,
+    ``ds_col``, ``ds_val (L, max nnz)`` (``ds``: lane 0's, for its type); outputs
+    ``enc (L, n, 3)``, ``te (L, n, 2)``, ``bear (L, n, 12)``, ``mesh (L, n, 2 n_slots + 2)``;
+    ``status (L, 3)`` as in ``_advance``; ``work (L, *work_shape)``; ``active (L,)``: lanes to
+    advance (a lane that fails is set inactive and keeps the state of the failing sample).
     """
     n_lanes = u.shape[0]
-    n = u.shape[1]
     h = 1.0 / (fs * n_sub)
-    t0 = first_sample / fs
     for lane in range(n_lanes):
         status[lane, 0] = it.ST_OK
         if active[lane]:
-            w = work[lane]
-            it._prepare_aux(par[lane], w[8, :it.A_BALL + 2 * int(par[lane, md.P_NB])])
-            it._deriv(t0, u[lane], w[4, :n], par[lane], prof[lane], geo[lane], torques, k_tab,
-                      gap_tab, ang_tab, e1[lane], e2[lane], w[0, :6], w[1, :], w[3, :8],
-                      w[8, :it.A_BALL + 2 * int(par[lane, md.P_NB])], True)
+            it.begin(first_sample / fs, u[lane], _lane_model(km, lane, par, geo, e1, e2),
+                     _lane_profile(prof, lane), work[lane])
     for r in range(n_samples):
         sample = first_sample + r
         for lane in range(n_lanes):
@@ -62,7 +81,8 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torque
             if it._check(u[lane], status[lane], r) != it.ST_OK:
                 active[lane] = False
                 continue
-            bad = it._record(u[lane], par[lane], geo[lane], w[0, :6], w[1, :], w[3, :8],
+            bad = it._record(u[lane], _lane_model(km, lane, par, geo, e1, e2),
+                             w[it.W_GEAR, :6], w[it.W_SLOTS, :], w[it.W_BEAR, :8],
                              enc[lane], te[lane], bear[lane], mesh[lane], r)
             if bad >= 0:
                 status[lane, 0] = it.ST_NONFINITE
@@ -70,40 +90,12 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torque
                 status[lane, 2] = -1 - bad
                 active[lane] = False
         for j in range(n_sub):
-            ts = (sample + j / n_sub) / fs
-            for stage in range(3):
-                for lane in range(n_lanes):
-                    if not active[lane]:
-                        continue
-                    w = work[lane]
-                    ul = u[lane]
-                    k1 = w[4, :n]
-                    k2 = w[5, :n]
-                    k3 = w[6, :n]
-                    y = w[7, :n]
-                    if stage == 0:
-                        for i in range(n):
-                            y[i] = ul[i] + 0.5 * h * k1[i]
-                        tt = ts + 0.5 * h
-                        src = y
-                        dst = k2
-                    elif stage == 1:
-                        for i in range(n):
-                            y[i] = ul[i] + 0.75 * h * k2[i]
-                        tt = ts + 0.75 * h
-                        src = y
-                        dst = k3
-                    else:
-                        for i in range(n):
-                            ul[i] += h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i]
-                                          + 4.0 / 9.0 * k3[i])
-                        tt = (sample + (j + 1) / n_sub) / fs
-                        src = ul
-                        dst = k1
-                    it._deriv(tt, src, dst, par[lane], prof[lane], geo[lane], torques, k_tab,
-                              gap_tab, ang_tab, e1[lane], e2[lane], w[0, :6], w[1, :],
-                              w[3, :8], w[8, :it.A_BALL + 2 * int(par[lane, md.P_NB])],
-                              stage == 2)
+            t = (sample + j / n_sub) / fs
+            for lane in range(n_lanes):
+                if active[lane]:
+                    it.step(method, t, h, u[lane], _lane_model(km, lane, par, geo, e1, e2),
+                            _lane_profile(prof, lane),
+                            _lane_damping(ds, lane, ds_start, ds_col, ds_val), work[lane])
     t_end = (first_sample + n_samples) / fs
     for lane in range(n_lanes):
         if not active[lane]:
@@ -111,7 +103,7 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, par, prof, geo, torque
         if it._check(u[lane], status[lane], n_samples) != it.ST_OK:
             active[lane] = False
             continue
-        th, wv, _ = it._input_kinematics(t_end, prof[lane])
+        th, wv, _ = it.input_kinematics(t_end, _lane_profile(prof, lane))
         u[lane, md.PRESCRIBED_DOF] = th
         u[lane, md.N_DOF + md.PRESCRIBED_DOF] = wv
 
@@ -121,7 +113,7 @@ def lane_key(cfg) -> tuple:
     sim = cfg.simulation
     return (cfg.gears, tuple(table_torques(cfg)), md.speed_sign(cfg.operating.input_speed_rad_s),
             sim.output_sample_rate_hz, sim.substeps_per_sample, sim.block_size_samples,
-            cfg.faults.gear_1.__class__, cfg.bearings.n_balls)
+            sim.integrator, cfg.bearings.n_balls)
 
 
 class BatchedStepper:
@@ -150,6 +142,7 @@ class BatchedStepper:
         self.substeps = first.substeps
         self.n_slots = first.n_slots
         self.failed: list[SimulationDiverged | None] = [None] * self.n_lanes
+        self._method = it.integrator_code(cfgs[0].simulation.integrator)
         self._work = np.zeros((self.n_lanes,) + it.work_shape(
             self.n_slots, max(c.bearings.n_balls for c in cfgs)))
 
@@ -175,20 +168,29 @@ class BatchedStepper:
         if not active.any():
             raise RuntimeError('every lane of the batch has failed')
         first = self.sample_index
+        h = 1.0 / (self.sample_rate_hz * self.substeps)
         u = np.stack([s._u for s in lanes])
         par = np.stack([m.par for m in models])
-        prof = np.stack([s._prof for s in lanes])
+        prof = np.array([[float(v) for v in s._prof] for s in lanes])
         geo = np.stack([m.geo for m in models])
         e1 = np.stack([m.e1 for m in models])
         e2 = np.stack([m.e2 for m in models])
+        solves = [m.damping_solve(h) for m in models]
+        nnz = max(d.col.size for d in solves)
+        ds_start = np.stack([d.row_start for d in solves])
+        ds_col = np.zeros((nl, nnz), dtype=np.int64)
+        ds_val = np.zeros((nl, nnz))
+        for lane, d in enumerate(solves):
+            ds_col[lane, :d.col.size] = d.col
+            ds_val[lane, :d.val.size] = d.val
         enc = np.empty((nl, n, it.O_LTE - it.O_TH1))
         te = np.empty((nl, n, it.O_BEAR - it.O_LTE))
         bear = np.empty((nl, n, it.O_MESH - it.O_BEAR))
         mesh = np.empty((nl, n, it.n_outputs(self.n_slots) - it.O_MESH))
         status = np.zeros((nl, 3), dtype=np.int64)
-        _advance_lanes(u, first, self.sample_rate_hz, self.substeps, n, par, prof, geo,
-                       m0.torques, m0.k_tab, m0.gap_tab, m0.ang_tab, e1, e2, enc, te, bear,
-                       mesh, status, self._work, active)
+        _advance_lanes(u, first, self.sample_rate_hz, self.substeps, n, self._method,
+                       m0.kernel, par, geo, e1, e2, prof, solves[0], ds_start, ds_col, ds_val,
+                       enc, te, bear, mesh, status, self._work, active)
         out = []
         for lane, s in enumerate(lanes):
             if self.failed[lane] is not None:
@@ -196,7 +198,7 @@ class BatchedStepper:
                 continue
             if status[lane, 0] != it.ST_OK:
                 try:
-                    s._raise(status[lane])
+                    s._raise(*(int(v) for v in status[lane]))
                 except SimulationDiverged as exc:
                     self.failed[lane] = exc
                 out.append(self.failed[lane])
