@@ -259,6 +259,8 @@ def test_lane_batched_sweep_writes_the_bags_of_single_runs(tmp_path):
         ba, bb = read_bag(tmp_path / 'one' / r['bag']), read_bag(tmp_path / 'lanes' / r['bag'])
         assert sorted(ba.topics) == sorted(bb.topics) and len(ba.topics) == 5
         for t in ba.topics:
+            # bit for bit: a lane restarts and finishes its stepping only at its own block
+            # boundaries, whatever pieces the batch advances in
             np.testing.assert_array_equal(ba.topics[t].data, bb.topics[t].data, err_msg=t)
         assert [(g.first_sample_index, g.output_torque_n_m, g.input_speed_rad_s)
                 for g in ba.ground_truth] == \

@@ -52,7 +52,8 @@ def _lane_damping(ds, lane, row_start, col, val):
 
 @njit(cache=True, error_model='numpy', _nrt=False)
 def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, e1, e2, prof,
-                   ds, ds_start, ds_col, ds_val, enc, te, bear, mesh, status, work, active):
+                   ds, ds_start, ds_col, ds_val, enc, te, bear, mesh, status, work, active,
+                   restart, finish):
     """Advance ``L`` lanes by ``n_samples`` output samples (see the module doc).
 
     The per-sample structure of ``integrator._advance`` with the lane loop innermost around
@@ -63,13 +64,18 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
     ``ds_col``, ``ds_val (L, max nnz)`` (``ds``: lane 0's, for its type); outputs
     ``enc (L, n, 3)``, ``te (L, n, 2)``, ``bear (L, n, 12)``, ``mesh (L, n, 2 n_slots + 2)``;
     ``status (L, 3)`` as in ``_advance``; ``work (L, *work_shape)``; ``active (L,)``: lanes to
-    advance (a lane that fails is set inactive and keeps the state of the failing sample).
+    advance (a lane that fails is set inactive and keeps the state of the failing sample);
+    ``restart (L,)``: start the lane's stepping afresh (``integrator.begin``, what a single
+    run does at each of its blocks) or continue from its ``work`` (the FSAL derivative and
+    forces of its last step); ``finish (L,)``: end the lane's block (set the prescribed dof
+    from the profile at the end time, as a single run does). A lane whose own block spans
+    several calls thus gets the single run's operations exactly.
     """
     n_lanes = u.shape[0]
     h = 1.0 / (fs * n_sub)
     for lane in range(n_lanes):
         status[lane, 0] = it.ST_OK
-        if active[lane]:
+        if active[lane] and restart[lane]:
             it.begin(first_sample / fs, u[lane], _lane_model(km, lane, par, geo, e1, e2),
                      _lane_profile(prof, lane), work[lane])
     for r in range(n_samples):
@@ -102,6 +108,8 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
             continue
         if it._check(u[lane], status[lane], n_samples) != it.ST_OK:
             active[lane] = False
+            continue
+        if not finish[lane]:
             continue
         th, wv, _ = it.input_kinematics(t_end, _lane_profile(prof, lane))
         u[lane, md.PRESCRIBED_DOF] = th
@@ -152,10 +160,13 @@ class BatchedStepper:
         running = [s.sample_index for s, f in zip(self.steppers, self.failed) if f is None]
         return running[0] if running else max(s.sample_index for s in self.steppers)
 
-    def advance(self, n_samples: int) -> list:
+    def advance(self, n_samples: int, *, restart=None, finish=None) -> list:
         """The next ``n_samples`` of every lane.
 
         Per lane: a RigBlock, its SimulationDiverged (once), then ``None`` once it has failed.
+        ``restart`` and ``finish`` (bool per lane, default all true: every call is a block of
+        every lane, as ``RigStepper.advance``) let a lane's block span several calls (see
+        :func:`_advance_lanes`); a lane must restart after an operating-point change.
         """
         n = int(n_samples)
         if n < 1:
@@ -190,7 +201,9 @@ class BatchedStepper:
         status = np.zeros((nl, 3), dtype=np.int64)
         _advance_lanes(u, first, self.sample_rate_hz, self.substeps, n, self._method,
                        m0.kernel, par, geo, e1, e2, prof, solves[0], ds_start, ds_col, ds_val,
-                       enc, te, bear, mesh, status, self._work, active)
+                       enc, te, bear, mesh, status, self._work, active,
+                       np.ones(nl, bool) if restart is None else np.asarray(restart, bool),
+                       np.ones(nl, bool) if finish is None else np.asarray(finish, bool))
         out = []
         for lane, s in enumerate(lanes):
             if self.failed[lane] is not None:
@@ -247,11 +260,11 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
     """Simulate sweep cases as the lanes of one batch, each into its own bag.
 
     Each lane follows its own operating profile. The batch advances to the union of the lanes'
-    block boundaries (:func:`gear_sim.dynamics.profiles.schedule`) and every lane joins its
-    pieces back into its own blocks, so each bag holds exactly the messages of the single run
-    (same blocks, same ground truths). Bags are written to ``.partial/<name>`` and renamed when
-    complete; a lane that diverges or fails is reported with its reason (and its partial bag
-    removed) while the others go on.
+    block boundaries (:func:`gear_sim.dynamics.profiles.schedule`); a lane restarts and
+    finishes its stepping only at its own boundaries and joins its pieces back into its own
+    blocks, so each bag holds exactly the messages and samples of the single run. Bags are
+    written to ``.partial/<name>`` and renamed when complete; a lane that diverges or fails is
+    reported with its reason (and its partial bag removed) while the others go on.
 
     Returns
     -------
@@ -301,6 +314,7 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
         batch.failed[lane] = batch.failed[lane] or exc
 
     done = 0
+    starts = [{0} | set(ends[:-1]) for _, ends in plans]
     for cut in cuts:
         if all(e is not None for e in errors):
             break
@@ -311,7 +325,8 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
                     writers[lane].write_ground_truth(batch.steppers[lane].ground_truth())
                 except Exception as exc:     # noqa: BLE001 - that lane fails, others go on
                     fail(lane, exc)
-        blocks = batch.advance(cut - done)
+        blocks = batch.advance(cut - done, restart=[done in st for st in starts],
+                               finish=[cut in ends for _, ends in plans])
         done = cut
         for lane, blk in enumerate(blocks):
             if errors[lane] is not None:
