@@ -85,14 +85,14 @@ def test_run_up_tsa_equals_constant_speed_at_the_same_mean_speed():
     """Physics: below the first mesh mode the LTE is a function of the angle, not the speed.
 
     The shaft orders (run-out and index error at 1 per revolution, ~17 Hz) and the mean LTE
-    (static mesh and shaft deflection) lie far below every mode of the rig (the lowest
-    torsional one is near 1 kHz: order 56 here, the second mesh harmonic, differs by 98 %
-    between the runs because the run-up sweeps 2 x GMF through 860 - 1070 Hz, and is
-    therefore not compared). A run-up -90 -> -120 rad/s over the record (S-curve, mean
-    105 rad/s) and a constant -105 rad/s must then give the same TSA of the LTE in the shaft
-    orders 0..10: within 2 % of the TSA's peak-to-peak (measured 0.8 %). The first mesh
-    harmonic (order 28, 490 Hz, dynamic amplification (1 - (f/f_n)^2)^-1 changing with
-    speed) within 6 % of its amplitude (measured 3 %).
+    (static mesh and shaft deflection) lie far below every mode of the rig. Order 56, the
+    second mesh harmonic, differs by 98 % between the runs because the run-up sweeps 2 x GMF
+    through 860 - 1070 Hz, where the rig has a mode, so it is not compared. A run-up from
+    -90 to -120 rad/s over the record (S-curve, mean 105 rad/s) and a constant -105 rad/s
+    must then give the same TSA of the LTE: shaft orders 1..10 within 2 % of their
+    peak-to-peak (measured 0.7 %), the mean within 2 % (measured 0.8 %). The first mesh
+    harmonic (order 28, ~490 Hz; its dynamic amplification (1 - (f/f_n)^2)^-1 changes with
+    speed) must agree within 6 % of its amplitude (measured 3.0 %).
     """
     d = 0.9
     run_up = profiles.profile_from_dict({'kind': 'run_up', 'start_s': 0.0, 'duration_s': d,
@@ -108,9 +108,11 @@ def test_run_up_tsa_equals_constant_speed_at_the_same_mean_speed():
     a, b = tsa(l0, e0, fs=FS, n_per_rev=n), tsa(l1, e1, fs=FS, n_per_rev=n)
     assert a.n_revolutions == b.n_revolutions == 13
     sa, sb = np.fft.rfft(a.average), np.fft.rfft(b.average)
-    low = np.arange(sa.size) <= 10
+    orders = np.arange(sa.size)
+    low = (orders >= 1) & (orders <= 10)
     la = np.fft.irfft(np.where(low, sa, 0.0), n)
     lb = np.fft.irfft(np.where(low, sb, 0.0), n)
     assert np.max(np.abs(la - lb)) <= 0.02 * np.ptp(la)
+    assert np.mean(b.average) == pytest.approx(np.mean(a.average), rel=0.02)
     assert abs(sa[1]) > 0.1 * abs(sa[0])             # the fault order is really there
     assert abs(sb[28] - sa[28]) <= 0.06 * abs(sa[28])
