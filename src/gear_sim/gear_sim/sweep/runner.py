@@ -34,14 +34,15 @@ _TABLES: dict = {}      # per worker process: mesh tables by (gears, torque grid
 
 
 def _tables_for(cfg):
+    """Mesh tables of a case: in memory per worker, else the stepper's on-disk cache."""
     from gear_sim.dynamics.stepper import table_torques
-    from gear_sim.mesh.quasistatic import build_mesh_tables
+    from gear_sim.mesh.table_cache import cached_mesh_tables
 
     key = (cfg.gears, tuple(table_torques(cfg)))
     if key not in _TABLES:
         if len(_TABLES) > 16:
             _TABLES.clear()
-        _TABLES[key] = build_mesh_tables(cfg, table_torques(cfg))
+        _TABLES[key] = cached_mesh_tables(cfg, table_torques(cfg))
     return _TABLES[key]
 
 
