@@ -128,3 +128,14 @@ def test_recorder_helper_reencodes_raw_blocks_as_float32(pair):
         (ref.first_sample_index, ref.n_samples, ref.channel_names)
     again = float32_signal_block_cdr(store, float32_signal_block_cdr(store, raw))
     assert again == float32_signal_block_cdr(store, raw)
+
+
+def test_simulate_without_a_starting_equilibrium_writes_no_bag(tmp_path, capsys):
+    # 1000 N m on a 1 N m/rad coupling: a 1000 rad twist, no equilibrium
+    out = tmp_path / 'bag'
+    rc = main(['simulate', str(TABLE1), '--duration', '0.01', '--output', str(out), '--quiet',
+               '--set', 'operating.output_torque_n_m=1000.0',
+               '--set', 'dynamics.coupling_stiffness_n_m_per_rad=1.0'])
+    assert rc == 3
+    assert 'twist exceeds' in capsys.readouterr().err
+    assert not out.exists() and not (tmp_path / '.partial').exists()

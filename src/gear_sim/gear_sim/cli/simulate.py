@@ -109,7 +109,11 @@ def run(args: argparse.Namespace) -> int:
         cfg = load_config(args.config, list(args.overrides) + profiles.start_overrides(profile))
     scenario = args.scenario if args.scenario is not None else Path(args.config).stem
     wall0 = time.monotonic()
-    stepper = RigStepper(cfg)
+    try:
+        stepper = RigStepper(cfg)
+    except SimulationDiverged as exc:
+        print(f'gear-sim simulate: {exc}; no bag written', file=sys.stderr)
+        return 3
     stepper.scenario = scenario
     fs = stepper.sample_rate_hz
     n_total = int(round(args.duration * fs))
