@@ -130,12 +130,18 @@ def test_recorder_helper_reencodes_raw_blocks_as_float32(pair):
     assert again == float32_signal_block_cdr(store, raw)
 
 
-def test_simulate_without_a_starting_equilibrium_writes_no_bag(tmp_path, capsys):
-    # 1000 N m on a 1 N m/rad coupling: a 1000 rad twist, no equilibrium
+def test_simulate_divergence_keeps_the_samples_before_it(tmp_path, capsys):
+    """Exit status 3 with the reason; the bag is complete (renamed) and holds what came before.
+
+    1000 N m on a 1 N m/rad coupling twists it by 1000 rad: the first sample's state fails
+    the twist bound, so the bag holds the ground truth and no block.
+    """
     out = tmp_path / 'bag'
     rc = main(['simulate', str(TABLE1), '--duration', '0.01', '--output', str(out), '--quiet',
                '--set', 'operating.output_torque_n_m=1000.0',
                '--set', 'dynamics.coupling_stiffness_n_m_per_rad=1.0'])
     assert rc == 3
     assert 'twist exceeds' in capsys.readouterr().err
-    assert not out.exists() and not (tmp_path / '.partial').exists()
+    assert not (tmp_path / '.partial').exists()
+    bag = read_bag(out)
+    assert bag.topics == {} and len(bag.ground_truth) == 1
