@@ -83,13 +83,11 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
         for lane in range(n_lanes):
             if not active[lane]:
                 continue
-            w = work[lane]
-            if it._check(u[lane], status[lane], r) != it.ST_OK:
+            if it.check(u[lane], status[lane], r) != it.ST_OK:
                 active[lane] = False
                 continue
-            bad = it._record(u[lane], _lane_model(km, lane, par, geo, e1, e2),
-                             w[it.W_GEAR, :6], w[it.W_SLOTS, :], w[it.W_BEAR, :8],
-                             enc[lane], te[lane], bear[lane], mesh[lane], r)
+            bad = it.record(u[lane], _lane_model(km, lane, par, geo, e1, e2), work[lane],
+                            enc[lane], te[lane], bear[lane], mesh[lane], r)
             if bad >= 0:
                 status[lane, 0] = it.ST_NONFINITE
                 status[lane, 1] = r
@@ -106,7 +104,7 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
     for lane in range(n_lanes):
         if not active[lane]:
             continue
-        if it._check(u[lane], status[lane], n_samples) != it.ST_OK:
+        if it.check(u[lane], status[lane], n_samples) != it.ST_OK:
             active[lane] = False
             continue
         if not finish[lane]:
