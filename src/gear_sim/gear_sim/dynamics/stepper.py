@@ -366,10 +366,13 @@ class RigStepper:
         self._start(op.output_torque_n_m, op.input_speed_rad_s)
 
     def set_operating_point(self, *, output_torque_n_m: float | None = None,
-                            input_speed_rad_s: float | None = None) -> None:
+                            input_speed_rad_s: float | None = None,
+                            ramp_duration_s: float | None = None) -> None:
         """Change the load torque and/or input speed from the next sample on.
 
-        The change ramps smoothly over ``simulation.ramp_duration_s`` from the present values.
+        The change ramps smoothly over ``simulation.ramp_duration_s`` (or ``ramp_duration_s``
+        [s], >= 1e-4: the hook of the operating profiles, :mod:`gear_sim.dynamics.profiles`)
+        from the present values.
         At sample 0 (before any :meth:`advance`) it sets the starting point instead (new
         equilibrium). Reversing the direction of rotation needs :meth:`reset` first.
 
@@ -396,8 +399,14 @@ class RigStepper:
         t = self.time_s
         th, w, _ = it.input_kinematics(t, self._prof)
         tq = it.load_torque(t, self._prof)
-        self._prof = md.OperatingProfile.ramp(t, th, w, speed, tq, torque,
-                                              self.cfg.simulation.ramp_duration_s)
+        dur = self.cfg.simulation.ramp_duration_s
+        # --- hook of the operating profiles (datasets, issue 10): a per-change ramp duration
+        if ramp_duration_s is not None:
+            dur = float(ramp_duration_s)
+            if not (math.isfinite(dur) and dur >= 1e-4):
+                raise ValueError(f'ramp_duration_s = {ramp_duration_s!r} must be >= 1e-4 s')
+        # --- end of hook
+        self._prof = md.OperatingProfile.ramp(t, th, w, speed, tq, torque, dur)
         self._torque = torque
         self._speed = speed
         self._gt_first_sample = self._sample

@@ -13,11 +13,16 @@
   time, whichever comes first, and flushes it to the file at once, so a process killed at any
   moment (SIGKILL, power cut of the process) loses at most the chunk it was filling; the rest
   is recovered by ``gear-analysis ... --recover`` (:mod:`gear_analysis.io.mcap_recovery`).
+* compact bags (:class:`BagOptions`): a topic selection (preset ``cm``: everything but the
+  per-contact mesh forces), float32 signal blocks (``SignalBlock.data_f32``; exactly one of
+  ``data`` / ``data_f32`` is filled) and MCAP chunk compression (zstd, rosbags' storage
+  compression mode).
 """
 from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +39,7 @@ CHUNK_DURATION_S = 1.0
 
 
 def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
-                     chunk_duration_s: float = CHUNK_DURATION_S):
+                     chunk_duration_s: float = CHUNK_DURATION_S, configure=None):
     """Open a rosbags rosbag2 MCAP writer whose complete chunks reach the file at once.
 
     Parameters
@@ -45,6 +50,9 @@ def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
         Close the open chunk once it holds more than this many bytes [B].
     chunk_duration_s : float
         Close it once its messages span more than this log time [s].
+    configure : callable, optional
+        Called with the writer before it is opened (compression, custom data:
+        :func:`configure_writer`).
 
     Returns
     -------
@@ -72,8 +80,91 @@ def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
         STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _FlushingMcapWriter}
 
     writer = _RigWriter(Path(path), version=9, storage_plugin=StoragePlugin.MCAP)
+    if configure is not None:
+        configure(writer)
     writer.open()
     return writer
+
+
+#: topic presets of :func:`resolve_topics`: ``all``; ``cm`` (condition monitoring: everything
+#: but the per-contact mesh forces); ``sensors`` (what a test rig measures: encoders, the
+#: transmission error derived from them, housing accelerometers; no simulated forces)
+TOPIC_PRESETS = {
+    'all': channels.BLOCK_TOPICS,
+    'cm': (channels.ENCODERS_TOPIC, channels.TRANSMISSION_ERROR_TOPIC,
+           channels.BEARING_FORCES_TOPIC, channels.ACCELEROMETERS_TOPIC),
+    'sensors': (channels.ENCODERS_TOPIC, channels.TRANSMISSION_ERROR_TOPIC,
+                channels.ACCELEROMETERS_TOPIC),
+}
+#: topics kept in float64 by ``float32=True``: unwrapped angles grow without bound (float32 has
+#: a resolution of 3e-5 rad at 500 rad, coarser than the transmission error it must resolve)
+FLOAT64_ALWAYS = (channels.ENCODERS_TOPIC,)
+COMPRESSIONS = ('none', 'zstd')
+
+
+@dataclass(frozen=True)
+class BagOptions:
+    """What a rig bag holds and how it is stored (the same options for every writer).
+
+    Attributes
+    ----------
+    topics : tuple of str
+        Block topics to write (see :func:`resolve_topics`).
+    float32 : bool
+        Store signal blocks as float32 in ``SignalBlock.data_f32`` (``data`` left empty), except
+        the topics of :data:`FLOAT64_ALWAYS`.
+    compression : str
+        ``none`` or ``zstd`` (MCAP chunk compression: every reader of MCAP decodes it).
+    """
+
+    topics: tuple = channels.BLOCK_TOPICS
+    float32: bool = False
+    compression: str = 'none'
+
+    def __post_init__(self) -> None:
+        if self.compression not in COMPRESSIONS:
+            raise ValueError(f'compression must be one of {", ".join(COMPRESSIONS)}, got '
+                             f'{self.compression!r}')
+        unknown = [t for t in self.topics if t not in channels.BLOCK_TOPICS]
+        if unknown or not self.topics:
+            raise ValueError(f'unknown block topic {unknown[0] if unknown else "(none)"} '
+                             f'(allowed: {", ".join(channels.BLOCK_TOPICS)})')
+
+    def is_float32(self, topic: str) -> bool:
+        """Whether ``topic`` is written as float32."""
+        return self.float32 and topic not in FLOAT64_ALWAYS
+
+    @classmethod
+    def from_strings(cls, topics: str = 'all', float32: bool = False,
+                     compression: str = 'none') -> BagOptions:
+        """Options from command-line strings (``topics``: preset or comma-separated names)."""
+        return cls(topics=resolve_topics(topics), float32=bool(float32),
+                   compression=str(compression))
+
+
+def resolve_topics(text) -> tuple[str, ...]:
+    """Block topics of a preset name (``all``, ``cm``) or a comma-separated list of topics.
+
+    Short names without the ``/gear_rig/`` prefix are accepted (``encoders,accelerometers``).
+    """
+    if isinstance(text, (list, tuple)):
+        names = [str(t) for t in text]
+    else:
+        text = str(text).strip()
+        if text in TOPIC_PRESETS:
+            return tuple(TOPIC_PRESETS[text])
+        names = [t.strip() for t in text.split(',') if t.strip()]
+    out = []
+    for name in names:
+        full = name if name.startswith('/') else f'/gear_rig/{name}'
+        if full not in channels.BLOCK_TOPICS:
+            raise ValueError(f'unknown topic {name!r} (presets: {", ".join(TOPIC_PRESETS)}; '
+                             f'topics: {", ".join(channels.BLOCK_TOPICS)})')
+        if full not in out:
+            out.append(full)
+    if not out:
+        raise ValueError('no topics selected')
+    return tuple(out)
 
 
 def _stamp(store, t_s: float):
@@ -84,17 +175,24 @@ def _header(store, t_s: float, frame_id: str):
     return store.types['std_msgs/msg/Header'](stamp=_stamp(store, t_s), frame_id=frame_id)
 
 
-def signal_block_msg(store, block, topic: str, frame_id: str = 'gear_rig'):
-    """``gear_msgs/SignalBlock`` (rosbags type) of one topic of a RigBlock."""
+def signal_block_msg(store, block, topic: str, frame_id: str = 'gear_rig', *,
+                     float32: bool = False):
+    """``gear_msgs/SignalBlock`` (rosbags type) of one topic of a RigBlock.
+
+    With ``float32`` the samples go to ``data_f32`` (rounded to nearest) and ``data`` is empty;
+    otherwise the reverse.
+    """
     sig = block.signals[topic]
+    flat = np.ascontiguousarray(sig.data, dtype=np.float64).reshape(-1)
+    empty64, empty32 = np.empty(0, dtype=np.float64), np.empty(0, dtype=np.float32)
     return store.types[channels.SIGNAL_BLOCK_TYPE](
         header=_header(store, block.start_time_s, frame_id),
         sample_rate_hz=float(block.sample_rate_hz),
         first_sample_index=int(block.first_sample_index),
         n_samples=int(sig.data.shape[0]),
         channel_names=list(sig.channel_names), units=list(sig.units),
-        data=np.ascontiguousarray(sig.data, dtype=np.float64).reshape(-1),
-        data_f32=np.empty(0, dtype=np.float32))
+        data=empty64 if float32 else flat,
+        data_f32=flat.astype(np.float32) if float32 else empty32)
 
 
 def tach_pulses_msg(store, tb, frame_id: str = 'gear_rig'):
@@ -171,15 +269,23 @@ class RigBagWriter:
         ``header.frame_id`` of every message.
     topics : sequence of str, optional
         Block topics to write (default: all of :data:`gear_rig.contract.channels.BLOCK_TOPICS`).
+    options : BagOptions, optional
+        Compact-bag options; its ``topics`` replace ``topics`` when given.
+    custom_data : dict of str, optional
+        Key/value strings stored in the bag's ``metadata.yaml`` (``custom_data``), e.g. the
+        operating profile.
     """
 
     def __init__(self, path: str | os.PathLike, *, frame_id: str = 'gear_rig',
-                 topics=channels.BLOCK_TOPICS) -> None:
+                 topics=channels.BLOCK_TOPICS, options: BagOptions | None = None,
+                 custom_data: dict | None = None) -> None:
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f'{self.path} exists; choose a new bag path')
         self.frame_id = frame_id
-        self.topics = tuple(topics)
+        self.options = options if options is not None else BagOptions(topics=tuple(topics))
+        self.topics = tuple(self.options.topics)
+        self.custom_data = dict(custom_data or {})
         self.store = rig_typestore()
         self._writer = None
         self._conns: dict[str, Any] = {}
@@ -194,7 +300,8 @@ class RigBagWriter:
 
     def open(self) -> None:
         """Create the bag and its connections."""
-        self._writer = open_mcap_writer(self.path)
+        self._writer = open_mcap_writer(
+            self.path, configure=lambda w: _configure_compact(w, self.options, self.custom_data))
         for topic in self.topics:
             self._conns[topic] = self._writer.add_connection(
                 topic, channels.SIGNAL_BLOCK_TYPE, typestore=self.store)
@@ -227,7 +334,8 @@ class RigBagWriter:
             if not np.all(np.isfinite(sig.data)):   # never write non-finite data
                 raise ValueError(f'{topic}: non-finite samples in block '
                                  f'{block.first_sample_index}')
-            self._write(topic, signal_block_msg(self.store, block, topic, self.frame_id),
+            self._write(topic, signal_block_msg(self.store, block, topic, self.frame_id,
+                                                float32=self.options.is_float32(topic)),
                         channels.SIGNAL_BLOCK_TYPE, t)
         for tb in getattr(block, 'tach', ()):                      # measured sensor chain
             self._write(channels.TACHOMETER_TOPICS[tb.shaft],
@@ -238,6 +346,40 @@ class RigBagWriter:
         """Write one ``/gear_rig/ground_truth`` message, logged at its stamp."""
         self._write(channels.GROUND_TRUTH_TOPIC, ground_truth_msg(self.store, gt, self.frame_id),
                     channels.GROUND_TRUTH_TYPE, gt.stamp_s)
+
+
+def float32_signal_block_cdr(store, raw: bytes | memoryview) -> bytes:
+    """A serialized ``SignalBlock`` re-encoded with its samples in ``data_f32``.
+
+    For recorders that store raw messages off the wire (``--float32``): the float64 ``data`` is
+    rounded to float32 (nearest) into ``data_f32`` and emptied; a block already in float32 is
+    returned unchanged. Everything else (header, names, units, indices) is kept.
+    """
+    msg = store.deserialize_cdr(bytes(raw), channels.SIGNAL_BLOCK_TYPE)
+    if len(msg.data) == 0:
+        return bytes(raw)
+    msg.data_f32 = np.asarray(msg.data, dtype=np.float64).astype(np.float32)
+    msg.data = np.empty(0, dtype=np.float64)
+    return bytes(store.serialize_cdr(msg, channels.SIGNAL_BLOCK_TYPE))
+
+
+def configure_writer(writer, options: BagOptions, custom_data: dict | None = None) -> None:
+    """Apply the compact-bag compression (and custom data) to a not yet opened rosbags Writer.
+
+    The recorder's entry point: ``Writer(...)``, ``configure_writer(writer, options)``, then
+    ``writer.open()``.
+    """
+    _configure_compact(writer, options, custom_data or {})
+
+
+def _configure_compact(writer, options: BagOptions, custom_data: dict) -> None:
+    """Compression and custom data of a not yet opened rosbags ``Writer``."""
+    if options.compression == 'zstd':
+        from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    for key, value in custom_data.items():
+        writer.set_custom_data(str(key), str(value))
 
 
 def read_block_topic(path: str | os.PathLike,
@@ -266,7 +408,8 @@ def read_block_topic(path: str | os.PathLike,
             expect = msg.first_sample_index + msg.n_samples
             names = tuple(msg.channel_names)
             fs = float(msg.sample_rate_hz)
-            chunks.append(np.asarray(msg.data).reshape(msg.n_samples, n_ch))
+            raw = msg.data if len(msg.data) else msg.data_f32
+            chunks.append(np.asarray(raw, dtype=np.float64).reshape(msg.n_samples, n_ch))
     if not chunks:
         raise ValueError(f'{topic}: no messages in {path}')
     return np.concatenate(chunks), names, fs, first
