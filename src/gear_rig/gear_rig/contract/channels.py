@@ -6,7 +6,7 @@ are these lists, in this order. The mesh-force topic has one channel per potenti
 follows from the tabulated engagement (3 for a contact ratio below 2 with margins); a slot
 follows one tooth pair through the mesh and is reused ``n`` mesh periods later.
 
-Encoders (``/gear_rig/encoders``): unwrapped absolute angles, counter-clockwise positive, seen
+Encoders (``gear_rig/encoders``): unwrapped absolute angles, counter-clockwise positive, seen
 from the same side for both shafts, zero when tooth 1 of both gears meets at the pitch point:
 
 * ``theta_1``: gear 1 (on its hub, i.e. the gear body dof ``theta_1R1``),
@@ -28,21 +28,75 @@ Accelerometers: housing acceleration [m/s^2] per axis (virtual sensor, with nois
 """
 from __future__ import annotations
 
-ENCODERS_TOPIC = '/gear_rig/encoders'
-TRANSMISSION_ERROR_TOPIC = '/gear_rig/transmission_error'
-BEARING_FORCES_TOPIC = '/gear_rig/bearing_forces'
-MESH_FORCES_TOPIC = '/gear_rig/mesh_forces'
-ACCELEROMETERS_TOPIC = '/gear_rig/accelerometers'
-GROUND_TRUTH_TOPIC = '/gear_rig/ground_truth'
-CLOCK_TOPIC = '/clock'
+# -- Topic names -------------------------------------------------------------------------------
+# Each name is written once, here, RELATIVE (no leading slash): a node resolves it in its own
+# namespace, so ``--ros-args -r __ns:=/rig2`` (or the launch file's ``namespace``) moves a whole
+# rig to ``/rig2/gear_rig/...`` and two rigs run side by side in one domain, and ``-r`` remaps
+# work as for any ROS 2 node. The clock is relative too: the simulator of a rig in ``/rig2``
+# publishes ``/rig2/clock``, so two rigs never interleave two simulated times on ``/clock``
+# (a node that wants that rig's time remaps ``/clock:=/rig2/clock``). In the root namespace
+# every name resolves to what it always was (``/gear_rig/encoders``, ``/clock``).
+ENCODERS = 'gear_rig/encoders'
+TRANSMISSION_ERROR = 'gear_rig/transmission_error'
+BEARING_FORCES = 'gear_rig/bearing_forces'
+MESH_FORCES = 'gear_rig/mesh_forces'
+ACCELEROMETERS = 'gear_rig/accelerometers'
+GROUND_TRUTH = 'gear_rig/ground_truth'
+DIAGNOSIS = 'gear_rig/diagnosis'
+CLOCK = 'clock'
+#: the one absolute name: ROS 2 convention, every node of the graph reports on /diagnostics and
+#: a status is told apart by its name (``'<namespace/node>: <part>'``)
+DIAGNOSTICS_TOPIC = '/diagnostics'
 
-#: the topics that carry gear_msgs/SignalBlock, in publication order
+
+def resolve(name: str, namespace: str = '/') -> str:
+    """Fully qualified name of a relative topic ``name`` in ``namespace`` (as rcl resolves it).
+
+    >>> resolve(ENCODERS, '/rig2')
+    '/rig2/gear_rig/encoders'
+    """
+    if name.startswith('/'):
+        return name
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    return f'{ns}/{name}'
+
+
+#: the names as they appear in a bag recorded in the root namespace (what offline tools read)
+ENCODERS_TOPIC = resolve(ENCODERS)
+TRANSMISSION_ERROR_TOPIC = resolve(TRANSMISSION_ERROR)
+BEARING_FORCES_TOPIC = resolve(BEARING_FORCES)
+MESH_FORCES_TOPIC = resolve(MESH_FORCES)
+ACCELEROMETERS_TOPIC = resolve(ACCELEROMETERS)
+GROUND_TRUTH_TOPIC = resolve(GROUND_TRUTH)
+DIAGNOSIS_TOPIC = resolve(DIAGNOSIS)
+CLOCK_TOPIC = resolve(CLOCK)
+
+#: the topics that carry gear_msgs/SignalBlock, in publication order (root namespace)
 BLOCK_TOPICS = (ENCODERS_TOPIC, TRANSMISSION_ERROR_TOPIC, BEARING_FORCES_TOPIC,
                 MESH_FORCES_TOPIC, ACCELEROMETERS_TOPIC)
+#: the same, relative (what the nodes publish and subscribe)
+BLOCK_NAMES = (ENCODERS, TRANSMISSION_ERROR, BEARING_FORCES, MESH_FORCES, ACCELEROMETERS)
+
+
+def rig_topic_types(namespace: str = '/') -> dict[str, str]:
+    """Every topic of a rig in ``namespace`` and its message type (what a recorder records)."""
+    topics = {resolve(name, namespace): SIGNAL_BLOCK_TYPE for name in BLOCK_NAMES}
+    topics[resolve(GROUND_TRUTH, namespace)] = GROUND_TRUTH_TYPE
+    topics[resolve(CLOCK, namespace)] = CLOCK_TYPE
+    topics[resolve(DIAGNOSIS, namespace)] = DIAGNOSIS_TYPE
+    topics[DIAGNOSTICS_TOPIC] = DIAGNOSTICS_TYPE
+    return topics
+
+
+def latched_names() -> frozenset[str]:
+    """Relative names of the topics published TRANSIENT_LOCAL (subscribe them so too)."""
+    return frozenset({GROUND_TRUTH})
 
 SIGNAL_BLOCK_TYPE = 'gear_msgs/msg/SignalBlock'
 GROUND_TRUTH_TYPE = 'gear_msgs/msg/GroundTruth'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+DIAGNOSIS_TYPE = 'gear_msgs/msg/Diagnosis'
+DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 
 BEARINGS = ('1b1', '1b2', '2b1', '2b2')
 
@@ -57,7 +111,7 @@ ACCELEROMETER_UNITS = ('m/s^2',) * len(ACCELEROMETER_CHANNELS)
 
 
 def mesh_force_channels(n_slots: int) -> tuple[str, ...]:
-    """Channel names of ``/gear_rig/mesh_forces`` for ``n_slots`` slots per flank side."""
+    """Channel names of ``gear_rig/mesh_forces`` for ``n_slots`` slots per flank side."""
     drive = tuple(f'drive_{j}' for j in range(n_slots))
     back = tuple(f'back_{j}' for j in range(n_slots))
     return drive + back + ('pressure_angle', 'total')

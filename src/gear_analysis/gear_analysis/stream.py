@@ -1,0 +1,404 @@
+"""Live window scheduling and buffering: the stream core of the analyser node (no rclpy).
+
+The node hands every received block to :meth:`LiveWindows.push` and asks
+:meth:`LiveWindows.next_window` for work; this module decides what to keep, when a window is due
+and which one. The policy (docs: "Flow control"):
+
+* **Never across a discontinuity.** Each topic's ``first_sample_index`` must continue where its
+  last block ended. A forward jump is a gap (samples lost), a backward jump a restart of the stream
+  (simulator reset), a new sample rate a new stream: the topic's buffer starts afresh, so a window
+  (the intersection of the topics' buffers) never straddles one.
+* **The newest complete window, never a queue.** A window is due when the buffers hold
+  ``window_revolutions`` complete input-shaft revolutions (plus a guard for the pipeline's
+  anti-alias margin) and at least ``hop_revolutions`` new revolutions since the last window.
+  :meth:`~LiveWindows.next_window` returns the window ending at the newest sample; every hop that
+  passed while the analysis was busy is counted in :attr:`LiveWindows.windows_skipped`, not
+  analysed later. So a slow analysis costs verdicts, never memory or latency.
+* **Bounded memory.** A buffer is a deque of the blocks' own arrays (only the needed columns);
+  :meth:`TopicBuffer.trim_before` frees whole blocks, :meth:`TopicBuffer.take` copies a range out
+  without merging the blocks, and each buffer holds at most what the next window needs
+  (``window + hop + guard`` revolutions, and never more than ``max_buffer_s`` of stream).
+* **Operating-point changes in stream order.** A change (from the ground truth) takes effect
+  when the data reach its stamp: a window due before it is still returned, then the window
+  restarts ``settle_s`` after the change and :attr:`Window.epoch` increases (the node starts new
+  NA4/NB4 ensembles: their reference is per operating condition).
+"""
+from __future__ import annotations
+
+import collections
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: revolutions kept beyond the window: the pipeline keeps 1.5 revolutions of margin for its
+#: anti-alias filter, plus half a revolution of slack for the cut [1]
+GUARD_REVOLUTIONS = 2.0
+
+
+@dataclass
+class TopicBuffer:
+    """Contiguous samples of the needed channels of one topic, as a deque of blocks.
+
+    ``start`` is the stream index of the first buffered sample and ``end`` one past the last;
+    ``start_stamp_s`` the time of sample ``start`` [s]; ``fs_hz`` the sample rate [Hz].
+    """
+
+    columns: tuple[str, ...]
+    chunks: collections.deque = field(default_factory=collections.deque)
+    start: int = -1
+    end: int = -1
+    start_stamp_s: float = 0.0
+    fs_hz: float = 0.0
+    gaps: int = 0
+    samples_lost: int = 0
+    restarts: int = 0
+    samples_received: int = 0
+    samples_discarded: int = 0
+
+    @property
+    def n_samples(self) -> int:
+        """Samples held [1]."""
+        return max(0, self.end - self.start) if self.chunks else 0
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the buffered arrays [B]."""
+        return sum(c.nbytes for c in self.chunks)
+
+    def push(self, first: int, stamp_s: float, fs_hz: float, values: np.ndarray) -> str:
+        """Append a block (``values``: samples x columns); returns '' or the discontinuity seen."""
+        n = int(values.shape[0])
+        self.samples_received += n
+        event = ''
+        if self.end >= 0 and first != self.end:
+            if first > self.end:
+                self.gaps += 1
+                self.samples_lost += first - self.end
+                event = f'gap: {first - self.end} samples lost before index {first}'
+            else:
+                self.restarts += 1
+                event = f'restart: index {first} after {self.end}'
+        elif self.end >= 0 and fs_hz != self.fs_hz:
+            event = f'sample rate changed from {self.fs_hz:g} to {fs_hz:g} Hz'
+        if event:
+            self.samples_discarded += self.n_samples
+            self.chunks.clear()
+        if not self.chunks:
+            self.start = first
+            self.start_stamp_s = stamp_s
+            self.fs_hz = fs_hz
+        self.chunks.append(values)
+        self.end = first + n
+        return event
+
+    def trim_before(self, index: int) -> None:
+        """Free whole blocks that end at or before stream index ``index``."""
+        while self.chunks and self.start + self.chunks[0].shape[0] <= index:
+            n0 = self.chunks.popleft().shape[0]
+            self.start += n0
+            self.start_stamp_s += n0 / self.fs_hz
+            self.samples_discarded += n0
+        if not self.chunks:
+            self.start = self.end
+
+    def take(self, a: int, b: int) -> np.ndarray:
+        """A copy of the samples of stream indices ``[a, b)`` (must lie inside the buffer).
+
+        The blocks are left as they are, so :meth:`trim_before` can still free them one by one.
+        """
+        if not (self.start <= a <= b <= self.end):
+            raise IndexError(f'[{a}, {b}) is not inside the buffer [{self.start}, {self.end})')
+        parts = []
+        pos = self.start
+        for chunk in self.chunks:
+            n = chunk.shape[0]
+            lo, hi = max(a, pos), min(b, pos + n)
+            if lo < hi:
+                parts.append(chunk[lo - pos:hi - pos])
+            pos += n
+            if pos >= b:
+                break
+        if not parts:
+            return np.empty((0, len(self.columns)))
+        return np.concatenate(parts, axis=0)
+
+    def column_at(self, index: int, column: int = 0) -> float:
+        """The value of one column at stream index ``index`` (inside the buffer)."""
+        pos = self.start
+        for chunk in self.chunks:
+            n = chunk.shape[0]
+            if index < pos + n:
+                return float(chunk[index - pos, column])
+            pos += n
+        raise IndexError(f'index {index} is not inside the buffer [{self.start}, {self.end})')
+
+
+@dataclass(frozen=True)
+class Window:
+    """One window to analyse: the samples of every needed column over ``[first, end)``.
+
+    Attributes
+    ----------
+    first, end : int
+        Stream indices of the first sample and one past the last [1].
+    fs_hz : float
+        Sample rate [Hz].
+    start_stamp_s : float
+        Time of sample ``first`` [s].
+    columns : dict
+        ``{(topic, column): ndarray (n,)}``.
+    epoch : int
+        Operating-condition epoch (increases at each operating-point change or restart).
+    output_torque_n_m, input_speed_rad_s : float
+        Operating point of the window (from the ground truth; NaN before the first).
+    skipped_before : int
+        Windows that came due since the previous one and were not analysed [1].
+    """
+
+    first: int
+    end: int
+    fs_hz: float
+    start_stamp_s: float
+    columns: dict
+    epoch: int
+    output_torque_n_m: float
+    input_speed_rad_s: float
+    skipped_before: int
+
+    @property
+    def end_stamp_s(self) -> float:
+        """Time just after the last sample [s]."""
+        return self.start_stamp_s + (self.end - self.first) / self.fs_hz
+
+
+@dataclass
+class _Change:
+    stamp_s: float
+    torque: float
+    speed: float
+    text: str
+
+
+class LiveWindows:
+    """Buffers of the analysed topics and the window schedule; see the module docstring.
+
+    Parameters
+    ----------
+    topics : dict
+        ``{topic: columns}``; the first topic's first column is the input-shaft angle [rad]
+        that counts revolutions.
+    window_revolutions : int
+        Complete input-shaft revolutions per window [1].
+    hop_revolutions : float
+        New revolutions between windows; 0 = ``window_revolutions`` [1].
+    settle_s : float
+        Stream time skipped after an operating-point change or a restart [s].
+    max_buffer_s : float
+        Most stream time a buffer holds, whatever the speed [s].
+    """
+
+    def __init__(self, topics: dict[str, tuple[str, ...]], *, window_revolutions: int,
+                 hop_revolutions: float = 0.0, settle_s: float = 0.1,
+                 max_buffer_s: float = 20.0) -> None:
+        if window_revolutions < 1:
+            raise ValueError(f'window_revolutions = {window_revolutions} must be >= 1')
+        if not (hop_revolutions >= 0.0 and settle_s >= 0.0 and max_buffer_s > 0.0):
+            raise ValueError('hop_revolutions and settle_s must be >= 0, max_buffer_s > 0')
+        self.topics = {t: tuple(c) for t, c in topics.items()}
+        self.buffers = {t: TopicBuffer(columns=c) for t, c in self.topics.items()}
+        self._angle_topic = next(iter(self.topics))
+        self.window_revolutions = int(window_revolutions)
+        self.hop_revolutions = float(hop_revolutions) or float(window_revolutions)
+        self.settle_s = float(settle_s)
+        self.max_buffer_s = float(max_buffer_s)
+        self.known_operating_point = False
+        self.output_torque_n_m = math.nan
+        self.input_speed_rad_s = math.nan
+        self.epoch = 0
+        self.windows_due = 0
+        self.windows_taken = 0
+        self.windows_skipped = 0
+        self.latest_stamp_s = 0.0
+        self.last_window_end_s = 0.0
+        self.last_event = ''
+        self._valid_from = 0
+        self._last_end = -1
+        self._pending: list[_Change] = []
+
+    # -- input ---------------------------------------------------------------------------------
+
+    def push(self, topic: str, first: int, stamp_s: float, fs_hz: float,
+             values: np.ndarray) -> str:
+        """Buffer a block of ``topic``; returns '' or the discontinuity it revealed."""
+        buf = self.buffers[topic]
+        event = buf.push(int(first), float(stamp_s), float(fs_hz), values)
+        self.latest_stamp_s = max(self.latest_stamp_s, stamp_s + values.shape[0] / fs_hz)
+        if event:
+            self.last_event = f'{topic}: {event}; window restarted'
+            if event.startswith('restart'):
+                self._restart(int(first))
+            else:
+                self._last_end = -1
+        self._bound_memory()
+        return event
+
+    def operating_point(self, stamp_s: float, output_torque_n_m: float,
+                        input_speed_rad_s: float, text: str = '') -> None:
+        """An operating point holding from stream time ``stamp_s`` [s] (ground truth)."""
+        if not self.known_operating_point and not self._pending:
+            # the first one: applies to everything buffered (it was latched before we came)
+            self.known_operating_point = True
+            self.output_torque_n_m = float(output_torque_n_m)
+            self.input_speed_rad_s = float(input_speed_rad_s)
+            return
+        self._pending.append(_Change(float(stamp_s), float(output_torque_n_m),
+                                     float(input_speed_rad_s), text))
+
+    # -- schedule ------------------------------------------------------------------------------
+
+    def _fs(self) -> float:
+        return self.buffers[self._angle_topic].fs_hz
+
+    def _restart(self, from_index: int) -> None:
+        fs = self._fs()
+        valid_from = from_index + (int(round(self.settle_s * fs)) if fs > 0 else 0)
+        if valid_from == self._valid_from and self._last_end == -1:
+            return   # the same restart seen on another topic
+        self._valid_from = valid_from
+        self._last_end = -1
+        self.epoch += 1
+
+    def common_range(self) -> tuple[int, int]:
+        """``(a, b)``: stream indices every buffer holds (and past the settling time)."""
+        if any(not b.chunks for b in self.buffers.values()):
+            return 0, 0
+        a = max([b.start for b in self.buffers.values()] + [self._valid_from])
+        b = min(b.end for b in self.buffers.values())
+        return a, max(a, b)
+
+    def _revolutions(self, a: int, b: int) -> float:
+        if b - a < 2:
+            return 0.0
+        buf = self.buffers[self._angle_topic]
+        return abs(buf.column_at(b - 1) - buf.column_at(a)) / (2.0 * math.pi)
+
+    def _apply_changes(self, b: int) -> int:
+        """Apply the changes the data have reached; returns the end usable for a window."""
+        buf = self.buffers[self._angle_topic]
+        while self._pending and buf.fs_hz > 0 and buf.chunks:
+            change = self._pending[0]
+            idx = buf.start + int(round((change.stamp_s - buf.start_stamp_s) * buf.fs_hz))
+            if idx > b:
+                return b
+            a = self.common_range()[0]
+            if self._due(a, min(idx, b)):
+                return min(idx, b)   # a window due before the change comes first
+            self._pending.pop(0)
+            self.output_torque_n_m, self.input_speed_rad_s = change.torque, change.speed
+            self.known_operating_point = True
+            self.last_event = change.text or (
+                f'operating point changed to {change.torque:g} N m, {change.speed:.6g} rad/s: '
+                'averages restarted')
+            self._restart(max(idx, buf.start))
+        return b
+
+    def _due(self, a: int, b: int) -> bool:
+        revs = self._revolutions(a, b)
+        if revs < (self.window_revolutions + GUARD_REVOLUTIONS) * (1.0 - 1e-9):
+            return False
+        if self._last_end > b:
+            return False
+        if self._last_end >= a:
+            # rounding: an angle difference of exactly hop revolutions may come out 1 ulp short
+            return self._new_revolutions(a, b) >= self.hop_revolutions * (1.0 - 1e-9)
+        return True
+
+    def _new_revolutions(self, a: int, b: int) -> float:
+        """Revolutions since the last sample of the previous window (inside ``[a, b)``)."""
+        return self._revolutions(max(a, self._last_end - 1), b)
+
+    def next_window(self) -> Window | None:
+        """The newest complete window, if one is due (copies its samples); else None."""
+        if not self.known_operating_point and not self._pending:
+            return None
+        a, b = self.common_range()
+        if b - a < 16:
+            return None
+        b = self._apply_changes(b)
+        a = self.common_range()[0]
+        if b - a < 16 or not self._due(a, b):
+            return None
+        revs = self._revolutions(a, b)
+        rev_samples = (b - a) / revs
+        skipped = 0
+        if self._last_end > 0:
+            # revolutions since the previous window; the part already trimmed away (a busy
+            # analysis) at the present speed
+            samples_per_rev = (b - 1 - a) / revs   # revs spans samples a .. b - 1
+            new = self._new_revolutions(a, b) + max(0, a - (self._last_end - 1)) / samples_per_rev
+            skipped = max(0, int(math.floor(new / self.hop_revolutions * (1.0 + 1e-9))) - 1)
+        start = max(a, b - int(math.ceil((self.window_revolutions + GUARD_REVOLUTIONS)
+                                         * rev_samples)))
+        enc = self.buffers[self._angle_topic]
+        cols = {}
+        for topic, buf in self.buffers.items():
+            block = buf.take(start, b)
+            for j, name in enumerate(buf.columns):
+                cols[(topic, name)] = np.ascontiguousarray(block[:, j])
+        window = Window(first=start, end=b, fs_hz=enc.fs_hz,
+                        start_stamp_s=enc.start_stamp_s + (start - enc.start) / enc.fs_hz,
+                        columns=cols, epoch=self.epoch, output_torque_n_m=self.output_torque_n_m,
+                        input_speed_rad_s=self.input_speed_rad_s, skipped_before=skipped)
+        self.windows_due += 1 + skipped
+        self.windows_taken += 1
+        self.windows_skipped += skipped
+        self._last_end = b
+        self.last_window_end_s = window.end_stamp_s
+        self._bound_memory()
+        return window
+
+    def _bound_memory(self) -> None:
+        """Keep what the next window needs: window + hop + guard revolutions, <= max_buffer_s."""
+        enc = self.buffers[self._angle_topic]
+        if not enc.chunks or enc.fs_hz <= 0:
+            return
+        b = enc.end
+        keep = int(self.max_buffer_s * enc.fs_hz)
+        revs = self._revolutions(enc.start, b)
+        if revs > 0:
+            need = self.window_revolutions + self.hop_revolutions + GUARD_REVOLUTIONS + 1.0
+            keep = min(keep, int(math.ceil(need * enc.n_samples / revs)))
+        cut = b - keep
+        if self._pending:   # keep what a pending change still has to be located in
+            cut = min(cut, enc.start + int((self._pending[0].stamp_s - enc.start_stamp_s)
+                                           * enc.fs_hz) - keep)
+        if cut > enc.start:
+            for buf in self.buffers.values():
+                buf.trim_before(cut)
+
+    # -- report --------------------------------------------------------------------------------
+
+    @property
+    def backlog_s(self) -> float:
+        """Stream time received but not yet covered by a window [s] (0 before any sample)."""
+        if self.last_window_end_s <= 0.0:
+            return 0.0
+        return max(0.0, self.latest_stamp_s - self.last_window_end_s)
+
+    def stats(self) -> dict[str, float | int]:
+        """Counters for /diagnostics (gaps and restarts: the topic that saw the most)."""
+        bufs = self.buffers.values()
+        return {
+            'samples_received': min(b.samples_received for b in bufs),
+            'gaps': max(b.gaps for b in bufs),
+            'samples_lost': max(b.samples_lost for b in bufs),
+            'restarts': max(b.restarts for b in bufs),
+            'windows_due': self.windows_due,
+            'windows_analysed': self.windows_taken,
+            'windows_skipped': self.windows_skipped,
+            'buffered_samples_max': max(b.n_samples for b in bufs),
+            'buffered_bytes': sum(b.nbytes for b in bufs),
+            'backlog_s': self.backlog_s,
+            'latest_sample_time_s': self.latest_stamp_s,
+        }

@@ -1,0 +1,83 @@
+"""The QoS profiles of the rig, in one place: the simulator, the analyser and the recorder use these.
+
+The flow-control policy of the live rig (docs: "Flow control") rests on them:
+
+* **The recorder is the lossless consumer.** The simulator's block writers are RELIABLE +
+  KEEP_ALL (:func:`block_qos`) and the recorder's readers are RELIABLE + KEEP_ALL
+  (:func:`lossless_reader_qos`). A keep-all reader acknowledges only what it has room for, and a
+  keep-all writer keeps every sample until each reliable keep-all reader has it, so a recorder
+  that falls behind makes the writer's history fill; ``publish`` then fails after the
+  middleware's blocking time, and the simulator *retries the same message* until it goes out,
+  i.e. it slows down, and reports the time it spent blocked (``back_pressure_s`` on
+  /diagnostics). Nothing is dropped.
+* **The analyser is a lossy consumer by design.** Its block readers are RELIABLE + KEEP_LAST
+  :data:`ANALYZER_DEPTH` (:func:`lossy_reader_qos`): a keep-last reader always has room (it
+  replaces its oldest unread sample), so it acknowledges at once and never holds the writer
+  back, whatever the analysis costs. The node takes every sample into a bounded buffer in its
+  callback (microseconds) and analyses in a worker thread, always the newest complete window;
+  the windows it had no time for are counted as skipped, never queued.
+* The ground truth is latched (:func:`latched_qos`): TRANSIENT_LOCAL depth 1, so a late joiner
+  gets the operating point and fault labels. Events (/clock for a monitor, /diagnostics, the
+  diagnosis) are RELIABLE keep-last (:func:`event_qos`); the simulator publishes /clock with
+  :func:`block_qos` so that a recorder gets every tick.
+* Services answer every call (:func:`service_qos`): the request and response queues are
+  KEEP_ALL, so a burst of requests is queued, not overwritten (rclpy's default keeps 10).
+
+This module needs rclpy; the rest of :mod:`gear_rig.contract` does not.
+"""
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: depth of the block writers [messages]: KEEP_ALL ignores it for the history (rmw sizes its
+#: initial allocation with it)
+BLOCK_DEPTH = 100
+#: initial history allocation of a keep-all (lossless) reader [messages]
+LOSSLESS_DEPTH = 1000
+#: blocks an analyser reader keeps unread before it replaces the oldest [messages]: 2 s of
+#: stream at the default 10 ms blocks, far more than one window's analysis takes
+ANALYZER_DEPTH = 200
+#: depth of event topics (/diagnostics, diagnosis, a monitor's /clock) [messages]
+EVENT_DEPTH = 50
+
+
+def block_qos(depth: int = BLOCK_DEPTH) -> QoSProfile:
+    """Block (and /clock) writers: RELIABLE, VOLATILE, KEEP_ALL (a lossless reader can hold them)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def lossless_reader_qos(latched: bool = False) -> QoSProfile:
+    """The recorder's readers: RELIABLE, KEEP_ALL (TRANSIENT_LOCAL for a latched topic)."""
+    durability = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=LOSSLESS_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+
+
+def lossy_reader_qos(depth: int = ANALYZER_DEPTH) -> QoSProfile:
+    """The analyser's block readers: RELIABLE, KEEP_LAST ``depth`` (never slow the writer)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def latched_qos() -> QoSProfile:
+    """Ground truth: RELIABLE, TRANSIENT_LOCAL, depth 1 (late joiners get the last one)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def event_qos(depth: int = EVENT_DEPTH) -> QoSProfile:
+    """/diagnostics, the diagnosis, a monitor's /clock: RELIABLE, VOLATILE, keep-last ``depth``."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def service_qos() -> QoSProfile:
+    """Services and their clients: RELIABLE, KEEP_ALL, VOLATILE (a burst is queued, not lost)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=LOSSLESS_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
