@@ -14,7 +14,7 @@ import pytest
 pytest.importorskip('gear_msgs.msg')
 pytest.importorskip('gear_analysis.ros.analyzer_node')
 
-ENCODERS = '/gear_rig/encoders'
+ENCODERS = 'gear_rig/encoders'   # the analyser's default (relative) encoder topic
 
 
 @pytest.fixture
@@ -26,7 +26,9 @@ def analyzer(ros_domain_id):
     context = rclpy.Context()
     rclpy.init(context=context)
     node = AnalyzerNode(context=context)
+    node.configure()
     yield node
+    node.stop()
     node.destroy_node()
     rclpy.try_shutdown(context=context)
 
@@ -58,18 +60,21 @@ def test_malformed_block_is_rejected_with_a_reason(analyzer, kwargs, reason):
     analyzer._on_block(ENCODERS, _block(**kwargs))
     assert analyzer.n_malformed == 1
     assert reason in analyzer.last_error
-    assert analyzer.buffers[ENCODERS].end == -1      # nothing of it was buffered
-    analyzer._on_block(ENCODERS, _block())           # and the next good block is taken
-    assert analyzer.buffers[ENCODERS].end == 10
+    assert analyzer.windows.buffers[ENCODERS].end == -1      # nothing of it was buffered
+    analyzer._on_block(ENCODERS, _block())                   # and the next good block is taken
+    assert analyzer.windows.buffers[ENCODERS].end == 10
 
 
 @pytest.mark.parametrize('config_yaml, reason', [
     ('gear_simulator: {ros__parameters: {gears: {n_teeth_1: abc, n_teeth_2: 28, '
      'module_m: 0.003175, pressure_angle_rad: 0.349}}}', 'not numeric'),
     ('gear_simulator: {ros__parameters: {gears: {n_teeth_1: -5, n_teeth_2: 28, '
-     'module_m: 0.003175, pressure_angle_rad: 0.349}}}', 'not physical'),
+     'module_m: 0.003175, pressure_angle_rad: 0.349}}}', 'must be positive integers'),
     ('gear_simulator: {ros__parameters: {gears: {n_teeth_1: 28, n_teeth_2: 28, '
-     'module_m: .nan, pressure_angle_rad: 0.349}}}', 'not physical'),
+     'module_m: .nan, pressure_angle_rad: 0.349}}}', 'must be finite and > 0'),
+    ('x: {ros__parameters: {gears: [1, 2]}}', 'no gears section'),
+    ('gear_simulator: {ros__parameters: {gears: {n_teeth_1: 28, n_teeth_2: 28}}}',
+     'lacks gears.module_m'),
 ])
 def test_malformed_ground_truth_is_rejected_with_a_reason(analyzer, config_yaml, reason):
     from gear_msgs.msg import GroundTruth
@@ -78,12 +83,18 @@ def test_malformed_ground_truth_is_rejected_with_a_reason(analyzer, config_yaml,
     analyzer._on_ground_truth(msg)
     assert analyzer.n_malformed == 1
     assert reason in analyzer.last_error
-    assert analyzer._geometry is None
+    assert analyzer.geometry is None
+    assert not analyzer.windows.known_operating_point
 
 
-def test_ground_truth_without_usable_gears_leaves_geometry_unknown(analyzer):
-    from gear_msgs.msg import GroundTruth
-
-    analyzer._on_ground_truth(GroundTruth(config_yaml='x: {ros__parameters: {gears: [1, 2]}}'))
-    assert analyzer._geometry is None
+def test_float32_blocks_are_read_and_both_fields_filled_is_rejected(analyzer):
+    block = _block(data=[0.0] * 30)
+    block.data = array.array('d')
+    block.data_f32 = array.array('f', [0.5] * 30)
+    analyzer._on_block(ENCODERS, block)
     assert analyzer.n_malformed == 0
+    assert analyzer.windows.buffers[ENCODERS].take(0, 10)[0, 0] == 0.5   # exact in float32
+    both = _block(first=10)
+    both.data_f32 = array.array('f', [0.5] * 30)
+    analyzer._on_block(ENCODERS, both)
+    assert analyzer.n_malformed == 1 and 'both data and data_f32' in analyzer.last_error

@@ -92,7 +92,8 @@ def test_each_window_holds_the_revolutions_asked_for_and_hops_exactly():
         feed(windows, k)
         w = windows.next_window()
         if w is not None:
-            revs = (w.columns[(ENC, 'theta_1')][-1] - w.columns[(ENC, 'theta_1')][0]) / (2 * math.pi)
+            theta = w.columns[(ENC, 'theta_1')]
+            revs = (theta[-1] - theta[0]) / (2 * math.pi)
             # window + guard (+ the half revolution of slack), to one sample's angle
             assert revs >= 4 + GUARD_REVOLUTIONS - 1e-9
             assert revs <= 4 + GUARD_REVOLUTIONS + 0.5 + 1.0 / REV_SAMPLES

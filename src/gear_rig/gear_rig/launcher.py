@@ -2,13 +2,16 @@
 
 Subcommands:
 
-``gear-rig run CONFIG [--duration S] [--record BAG] [--real-time-factor X] [--at T:PARAM=VALUE]``
-    Starts the simulator, the analysis node and (with ``--record``) the bag recorder as separate
-    processes, waits until every node is up and the subscriptions are matched, then un-pauses
-    the simulator, prints the live diagnoses, applies the ``--at`` parameter changes when the
-    simulated time (``/clock``) reaches them, and stops everything cleanly once ``--duration``
-    simulated seconds have been streamed and analysed: SIGINT, then SIGTERM, then SIGKILL, each
-    after a timeout; the recorder is stopped last, so it drains every message.
+``gear-rig run CONFIG [--duration S] [--record BAG] [--real-time-factor X] [--namespace NS]
+[--at T:PARAM=VALUE]``
+    Starts the nodes of :func:`gear_rig.bringup.rig_nodes` (what ``launch/rig.launch.py`` starts):
+    the simulator, the analysis node and (with ``--record``) the bag recorder as separate
+    processes, in namespace NS (default: the root namespace), waits until every node is up
+    and the subscriptions are matched, then un-pauses the simulator, prints the live diagnoses,
+    applies the ``--at`` parameter changes when the simulated time (the rig's clock) reaches
+    them, and stops everything cleanly once ``--duration`` simulated seconds have been streamed
+    and analysed: SIGINT, then SIGTERM, then SIGKILL, each after a timeout; the recorder is
+    stopped last, so it drains every message.
 ``gear-rig set NODE PARAM VALUE``
     Sets a parameter through the node's parameter service (``ros2 param set``). VALUE is parsed
     as YAML; an integer given for a double parameter is converted, as are ``nan``/``inf``.
@@ -30,13 +33,9 @@ import threading
 import time
 from pathlib import Path
 
-SIM_NODE = 'gear_simulator'
-ANALYZER_NODE = 'gear_analyzer'
-RECORDER_NODE = 'gear_recorder'
+from gear_rig.bringup import ANALYZER_NODE, RECORDER_NODE, SIM_NODE
+
 CLI_NODE_PREFIX = 'gear_rig_cli'
-#: topics the analysis node subscribes to with its default parameters
-ANALYZER_TOPICS = ('/gear_rig/encoders', '/gear_rig/transmission_error',
-                   '/gear_rig/bearing_forces', '/gear_rig/ground_truth')
 
 
 # ----------------------------------------------------------------------------------------------
@@ -130,7 +129,9 @@ def get_parameter(node, target: str, name: str, *, timeout_s: float = 5.0):
 
 def call_service(node, srv_type, name: str, request, *, timeout_s: float = 10.0):
     """Call a service once; returns the response."""
-    client = node.create_client(srv_type, name)
+    from gear_rig.contract.qos import service_qos
+
+    client = node.create_client(srv_type, name, qos_profile=service_qos())
     try:
         if not client.wait_for_service(timeout_sec=timeout_s):
             raise TimeoutError(f'service {name} not available')
@@ -192,11 +193,11 @@ def cmd_service(args) -> int:
     if args.command == 'reset':
         from std_srvs.srv import Trigger
 
-        srv, name, req = Trigger, f'/{SIM_NODE}/reset', Trigger.Request()
+        srv, name, req = Trigger, f'{_node_name(args.node)}/reset', Trigger.Request()
     else:
         from gear_msgs.srv import SetPaused
 
-        srv, name = SetPaused, f'/{SIM_NODE}/set_paused'
+        srv, name = SetPaused, f'{_node_name(args.node)}/set_paused'
         req = SetPaused.Request(paused=args.command == 'pause')
     try:
         resp = _with_cli_node(lambda node: call_service(node, srv, name, req,
@@ -283,8 +284,20 @@ def write_node_params(path: Path, params: dict[str, dict]) -> Path:
     return path
 
 
+def node_argv(spec, params_file: Path, namespace: str = '') -> list[str]:
+    """The command line of one :class:`gear_rig.bringup.NodeSpec` (``python -m MODULE ...``)."""
+    argv = _python_module(spec.module) + list(spec.arguments) + ['--ros-args']
+    if namespace.strip('/'):
+        argv += ['-r', f'__ns:=/{namespace.strip("/")}']
+    return argv + ['--params-file', str(params_file)]
+
+
 def parse_at(text: str) -> tuple[float, str, str, str]:
-    """``'10:torque=80'`` -> ``(10.0, 'gear_simulator', 'torque', '80')``; ``T:NODE/P=V`` too."""
+    """Parse ``T:PARAM=VALUE`` (the simulator's) or ``T:NODE/PARAM=VALUE``.
+
+    ``'10:operating.output_torque_n_m=80'`` -> ``(10.0, 'gear_simulator',
+    'operating.output_torque_n_m', '80')``.
+    """
     t, sep, rest = text.partition(':')
     name, eq, value = rest.partition('=')
     if not sep or not eq or not name:
@@ -309,25 +322,29 @@ def format_diagnosis(msg) -> str:
 
 
 class RigMonitor:
-    """The ``gear-rig run`` node: watches /clock, diagnoses and /diagnostics."""
+    """The ``gear-rig run`` node: watches the rig's clock, diagnoses and /diagnostics."""
 
-    def __init__(self, node, *, print_diagnoses: bool = True) -> None:
+    def __init__(self, node, *, print_diagnoses: bool = True, namespace: str = '') -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from gear_msgs.msg import Diagnosis
         from rosgraph_msgs.msg import Clock
 
         from gear_rig.contract import channels
-        from gear_sim.ros.simulator_node import DIAGNOSIS_TOPIC, DIAGNOSTICS_TOPIC, event_qos
+        from gear_rig.contract.qos import event_qos
 
         self.node = node
+        self.namespace = namespace.strip('/')
         self.sim_time_s = 0.0
         self.diagnoses: list = []
         self.statuses: dict[str, dict] = {}
         self.print_diagnoses = print_diagnoses
-        node.create_subscription(Clock, channels.CLOCK_TOPIC, self._on_clock, event_qos(10))
-        node.create_subscription(Diagnosis, DIAGNOSIS_TOPIC, self._on_diagnosis, event_qos(50))
-        node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics,
-                                 event_qos(50))
+        ns = '/' + self.namespace
+        node.create_subscription(Clock, channels.resolve(channels.CLOCK, ns), self._on_clock,
+                                 event_qos(10))
+        node.create_subscription(Diagnosis, channels.resolve(channels.DIAGNOSIS, ns),
+                                 self._on_diagnosis, event_qos())
+        node.create_subscription(DiagnosticArray, channels.DIAGNOSTICS_TOPIC,
+                                 self._on_diagnostics, event_qos())
 
     def _on_clock(self, msg) -> None:
         from gear_rig.contract.stamps import stamp_to_s
@@ -347,8 +364,9 @@ class RigMonitor:
                                           **{kv.key: kv.value for kv in status.values}}
 
     def status_of(self, node_name: str, part: str = 'stream') -> dict:
-        """The latest ``'<node_name>: <part>'`` diagnostic status (key-values, level, message)."""
-        return self.statuses.get(f'{node_name}: {part}', {})
+        """The latest ``'<ns/node_name>: <part>'`` status of this rig (key-values, level, ...)."""
+        name = f'{self.namespace}/{node_name}' if self.namespace else node_name
+        return self.statuses.get(f'{name}: {part}', {})
 
 
 def _spin_until(node, predicate, timeout_s: float, *, poll_s: float = 0.05) -> bool:
@@ -369,10 +387,13 @@ def cmd_run(args) -> int:
     from gear_rig.contract import channels
     from gear_sim.params import ConfigError, load_config
 
-    config = Path(args.config).resolve()
+    from gear_rig.bringup import params_file_text, rig_nodes
+    from gear_rig.node_support import find_config
+
     try:
+        config = find_config(args.config)
         load_config(config, args.set or [])  # fail fast, before any process starts
-    except ConfigError as exc:
+    except (ConfigError, FileNotFoundError) as exc:
         print(f'gear-rig run: configuration error: {exc}', file=sys.stderr)
         return 2
     if args.record and Path(args.record).exists():
@@ -381,42 +402,37 @@ def cmd_run(args) -> int:
     workdir = Path(tempfile.mkdtemp(prefix='gear_rig_'))
     log_dir = Path(args.log_dir) if args.log_dir else workdir
     log_dir.mkdir(parents=True, exist_ok=True)
-    sim_params = {'config_file': str(config), 'real_time_factor': float(args.real_time_factor),
-                  'duration_s': float(args.duration), 'start_paused': True,
-                  'scenario': args.scenario or config.stem}
-    if args.set:
-        sim_params['overrides'] = list(args.set)
-    if args.block_size:
-        sim_params['block_size'] = int(args.block_size)
-    ana_params = {'window_revolutions': int(args.window_revolutions)}
-    params_file = write_node_params(workdir / 'rig_nodes.yaml',
-                                    {SIM_NODE: sim_params, ANALYZER_NODE: ana_params})
-    ros_args = ['--ros-args', '--params-file', str(params_file)]
+    namespace = (args.namespace or '').strip('/')
+    specs = rig_nodes(config=str(config), real_time_factor=args.real_time_factor,
+                      duration_s=args.duration, start_paused=True,
+                      record=str(Path(args.record).resolve()) if args.record else '',
+                      split_size_mb=args.split_size_mb, scenario=args.scenario or config.stem,
+                      overrides=tuple(args.set or ()), block_size=args.block_size,
+                      window_revolutions=args.window_revolutions)
+    params_file = workdir / 'rig_nodes.yaml'
+    params_file.write_text(params_file_text(specs))
     procs: list[ManagedProcess] = []
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=None, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = rclpy.create_node(f'{CLI_NODE_PREFIX}_{os.getpid()}')
+    prefix = f'/{namespace}' if namespace else ''
+    sim_fqn = f'{prefix}/{SIM_NODE}'
     status = 0
     try:
-        monitor = RigMonitor(node, print_diagnoses=not args.quiet)
-        if args.record:
-            procs.append(ManagedProcess(
-                'recorder', _python_module('gear_sim.ros.recorder_node')
-                + ['--output', str(Path(args.record).resolve())] + ros_args,
-                log_path=log_dir / 'recorder.log'))
-        procs.append(ManagedProcess('analyzer',
-                                    _python_module('gear_analysis.ros.analyzer_node') + ros_args,
-                                    log_path=log_dir / 'analyzer.log'))
-        procs.append(ManagedProcess('simulator',
-                                    _python_module('gear_sim.ros.simulator_node') + ros_args,
-                                    log_path=log_dir / 'simulator.log'))
+        monitor = RigMonitor(node, print_diagnoses=not args.quiet, namespace=namespace)
+        kinds = {SIM_NODE: 'simulator', ANALYZER_NODE: 'analyzer', RECORDER_NODE: 'recorder'}
+        for spec in specs:
+            procs.append(ManagedProcess(kinds[spec.name], node_argv(spec, params_file, namespace),
+                                        log_path=log_dir / f'{kinds[spec.name]}.log'))
         recording = bool(args.record)
 
         schedule = sorted(args.at or [])
         # discover the parameter services now: a client created mid-run needs a discovery
         # round trip on a loaded machine before its first request is answered
+        schedule = [(t, f'{prefix}/{target}', param, value)
+                    for t, target, param, value in schedule]
         param_clients = [_param_client(node, target) for target in {s[1] for s in schedule}]
 
         def ready() -> bool:
@@ -424,20 +440,22 @@ def cmd_run(args) -> int:
                 return True
             if not all(c.services_are_ready() for c in param_clients):
                 return False
-            names = set(node.get_node_names())
-            if not {SIM_NODE, ANALYZER_NODE} <= names:
+            names = set(node.get_fully_qualified_node_names())
+            if not {sim_fqn, f'{prefix}/{ANALYZER_NODE}'} <= names:
                 return False
-            if args.record and RECORDER_NODE not in names:
+            if args.record and f'{prefix}/{RECORDER_NODE}' not in names:
                 return False
             # the recorder takes every block topic, the analyser three of them; count the
             # readers the simulator's writers have matched (a reader in the graph is not yet
             # matched, and a block published before the match is lost to it)
             sim = monitor.status_of(SIM_NODE)
             rec = int(recording)
-            need = {t: rec for t in channels.BLOCK_TOPICS}
-            for topic in ANALYZER_TOPICS:
-                need[topic] = 1 + rec
-            need[channels.CLOCK_TOPIC] = 1 + rec  # this monitor reads /clock too
+            ns = '/' + namespace
+            need = {channels.resolve(t, ns): rec for t in channels.BLOCK_NAMES}
+            for name in (channels.ENCODERS, channels.TRANSMISSION_ERROR, channels.BEARING_FORCES,
+                         channels.GROUND_TRUTH):
+                need[channels.resolve(name, ns)] = 1 + rec
+            need[channels.resolve(channels.CLOCK, ns)] = 1 + rec  # this monitor reads it too
             try:
                 return all(int(sim.get(f'matched:{t}', -1)) >= n for t, n in need.items())
             except ValueError:
@@ -451,7 +469,7 @@ def cmd_run(args) -> int:
             raise RuntimeError(f'{dead[0].name} exited at start:\n{dead[0].log_tail()}')
         from gear_msgs.srv import SetPaused
 
-        resp = call_service(node, SetPaused, f'/{SIM_NODE}/set_paused',
+        resp = call_service(node, SetPaused, f'{sim_fqn}/set_paused',
                             SetPaused.Request(paused=False))
         print(f'gear-rig: rig running ({resp.message}); logs in {log_dir}', flush=True)
         t_wall0 = time.monotonic()
@@ -512,7 +530,8 @@ def _analyzer_idle(monitor: RigMonitor) -> bool:
     sim = monitor.status_of(SIM_NODE)
     ana = monitor.status_of(ANALYZER_NODE)
     try:
-        return int(ana.get('samples_received', -1)) >= int(sim.get('samples_published', 0))
+        return (int(ana.get('samples_received', -1)) >= int(sim.get('samples_published', 0))
+                and ana.get('worker_idle') == 'true')
     except ValueError:
         return False
 
@@ -527,6 +546,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--duration', type=float, default=0.0,
                    help='simulated seconds to stream, then stop (default: until Ctrl-C)')
     p.add_argument('--record', metavar='BAG', help='record every rig topic into this MCAP bag')
+    p.add_argument('--split-size-mb', type=float, default=0.0, metavar='N',
+                   help='record a folder of complete bags of about N MB each (long runs)')
+    p.add_argument('--namespace', default='',
+                   help='ROS namespace of the rig (e.g. rig2: topics /rig2/gear_rig/..., '
+                        'clock /rig2/clock); default: the root namespace')
     p.add_argument('--real-time-factor', type=float, default=1.0,
                    help='1 = wall clock, >1 faster, 0 = as fast as possible (default 1)')
     p.add_argument('--block-size', type=int, default=0,
@@ -537,7 +561,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='override a rig-file parameter (dotted key, YAML value); repeatable')
     p.add_argument('--at', action='append', type=parse_at, metavar='T:PARAM=VALUE',
                    help='set a node parameter when simulated time reaches T s, e.g. '
-                        '10:torque=80 (simulator) or 5:gear_analyzer/hop_revolutions=4')
+                        '10:operating.output_torque_n_m=80 (simulator) or '
+                        '5:gear_analyzer/hop_revolutions=4')
     p.add_argument('--scenario', help='label for the ground truth (default: config file stem)')
     p.add_argument('--log-dir', help="folder for the nodes' logs (default: a temp folder)")
     p.add_argument('--startup-timeout', type=float, default=60.0, help='[s] wall')
@@ -549,7 +574,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser('set', help='set a node parameter (ros2 param set)')
     p.add_argument('node', help='node name, e.g. /gear_simulator')
-    p.add_argument('param', help='parameter name, e.g. torque')
+    p.add_argument('param', help='parameter name, e.g. operating.output_torque_n_m')
     p.add_argument('value', help='new value (YAML), e.g. 80')
     p.add_argument('--timeout', type=float, default=10.0, help='[s] wall')
     p.set_defaults(func=cmd_set)
@@ -563,6 +588,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name, text in (('reset', 'restart the simulation (clock continues)'),
                        ('pause', 'pause the simulator'), ('resume', 'resume the simulator')):
         p = sub.add_parser(name, help=text)
+        p.add_argument('--node', default=f'/{SIM_NODE}',
+                       help='simulator node (default /gear_simulator; /rig2/gear_simulator for '
+                            'a rig in namespace rig2)')
         p.add_argument('--timeout', type=float, default=10.0, help='[s] wall')
         p.set_defaults(func=cmd_service)
     return parser

@@ -1,4 +1,4 @@
-"""The QoS profiles of the rig, in one place: the simulator, the analyser and the recorder use these.
+"""The QoS profiles of the rig, in one place: simulator, analyser and recorder all use these.
 
 The flow-control policy of the live rig (docs: "Flow control") rests on them:
 
@@ -16,8 +16,8 @@ The flow-control policy of the live rig (docs: "Flow control") rests on them:
   back, whatever the analysis costs. The node takes every sample into a bounded buffer in its
   callback (microseconds) and analyses in a worker thread, always the newest complete window;
   the windows it had no time for are counted as skipped, never queued.
-* The ground truth is latched (:func:`latched_qos`): TRANSIENT_LOCAL depth 1, so a late joiner
-  gets the operating point and fault labels. Events (/clock for a monitor, /diagnostics, the
+* The ground truth is latched (:func:`latched_qos`): TRANSIENT_LOCAL, so a late joiner gets the
+  operating point and fault labels (the last :data:`LATCHED_DEPTH`, see there why not 1). Events (/clock for a monitor, /diagnostics, the
   diagnosis) are RELIABLE keep-last (:func:`event_qos`); the simulator publishes /clock with
   :func:`block_qos` so that a recorder gets every tick.
 * Services answer every call (:func:`service_qos`): the request and response queues are
@@ -37,12 +37,18 @@ LOSSLESS_DEPTH = 1000
 #: blocks an analyser reader keeps unread before it replaces the oldest [messages]: 2 s of
 #: stream at the default 10 ms blocks, far more than one window's analysis takes
 ANALYZER_DEPTH = 200
+#: ground truths a latched writer keeps [messages]: with depth 1 a sample the middleware has to
+#: repair (a reader's shared-memory port overflowed under load; repaired after the writer's next
+#: heartbeat, seconds later) is already replaced by the next periodic one and lost to a lossless
+#: reader (measured: 2 of 4 missing in a bag at real_time_factor 0). A late joiner gets these
+#: few, in order, each with the stamp it holds from.
+LATCHED_DEPTH = 10
 #: depth of event topics (/diagnostics, diagnosis, a monitor's /clock) [messages]
 EVENT_DEPTH = 50
 
 
 def block_qos(depth: int = BLOCK_DEPTH) -> QoSProfile:
-    """Block (and /clock) writers: RELIABLE, VOLATILE, KEEP_ALL (a lossless reader can hold them)."""
+    """Block (and clock) writers: RELIABLE, VOLATILE, KEEP_ALL (a lossless reader holds them)."""
     return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
@@ -63,8 +69,10 @@ def lossy_reader_qos(depth: int = ANALYZER_DEPTH) -> QoSProfile:
 
 
 def latched_qos() -> QoSProfile:
-    """Ground truth: RELIABLE, TRANSIENT_LOCAL, depth 1 (late joiners get the last one)."""
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+    """Ground truth: RELIABLE, TRANSIENT_LOCAL, keep-last :data:`LATCHED_DEPTH` (late joiners
+    get the latest ones).
+    """
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LATCHED_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 

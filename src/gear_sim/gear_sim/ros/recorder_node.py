@@ -10,23 +10,27 @@ with rosbags' ``AnyReader`` and with the independent ``mcap`` + ``mcap_ros2`` re
 
 No message is silently lost:
 
-* the subscriptions are RELIABLE + KEEP_ALL (:func:`gear_sim.ros.simulator_node.recorder_qos`), so
-  a reader
-  that falls behind does not acknowledge what it has no room for and the reliable publisher
-  holds and resends it, instead of the oldest messages being dropped;
-* ``/gear_rig/ground_truth`` is subscribed TRANSIENT_LOCAL, so the latched operating point and
-  fault labels published before the recorder started are in the bag too;
+* the subscriptions are RELIABLE + KEEP_ALL (:func:`gear_rig.contract.qos.lossless_reader_qos`):
+  a reader that falls behind does not acknowledge what it has no room for, the simulator's
+  keep-all writer holds it and the simulator waits (back-pressure) instead of anything being
+  dropped (the flow-control policy of :mod:`gear_rig.contract.qos`);
+* the ground truth is subscribed TRANSIENT_LOCAL, so the latched operating point and fault
+  labels published before the recorder started are in the bag too;
 * SIGINT and SIGTERM only set a flag: the main loop then drains every message already received
   (spinning until the executor stays idle for :data:`DRAIN_IDLE_S`), closes the bag (which
   writes the MCAP summary and ``metadata.yaml``) and exits with status 0.
 
 Usage::
 
-    recorder --output BAG [--topic NAME[:TYPE] ...] [--ros-args ...]
+    recorder --output BAG [--topic NAME[:TYPE] ...] [--split-size-mb N] [--ros-args ...]
 
-With no ``--topic`` the rig's topics are recorded
-(:func:`gear_sim.ros.simulator_node.rig_topic_types`); a
-topic given without a type is resolved by discovery (the recorder waits for a publisher).
+With no ``--topic`` the rig's topics are recorded (:func:`gear_rig.contract.channels.
+rig_topic_types`), resolved in the recorder's namespace (``-r __ns:=/rig2`` records rig 2); a
+topic given without a type is resolved by discovery (the recorder waits for a publisher); a
+relative topic is resolved in the recorder's namespace. With ``--split-size-mb`` the output is a
+folder of complete bags ``BAG/part_00000``, ``BAG/part_00001``, ... each closed once it holds
+about N MB (for runs of hours; a closed part can be read, copied or deleted while recording
+goes on).
 """
 from __future__ import annotations
 
@@ -43,6 +47,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+
+from gear_rig.contract import channels
+from gear_rig.contract.qos import lossless_reader_qos
 
 RECORDER_NODE_NAME = 'gear_recorder'
 #: the executor must stay idle this long after a stop signal before the bag is closed [s]
@@ -103,28 +110,72 @@ class BagRecorder(Node):
         Topics to subscribe TRANSIENT_LOCAL (their publishers latch the last sample).
     """
 
-    def __init__(self, output: str | Path, topics: dict[str, str | None], typestore, *,
-                 latched: set[str] = frozenset()) -> None:
+    def __init__(self, output: str | Path, topics: dict[str, str | None] | None, typestore, *,
+                 latched: set[str] = frozenset(), split_bytes: int = 0) -> None:
         super().__init__(RECORDER_NODE_NAME)
-        from rosbags.rosbag2 import StoragePlugin, Writer
-
         self._typestore = typestore
-        self._latched = set(latched)
-        self._writer = Writer(Path(output), version=9, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
+        self._output = Path(output)
+        self._split_bytes = int(split_bytes)
+        self._part = -1
+        self._writer = None
         self._lock = threading.Lock()
         self._closed = False
+        namespace = self.get_namespace()
+        if topics is None:
+            topics = channels.rig_topic_types(namespace)
+            latched = set(latched) | {channels.resolve(n, namespace)
+                                      for n in channels.latched_names()}
+        topics = {channels.resolve(t, namespace): ty for t, ty in topics.items()}
+        self._latched = {channels.resolve(t, namespace) for t in latched}
+        self._topic_types: dict[str, tuple[str, object]] = {}
+        self._connections: dict[str, object] = {}
+        self._open_part()
         self._pending = dict(topics)
         self.counts: dict[str, int] = {}
         #: discovered topics whose type cannot be recorded, with the reason
         self.unrecordable: dict[str, str] = {}
         self._subscriptions_by_topic: dict[str, object] = {}
         self.n_received = 0
+        self.parts_closed = 0
         for topic, type_name in topics.items():
             if type_name is not None:
                 self._subscribe(topic, type_name)
         if any(t is None for t in self._pending.values()):
             self._discovery_timer = self.create_timer(0.2, self._discover)
+
+    def _open_part(self) -> None:
+        """Open the bag (or the next part of a split recording) with every known connection."""
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        self._part += 1
+        if self._split_bytes:
+            self._output.mkdir(parents=True, exist_ok=True)
+            path = self._output / f'part_{self._part:05d}'
+        else:
+            path = self._output
+        self._writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._part_path = path
+        self._connections = {topic: self._add_connection(topic, full_type, q)
+                             for topic, (full_type, q) in self._topic_types.items()}
+
+    def _add_connection(self, topic: str, full_type: str, qos: QoSProfile):
+        from rosbags.typesys.base import TypesysError
+
+        try:
+            return self._writer.add_connection(topic, full_type, typestore=self._typestore,
+                                               offered_qos_profiles=[_bag_qos(qos)])
+        except TypesysError as exc:
+            raise ValueError(f'no message definition of {full_type} for the bag: {exc}') \
+                from exc
+
+    def _bag_bytes(self) -> int:
+        storage = getattr(self._writer, 'storage', None)
+        bio = getattr(storage, 'bio', None)
+        try:
+            return int(bio.tell())
+        except (AttributeError, OSError, ValueError):
+            return 0
 
     @property
     def missing_topics(self) -> list[str]:
@@ -147,31 +198,27 @@ class BagRecorder(Node):
             self._discovery_timer.cancel()
 
     def _subscribe(self, topic: str, type_name: str) -> None:
-        from gear_sim.ros.simulator_node import recorder_qos
-
-        from rosbags.typesys.base import TypesysError
-
-        qos = recorder_qos(topic in self._latched)
+        qos = lossless_reader_qos(topic in self._latched)
         msg_cls = message_class(type_name)
         full_type = type_name if '/msg/' in type_name else type_name.replace('/', '/msg/')
-        try:
-            connection = self._writer.add_connection(
-                topic, full_type, typestore=self._typestore,
-                offered_qos_profiles=[_bag_qos(qos)])
-        except TypesysError as exc:
-            raise ValueError(f'no message definition of {full_type} for the bag: {exc}') \
-                from exc
+        self._connections[topic] = self._add_connection(topic, full_type, qos)
+        self._topic_types[topic] = (full_type, qos)
         self.counts[topic] = 0
 
-        def on_message(data: bytes, _topic: str = topic, _conn=connection) -> None:
+        def on_message(data: bytes, _topic: str = topic) -> None:
             # receive time on this node's clock (sim time with use_sim_time:=true), as rosbag2
             stamp_ns = self.get_clock().now().nanoseconds
             with self._lock:
                 if self._closed:
                     return
-                self._writer.write(_conn, stamp_ns, data)
+                self._writer.write(self._connections[_topic], stamp_ns, data)
                 self.counts[_topic] += 1
                 self.n_received += 1
+                if self._split_bytes and self._bag_bytes() >= self._split_bytes:
+                    self._writer.close()
+                    self.parts_closed += 1
+                    self.get_logger().info(f'closed {self._part_path}')
+                    self._open_part()
 
         self._subscriptions_by_topic[topic] = self.create_subscription(
             msg_cls, topic, on_message, qos, raw=True)
@@ -203,17 +250,19 @@ def drain(executor, recorder: BagRecorder, *, idle_s: float = DRAIN_IDLE_S,
             return
 
 
-def parse_topics(specs: list[str] | None) -> dict[str, str | None]:
-    """``['/a:std_msgs/msg/String', '/b']`` -> ``{'/a': 'std_msgs/msg/String', '/b': None}``."""
-    out: dict[str, str | None] = {}
-    if not specs:
-        from gear_sim.ros.simulator_node import rig_topic_types
+def parse_topics(specs: list[str] | None) -> dict[str, str | None] | None:
+    """``['/a:std_msgs/msg/String', 'b']`` -> ``{'/a': 'std_msgs/msg/String', 'b': None}``.
 
-        return dict(rig_topic_types())
+    None without specs: the rig's topics (resolved in the recorder's namespace).
+    """
+    if not specs:
+        return None
+    out: dict[str, str | None] = {}
     for spec in specs:
         topic, _, type_name = spec.partition(':')
-        if not topic.startswith('/'):
-            raise ValueError(f'topic must be absolute (start with /), got {topic!r}')
+        if not topic or topic.startswith('~'):
+            raise ValueError(f'topic must be a name (absolute, or relative to the namespace), '
+                             f'got {topic!r}')
         out[topic] = type_name or None
     return out
 
@@ -227,6 +276,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--latched', action='append', metavar='NAME', default=[],
                         help='subscribe this topic TRANSIENT_LOCAL (default: the rig ground '
                              'truth when recording the rig topics)')
+    parser.add_argument('--split-size-mb', type=float, default=0.0, metavar='N',
+                        help='write a folder of complete bags BAG/part_NNNNN of about N MB '
+                             'each (default: one bag)')
     parser.add_argument('--quiet', action='store_true', help='no summary line on exit')
     return parser
 
@@ -255,12 +307,8 @@ def main(argv: list[str] | None = None) -> int:
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     recorder = None
     try:
-        latched = set(args.latched)
-        if not args.topic:
-            from gear_sim.ros.simulator_node import latched_topics
-
-            latched |= latched_topics()
-        recorder = BagRecorder(args.output, topics, rig_typestore(), latched=latched)
+        recorder = BagRecorder(args.output, topics, rig_typestore(), latched=set(args.latched),
+                               split_bytes=int(args.split_size_mb * 1e6))
         executor = SingleThreadedExecutor()
         executor.add_node(recorder)
         while not stop.is_set():
@@ -277,7 +325,9 @@ def main(argv: list[str] | None = None) -> int:
             if not args.quiet:
                 total = sum(recorder.counts.values())
                 per_topic = ', '.join(f'{t}={n}' for t, n in sorted(recorder.counts.items()))
-                print(f'recorder: wrote {total} messages to {args.output} ({per_topic})',
+                parts = (f' in {recorder.parts_closed + 1} parts'
+                         if args.split_size_mb else '')
+                print(f'recorder: wrote {total} messages to {args.output}{parts} ({per_topic})',
                       flush=True)
                 if recorder.missing_topics:
                     print(f'recorder: never saw a publisher on {recorder.missing_topics}',

@@ -1,0 +1,92 @@
+"""What a rig is made of: the nodes, their executables and parameters (plain Python, no rclpy).
+
+One description that both starters use: ``launch/rig.launch.py`` (``ros2 launch gear_rig
+rig.launch.py`` on a full ROS 2 install) turns it into ``launch_ros`` ``Node`` actions, and
+``gear-rig run`` (this machine has no ``ros2``) into processes. So the launch file starts what
+``gear-rig run`` starts, and the tests of the one exercise the other.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+SIM_NODE = 'gear_simulator'
+ANALYZER_NODE = 'gear_analyzer'
+RECORDER_NODE = 'gear_recorder'
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the rig.
+
+    Attributes
+    ----------
+    name : str
+        Node name (the namespace is the rig's).
+    package, executable : str
+        What ``ros2 run`` / ``launch_ros`` start.
+    module : str
+        The same as ``python -m MODULE`` (what ``gear-rig run`` starts).
+    parameters : dict
+        ROS parameters (``--params-file`` / ``parameters=[...]``).
+    arguments : list of str
+        Command-line arguments before ``--ros-args``.
+    """
+
+    name: str
+    package: str
+    executable: str
+    module: str
+    parameters: dict = field(default_factory=dict)
+    arguments: list = field(default_factory=list)
+
+
+def rig_nodes(*, config: str, real_time_factor: float = 1.0, duration_s: float = 0.0,
+              record: str = '', split_size_mb: float = 0.0, start_paused: bool = False,
+              scenario: str = '', overrides: tuple[str, ...] = (), block_size: int = 0,
+              window_revolutions: int = 8) -> list[NodeSpec]:
+    """The nodes of one rig: simulator, analyser and (with ``record``, a bag path) the recorder.
+
+    ``config`` is the rig file (found from any working directory by the simulator); the other
+    arguments are the node parameters of the same name (see ``config/rig_nodes.yaml``).
+    """
+    sim = {'config_file': str(config), 'real_time_factor': float(real_time_factor),
+           'duration_s': float(duration_s), 'start_paused': bool(start_paused),
+           'scenario': scenario}
+    if overrides:
+        sim['overrides'] = list(overrides)
+    if block_size:
+        sim['simulation.block_size_samples'] = int(block_size)
+    nodes = []
+    if record:
+        args = ['--output', str(record)]
+        if split_size_mb:
+            args += ['--split-size-mb', f'{float(split_size_mb):g}']
+        nodes.append(NodeSpec(RECORDER_NODE, 'gear_sim', 'recorder',
+                              'gear_sim.ros.recorder_node', {}, args))
+    nodes.append(NodeSpec(ANALYZER_NODE, 'gear_analysis', 'analyzer',
+                          'gear_analysis.ros.analyzer_node',
+                          {'window_revolutions': int(window_revolutions)}))
+    nodes.append(NodeSpec(SIM_NODE, 'gear_sim', 'simulator', 'gear_sim.ros.simulator_node', sim))
+    return nodes
+
+
+def params_file_text(nodes: list[NodeSpec]) -> str:
+    """A ROS 2 ``--params-file`` (``node: ros__parameters: {...}``) for these nodes.
+
+    Keyed ``/**/node``, so it applies in any namespace.
+    """
+    import yaml
+
+    def nested(params: dict) -> dict:
+        out: dict = {}
+        for key, value in params.items():   # 'simulation.block_size_samples' -> nested keys
+            *parents, leaf = key.split('.')
+            d = out
+            for part in parents:
+                d = d.setdefault(part, {})
+            d[leaf] = value
+        return out
+
+    doc = {f'/**/{n.name}': {'ros__parameters': nested(n.parameters)} for n in nodes
+           if n.parameters}
+    return yaml.safe_dump(doc, sort_keys=False)

@@ -1,0 +1,202 @@
+"""What every node of the rig does the same way: parameters, paths, the main loop (needs rclpy).
+
+* :func:`declare` declares a parameter with a descriptor (description with units, range);
+* :func:`accept_integers_for_doubles` makes an integer value acceptable for a double parameter,
+  at start-up (``-p torque:=80``, a params file) and later (``ros2 param set`` / ``param load``):
+  rclpy refuses ``expected DOUBLE got INTEGER`` otherwise;
+* :func:`find_config` resolves a configuration path from any working directory (as given, then in
+  the ``gear_rig`` package share, then in the source checkout);
+* :func:`run_node` is the shared ``main``: own SIGINT/SIGTERM handlers that let the node finish
+  what it is doing, start-up errors logged through the node's logger (so they reach /rosout),
+  spin until stopped, orderly shutdown.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from pathlib import Path
+
+import rclpy
+import rclpy.exceptions
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+_TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
+          str: ParameterType.PARAMETER_STRING, bool: ParameterType.PARAMETER_BOOL}
+
+
+def declare(node, name: str, default, description: str, *, low=None, high=None,
+            read_only: bool = False, array_of: type | None = None):
+    """Declare ``name`` with its type, description and (for numbers) inclusive range.
+
+    ``default`` fixes the type (float, int, str, bool; ``array_of=str`` for a string array,
+    ``default`` then a list). Returns the value after the overrides.
+    """
+    if array_of is str:
+        ptype = ParameterType.PARAMETER_STRING_ARRAY
+    else:
+        ptype = _TYPES[type(default)]
+    desc = ParameterDescriptor(type=ptype, description=description, read_only=read_only)
+    if low is not None and ptype == ParameterType.PARAMETER_DOUBLE:
+        desc.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                        to_value=float(high), step=0.0)]
+    elif low is not None and ptype == ParameterType.PARAMETER_INTEGER:
+        desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+    if ptype == ParameterType.PARAMETER_DOUBLE:
+        _integer_override_to_double(node, name)
+    if array_of is str:
+        node.declare_parameter(name, Parameter.Type.STRING_ARRAY, desc)
+        try:
+            return list(node.get_parameter(name).value or [])
+        except rclpy.exceptions.ParameterUninitializedException:
+            return []
+    return node.declare_parameter(name, default, desc).value
+
+
+def _integer_override_to_double(node, name: str) -> None:
+    """An integer start-up value (``-p name:=80``) of a double parameter becomes 80.0.
+
+    rclpy declares with the override's value as it was parsed and refuses an INTEGER for a
+    DOUBLE; the overrides are the node's own ``_parameter_overrides`` (filled from the command
+    line and the params files in ``Node.__init__``; no public hook exists before declaration).
+    """
+    overrides = getattr(node, '_parameter_overrides', {})
+    p = overrides.get(name)
+    if p is not None and p.type_ == Parameter.Type.INTEGER:
+        overrides[name] = Parameter(name, value=float(p.value))
+
+
+def accept_integers_for_doubles(node) -> None:
+    """Convert integers sent for double parameters (``param set``, ``param load``) to floats."""
+    def convert(params: list[Parameter]) -> list[Parameter]:
+        out = []
+        for p in params:
+            if p.type_ == Parameter.Type.INTEGER and node.has_parameter(p.name):
+                desc = node.describe_parameter(p.name)
+                if desc.type == ParameterType.PARAMETER_DOUBLE:
+                    p = Parameter(p.name, value=float(p.value))
+            out.append(p)
+        return out
+
+    node.add_pre_set_parameters_callback(convert)
+
+
+def share_dir() -> Path | None:
+    """The installed share folder of gear_rig, or None (not installed with its data files)."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory('gear_rig'))
+    except (ImportError, LookupError, ValueError, OSError):
+        return None
+
+
+def source_root() -> Path | None:
+    """The repository checkout this module runs from (an editable install), or None."""
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / 'config').is_dir() and (parent / 'src' / 'gear_rig').is_dir():
+            return parent
+    return None
+
+
+def find_config(path: str | Path) -> Path:
+    """A configuration file from any working directory.
+
+    An absolute path, or a relative one that exists from the working directory, is taken as it
+    is; otherwise it is looked up relative to the ``gear_rig`` package share (where
+    ``config/`` and ``launch/`` are installed), then relative to the source checkout.
+
+    Raises
+    ------
+    FileNotFoundError
+        Naming every place looked at.
+    """
+    p = Path(path).expanduser()
+    if p.is_absolute() or p.exists():
+        if p.exists():
+            return p.resolve() if not p.is_absolute() else p
+        raise FileNotFoundError(f'{p} does not exist')
+    tried = [Path.cwd() / p]
+    for base in (share_dir(), source_root()):
+        if base is not None:
+            cand = base / p
+            if cand.exists():
+                return cand
+            tried.append(cand)
+    raise FileNotFoundError(f'{path} not found; looked in ' + ', '.join(map(str, tried)))
+
+
+def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=None,
+             config_errors: tuple = ()) -> int:
+    """The ``main`` of a node: build, start, spin until SIGINT/SIGTERM, stop, shut down.
+
+    ``factory()`` builds the node; ``start(node)`` (optional) runs after it is built and may raise
+    one of ``config_errors`` (logged as FATAL through the node's logger, exit status 2);
+    ``stop(node)`` (optional) runs before the node is destroyed.
+    """
+    argv = list(sys.argv if argv is None else [prog] + list(argv))
+    stop_event = threading.Event()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, lambda *_: stop_event.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    status = 0
+    try:
+        node = factory()
+        if start is not None:
+            start(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop_event.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (rclpy.exceptions.ParameterException, ValueError, FileNotFoundError,
+            *config_errors) as exc:
+        logger = node.get_logger() if node is not None else rclpy.logging.get_logger(prog)
+        logger.fatal(f'cannot start: {exc}')
+        status = 2
+    finally:
+        if node is not None:
+            if stop is not None:
+                try:
+                    stop(node)
+                except Exception as exc:  # noqa: BLE001 - shutting down; say it, go on
+                    node.get_logger().error(f'while stopping: {exc!r}')
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return status
+
+
+def diagnostic_array(stamp_s: float, statuses):
+    """``diagnostic_msgs/DiagnosticArray`` stamped ``stamp_s`` [s].
+
+    ``statuses``: ``(level, name, message, {key: value})`` tuples; ``level`` one of
+    ``DiagnosticStatus.OK/WARN/ERROR``; values are turned into strings here.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    from gear_rig.contract.stamps import time_msg
+
+    msg = DiagnosticArray()
+    msg.header.stamp = time_msg(stamp_s)
+    msg.status = [DiagnosticStatus(level=level, name=name, message=message,
+                                   hardware_id='gear_rig',
+                                   values=[KeyValue(key=k, value=str(v)) for k, v in kv.items()])
+                  for level, name, message, kv in statuses]
+    return msg
+
+
+def status_name(node, part: str) -> str:
+    """``'<namespace/node>: <part>'``: a status name that tells two rigs apart on /diagnostics.
+
+    (``'gear_simulator: stream'`` in the root namespace, ``'rig2/gear_simulator: stream'``).
+    """
+    return f'{node.get_fully_qualified_name().lstrip("/")}: {part}'
