@@ -58,7 +58,7 @@ class Watcher:
 
         from gear_msgs.msg import Diagnosis, SignalBlock
 
-        from gear_sim.ros.simulator_node import block_qos, event_qos
+        from gear_rig.contract.qos import block_qos, event_qos
         from gear_rig.launcher import RigMonitor
 
         rclpy.init()

@@ -1,25 +1,32 @@
 # Node parameters of the live rig, in the standard ROS 2 parameter-file layout:
-#   simulator --ros-args --params-file config/rig_nodes.yaml     (ros2 run gear_sim simulator ...)
-#   analyzer  --ros-args --params-file config/rig_nodes.yaml     (ros2 run gear_analysis analyzer ...)
+#   ros2 run gear_sim simulator --ros-args --params-file config/rig_nodes.yaml
+#   ros2 run gear_analysis analyzer --ros-args --params-file config/rig_nodes.yaml
+# (here: python -m gear_sim.ros.simulator_node ..., or gear-rig run, or the launch file).
+# Keys are /**/NODE, so the file applies in any namespace (-r __ns:=/rig2).
 # The rig itself (geometry, bearings, faults, operating point) is the file named by config_file,
-# read by gear_sim.params.load_config (strict, with extends: overlays). Paths are relative to the
-# working directory. See README.md ("The live rig") for every parameter, its unit and its range.
-gear_simulator:
+# read strictly by gear_sim.params.load_config. A relative path is found from any working
+# directory: as given, then in the gear_rig package share (config/ is installed there).
+# Parameters that are a quantity of the rig file carry its dotted name (operating.*,
+# simulation.*); integers are accepted for the double parameters.
+/**/gear_simulator:
   ros__parameters:
     config_file: config/scenarios/index_error_gear1.yaml
     overrides: ['operating.output_torque_n_m=20.0']   # key=value, dotted keys of the rig file
-    torque: 20.0               # [N m] live
-    speed: -104.71975511965977 # [rad/s] live (1000 rpm, clockwise); same sign only
+    operating:
+      output_torque_n_m: 20.0                # [N m] live, [0, 1000]
+      input_speed_rad_s: -104.71975511965977 # [rad/s] live (1000 rpm, clockwise); same sign only
+    simulation:
+      block_size_samples: 750                # [samples] live, per block and topic (10 ms at 75 kHz)
     real_time_factor: 1.0      # [1] 1 = wall clock, > 1 faster, 0 = as fast as possible
-    block_size: 750            # [samples] per block and topic (10 ms at 75 kHz)
     ground_truth_period_s: 1.0 # [s] simulated time between ground-truth repeats
     duration_s: 0.0            # [s] simulated time after which streaming stops (0 = never)
     start_paused: false
     scenario: index_error_gear1
-gear_analyzer:
+/**/gear_analyzer:
   ros__parameters:
     window_revolutions: 8      # [1] complete input-shaft revolutions per verdict
-    hop_revolutions: 0.0       # [1] between verdicts (0 = window_revolutions)
-    settle_s: 0.1              # [s] skipped after an operating-point change or a restart
-    vibration_topic: /gear_rig/bearing_forces
+    hop_revolutions: 0.0       # [1] between verdicts (0 = window_revolutions); live
+    settle_s: 0.1              # [s] skipped after an operating-point change or a restart; live
+    buffer_max_s: 20.0         # [s] most stream time buffered per topic
+    vibration_topic: gear_rig/bearing_forces   # relative: follows the namespace
     vibration_channel: 1b1_loa

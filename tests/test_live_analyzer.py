@@ -3,13 +3,17 @@
 A malformed block does not stop it either.
 
 This test process plays the simulator: it drives a real
-:class:`gear_sim.dynamics.stepper.RigStepper`
-(Table 1 rig, 7 um index error on gear 1) and publishes its blocks to the ``analyzer`` process,
-dropping a stretch of blocks (a gap) and sending a malformed block on the way. Expected:
+:class:`gear_sim.dynamics.stepper.RigStepper` (Table 1 rig, 7 um index error on gear 1) and
+publishes its blocks to the ``analyzer`` process, dropping a stretch of blocks (a gap) and sending
+a malformed block on the way. Expected, whatever the machine's speed (nothing here counts what
+arrives by a deadline: the test publishes in batches of half the analyser's reader depth and waits
+for the analyser to report each batch received, then waits until its worker is idle):
 
-* the analyser's stream status counts exactly one gap;
+* the analyser's stream status counts exactly one gap, of exactly the samples left out;
 * no published window contains a sample of the gap or straddles it;
-* the verdict of every window is ``index_error`` (the fault injected), before and after the gap;
+* the verdict of every window is ``index_error`` (the fault injected), and there is one after the
+  gap (the newest complete window is always analysed once the worker is free);
+* every window that came due was analysed or counted as skipped (the analyser's own account);
 * after the malformed block (channel count not matching the data), the node goes on analysing.
 """
 from __future__ import annotations
@@ -38,7 +42,8 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
     from gear_msgs.msg import Diagnosis, GroundTruth, SignalBlock
     from rclpy.executors import SingleThreadedExecutor
 
-    from gear_sim.ros.simulator_node import block_qos, event_qos, latched_qos, signal_block_msg
+    from gear_rig.contract.qos import block_qos, event_qos, latched_qos
+    from gear_sim.ros.messages import signal_block_msg
     from gear_sim.params import load_config
     from gear_sim.io.bag_writer import ground_truth_ros_msg
     from gear_sim.dynamics.stepper import RigStepper
@@ -49,7 +54,7 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
                                          str(REPO / 'src/gear_rig'),
                                          env.get('PYTHONPATH', '')])
     analyzer = ros_processes.start([sys.executable, '-m', 'gear_analysis.ros.analyzer_node'],
-                                   timeout_s=150,
+                                   timeout_s=600,
                                    env=env)
 
     stepper = RigStepper(load_config(CONFIG))
@@ -70,15 +75,26 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
     spinner = threading.Thread(target=lambda: [executor.spin_once(timeout_sec=0.05)
                                                for _ in iter(stop.is_set, True)], daemon=True)
     spinner.start()
-    try:
-        t_end = time.monotonic() + 90
-        while not all(p.get_subscription_count() for p in pubs.values()):
-            assert time.monotonic() < t_end, 'analyzer never subscribed'
+
+    def wait_for(predicate, what: str, hang_guard_s: float = 300.0) -> None:
+        """Wait for an event; the limit only keeps a broken node from hanging the run."""
+        t_end = time.monotonic() + hang_guard_s
+        while not predicate():
+            assert time.monotonic() < t_end and analyzer.poll() is None, what
             time.sleep(0.05)
+
+    try:
+        wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()),
+                 'analyzer never subscribed')
         gt_pub.publish(ground_truth_ros_msg(stepper, stamp_s=0.0))
         # 1.5 s, a gap of 0.1 s, then 1.5 s; a malformed block right after the gap
         n_before, n_gap, n_after = 150, 10, 150
         gap_start, gap_end = n_before * BLOCK, (n_before + n_gap) * BLOCK
+        sent = 0
+
+        def received() -> int:
+            return int(streams[-1]['samples_received']) if streams else -1
+
         for k in range(n_before + n_gap + n_after):
             block = stepper.advance(BLOCK)
             if n_before <= k < n_before + n_gap:
@@ -86,20 +102,17 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
             for topic, pub in pubs.items():
                 pub.publish(signal_block_msg(block, topic, stamp_s=block.start_time_s,
                                              frame_id='gear_rig'))
+            sent += BLOCK
             if k == n_before + n_gap:
                 bad = signal_block_msg(block, TOPICS[0], stamp_s=block.start_time_s,
                                        frame_id='gear_rig')
                 bad.channel_names = ['theta_1']  # 3 values per sample, 1 channel named
                 pubs[TOPICS[0]].publish(bad)
-        n_total = (n_before + n_gap + n_after) * BLOCK
-        received = n_total - n_gap * BLOCK
-        t_end = time.monotonic() + 60
-
-        def done():
-            return streams and int(streams[-1]['samples_received']) >= received
-        while not done() and time.monotonic() < t_end:
-            time.sleep(0.1)
-        time.sleep(1.5)  # the last window's diagnosis and the next stream status
+            if k % 100 == 99:   # half the analyser's reader depth (qos.ANALYZER_DEPTH = 200)
+                wait_for(lambda: received() >= sent, 'a batch was never received')
+        wait_for(lambda: received() >= sent and streams[-1]['worker_idle'] == 'true'
+                 and int(streams[-1]['diagnoses']) == len(diagnoses) > 0,
+                 'the analyser never finished')
     finally:
         stop.set()
         spinner.join(5)
@@ -115,8 +128,9 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
     assert streams, 'no stream status from the analyser'
     last = streams[-1]
     assert int(last['gaps']) == 1, last
+    assert int(last['samples_lost']) == n_gap * BLOCK, last
     assert int(last['malformed_blocks']) == 1, last
-    assert len(diagnoses) >= 4
+    assert int(last['windows_due']) == int(last['windows_analysed']) + int(last['windows_skipped'])
     for d in diagnoses:
         first, end = d.window_first_sample_index, d.window_first_sample_index + d.window_n_samples
         assert end <= gap_start or first >= gap_end, (first, end, gap_start, gap_end)

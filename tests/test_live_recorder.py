@@ -28,7 +28,7 @@ PUBLISHER = textwrap.dedent("""
     import rclpy
     from rclpy.duration import Duration
     from gear_msgs.msg import SignalBlock
-    from gear_sim.ros.simulator_node import block_qos
+    from gear_rig.contract.qos import block_qos
     k, topic, n, c = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
     rclpy.init()
     node = rclpy.create_node('live_test_publisher')

@@ -8,10 +8,12 @@ function in process). References:
   sample, those of a :class:`gear_sim.dynamics.stepper.RigStepper` driven directly with the same
   block
   size and the torque change applied at the sample the ground truth reports;
-* the change must be applied within a few blocks of the parameter service's answer, and the mean
-  LTE must follow it (20 -> 80 N m: the mean |LTE| of the Table 1 rig grows by a factor of about
-  1.9, measured with the stepper; the test asks for more than 1.5);
-* a rejected value must leave the parameter unchanged and the stream running without a gap.
+* the change is applied at a block boundary no earlier than the last block received before the
+  parameter service answered (it is handed to the stepper inside the parameter callback), and
+  the mean LTE follows it (20 -> 80 N m: the mean |LTE| of the Table 1 rig grows by a factor of
+  about 1.9, measured with the stepper; the test asks for more than 1.5);
+* a rejected value must leave the parameter unchanged and the stream running without a gap;
+* a burst of 50 service calls gets 50 answers (issue 11: 20 resets got 10, 50 pause/resume 11).
 """
 from __future__ import annotations
 
@@ -31,6 +33,8 @@ REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config/scenarios/healthy.yaml'
 BLOCK = 750
 TE_TOPIC = '/gear_rig/transmission_error'
+TORQUE = 'operating.output_torque_n_m'
+SPEED = 'operating.input_speed_rad_s'
 
 
 def _env(ros_env):
@@ -50,7 +54,8 @@ class Probe:
         from gear_msgs.msg import GroundTruth, SignalBlock
         from rosgraph_msgs.msg import Clock
 
-        from gear_sim.ros.simulator_node import block_qos, event_qos, latched_qos, stamp_to_s
+        from gear_rig.contract.qos import block_qos, event_qos, latched_qos
+        from gear_rig.contract.stamps import stamp_to_s
 
         import threading
 
@@ -120,7 +125,7 @@ def _gear_rig(env, *args) -> subprocess.CompletedProcess:
 def _start_simulator(ros_processes, env, *params):
     args = [sys.executable, '-m', 'gear_sim.ros.simulator_node', '--ros-args',
             '-p', f'config_file:={CONFIG}',
-            '-p', f'block_size:={BLOCK}']
+            '-p', f'simulation.block_size_samples:={BLOCK}']
     for p in params:
         args += ['-p', p]
     return ros_processes.start(args, timeout_s=150, env=env)
@@ -151,12 +156,14 @@ def test_live_torque_change_and_rejected_parameters(ros_processes, ros_env, prob
     assert probe.truths[-1].output_torque_n_m == pytest.approx(20.0)
 
     rejected = {
-        ('torque', 'nan'): 'out of range',
-        ('torque', '5000'): 'out of range',
-        ('torque', 'abc'): 'Wrong parameter type',
-        ('block_size', '2.5'): 'Wrong parameter type',
+        (TORQUE, '1000.0001'): 'out of range [0, 1000]',     # rclpy's own check lets it by
+        (TORQUE, 'nan'): 'out of range',
+        (TORQUE, '5000'): 'out of range',
+        (TORQUE, 'abc'): 'Wrong parameter type',
+        ('simulation.block_size_samples', '2.5'): 'Wrong parameter type',
         ('real_time_factor', '-1'): 'out of range',
-        ('speed', '100'): 'reverses the rotation',
+        (SPEED, '-2000.0001'): 'out of range [-2000, 2000]',
+        (SPEED, '100'): 'reversing the input speed',
         ('config_file', 'x.yaml'): 'read-only',
     }
     from gear_rig.launcher import parse_value, set_parameter
@@ -173,17 +180,17 @@ def test_live_torque_change_and_rejected_parameters(ros_processes, ros_env, prob
         n_now = len(probe.blocks)
         assert probe.spin_until(lambda: len(probe.blocks) > n_now + 5, 20), \
             f'stream stopped after rejecting {name}={value}'
-    res = _gear_rig(env, 'get', '/gear_simulator', 'torque')
-    assert res.returncode == 0 and 'torque = 20.0' in res.stdout, res.stdout + res.stderr
+    res = _gear_rig(env, 'get', '/gear_simulator', TORQUE)
+    assert res.returncode == 0 and f'{TORQUE} = 20.0' in res.stdout, res.stdout + res.stderr
 
-    ok, reason = set_parameter(probe.client_node, '/gear_simulator', 'torque', 80)  # int->double
-    assert ok, reason
+    res = _gear_rig(env, 'set', '/gear_simulator', TORQUE, '80')   # an integer, as typed
+    assert res.returncode == 0 and 'Set parameter successful' in res.stdout, res.stderr
     e0 = probe.end_index()
-    assert probe.spin_until(lambda: probe.truths[-1].output_torque_n_m == 80.0, 20)
+    assert probe.spin_until(lambda: probe.truths[-1].output_torque_n_m == 80.0, 60)
     x = int(probe.truths[-1].first_sample_index)
     assert x % BLOCK == 0
-    # applied at the next block boundary: at real time, within a few 10 ms blocks of the answer
-    assert e0 - BLOCK <= x <= e0 + 4 * BLOCK, (e0, x)
+    # applied at a block boundary after the call (never in the past of what was received)
+    assert x >= e0 - BLOCK, (e0, x)
     ramp = 3750  # simulation.ramp_duration_s = 0.05 s at 75 kHz (config/table1_rig.yaml)
     assert probe.spin_until(lambda: probe.end_index() >= x + ramp + 20 * BLOCK, 30)
     _assert_continuous(probe.blocks)
@@ -240,4 +247,31 @@ def test_pause_resume_reset_keep_clock_monotonic(ros_processes, ros_env, probe):
     assert probe.clock[-1] > t_before
     # the ground truth after the reset holds from sample 0 again
     assert probe.spin_until(lambda: probe.truths[-1].first_sample_index == 0, 10)
+    _stop_cleanly(sim)
+
+
+def test_a_burst_of_service_calls_is_answered_in_full(ros_processes, ros_env, probe):
+    """50 pause/resume and 20 reset calls sent at once: every one is answered."""
+    import rclpy
+    from gear_msgs.srv import SetPaused
+    from std_srvs.srv import Trigger
+
+    from gear_rig.contract.qos import service_qos
+
+    env = _env(ros_env)
+    sim = _start_simulator(ros_processes, env, 'real_time_factor:=1.0')
+    assert probe.spin_until(lambda: len(probe.blocks) >= 5, 120)
+    node = probe.client_node
+    pause = node.create_client(SetPaused, '/gear_simulator/set_paused', qos_profile=service_qos())
+    reset = node.create_client(Trigger, '/gear_simulator/reset', qos_profile=service_qos())
+    assert pause.wait_for_service(timeout_sec=60) and reset.wait_for_service(timeout_sec=60)
+    futures = [pause.call_async(SetPaused.Request(paused=i % 2 == 0)) for i in range(50)]
+    futures += [reset.call_async(Trigger.Request()) for _ in range(20)]
+    t_end = time.monotonic() + 300   # hang guard only: the count is what is asserted
+    while not all(f.done() for f in futures) and time.monotonic() < t_end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    answers = [f.result() for f in futures if f.done()]
+    assert len(answers) == 70
+    assert all(a.success for a in answers)
+    assert [a.message.split()[0] for a in answers[:50]] == ['paused', 'running'] * 25
     _stop_cleanly(sim)

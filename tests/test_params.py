@@ -33,9 +33,10 @@ def test_every_shipped_rig_file_loads(path):
 
 def test_node_parameter_file_names_a_loadable_rig():
     doc = yaml_load((ROOT / 'config' / 'rig_nodes.yaml').read_text())
-    params = doc['gear_simulator']['ros__parameters']
+    params = doc['/**/gear_simulator']['ros__parameters']   # any namespace
     cfg = load_config(ROOT / params['config_file'], params['overrides'])
-    assert cfg.operating.output_torque_n_m == pytest.approx(params['torque'], rel=1e-12)
+    assert cfg.operating.output_torque_n_m == pytest.approx(
+        params['operating']['output_torque_n_m'], rel=1e-12)
 
 
 def test_table1_values_are_the_papers():

@@ -1,4 +1,12 @@
-"""ament_python package: gear_rig (the rig contract both sides import, and the bringup)."""
+"""ament_python package: gear_rig (the rig contract both sides import, and the bringup).
+
+The rig's configuration files (``config/``, a link to the repository's ``config/`` folder) and
+the launch files are installed into ``share/gear_rig``, where the nodes look for a relative
+``config_file`` when it is not found from the working directory (``ros2 run`` / ``ros2 launch``
+from anywhere). For an editable install, ``scripts/link_data_files.py src/gear_rig`` links them.
+"""
+from glob import glob
+
 from setuptools import find_packages, setup
 
 PACKAGE = 'gear_rig'
@@ -10,6 +18,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/launch', sorted(glob('launch/*.launch.*'))),
+        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
+        ('share/' + PACKAGE + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=False,

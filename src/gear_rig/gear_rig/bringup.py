@@ -51,7 +51,9 @@ def rig_nodes(*, config: str, real_time_factor: float = 1.0, duration_s: float =
     """
     sim = {'config_file': str(config), 'real_time_factor': float(real_time_factor),
            'duration_s': float(duration_s), 'start_paused': bool(start_paused),
-           'scenario': scenario}
+           'scenario': scenario,
+           # the first block waits for the analyser (and the recorder on every writer)
+           'start_when_matched': 2 if record else 1}
     if overrides:
         sim['overrides'] = list(overrides)
     if block_size:

@@ -61,6 +61,7 @@ class SimulatorNode(Node):
         self._last_gt_sim_s = -math.inf
         self._rebase = True
         self._compute_s = (0.0, 0.0)   # last, max [s]
+        self._matched = False
         d = ns.declare
         d(self, 'config_file', 'config/table1_rig.yaml', 'rig YAML (gear_simulator: '
           'ros__parameters: layout, extends: overlays); relative: from the working directory, '
@@ -71,6 +72,11 @@ class SimulatorNode(Node):
                             array_of=str)
         d(self, 'scenario', '', 'label copied into the ground truth', read_only=True)
         d(self, 'start_paused', False, 'start paused (resume with ~/set_paused)', read_only=True)
+        d(self, 'start_when_matched', 0, '[1] hold the first block until the encoder writer has '
+          'matched N readers and every other block and clock writer N - 1 (the analyser reads '
+          'the encoders but not every topic): N = 2 with analyser and recorder, so a bag and '
+          'the verdicts start at sample 0 when a launch file starts the nodes in any order; '
+          '0 = stream at once', low=0, high=100, read_only=True)
         d(self, 'real_time_factor', 1.0, '[1] simulated seconds per wall second: 1 = wall '
           'clock, > 1 faster, 0 = as fast as possible', low=0.0, high=1000.0)
         d(self, 'ground_truth_period_s', 1.0, '[s] simulated time between repeats of the '
@@ -302,6 +308,16 @@ class SimulatorNode(Node):
             self._wake.clear()
             self._rebase = True
             return
+        if not self._matched:
+            need = p('start_when_matched').value
+            counts = [pub.get_subscription_count() for pub in self._block_pubs.values()]
+            counts.append(self._clock_pub.get_subscription_count())
+            if counts[0] < need or min(counts[1:]) < need - 1:   # counts[0]: the encoders
+                self.state = 'waiting for subscribers'
+                self._stop.wait(0.05)
+                self._rebase = True
+                return
+            self._matched = True
         n = int(p('simulation.block_size_samples').value)
         rtf = float(p('real_time_factor').value)
         with self._step_lock:

@@ -1,0 +1,317 @@
+"""Soak benchmark of the live rig: hours of streaming with nothing lost and memory flat.
+
+Runs ``gear-rig run CONFIG --record BAG --split-size-mb N`` (simulator, analyser, recorder as
+separate processes) for ``--minutes`` of wall time at ``--real-time-factor``, and prints:
+
+* messages published (the simulator's own count, per topic) vs recorded (counted here, part by
+  part, in the bag: an independent reader of the MCAP files) -- equal is the goal;
+* gaps: jumps of ``first_sample_index`` in the recorded block topics (goal 0), and the analyser's
+  own gap count; dropped: messages the simulator could not publish (goal 0), back-pressure time;
+* RSS of each process (simulator, analyser, recorder) at start (first sample once streaming),
+  at the end, and the maximum [MB] (goal: flat, each under 400 MB);
+* diagnosis lag: the rig's clock when a diagnosis arrives here minus the end of its window
+  (simulated s), p50 / p95 / max; windows due / analysed / skipped;
+* achieved speed: simulated over wall time of the whole run, and the median of the simulator's
+  2 s figures.
+
+Closed bag parts are checked and then deleted (``--keep-bag`` keeps them): at real time the bag
+grows by about 20 MB/s. Give each concurrent run its own ``--domain``.
+
+Usage: ``python benchmarks/soak_live.py --minutes 30 --real-time-factor 1 --domain 71
+--workdir /tmp/soak_rtf1``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import struct
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+PATHS = [str(REPO / 'src' / p) for p in ('gear_rig', 'gear_sim', 'gear_analysis')]
+sys.path[:0] = PATHS
+NODE_MODULES = {'simulator': 'gear_sim.ros.simulator_node',
+                'analyzer': 'gear_analysis.ros.analyzer_node',
+                'recorder': 'gear_sim.ros.recorder_node'}
+
+
+def block_index(raw: bytes) -> tuple[int, int]:
+    """``(first_sample_index, n_samples)`` of a CDR ``gear_msgs/SignalBlock``, read in place.
+
+    Layout after the 4-byte encapsulation header (little endian, offsets aligned to the field
+    size from the payload start): stamp sec int32, nanosec uint32, frame_id (uint32 length +
+    bytes), sample_rate_hz float64, first_sample_index uint64, n_samples uint32.
+    """
+    p = raw[4:]
+    n = struct.unpack_from('<I', p, 8)[0]
+    off = 12 + n
+    off += -off % 8
+    first = struct.unpack_from('<Q', p, off + 8)[0]
+    count = struct.unpack_from('<I', p, off + 16)[0]
+    return first, count
+
+
+class BagChecker:
+    """Counts messages per topic and gaps of the block topics over the parts of a split bag."""
+
+    def __init__(self, folder: Path, keep: bool) -> None:
+        self.folder, self.keep = folder, keep
+        self.counts: dict[str, int] = {}
+        self.next_index: dict[str, int] = {}
+        self.gaps: dict[str, int] = {}
+        self.parts_checked = 0
+        self.bytes_checked = 0
+        self.errors: list[str] = []
+
+    def check(self, part: Path) -> None:
+        from rosbags.rosbag2 import Reader
+
+        try:
+            with Reader(part) as reader:
+                for conn, _, raw in reader.messages():
+                    self.counts[conn.topic] = self.counts.get(conn.topic, 0) + 1
+                    if conn.msgtype == 'gear_msgs/msg/SignalBlock':
+                        first, n = block_index(raw)
+                        expected = self.next_index.get(conn.topic)
+                        if expected is not None and first != expected:
+                            self.gaps[conn.topic] = self.gaps.get(conn.topic, 0) + 1
+                        self.next_index[conn.topic] = first + n
+        except Exception as exc:  # noqa: BLE001 - report it, keep soaking
+            self.errors.append(f'{part.name}: {exc!r}')
+            return
+        self.parts_checked += 1
+        self.bytes_checked += sum(f.stat().st_size for f in part.iterdir())
+        if not self.keep:
+            shutil.rmtree(part)
+
+    def closed_parts(self, final: bool) -> list[Path]:
+        parts = sorted(p for p in self.folder.glob('part_*') if p.is_dir())
+        return parts if final else parts[:-1]
+
+
+def rss_mb(pid: int) -> float:
+    import psutil
+
+    try:
+        return psutil.Process(pid).memory_info().rss / 1e6
+    except psutil.Error:
+        return float('nan')
+
+
+def node_pids(root_pid: int) -> dict[str, int]:
+    import psutil
+
+    out = {}
+    try:
+        children = psutil.Process(root_pid).children(recursive=True)
+    except psutil.Error:
+        return out
+    for child in children:
+        try:
+            cmd = ' '.join(child.cmdline())
+        except psutil.Error:
+            continue
+        for name, module in NODE_MODULES.items():
+            if module in cmd:
+                out[name] = child.pid
+    return out
+
+
+class Monitor:
+    """This benchmark's node: the rig's clock, diagnoses (lag) and the latest statuses."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from gear_msgs.msg import Diagnosis
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+
+        from gear_rig.contract import channels, qos
+        from gear_rig.contract.stamps import stamp_to_s
+
+        rclpy.init()
+        self.node = rclpy.create_node('gear_soak_monitor')
+        self.clock_s = 0.0
+        self.lags: list[float] = []
+        self.statuses: dict[str, dict] = {}
+        self.rtf: list[float] = []
+
+        def on_clock(m):
+            self.clock_s = max(self.clock_s, stamp_to_s(m.clock))
+
+        def on_diagnosis(m):
+            self.lags.append(self.clock_s - stamp_to_s(m.header.stamp))
+
+        def on_status(m):
+            for st in m.status:
+                kv = {k.key: k.value for k in st.values}
+                self.statuses[st.name] = kv
+                if st.name == 'gear_simulator: stream' and kv.get('state') == 'running':
+                    self.rtf.append(float(kv['real_time_factor_achieved']))
+
+        self.node.create_subscription(Clock, channels.CLOCK_TOPIC, on_clock, qos.event_qos(10))
+        self.node.create_subscription(Diagnosis, channels.DIAGNOSIS_TOPIC, on_diagnosis,
+                                      qos.event_qos())
+        self.node.create_subscription(DiagnosticArray, channels.DIAGNOSTICS_TOPIC, on_status,
+                                      qos.event_qos())
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self._executor.spin_once(timeout_sec=0.1)
+
+    def close(self) -> None:
+        import rclpy
+
+        self._stop.set()
+        self._thread.join(5)
+        self._executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def parse_published(log: Path) -> tuple[dict[str, int], str]:
+    """The simulator's final ``published: topic=N, ...; ...`` line."""
+    text = log.read_text(errors='replace') if log.exists() else ''
+    lines = [ln for ln in text.splitlines() if '] published: ' in ln]
+    if not lines:
+        return {}, ''
+    line = lines[-1].split('] published: ', 1)[1]
+    counts_text, _, rest = line.partition('; ')
+    counts = {m.group(1): int(m.group(2)) for m in re.finditer(r'(\S+?)=(\d+)', counts_text)}
+    return counts, rest
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--minutes', type=float, default=30.0, help='wall time [min]')
+    parser.add_argument('--real-time-factor', type=float, default=1.0)
+    parser.add_argument('--config', default=str(REPO / 'config/scenarios/index_error_gear1.yaml'))
+    parser.add_argument('--domain', type=int, default=1 + os.getpid() % 232)
+    parser.add_argument('--workdir', default='', help='bag parts and logs (default: a temp dir)')
+    parser.add_argument('--split-size-mb', type=float, default=1000.0)
+    parser.add_argument('--sample-s', type=float, default=10.0, help='RSS sampling period [s]')
+    parser.add_argument('--keep-bag', action='store_true')
+    args = parser.parse_args()
+
+    import tempfile
+
+    workdir = Path(args.workdir or tempfile.mkdtemp(prefix='gear_soak_'))
+    workdir.mkdir(parents=True, exist_ok=True)
+    bag, logs = workdir / 'bag', workdir / 'logs'
+    if bag.exists():
+        shutil.rmtree(bag)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1',
+               PYTHONPATH=os.pathsep.join(PATHS + [os.environ.get('PYTHONPATH', '')]))
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+    wall_s = 60.0 * args.minutes
+    cmd = [sys.executable, '-m', 'gear_rig.launcher', 'run', args.config, '--quiet',
+           '--real-time-factor', str(args.real_time_factor), '--record', str(bag),
+           '--split-size-mb', str(args.split_size_mb), '--log-dir', str(logs),
+           '--wall-timeout', str(wall_s), '--startup-timeout', '300']
+    print(f'soak: {" ".join(cmd)}  (ROS_DOMAIN_ID={args.domain}, started '
+          f'{time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())})', flush=True)
+    monitor = Monitor()
+    rig = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True)
+    output: list[str] = []
+    reader = threading.Thread(target=lambda: output.extend(rig.stdout), daemon=True)
+    reader.start()
+    checker = BagChecker(bag, args.keep_bag)
+    rss: dict[str, list[tuple[float, float]]] = {}
+    t_running = None
+    sim_at_start = 0.0
+    next_sample = 0.0
+    while rig.poll() is None:
+        time.sleep(1.0)
+        now = time.monotonic()
+        if t_running is None and any('rig running' in ln for ln in output):
+            t_running, sim_at_start = now, monitor.clock_s
+        if t_running is not None and now >= next_sample:
+            next_sample = now + args.sample_s
+            for name, pid in node_pids(rig.pid).items():
+                rss.setdefault(name, []).append((now - t_running, rss_mb(pid)))
+        for part in checker.closed_parts(final=False):
+            checker.check(part)
+    t_end = time.monotonic()
+    reader.join(10)
+    sim_end = monitor.clock_s
+    time.sleep(2.0)
+    monitor.close()
+    for part in checker.closed_parts(final=True):
+        checker.check(part)
+
+    published, pub_rest = parse_published(logs / 'simulator.log')
+    sim_status = monitor.statuses.get('gear_simulator: stream', {})
+    ana = monitor.statuses.get('gear_analyzer: stream', {})
+    run_wall = (t_end - t_running) if t_running else float('nan')
+    lags = np.asarray(monitor.lags)
+    report = {
+        'started_utc': time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(time.time() - run_wall)),
+        'real_time_factor_target': args.real_time_factor, 'wall_s': run_wall,
+        'sim_s': sim_end - sim_at_start,
+        'achieved_speed': (sim_end - sim_at_start) / run_wall if t_running else float('nan'),
+        'achieved_rtf_median_2s': float(np.median(monitor.rtf)) if monitor.rtf else float('nan'),
+        'published': published, 'recorded': checker.counts,
+        'bag_gaps': checker.gaps, 'bag_parts_checked': checker.parts_checked,
+        'bag_bytes_checked': checker.bytes_checked, 'bag_errors': checker.errors,
+        'simulator_publish_summary': pub_rest,
+        'dropped_messages': sim_status.get('dropped_messages'),
+        'back_pressure_s': sim_status.get('back_pressure_s'),
+        'overruns': sim_status.get('overruns'),
+        'analyzer': {k: ana.get(k) for k in ('samples_received', 'gaps', 'samples_lost',
+                                             'restarts', 'windows_due', 'windows_analysed',
+                                             'windows_skipped', 'diagnoses', 'malformed_blocks',
+                                             'buffered_bytes', 'analysis_time_s')},
+        'diagnoses_seen': int(lags.size),
+        'lag_s': ({'p50': float(np.percentile(lags, 50)), 'p95': float(np.percentile(lags, 95)),
+                   'max': float(lags.max())} if lags.size else {}),
+        'rss_mb': {name: {'start': s[0][1], 'end': s[-1][1], 'max': max(v for _, v in s)}
+                   for name, s in rss.items() if s},
+        'gear_rig_exit': rig.returncode, 'gear_rig_tail': output[-6:],
+    }
+    (workdir / 'soak_report.json').write_text(json.dumps(report, indent=1))
+    print(f'soak report ({workdir / "soak_report.json"}):')
+    print(f'  wall {run_wall:.0f} s, simulated {report["sim_s"]:.1f} s: achieved speed '
+          f'{report["achieved_speed"]:.3f} (target {args.real_time_factor:g}; median of the '
+          f'simulator\'s 2 s figures {report["achieved_rtf_median_2s"]:.3f})')
+    print('  topic                              published   recorded   gaps')
+    for topic in sorted(set(published) | set(checker.counts)):
+        pub = published.get(topic, '-')
+        rec = checker.counts.get(topic, 0)
+        flag = '' if pub == '-' or pub == rec else '   <-- UNEQUAL'
+        print(f'  {topic:34s} {pub!s:>9}  {rec:>9}  {checker.gaps.get(topic, 0):>5}{flag}')
+    print(f'  bag: {checker.parts_checked} parts, {checker.bytes_checked / 1e9:.2f} GB checked; '
+          f'errors: {checker.errors or "none"}')
+    print(f'  simulator: dropped {report["dropped_messages"]}, back-pressure '
+          f'{report["back_pressure_s"]} s, overruns {report["overruns"]}; {pub_rest}')
+    print(f'  analyser: {report["analyzer"]}')
+    if lags.size:
+        lag = report['lag_s']
+        print(f'  diagnosis lag [simulated s]: p50 {lag["p50"]:.3f}, p95 {lag["p95"]:.3f}, '
+              f'max {lag["max"]:.3f} over {lags.size} diagnoses')
+    for name, r in report['rss_mb'].items():
+        flag = '   <-- over 400 MB' if r['max'] > 400 else ''
+        print(f'  RSS {name:9s}: start {r["start"]:7.1f} MB, end {r["end"]:7.1f} MB, '
+              f'max {r["max"]:7.1f} MB{flag}')
+    print(f'  gear-rig exit status {rig.returncode}; last lines: {output[-3:]}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
