@@ -73,6 +73,7 @@ class BagChecker:
         self.errors: list[str] = []
 
     def check(self, part: Path) -> None:
+        """Count and check one closed part, then delete it (unless kept)."""
         from rosbags.rosbag2 import Reader
 
         try:
@@ -94,6 +95,7 @@ class BagChecker:
             shutil.rmtree(part)
 
     def closed_parts(self, final: bool) -> list[Path]:
+        """Parts the recorder has closed (all of them once it has exited: ``final``)."""
         parts = sorted(p for p in self.folder.glob('part_*') if p.is_dir())
         return parts if final else parts[:-1]
 
@@ -127,7 +129,7 @@ def node_pids(root_pid: int) -> dict[str, int]:
 
 
 class Monitor:
-    """This benchmark's node: the rig's clock, diagnoses (lag) and the latest statuses."""
+    """The benchmark's node: the rig's clock, diagnoses (lag) and the latest statuses."""
 
     def __init__(self) -> None:
         import rclpy
@@ -175,6 +177,7 @@ class Monitor:
             self._executor.spin_once(timeout_sec=0.1)
 
     def close(self) -> None:
+        """Stop spinning and shut rclpy down."""
         import rclpy
 
         self._stop.set()

@@ -17,8 +17,8 @@ The flow-control policy of the live rig (docs: "Flow control") rests on them:
   callback (microseconds) and analyses in a worker thread, always the newest complete window;
   the windows it had no time for are counted as skipped, never queued.
 * The ground truth is latched (:func:`latched_qos`): TRANSIENT_LOCAL, so a late joiner gets the
-  operating point and fault labels (the last :data:`LATCHED_DEPTH`, see there why not 1). Events (/clock for a monitor, /diagnostics, the
-  diagnosis) are RELIABLE keep-last (:func:`event_qos`); the simulator publishes /clock with
+  operating point and fault labels (the last :data:`LATCHED_DEPTH`, see there why not 1).
+  Events (/clock for a monitor, /diagnostics, the diagnosis) are RELIABLE keep-last (:func:`event_qos`); the simulator publishes /clock with
   :func:`block_qos` so that a recorder gets every tick.
 * Services answer every call (:func:`service_qos`): the request and response queues are
   KEEP_ALL, so a burst of requests is queued, not overwritten (rclpy's default keeps 10).
@@ -69,8 +69,9 @@ def lossy_reader_qos(depth: int = ANALYZER_DEPTH) -> QoSProfile:
 
 
 def latched_qos() -> QoSProfile:
-    """Ground truth: RELIABLE, TRANSIENT_LOCAL, keep-last :data:`LATCHED_DEPTH` (late joiners
-    get the latest ones).
+    """Ground truth: RELIABLE, TRANSIENT_LOCAL, keep-last :data:`LATCHED_DEPTH`.
+
+    A late joiner gets the latest ones, in order.
     """
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LATCHED_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
