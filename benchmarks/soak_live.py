@@ -190,10 +190,10 @@ class Monitor:
 def parse_published(log: Path) -> tuple[dict[str, int], str]:
     """The simulator's final ``published: topic=N, ...; ...`` line."""
     text = log.read_text(errors='replace') if log.exists() else ''
-    lines = [ln for ln in text.splitlines() if '] published: ' in ln]
+    lines = [ln for ln in text.splitlines() if ']: published: ' in ln]
     if not lines:
         return {}, ''
-    line = lines[-1].split('] published: ', 1)[1]
+    line = lines[-1].split(']: published: ', 1)[1]
     counts_text, _, rest = line.partition('; ')
     counts = {m.group(1): int(m.group(2)) for m in re.finditer(r'(\S+?)=(\d+)', counts_text)}
     return counts, rest

@@ -18,8 +18,9 @@ The flow-control policy of the live rig (docs: "Flow control") rests on them:
   the windows it had no time for are counted as skipped, never queued.
 * The ground truth is latched (:func:`latched_qos`): TRANSIENT_LOCAL, so a late joiner gets the
   operating point and fault labels (the last :data:`LATCHED_DEPTH`, see there why not 1).
-  Events (/clock for a monitor, /diagnostics, the diagnosis) are RELIABLE keep-last (:func:`event_qos`); the simulator publishes /clock with
-  :func:`block_qos` so that a recorder gets every tick.
+  Events (/clock for a monitor, /diagnostics, the diagnosis) are RELIABLE keep-last
+  (:func:`event_qos`); the simulator publishes /clock with :func:`block_qos` so that a recorder
+  gets every tick.
 * Services answer every call (:func:`service_qos`): the request and response queues are
   KEEP_ALL, so a burst of requests is queued, not overwritten (rclpy's default keeps 10).
 
