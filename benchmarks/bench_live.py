@@ -27,9 +27,11 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(REPO / 'src/gear_sim'), str(REPO / 'src/gear_analysis')]
+sys.path[:0] = [str(REPO / 'src/gear_sim'), str(REPO / 'src/gear_analysis'),
+                str(REPO / 'src/gear_rig')]
 os.environ['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
                                             str(REPO / 'src/gear_analysis'),
+                                            str(REPO / 'src/gear_rig'),
                                             os.environ.get('PYTHONPATH', '')])
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 232))
@@ -119,7 +121,8 @@ def run_rig(watcher: Watcher, *, rtf: float, block: int, duration_s: float, work
     bag = workdir / f'bag_rtf{rtf:g}_b{block}'
     params = write_node_params(workdir / f'p_{rtf:g}_{block}.yaml', {
         'gear_simulator': {'config_file': str(CONFIG), 'real_time_factor': float(rtf),
-                           'block_size': int(block), 'duration_s': float(duration_s),
+                           'simulation': {'block_size_samples': int(block)},
+                           'duration_s': float(duration_s),
                            'start_paused': True}})
     ros = ['--ros-args', '--params-file', str(params)]
     py = [sys.executable, '-m']
@@ -137,8 +140,10 @@ def run_rig(watcher: Watcher, *, rtf: float, block: int, duration_s: float, work
         while time.monotonic() < t_end:
             rclpy.spin_once(watcher.cli, timeout_sec=0.05)
             st = mon.status_of('gear_simulator')
-            if (int(st.get('matched_subscribers_min', -1)) >= 1
-                    and int(st.get('matched_subscribers_max', -1)) >= 3
+            from gear_rig.contract.channels import BLOCK_TOPICS
+
+            matched = [int(st.get(f'matched:{t}', -1)) for t in BLOCK_TOPICS]
+            if (min(matched) >= 1 and max(matched) >= 3
                     and int(st.get('matched:/clock', -1)) >= 2
                     and int(st.get('matched:/gear_rig/ground_truth', -1)) >= 2):
                 break

@@ -10,7 +10,8 @@ separate processes) for ``--minutes`` of wall time at ``--real-time-factor``, an
 * RSS of each process (simulator, analyser, recorder) at start (first sample once streaming),
   at the end, and the maximum [MB] (goal: flat, each under 400 MB);
 * diagnosis lag: the rig's clock when a diagnosis arrives here minus the end of its window
-  (simulated s), p50 / p95 / max; windows due / analysed / skipped;
+  (simulated s), and the wall time from the moment the clock reached the window's end to the
+  diagnosis' arrival (wall s), p50 / p95 / max; windows due / analysed / skipped;
 * achieved speed: simulated over wall time of the whole run, and the median of the simulator's
   2 s figures.
 
@@ -60,11 +61,42 @@ def block_index(raw: bytes) -> tuple[int, int]:
     return first, count
 
 
-class BagChecker:
-    """Counts messages per topic and gaps of the block topics over the parts of a split bag."""
+def scan_part(part: str) -> dict:
+    """Counts per topic and the block topics' index runs of one bag part (run in a subprocess).
 
-    def __init__(self, folder: Path, keep: bool) -> None:
-        self.folder, self.keep = folder, keep
+    Returns ``{'counts': {topic: n}, 'runs': {topic: [first, next]}, 'gaps': {topic: n}}``:
+    ``first`` the first block's ``first_sample_index``, ``next`` one past the last sample,
+    ``gaps`` the jumps inside the part.
+    """
+    from rosbags.rosbag2 import Reader
+
+    counts: dict[str, int] = {}
+    runs: dict[str, list[int]] = {}
+    gaps: dict[str, int] = {}
+    with Reader(Path(part)) as reader:
+        for conn, _, raw in reader.messages():
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if conn.msgtype == 'gear_msgs/msg/SignalBlock':
+                first, n = block_index(raw)
+                run = runs.get(conn.topic)
+                if run is None:
+                    runs[conn.topic] = [first, first + n]
+                    continue
+                if first != run[1]:
+                    gaps[conn.topic] = gaps.get(conn.topic, 0) + 1
+                run[1] = first + n
+    return {'counts': counts, 'runs': runs, 'gaps': gaps}
+
+
+class BagChecker:
+    """Counts messages per topic and gaps of the block topics over the parts of a split bag.
+
+    Each part is read in its own process (``soak_live.py --scan-part``), so reading gigabytes
+    does not starve this process's monitor of the interpreter.
+    """
+
+    def __init__(self, folder: Path, keep: bool, env: dict) -> None:
+        self.folder, self.keep, self.env = folder, keep, env
         self.counts: dict[str, int] = {}
         self.next_index: dict[str, int] = {}
         self.gaps: dict[str, int] = {}
@@ -74,21 +106,20 @@ class BagChecker:
 
     def check(self, part: Path) -> None:
         """Count and check one closed part, then delete it (unless kept)."""
-        from rosbags.rosbag2 import Reader
-
-        try:
-            with Reader(part) as reader:
-                for conn, _, raw in reader.messages():
-                    self.counts[conn.topic] = self.counts.get(conn.topic, 0) + 1
-                    if conn.msgtype == 'gear_msgs/msg/SignalBlock':
-                        first, n = block_index(raw)
-                        expected = self.next_index.get(conn.topic)
-                        if expected is not None and first != expected:
-                            self.gaps[conn.topic] = self.gaps.get(conn.topic, 0) + 1
-                        self.next_index[conn.topic] = first + n
-        except Exception as exc:  # noqa: BLE001 - report it, keep soaking
-            self.errors.append(f'{part.name}: {exc!r}')
+        res = subprocess.run([sys.executable, __file__, '--scan-part', str(part)],
+                             capture_output=True, text=True, env=self.env, check=False)
+        if res.returncode != 0:
+            self.errors.append(f'{part.name}: {res.stderr.strip()[-300:]}')
             return
+        scan = json.loads(res.stdout)
+        for topic, n in scan['counts'].items():
+            self.counts[topic] = self.counts.get(topic, 0) + n
+        for topic, n in scan['gaps'].items():
+            self.gaps[topic] = self.gaps.get(topic, 0) + n
+        for topic, (first, nxt) in scan['runs'].items():
+            if topic in self.next_index and first != self.next_index[topic]:
+                self.gaps[topic] = self.gaps.get(topic, 0) + 1   # across two parts
+            self.next_index[topic] = nxt
         self.parts_checked += 1
         self.bytes_checked += sum(f.stat().st_size for f in part.iterdir())
         if not self.keep:
@@ -144,15 +175,22 @@ class Monitor:
         rclpy.init()
         self.node = rclpy.create_node('gear_soak_monitor')
         self.clock_s = 0.0
-        self.lags: list[float] = []
+        self.lags: list[float] = []          # clock at arrival - window end [simulated s]
+        self.clock_track: list[tuple[float, float]] = []   # (wall, sim) per wall second
+        self.diag_track: list[tuple[float, float]] = []    # (wall arrival, window end sim)
         self.statuses: dict[str, dict] = {}
         self.rtf: list[float] = []
 
         def on_clock(m):
             self.clock_s = max(self.clock_s, stamp_to_s(m.clock))
+            now = time.monotonic()
+            if not self.clock_track or now - self.clock_track[-1][0] >= 0.2:
+                self.clock_track.append((now, self.clock_s))
 
         def on_diagnosis(m):
-            self.lags.append(self.clock_s - stamp_to_s(m.header.stamp))
+            end = stamp_to_s(m.header.stamp)
+            self.lags.append(self.clock_s - end)
+            self.diag_track.append((time.monotonic(), end))
 
         def on_status(m):
             for st in m.status:
@@ -199,7 +237,22 @@ def parse_published(log: Path) -> tuple[dict[str, int], str]:
     return counts, rest
 
 
+def wall_lags(clock_track, diag_track) -> np.ndarray:
+    """Wall seconds from the moment the rig's clock reached a window's end to its diagnosis."""
+    if len(clock_track) < 2 or not diag_track:
+        return np.empty(0)
+    walls, sims = np.array(clock_track).T
+    out = []
+    for arrival, end in diag_track:
+        if end <= sims[-1]:
+            out.append(arrival - float(np.interp(end, sims, walls)))
+    return np.asarray(out)
+
+
 def main() -> int:
+    if len(sys.argv) == 3 and sys.argv[1] == '--scan-part':
+        print(json.dumps(scan_part(sys.argv[2])))
+        return 0
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--minutes', type=float, default=30.0, help='wall time [min]')
     parser.add_argument('--real-time-factor', type=float, default=1.0)
@@ -235,7 +288,7 @@ def main() -> int:
     output: list[str] = []
     reader = threading.Thread(target=lambda: output.extend(rig.stdout), daemon=True)
     reader.start()
-    checker = BagChecker(bag, args.keep_bag)
+    checker = BagChecker(bag, args.keep_bag, env)
     rss: dict[str, list[tuple[float, float]]] = {}
     t_running = None
     sim_at_start = 0.0
@@ -264,6 +317,7 @@ def main() -> int:
     ana = monitor.statuses.get('gear_analyzer: stream', {})
     run_wall = (t_end - t_running) if t_running else float('nan')
     lags = np.asarray(monitor.lags)
+    wlags = wall_lags(monitor.clock_track, monitor.diag_track)
     report = {
         'started_utc': time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(time.time() - run_wall)),
         'real_time_factor_target': args.real_time_factor, 'wall_s': run_wall,
@@ -282,6 +336,9 @@ def main() -> int:
                                              'windows_skipped', 'diagnoses', 'malformed_blocks',
                                              'buffered_bytes', 'analysis_time_s')},
         'diagnoses_seen': int(lags.size),
+        'lag_wall_s': ({'p50': float(np.percentile(wlags, 50)),
+                        'p95': float(np.percentile(wlags, 95)), 'max': float(wlags.max())}
+                       if wlags.size else {}),
         'lag_s': ({'p50': float(np.percentile(lags, 50)), 'p95': float(np.percentile(lags, 95)),
                    'max': float(lags.max())} if lags.size else {}),
         'rss_mb': {name: {'start': s[0][1], 'end': s[-1][1], 'max': max(v for _, v in s)}
@@ -306,8 +363,14 @@ def main() -> int:
     print(f'  analyser: {report["analyzer"]}')
     if lags.size:
         lag = report['lag_s']
-        print(f'  diagnosis lag [simulated s]: p50 {lag["p50"]:.3f}, p95 {lag["p95"]:.3f}, '
-              f'max {lag["max"]:.3f} over {lags.size} diagnoses')
+        print(f'  diagnosis lag, rig clock at arrival - window end [simulated s]: p50 '
+              f'{lag["p50"]:.3f}, p95 {lag["p95"]:.3f}, max {lag["max"]:.3f} over {lags.size} '
+              'diagnoses')
+    if wlags.size:
+        lag = report['lag_wall_s']
+        print(f'  diagnosis lag, arrival - when the clock reached the window end [wall s]: p50 '
+              f'{lag["p50"]:.3f}, p95 {lag["p95"]:.3f}, max {lag["max"]:.3f} over {wlags.size} '
+              'diagnoses')
     for name, r in report['rss_mb'].items():
         flag = '   <-- over 400 MB' if r['max'] > 400 else ''
         print(f'  RSS {name:9s}: start {r["start"]:7.1f} MB, end {r["end"]:7.1f} MB, '

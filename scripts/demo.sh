@@ -23,7 +23,7 @@ CONFIG="$ROOT/config/scenarios/index_error_gear1.yaml"
 
 cd "$ROOT"
 # Works from the installed console scripts and from a plain checkout alike.
-export PYTHONPATH="$ROOT/src/gear_sim:$ROOT/src/gear_analysis${PYTHONPATH:+:$PYTHONPATH}"
+export PYTHONPATH="$ROOT/src/gear_rig:$ROOT/src/gear_sim:$ROOT/src/gear_analysis${PYTHONPATH:+:$PYTHONPATH}"
 # Keep the demo's DDS traffic on this host and off the default domain.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 1 + $$ % 232 ))}"
@@ -40,7 +40,7 @@ half=$(awk -v d="$DURATION_S" 'BEGIN { print d / 2 }')
 quarter=$(awk -v d="$DURATION_S" 'BEGIN { print d / 4 }')
 "$PY" -m gear_rig.launcher run "$CONFIG" --duration "$DURATION_S" --real-time-factor "$RTF" \
     --record "$BAG" --log-dir "$OUT/logs" \
-    --at "$quarter:torque=5000" --at "$half:torque=80"
+    --at "$quarter:operating.output_torque_n_m=5000" --at "$half:operating.output_torque_n_m=80"
 
 echo
 echo "== 2. offline diagnosis of the recorded bag (gear-analysis diagnose)"

@@ -131,6 +131,66 @@ def find_config(path: str | Path) -> Path:
     raise FileNotFoundError(f'{path} not found; looked in ' + ', '.join(map(str, tried)))
 
 
+#: history resource limit of the rig's stream writers and readers [messages]: 2 s of 10 ms blocks
+STREAM_QUEUE_SAMPLES = 200
+
+
+def namespace_from_args(argv: list[str]) -> str:
+    """The ``__ns`` remap of a ROS command line (``-r __ns:=/rig2``), else ``'/'``."""
+    ns = '/'
+    for arg in argv:
+        if arg.startswith('__ns:='):
+            ns = arg.split(':=', 1)[1]
+    return ns
+
+
+def middleware_profiles_xml(namespace: str, samples: int = STREAM_QUEUE_SAMPLES) -> str:
+    """Fast DDS profiles that bound the history of the rig's stream topics to ``samples``.
+
+    Fast DDS keeps up to ``resource_limits.max_samples`` (5000 by default) samples in a KEEP_ALL
+    history, and ROS QoS cannot set it: with 72 kB blocks a lagging lossless reader let the
+    writer and reader histories grow past 1 GB each (measured here). rmw_fastrtps applies a
+    ``data_writer``/``data_reader`` profile whose name is the topic's name; these profiles set
+    the limit for the block topics and the clock of a rig in ``namespace``, so a KEEP_ALL
+    writer holds at most ``samples`` unacknowledged messages (then ``publish`` blocks and the
+    simulator retries: back-pressure) and memory stays bounded.
+    """
+    from gear_rig.contract import channels
+
+    limits = (f'<topic><resourceLimitsQos><max_samples>{samples}</max_samples>'
+              f'<max_instances>1</max_instances>'
+              f'<max_samples_per_instance>{samples}</max_samples_per_instance>'
+              f'<allocated_samples>{min(samples, 20)}</allocated_samples>'
+              '</resourceLimitsQos></topic>')
+    names = [channels.resolve(n, namespace) for n in channels.BLOCK_NAMES + (channels.CLOCK,)]
+    entries = []
+    for name in names:
+        for profile in (name, 'rt' + name):   # the ROS name and the DDS topic name
+            for kind in ('data_writer', 'data_reader'):
+                entries.append(f'  <{kind} profile_name="{profile}">{limits}</{kind}>')
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n'
+            '<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles>\n'
+            + '\n'.join(entries) + '\n</profiles></dds>\n')
+
+
+def bound_middleware_queues(argv: list[str]) -> str:
+    """Point Fast DDS at :func:`middleware_profiles_xml` for this process (before rclpy.init).
+
+    A profiles file the user set (``FASTRTPS_DEFAULT_PROFILES_FILE``) is left alone. Returns the
+    file used ('' if none was written).
+    """
+    import os
+    import tempfile
+
+    if os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE'):
+        return ''
+    fd, path = tempfile.mkstemp(prefix='gear_rig_fastdds_', suffix='.xml')
+    with os.fdopen(fd, 'w') as fh:
+        fh.write(middleware_profiles_xml(namespace_from_args(argv)))
+    os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = path
+    return path
+
+
 def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=None,
              config_errors: tuple = ()) -> int:
     """The ``main`` of a node: build, start, spin until SIGINT/SIGTERM, stop, shut down.
@@ -140,6 +200,7 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
     ``stop(node)`` (optional) runs before the node is destroyed.
     """
     argv = list(sys.argv if argv is None else [prog] + list(argv))
+    profiles = bound_middleware_queues(argv)
     stop_event = threading.Event()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, lambda *_: stop_event.set())
@@ -162,6 +223,10 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
         logger.fatal(f'cannot start: {exc}')
         status = 2
     finally:
+        if profiles:
+            import os
+
+            os.unlink(profiles)
         if node is not None:
             if stop is not None:
                 try:

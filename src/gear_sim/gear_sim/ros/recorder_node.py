@@ -302,6 +302,9 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     # Own handlers instead of rclpy's: rclpy's SIGINT handler shuts the context down at once,
     # which would lose the messages already received but not yet written.
+    from gear_rig.node_support import bound_middleware_queues
+
+    bound_middleware_queues(['recorder'] + argv)   # bounded KEEP_ALL histories (see there)
     rclpy.init(args=['recorder'] + argv, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
