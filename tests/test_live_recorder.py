@@ -120,3 +120,36 @@ def test_recorder_refuses_existing_bag(tmp_path, ros_processes, ros_env):
     assert proc.returncode == 2
     assert 'refusing to overwrite' in err
     assert time.monotonic() - t0 < 30
+
+
+def test_split_recording_is_a_folder_of_complete_bags(tmp_path, ros_processes, ros_env):
+    """``--split-size-mb``: every part opens on its own; together they hold every message once.
+
+    400 blocks of 750 x 3 float64 (18 kB each, 7.2 MB) at 1 MB per part: at least 7 parts.
+    """
+    env = _env(ros_env)
+    bag = tmp_path / 'bag'
+    k = 400
+    recorder = ros_processes.start(
+        [sys.executable, '-m', 'gear_sim.ros.recorder_node', '--output', bag,
+         '--split-size-mb', '1', '--topic', f'{TOPIC}:gear_msgs/msg/SignalBlock'],
+        timeout_s=90, env=env)
+    publisher = ros_processes.start([sys.executable, '-c', PUBLISHER, k, TOPIC, N_SAMPLES,
+                                     N_CHANNELS], timeout_s=60, env=env)
+    _, err = publisher.communicate(timeout=70)
+    assert publisher.returncode == 0, err
+    recorder.send_signal(signal.SIGINT)
+    rec_out, rec_err = recorder.communicate(timeout=30)
+    assert recorder.returncode == 0, rec_err
+    parts = sorted(bag.glob('part_*'))
+    assert len(parts) >= 7 and f'in {len(parts)} parts' in rec_out, rec_out
+
+    from rosbags.highlevel import AnyReader
+
+    firsts = []
+    for part in parts:
+        assert (part / 'metadata.yaml').is_file()
+        with AnyReader([part]) as reader:
+            firsts += [reader.deserialize(raw, conn.msgtype).first_sample_index
+                       for conn, _, raw in reader.messages()]
+    assert firsts == [i * N_SAMPLES for i in range(k)]
