@@ -341,8 +341,11 @@ def main() -> int:
                        if wlags.size else {}),
         'lag_s': ({'p50': float(np.percentile(lags, 50)), 'p95': float(np.percentile(lags, 95)),
                    'max': float(lags.max())} if lags.size else {}),
-        'rss_mb': {name: {'start': s[0][1], 'end': s[-1][1], 'max': max(v for _, v in s)}
+        'rss_mb': {name: {'start': s[0][1], 'end': s[-1][1], 'max': max(v for _, v in s),
+                          'quartiles': [s[min(len(s) - 1, len(s) * q // 4)][1]
+                                        for q in (1, 2, 3)]}
                    for name, s in rss.items() if s},
+        'rss_series_mb': rss,
         'gear_rig_exit': rig.returncode, 'gear_rig_tail': output[-6:],
     }
     (workdir / 'soak_report.json').write_text(json.dumps(report, indent=1))
@@ -358,8 +361,9 @@ def main() -> int:
         print(f'  {topic:34s} {pub!s:>9}  {rec:>9}  {checker.gaps.get(topic, 0):>5}{flag}')
     print(f'  bag: {checker.parts_checked} parts, {checker.bytes_checked / 1e9:.2f} GB checked; '
           f'errors: {checker.errors or "none"}')
-    print(f'  simulator: dropped {report["dropped_messages"]}, back-pressure '
-          f'{report["back_pressure_s"]} s, overruns {report["overruns"]}; {pub_rest}')
+    print(f'  simulator (last status seen): dropped {report["dropped_messages"]}, '
+          f'back-pressure {report["back_pressure_s"]} s, overruns {report["overruns"]}; '
+          f'its final log line: {pub_rest}')
     print(f'  analyser: {report["analyzer"]}')
     if lags.size:
         lag = report['lag_s']
@@ -373,8 +377,9 @@ def main() -> int:
               'diagnoses')
     for name, r in report['rss_mb'].items():
         flag = '   <-- over 400 MB' if r['max'] > 400 else ''
-        print(f'  RSS {name:9s}: start {r["start"]:7.1f} MB, end {r["end"]:7.1f} MB, '
-              f'max {r["max"]:7.1f} MB{flag}')
+        q1, q2, q3 = r['quartiles']
+        print(f'  RSS {name:9s}: start {r["start"]:7.1f} MB, at 1/4 {q1:7.1f}, 1/2 {q2:7.1f}, '
+              f'3/4 {q3:7.1f}, end {r["end"]:7.1f} MB, max {r["max"]:7.1f} MB{flag}')
     print(f'  gear-rig exit status {rig.returncode}; last lines: {output[-3:]}')
     return 0
 

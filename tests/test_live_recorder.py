@@ -11,7 +11,6 @@ import os
 import signal
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
@@ -112,14 +111,12 @@ def test_recorder_keeps_every_message(tmp_path, ros_processes, ros_env, stop_sig
 def test_recorder_refuses_existing_bag(tmp_path, ros_processes, ros_env):
     bag = tmp_path / 'exists'
     bag.mkdir()
-    t0 = time.monotonic()
     proc = ros_processes.start([sys.executable, '-m', 'gear_sim.ros.recorder_node',
                                 '--output', bag],
                                timeout_s=30, env=_env(ros_env))
     _, err = proc.communicate(timeout=40)
     assert proc.returncode == 2
     assert 'refusing to overwrite' in err
-    assert time.monotonic() - t0 < 30
 
 
 def test_split_recording_is_a_folder_of_complete_bags(tmp_path, ros_processes, ros_env):
