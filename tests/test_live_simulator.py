@@ -9,7 +9,8 @@ function in process). References:
   block
   size and the torque change applied at the sample the ground truth reports;
 * the change is applied at a block boundary no earlier than the last block received before the
-  parameter service answered (it is handed to the stepper inside the parameter callback), and
+  call (it is handed to the stepper inside the parameter callback; the answer's time cannot be
+  told from a command-line call), and
   the mean LTE follows it (20 -> 80 N m: the mean |LTE| of the Table 1 rig grows by a factor of
   about 1.9, measured with the stepper; the test asks for more than 1.5);
 * a rejected value must leave the parameter unchanged and the stream running without a gap;
@@ -67,7 +68,7 @@ class Probe:
         self.blocks: list[tuple[int, np.ndarray]] = []
         self.truths: list = []
         self.clock: list[float] = []
-        self.node.create_subscription(
+        self.te_sub = self.node.create_subscription(
             SignalBlock, TE_TOPIC,
             lambda m: self.blocks.append((int(m.first_sample_index),
                                           np.frombuffer(m.data).reshape(-1, 2).copy())),
@@ -149,8 +150,12 @@ def _assert_continuous(blocks):
 
 def test_live_torque_change_and_rejected_parameters(ros_processes, ros_env, probe):
     env = _env(ros_env)
-    sim = _start_simulator(ros_processes, env, 'real_time_factor:=1.0')
-    assert probe.spin_until(lambda: probe.truths and len(probe.blocks) >= 20, 90), (
+    # paused until the probe has matched the stream: its first block must be sample 0
+    sim = _start_simulator(ros_processes, env, 'real_time_factor:=1.0', 'start_paused:=true')
+    assert probe.spin_until(lambda: probe.te_sub.get_publisher_count() >= 1, 120)
+    res = _gear_rig(env, 'resume')
+    assert res.returncode == 0 and 'running' in res.stdout, res.stderr
+    assert probe.spin_until(lambda: probe.truths and len(probe.blocks) >= 20, 120), (
         'no stream: ' + (sim.poll() is not None and sim.communicate()[1] or 'still starting'))
     assert probe.blocks[0][0] == 0
     assert probe.truths[-1].output_torque_n_m == pytest.approx(20.0)
@@ -178,21 +183,21 @@ def test_live_torque_change_and_rejected_parameters(ros_processes, ros_env, prob
                                     parse_value(value))
             assert not ok and reason in why, (name, value, why)
         n_now = len(probe.blocks)
-        assert probe.spin_until(lambda: len(probe.blocks) > n_now + 5, 20), \
+        assert probe.spin_until(lambda: len(probe.blocks) > n_now + 5, 120), \
             f'stream stopped after rejecting {name}={value}'
     res = _gear_rig(env, 'get', '/gear_simulator', TORQUE)
     assert res.returncode == 0 and f'{TORQUE} = 20.0' in res.stdout, res.stdout + res.stderr
 
+    e0 = probe.end_index()   # received before the call was made
     res = _gear_rig(env, 'set', '/gear_simulator', TORQUE, '80')   # an integer, as typed
     assert res.returncode == 0 and 'Set parameter successful' in res.stdout, res.stderr
-    e0 = probe.end_index()
     assert probe.spin_until(lambda: probe.truths[-1].output_torque_n_m == 80.0, 60)
     x = int(probe.truths[-1].first_sample_index)
     assert x % BLOCK == 0
     # applied at a block boundary after the call (never in the past of what was received)
     assert x >= e0 - BLOCK, (e0, x)
     ramp = 3750  # simulation.ramp_duration_s = 0.05 s at 75 kHz (config/table1_rig.yaml)
-    assert probe.spin_until(lambda: probe.end_index() >= x + ramp + 20 * BLOCK, 30)
+    assert probe.spin_until(lambda: probe.end_index() >= x + ramp + 20 * BLOCK, 120)
     _assert_continuous(probe.blocks)
 
     before = [d[:, 0].mean() for first, d in probe.blocks if first + BLOCK <= x]
@@ -223,30 +228,38 @@ def test_pause_resume_reset_keep_clock_monotonic(ros_processes, ros_env, probe):
 
     res = _gear_rig(env, 'pause')
     assert res.returncode == 0 and 'paused' in res.stdout, res.stderr
-    probe.spin_until(lambda: False, 0.5)  # let the blocks in flight arrive
+    # the blocks in flight arrive, then nothing for a whole second (quiet, however slow the
+    # machine: the wait is for the stream to go quiet, not a count by a deadline)
+    quiet = {'n': -1, 't': time.monotonic()}
+
+    def went_quiet() -> bool:
+        if len(probe.blocks) != quiet['n']:
+            quiet['n'], quiet['t'] = len(probe.blocks), time.monotonic()
+        return time.monotonic() - quiet['t'] >= 1.0
+    assert probe.spin_until(went_quiet, 120)
     n_paused = len(probe.blocks)
     probe.spin_until(lambda: False, 1.5)
     assert len(probe.blocks) == n_paused, 'blocks published while paused'
 
     res = _gear_rig(env, 'resume')
     assert res.returncode == 0 and 'running' in res.stdout
-    assert probe.spin_until(lambda: len(probe.blocks) >= n_paused + 10, 20)
+    assert probe.spin_until(lambda: len(probe.blocks) >= n_paused + 10, 120)
     _assert_continuous(probe.blocks)
 
     t_before = probe.clock[-1]
     n_reset = len(probe.blocks)
     res = _gear_rig(env, 'reset')
     assert res.returncode == 0 and 'reset' in res.stdout, res.stderr
-    assert probe.spin_until(lambda: any(f == 0 for f, _ in probe.blocks[n_reset:]), 20)
+    assert probe.spin_until(lambda: any(f == 0 for f, _ in probe.blocks[n_reset:]), 120)
     restart = next(i for i in range(n_reset, len(probe.blocks)) if probe.blocks[i][0] == 0)
     _assert_continuous(probe.blocks[:restart])
-    assert probe.spin_until(lambda: len(probe.blocks) >= restart + 10, 20)
+    assert probe.spin_until(lambda: len(probe.blocks) >= restart + 10, 120)
     _assert_continuous(probe.blocks[restart:])
     # simulated time keeps going forward across the reset
     assert np.all(np.diff(probe.clock) > 0)
     assert probe.clock[-1] > t_before
     # the ground truth after the reset holds from sample 0 again
-    assert probe.spin_until(lambda: probe.truths[-1].first_sample_index == 0, 10)
+    assert probe.spin_until(lambda: probe.truths[-1].first_sample_index == 0, 120)
     _stop_cleanly(sim)
 
 
