@@ -85,7 +85,9 @@ def _check_window_account(msgs) -> dict:
     assert last, 'no analyser stream status in the bag'
     s = last[-1]
     assert int(s['windows_due']) == int(s['windows_analysed']) + int(s['windows_skipped']), s
-    assert int(s['gaps']) == 0 and int(s['malformed_blocks']) == 0, s
+    # (the analyser's own gaps are not asserted: a lossy reader on a starved machine may have
+    # replaced blocks it had not taken yet; the bag, checked above, is the lossless record)
+    assert int(s['malformed_blocks']) == 0, s
     return s
 
 

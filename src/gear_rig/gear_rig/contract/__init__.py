@@ -5,6 +5,8 @@
 * :mod:`~gear_rig.contract.typestore`: the rosbags typestore (ROS 2 Jazzy + gear_msgs);
 * :mod:`~gear_rig.contract.truth`: the ground truth as data (nominal gearing, fault labels).
 
-Nothing here imports rclpy (the QoS profiles, which need it, are in
-:mod:`gear_rig.contract.qos` and are imported by the ROS layers only).
+* :mod:`~gear_rig.contract.qos`: the QoS profiles of the flow-control policy (rclpy is imported
+  when a profile is built, not when the module is).
+
+Importing any of these needs no ROS.
 """

@@ -24,11 +24,15 @@ The flow-control policy of the live rig (docs: "Flow control") rests on them:
 * Services answer every call (:func:`service_qos`): the request and response queues are
   KEEP_ALL, so a burst of requests is queued, not overwritten (rclpy's default keeps 10).
 
-This module needs rclpy; the rest of :mod:`gear_rig.contract` does not.
+The profiles are built by functions that import rclpy when called, so importing this module (like
+the rest of :mod:`gear_rig.contract`) needs no ROS.
 """
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from rclpy.qos import QoSProfile
 
 #: depth of the block writers [messages]: KEEP_ALL ignores it for the history (rmw sizes its
 #: initial allocation with it)
@@ -48,46 +52,58 @@ LATCHED_DEPTH = 10
 EVENT_DEPTH = 50
 
 
-def block_qos(depth: int = BLOCK_DEPTH) -> QoSProfile:
+def block_qos(depth: int = BLOCK_DEPTH) -> 'QoSProfile':
     """Block (and clock) writers: RELIABLE, VOLATILE, KEEP_ALL (a lossless reader holds them)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
     return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def lossless_reader_qos(latched: bool = False) -> QoSProfile:
+def lossless_reader_qos(latched: bool = False) -> 'QoSProfile':
     """The recorder's readers: RELIABLE, KEEP_ALL (TRANSIENT_LOCAL for a latched topic)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
     durability = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
     return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=LOSSLESS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE, durability=durability)
 
 
-def lossy_reader_qos(depth: int = ANALYZER_DEPTH) -> QoSProfile:
+def lossy_reader_qos(depth: int = ANALYZER_DEPTH) -> 'QoSProfile':
     """The analyser's block readers: RELIABLE, KEEP_LAST ``depth`` (never slow the writer)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def latched_qos() -> QoSProfile:
+def latched_qos() -> 'QoSProfile':
     """Ground truth: RELIABLE, TRANSIENT_LOCAL, keep-last :data:`LATCHED_DEPTH`.
 
     A late joiner gets the latest ones, in order.
     """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=LATCHED_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def event_qos(depth: int = EVENT_DEPTH) -> QoSProfile:
+def event_qos(depth: int = EVENT_DEPTH) -> 'QoSProfile':
     """/diagnostics, the diagnosis, a monitor's /clock: RELIABLE, VOLATILE, keep-last ``depth``."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def service_qos() -> QoSProfile:
+def service_qos() -> 'QoSProfile':
     """Services and their clients: RELIABLE, KEEP_ALL, VOLATILE (a burst is queued, not lost)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
     return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=LOSSLESS_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
