@@ -11,7 +11,6 @@ import os
 import signal
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +29,7 @@ PUBLISHER = textwrap.dedent("""
     import rclpy
     from rclpy.duration import Duration
     from gear_msgs.msg import SignalBlock
-    from gear_sim.ros.simulator_node import block_qos
+    from gear_rig.contract.qos import block_qos
     k, topic, n, c = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
     rclpy.init()
     node = rclpy.create_node('live_test_publisher')
@@ -114,11 +113,42 @@ def test_recorder_keeps_every_message(tmp_path, ros_processes, ros_env, stop_sig
 def test_recorder_refuses_existing_bag(tmp_path, ros_processes, ros_env):
     bag = tmp_path / 'exists'
     bag.mkdir()
-    t0 = time.monotonic()
     proc = ros_processes.start([sys.executable, '-m', 'gear_sim.ros.recorder_node',
                                 '--output', bag],
                                timeout_s=30, env=_env(ros_env))
     _, err = proc.communicate(timeout=40)
     assert proc.returncode == 2
     assert 'refusing to overwrite' in err
-    assert time.monotonic() - t0 < 30
+
+
+def test_split_recording_is_a_folder_of_complete_bags(tmp_path, ros_processes, ros_env):
+    """``--split-size-mb``: every part opens on its own; together they hold every message once.
+
+    400 blocks of 750 x 3 float64 (18 kB each, 7.2 MB) at 1 MB per part: at least 7 parts.
+    """
+    env = _env(ros_env)
+    bag = tmp_path / 'bag'
+    k = 400
+    recorder = ros_processes.start(
+        [sys.executable, '-m', 'gear_sim.ros.recorder_node', '--output', bag,
+         '--split-size-mb', '1', '--topic', f'{TOPIC}:gear_msgs/msg/SignalBlock'],
+        timeout_s=90, env=env)
+    publisher = ros_processes.start([sys.executable, '-c', PUBLISHER, k, TOPIC, N_SAMPLES,
+                                     N_CHANNELS], timeout_s=60, env=env)
+    _, err = publisher.communicate(timeout=70)
+    assert publisher.returncode == 0, err
+    recorder.send_signal(signal.SIGINT)
+    rec_out, rec_err = recorder.communicate(timeout=30)
+    assert recorder.returncode == 0, rec_err
+    parts = sorted(bag.glob('part_*'))
+    assert len(parts) >= 7 and f'in {len(parts)} parts' in rec_out, rec_out
+
+    from rosbags.highlevel import AnyReader
+
+    firsts = []
+    for part in parts:
+        assert (part / 'metadata.yaml').is_file()
+        with AnyReader([part]) as reader:
+            firsts += [reader.deserialize(raw, conn.msgtype).first_sample_index
+                       for conn, _, raw in reader.messages()]
+    assert firsts == [i * N_SAMPLES for i in range(k)]

@@ -156,7 +156,7 @@ def resolve_topics(text) -> tuple[str, ...]:
         names = [t.strip() for t in text.split(',') if t.strip()]
     out = []
     for name in names:
-        full = name if name.startswith('/') else f'/gear_rig/{name}'
+        full = name if name.startswith('/') else channels.resolve(f'gear_rig/{name}')
         if full not in channels.BLOCK_TOPICS:
             raise ValueError(f'unknown topic {name!r} (presets: {", ".join(TOPIC_PRESETS)}; '
                              f'topics: {", ".join(channels.BLOCK_TOPICS)})')
