@@ -2,10 +2,11 @@
 """Generate the README's topics and parameters tables from the code's own metadata.
 
 The tables are never edited by hand: the topics table is read from the rig contract
-(:mod:`gear_rig.contract.channels`: every module-level ``*_TOPIC`` name, its message type and, for
-the sampled topics, the channel names and units of ``topic_channels``), the parameters table from
-the rig-file dataclasses of :mod:`gear_sim.params` (every leaf field's ``spec()`` metadata: unit,
-closed range, description) with the value of the Table 1 rig file ``config/table1_rig.yaml``.
+(:mod:`gear_rig.contract.channels`: every module-level ``*_TOPIC`` name and ``*_TOPICS`` dict, the
+message type and, for the sampled topics, the channel names and units of ``topic_channels``), the
+parameters table from the rig-file dataclasses of :mod:`gear_sim.params` (every leaf field's
+``spec()`` metadata: unit, closed range, description) with the value of the Table 1 rig file
+``config/table1_rig.yaml``.
 Everything is read at run time, so a new topic or parameter shows up on the next run.
 
 In a markdown file each table sits between two markers::
@@ -113,17 +114,17 @@ def _channels_cell(names: tuple[str, ...], units: tuple[str, ...], n_slots: int)
     return '; '.join(parts)
 
 
-def _message_type(channels: Any, name: str) -> str | None:
-    """Type of topic constant ``name``: ``TOPIC_TYPES[topic]``, else ``X_TYPE`` for ``X_TOPIC``.
+def _message_type(channels: Any, name: str, topic: str) -> str | None:
+    """Type of ``topic`` (of constant ``name``): ``TOPIC_TYPES[topic]``, else ``X_TYPE``.
 
-    ``X`` is shortened word by word from the end (``TACH_INPUT_TOPIC`` -> ``TACH_INPUT_TYPE``,
-    then ``TACH_TYPE``), so topics that share a type can share one constant.
+    ``X`` is ``name`` without ``_TOPIC`` or ``_TOPICS``, shortened word by word from the end
+    (``TACH_INPUT_TOPIC`` -> ``TACH_INPUT_TYPE``, then ``TACH_TYPE``), so topics
+    that share a type can share one constant.
     """
-    topic = getattr(channels, name)
     mapping = getattr(channels, 'TOPIC_TYPES', None)
     if isinstance(mapping, dict) and topic in mapping:
         return mapping[topic]
-    words = name[:-len('_TOPIC')].split('_')
+    words = re.sub(r'_TOPICS?$', '', name).split('_')
     for n in range(len(words), 0, -1):
         value = getattr(channels, '_'.join(words[:n]) + '_TYPE', None)
         if isinstance(value, str):
@@ -131,29 +132,51 @@ def _message_type(channels: Any, name: str) -> str | None:
     return None
 
 
+def contract_topics(channels: Any) -> list[tuple[str, str]]:
+    """``(constant name, topic)`` of every topic the contract names, in definition order.
+
+    Topics are the module-level strings whose name ends in ``_TOPIC`` and the string values of
+    module-level dicts whose name ends in ``_TOPICS`` (``TACHOMETER_TOPICS['input']``). A topic
+    met again under another name (an alias such as ``TRUTH_TRANSMISSION_ERROR_TOPIC``) is listed
+    once, under its first name.
+    """
+    out: list[tuple[str, str]] = []
+    seen: set[str] = set()
+    for key, value in vars(channels).items():
+        if key.endswith('_TOPIC') and isinstance(value, str):
+            found = [(key, value)]
+        elif key.endswith('_TOPICS') and isinstance(value, dict):
+            found = [(key, v) for v in value.values() if isinstance(v, str)]
+        else:
+            continue
+        for name, topic in found:
+            if topic not in seen:
+                seen.add(topic)
+                out.append((name, topic))
+    return out
+
+
 def topic_rows(channels: Any) -> list[tuple[str, str, str]]:
     """``(topic, message type, channels)`` of every topic named in ``channels``.
 
-    Topics are the module-level string constants whose name ends in ``_TOPIC``, in definition
-    order. A topic in ``BLOCK_TOPICS`` or in ``topic_channels()`` is a ``SIGNAL_BLOCK_TYPE``
+    Topics are those of :func:`contract_topics`, in definition order. A topic in
+    ``BLOCK_TOPICS`` or in ``topic_channels()`` is a ``SIGNAL_BLOCK_TYPE``
     topic with those channels; any other takes its type from :func:`_message_type`. A topic
     without a type is an error (the contract is incomplete).
     """
-    names = [k for k, v in vars(channels).items() if k.endswith('_TOPIC') and isinstance(v, str)]
     block_topics = tuple(getattr(channels, 'BLOCK_TOPICS', ()))
     per_topic = channels.topic_channels(_PROBE_SLOTS) if hasattr(channels, 'topic_channels') \
         else {}
     rows = []
-    for name in names:
-        topic = getattr(channels, name)
+    for name, topic in contract_topics(channels):
         if topic in block_topics or topic in per_topic:
             msg_type = channels.SIGNAL_BLOCK_TYPE
         else:
-            msg_type = _message_type(channels, name)
+            msg_type = _message_type(channels, name, topic)
             if msg_type is None:
                 raise ValueError(f'{channels.__name__}.{name} = {topic!r} has no message type: '
-                                 f'define {name[:-len("_TOPIC")]}_TYPE, an entry of TOPIC_TYPES '
-                                 'or list it in BLOCK_TOPICS')
+                                 f'define {re.sub(r"_TOPICS?$", "", name)}_TYPE, an entry of '
+                                 'TOPIC_TYPES or list it in BLOCK_TOPICS')
         if topic in per_topic:
             cell = _channels_cell(*per_topic[topic], _PROBE_SLOTS)
         elif topic in block_topics:
@@ -233,6 +256,8 @@ def _number(x: float, integer: bool) -> str:
 
 
 def _range_cell(tp: Any, f: dataclasses.Field) -> str:
+    if tp is str:   # a choice: the allowed values are in its description
+        return '-'
     lo, hi = f.metadata['range']
     elem = typing.get_args(tp)[0] if typing.get_origin(tp) is tuple else tp
     text = f'[{_number(lo, elem is int)}, {_number(hi, elem is int)}]'

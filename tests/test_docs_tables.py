@@ -79,6 +79,9 @@ def test_parameters_table_lists_every_leaf_with_its_metadata():
         unit, range_cell, _value, doc = rows[shown[name]]
         assert unit == f.metadata['unit'], name
         assert ' '.join(f.metadata['doc'].split()) == doc, name
+        if tp is str:   # a choice (simulation.integrator): its values are in the description
+            assert range_cell == '-', name
+            continue
         lo, hi = f.metadata['range']
         numbers = re.findall(r'-?\d+(?:\.\d+)?(?:e-?\d+)?(?: pi)?', range_cell)
         got = [float(x[:-3]) * math.pi if x.endswith(' pi') else float(x) for x in numbers[:2]]
@@ -96,6 +99,9 @@ def test_parameters_table_values_are_the_table1_rig_file():
             if isinstance(v, tuple):
                 assert value.startswith('[') and value.endswith(']')
                 continue
+            if isinstance(v, str):
+                assert value == v, (real, v)
+                continue
             cells = value.split(' / ')   # siblings that differ are listed in turn
             assert any(float(c) == pytest.approx(v, rel=1e-5, abs=0.0) for c in cells), (real, v)
             checked += 1
@@ -104,8 +110,14 @@ def test_parameters_table_values_are_the_table1_rig_file():
 
 def test_topics_table_lists_every_topic_channel_and_unit():
     rows = {t.strip('`'): (m, c) for t, m, c in _rows(gen.topics_table())}
-    topics = [v for k, v in vars(channels).items() if k.endswith('_TOPIC')]
+    # every *_TOPIC string and every value of a *_TOPICS dict (the tachometers), aliases once
+    topics = {v for k, v in vars(channels).items() if k.endswith('_TOPIC')}
+    topics |= {t for k, v in vars(channels).items() if k.endswith('_TOPICS')
+               and isinstance(v, dict) for t in v.values()}
+    assert len(rows) == len(_rows(gen.topics_table()))   # no topic listed twice
     assert sorted(rows) == sorted(topics)
+    for topic in channels.TACHOMETER_TOPICS.values():
+        assert rows[topic] == ('`gear_msgs/TachPulses`', '-')
     n_slots = 4   # Table 1: the tables span 3.07 pitches (docs/dynamics.md)
     for topic, (names, units) in channels.topic_channels(n_slots).items():
         msg, cell = rows[topic]

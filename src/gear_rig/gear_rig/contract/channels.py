@@ -60,6 +60,9 @@ SIGNAL_BLOCK_TYPE = 'gear_msgs/msg/SignalBlock'
 GROUND_TRUTH_TYPE = 'gear_msgs/msg/GroundTruth'
 TACH_PULSES_TYPE = 'gear_msgs/msg/TachPulses'
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+#: message type of each topic not in BLOCK_TOPICS that has no ``X_TYPE`` constant of its own
+#: (read by scripts/gen_docs_tables.py for the README's topics table)
+TOPIC_TYPES = {topic: TACH_PULSES_TYPE for topic in TACHOMETER_TOPICS.values()}
 
 BEARINGS = ('1b1', '1b2', '2b1', '2b2')
 
