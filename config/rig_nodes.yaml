@@ -3,7 +3,7 @@
 #   analyzer  --ros-args --params-file config/rig_nodes.yaml     (ros2 run gear_analysis analyzer ...)
 # The rig itself (geometry, bearings, faults, operating point) is the file named by config_file,
 # read by gear_sim.params.load_config (strict, with extends: overlays). Paths are relative to the
-# working directory. See README.md ("The live rig") for every parameter, its unit and its range.
+# working directory. See docs/live_rig.md for every parameter, its unit and its range.
 gear_simulator:
   ros__parameters:
     config_file: config/scenarios/index_error_gear1.yaml

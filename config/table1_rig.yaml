@@ -62,10 +62,10 @@ gear_simulator:
         index_error_right_table_m: []
         runout_eccentricity_m: 0.0
         runout_angle_rad: 0.0
-    simulation:                                 # numerical choices of the dynamic model (README.md ("Dynamic simulator"))
+    simulation:                                 # numerical choices of the dynamic model (docs/dynamics.md)
       output_sample_rate_hz: 75000.0            # the paper's 75 kHz
-      integrator: ode3                          # the paper's solver; verlet: one RHS per step (docs: dynamics)
-      substeps_per_sample: 1                    # converged: see README.md ("Dynamic simulator")
+      integrator: ode3                          # the paper's solver; verlet: one RHS per step (docs/dynamics.md)
+      substeps_per_sample: 1                    # converged: see docs/dynamics.md, "Integration"
       mesh_damping_ratio: 0.05
       ramp_duration_s: 0.05
       block_size_samples: 750                   # 10 ms blocks

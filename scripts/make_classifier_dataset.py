@@ -181,7 +181,7 @@ def features_of(result: dict, th: ClassifierThresholds):
 
 
 def calibrate(tune: list[dict], source: str) -> ClassifierThresholds:
-    """Tune the constants on the tuning cases (rules in README.md ("Condition monitoring"))."""
+    """Tune the constants on the tuning cases (rules in docs/analysis.md, "Calibration")."""
     raw = ClassifierThresholds(1.0, 0.0, 2.0, 1.0, 1.0, 1.0, 0.5, 'raw')
     feats = [features_of(r, raw) for r in tune]
     labels = [r['label'] for r in tune]

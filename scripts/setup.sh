@@ -8,7 +8,7 @@
 #    requirements/constraints.txt;
 # 3. generates gear_msgs with rosidl (CMake + a C++ compiler) and installs it into the venv prefix
 #    (scripts/install_gear_msgs.py);
-# 4. installs gear_sim and gear_analysis into the venv (editable, see README.md ("Workspace, set-up and CI")) and
+# 4. installs gear_sim and gear_analysis into the venv (editable, see docs/setup.md) and
 #    their ament index markers.
 # Each stage keeps a stamp (a SHA-256 over its inputs and this script) in $VENV/.gear_setup/;
 # a stage whose stamp matches is skipped, so a second run with nothing changed takes about a

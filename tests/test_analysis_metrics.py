@@ -1,4 +1,4 @@
-"""Every metric against values computed by hand on small arrays (definitions: README.md).
+"""Every metric against values computed by hand on small arrays (definitions: docs/analysis.md).
 
 Hand values for d = [1, -1, 2, -2] (mean 0): S2 = 10, S4 = 34, S6 = 130, S8 = 514, N = 4.
 """

@@ -8,7 +8,7 @@ speed); statics: mean mesh force T / r_b2, half of it on each bearing of a shaft
 one harmonic A: once-per-turn LTE_loa of about A cos(alpha_0) (the error moves the flank along
 its normal by that much); run-out e: once-per-turn LTE_loa e (the centre moves along the line of
 action by e cos(...)) and an effective-pressure-angle swing e / (a sin alpha_w) (the line of
-action tilts by the centre offset over the centre distance, see README.md ("Dynamic simulator")).
+action tilts by the centre offset over the centre distance, see docs/dynamics.md).
 """
 from __future__ import annotations
 

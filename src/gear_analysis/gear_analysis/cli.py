@@ -5,7 +5,7 @@ report BAG --output DIR`` writes PNG figures and ``index.md``. Both run
 :func:`gear_analysis.diagnosis.sources.diagnose` with ``--source vibration|lte|auto`` (the
 accelerometers and tachometers, the transmission error from the measured encoders, or every
 source the bag allows); ``--json`` has the primary verdict at the top level and one entry per
-source. The JSON schema is in README.md.
+source. The JSON schema is in docs/analysis.md.
 
 Exit statuses (every failure prints exactly one line on stderr, ``gear-analysis: ...``):
 
@@ -78,7 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', required=True)
     p = sub.add_parser('diagnose', help='print the verdict per gear or pair')
     _common(p)
-    p.add_argument('--json', action='store_true', help='print JSON (schema in README.md)')
+    p.add_argument('--json', action='store_true', help='print JSON (schema in docs/analysis.md)')
     p = sub.add_parser('report', help='write PNG figures and index.md')
     _common(p)
     p.add_argument('--output', required=True, help='output folder')

@@ -197,7 +197,7 @@ class BearingParams:
         """Radial clearance, half the diametral clearance the diameters imply [m].
 
         Table 1 gives 77.706 - 52.291 - 2 x 12.7 = 0.015 mm = 15 um *diametral*; its label
-        "radial clearance 15 um" is read as that diametral value (see README.md).
+        "radial clearance 15 um" is read as that diametral value (docs/dynamics.md).
         """
         return 0.5 * self.diametral_clearance_m
 

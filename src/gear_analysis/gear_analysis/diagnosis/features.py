@@ -1,7 +1,7 @@
 """Fault features of the loaded transmission error (LTE) and of a vibration signal's demodulation.
 
 All features are displacements along the line of action [um] or dimensionless ratios, so they
-hold across torque and speed; see README.md ("Condition monitoring") for the physics behind each.
+hold across torque and speed; see docs/analysis.md for the physics behind each.
 
 Notation: ``c_k`` are the complex order coefficients of the one-revolution TSA of the LTE on the
 shaft of the gear under test (:func:`gear_analysis.dsp.spectra.order_spectrum`), ``Z`` its teeth,

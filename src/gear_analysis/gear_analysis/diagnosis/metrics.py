@@ -1,4 +1,4 @@
-"""Gear condition metrics on TSA records, with the exact definitions used (see README.md).
+"""Gear condition metrics on TSA records, with the exact definitions used (docs/analysis.md).
 
 Published implementations differ (normalisation by N or N-1, mean removal, which harmonics count
 as "regular"); the definitions here are stated once and tested against hand-computed values.

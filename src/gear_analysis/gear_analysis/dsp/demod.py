@@ -10,7 +10,7 @@ On a one-revolution TSA record (N samples, sample ``j`` at shaft angle ``theta_j
    a one-revolution record (``m Z`` radians of phase per radian of shaft angle), so only it and
    the mean are removed. A least-squares line with a free slope would absorb part of any
    once-per-turn phase modulation: for ``PM = 0.1 sin(theta)`` it leaves about 0.039 rad at
-   order 1 instead of 0.1 (see README.md), and order 1 is what tells the faults apart.
+   order 1 instead of 0.1 (see docs/analysis.md), and order 1 is what tells the faults apart.
 
 Reference: P. D. McFadden, "Detecting fatigue cracks in gears by amplitude and phase demodulation
 of the meshing vibration", J. Vib. Acoust. Stress Reliab. Des. 108 (1986) 165-170.

@@ -5,7 +5,7 @@ Example::
     gear-sim quasistatic config/scenarios/runout_gear1.yaml --torque 10 --torque 100
     --output runout.npz --plot figs/     (one line)
 
-Arrays (leading axis = torque, in the order given) are documented in README.md ("Gear mesh model").
+Arrays (leading axis = torque, in the order given) are documented in docs/mesh.md.
 Finite or nothing: the npz holds a boolean ``solved`` array (torque, position); a position where
 the model found no contact solution is ``False`` there and the command exits with status 3
 (the other positions are kept). ``contact_normal_angle_rad`` is 0 in columns without contact

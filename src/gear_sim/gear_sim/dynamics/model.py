@@ -11,7 +11,7 @@ angles are absolute, CCW positive)::
     15-17 q_2b2 = bearing 2 of shaft 2 (output side, coupled to the output inertia)
     18    theta_out = output inertia (the external load torque acts here)
 
-Choices the paper leaves open (see README.md ("Dynamic simulator")):
+Choices the paper leaves open (see docs/dynamics.md):
 
 * Each shaft is two beam segments, bearing - gear - bearing; each segment has Table 1's flexural
   stiffness and damping in x and in y (no x-y coupling, no tilt) and Table 1's torsional

@@ -1,7 +1,7 @@
 """Figures of a quasi-static sweep (the paper's Figs. 6-10 and 12), drawn with Agg.
 
 Each function takes the arrays that ``gear-sim quasistatic`` writes (a mapping with a leading
-torque axis, see README.md) and writes one PNG; :func:`write_all` writes them all.
+torque axis, see docs/mesh.md) and writes one PNG; :func:`write_all` writes them all.
 """
 from __future__ import annotations
 

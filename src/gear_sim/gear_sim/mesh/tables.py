@@ -30,7 +30,7 @@ Conventions (used by both sides)
   between simultaneous contacts at that load. Between tabulated torques it is interpolated
   linearly in torque.
 
-As produced by ``build_mesh_tables`` (details in README.md ("Gear mesh model")):
+As produced by ``build_mesh_tables`` (details in docs/mesh.md):
 
 * Pair ``n`` (the pair at the pitch point when gear 1 has progressed by ``n`` pitches) is gear-1
   tooth ``-n mod Z1`` with gear-2 tooth ``n mod Z2`` on the drive flanks (0-based, gear 1
