@@ -8,6 +8,7 @@
 # directory: as given, then in the gear_rig package share (config/ is installed there).
 # Parameters that are a quantity of the rig file carry its dotted name (operating.*,
 # simulation.*); integers are accepted for the double parameters.
+# See docs/live_rig.md for every parameter, its unit and its range.
 /**/gear_simulator:
   ros__parameters:
     config_file: config/scenarios/index_error_gear1.yaml
