@@ -13,21 +13,24 @@ profile, state) is per lane. A lane that diverges stops there with its own statu
 go on.
 
 :class:`BatchedStepper` is the streaming API: one :class:`~gear_sim.dynamics.stepper.RigStepper`
-per lane keeps each lane's operating point, equilibrium start, accelerometers and ground truth;
-``advance(n)`` replaces their single-run kernel calls by one lane-batched call and returns one
-:class:`~gear_sim.dynamics.stepper.RigBlock` (or the lane's
-:class:`~gear_sim.dynamics.stepper.SimulationDiverged`) per lane.
+per lane keeps each lane's operating point, equilibrium start, measured sensor chain
+(:class:`~gear_sim.dynamics.measurement.MeasurementChain`: accelerometer noise stream and filter
+states, encoder graduation errors, tachometer pulse counts, all seeded per lane) and ground
+truth; ``advance(n)`` replaces their single-run kernel calls by one lane-batched call and
+returns one :class:`~gear_sim.dynamics.stepper.RigBlock` (or the lane's
+:class:`~gear_sim.dynamics.stepper.SimulationDiverged`) per lane. Each lane's exact outputs go
+through that lane's chain once per lane block, by the very call ``RigStepper.advance`` makes
+(``RigStepper._measured_block``), so the measured topics, the truth encoders, the ``clipped``
+channel and the tachometer pulses equal the single run's, and so does the chain's state.
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-from gear_rig.contract import channels
 from gear_sim.dynamics import integrator as it
 from gear_sim.dynamics import model as md
-from gear_sim.dynamics.stepper import (_FORCE_XY_COLUMNS, RigBlock, RigStepper, Signal,
-                                       SimulationDiverged, table_torques)
+from gear_sim.dynamics.stepper import RigStepper, SimulationDiverged, table_torques
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -148,6 +151,8 @@ class BatchedStepper:
         self.substeps = first.substeps
         self.n_slots = first.n_slots
         self.failed: list[SimulationDiverged | None] = [None] * self.n_lanes
+        # per lane: the exact outputs of its block so far (a block spanning several calls)
+        self._pending: list[list] = [[] for _ in range(self.n_lanes)]
         self._method = it.integrator_code(cfgs[0].simulation.integrator)
         self._work = np.zeros((self.n_lanes,) + it.work_shape(
             self.n_slots, max(c.bearings.n_balls for c in cfgs)))
@@ -164,7 +169,11 @@ class BatchedStepper:
         Per lane: a RigBlock, its SimulationDiverged (once), then ``None`` once it has failed.
         ``restart`` and ``finish`` (bool per lane, default all true: every call is a block of
         every lane, as ``RigStepper.advance``) let a lane's block span several calls (see
-        :func:`_advance_lanes`); a lane must restart after an operating-point change.
+        :func:`_advance_lanes`); a lane must restart after an operating-point change. A lane
+        restarts exactly when its previous block is finished. A lane whose block goes on
+        (``finish`` false) gets ``None``; the call that finishes it returns the RigBlock of the
+        whole block (from the sample where it restarted), measured in one piece as the single
+        run measures it, tachometer pulses included.
         """
         n = int(n_samples)
         if n < 1:
@@ -177,6 +186,14 @@ class BatchedStepper:
         if not active.any():
             raise RuntimeError('every lane of the batch has failed')
         first = self.sample_index
+        restart = np.ones(nl, bool) if restart is None else np.asarray(restart, bool).copy()
+        finish = np.ones(nl, bool) if finish is None else np.asarray(finish, bool).copy()
+        if restart.shape != (nl,) or finish.shape != (nl,):
+            raise ValueError(f'restart and finish need one value per lane ({nl})')
+        for lane in np.flatnonzero(active):
+            if bool(restart[lane]) == bool(self._pending[lane]):
+                raise ValueError(f'lane {lane}: a lane restarts exactly when its previous '
+                                 'block is finished')
         h = 1.0 / (self.sample_rate_hz * self.substeps)
         u = np.stack([s._u for s in lanes])
         par = np.stack([m.par for m in models])
@@ -199,15 +216,14 @@ class BatchedStepper:
         status = np.zeros((nl, 3), dtype=np.int64)
         _advance_lanes(u, first, self.sample_rate_hz, self.substeps, n, self._method,
                        m0.kernel, par, geo, e1, e2, prof, solves[0], ds_start, ds_col, ds_val,
-                       enc, te, bear, mesh, status, self._work, active,
-                       np.ones(nl, bool) if restart is None else np.asarray(restart, bool),
-                       np.ones(nl, bool) if finish is None else np.asarray(finish, bool))
+                       enc, te, bear, mesh, status, self._work, active, restart, finish)
         out = []
         for lane, s in enumerate(lanes):
             if self.failed[lane] is not None:
                 out.append(None)
                 continue
             if status[lane, 0] != it.ST_OK:
+                self._pending[lane] = []
                 try:
                     s._raise(*(int(v) for v in status[lane]))
                 except SimulationDiverged as exc:
@@ -215,42 +231,35 @@ class BatchedStepper:
                 out.append(self.failed[lane])
                 continue
             out.append(self._finish(s, u[lane], enc[lane], te[lane], bear[lane], mesh[lane],
-                                    first, n, lane))
+                                    first, n, lane, bool(finish[lane])))
         return out
 
-    def _finish(self, s: RigStepper, u, enc, te, bear, mesh, first: int, n: int, lane: int):
-        """Move the lane's stepper on by ``n`` samples; its RigBlock (as RigStepper.advance)."""
+    def fail(self, lane: int, exc: BaseException) -> None:
+        """Stop a lane from outside (its bag failed): it is skipped from the next call on."""
+        self.failed[lane] = self.failed[lane] or exc
+        self._pending[lane] = []
+
+    def _finish(self, s: RigStepper, u, enc, te, bear, mesh, first: int, n: int, lane: int,
+                finish: bool):
+        """Move the lane's stepper on by ``n`` samples; its RigBlock once its block is done.
+
+        The block's exact outputs (all its pieces) go through the lane's measured sensor chain
+        in the one call ``RigStepper.advance`` makes (``RigStepper._measured_block``).
+        """
         s._u = u.copy()
         s._sample = first + n
-        acc = s._acc.process(bear, columns=_FORCE_XY_COLUMNS)
-        if not s._acc.finite:
-            self.failed[lane] = SimulationDiverged(first / s.sample_rate_hz, 'accelerometers',
-                                                   'non-finite')
-            return self.failed[lane]
-        cols = {
-            channels.ENCODERS_TOPIC: enc,
-            channels.TRANSMISSION_ERROR_TOPIC: te,
-            channels.BEARING_FORCES_TOPIC: bear,
-            channels.MESH_FORCES_TOPIC: mesh,
-            channels.ACCELEROMETERS_TOPIC: acc,
-        }
-        signals = {topic: Signal(names, units, np.ascontiguousarray(cols[topic]))
-                   for topic, (names, units) in s._topics.items()}
-        return RigBlock(first_sample_index=first, start_time_s=first / s.sample_rate_hz,
-                        sample_rate_hz=s.sample_rate_hz, signals=signals)
-
-
-def _join(pieces: list) -> RigBlock:
-    """One RigBlock of consecutive pieces of a lane."""
-    if len(pieces) == 1:
-        return pieces[0]
-    first = pieces[0]
-    signals = {t: Signal(sig.channel_names, sig.units,
-                         np.concatenate([p.signals[t].data for p in pieces]))
-               for t, sig in first.signals.items()}
-    return RigBlock(first_sample_index=first.first_sample_index,
-                    start_time_s=first.start_time_s, sample_rate_hz=first.sample_rate_hz,
-                    signals=signals)
+        self._pending[lane].append((first, enc, te, bear, mesh))
+        if not finish:
+            return None
+        pieces, self._pending[lane] = self._pending[lane], []
+        start = pieces[0][0]
+        outs = [np.concatenate([p[k] for p in pieces]) if len(pieces) > 1 else pieces[0][k]
+                for k in range(1, 5)]
+        try:
+            return s._measured_block(start, *outs)
+        except SimulationDiverged as exc:
+            self.failed[lane] = exc
+            return exc
 
 
 def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
@@ -259,10 +268,12 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
 
     Each lane follows its own operating profile. The batch advances to the union of the lanes'
     block boundaries (:func:`gear_sim.dynamics.profiles.schedule`); a lane restarts and
-    finishes its stepping only at its own boundaries and joins its pieces back into its own
-    blocks, so each bag holds exactly the messages and samples of the single run. Bags are
-    written to ``.partial/<name>`` and renamed when complete; a lane that diverges or fails is
-    reported with its reason (and its partial bag removed) while the others go on.
+    finishes its stepping only at its own boundaries and gets its own blocks back whole
+    (measured in one piece: :meth:`BatchedStepper.advance`), so each bag holds exactly the
+    messages (signal blocks, truth encoders, tachometer pulses) and samples of the single
+    run. Bags are written to ``.partial/<name>`` and renamed when complete; a lane that
+    diverges or fails is reported with its reason (and its partial bag removed) while the
+    others go on.
 
     Returns
     -------
@@ -304,12 +315,10 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
         w.open()
         w.write_ground_truth(batch.steppers[lane].ground_truth())
         writers.append(w)
-    pieces: list[list] = [[] for _ in cases]
-    next_end = [0] * len(cases)
 
     def fail(lane: int, exc: BaseException) -> None:
         errors[lane] = f'{type(exc).__name__}: {exc}'
-        batch.failed[lane] = batch.failed[lane] or exc
+        batch.fail(lane, exc)
 
     done = 0
     starts = [{0} | set(ends[:-1]) for _, ends in plans]
@@ -323,6 +332,8 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
                     writers[lane].write_ground_truth(batch.steppers[lane].ground_truth())
                 except Exception as exc:     # noqa: BLE001 - that lane fails, others go on
                     fail(lane, exc)
+        if all(e is not None for e in errors):
+            break
         blocks = batch.advance(cut - done, restart=[done in st for st in starts],
                                finish=[cut in ends for _, ends in plans])
         done = cut
@@ -332,15 +343,12 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
             if isinstance(blk, BaseException):
                 fail(lane, blk)
                 continue
-            pieces[lane].append(blk)
-            ends = plans[lane][1]
-            if ends[next_end[lane]] == done:       # the lane's own block is complete
-                next_end[lane] += 1
-                try:
-                    writers[lane].write_block(_join(pieces[lane]))
-                except Exception as exc:         # noqa: BLE001
-                    fail(lane, exc)
-                pieces[lane] = []
+            if blk is None:                        # the lane's own block goes on
+                continue
+            try:
+                writers[lane].write_block(blk)
+            except Exception as exc:             # noqa: BLE001 - that lane fails, others go on
+                fail(lane, exc)
     results = []
     for lane, (c, path, w) in enumerate(zip(cases, paths, writers)):
         w.close()

@@ -432,9 +432,24 @@ class RigStepper:
         first = self._sample
         self._u = res.state
         self._sample += n
-        enc, te, bear, mesh = (res.encoders, res.transmission_error, res.bearing_forces,
-                               res.mesh_forces)
-        # --- the one call into the measured sensor chain: exact outputs -> measured + truth ---
+        return self._measured_block(first, res.encoders, res.transmission_error,
+                                    res.bearing_forces, res.mesh_forces)
+
+    def _measured_block(self, first: int, enc: np.ndarray, te: np.ndarray, bear: np.ndarray,
+                        mesh: np.ndarray) -> RigBlock:
+        """The RigBlock of one block of exact outputs from stream sample ``first``.
+
+        The one call into the measured sensor chain (exact outputs -> measured + truth topics
+        and tachometer pulses); its noise stream, filter states and pulse counts move on by
+        the block. Shared by :meth:`advance` and the lane-batched stepper
+        (:mod:`gear_sim.dynamics.batched`), which calls it once per lane block, so a lane's
+        chain evolves exactly as the single run's.
+
+        Raises
+        ------
+        SimulationDiverged
+            If the accelerometer chain turned non-finite.
+        """
         measured = self._measure.apply(enc, te, bear, mesh, first)
         if not measured.finite:
             raise SimulationDiverged(first / self.sample_rate_hz, 'accelerometers',
