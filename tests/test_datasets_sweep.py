@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from gear_analysis.io.bag_reader import read_bag
+from gear_rig.contract import channels
 from gear_analysis.io.dataset import open_dataset
 from gear_sim.params import ConfigError
 from gear_sim.sweep.manifest import read_manifest
@@ -228,8 +229,9 @@ base: {TABLE1}
 duration_s: 0.04
 seed: 5
 cases:
-  - {{faults.gear_1.index_error_amplitudes_m: [7.0e-6]}}
-  - {{profile: {{kind: steps,
+  - {{faults.gear_1.index_error_amplitudes_m: [7.0e-6], sensors.tachometer_mark_angle_rad: 1.0}}
+  - {{sensors.tachometer_mark_angle_rad: 2.2,
+     profile: {{kind: steps,
                 steps: [{{time_s: 0.013, output_torque_n_m: 35.0, ramp_s: 0.004}}]}}}}
   - {{faults.gear_2.runout_eccentricity_m: 4.0e-6,
      profile: {{kind: run_up, start_s: 0.0, duration_s: 0.04, from_speed_rad_s: -100.0,
@@ -242,7 +244,12 @@ bag: {{topics: all}}
 
 
 def test_lane_batched_sweep_writes_the_bags_of_single_runs(tmp_path):
-    """Lanes with their own profiles (events at other samples) give the single-run bags."""
+    """Lanes with their own profiles (events at other samples) give the single-run bags.
+
+    Signal blocks (measured, truth encoders), ground truth and tachometer pulses: the marks of
+    cases 0 and 1 are passed inside lane blocks that the batch advances in several pieces
+    (about samples 716 of 0-750, cut at 1, and 1600 of 975-1725, cut at 1500).
+    """
     spec = load_spec(_write(tmp_path, LANES_SPEC))
     assert run_sweep(spec, str(tmp_path / 'one'), workers=1, progress=False) == 0
     assert run_sweep(spec, str(tmp_path / 'lanes'), workers=1, progress=False,
@@ -257,11 +264,19 @@ def test_lane_batched_sweep_writes_the_bags_of_single_runs(tmp_path):
     assert _comparable(a) == _comparable(b)
     for r in a:
         ba, bb = read_bag(tmp_path / 'one' / r['bag']), read_bag(tmp_path / 'lanes' / r['bag'])
-        assert sorted(ba.topics) == sorted(bb.topics) and len(ba.topics) == 5
+        # topics: all = every SignalBlock topic, the truth encoders included
+        assert sorted(ba.topics) == sorted(bb.topics) == sorted(channels.BLOCK_TOPICS)
+        assert ba.all_topics == bb.all_topics
         for t in ba.topics:
             # bit for bit: a lane restarts and finishes its stepping only at its own block
             # boundaries, whatever pieces the batch advances in
             np.testing.assert_array_equal(ba.topics[t].data, bb.topics[t].data, err_msg=t)
+        assert sorted(ba.tach) == sorted(bb.tach) == ['input', 'output'], r['case_id']
+        for shaft in ba.tach:
+            for x, y in zip(ba.tach[shaft], bb.tach[shaft]):
+                np.testing.assert_array_equal(x, y, err_msg=f'{r["case_id"]} tach {shaft}')
+        if r['case_id'] in ('case_00000', 'case_00001'):
+            assert all(bb.tach[shaft][0].size == 1 for shaft in bb.tach), r['case_id']
         assert [(g.first_sample_index, g.output_torque_n_m, g.input_speed_rad_s)
                 for g in ba.ground_truth] == \
             [(g.first_sample_index, g.output_torque_n_m, g.input_speed_rad_s)
