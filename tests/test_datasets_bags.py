@@ -79,6 +79,27 @@ def test_data_and_data_f32_exactly_one_filled(pair):
                 assert msg.data_f32.dtype == np.float32
 
 
+def test_float32_bag_keeps_both_encoder_topics_float64(tmp_path):
+    """The truth encoders are unwrapped angles too: float32 would lose 3e-5 rad near 512 rad."""
+    from gear_sim.io.bag_writer import FLOAT64_ALWAYS
+
+    assert set(FLOAT64_ALWAYS) == {channels.ENCODERS_TOPIC, channels.TRUTH_ENCODERS_TOPIC}
+    cfg = config('faults.gear_1.index_error_amplitudes_m=[7e-6]')
+    full, f32 = tmp_path / 'full', tmp_path / 'f32'
+    simulate_to_bag(RigStepper(cfg), full, 300)
+    simulate_to_bag(RigStepper(cfg), f32, 300, options=BagOptions(float32=True))
+    a, b = read_bag(full), read_bag(f32)
+    assert sorted(b.topics) == sorted(channels.BLOCK_TOPICS)
+    for topic in channels.BLOCK_TOPICS:
+        if topic in FLOAT64_ALWAYS:
+            np.testing.assert_array_equal(b.topics[topic].data, a.topics[topic].data,
+                                          err_msg=topic)
+        else:
+            np.testing.assert_array_equal(
+                b.topics[topic].data, a.topics[topic].data.astype(np.float32).astype(float),
+                err_msg=topic)
+
+
 def test_resolve_topics():
     assert resolve_topics('all') == channels.BLOCK_TOPICS
     assert resolve_topics('encoders,accelerometers') == (channels.ENCODERS_TOPIC,

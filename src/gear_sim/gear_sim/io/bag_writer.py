@@ -98,7 +98,7 @@ TOPIC_PRESETS = {
 }
 #: topics kept in float64 by ``float32=True``: unwrapped angles grow without bound (float32 has
 #: a resolution of 3e-5 rad at 500 rad, coarser than the transmission error it must resolve)
-FLOAT64_ALWAYS = (channels.ENCODERS_TOPIC,)
+FLOAT64_ALWAYS = (channels.ENCODERS_TOPIC, channels.TRUTH_ENCODERS_TOPIC)
 COMPRESSIONS = ('none', 'zstd')
 
 
