@@ -4,6 +4,11 @@ Checks, per run, on the recorded bag (what the nodes really exchanged):
 
 * every block topic holds a gap-free ``first_sample_index`` sequence from 0 to the requested
   duration (10 s simulated, at real_time_factor 1 and at 0: the issue's continuity criterion);
+* every block topic includes the model-truth encoders (``/gear_rig/truth/encoders``);
+* each tachometer topic (``gear_msgs/TachPulses``) covers the run without a gap: the intervals
+  follow each other from 0 to the duration, ``first_pulse_index`` continues where the previous
+  message's pulses ended, and the pulse count matches the shaft's revolutions counted on the
+  truth encoders of the same bag (every pulse time inside its interval, ascending);
 * ``/clock`` is strictly increasing;
 * the analyser's verdicts on ``/gear_rig/diagnosis`` name the injected fault (Table 1 rig, the
   paper's 7 um index error of gear 1 and 7 um run-out; a 1:1 pair, so diagnosed per pair);
@@ -29,7 +34,8 @@ pytest.importorskip('gear_analysis.diagnosis.pipeline')
 pytest.importorskip('gear_msgs.msg')
 
 REPO = Path(__file__).resolve().parents[1]
-from gear_rig.contract.channels import BLOCK_TOPICS  # noqa: E402 - after the skips
+from gear_rig.contract.channels import BLOCK_TOPICS, TACHOMETER_TOPICS  # noqa: E402
+from gear_rig.contract.channels import TRUTH_ENCODERS_TOPIC  # noqa: E402 - after the skips
 FS_HZ = 75000.0  # simulation.output_sample_rate_hz of config/table1_rig.yaml
 
 
@@ -72,9 +78,38 @@ def _check_stream(msgs: dict[str, list], duration_s: float) -> None:
             assert m.first_sample_index == expected, (topic, expected, m.first_sample_index)
             expected += m.n_samples
         assert expected == n_total, (topic, expected, n_total)
+    assert TRUTH_ENCODERS_TOPIC in BLOCK_TOPICS
+    _check_tachometers(msgs, duration_s)
     clock = [m.clock.sec + 1e-9 * m.clock.nanosec for m in msgs['/clock']]
     assert all(b > a for a, b in zip(clock[:-1], clock[1:]))
     assert clock[-1] == pytest.approx(duration_s, abs=1e-9)
+
+
+def _check_tachometers(msgs: dict[str, list], duration_s: float) -> None:
+    import numpy as np
+
+    truth = msgs[TRUTH_ENCODERS_TOPIC]
+    theta = np.concatenate([np.asarray(m.data).reshape(m.n_samples, -1) for m in truth])
+    names = list(truth[0].channel_names)
+    for shaft, channel in (('input', 'theta_1'), ('output', 'theta_2')):
+        topic = TACHOMETER_TOPICS[shaft]
+        tach = msgs[topic]
+        assert tach and all(m.shaft == shaft for m in tach), topic
+        t_end, next_index, times = 0.0, 0, []
+        for m in tach:
+            assert m.interval_start_s == pytest.approx(t_end, abs=1e-9), (topic, t_end)
+            assert m.first_pulse_index == next_index, (topic, next_index, m.first_pulse_index)
+            p = np.asarray(m.pulse_times_s)
+            assert np.all((p >= m.interval_start_s - m.timer_resolution_s)
+                          & (p <= m.interval_end_s + m.timer_resolution_s)), topic
+            t_end, next_index = m.interval_end_s, next_index + p.size
+            times.extend(p.tolist())
+        assert t_end == pytest.approx(duration_s, abs=1e-9), topic
+        assert np.all(np.diff(times) > 0), topic
+        # one pulse per revolution of the exact angle (the mark's position: +-1 pulse)
+        revs = abs(theta[-1, names.index(channel)] - theta[0, names.index(channel)]) / (2 * np.pi)
+        assert abs(next_index - revs) <= 1.0, (topic, next_index, revs)
+        assert next_index >= 10, (topic, next_index)
 
 
 def _verdicts(msgs) -> list[str]:

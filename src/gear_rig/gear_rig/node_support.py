@@ -151,7 +151,7 @@ def middleware_profiles_xml(namespace: str, samples: int = STREAM_QUEUE_SAMPLES)
     history, and ROS QoS cannot set it: with 72 kB blocks a lagging lossless reader let the
     writer and reader histories grow past 1 GB each (measured here). rmw_fastrtps applies a
     ``data_writer``/``data_reader`` profile whose name is the topic's name; these profiles set
-    the limit for the block topics and the clock of a rig in ``namespace``, so a KEEP_ALL
+    the limit for the block and tachometer topics and the clock of a rig in ``namespace``, so a KEEP_ALL
     writer holds at most ``samples`` unacknowledged messages (then ``publish`` blocks and the
     simulator retries: back-pressure) and memory stays bounded.
     """
@@ -162,7 +162,8 @@ def middleware_profiles_xml(namespace: str, samples: int = STREAM_QUEUE_SAMPLES)
               f'<max_samples_per_instance>{samples}</max_samples_per_instance>'
               f'<allocated_samples>{min(samples, 20)}</allocated_samples>'
               '</resourceLimitsQos></topic>')
-    names = [channels.resolve(n, namespace) for n in channels.BLOCK_NAMES + (channels.CLOCK,)]
+    names = [channels.resolve(n, namespace)
+             for n in (*channels.BLOCK_NAMES, *channels.TACHOMETERS.values(), channels.CLOCK)]
     entries = []
     for name in names:
         for profile in (name, 'rt' + name):   # the ROS name and the DDS topic name

@@ -35,6 +35,30 @@ def signal_block_msg(block, topic: str, *, stamp_s: float, frame_id: str):
     return msg
 
 
+def tach_pulses_msg(tb, *, offset_s: float, frame_id: str):
+    """``gear_msgs/TachPulses`` of one shaft's pulses of a block (a measurement ``TachBlock``).
+
+    The stepper counts time from its own sample 0; ``offset_s`` [s] moves the interval, the
+    pulse times and the stamp (= interval end) onto the node's monotonic clock, the clock of
+    the SignalBlock stamps (it grows by the stepper time at each ``~/reset``). Field mapping as
+    :func:`gear_sim.io.bag_writer.tach_pulses_msg`.
+    """
+    from gear_msgs.msg import TachPulses
+
+    msg = TachPulses()
+    msg.header.stamp = time_msg(offset_s + float(tb.interval_end_s))
+    msg.header.frame_id = frame_id
+    msg.shaft = str(tb.shaft)
+    msg.first_pulse_index = int(tb.first_pulse_index)
+    msg.interval_start_s = offset_s + float(tb.interval_start_s)
+    msg.interval_end_s = offset_s + float(tb.interval_end_s)
+    msg.timer_resolution_s = float(tb.timer_resolution_s)
+    times = array.array('d')
+    times.frombytes((np.asarray(tb.pulse_times_s, dtype=np.float64) + offset_s).tobytes())
+    msg.pulse_times_s = times
+    return msg
+
+
 def clock_msg(t_s: float):
     """``rosgraph_msgs/Clock`` of simulated time ``t_s`` [s]."""
     from rosgraph_msgs.msg import Clock

@@ -4,8 +4,10 @@ A thin node over :class:`gear_sim.dynamics.stepper.RigStepper`: a worker thread 
 stepper one block at a time, paces it (:class:`gear_sim.ros.pacing.Pacer`) and publishes, on the
 relative names of :mod:`gear_rig.contract.channels` (so a namespace moves the whole rig):
 
-* the five block topics (``gear_msgs/SignalBlock``) and ``clock``, :func:`~gear_rig.contract.qos.
-  block_qos` (RELIABLE, KEEP_ALL: a lossless reader, the recorder, can hold the stream back; a
+* every block topic of the stepper (``gear_msgs/SignalBlock``: measured encoders and
+  accelerometers, the model truth: truth encoders, transmission error, bearing and mesh
+  forces), the tachometer pulses of each shaft (``gear_msgs/TachPulses`` on
+  ``channels.TACHOMETERS[shaft]``) and ``clock``, :func:`~gear_rig.contract.qos.block_qos` (RELIABLE, KEEP_ALL: a lossless reader, the recorder, can hold the stream back; a
   refused publish is retried until it goes out and the wait is reported as back-pressure, never
   dropped: :class:`gear_sim.ros.pacing.PublishLedger`);
 * ``gear_rig/ground_truth`` latched, at start, after each change or reset, and every
@@ -126,13 +128,15 @@ class SimulatorNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         from diagnostic_msgs.msg import DiagnosticArray
-        from gear_msgs.msg import GroundTruth, SignalBlock
+        from gear_msgs.msg import GroundTruth, SignalBlock, TachPulses
         from gear_msgs.srv import SetPaused
         from rosgraph_msgs.msg import Clock
         from std_srvs.srv import Trigger
 
         self._block_pubs = {key: self.create_publisher(SignalBlock, name, qos.block_qos())
                             for key, name in zip(channels.BLOCK_TOPICS, channels.BLOCK_NAMES)}
+        self._tach_pubs = {shaft: self.create_publisher(TachPulses, name, qos.block_qos())
+                           for shaft, name in channels.TACHOMETERS.items()}
         self._gt_pub = self.create_publisher(GroundTruth, channels.GROUND_TRUTH,
                                              qos.latched_qos())
         self._clock_pub = self.create_publisher(Clock, channels.CLOCK, qos.block_qos())
@@ -213,7 +217,7 @@ class SimulatorNode(Node):
             level = S.WARN
             message = f'running behind: real-time factor {achieved:.3g} of {rtf:g} requested'
         ledger = self.ledger
-        pubs = (*self._block_pubs.values(), self._clock_pub, self._gt_pub)
+        pubs = self._stream_pubs()
         kv = {'state': self.state, 'sim_time_s': f'{self._sim_clock_s():.6f}',
               'real_time_factor_target': f'{rtf:g}', 'real_time_factor_achieved':
               f'{achieved:.4g}', 'overruns': self.pacer.overruns,
@@ -253,7 +257,7 @@ class SimulatorNode(Node):
             return
         self._worker.join(timeout_s)
         t_end = time.monotonic() + timeout_s
-        for pub in (*self._block_pubs.values(), self._clock_pub, self._gt_pub):
+        for pub in self._stream_pubs():
             left = t_end - time.monotonic()
             if left <= 0 or not pub.wait_for_all_acked(Duration(seconds=left)):
                 self.get_logger().warning(f'{pub.topic_name}: not every reader acknowledged '
@@ -263,6 +267,10 @@ class SimulatorNode(Node):
             f'published: {counts}; back-pressure {self.ledger.blocked_s:.3f} s over '
             f'{self.ledger.retries} retries; unpublished at stop '
             f'{self.ledger.unpublished_at_stop}')
+
+    def _stream_pubs(self) -> tuple:
+        return (*self._block_pubs.values(), *self._tach_pubs.values(), self._clock_pub,
+                self._gt_pub)
 
     def _publish(self, pub, msg) -> bool:
         return self.ledger.publish(pub.topic_name, lambda: pub.publish(msg),
@@ -283,7 +291,7 @@ class SimulatorNode(Node):
     def _step(self) -> None:
         from gear_sim.dynamics.stepper import SimulationDiverged
         from gear_sim.io.bag_writer import ground_truth_ros_msg
-        from gear_sim.ros.messages import clock_msg, signal_block_msg
+        from gear_sim.ros.messages import clock_msg, signal_block_msg, tach_pulses_msg
 
         p = self.get_parameter
         duration = p('duration_s').value
@@ -310,7 +318,8 @@ class SimulatorNode(Node):
             return
         if not self._matched:
             need = p('start_when_matched').value
-            counts = [pub.get_subscription_count() for pub in self._block_pubs.values()]
+            counts = [pub.get_subscription_count()
+                      for pub in (*self._block_pubs.values(), *self._tach_pubs.values())]
             counts.append(self._clock_pub.get_subscription_count())
             if counts[0] < need or min(counts[1:]) < need - 1:   # counts[0]: the encoders
                 self.state = 'waiting for subscribers'
@@ -327,6 +336,7 @@ class SimulatorNode(Node):
                 self.pacer.rebase(st.time_s)
                 self._rebase = False
             stamp_s = self._sim_clock_s()
+            offset_s = self._clock_offset_s
             t0 = time.perf_counter()
             try:
                 block = st.advance(n)
@@ -340,6 +350,9 @@ class SimulatorNode(Node):
         self._compute_s = (compute_s, max(compute_s, self._compute_s[1]))
         msgs = [(pub, signal_block_msg(block, key, stamp_s=stamp_s, frame_id='gear_rig'))
                 for key, pub in self._block_pubs.items()]
+        msgs += [(self._tach_pubs[tb.shaft], tach_pulses_msg(tb, offset_s=offset_s,
+                                                             frame_id='gear_rig'))
+                 for tb in block.tach]
         self._stop.wait(self.pacer.wait_s(end_sim, n / fs, rtf))
         for pub, msg in msgs + [(self._clock_pub, clock_msg(clock_s))]:
             if not self._publish(pub, msg):
