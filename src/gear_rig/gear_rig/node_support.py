@@ -151,9 +151,9 @@ def middleware_profiles_xml(namespace: str, samples: int = STREAM_QUEUE_SAMPLES)
     history, and ROS QoS cannot set it: with 72 kB blocks a lagging lossless reader let the
     writer and reader histories grow past 1 GB each (measured here). rmw_fastrtps applies a
     ``data_writer``/``data_reader`` profile whose name is the topic's name; these profiles set
-    the limit for the block and tachometer topics and the clock of a rig in ``namespace``, so a KEEP_ALL
-    writer holds at most ``samples`` unacknowledged messages (then ``publish`` blocks and the
-    simulator retries: back-pressure) and memory stays bounded.
+    the limit for the block and tachometer topics and the clock of a rig in ``namespace``, so
+    a KEEP_ALL writer holds at most ``samples`` unacknowledged messages (then ``publish``
+    blocks and the simulator retries: back-pressure) and memory stays bounded.
     """
     from gear_rig.contract import channels
 

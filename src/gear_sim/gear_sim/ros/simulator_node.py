@@ -7,8 +7,9 @@ relative names of :mod:`gear_rig.contract.channels` (so a namespace moves the wh
 * every block topic of the stepper (``gear_msgs/SignalBlock``: measured encoders and
   accelerometers, the model truth: truth encoders, transmission error, bearing and mesh
   forces), the tachometer pulses of each shaft (``gear_msgs/TachPulses`` on
-  ``channels.TACHOMETERS[shaft]``) and ``clock``, :func:`~gear_rig.contract.qos.block_qos` (RELIABLE, KEEP_ALL: a lossless reader, the recorder, can hold the stream back; a
-  refused publish is retried until it goes out and the wait is reported as back-pressure, never
+  ``channels.TACHOMETERS[shaft]``) and ``clock``, :func:`~gear_rig.contract.qos.block_qos`
+  (RELIABLE, KEEP_ALL: a lossless reader, the recorder, can hold the stream back; a refused
+  publish is retried until it goes out and the wait is reported as back-pressure, never
   dropped: :class:`gear_sim.ros.pacing.PublishLedger`);
 * ``gear_rig/ground_truth`` latched, at start, after each change or reset, and every
   ``ground_truth_period_s`` of simulated time;
