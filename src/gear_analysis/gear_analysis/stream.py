@@ -402,3 +402,129 @@ class LiveWindows:
             'backlog_s': self.backlog_s,
             'latest_sample_time_s': self.latest_stamp_s,
         }
+
+
+# -- tachometer pulses ---------------------------------------------------------------------------
+
+class TachBuffer:
+    """Once-per-revolution pulses of one shaft (``gear_msgs/TachPulses`` messages), bounded.
+
+    :meth:`push` takes one message's fields. A message must continue the previous one: its
+    ``first_pulse_index`` where the previous pulses ended and its interval where the previous
+    one ended. Otherwise a forward index jump is a gap (the pulses are kept: the pulse index is
+    the revolution number, so the order tracking interpolates over missing pulses as over
+    the others, :func:`gear_analysis.dsp.order_tracking.angle_from_tach`), and a step back (of
+    the index or of the interval: a simulator reset) a restart that empties the buffer.
+    :meth:`pulses` returns the pulses around a window; :meth:`trim_before` frees old ones.
+    """
+
+    def __init__(self, max_buffer_s: float = 20.0) -> None:
+        self.max_buffer_s = float(max_buffer_s)
+        self._times: collections.deque = collections.deque()
+        self._index: collections.deque = collections.deque()
+        self.next_index = -1
+        self.interval_end_s = -math.inf
+        self.gaps = 0
+        self.restarts = 0
+        self.pulses_received = 0
+        self.messages = 0
+
+    def __len__(self) -> int:
+        return len(self._times)
+
+    def push(self, first_pulse_index: int, interval_start_s: float, interval_end_s: float,
+             pulse_times_s) -> str:
+        """Buffer one message; returns '' or the discontinuity it revealed.
+
+        Raises
+        ------
+        ValueError
+            Non-finite or not strictly increasing pulse times, or an empty or reversed interval
+            (nothing is buffered then).
+        """
+        times = np.asarray(pulse_times_s, dtype=np.float64).reshape(-1)
+        first = int(first_pulse_index)
+        t0, t1 = float(interval_start_s), float(interval_end_s)
+        if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+            raise ValueError(f'interval [{t0!r}, {t1!r}) is empty or not finite')
+        if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0.0):
+            raise ValueError('pulse times must be finite and strictly increasing')
+        # the interval may be rounded: a step back of more than a microsecond is a restart
+        restart = self.next_index >= 0 and (first < self.next_index
+                                            or t0 < self.interval_end_s - 1e-6)
+        if not restart and self._times and times.size and times[0] <= self._times[-1]:
+            raise ValueError(f'pulse time {times[0]!r} s is not after the previous '
+                             f'{self._times[-1]!r} s')
+        event = ''
+        if restart:
+            self.restarts += 1
+            event = f'restart: pulse index {first} after {self.next_index}'
+            self._times.clear()
+            self._index.clear()
+        elif self.next_index >= 0 and first > self.next_index:
+            self.gaps += 1
+            event = f'gap: {first - self.next_index} pulses lost before index {first}'
+        self._times.extend(times.tolist())
+        self._index.extend(range(first, first + times.size))
+        self.next_index = first + times.size
+        self.interval_end_s = t1
+        self.pulses_received += int(times.size)
+        self.messages += 1
+        self.trim_before(t1 - self.max_buffer_s)
+        return event
+
+    def trim_before(self, t_s: float) -> None:
+        """Free the pulses before ``t_s`` [s], keeping the last one at or before it (an edge)."""
+        while len(self._times) >= 2 and self._times[1] <= t_s:
+            self._times.popleft()
+            self._index.popleft()
+
+    def pulses(self, t_start_s: float, t_end_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(pulse_times_s, pulse_index)`` covering ``[t_start_s, t_end_s]``.
+
+        Every pulse inside, plus the last one at or before the start and the first one at or
+        after the end (when buffered), so that the angle is defined over the whole span the pulses reach.
+        """
+        times = np.fromiter(self._times, dtype=np.float64, count=len(self._times))
+        index = np.fromiter(self._index, dtype=np.int64, count=len(self._index))
+        a = max(0, int(np.searchsorted(times, t_start_s, side='right')) - 1)
+        b = min(times.size, int(np.searchsorted(times, t_end_s, side='left')) + 1)
+        return times[a:b].copy(), index[a:b].copy()
+
+
+class TachBuffers:
+    """:class:`TachBuffer` per shaft (``'input'``, ``'output'``) and the window's pulses."""
+
+    def __init__(self, shafts=('input', 'output'), max_buffer_s: float = 20.0) -> None:
+        self.buffers = {s: TachBuffer(max_buffer_s) for s in shafts}
+
+    def push(self, shaft: str, first_pulse_index: int, interval_start_s: float,
+             interval_end_s: float, pulse_times_s) -> str:
+        """Buffer one message of ``shaft`` (KeyError for an unknown shaft)."""
+        return self.buffers[shaft].push(first_pulse_index, interval_start_s, interval_end_s,
+                                        pulse_times_s)
+
+    def for_window(self, t_start_s: float, t_end_s: float) -> dict:
+        """``{shaft: (pulse_times_s, pulse_index)}`` for the window (shafts with >= 2 pulses).
+
+        The form of :attr:`gear_analysis.diagnosis.pipeline.RigSignals.tach`; a shaft with fewer
+        pulses is left out (the vibration source then tracks that shaft's encoder).
+        """
+        out = {}
+        for shaft, buf in self.buffers.items():
+            times, index = buf.pulses(t_start_s, t_end_s)
+            if times.size >= 2:
+                out[shaft] = (times, index)
+        return out
+
+    def trim_before(self, t_s: float) -> None:
+        """Free every shaft's pulses before ``t_s`` [s] (one kept before it)."""
+        for buf in self.buffers.values():
+            buf.trim_before(t_s)
+
+    def stats(self) -> dict:
+        """Counters for /diagnostics."""
+        return {'tach_pulses_received': sum(b.pulses_received for b in self.buffers.values()),
+                'tach_gaps': sum(b.gaps for b in self.buffers.values()),
+                'tach_restarts': sum(b.restarts for b in self.buffers.values()),
+                'tach_pulses_buffered': sum(len(b) for b in self.buffers.values())}
