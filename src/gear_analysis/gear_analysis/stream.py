@@ -483,7 +483,7 @@ class TachBuffer:
         """``(pulse_times_s, pulse_index)`` covering ``[t_start_s, t_end_s]``.
 
         Every pulse inside, plus the last one at or before the start and the first one at or
-        after the end (when buffered), so that the angle is defined over the whole span the pulses reach.
+        after the end (when buffered): the angle is then defined over the whole window.
         """
         times = np.fromiter(self._times, dtype=np.float64, count=len(self._times))
         index = np.fromiter(self._index, dtype=np.int64, count=len(self._index))
