@@ -226,8 +226,12 @@ def diagnose(signals: RigSignals, geometry: NominalGearing, *, source: str = 'au
              settings: AnalysisSettings = AnalysisSettings(),
              thresholds: ClassifierThresholds = CALIBRATED,
              vibration_thresholds: vb.VibrationThresholds = vb.VIBRATION_CALIBRATED,
-             keep_products: bool = False) -> SourceDiagnoses:
+             keep_products: bool = False, ensembles: dict | None = None) -> SourceDiagnoses:
     """Verdicts from ``source`` (``vibration``, ``lte`` or ``auto``).
+
+    ``ensembles`` (optional) goes to the LTE source's
+    :func:`~gear_analysis.diagnosis.pipeline.analyze`: the NA4/NB4 references a live analyser
+    keeps per operating condition.
 
     With a single source its errors propagate (:class:`AnalysisError`); with ``auto`` a source
     the signals do not allow is listed in ``errors`` and the others still run (at least one
@@ -246,7 +250,8 @@ def diagnose(signals: RigSignals, geometry: NominalGearing, *, source: str = 'au
                                              keep_products=keep_products)
             else:
                 d = analyze(_measured_lte_signals(signals), geometry, settings=settings,
-                            thresholds=thresholds, keep_products=keep_products)
+                            thresholds=thresholds, keep_products=keep_products,
+                            ensembles=ensembles)
                 out[src] = dataclasses.replace(d, source='lte')
         except AnalysisError as exc:
             if source != 'auto':

@@ -1,7 +1,11 @@
 """``analyzer``: the live condition-monitoring node of the rig (node name ``gear_analyzer``).
 
 A thin node over two cores: :class:`gear_analysis.stream.LiveWindows` (buffers and the window
-schedule) and :func:`gear_analysis.diagnosis.pipeline.analyze`. The subscription callbacks only
+schedule; :class:`~gear_analysis.stream.TachBuffers` for the tachometer pulses) and
+:func:`gear_analysis.diagnosis.sources.diagnose`, which gives the verdict from the source the
+``source`` parameter names: ``vibration`` (order tracking on the tachometers, TSA of the housing
+accelerometers, GMF-band demodulation), ``lte`` (transmission error from the measured encoders)
+or ``auto`` (every source the inputs allow; the default). The subscription callbacks only
 check, convert and buffer a block (microseconds); a worker thread takes the newest complete window
 and analyses it, so the analysis never holds the readers back.
 
@@ -11,9 +15,15 @@ slow the simulator or cost the recorder anything. When the analysis is slower th
 the windows it had no time for are counted (``windows_skipped``), never queued; a block the
 reader itself replaced unread would show as a gap (``gaps``, ``samples_lost``).
 
-Publishes ``gear_rig/diagnosis`` (``gear_msgs/Diagnosis``, with the condition metrics as
-``metric_names``/``metric_values``) per window and ``/diagnostics``: one status per gear or pair
-(OK healthy, WARN a fault, ERROR the analysis failed) and, every wall second, the ``stream``
+Inputs: the measured encoders, the transmission error, the vibration channel for the metrics,
+the housing accelerometers (every channel, ``clipped`` as the clip flags; not with
+``source:=lte``) and the tachometer pulses of both shafts (``gear_msgs/TachPulses``), all with
+the lossy reader policy. Publishes per window one ``gear_rig/diagnosis`` (``gear_msgs/Diagnosis``,
+``source`` set, the condition metrics as ``metric_names``/``metric_values``) per source that
+gave a verdict, and ``/diagnostics``: one status per source and gear or pair (``'<node>:
+<source>/<target>'``: OK healthy, WARN a fault), one ``'<node>: <source>'`` per source (OK,
+or WARN with the reason the source gave no verdict in this window), ERROR ``analysis`` when no
+source could; and, every wall second, the ``stream``
 status: samples received, gaps, restarts, windows due / analysed / skipped, ``backlog_s`` (stream
 time received and not yet covered by a verdict, measured when the status is sent, also while the
 worker is busy), analysis time, buffered bytes.
@@ -58,10 +68,19 @@ class AnalyzerNode(Node):
                  'channel for the metrics (empty: none)'),
                 ('vibration_channel', '1b1_loa', 'channel of vibration_topic (default: line-of-'
                  'action force of bearing 1b1 [N])'),
+                ('accelerometer_topic', channels.ACCELEROMETERS, 'SignalBlock topic of the '
+                 'housing accelerometers for the vibration source (empty: none)'),
+                ('tachometer_input_topic', channels.TACHOMETERS['input'], 'TachPulses topic of '
+                 'the input shaft (empty: none; the vibration source then tracks theta_1)'),
+                ('tachometer_output_topic', channels.TACHOMETERS['output'], 'TachPulses topic '
+                 'of the output shaft (empty: none)'),
                 ('ground_truth_topic', channels.GROUND_TRUTH, 'GroundTruth topic (operating '
                  'point; geometry in config_yaml)'),
                 ('diagnosis_topic', channels.DIAGNOSIS, 'where the Diagnosis goes')):
             d(self, name, default, text, read_only=True)
+        d(self, 'source', 'auto', "what the verdict rests on: 'vibration' (tachometers + "
+          "accelerometers), 'lte' (transmission error from the measured encoders) or 'auto' "
+          '(every source the inputs allow, one Diagnosis each)', read_only=True)
         d(self, 'window_revolutions', 8, '[1] complete input-shaft revolutions per verdict',
           low=1, high=1000, read_only=True)
         d(self, 'hop_revolutions', 0.0, '[1] input-shaft revolutions between verdicts (0 = '
@@ -82,10 +101,11 @@ class AnalyzerNode(Node):
     def configure(self) -> None:
         """Check the parameters, build the stream core, subscribe, start the worker."""
         from diagnostic_msgs.msg import DiagnosticArray
-        from gear_msgs.msg import Diagnosis, GroundTruth, SignalBlock
+        from gear_msgs.msg import Diagnosis, GroundTruth, SignalBlock, TachPulses
 
         from gear_analysis.diagnosis.pipeline import AnalysisSettings
-        from gear_analysis.stream import LiveWindows
+        from gear_analysis.diagnosis.sources import SOURCES
+        from gear_analysis.stream import LiveWindows, TachBuffers
         from gear_rig.contract.truth import nominal_gearing
 
         p = self._p
@@ -96,15 +116,29 @@ class AnalyzerNode(Node):
                 raise ValueError('give all four gears.* parameters or none (then the ground '
                                  f'truth supplies them): got {dict(zip(GEAR_KEYS, given))}')
             self._fixed_gearing = nominal_gearing(*given)
+        self.source = p('source')
+        if self.source not in SOURCES:
+            raise ValueError(f'source must be one of {", ".join(SOURCES)}, got '
+                             f'{self.source!r}')
         self.settings = AnalysisSettings(window_revolutions=int(p('window_revolutions')))
         self._vib = (p('vibration_topic'), p('vibration_channel'))
-        topics = {p('encoder_topic'): ('theta_1', 'theta_2'),
-                  p('transmission_error_topic'): ('lte',)}
+        self._enc, self._te = p('encoder_topic'), p('transmission_error_topic')
+        self._acc = p('accelerometer_topic') if self.source != 'lte' else ''
+        topics = {self._enc: ('theta_1', 'theta_2')}
+
+        def need(topic, *columns):
+            topics[topic] = topics.get(topic, ()) + tuple(c for c in columns
+                                                          if c not in topics.get(topic, ()))
+        if self._te:
+            need(self._te, 'lte')
         if self._vib[0]:
-            topics[self._vib[0]] = topics.get(self._vib[0], ()) + (self._vib[1],)
+            need(*self._vib)
+        if self._acc:
+            need(self._acc, *channels.ACCELEROMETER_CHANNELS)
         self.windows = LiveWindows(topics, window_revolutions=self.settings.window_revolutions,
                                    hop_revolutions=p('hop_revolutions'),
                                    settle_s=p('settle_s'), max_buffer_s=p('buffer_max_s'))
+        self.tach = TachBuffers(max_buffer_s=p('buffer_max_s'))
         self._lock = threading.Lock()        # the stream core: callbacks vs worker vs timer
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -120,6 +154,12 @@ class AnalyzerNode(Node):
         self._subs = [self.create_subscription(
             SignalBlock, topic, lambda m, _t=topic: self._on_block(_t, m),
             qos.lossy_reader_qos()) for topic in topics]
+        for shaft in self.tach.buffers:
+            topic = p(f'tachometer_{shaft}_topic')
+            if topic:
+                self._subs.append(self.create_subscription(
+                    TachPulses, topic, lambda m, _s=shaft: self._on_tach(_s, m),
+                    qos.lossy_reader_qos()))
         self.create_subscription(GroundTruth, p('ground_truth_topic'), self._on_ground_truth,
                                  qos.latched_qos())
         self._diag_pub = self.create_publisher(Diagnosis, p('diagnosis_topic'), qos.event_qos())
@@ -130,7 +170,8 @@ class AnalyzerNode(Node):
         self._worker = threading.Thread(target=self._work, name='gear_analysis', daemon=True)
         self._worker.start()
         self.get_logger().info(f'analysing {list(topics)} in windows of '
-                               f'{self.settings.window_revolutions} revolutions')
+                               f'{self.settings.window_revolutions} revolutions, source '
+                               f'{self.source}')
 
     def _p(self, name):
         return self.get_parameter(name).value
@@ -202,6 +243,19 @@ class AnalyzerNode(Node):
             self.get_logger().info(self.last_event)
         self._wake.set()
 
+    def _on_tach(self, shaft: str, msg) -> None:
+        try:
+            with self._lock:
+                event = self.tach.push(shaft, int(msg.first_pulse_index),
+                                       float(msg.interval_start_s), float(msg.interval_end_s),
+                                       np.frombuffer(msg.pulse_times_s, dtype=np.float64))
+        except ValueError as exc:
+            self._reject(f'tachometer {shaft}: malformed pulses: {exc}')
+            return
+        if event:
+            self.last_event = f'tachometer {shaft}: {event}'
+            self.get_logger().info(self.last_event)
+
     # -- analysis (worker thread) --------------------------------------------------------------
 
     def _work(self) -> None:
@@ -211,40 +265,35 @@ class AnalyzerNode(Node):
             while not self._stop.is_set():
                 with self._lock:
                     window = self.windows.next_window() if self.geometry is not None else None
+                    if window is not None:
+                        tach = self.tach.for_window(window.start_stamp_s, window.end_stamp_s)
+                        self.tach.trim_before(window.start_stamp_s)
                 if window is None:
                     break
                 self._busy_since = time.monotonic()
                 try:
-                    self._analyse(window)
+                    self._analyse(window, tach)
                 except Exception as exc:  # noqa: BLE001 - the node must stay up and say why
                     self.last_error = f'analysis raised {exc!r}'
                     self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
                 self._busy_since = 0.0
 
-    def _analyse(self, w) -> None:
+    def _analyse(self, w, tach: dict) -> None:
         from diagnostic_msgs.msg import DiagnosticStatus as S
 
         from gear_analysis.diagnosis.metrics import VarianceEnsemble
-        from gear_analysis.diagnosis.pipeline import RigSignals, analyze
+        from gear_analysis.diagnosis.sources import diagnose
         from gear_analysis.errors import AnalysisError
 
         if w.epoch != self._epoch:   # NA4/NB4 reference: per operating condition
             self._epoch = w.epoch
             self._ensembles = {'na4': VarianceEnsemble(), 'nb4': VarianceEnsemble()}
-        enc_topic, te_topic = list(self.windows.topics)[:2]
-        vib = w.columns.get(self._vib) if self._vib[0] else None
-        signals = RigSignals(
-            fs_hz=w.fs_hz, sample_index=np.arange(w.first, w.end, dtype=np.int64),
-            theta_1_rad=w.columns[(enc_topic, 'theta_1')],
-            theta_2_rad=w.columns[(enc_topic, 'theta_2')],
-            lte_rad=w.columns[(te_topic, 'lte')], vibration=vib,
-            vibration_name=f'{self._vib[0]}:{self._vib[1]}' if vib is not None else '',
-            lte_name=te_topic, encoder_name=enc_topic, start_time_s=w.start_stamp_s,
-            output_torque_n_m=w.output_torque_n_m, input_speed_rad_s=w.input_speed_rad_s)
+        signals = window_signals(w, encoders=self._enc, transmission_error=self._te,
+                                 vibration=self._vib, accelerometers=self._acc, tach=tach)
         t0 = time.perf_counter()
         try:
-            result = analyze(signals, self.geometry, settings=self.settings,
-                             ensembles=self._ensembles)
+            result = diagnose(signals, self.geometry, source=self.source,
+                              settings=self.settings, ensembles=self._ensembles)
         except AnalysisError as exc:
             self.last_error = f'analysis failed: {exc}'
             self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
@@ -257,10 +306,19 @@ class AnalyzerNode(Node):
         if self.n_diagnoses == 1:
             self.get_logger().info(f'first verdict after {self.last_analysis_s:.1f} s of '
                                    'analysis (includes the Numba compile or cache load)')
-        self._diag_pub.publish(diagnosis_msg(result))
-        statuses = [(S.WARN if g.index_error_detected or g.runout_detected else S.OK,
-                     ns.status_name(self, g.target), g.fault, gear_status_values(result, g))
-                    for g in result.gears]
+        statuses = []
+        for src, d in result.by_source.items():
+            self._diag_pub.publish(diagnosis_msg(d))
+            statuses.append((S.OK, ns.status_name(self, src),
+                             ', '.join(f'{g.target}: {g.fault}' for g in d.gears),
+                             {'source': src, 'source_topic': d.source_topic,
+                              'window_first_sample_index': d.window.first_sample_index,
+                              'agree': str(result.agree).lower()}))
+            statuses += [(S.WARN if g.index_error_detected or g.runout_detected else S.OK,
+                          ns.status_name(self, f'{src}/{g.target}'), g.fault,
+                          {'source': src, **gear_status_values(d, g)}) for g in d.gears]
+        statuses += [(S.WARN, ns.status_name(self, src), f'no verdict: {why}',
+                      {'source': src, 'error': why}) for src, why in result.errors.items()]
         self._publish_statuses(statuses)
 
     # -- /diagnostics --------------------------------------------------------------------------
@@ -279,6 +337,7 @@ class AnalyzerNode(Node):
         with self._lock:
             stats = self.windows.stats()
             event = self.windows.last_event or self.last_event
+            tach_stats = self.tach.stats()
         busy = time.monotonic() - self._busy_since if self._busy_since else 0.0
         level, message = S.OK, 'ok'
         if self.geometry is None and stats['samples_received'] > 0:
@@ -290,6 +349,7 @@ class AnalyzerNode(Node):
                 level, message = S.WARN, (f'{counts[0]} windows skipped, {counts[1]} gaps, '
                                           f'{counts[2]} restarts so far; last event: {event}')
         kv = {**{k: (f'{v:.6f}' if isinstance(v, float) else v) for k, v in stats.items()},
+              **tach_stats, 'source': self.source,
               'diagnoses': self.n_diagnoses, 'malformed_blocks': self.n_malformed,
               'analysis_time_s': f'{self.last_analysis_s:.6f}',
               'analysis_busy_s': f'{busy:.3f}', 'worker_idle': str(not busy).lower(),
@@ -300,6 +360,35 @@ class AnalyzerNode(Node):
 
     def _publish_stream_status(self) -> None:
         self._publish_statuses([])
+
+
+def window_signals(w, *, encoders: str, transmission_error: str, vibration: tuple,
+                   accelerometers: str, tach: dict):
+    """:class:`~gear_analysis.diagnosis.pipeline.RigSignals` of a stream window.
+
+    As the offline reader builds them from a bag: measured encoders, the accelerometers but
+    ``clipped`` as ``accelerometers`` with ``clipped`` as ``accelerometer_clip_flags``,
+    ``tach`` = ``{shaft: (pulse_times_s, pulse_index)}``. An empty topic name: not used.
+    """
+    from gear_analysis.diagnosis.pipeline import RigSignals
+
+    c = w.columns
+    vib = c.get(tuple(vibration)) if vibration[0] else None
+    acc = names = clip = None
+    if accelerometers:
+        names = tuple(n for n in channels.ACCELEROMETER_CHANNELS if n != 'clipped')
+        acc = np.column_stack([c[(accelerometers, n)] for n in names])
+        clip = c[(accelerometers, 'clipped')].astype(np.int64)
+    return RigSignals(
+        fs_hz=w.fs_hz, sample_index=np.arange(w.first, w.end, dtype=np.int64),
+        theta_1_rad=c[(encoders, 'theta_1')], theta_2_rad=c[(encoders, 'theta_2')],
+        lte_rad=c[(transmission_error, 'lte')] if transmission_error else None,
+        vibration=vib,
+        vibration_name=f'{vibration[0]}:{vibration[1]}' if vib is not None else '',
+        lte_name=transmission_error, encoder_name=encoders, start_time_s=w.start_stamp_s,
+        output_torque_n_m=w.output_torque_n_m, input_speed_rad_s=w.input_speed_rad_s,
+        accelerometers=acc, accelerometer_names=names or (), accelerometer_clip_flags=clip,
+        tach=dict(tach))
 
 
 def main(argv: list[str] | None = None) -> int:
