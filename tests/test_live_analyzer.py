@@ -4,15 +4,23 @@ A malformed block does not stop it either.
 
 This test process plays the simulator: it drives a real
 :class:`gear_sim.dynamics.stepper.RigStepper` (Table 1 rig, 7 um index error on gear 1) and
-publishes its blocks to the ``analyzer`` process, dropping a stretch of blocks (a gap) and sending
-a malformed block on the way. Expected, whatever the machine's speed (nothing here counts what
-arrives by a deadline: the test publishes in batches of half the analyser's reader depth and waits
-for the analyser to report each batch received, then waits until its worker is idle):
+publishes its blocks and tachometer pulses (the inputs of both diagnosis sources: encoders,
+transmission error, bearing forces, accelerometers, ``gear_msgs/TachPulses`` of both shafts) to
+the ``analyzer`` process (``source`` left at its default, ``auto``), dropping a stretch of
+blocks (a gap) and sending a malformed block on the way. Expected, whatever the machine's
+speed (nothing here counts what arrives by a deadline: the test publishes in batches of half
+the analyser's reader depth and waits for the analyser to report each batch received, then
+waits until its worker is idle):
 
 * the analyser's stream status counts exactly one gap, of exactly the samples left out;
 * no published window contains a sample of the gap or straddles it;
 * the verdict of every window is ``index_error`` (the fault injected), and there is one after the
   gap (the newest complete window is always analysed once the worker is free);
+* every window gets one Diagnosis per source, ``source`` = ``vibration`` and ``lte``, the
+  vibration one tracked on the tachometer (``source_topic``), the LTE one with its metrics
+  (``metric_names``/``metric_values``, ``fm0`` finite); the analyser's per-source statuses agree;
+* the analyser counts the tachometer gap the dropped stretch left (one per shaft) and the pulses
+  it received equal those published;
 * every window that came due was analysed or counted as skipped (the analyser's own account);
 * after the malformed block (channel count not matching the data), the node goes on analysing.
 """
@@ -24,6 +32,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.live
@@ -35,17 +44,19 @@ pytest.importorskip('gear_msgs.msg')
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config/scenarios/index_error_gear1.yaml'
 BLOCK = 750
-TOPICS = ('/gear_rig/encoders', '/gear_rig/transmission_error', '/gear_rig/bearing_forces')
+TOPICS = ('/gear_rig/encoders', '/gear_rig/transmission_error', '/gear_rig/bearing_forces',
+          '/gear_rig/accelerometers')
+TACH = {'input': '/gear_rig/tachometer/input', 'output': '/gear_rig/tachometer/output'}
 
 
 def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from gear_msgs.msg import Diagnosis, GroundTruth, SignalBlock
+    from gear_msgs.msg import Diagnosis, GroundTruth, SignalBlock, TachPulses
     from rclpy.executors import SingleThreadedExecutor
 
     from gear_rig.contract.qos import block_qos, event_qos, latched_qos
-    from gear_sim.ros.messages import signal_block_msg
+    from gear_sim.ros.messages import signal_block_msg, tach_pulses_msg
     from gear_sim.params import load_config
     from gear_sim.io.bag_writer import ground_truth_ros_msg
     from gear_sim.dynamics.stepper import RigStepper
@@ -63,13 +74,16 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
     rclpy.init()
     node = rclpy.create_node('live_test_fake_rig')
     pubs = {t: node.create_publisher(SignalBlock, t, block_qos()) for t in TOPICS}
+    tach_pubs = {s: node.create_publisher(TachPulses, t, block_qos()) for s, t in TACH.items()}
     gt_pub = node.create_publisher(GroundTruth, '/gear_rig/ground_truth', latched_qos())
-    diagnoses, streams = [], []
+    diagnoses, streams, statuses = [], [], {}
     node.create_subscription(Diagnosis, '/gear_rig/diagnosis', diagnoses.append, event_qos(50))
     node.create_subscription(
         DiagnosticArray, '/diagnostics',
-        lambda m: streams.extend({kv.key: kv.value for kv in s.values}
-                                 for s in m.status if s.name == 'gear_analyzer: stream'),
+        lambda m: (streams.extend({kv.key: kv.value for kv in s.values}
+                                  for s in m.status if s.name == 'gear_analyzer: stream'),
+                   statuses.update({s.name: {kv.key: kv.value for kv in s.values}
+                                    for s in m.status})),
         event_qos(50))
     executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -86,13 +100,14 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
             time.sleep(0.05)
 
     try:
-        wait_for(lambda: all(p.get_subscription_count() for p in pubs.values()),
+        wait_for(lambda: all(p.get_subscription_count()
+                             for p in (*pubs.values(), *tach_pubs.values())),
                  'analyzer never subscribed')
         gt_pub.publish(ground_truth_ros_msg(stepper, stamp_s=0.0))
         # 1.5 s, a gap of 0.1 s, then 1.5 s; a malformed block right after the gap
         n_before, n_gap, n_after = 150, 10, 150
         gap_start, gap_end = n_before * BLOCK, (n_before + n_gap) * BLOCK
-        sent = 0
+        sent = pulses_sent = 0
 
         def received() -> int:
             return int(streams[-1]['samples_received']) if streams else -1
@@ -104,6 +119,10 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
             for topic, pub in pubs.items():
                 pub.publish(signal_block_msg(block, topic, stamp_s=block.start_time_s,
                                              frame_id='gear_rig'))
+            for tb in block.tach:
+                tach_pubs[tb.shaft].publish(tach_pulses_msg(tb, offset_s=0.0,
+                                                            frame_id='gear_rig'))
+                pulses_sent += len(tb.pulse_times_s)
             sent += BLOCK
             if k == n_before + n_gap:
                 bad = signal_block_msg(block, TOPICS[0], stamp_s=block.start_time_s,
@@ -113,7 +132,8 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
             if k % 100 == 99:   # half the analyser's reader depth (qos.ANALYZER_DEPTH = 200)
                 wait_for(lambda: received() >= sent, 'a batch was never received')
         wait_for(lambda: received() >= sent and streams[-1]['worker_idle'] == 'true'
-                 and int(streams[-1]['diagnoses']) == len(diagnoses) > 0,
+                 and int(streams[-1]['tach_pulses_received']) >= pulses_sent
+                 and 2 * int(streams[-1]['diagnoses']) == len(diagnoses) > 0,
                  'the analyser never finished')
     finally:
         stop.set()
@@ -133,6 +153,21 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
     assert int(last['samples_lost']) == n_gap * BLOCK, last
     assert int(last['malformed_blocks']) == 1, last
     assert int(last['windows_due']) == int(last['windows_analysed']) + int(last['windows_skipped'])
+    assert int(last['tach_pulses_received']) == pulses_sent, last
+    assert int(last['tach_gaps']) == 2, last           # the dropped stretch, on each shaft
+    assert last['source'] == 'auto'
+    sources = [d.source for d in diagnoses]
+    assert sources.count('vibration') == sources.count('lte') == len(diagnoses) // 2, sources
+    for d in diagnoses:
+        if d.source == 'vibration':
+            assert 'tachometer/input' in d.source_topic, d.source_topic
+        else:
+            metrics = dict(zip(d.metric_names, d.metric_values))
+            assert 'fm0' in metrics and np.isfinite(metrics['fm0']), metrics
+    for src in ('vibration', 'lte'):
+        st = statuses[f'gear_analyzer: {src}/pair']
+        assert st['source'] == src and st['fault'] == 'index_error', st
+        assert statuses[f'gear_analyzer: {src}']['agree'] == 'true'
     for d in diagnoses:
         first, end = d.window_first_sample_index, d.window_first_sample_index + d.window_n_samples
         assert end <= gap_start or first >= gap_end, (first, end, gap_start, gap_end)

@@ -100,3 +100,97 @@ def test_float32_blocks_are_read_and_both_fields_filled_is_rejected(analyzer):
     both.data_f32 = array.array('f', [0.5] * 30)
     analyzer._on_block(ENCODERS, both)
     assert analyzer.n_malformed == 1 and 'both data and data_f32' in analyzer.last_error
+
+
+def _tach(*, first=0, start=0.0, end=0.01, times=(0.004,)):
+    from gear_msgs.msg import TachPulses
+
+    return TachPulses(shaft='input', first_pulse_index=first, interval_start_s=start,
+                      interval_end_s=end, timer_resolution_s=1e-7,
+                      pulse_times_s=array.array('d', times))
+
+
+@pytest.mark.parametrize('kwargs, reason', [
+    ({'times': (0.004, 0.004)}, 'strictly increasing'),
+    ({'times': (math.nan,)}, 'finite'),
+    ({'start': 0.01, 'end': 0.0}, 'empty'),
+])
+def test_malformed_tach_pulses_are_rejected_with_a_reason(analyzer, kwargs, reason):
+    analyzer._on_tach('input', _tach(**kwargs))
+    assert analyzer.n_malformed == 1
+    assert 'tachometer input' in analyzer.last_error and reason in analyzer.last_error
+    assert len(analyzer.tach.buffers['input']) == 0
+    analyzer._on_tach('input', _tach())                     # the next good message is taken
+    analyzer._on_tach('input', _tach(first=1, start=0.01, end=0.02, times=(0.014,)))
+    times, index = analyzer.tach.buffers['input'].pulses(0.0, 0.02)
+    assert times.tolist() == [0.004, 0.014] and index.tolist() == [0, 1]
+
+
+def test_default_source_is_auto_and_inputs_cover_both_sources(analyzer):
+    assert analyzer.source == 'auto'
+    assert analyzer.windows.topics['gear_rig/accelerometers'] == (
+        '1b1_x', '1b1_y', '1b2_x', '1b2_y', '2b1_x', '2b1_y', '2b2_x', '2b2_y', 'clipped')
+    assert set(analyzer.tach.buffers) == {'input', 'output'}
+
+
+def _node_with(params, ros_domain_id):
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from gear_analysis.ros.analyzer_node import AnalyzerNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = AnalyzerNode(context=context, parameter_overrides=[Parameter(k, value=v)
+                                                              for k, v in params.items()])
+    return context, node
+
+
+def test_source_lte_skips_the_accelerometers_and_a_bad_source_is_refused(ros_domain_id):
+    import rclpy
+
+    context, node = _node_with({'source': 'lte'}, ros_domain_id)
+    try:
+        node.configure()
+        assert node.source == 'lte'
+        assert 'gear_rig/accelerometers' not in node.windows.topics
+    finally:
+        node.stop()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    context, node = _node_with({'source': 'vibes'}, ros_domain_id)
+    try:
+        with pytest.raises(ValueError, match='source must be one of vibration, lte, auto'):
+            node.configure()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def test_window_signals_split_the_clip_flags_and_pass_the_tach_pulses():
+    import numpy as np
+
+    from gear_analysis.ros.analyzer_node import window_signals
+    from gear_analysis.stream import Window
+    from gear_rig.contract.channels import ACCELEROMETER_CHANNELS
+
+    n = 6
+    cols = {('enc', 'theta_1'): np.arange(n) * 0.1, ('enc', 'theta_2'): -np.arange(n) * 0.1,
+            ('te', 'lte'): np.full(n, 1e-5)}
+    for j, name in enumerate(ACCELEROMETER_CHANNELS):
+        cols[('acc', name)] = np.full(n, float(j))
+    cols[('acc', 'clipped')] = np.array([0, 0, 4, 0, 0, 1], dtype=float)
+    w = Window(first=100, end=100 + n, fs_hz=1000.0, start_stamp_s=0.1, columns=cols, epoch=0,
+               output_torque_n_m=20.0, input_speed_rad_s=-104.7, skipped_before=0)
+    tach = {'input': (np.array([0.1, 0.2]), np.array([3, 4]))}
+    sig = window_signals(w, encoders='enc', transmission_error='te', vibration=('', ''),
+                         accelerometers='acc', tach=tach)
+    assert sig.sample_index.tolist() == list(range(100, 106))
+    assert sig.accelerometer_names == ACCELEROMETER_CHANNELS[:-1]
+    assert sig.accelerometers.shape == (n, 8)
+    assert sig.accelerometers[0].tolist() == [float(j) for j in range(8)]
+    assert sig.accelerometer_clip_flags.tolist() == [0, 0, 4, 0, 0, 1]
+    assert sig.accelerometer_clip_flags.dtype == np.int64
+    assert sig.tach['input'][1].tolist() == [3, 4]
+    assert sig.lte_rad.tolist() == [1e-5] * n and sig.vibration is None
+    assert sig.start_time_s == 0.1
