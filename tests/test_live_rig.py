@@ -10,8 +10,10 @@ Checks, per run, on the recorded bag (what the nodes really exchanged):
   message's pulses ended, and the pulse count matches the shaft's revolutions counted on the
   truth encoders of the same bag (every pulse time inside its interval, ascending);
 * ``/clock`` is strictly increasing;
-* the analyser's verdicts on ``/gear_rig/diagnosis`` name the injected fault (Table 1 rig, the
-  paper's 7 um index error of gear 1 and 7 um run-out; a 1:1 pair, so diagnosed per pair);
+* the analyser's verdicts on ``/gear_rig/diagnosis`` (``source`` auto: one per source and
+  window, ``vibration`` and ``lte``) name the injected fault (Table 1 rig, the paper's 7 um
+  index error of gear 1 and 7 um run-out; a 1:1 pair, so diagnosed per pair), except the
+  run-out by vibration, which the housing accelerometers do not see (docs/analysis.md): healthy;
   how many verdicts there are depends on the machine's speed (the analyser skips to the newest
   window when it is behind, by design), so the test asks for at least one and checks the
   analyser's own account: every window that came due was analysed or counted as skipped;
@@ -112,8 +114,14 @@ def _check_tachometers(msgs: dict[str, list], duration_s: float) -> None:
         assert next_index >= 10, (topic, next_index)
 
 
-def _verdicts(msgs) -> list[str]:
-    return [g.fault for d in msgs.get('/gear_rig/diagnosis', []) for g in d.gears]
+def _verdicts(msgs, source: str | None = None) -> list[str]:
+    """Faults of the verdicts in the bag (of one ``source``: ``vibration`` or ``lte``)."""
+    return [g.fault for d in msgs.get('/gear_rig/diagnosis', []) for g in d.gears
+            if source is None or d.source == source]
+
+
+def _sources(msgs) -> list[tuple[str, str]]:
+    return [(d.source, g.fault) for d in msgs.get('/gear_rig/diagnosis', []) for g in d.gears]
 
 
 def _check_window_account(msgs) -> dict:
@@ -143,7 +151,9 @@ def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
     msgs = _read_bag(bag)
     _check_stream(msgs, 10.0)
     verdicts = _verdicts(msgs)
-    assert verdicts and all(v == 'index_error' for v in verdicts), verdicts
+    assert verdicts and all(v == 'index_error' for v in verdicts), _sources(msgs)
+    # source auto: every window has a verdict from each source, both seeing the index error
+    assert _verdicts(msgs, 'vibration') and _verdicts(msgs, 'lte'), _sources(msgs)
     assert 'pair: index_error' in res.stdout
     _check_window_account(msgs)
     rtf = _achieved_rtf(msgs)
@@ -155,8 +165,11 @@ def test_rig_runout_as_fast_as_possible(ros_processes, ros_env, tmp_path):
     _, bag = _run_rig(_env(ros_env), tmp_path, 'runout_gear1.yaml', 10.0, 0.0)
     msgs = _read_bag(bag)
     _check_stream(msgs, 10.0)
-    verdicts = _verdicts(msgs)
-    assert verdicts and all(v == 'runout' for v in verdicts), verdicts
+    # the LTE of the measured encoders sees the run-out; the housing accelerometers do not, and
+    # the vibration source says healthy (docs/analysis.md: "Why run-out stays invisible")
+    lte, vib = _verdicts(msgs, 'lte'), _verdicts(msgs, 'vibration')
+    assert lte and all(v == 'runout' for v in lte), _sources(msgs)
+    assert vib and all(v == 'healthy' for v in vib), _sources(msgs)
     _check_window_account(msgs)
 
 
@@ -165,5 +178,6 @@ def test_rig_healthy(ros_processes, ros_env, tmp_path):
     msgs = _read_bag(bag)
     _check_stream(msgs, 2.0)
     verdicts = _verdicts(msgs)
-    assert verdicts and all(v == 'healthy' for v in verdicts), verdicts
+    assert verdicts and all(v == 'healthy' for v in verdicts), _sources(msgs)
+    assert {src for src, _ in _sources(msgs)} == {'vibration', 'lte'}
     _check_window_account(msgs)
