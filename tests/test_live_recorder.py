@@ -152,3 +152,61 @@ def test_split_recording_is_a_folder_of_complete_bags(tmp_path, ros_processes, r
             firsts += [reader.deserialize(raw, conn.msgtype).first_sample_index
                        for conn, _, raw in reader.messages()]
     assert firsts == [i * N_SAMPLES for i in range(k)]
+
+
+def test_float32_zstd_recording_reads_back_within_float32_rounding(tmp_path, ros_processes,
+                                                                   ros_env):
+    """``--float32 --compression zstd``: samples in ``data_f32``, rounded to nearest, zstd chunks.
+
+    The publisher's float64 samples come back as exactly ``float32(x)`` (IEEE round to nearest),
+    so within half an ulp of float32 (relative 2**-24) of the float64 values; ``data`` is empty.
+    """
+    env = _env(ros_env)
+    bag = tmp_path / 'bag'
+    k = 60
+    recorder = ros_processes.start(
+        [sys.executable, '-m', 'gear_sim.ros.recorder_node', '--output', bag, '--float32',
+         '--compression', 'zstd', '--topic', f'{TOPIC}:gear_msgs/msg/SignalBlock'],
+        timeout_s=90, env=env)
+    publisher = ros_processes.start([sys.executable, '-c', PUBLISHER, k, TOPIC, N_SAMPLES,
+                                     N_CHANNELS], timeout_s=60, env=env)
+    out, err = publisher.communicate(timeout=70)
+    assert publisher.returncode == 0 and 'acked' in out, err
+    recorder.send_signal(signal.SIGINT)
+    rec_out, rec_err = recorder.communicate(timeout=30)
+    assert recorder.returncode == 0, rec_err
+    assert f'wrote {k} messages' in rec_out
+
+    from rosbags.highlevel import AnyReader
+
+    expected = _expected_blocks(k)
+    with AnyReader([bag]) as reader:
+        msgs = [reader.deserialize(raw, conn.msgtype) for conn, _, raw in reader.messages()]
+    assert [m.first_sample_index for m in msgs] == [i * N_SAMPLES for i in range(k)]
+    for i, m in enumerate(msgs):
+        assert len(m.data) == 0 and len(m.data_f32) == N_SAMPLES * N_CHANNELS
+        got = np.asarray(m.data_f32)
+        assert got.dtype == np.float32
+        np.testing.assert_array_equal(got, expected[i].astype(np.float32))
+        np.testing.assert_allclose(got.astype(np.float64), expected[i], rtol=2.0 ** -24, atol=0)
+        assert list(m.channel_names) == ['a', 'b', 'c'] and m.n_samples == N_SAMPLES
+
+    from mcap.reader import make_reader
+
+    (mcap_file,) = bag.glob('*.mcap')
+    with open(mcap_file, 'rb') as fh:
+        summary = make_reader(fh).get_summary()
+    compressions = {c.compression for c in summary.chunk_indexes}
+    assert compressions == {'zstd'}, compressions
+
+
+def test_recorder_options_are_checked(tmp_path, ros_processes, ros_env):
+    env = _env(ros_env)
+    for extra, reason in ((['--topics', 'nonsense'], 'unknown topic'),
+                          (['--topics', 'cm', '--topic', TOPIC], 'not with --topic')):
+        proc = ros_processes.start([sys.executable, '-m', 'gear_sim.ros.recorder_node',
+                                    '--output', tmp_path / 'bag', *extra],
+                                   timeout_s=30, env=env)
+        _, err = proc.communicate(timeout=40)
+        assert proc.returncode == 2 and reason in err, err
+        assert not (tmp_path / 'bag').exists()

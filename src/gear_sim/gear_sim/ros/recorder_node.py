@@ -22,7 +22,8 @@ No message is silently lost:
 
 Usage::
 
-    recorder --output BAG [--topic NAME[:TYPE] ...] [--split-size-mb N] [--ros-args ...]
+    recorder --output BAG [--topic NAME[:TYPE] ...] [--split-size-mb N]
+             [--topics PRESET|LIST] [--float32] [--compression none|zstd] [--ros-args ...]
 
 With no ``--topic`` the rig's topics are recorded (:func:`gear_rig.contract.channels.
 rig_topic_types`), resolved in the recorder's namespace (``-r __ns:=/rig2`` records rig 2); a
@@ -31,6 +32,14 @@ relative topic is resolved in the recorder's namespace. With ``--split-size-mb``
 folder of complete bags ``BAG/part_00000``, ``BAG/part_00001``, ... each closed once it holds
 about N MB (for runs of hours; a closed part can be read, copied or deleted while recording
 goes on).
+
+Compact bags, with the options of the offline writer (:class:`gear_sim.io.bag_writer.
+BagOptions`): ``--topics`` keeps only the block topics of a preset (``all``, ``cm``,
+``sensors``) or a comma-separated list among the rig topics (every other rig topic, tachometers
+and ground truth included, is still recorded); ``--float32`` re-encodes each SignalBlock with its
+samples in ``data_f32`` (rounded to nearest; the measured encoders stay float64:
+:data:`~gear_sim.io.bag_writer.FLOAT64_ALWAYS`); ``--compression zstd`` compresses the MCAP
+chunks.
 """
 from __future__ import annotations
 
@@ -111,8 +120,13 @@ class BagRecorder(Node):
     """
 
     def __init__(self, output: str | Path, topics: dict[str, str | None] | None, typestore, *,
-                 latched: set[str] = frozenset(), split_bytes: int = 0) -> None:
+                 latched: set[str] = frozenset(), split_bytes: int = 0,
+                 options=None) -> None:
         super().__init__(RECORDER_NODE_NAME)
+        from gear_sim.io.bag_writer import BagOptions
+
+        #: compact-bag options (topic selection applies to the rig topics only)
+        self.options = options if options is not None else BagOptions()
         self._typestore = typestore
         self._output = Path(output)
         self._split_bytes = int(split_bytes)
@@ -121,8 +135,13 @@ class BagRecorder(Node):
         self._lock = threading.Lock()
         self._closed = False
         namespace = self.get_namespace()
+        #: resolved name -> root-namespace name of the rig's block topics (BagOptions' names)
+        self._block_root = {channels.resolve(n, namespace): channels.resolve(n)
+                            for n in channels.BLOCK_NAMES}
         if topics is None:
-            topics = channels.rig_topic_types(namespace)
+            topics = {t: ty for t, ty in channels.rig_topic_types(namespace).items()
+                      if t not in self._block_root
+                      or self._block_root[t] in self.options.topics}
             latched = set(latched) | {channels.resolve(n, namespace)
                                       for n in channels.latched_names()}
         topics = {channels.resolve(t, namespace): ty for t, ty in topics.items()}
@@ -145,7 +164,7 @@ class BagRecorder(Node):
 
     def _open_part(self) -> None:
         """Open the bag (or the next part of a split recording) with every known connection."""
-        from gear_sim.io.bag_writer import open_mcap_writer
+        from gear_sim.io.bag_writer import configure_writer, open_mcap_writer
 
         self._part += 1
         if self._split_bytes:
@@ -153,7 +172,9 @@ class BagRecorder(Node):
             path = self._output / f'part_{self._part:05d}'
         else:
             path = self._output
-        self._writer = open_mcap_writer(path)   # a kill loses at most the open chunk
+        # a kill loses at most the open chunk
+        self._writer = open_mcap_writer(path, configure=lambda w: configure_writer(w,
+                                                                                   self.options))
         self._part_path = path
         self._connections = {topic: self._add_connection(topic, full_type, q)
                              for topic, (full_type, q) in self._topic_types.items()}
@@ -203,10 +224,16 @@ class BagRecorder(Node):
         self._connections[topic] = self._add_connection(topic, full_type, qos)
         self._topic_types[topic] = (full_type, qos)
         self.counts[topic] = 0
+        to_f32 = (full_type == channels.SIGNAL_BLOCK_TYPE
+                  and self.options.is_float32(self._block_root.get(topic, topic)))
+        if to_f32:
+            from gear_sim.io.bag_writer import float32_signal_block_cdr
 
         def on_message(data: bytes, _topic: str = topic) -> None:
             # receive time on this node's clock (sim time with use_sim_time:=true), as rosbag2
             stamp_ns = self.get_clock().now().nanoseconds
+            if to_f32:
+                data = float32_signal_block_cdr(self._typestore, data)
             with self._lock:
                 if self._closed:
                     return
@@ -278,6 +305,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--split-size-mb', type=float, default=0.0, metavar='N',
                         help='write a folder of complete bags BAG/part_NNNNN of about N MB '
                              'each (default: one bag)')
+    parser.add_argument('--topics', default=None, metavar='PRESET|LIST',
+                        help='block topics of the rig to record: a preset (all, cm, sensors) or '
+                             'a comma-separated list (encoders,accelerometers); the other rig '
+                             'topics are always recorded (default: all; not with --topic)')
+    parser.add_argument('--float32', action='store_true',
+                        help='store signal blocks as float32 (data_f32; the measured encoders '
+                             'stay float64)')
+    parser.add_argument('--compression', default='none', choices=('none', 'zstd'),
+                        help='MCAP chunk compression (default %(default)s)')
     parser.add_argument('--quiet', action='store_true', help='no summary line on exit')
     return parser
 
@@ -288,8 +324,14 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.utilities import remove_ros_args
 
     args = build_parser().parse_args(remove_ros_args(['recorder'] + argv)[1:])
+    from gear_sim.io.bag_writer import BagOptions
+
     try:
         topics = parse_topics(args.topic)
+        if args.topics is not None and topics is not None:
+            raise ValueError('--topics selects among the rig topics: not with --topic')
+        options = BagOptions.from_strings(args.topics or 'all', args.float32,
+                                          args.compression)
     except ValueError as exc:
         print(f'recorder: {exc}', file=sys.stderr)
         return 2
@@ -310,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
     recorder = None
     try:
         recorder = BagRecorder(args.output, topics, rig_typestore(), latched=set(args.latched),
-                               split_bytes=int(args.split_size_mb * 1e6))
+                               split_bytes=int(args.split_size_mb * 1e6), options=options)
         executor = SingleThreadedExecutor()
         executor.add_node(recorder)
         while not stop.is_set():
