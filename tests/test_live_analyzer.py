@@ -133,7 +133,8 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
                 wait_for(lambda: received() >= sent, 'a batch was never received')
         wait_for(lambda: received() >= sent and streams[-1]['worker_idle'] == 'true'
                  and int(streams[-1]['tach_pulses_received']) >= pulses_sent
-                 and 2 * int(streams[-1]['diagnoses']) == len(diagnoses) > 0,
+                 and int(streams[-1]['diagnoses_vibration'])
+                 + int(streams[-1]['diagnoses_lte']) == len(diagnoses) > 0,
                  'the analyser never finished')
     finally:
         stop.set()
@@ -157,7 +158,11 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
     assert int(last['tach_gaps']) == 2, last           # the dropped stretch, on each shaft
     assert last['source'] == 'auto'
     sources = [d.source for d in diagnoses]
-    assert sources.count('vibration') == sources.count('lte') == len(diagnoses) // 2, sources
+    # the LTE gives a verdict in every window; vibration in every window it has data for
+    assert sources.count('lte') == int(last['diagnoses']) == int(last['diagnoses_lte']), last
+    assert sources.count('vibration') == int(last['diagnoses_vibration']) > 0, last
+    assert int(last['diagnoses_vibration']) + int(last['no_verdict_vibration']) == \
+        int(last['diagnoses']), last
     for d in diagnoses:
         if d.source == 'vibration':
             assert 'tachometer/input' in d.source_topic, d.source_topic

@@ -85,3 +85,18 @@ def test_a_shaft_with_fewer_than_two_pulses_is_left_out():
     tach.push('input', *message(0))
     tach.push('output', 0, 0.0, 0.25, [0.1])
     assert list(tach.for_window(0.0, 0.25)) == ['input']
+
+
+def test_a_window_waits_for_lagging_pulses_but_not_for_a_stopped_tachometer():
+    tach = TachBuffers()
+    assert not tach.lagging(1.0)                  # no pulses ever: nothing to wait for
+    for k in range(4):                            # both shafts cover [0, 1.0)
+        tach.push('input', *message(k))
+        tach.push('output', *message(k))
+    assert not tach.lagging(1.0)                  # blocks up to 1.0 s: covered
+    assert tach.lagging(1.25)                     # blocks 0.25 s ahead: wait
+    tach.push('input', *message(4))
+    assert tach.lagging(1.25)                     # the output shaft still lags
+    tach.push('output', *message(4))
+    assert not tach.lagging(1.25)
+    assert not tach.lagging(1.25 + 0.5)           # 0.5 s behind (TACH_MAX_LAG_S): go on

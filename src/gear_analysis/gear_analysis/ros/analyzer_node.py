@@ -147,6 +147,10 @@ class AnalyzerNode(Node):
         self._epoch = -1
         self._ensembles = None
         self.n_diagnoses = self.n_malformed = 0
+        #: Diagnosis messages published, and windows without a verdict, per source
+        self.n_by_source = {src: 0 for src in ('vibration', 'lte')}
+        self.n_no_verdict = {src: 0 for src in ('vibration', 'lte')}
+        self.last_source_error = ''
         self.last_error = self.last_event = ''
         self.last_analysis_s = 0.0
         self._busy_since = 0.0
@@ -255,6 +259,7 @@ class AnalyzerNode(Node):
         if event:
             self.last_event = f'tachometer {shaft}: {event}'
             self.get_logger().info(self.last_event)
+        self._wake.set()
 
     # -- analysis (worker thread) --------------------------------------------------------------
 
@@ -264,7 +269,9 @@ class AnalyzerNode(Node):
             self._wake.clear()
             while not self._stop.is_set():
                 with self._lock:
-                    window = self.windows.next_window() if self.geometry is not None else None
+                    ready = self.geometry is not None and not (
+                        self._acc and self.tach.lagging(self.windows.latest_stamp_s))
+                    window = self.windows.next_window() if ready else None
                     if window is not None:
                         tach = self.tach.for_window(window.start_stamp_s, window.end_stamp_s)
                         self.tach.trim_before(window.start_stamp_s)
@@ -307,8 +314,12 @@ class AnalyzerNode(Node):
             self.get_logger().info(f'first verdict after {self.last_analysis_s:.1f} s of '
                                    'analysis (includes the Numba compile or cache load)')
         statuses = []
+        for src, why in result.errors.items():
+            self.n_no_verdict[src] += 1
+            self.last_source_error = f'{src}: {why}'
         for src, d in result.by_source.items():
             self._diag_pub.publish(diagnosis_msg(d))
+            self.n_by_source[src] += 1
             statuses.append((S.OK, ns.status_name(self, src),
                              ', '.join(f'{g.target}: {g.fault}' for g in d.gears),
                              {'source': src, 'source_topic': d.source_topic,
@@ -350,6 +361,9 @@ class AnalyzerNode(Node):
                                           f'{counts[2]} restarts so far; last event: {event}')
         kv = {**{k: (f'{v:.6f}' if isinstance(v, float) else v) for k, v in stats.items()},
               **tach_stats, 'source': self.source,
+              **{f'diagnoses_{k}': v for k, v in self.n_by_source.items()},
+              **{f'no_verdict_{k}': v for k, v in self.n_no_verdict.items()},
+              'last_source_error': self.last_source_error,
               'diagnoses': self.n_diagnoses, 'malformed_blocks': self.n_malformed,
               'analysis_time_s': f'{self.last_analysis_s:.6f}',
               'analysis_busy_s': f'{busy:.3f}', 'worker_idle': str(not busy).lower(),
