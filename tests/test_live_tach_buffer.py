@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gear_analysis.stream import TachBuffer, TachBuffers
+from gear_analysis.stream import TACH_MAX_LAG_S, TachBuffer, TachBuffers
 
 F_REV_HZ = 16.0        # pulse every 62.5 ms (exact in binary)
 BLOCK_S = 0.25         # 4 pulses per message
@@ -47,7 +47,7 @@ def test_a_gap_keeps_the_revolution_numbers_and_a_restart_empties_the_buffer():
     assert event == 'gap: 4 pulses lost before index 12'
     times, index = buf.pulses(0.0, 1.0)
     assert index.tolist() == [0, 1, 2, 3, 4, 5, 6, 7, 12, 13, 14, 15]
-    assert buf.gaps == 1
+    assert buf.gaps == 1 and buf.pulses_lost == 4
     # a reset: the index starts at 0 again (the clock goes on: interval after the previous)
     event = buf.push(*message(0, offset_s=1.0))
     assert event.startswith('restart') and buf.restarts == 1
@@ -99,4 +99,5 @@ def test_a_window_waits_for_lagging_pulses_but_not_for_a_stopped_tachometer():
     assert tach.lagging(1.25)                     # the output shaft still lags
     tach.push('output', *message(4))
     assert not tach.lagging(1.25)
-    assert not tach.lagging(1.25 + 0.5)           # 0.5 s behind (TACH_MAX_LAG_S): go on
+    assert tach.lagging(1.25 + TACH_MAX_LAG_S - 0.01)
+    assert not tach.lagging(1.25 + TACH_MAX_LAG_S)  # stopped (or that far behind): go on

@@ -406,8 +406,11 @@ class LiveWindows:
 
 # -- tachometer pulses ---------------------------------------------------------------------------
 
-#: longest a window waits for the tachometer pulses of its interval [s of stream]
-TACH_MAX_LAG_S = 0.5
+#: longest a window waits for the tachometer pulses of its interval [s of stream]: the pulses
+#: come on their own topics and an executor may take a burst of blocks first (measured: about
+#: 1 s behind in a burst of 100 blocks); more than the 2 s a lossy reader holds
+#: (gear_rig.contract.qos.ANALYZER_DEPTH blocks of 10 ms) would wait for pulses already lost
+TACH_MAX_LAG_S = 2.0
 
 
 class TachBuffer:
@@ -429,6 +432,7 @@ class TachBuffer:
         self.next_index = -1
         self.interval_end_s = -math.inf
         self.gaps = 0
+        self.pulses_lost = 0
         self.restarts = 0
         self.pulses_received = 0
         self.messages = 0
@@ -467,6 +471,7 @@ class TachBuffer:
             self._index.clear()
         elif self.next_index >= 0 and first > self.next_index:
             self.gaps += 1
+            self.pulses_lost += first - self.next_index
             event = f'gap: {first - self.next_index} pulses lost before index {first}'
         self._times.extend(times.tolist())
         self._index.extend(range(first, first + times.size))
@@ -541,5 +546,6 @@ class TachBuffers:
         """Counters for /diagnostics."""
         return {'tach_pulses_received': sum(b.pulses_received for b in self.buffers.values()),
                 'tach_gaps': sum(b.gaps for b in self.buffers.values()),
+                'tach_pulses_lost': sum(b.pulses_lost for b in self.buffers.values()),
                 'tach_restarts': sum(b.restarts for b in self.buffers.values()),
                 'tach_pulses_buffered': sum(len(b) for b in self.buffers.values())}
