@@ -89,15 +89,16 @@ def test_a_shaft_with_fewer_than_two_pulses_is_left_out():
 
 def test_a_window_waits_for_lagging_pulses_but_not_for_a_stopped_tachometer():
     tach = TachBuffers()
-    assert not tach.lagging(1.0)                  # no pulses ever: nothing to wait for
+    assert tach.lagging(1.0, since_s=0.0)         # no pulses yet: wait ...
+    assert not tach.lagging(TACH_MAX_LAG_S, since_s=0.0)   # ... at most TACH_MAX_LAG_S
     for k in range(4):                            # both shafts cover [0, 1.0)
         tach.push('input', *message(k))
         tach.push('output', *message(k))
-    assert not tach.lagging(1.0)                  # blocks up to 1.0 s: covered
-    assert tach.lagging(1.25)                     # blocks 0.25 s ahead: wait
+    assert not tach.lagging(1.0, 0.0)                  # blocks up to 1.0 s: covered
+    assert tach.lagging(1.25, 0.0)                     # blocks 0.25 s ahead: wait
     tach.push('input', *message(4))
-    assert tach.lagging(1.25)                     # the output shaft still lags
+    assert tach.lagging(1.25, 0.0)                     # the output shaft still lags
     tach.push('output', *message(4))
-    assert not tach.lagging(1.25)
-    assert tach.lagging(1.25 + TACH_MAX_LAG_S - 0.01)
-    assert not tach.lagging(1.25 + TACH_MAX_LAG_S)  # stopped (or that far behind): go on
+    assert not tach.lagging(1.25, 0.0)
+    assert tach.lagging(1.25 + TACH_MAX_LAG_S - 0.01, 0.0)
+    assert not tach.lagging(1.25 + TACH_MAX_LAG_S, 0.0)  # stopped (or that far behind): go on

@@ -526,16 +526,21 @@ class TachBuffers:
                 out[shaft] = (times, index)
         return out
 
-    def lagging(self, latest_s: float, max_lag_s: float = TACH_MAX_LAG_S) -> bool:
+    def lagging(self, latest_s: float, since_s: float,
+                max_lag_s: float = TACH_MAX_LAG_S) -> bool:
         """Whether a window ending at ``latest_s`` [s] should wait for the tachometers.
 
         The pulses travel on their own topics and may arrive after the blocks of the same
         interval; a window taken before they did would lack its last pulses. True while a
-        shaft that has sent pulses covers less than ``latest_s`` and lags it by less than
-        ``max_lag_s`` (a tachometer that stopped does not hold the analysis back longer).
+        shaft covers less than ``latest_s`` (one that sent nothing yet: from ``since_s``, the
+        first block's stamp) and lags it by less than ``max_lag_s`` (a tachometer that stopped,
+        or never started, does not hold the analysis back longer).
         """
-        return any(b.messages and b.interval_end_s < latest_s - 1e-9
-                   and latest_s - b.interval_end_s < max_lag_s for b in self.buffers.values())
+        for b in self.buffers.values():
+            end = b.interval_end_s if b.messages else since_s
+            if end < latest_s - 1e-9 and latest_s - end < max_lag_s:
+                return True
+        return False
 
     def trim_before(self, t_s: float) -> None:
         """Free every shaft's pulses before ``t_s`` [s] (one kept before it)."""

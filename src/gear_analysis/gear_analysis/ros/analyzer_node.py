@@ -138,7 +138,9 @@ class AnalyzerNode(Node):
         self.windows = LiveWindows(topics, window_revolutions=self.settings.window_revolutions,
                                    hop_revolutions=p('hop_revolutions'),
                                    settle_s=p('settle_s'), max_buffer_s=p('buffer_max_s'))
-        self.tach = TachBuffers(max_buffer_s=p('buffer_max_s'))
+        shafts = tuple(s for s in ('input', 'output') if p(f'tachometer_{s}_topic'))
+        self.tach = TachBuffers(shafts, max_buffer_s=p('buffer_max_s'))
+        self._first_stamp_s = None
         self._lock = threading.Lock()        # the stream core: callbacks vs worker vs timer
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -239,6 +241,8 @@ class AnalyzerNode(Node):
             self._reject(f'{topic}: malformed block: {exc}')
             return
         with self._lock:
+            if self._first_stamp_s is None:
+                self._first_stamp_s = stamp_to_s(msg.header.stamp)
             event = self.windows.push(topic, int(msg.first_sample_index),
                                       stamp_to_s(msg.header.stamp), float(msg.sample_rate_hz),
                                       values)
@@ -270,7 +274,8 @@ class AnalyzerNode(Node):
             while not self._stop.is_set():
                 with self._lock:
                     ready = self.geometry is not None and not (
-                        self._acc and self.tach.lagging(self.windows.latest_stamp_s))
+                        self._acc and self._first_stamp_s is not None
+                        and self.tach.lagging(self.windows.latest_stamp_s, self._first_stamp_s))
                     window = self.windows.next_window() if ready else None
                     if window is not None:
                         tach = self.tach.for_window(window.start_stamp_s, window.end_stamp_s)
