@@ -36,7 +36,7 @@ PUBLISHER = textwrap.dedent("""
     import rclpy
     from rclpy.duration import Duration
     from gear_msgs.msg import SignalBlock
-    from gear_sim.ros.simulator_node import block_qos
+    from gear_rig.contract.qos import block_qos
     k, topic, n, c, seed = (int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), int(sys.argv[4]),
                             int(sys.argv[5]))
     rclpy.init()
