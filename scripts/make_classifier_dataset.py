@@ -98,7 +98,7 @@ def simulate(case: dict, revolutions: int) -> RigSignals:
             sets.append(f'faults.{gear}.{key}={json.dumps(value)}')
     cfg = load_config(ROOT / 'config' / 'table1_rig.yaml', sets)
     stepper = RigStepper(cfg, mesh_tables=_TABLES.get('table'))
-    _TABLES['table'] = stepper._tables          # the mesh tables do not depend on the faults
+    _TABLES['table'] = stepper.mesh_tables          # the mesh tables do not depend on the faults
     shaft_hz = abs(case['speed_rad_s']) / (2 * math.pi)
     n = int(math.ceil(FS_HZ * revolutions / shaft_hz))
     block = stepper.advance(n)

@@ -57,7 +57,7 @@ def run(torque: float, rpm: float, faults: dict, tables=None, *, noise: bool = T
     ax = acc.data[:, acc.channel_names.index('1b1_x')]
     res = tsa(np.column_stack([force, ay, ax])[valid], phi[valid], fs=fs, n_per_rev=1024,
               n_revolutions=revolutions)
-    return res, st._tables
+    return res, st.mesh_tables
 
 
 def main() -> int:

@@ -100,7 +100,7 @@ def simulate():
         # The mesh tables depend on the gears only, not on the faults: build once per pair.
         key = (cfg.gears.n_teeth_1, cfg.gears.n_teeth_2)
         stepper = RigStepper(cfg, mesh_tables=tables.get(key))
-        tables[key] = stepper._tables
+        tables[key] = stepper.mesh_tables
         shaft_hz = abs(cfg.operating.input_speed_rad_s) / (2 * np.pi)
         block = stepper.advance(int(75_000 * revolutions / shaft_hz))
         enc = block.signals['/gear_rig/encoders'].data

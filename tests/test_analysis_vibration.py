@@ -195,7 +195,7 @@ def _simulate(z1: int, z2: int, rpm: float, torque: float, faults: dict, revolut
     sets += [f'faults.{k}={json.dumps(v)}' for k, v in faults.items()]
     cfg = load_config(ROOT / 'config' / 'table1_rig.yaml', sets)
     st = RigStepper(cfg, mesh_tables=_TABLES.get((z1, z2)))
-    _TABLES[(z1, z2)] = st._tables
+    _TABLES[(z1, z2)] = st.mesh_tables
     n = int(FS * revolutions / (rpm / 60))
     block = st.advance(n)
     enc = block.signals[channels.ENCODERS_TOPIC].data

@@ -85,7 +85,7 @@ def _assert_same_chain(lane_stepper, single_stepper, what: str) -> None:
 
 def test_lanes_equal_single_runs_across_blocks_and_operating_changes(cfgs):
     batch = BatchedStepper(cfgs)
-    singles = [RigStepper(c, mesh_tables=batch.steppers[0]._tables) for c in cfgs]
+    singles = [RigStepper(c, mesh_tables=batch.steppers[0].mesh_tables) for c in cfgs]
     assert len({lane_key(c) for c in cfgs}) == 1
     pulses = [0] * len(cfgs)
     for k, n in enumerate((300, 450, 200)):
@@ -112,7 +112,7 @@ def test_lanes_equal_single_runs_across_blocks_and_operating_changes(cfgs):
 def test_a_lane_block_over_several_calls_is_measured_as_one_block(cfgs):
     """restart/finish: lane 1's block spans two calls; the chain sees it whole, as a single run."""
     batch = BatchedStepper(cfgs[:2])
-    singles = [RigStepper(c, mesh_tables=batch.steppers[0]._tables) for c in cfgs[:2]]
+    singles = [RigStepper(c, mesh_tables=batch.steppers[0].mesh_tables) for c in cfgs[:2]]
     first = batch.advance(300, restart=[True, True], finish=[True, False])
     assert first[1] is None                    # lane 1's block goes on
     _assert_same(first[0], singles[0].advance(300), 'lane 0 block 0')
@@ -132,7 +132,7 @@ def test_a_lane_block_over_several_calls_is_measured_as_one_block(cfgs):
 
 def test_a_diverging_lane_is_reported_and_the_others_go_on(cfgs):
     batch = BatchedStepper(cfgs[:2])
-    single = RigStepper(cfgs[1], mesh_tables=batch.steppers[0]._tables)
+    single = RigStepper(cfgs[1], mesh_tables=batch.steppers[0].mesh_tables)
     # lane 0: a state far outside the bearing clearance diverges at once (displacement bound)
     u = batch.steppers[0]._u
     u[0] = 2e-3
@@ -155,7 +155,7 @@ def test_verlet_lanes_equal_single_runs():
     """The lanes use whichever integrator the configurations select (here Verlet)."""
     cfgs = [config('simulation.integrator=verlet', *o) for o in LANES]
     batch = BatchedStepper(cfgs)
-    singles = [RigStepper(c, mesh_tables=batch.steppers[0]._tables) for c in cfgs]
+    singles = [RigStepper(c, mesh_tables=batch.steppers[0].mesh_tables) for c in cfgs]
     for k, n in enumerate((250, 400)):
         blocks = batch.advance(n)
         for lane, s in enumerate(singles):
