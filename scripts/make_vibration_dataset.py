@@ -229,9 +229,26 @@ def lte_verdicts(r: dict, th: ClassifierThresholds = CALIBRATED) -> dict:
 def tune_lte(tune: list[dict]) -> ClassifierThresholds:
     """The LTE rule's constants, by the steps of ``make_classifier_dataset.calibrate``.
 
-    Per target with its own tooth count; ``tooth_um`` and the ratio/fraction by grid search.
+    Per target with its own tooth count; ``tooth_um`` and the ratio/fraction by grid search, for
+    every ``floor_factor`` of :data:`FLOOR_FACTORS` (the multiple of the sideband floor taken off
+    the sidebands); the best tuning accuracy wins, ties go to the largest floor factor (the one
+    least likely to read encoder noise as a staircase).
     """
-    raw = ClassifierThresholds(1.0, 0.0, 2.0, 1.0, 1.0, 1.0, 0.5, 'raw')
+    best = None
+    for floor_factor in FLOOR_FACTORS:
+        acc, th = _tune_lte_at(tune, floor_factor)
+        if best is None or acc >= best[0] - 1e-12:
+            best = (max(acc, best[0]) if best else acc, th)
+    return best[1]
+
+
+#: floor factors tried by :func:`tune_lte` (ascending: a tie goes to the later, larger one)
+FLOOR_FACTORS = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0)
+
+
+def _tune_lte_at(tune: list[dict], floor_factor: float) -> tuple[float, ClassifierThresholds]:
+    """Tuning accuracy and constants of the LTE rule at one ``floor_factor``."""
+    raw = ClassifierThresholds(1.0, 0.0, floor_factor, 1.0, 1.0, 1.0, 0.5, 'raw')
     rows = [(r, t, lab) for r in tune for t, lab in r['truth'].items()
             if r.get('lte', {}).get(t) is not None]
     labels = [lab for _, _, lab in rows]
@@ -243,8 +260,8 @@ def tune_lte(tune: list[dict]) -> ClassifierThresholds:
     with_index = [f.staircase_ratio for f, lab in zip(feats, labels) if 'index_error' in lab]
     index_ratio = (math.sqrt(max(no_index) * min(with_index)) if max(no_index) < min(with_index)
                    else float(np.median(no_index + with_index)))
-    th0 = ClassifierThresholds(float(math.exp(log_a)), float(b), 2.0, index_ratio, 0.5, 0.5,
-                               0.5, 'tmp')
+    th0 = ClassifierThresholds(float(math.exp(log_a)), float(b), floor_factor, index_ratio,
+                               0.5, 0.5, 0.5, 'tmp')
     feats = [_lte_feats(r, t, th0) for r, t, _ in rows]
     healthy_idx = max(f.index_um for f, lab in zip(feats, labels) if lab == 'healthy')
     healthy_ro = max(f.runout_um for f, lab in zip(feats, labels) if lab == 'healthy')
@@ -253,17 +270,17 @@ def tune_lte(tune: list[dict]) -> ClassifierThresholds:
     for ratio in np.geomspace(1e-3, 0.5, 28):
         for frac in np.linspace(0.05, 0.9, 18):
             for tooth in healthy_tooth * np.array([1.2, 1.5, 2.0, 3.0]):
-                th = ClassifierThresholds(th0.staircase_gain, th0.staircase_gain_exponent, 2.0,
-                                          float(ratio), max(0.5, 1.2 * healthy_idx),
+                th = ClassifierThresholds(th0.staircase_gain, th0.staircase_gain_exponent,
+                                          floor_factor, float(ratio), max(0.5, 1.2 * healthy_idx),
                                           max(0.5, 1.2 * healthy_ro), float(frac), 'tmp',
                                           tooth_um=float(tooth))
                 acc = np.mean([classify(f, th).fault == lab for f, lab in zip(feats, labels)])
                 if best is None or acc > best[0] + 1e-12:
                     best = (acc, th)
     th = best[1]
-    return ClassifierThresholds(
+    return float(best[0]), ClassifierThresholds(
         staircase_gain=round(th.staircase_gain, 4),
-        staircase_gain_exponent=round(th.staircase_gain_exponent, 4), floor_factor=2.0,
+        staircase_gain_exponent=round(th.staircase_gain_exponent, 4), floor_factor=floor_factor,
         index_ratio=round(th.index_ratio, 4), index_um=round(th.index_um, 3),
         runout_um=round(th.runout_um, 3), runout_fraction=round(th.runout_fraction, 3),
         source='tuned', tooth_um=round(th.tooth_um, 3))

@@ -58,18 +58,19 @@ class ClassifierThresholds:
 #: eq. 3 with 1-3 harmonics, local pitch defects (per-tooth tables), run-out, combined faults:
 #: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
 #: --holdout-cases 120 --tune`` (10-revolution window), tuned on a seeded half of set A (197
-#: targets). Held-out half: 189/201 targets correct (94.0 %); set B: 196/200 (98.0 %); no healthy
-#: target flagged in either. The previous constants (commit b064579, 28/28 only, up to 1500 rpm,
+#: targets; ``floor_factor`` from a grid, 1.0 won on the tuning half: 190/197 against 188/197 at
+#: the earlier fixed 2.0). Held-out half: 191/201 targets correct (95.0 %; 189/201 with the
+#: earlier constants); set B: 196/200 (98.0 %); no healthy target flagged in either. The previous constants (commit b064579, 28/28 only, up to 1500 rpm,
 #: exact LTE, no per-tooth tables): 95.8 % on their own held-out half.
 CALIBRATED = ClassifierThresholds(
-    staircase_gain=0.1944,
-    staircase_gain_exponent=0.7859,
-    floor_factor=2.0,
-    index_ratio=0.001,
+    staircase_gain=0.2621,
+    staircase_gain_exponent=0.7418,
+    floor_factor=1.0,
+    index_ratio=0.3155,
     index_um=0.5,
     runout_um=0.5,
-    runout_fraction=0.6,
+    runout_fraction=0.55,
     tooth_um=0.688,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 197 '
-            'targets of gear_sim runs with measured encoders; held-out 94.0 %, set B 98.0 %'),
+            'targets of gear_sim runs with measured encoders; held-out 95.0 %, set B 98.0 %'),
 )
