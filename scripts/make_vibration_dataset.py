@@ -291,7 +291,7 @@ def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
 
     ``index_snr`` is fixed at 8 (a sideband sum 8 standard errors out of the asynchronous
     scatter); the two ratio thresholds are searched on a grid from just above the largest
-    healthy value. Documented in docs/_incoming/vibration.md.
+    healthy value. Documented in docs/analysis.md (Calibration).
     """
     rows = [(_feat(r['vibration'][t]), lab) for r in tune if 'vibration' in r
             for t, lab in r['truth'].items()]

@@ -233,7 +233,8 @@ def test_healthy_and_runout_from_the_measured_rig():
     signals, geometry = _simulate(28, 28, 1200.0, 40.0, {'gear_2.runout_eccentricity_m': 10e-6})
     v, res = _verdicts(signals, geometry)
     # run-out is a smooth once-per-turn error: seen in the LTE of the measured encoders; the
-    # housing accelerometers do not see it (docs/_incoming/vibration.md), and say healthy
+    # housing accelerometers do not see it (gear_sim carries no run-out mesh PM: the strict
+    # xfail below, docs/analysis.md), and say healthy
     assert v['lte'] == {'pair': 'runout'}
     assert v['vibration'] == {'pair': 'healthy'}
     assert res.agree is False
@@ -270,3 +271,46 @@ def test_auto_lists_a_source_the_signals_do_not_allow():
     assert res.agree is None
     with pytest.raises(MissingTopicError):
         sources.diagnose(bare, geometry, source='vibration')
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    'gear_sim model defect (reported, issue 9): the mesh tables are read at the roll angle of '
+    'gear 1 alone (mesh_forces: psi = s theta_1 - n theta_p1), so a centre run-out does not '
+    'move the mesh phase; the carrier stays locked to theta_1 (scripts/runout_phase.py)'))
+def test_runout_phase_modulates_the_mesh_against_the_input_tachometer():
+    # Physics: a gear whose centre runs out by e moves its flanks along the line of action by
+    # e sin(theta); the contacts' entry or exit (the tip circle of the other gear) stays put in
+    # space, so the mesh cycle against the shaft angle is shifted by up to Z e / r_b per
+    # turn: an order-1 PM of mesh harmonic h of about 0.5-1 x h Z e / r_b. Asserted: at least
+    # 0.3 x at h = 3 (30 mrad for 15 um, 28 teeth, r_b = 41.8 mm), run-out minus healthy with
+    # the same seed, no sensor noise, 20 revolutions (standard error about 2 mrad, measured).
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.params import load_config
+    from gear_analysis.dsp.tsa import tsa
+
+    rpm, e, z, h, revs = 1000.0, 15e-6, 28, 3, 20
+    pm = {}
+    for name, faults in (('healthy', {}), ('runout', {'gear_1.runout_eccentricity_m': e,
+                                                       'gear_1.runout_angle_rad': 2.0})):
+        sets = ['operating.output_torque_n_m=50',
+                f'operating.input_speed_rad_s={-rpm * math.pi / 30}',
+                'sensors.accelerometer_noise_m_s2=0.0', 'simulation.seed=11']
+        sets += [f'faults.{k}={json.dumps(v)}' for k, v in faults.items()]
+        cfg = load_config(ROOT / 'config' / 'table1_rig.yaml', sets)
+        st = RigStepper(cfg, mesh_tables=_TABLES.get((28, 28)))
+        _TABLES[(28, 28)] = st.mesh_tables
+        n = int(st.sample_rate_hz * (revs + 3) / (rpm / 60))
+        block = st.advance(n)
+        tach = next(tb for tb in block.tach if tb.shaft == 'input')
+        phi, valid = angle_from_tach(np.arange(n) / st.sample_rate_hz, tach.pulse_times_s)
+        acc = block.signals[channels.ACCELEROMETERS_TOPIC]
+        y = acc.data[:, acc.channel_names.index('1b1_y')]
+        res = tsa(y[valid], phi[valid], fs=st.sample_rate_hz, n_per_rev=2048, n_revolutions=revs)
+        _, _, p, var = vb.order1_modulation(res.revolutions, z, np.array([h]))
+        pm[name] = (complex(p[0]), float(var[0]))
+    rb = cfg.gears.module_m * z / 2 * math.cos(cfg.gears.pressure_angle_rad)
+    added = abs(pm['runout'][0] - pm['healthy'][0])
+    se = math.sqrt(pm['runout'][1] + pm['healthy'][1])
+    assert se < 0.1 * h * z * e / rb          # the measurement can tell (about 2 mrad)
+    assert added >= 0.3 * h * z * e / rb

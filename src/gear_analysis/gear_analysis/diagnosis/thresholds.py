@@ -60,8 +60,9 @@ class ClassifierThresholds:
 #: --holdout-cases 120 --tune`` (10-revolution window), tuned on a seeded half of set A (197
 #: targets; ``floor_factor`` from a grid, 1.0 won on the tuning half: 190/197 against 188/197 at
 #: the earlier fixed 2.0). Held-out half: 191/201 targets correct (95.0 %; 189/201 with the
-#: earlier constants); set B: 196/200 (98.0 %); no healthy target flagged in either. The previous constants (commit b064579, 28/28 only, up to 1500 rpm,
-#: exact LTE, no per-tooth tables): 95.8 % on their own held-out half.
+#: earlier constants); set B: 196/200 (98.0 %); no healthy target flagged in either. The
+#: previous constants (commit b064579, 28/28 only, up to 1500 rpm, exact LTE, no per-tooth
+#: tables): 95.8 % on their own held-out half.
 CALIBRATED = ClassifierThresholds(
     staircase_gain=0.2621,
     staircase_gain_exponent=0.7418,

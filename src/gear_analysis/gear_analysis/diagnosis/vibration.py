@@ -55,10 +55,19 @@ all mesh harmonics (:func:`order1_modulation`, inverse-variance weighted over th
 tooth displaced along the line of action shifts the mesh phase, ``2 pi m delta / p_b`` at harmonic
 ``m``; combining the harmonics finds eq. 3 index errors whose sideband power alone is below
 ``index_snr``. The third is the same for the PM orders 2..B (``pm_high_z``): a local pitch defect
-(one displaced tooth) puts about equal PM at every order. Run-out in gear_sim modulates the
-*direction* of the mesh force (line of centres, operating pressure angle), i.e. opposite-signed AM
-in the x and y axes (``am1_xy_diff_snr``), but at 15 um that AM is about one standard error of the
-rig's own asynchronous scatter over 20 revolutions, even without sensor noise
+(one displaced tooth) puts about equal PM at every order.
+
+Run-out physically modulates the mesh *phase* once per turn: the flanks of a gear whose centre
+runs out by ``e`` move along the line of action by about ``e sin(theta)`` while the contact-path
+end set by the other gear's tip circle stays put, an order-1 PM of up to ``h Z e / r_b`` at
+harmonic ``h`` (30 mrad at h = 3 for 15 um on 28 teeth), which this chain would measure
+(standard error 1.4-4 mrad over 40 revolutions). gear_sim does not produce it: its mesh tables
+are read at the roll angle of gear 1 alone, so the carrier stays locked to ``theta_1`` and 15 um
+of run-out adds 0.05-0.2 mrad against the input tachometer (``scripts/runout_phase.py``,
+docs/analysis.md; a model defect, reported). What the model does carry is a modulation of the
+*direction* of the mesh force (line of centres, operating pressure angle), i.e. opposite-signed
+AM in the x and y axes (``am1_xy_diff_snr``), but at 15 um that AM is about one standard error of
+the rig's own asynchronous scatter over 20 revolutions, even without sensor noise
 (``scripts/runout_visibility.py``): it is reported as a feature, not used by the rule. The run-out
 band lies between the healthy floor and the index level; the last run-out term keeps a strong
 (index) modulation from also counting as run-out, so this rule never reports index error +
@@ -116,8 +125,8 @@ class VibrationThresholds:
 #: 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A (119 runs, 197 targets).
 #: ``index_modulation`` came out at the bottom of its grid: the significance test
 #: (``index_snr``) alone keeps every healthy target unflagged. ``runout_sideband_1`` likewise:
-#: no run-out signature rises above the noise in the housing accelerometers (see
-#: docs/_incoming/vibration.md), so this rule cannot report run-out on gear_sim data.
+#: no run-out signature rises above the noise in the housing accelerometers (gear_sim carries
+#: no run-out mesh PM, docs/analysis.md), so this rule cannot report run-out on gear_sim data.
 #: ``index_pm_snr`` (the joint order-1 PM of every mesh harmonic, :func:`order1_modulation`)
 #: came out at 1.05 x the largest healthy ``pm1_snr`` of the tuning half (3.61),
 #: ``index_pm_high_z`` (tooth-wise PM) at 1.05 x the largest healthy ``pm_high_z`` (17.6).
