@@ -16,7 +16,10 @@ the run-out adds, against
 for the 1b1 accelerometer (y axis, sensor noise off and on), for the 1b1 line-of-action bearing
 force (model truth) and for the total mesh force (model truth),
 each order-tracked on the input tachometer and on the exact output-shaft angle. It also prints
-the once-per-turn line of the exact LTE (eq. 5) against ``e``. Usage::
+the once-per-turn line of the exact LTE (eq. 5) against ``e``, and the reference of the
+project's own quasi-static contact solver (:func:`gear_sim.mesh.quasistatic.solve_quasistatic`,
+full involute contact search with the displaced centres): the order-1 PM that the run-out adds
+to the mesh harmonics of the quasi-static LTE against ``theta_1``. Usage::
 
     nice -n 10 .venv/bin/python scripts/runout_phase.py [--revolutions 40]
 """
@@ -84,6 +87,19 @@ def pm_per_harmonic(revs):
     return np.array(out), np.array(var)
 
 
+def quasi_static_pm(cfg_sets: list[str], torque: float) -> np.ndarray:
+    """Complex order-1 PM of mesh harmonics ``HARMONICS`` of the quasi-static LTE [rad]."""
+    from gear_sim.mesh.quasistatic import solve_quasistatic
+    from gear_sim.params import load_config
+
+    cfg = load_config(ROOT / 'config' / 'table1_rig.yaml', cfg_sets)
+    lte = solve_quasistatic(cfg, torque, positions_per_mesh_cycle=64,
+                            n_mesh_cycles=Z).lte_loa_m          # one revolution of gear 1
+    c = np.fft.rfft(lte) * 2 / lte.size
+    c0, u, lo = c[HARMONICS * Z], c[HARMONICS * Z + 1], c[HARMONICS * Z - 1]
+    return (u / c0 - np.conj(lo / c0)) / 1j
+
+
 def main(argv=None) -> int:
     """Print the tables."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
@@ -98,6 +114,20 @@ def main(argv=None) -> int:
              'run-out gear 1': {'gear_1.runout_eccentricity_m': e, 'gear_1.runout_angle_rad': 2.0},
              'run-out gear 2': {'gear_2.runout_eccentricity_m': e, 'gear_2.runout_angle_rad': 2.0}}
     names = ('accel 1b1_y', 'force 1b1_loa (truth)', 'mesh force (truth)')
+    speed = [f'operating.input_speed_rad_s={-args.rpm * 2 * math.pi / 60}']
+    healthy = quasi_static_pm(speed, args.torque)
+    print(f'Quasi-static contact solver, {args.torque:g} N m: order-1 PM added to the mesh '
+          'harmonics of the LTE against theta_1, in units of h Z e / r_b')
+    for case, faults in cases.items():
+        if not faults:
+            continue
+        sets = speed + [f'faults.{k}={json.dumps(v)}' for k, v in faults.items()]
+        added = np.abs(quasi_static_pm(sets, args.torque) - healthy)
+        cfg0 = __import__('gear_sim.params', fromlist=['load_config']).load_config(
+            ROOT / 'config' / 'table1_rig.yaml', sets)
+        rb0 = cfg0.gears.module_m * Z / 2 * math.cos(cfg0.gears.pressure_angle_rad)
+        ratio = added / (HARMONICS * Z * e / rb0)
+        print(f'  {case}: ' + ', '.join(f'h = {h}: {r:.3f}' for h, r in zip(HARMONICS, ratio)))
     for noise in (0.0, 0.5):
         res = {}
         for case, faults in cases.items():

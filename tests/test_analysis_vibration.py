@@ -280,11 +280,12 @@ def test_auto_lists_a_source_the_signals_do_not_allow():
     'move the mesh phase; the carrier stays locked to theta_1 (scripts/runout_phase.py)'))
 def test_runout_phase_modulates_the_mesh_against_the_input_tachometer():
     # Physics: a gear whose centre runs out by e moves its flanks along the line of action by
-    # e sin(theta); the contacts' entry or exit (the tip circle of the other gear) stays put in
-    # space, so the mesh cycle against the shaft angle is shifted by up to Z e / r_b per
-    # turn: an order-1 PM of mesh harmonic h of about 0.5-1 x h Z e / r_b. Asserted: at least
-    # 0.3 x at h = 3 (30 mrad for 15 um, 28 teeth, r_b = 41.8 mm), run-out minus healthy with
-    # the same seed, no sensor noise, 20 revolutions (standard error about 2 mrad, measured).
+    # e sin(theta); the contact-path end set by the other gear's tip circle stays put in
+    # space, so the mesh cycle against the shaft angle shifts by up to Z e / r_b per turn; the
+    # quasi-static contact solver gives about half of h Z e / r_b at mesh harmonic h (test
+    # below). Asserted: at least 0.3 x at h = 3 (30 mrad for 15 um, 28 teeth, r_b = 41.8 mm),
+    # run-out minus healthy with the same seed, no sensor noise, 20 revolutions (standard error
+    # about 2 mrad, measured).
     from gear_sim.dynamics.stepper import RigStepper
     from gear_sim.params import load_config
     from gear_analysis.dsp.tsa import tsa
@@ -314,3 +315,32 @@ def test_runout_phase_modulates_the_mesh_against_the_input_tachometer():
     se = math.sqrt(pm['runout'][1] + pm['healthy'][1])
     assert se < 0.1 * h * z * e / rb          # the measurement can tell (about 2 mrad)
     assert added >= 0.3 * h * z * e / rb
+
+
+def test_quasi_static_contact_solver_phase_modulates_the_mesh_under_runout():
+    # The reference of the strict xfail above: the quasi-static solver searches the involute
+    # contacts with the displaced centres, so a run-out moves the mesh cycle against theta_1.
+    # Half of h Z e / r_b expected (one end of the contact path moves with the displaced gear,
+    # the other does not); measured 0.51-0.52 at h = 1-4 for 15 um at 50 N m (0.40-0.57 over
+    # 10-50 N m and 5-15 um). Bounds 0.35-0.65: a solver that ignored the centres gives 0.
+    from gear_sim.mesh.quasistatic import solve_quasistatic
+    from gear_sim.params import load_config
+
+    z, e, harmonics = 28, 15e-6, np.arange(1, 4)
+
+    def pm(extra):
+        cfg = load_config(ROOT / 'config' / 'table1_rig.yaml',
+                          ['operating.input_speed_rad_s=-104.72', *extra])
+        lte = solve_quasistatic(cfg, 50.0, positions_per_mesh_cycle=64,
+                                n_mesh_cycles=z).lte_loa_m
+        c = np.fft.rfft(lte) * 2 / lte.size
+        c0, u, lo = c[harmonics * z], c[harmonics * z + 1], c[harmonics * z - 1]
+        return (u / c0 - np.conj(lo / c0)) / 1j, cfg
+
+    healthy, cfg = pm([])
+    for gear in ('gear_1', 'gear_2'):
+        runout, _ = pm([f'faults.{gear}.runout_eccentricity_m={e}',
+                        f'faults.{gear}.runout_angle_rad=2.0'])
+        rb = cfg.gears.module_m * z / 2 * math.cos(cfg.gears.pressure_angle_rad)
+        ratio = np.abs(runout - healthy) / (harmonics * z * e / rb)
+        assert np.all((ratio > 0.35) & (ratio < 0.65)), (gear, ratio)
