@@ -59,9 +59,10 @@ tooth displaced along the line of action shifts the mesh phase, ``2 pi m delta /
 
 Run-out physically modulates the mesh *phase* once per turn: the flanks of a gear whose centre
 runs out by ``e`` move along the line of action by about ``e sin(theta)`` while the contact-path
-end set by the other gear's tip circle stays put, an order-1 PM of up to ``h Z e / r_b`` at
-harmonic ``h`` (30 mrad at h = 3 for 15 um on 28 teeth), which this chain would measure
-(standard error 1.4-4 mrad over 40 revolutions). gear_sim does not produce it: its mesh tables
+end set by the other gear's tip circle stays put, an order-1 PM of about half of
+``h Z e / r_b`` at harmonic ``h`` (the quasi-static contact solver: 0.51-0.52; 15 mrad at h = 3
+for 15 um on 28 teeth), which this chain would measure (standard error 1.4-4 mrad over 40
+revolutions). gear_sim does not produce it: its mesh tables
 are read at the roll angle of gear 1 alone, so the carrier stays locked to ``theta_1`` and 15 um
 of run-out adds 0.05-0.2 mrad against the input tachometer (``scripts/runout_phase.py``,
 docs/analysis.md; a model defect, reported). What the model does carry is a modulation of the
