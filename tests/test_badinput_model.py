@@ -94,3 +94,25 @@ def test_signal_during_simulate_ends_with_status_and_a_closed_bag(tmp_path, ros_
     enc = got.topics[ENCODERS_TOPIC]
     assert enc.sample_index.size > 0
     np.testing.assert_array_equal(enc.sample_index, np.arange(enc.sample_index.size))
+
+
+@pytest.mark.live
+def test_no_static_equilibrium_in_the_simulator_node_is_a_fatal_line(ros_processes, ros_env):
+    # the same rig in the live simulator: a start-up error logged as one FATAL line naming what
+    # to change and exit 2 (the node's status for a rig it cannot start), not a traceback
+    env = dict(ros_env)
+    env['PYTHONPATH'] = os.pathsep.join([str(ROOT / 'src/gear_sim'), str(ROOT / 'src/gear_rig'),
+                                         str(ROOT / 'src/gear_analysis'),
+                                         env.get('PYTHONPATH', '')])
+    proc = ros_processes.start([sys.executable, '-m', 'gear_sim.ros.simulator_node', '--ros-args',
+                                '-p', f'config_file:={BASE}',
+                                '-p', "overrides:=['bearings.n_balls=3']"],
+                               timeout_s=300, env=env)
+    out, err = proc.communicate(timeout=300)
+    text = out + err
+    assert proc.returncode == 2, text[-3000:]
+    assert 'Traceback' not in text, text[-3000:]
+    fatal = [ln for ln in text.splitlines() if '[FATAL]' in ln]
+    assert len(fatal) == 1, text[-3000:]
+    assert 'cannot start: no static equilibrium at start-up' in fatal[0]
+    assert 'initial equilibrium not found' in fatal[0] and 'bearings.n_balls' in fatal[0]

@@ -15,7 +15,9 @@ Subcommands:
 ``gear-rig set NODE PARAM VALUE``
     Sets a parameter through the node's parameter service (``ros2 param set``). VALUE is parsed
     as YAML; an integer given for a double parameter is converted, as are ``nan``/``inf``.
-    Prints ``Set parameter successful`` or ``Setting parameter failed: <reason>`` (exit 1).
+    Prints ``Set parameter successful`` or ``Setting parameter failed: <reason>`` (exit 1);
+    a value that cannot be sent (a number beyond the double or int64 range, ``1e400``, a
+    5000-digit number) is one line and exit 2; nothing is set.
 ``gear-rig get NODE PARAM``
     Prints a parameter's value and descriptor.
 ``gear-rig reset`` / ``gear-rig pause`` / ``gear-rig resume``
@@ -24,7 +26,9 @@ Subcommands:
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -46,18 +50,80 @@ def _node_name(text: str) -> str:
     return text if text.startswith('/') else '/' + text
 
 
+class BadValue(ValueError):
+    """A command-line parameter value that cannot be sent as a ROS parameter (exit 2)."""
+
+
+#: the range of a ROS 2 integer parameter (``int64``)
+INT64_RANGE = (-2 ** 63, 2 ** 63 - 1)
+_NON_FINITE = ('nan', '+nan', '-nan', 'inf', '+inf', '-inf', 'infinity', '+infinity',
+               '-infinity', '.nan', '.inf', '+.inf', '-.inf')
+#: what YAML 1.2 reads as a number (decimal, with optional fraction and exponent)
+_NUMBER = re.compile(r'[-+]?(\d[\d_]*\.?\d*|\.\d+)([eE][-+]?\d+)?')
+
+
+def _short(text: str, n: int = 40) -> str:
+    text = text.strip()
+    return text if len(text) <= n else f'{text[:n]}... ({len(text)} characters)'
+
+
 def parse_value(text: str):
-    """A command-line value as ``ros2 param set`` reads it (YAML), plus ``nan``/``inf``."""
+    """A command-line value as ``ros2 param set`` reads it (YAML), plus ``nan``/``inf``.
+
+    A number YAML cannot read (more than 4300 digits) or one beyond the double range that was
+    not written as ``inf`` (``1e400``, a 400-digit decimal) is refused with :class:`BadValue`,
+    never sent as a string or as an infinity the user did not write. Integers stay integers
+    here; :func:`parameter_value_for` converts them for the parameter's type.
+    """
     from gear_sim.params import yaml_load
 
-    lowered = text.strip().lower()
-    if lowered in ('nan', '+nan', '-nan', 'inf', '+inf', '-inf', 'infinity', '-infinity'):
-        return float(lowered)
+    stripped = text.strip()
+    if stripped.lower() in _NON_FINITE:
+        return float(stripped.lower().replace('.', '').replace('infinity', 'inf'))
     try:
         value = yaml_load(text)
-    except Exception:  # noqa: BLE001 - not YAML: a plain string
+    except Exception as exc:  # noqa: BLE001 - not YAML: a plain string, unless a number
+        if _NUMBER.fullmatch(stripped):
+            raise BadValue(f'{_short(text)} is not a readable number '
+                           f"({str(exc).splitlines()[0].split(';')[0]})") from None
         return text
-    return text if value is None else value
+    if value is None:
+        return text
+    for item in value if isinstance(value, list) else [value]:
+        if isinstance(item, float) and math.isinf(item):
+            raise BadValue(f'{_short(text)} is beyond the double range (|x| <= '
+                           f'{sys.float_info.max:.4g}); write inf for an infinity')
+    return value
+
+
+def parameter_value_for(value, param_type: int | None):
+    """``value`` converted for a parameter of type ``param_type`` (``rcl_interfaces``).
+
+    An integer for a double (or a double array) becomes a float, as ``ros2 param set`` does
+    not but the rig's nodes accept. Raises :class:`BadValue` for an integer beyond the double
+    range (for a double) or beyond ``int64`` (for anything else), so that no
+    ``OverflowError`` or message assertion is ever raised by the send.
+    """
+    from rcl_interfaces.msg import ParameterType
+
+    items = value if isinstance(value, list) else [value]
+    to_float = param_type in (ParameterType.PARAMETER_DOUBLE,
+                              ParameterType.PARAMETER_DOUBLE_ARRAY)
+    out = []
+    for item in items:
+        if isinstance(item, int) and not isinstance(item, bool):
+            digits = len(str(abs(item)))
+            if to_float:
+                try:
+                    item = float(item)
+                except OverflowError:
+                    raise BadValue(f'a {digits}-digit integer is beyond the double range '
+                                   f'(|x| <= {sys.float_info.max:.4g})') from None
+            elif not INT64_RANGE[0] <= item <= INT64_RANGE[1]:
+                raise BadValue(f'a {digits}-digit integer is beyond the 64-bit range of a '
+                               f'ROS integer parameter [{INT64_RANGE[0]}, {INT64_RANGE[1]}]')
+        out.append(item)
+    return out if isinstance(value, list) else out[0]
 
 
 def _wait_future(node, future, timeout_s: float):
@@ -92,8 +158,12 @@ def set_parameter(node, target: str, name: str, value, *, timeout_s: float = 5.0
     -------
     (bool, str)
         Whether it was accepted, and the node's reason when it was not.
+
+    Raises
+    ------
+    BadValue
+        ``value`` cannot be sent as this parameter (see :func:`parameter_value_for`).
     """
-    from rcl_interfaces.msg import ParameterType
     from rclpy.parameter import Parameter
 
     client = _param_client(node, target)
@@ -101,13 +171,11 @@ def set_parameter(node, target: str, name: str, value, *, timeout_s: float = 5.0
         return False, f'node {_node_name(target)} has no parameter services (not running?)'
     described = _wait_future(node, client.describe_parameters([name]), timeout_s)
     descriptors = list(described.descriptors)
-    if (descriptors and descriptors[0].type == ParameterType.PARAMETER_DOUBLE
-            and isinstance(value, int) and not isinstance(value, bool)):
-        value = float(value)
+    value = parameter_value_for(value, descriptors[0].type if descriptors else None)
     try:
         param = Parameter(name, value=value)
     except TypeError as exc:
-        return False, f'cannot send {value!r}: {exc}'
+        raise BadValue(f'cannot send {_short(repr(value))}: {exc}') from None
     result = _wait_future(node, client.set_parameters([param]), timeout_s)
     res = result.results[0]
     return bool(res.successful), res.reason
@@ -154,12 +222,15 @@ def _with_cli_node(func):
 
 
 def cmd_set(args) -> int:
-    """``gear-rig set NODE PARAM VALUE``."""
-    value = parse_value(args.value)
+    """``gear-rig set NODE PARAM VALUE``: 0 set, 1 refused by the node, 2 a bad value."""
     try:
+        value = parse_value(args.value)
         ok, reason = _with_cli_node(
             lambda node: set_parameter(node, args.node, args.param, value,
                                        timeout_s=args.timeout))
+    except BadValue as exc:
+        print(f'gear-rig set: bad value for {args.param}: {exc}', file=sys.stderr)
+        return 2
     except TimeoutError as exc:
         print(f'Setting parameter failed: {exc}', file=sys.stderr)
         return 1
@@ -229,19 +300,29 @@ class ManagedProcess:
                                      stderr=subprocess.STDOUT, env=env,
                                      start_new_session=True)
         self.killed = False
+        #: the last signal :meth:`stop` had to send (None: it had exited already)
+        self.stopped_by: signal.Signals | None = None
 
     def alive(self) -> bool:
         """Whether the process is still running."""
         return self.proc.poll() is None
 
-    def stop(self, *, sigint_timeout_s: float = 15.0, sigterm_timeout_s: float = 5.0) -> int:
-        """Stop it: SIGINT, then SIGTERM, then SIGKILL; returns the exit status."""
-        for sig, timeout in ((signal.SIGINT, sigint_timeout_s),
-                             (signal.SIGTERM, sigterm_timeout_s), (signal.SIGKILL, 5.0)):
+    def stop(self, *, sigint_timeout_s: float = 15.0, sigterm_timeout_s: float = 5.0,
+             first: signal.Signals = signal.SIGINT) -> int:
+        """Stop it: ``first`` (SIGINT), then SIGTERM, then SIGKILL; returns the exit status.
+
+        ``first=SIGTERM`` skips the SIGINT: a node that has installed its handlers treats both
+        alike, and one still importing dies at once without a ``KeyboardInterrupt`` traceback.
+        """
+        steps = [(first, sigint_timeout_s)]
+        if first != signal.SIGTERM:
+            steps.append((signal.SIGTERM, sigterm_timeout_s))
+        for sig, timeout in steps + [(signal.SIGKILL, 5.0)]:
             if self.proc.poll() is not None:
                 break
             if sig == signal.SIGKILL:
                 self.killed = True
+            self.stopped_by = sig
             try:
                 self.proc.send_signal(sig)
             except ProcessLookupError:
@@ -307,6 +388,10 @@ def parse_at(text: str) -> tuple[float, str, str, str]:
         t_s = float(t)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f'--at: bad time {t!r}') from exc
+    try:
+        parse_value(value)
+    except BadValue as exc:
+        raise argparse.ArgumentTypeError(f'--at {param}: {exc}') from None
     return t_s, (node.strip('/') or SIM_NODE), param, value
 
 
@@ -380,8 +465,69 @@ def _spin_until(node, predicate, timeout_s: float, *, poll_s: float = 0.05) -> b
     return predicate()
 
 
+class Interrupted(Exception):
+    """A SIGINT/SIGTERM arrived before ``gear-rig run`` started any process."""
+
+
+class StopSignals:
+    """SIGINT/SIGTERM of ``gear-rig run``: installed first, before any import or file read.
+
+    Until :meth:`defer` (before the first child process starts) a signal raises
+    :class:`Interrupted` at once: nothing has been started, so nothing needs stopping. From then
+    on a signal only sets :attr:`event`; the start-up wait and the run loop check it, and the
+    children are stopped in order. :attr:`status` is ``128 + signal number`` (130 for SIGINT,
+    143 for SIGTERM) once a signal arrived, else 0.
+    """
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.signum = 0
+        self._raise = True
+        self._previous = {sig: signal.signal(sig, self._handle)
+                          for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def _handle(self, signum, frame) -> None:   # noqa: ARG002 - signal handler signature
+        self.signum = self.signum or signum
+        self.event.set()
+        if self._raise:
+            self._raise = False
+            raise Interrupted(signum)
+
+    def defer(self) -> None:
+        """From now on a signal only sets the event (raises now if one came already)."""
+        self._raise = False
+        if self.event.is_set():
+            raise Interrupted(self.signum)
+
+    @property
+    def status(self) -> int:
+        """``128 + signum`` after a signal, else 0."""
+        return 128 + self.signum if self.signum else 0
+
+    def restore(self) -> None:
+        """Put the previous handlers back."""
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+class _StopRequested(Exception):
+    """A signal arrived during the start-up wait: skip to stopping the children."""
+
+
 def cmd_run(args) -> int:
     """``gear-rig run CONFIG ...``; returns the exit status."""
+    signals = StopSignals()
+    try:
+        return _cmd_run(args, signals)
+    except Interrupted:
+        print(f'gear-rig run: {signal.Signals(signals.signum).name} before start-up; nothing '
+              'was started', file=sys.stderr)
+        return signals.status
+    finally:
+        signals.restore()
+
+
+def _cmd_run(args, signals: StopSignals) -> int:
     import rclpy
 
     from gear_rig.contract import channels
@@ -412,9 +558,9 @@ def cmd_run(args) -> int:
     params_file = workdir / 'rig_nodes.yaml'
     params_file.write_text(params_file_text(specs))
     procs: list[ManagedProcess] = []
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+    signals.defer()   # from here a signal stops the children in order (see the finally)
+    stop = signals.event
+    running = False   # start-up over, the rig un-paused
     rclpy.init(args=None, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = rclpy.create_node(f'{CLI_NODE_PREFIX}_{os.getpid()}')
     prefix = f'/{namespace}' if namespace else ''
@@ -424,6 +570,8 @@ def cmd_run(args) -> int:
         monitor = RigMonitor(node, print_diagnoses=not args.quiet, namespace=namespace)
         kinds = {SIM_NODE: 'simulator', ANALYZER_NODE: 'analyzer', RECORDER_NODE: 'recorder'}
         for spec in specs:
+            if stop.is_set():
+                raise _StopRequested
             procs.append(ManagedProcess(kinds[spec.name], node_argv(spec, params_file, namespace),
                                         log_path=log_dir / f'{kinds[spec.name]}.log'))
         recording = bool(args.record)
@@ -436,7 +584,7 @@ def cmd_run(args) -> int:
         param_clients = [_param_client(node, target) for target in {s[1] for s in schedule}]
 
         def ready() -> bool:
-            if any(not p.alive() for p in procs):
+            if stop.is_set() or any(not p.alive() for p in procs):
                 return True
             if not all(c.services_are_ready() for c in param_clients):
                 return False
@@ -461,9 +609,11 @@ def cmd_run(args) -> int:
             except ValueError:
                 return False
 
-        if not _spin_until(node, ready, args.startup_timeout) or stop.is_set():
+        if not _spin_until(node, ready, args.startup_timeout) and not stop.is_set():
             raise RuntimeError('nodes not ready within '
                                f'{args.startup_timeout:g} s (see logs in {log_dir})')
+        if stop.is_set():
+            raise _StopRequested
         dead = [p for p in procs if not p.alive()]
         if dead:
             raise RuntimeError(f'{dead[0].name} exited at start:\n{dead[0].log_tail()}')
@@ -472,12 +622,16 @@ def cmd_run(args) -> int:
         resp = call_service(node, SetPaused, f'{sim_fqn}/set_paused',
                             SetPaused.Request(paused=False))
         print(f'gear-rig: rig running ({resp.message}); logs in {log_dir}', flush=True)
+        running = True
         t_wall0 = time.monotonic()
         while not stop.is_set():
             rclpy.spin_once(node, timeout_sec=0.05)
             while schedule and monitor.sim_time_s >= schedule[0][0]:
                 t_s, target, param, value = schedule.pop(0)
-                ok, reason = set_parameter(node, target, param, parse_value(value))
+                try:
+                    ok, reason = set_parameter(node, target, param, parse_value(value))
+                except BadValue as exc:
+                    ok, reason = False, str(exc)
                 print(f'gear-rig: [t={monitor.sim_time_s:7.3f} s] set {target} {param} '
                       f'{value}: {"ok" if ok else "rejected: " + reason}', flush=True)
             dead = [p for p in procs if not p.alive()]
@@ -495,15 +649,24 @@ def cmd_run(args) -> int:
             # the simulator has finished (it publishes no more): let the analyser work through
             # the blocks still queued for it and publish its last verdict
             _spin_until(node, lambda: _analyzer_idle(monitor), args.drain_timeout)
+    except _StopRequested:
+        print(f'gear-rig run: {signal.Signals(signals.signum).name} during start-up; stopping '
+              'the nodes', file=sys.stderr, flush=True)
     except RuntimeError as exc:
         print(f'gear-rig run: {exc}', file=sys.stderr)
         status = 1
     finally:
-        # simulator first (no new messages), then the analyser, the recorder last (it drains)
-        killed = False
+        # simulator first (no new messages), then the analyser, the recorder last (it drains).
+        # Stopped during start-up, nothing streamed yet: SIGTERM, which a node still importing
+        # dies of quietly (SIGINT would print a KeyboardInterrupt traceback into its log)
+        first = signal.SIGINT if running else signal.SIGTERM
+        killed = not running  # a node ended by SIGTERM before its handlers may leave DDS memory
         for p in sorted(procs, key=lambda p: ('simulator', 'analyzer', 'recorder').index(p.name)):
-            rc = p.stop()
+            rc = p.stop(first=first)
             killed |= p.killed
+            if p.stopped_by not in (None, first):
+                print(f'gear-rig: {p.name} did not stop on {first.name}; sent '
+                      f'{p.stopped_by.name}', file=sys.stderr, flush=True)
             if rc not in (0, -signal.SIGINT) and status == 0 and not stop.is_set():
                 print(f'gear-rig: {p.name} exited with status {rc}:\n{p.log_tail()}',
                       file=sys.stderr)
@@ -518,11 +681,8 @@ def cmd_run(args) -> int:
                 print(f'gear-rig: {summary[-1]}', flush=True)
         node.destroy_node()
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    if stop.is_set() and status == 0:
-        status = 130
-    return status
+    # interrupted: 130 (SIGINT) / 143 (SIGTERM), whatever the children answered to it
+    return signals.status or status
 
 
 def _analyzer_idle(monitor: RigMonitor) -> bool:

@@ -6,9 +6,9 @@
   rclpy refuses ``expected DOUBLE got INTEGER`` otherwise;
 * :func:`find_config` resolves a configuration path from any working directory (as given, then in
   the ``gear_rig`` package share, then in the source checkout);
-* :func:`run_node` is the shared ``main``: own SIGINT/SIGTERM handlers that let the node finish
-  what it is doing, start-up errors logged through the node's logger (so they reach /rosout),
-  spin until stopped, orderly shutdown.
+* :func:`run_node` is the shared ``main``: own SIGINT/SIGTERM handlers that abort the start-up
+  at once and afterwards let the node finish what it is doing, start-up errors logged through
+  the node's logger (so they reach /rosout), spin until stopped, orderly shutdown.
 """
 from __future__ import annotations
 
@@ -203,15 +203,31 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
     argv = list(sys.argv if argv is None else [prog] + list(argv))
     profiles = bound_middleware_queues(argv)
     stop_event = threading.Event()
+    # While the node is being built (loading the rig, Numba compiling for tens of seconds) there
+    # is nothing to finish: the first signal aborts the construction at once (KeyboardInterrupt;
+    # the half-built node is destroyed without its ``stop``, which expects a started node); once
+    # it spins, a signal only ends the loop. One raise at most, so a second signal cannot
+    # interrupt the clean-up.
+    constructing = [True]
+    interrupted_start = False
+
+    def on_signal(signum, frame):   # noqa: ARG001 - signal handler signature
+        nonlocal interrupted_start
+        stop_event.set()
+        if constructing[0]:
+            constructing[0] = False
+            interrupted_start = True
+            raise KeyboardInterrupt
+
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    previous = {sig: signal.signal(sig, lambda *_: stop_event.set())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     status = 0
     try:
         node = factory()
         if start is not None:
             start(node)
+        constructing[0] = False
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop_event.is_set() and rclpy.ok():
@@ -229,7 +245,7 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
 
             os.unlink(profiles)
         if node is not None:
-            if stop is not None:
+            if stop is not None and not interrupted_start:
                 try:
                     stop(node)
                 except Exception as exc:  # noqa: BLE001 - shutting down; say it, go on

@@ -41,6 +41,11 @@ MIN_SAMPLES_PER_MESH_CYCLE = 6.0
 #: solve_quasistatic: 6 (n, 2, W) float/int arrays plus about 8 (n, W) derived ones) [B];
 #: conservative: 1.8x the measured growth of the peak RSS (docs: badinput "Measured").
 QUASISTATIC_BYTES_PER_POSITION_COLUMN = 8 * (12 + 8)
+#: What to change when the model finds no static equilibrium at start-up (3 balls, say): the
+#: one hint ``gear-sim simulate`` (exit 3) and the simulator node (FATAL, exit 2) give.
+EQUILIBRIUM_HINT = ('change what carries the load: more bearings.n_balls, a stiffer '
+                    'bearings.contact_stiffness_n_per_m1p5 or shaft, less clearance, or a '
+                    'smaller operating.output_torque_n_m; config/table1_rig.yaml solves')
 #: Quasi-static positions solved per second on one core, measured on Table 1 with 101/100 teeth
 #: (docs: badinput "Measured", 2026-12-16; only for the time estimate in messages) [1/s].
 QUASISTATIC_POSITIONS_PER_S = 1.75e4

@@ -89,9 +89,6 @@ def _peak_rss_mib() -> float:
 
 
 #: What to change when the start-up equilibrium is not found (the model's usual culprits).
-_EQUILIBRIUM_HINT = ('change what carries the load: more bearings.n_balls, a stiffer '
-                     'bearings.contact_stiffness_n_per_m1p5 or shaft, less clearance, or a '
-                     'smaller operating.output_torque_n_m; config/table1_rig.yaml solves')
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
     from gear_sim.dynamics.stepper import RigStepper, SimulationDiverged
     from gear_sim.io.simulate_bag import simulate_to_bag
     from gear_sim.params import ConfigError, load_config
+    from gear_sim.validity import EQUILIBRIUM_HINT
 
     if not (math.isfinite(args.duration) and args.duration > 0.0):
         raise ConfigError(f'--duration must be a positive number of seconds, got {args.duration}')
@@ -119,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         stepper = RigStepper(cfg)
     except SimulationDiverged as exc:
-        raise ModelError(f'no static equilibrium at start-up ({exc}); {_EQUILIBRIUM_HINT}') \
+        raise ModelError(f'no static equilibrium at start-up ({exc}); {EQUILIBRIUM_HINT}') \
             from None
     except (ArithmeticError, ValueError) as exc:
         raise ModelError(f'the model cannot be set up for this rig (mesh tables, bearings, '

@@ -130,6 +130,17 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
     dvx = vx2 - ey2 * w2 - vx1 + ey1 * w1
     dvy = vy2 + ex2 * w2 - vy1 - ex1 * w1
     d = math.sqrt(dx * dx + dy * dy)
+    if not (d >= rsum and dx != 0.0 and math.isfinite(th1)):
+        # centres closer than the base circles, or a non-finite state: no mesh geometry. NaN
+        # forces, as the compiled arithmetic gives there (sqrt of a negative), and the state is
+        # reported as diverged; returning here also keeps plain Python (NUMBA_DISABLE_JIT=1)
+        # from raising where the compiled code goes on, and the compiled loop below from
+        # indexing the tables with int(NaN)
+        for i in range(6):
+            gear_out[i] = math.nan
+        for i in range(2 * n_slots):
+            slot_out[i] = 0.0
+        return
     cg = dx / d
     sg = dy / d
     # The centres stay within a millimetre of nominal (divergence bound), so gamma and

@@ -51,7 +51,15 @@ def gear_vector(g: GearGeometry) -> np.ndarray:
 @njit(cache=True)
 def _wrap(a):
     """Angle wrapped to (-pi, pi]."""
-    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+    # np.floor, not math.floor: NaN stays NaN in plain Python too (math.floor raises), as
+    # in the compiled kernel; both give the same answers with NUMBA_DISABLE_JIT=1
+    return a - 2.0 * math.pi * np.floor((a + math.pi) / (2.0 * math.pi))
+
+
+@njit(cache=True, inline='always')
+def _sqrt_or_nan(x):
+    """``sqrt(x)``, NaN for ``x < 0``: what compiled ``math.sqrt`` gives, also in plain Python."""
+    return math.sqrt(x) if x >= 0.0 else math.nan
 
 
 @njit(cache=True)
@@ -137,7 +145,7 @@ def _pair_contact(o1x, o1y, o2x, o2y, th1, th2, gear1, gear2, side, max_gap):
     vx = -uy
     vy = ux
     cg = (rb1 + rb2) / dist
-    sg = math.sqrt(1.0 - cg * cg)
+    sg = _sqrt_or_nan(1.0 - cg * cg)     # NaN when the base circles overlap (no tangent)
     t1x = o1x + rb1 * (cg * ux - side * sg * vx)
     t1y = o1y + rb1 * (cg * uy - side * sg * vy)
     dx = side * cg * vx + sg * ux

@@ -91,8 +91,9 @@ class SimulatorNode(Node):
 
     def configure(self) -> None:
         """Load the rig, build (and JIT-compile) the model, declare the live parameters, start."""
-        from gear_sim.dynamics.stepper import RigStepper
-        from gear_sim.params import OperatingParams, SimulationParams, load_config
+        from gear_sim.dynamics.stepper import RigStepper, SimulationDiverged
+        from gear_sim.params import ConfigError, OperatingParams, SimulationParams, load_config
+        from gear_sim.validity import EQUILIBRIUM_HINT
 
         p = self.get_parameter
         path = ns.find_config(p('config_file').value)
@@ -101,8 +102,20 @@ class SimulatorNode(Node):
         log.info(f'rig {path}: building the model and compiling the dynamics kernels (Numba: '
                  'tens of seconds on the first start after an install, then from its cache)')
         t0 = time.perf_counter()
-        stepper = RigStepper(self.cfg)
-        stepper.advance(16)      # compiles (or loads) the block kernel before streaming starts
+        try:
+            stepper = RigStepper(self.cfg)
+        except SimulationDiverged as exc:   # a start-up error (FATAL, exit 2), not a traceback
+            raise ConfigError(f'no static equilibrium at start-up ({exc}); '
+                              f'{EQUILIBRIUM_HINT}') from None
+        except ArithmeticError as exc:
+            raise ConfigError(f'the model cannot be set up for this rig ({type(exc).__name__}: '
+                              f'{exc}); move the values towards config/table1_rig.yaml') from None
+        try:
+            stepper.advance(16)  # compiles (or loads) the block kernel before streaming starts
+        except SimulationDiverged as exc:
+            raise ConfigError(f'the model diverges at start-up ({exc}); a step too long for a '
+                              'stiff or strongly damped mode: raise '
+                              'simulation.substeps_per_sample') from None
         stepper.reset()
         log.info(f'model ready in {time.perf_counter() - t0:.1f} s '
                  f'({stepper.sample_rate_hz:g} Hz, {stepper.n_slots} mesh slots)')
