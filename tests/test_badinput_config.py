@@ -2,7 +2,7 @@
 
 Each case below is one that a hostile-config sweep found ending in a traceback, a NaN result or
 a hang on the landed main; the expected message states the rule that now rejects it. The rules
-and their derivations are in docs/_incoming/badinput.md.
+and their derivations are in docs/errors.md, which maps every case of the issue to its test.
 """
 from __future__ import annotations
 
@@ -198,3 +198,65 @@ def test_gear_sim_exit_statuses_and_one_line(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert '\n' not in err and message in err and 'Traceback' not in err, err
     assert not (tmp_path / 'q.npz').exists()
+
+
+def _issue_case_files(tmp_path) -> dict[str, list[str]]:
+    """The config cases of issue 12, each as the arguments that name the rig (file, --set)."""
+    text = BASE.read_text()
+    deep = 'gear_simulator:\n  ros__parameters:\n    gears: ' + '[' * 5000 + ']' * 5000 + '\n'
+    chain = BASE
+    for i in range(40):
+        chain = _file(tmp_path, f'gear_simulator:\n  ros__parameters:\n    extends: {chain}\n',
+                      f'chain{i}.yaml')
+    dup = text.replace('      module_m: 3.175e-3\n',
+                       '      module_m: 3.175e-3\n      module_m: 1.0e-3\n')
+    assert dup != text
+
+    def sets(*overrides):
+        return [str(BASE)] + [a for o in overrides for a in ('--set', o)]
+
+    return {
+        'profile shift +1': sets('gears.profile_shift_1=1'),
+        'profile shift -1': sets('gears.profile_shift_2=-1'),
+        'sharp tip': sets('gears.gear_tip_radius_per_module=0'),
+        'shifts -1/-1, 200/200 teeth, 0.17 rad': sets(
+            'gears.pressure_angle_rad=0.17', 'gears.n_teeth_1=200', 'gears.n_teeth_2=200',
+            'gears.profile_shift_1=-1', 'gears.profile_shift_2=-1'),
+        'binary file': [str(_file(tmp_path, bytes(np.random.default_rng(12).integers(
+            0, 256, 4096, dtype=np.uint8)), 'binary.yaml'))],
+        'UTF-16 file': [str(_file(tmp_path, text.encode('utf-16'), 'utf16.yaml'))],
+        'Latin-1 file': [str(_file(tmp_path, (text + '# Mößbauer\n').encode('latin-1'),
+                                   'latin1.yaml'))],
+        '5000-digit integer (--set)': sets('gears.n_teeth_1=' + '7' * 5000),
+        '5000-digit integer (file)': [str(_file(tmp_path, text.replace(
+            'n_teeth_1: 28', 'n_teeth_1: ' + '1' * 5000), 'big.yaml'))],
+        'deep nesting': [str(_file(tmp_path, deep, 'deep.yaml'))],
+        'extends chain of 40 files': [str(chain)],
+        '--set gears.module_m.=1': sets('gears.module_m.=1'),
+        '400-digit value': sets('gears.module_m=' + '9' * 400),
+        'duplicate key': [str(_file(tmp_path, dup, 'dup.yaml'))],
+        '1 mm run-out': sets('faults.gear_1.runout_eccentricity_m=1e-3'),
+        '1 mm index error': sets('faults.gear_1.index_error_amplitudes_m=[1e-3]'),
+        '64 harmonics of 1 mm': sets('faults.gear_2.index_error_amplitudes_m=['
+                                     + ', '.join(['1e-3'] * 64) + ']'),
+        '1000 N m, 1 mm module, 0.1 mm face': sets(
+            'operating.output_torque_n_m=1000', 'gears.module_m=1e-3', 'gears.face_width_m=1e-4',
+            'gears.shaft_radius_m=5e-3'),
+    }
+
+
+@pytest.mark.parametrize('command', ['quasistatic', 'simulate'])
+def test_every_issue_config_case_is_exit_2_with_one_line(tmp_path, capsys, command):
+    # through the command a user types: status 2, one line naming the command, no traceback,
+    # nothing written
+    out = tmp_path / 'out'
+    for case, rig in _issue_case_files(tmp_path).items():
+        argv = [command, *rig, '--output', str(out)]
+        if command == 'simulate':
+            argv += ['--duration', '0.01']
+        status = gear_sim_main(argv)
+        err = capsys.readouterr().err.strip()
+        assert status == 2, (case, err)
+        assert '\n' not in err and 'Traceback' not in err, (case, err)
+        assert err.startswith(f'gear-sim {command}: configuration error: '), (case, err)
+        assert not out.exists(), case
