@@ -11,7 +11,9 @@ Subcommands:
     applies the ``--at`` parameter changes when the simulated time (the rig's clock) reaches
     them, and stops everything cleanly once ``--duration`` simulated seconds have been streamed
     and analysed: SIGINT, then SIGTERM, then SIGKILL, each after a timeout; the recorder is
-    stopped last, so it drains every message.
+    stopped last, so it drains every message. A SIGINT or SIGTERM, also one during start-up,
+    stops every node the same way (during start-up SIGTERM first: nothing has streamed) and
+    exits 130 / 143.
 ``gear-rig set NODE PARAM VALUE``
     Sets a parameter through the node's parameter service (``ros2 param set``). VALUE is parsed
     as YAML; an integer given for a double parameter is converted, as are ``nan``/``inf``.
