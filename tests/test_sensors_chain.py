@@ -114,6 +114,27 @@ def test_anti_alias_design_matches_scipy_and_its_attenuation_at_nyquist():
     assert amp == pytest.approx(expect, rel=2e-3)
 
 
+def test_streamed_accelerometer_chain_equals_scipy_cascade():
+    # Independent reference: scipy's lfilter (housing biquad) then sosfilt (anti-alias) over the
+    # whole record at once; the chain streams it in uneven blocks, all eight channels at a time
+    # (its stage-by-stage loop and the filter states carried across blocks). Without noise the
+    # only difference left is the ADC rounding, at most half a step (32 bits: 2.3e-6 m/s^2).
+    s = sensors('sensors.accelerometer_noise_m_s2=0.0', 'sensors.adc_bits=32',
+                'sensors.anti_alias_order=5')
+    chain = AccelerometerChain(s, FS, seed=3)
+    rng = np.random.default_rng(11)
+    n = 9000
+    force = 300.0 * rng.standard_normal((n, 12))
+    got = np.vstack([chain.process(force[a:a + 977])[0] for a in range(0, n, 977)])
+    hb, ha = housing_biquad(s, FS)
+    sos = butterworth_lowpass_sos(5, s.anti_alias_cutoff_per_fs * FS, FS)
+    cols = [0, 1, 3, 4, 6, 7, 9, 10]
+    ref = sps.sosfilt(sos, sps.lfilter(hb, ha, force[:, cols], axis=0), axis=0)
+    step = 2 * s.accelerometer_range_m_s2 / 2 ** 32
+    assert np.max(np.abs(ref)) > 1e3 * step
+    assert np.all(np.abs(got - ref) <= 0.5 * step + 1e-9 * np.max(np.abs(ref)))
+
+
 def test_anti_alias_cutoff_must_be_below_nyquist():
     with pytest.raises(ConfigError, match='anti_alias_cutoff_per_fs'):
         sensors('sensors.anti_alias_cutoff_per_fs=0.5')

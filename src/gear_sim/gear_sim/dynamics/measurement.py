@@ -119,39 +119,75 @@ def _accelerometer_chain(x, cols, hb, ha, hz, sos, zs, noise, z, rng_m_s2, step,
     ``hz`` (2, c) and ``zs`` (n_sec, 2, c) are the filter states (updated); ``z`` (n, c) the unit
     normal draws (read only when noise > 0); ``y`` (n, c) the output; ``flags`` (n,) the clip
     bit masks. Returns whether every filtered value was finite.
+
+    Stage by stage over all channels of a sample (channel loop innermost, states in local
+    channel vectors): the channels' recurrences are independent, so each stage's update of the
+    eight channels is free of dependencies on each other and pipelines (or vectorises), where a
+    channel-by-channel walk through the sections waits on every section's latency in turn. The
+    arithmetic of each channel is the same expressions in the same order as a direct
+    transposed-form-II cascade, so the results do not depend on this arrangement.
     """
     finite = True
     n_sec = sos.shape[0]
+    nc = cols.shape[0]
+    v = np.empty(nc)
+    h0 = hz[0].copy()
+    h1 = hz[1].copy()
+    s0 = np.empty((n_sec, nc))
+    s1 = np.empty((n_sec, nc))
+    for s in range(n_sec):
+        for c in range(nc):
+            s0[s, c] = zs[s, 0, c]
+            s1[s, c] = zs[s, 1, c]
+    b0, b1, b2 = hb[0], hb[1], hb[2]
+    a1, a2 = ha[1], ha[2]
     for i in range(x.shape[0]):
-        mask = 0
-        for c in range(cols.shape[0]):
+        for c in range(nc):
             xi = x[i, cols[c]]
-            v = hb[0] * xi + hz[0, c]
-            hz[0, c] = hb[1] * xi - ha[1] * v + hz[1, c]
-            hz[1, c] = hb[2] * xi - ha[2] * v
-            for s in range(n_sec):
-                w = sos[s, 0] * v + zs[s, 0, c]
-                zs[s, 0, c] = sos[s, 1] * v - sos[s, 4] * w + zs[s, 1, c]
-                zs[s, 1, c] = sos[s, 2] * v - sos[s, 5] * w
-                v = w
-            if not math.isfinite(v):
+            w = b0 * xi + h0[c]
+            h0[c] = b1 * xi - a1 * w + h1[c]
+            h1[c] = b2 * xi - a2 * w
+            v[c] = w
+        for s in range(n_sec):
+            q0 = sos[s, 0]
+            q1 = sos[s, 1]
+            q2 = sos[s, 2]
+            p1 = sos[s, 4]
+            p2 = sos[s, 5]
+            for c in range(nc):
+                vc = v[c]
+                w = q0 * vc + s0[s, c]
+                s0[s, c] = q1 * vc - p1 * w + s1[s, c]
+                s1[s, c] = q2 * vc - p2 * w
+                v[c] = w
+        mask = 0
+        for c in range(nc):
+            vc = v[c]
+            if not math.isfinite(vc):
                 finite = False
             if noise > 0.0:
-                v += noise * z[i, c]
-            if v > rng_m_s2:
-                v = rng_m_s2
+                vc += noise * z[i, c]
+            if vc > rng_m_s2:
+                vc = rng_m_s2
                 mask |= 1 << c
-            elif v < -rng_m_s2:
-                v = -rng_m_s2
+            elif vc < -rng_m_s2:
+                vc = -rng_m_s2
                 mask |= 1 << c
             if step > 0.0:
-                v = step * math.floor(v / step + 0.5)
-                if v > rng_m_s2:          # the top code of a mid-tread ADC
-                    v -= step
-            y[i, c] = v
+                vc = step * math.floor(vc / step + 0.5)
+                if vc > rng_m_s2:          # the top code of a mid-tread ADC
+                    vc -= step
+            y[i, c] = vc
         flags[i] = mask
-        if y.shape[1] > cols.shape[0]:        # the clipped column, when the caller made one
-            y[i, cols.shape[0]] = mask
+        if y.shape[1] > nc:        # the clipped column, when the caller made one
+            y[i, nc] = mask
+    for c in range(nc):
+        hz[0, c] = h0[c]
+        hz[1, c] = h1[c]
+    for s in range(n_sec):
+        for c in range(nc):
+            zs[s, 0, c] = s0[s, c]
+            zs[s, 1, c] = s1[s, c]
     return finite
 
 
@@ -319,21 +355,16 @@ class Tachometers:
         t0 = first_sample_index / fs
         out = []
         for shaft, col in TACH_SHAFTS:
-            theta = np.asarray(theta_exact[:, col], dtype=float)
+            theta = np.ascontiguousarray(theta_exact[:, col], dtype=np.float64)
             prev = self._last.get(shaft)
-            th = theta if prev is None else np.concatenate(([prev], theta))
-            i0 = first_sample_index - (0 if prev is None else 1)
-            direction = 1.0 if th[-1] >= th[0] else -1.0
-            # revolutions completed past the mark, in the direction of rotation
-            rev = np.floor((direction * th - self.mark_rad) / (2.0 * math.pi))
-            steps = np.flatnonzero(np.diff(rev) > 0)
-            times = []
-            for j in steps:
-                target = 2.0 * math.pi * rev[j + 1] + self.mark_rad
-                a, b = direction * th[j], direction * th[j + 1]
-                frac = (target - a) / (b - a) if b != a else 0.0
-                times.append((i0 + j + frac) / fs)
-            times = np.asarray(times, dtype=float)
+            has_prev = prev is not None
+            direction = 1.0 if theta[-1] >= (prev if has_prev else theta[0]) else -1.0
+            buf = np.empty(theta.size)
+            n_pulses = _tach_crossings(theta, float(prev) if has_prev else 0.0, has_prev,
+                                       direction, self.mark_rad,
+                                       float(first_sample_index - (1 if has_prev else 0)), fs,
+                                       buf)
+            times = buf[:n_pulses]
             if self.resolution_s > 0.0 and times.size:
                 times = np.round(times / self.resolution_s) * self.resolution_s
             out.append(TachBlock(shaft=shaft, first_pulse_index=self._count[shaft],
@@ -343,6 +374,40 @@ class Tachometers:
             self._count[shaft] += int(times.size)
             self._last[shaft] = float(theta[-1])
         return tuple(out)
+
+
+@njit(cache=True)
+def _tach_crossings(theta, prev, has_prev, direction, mark_rad, i0, fs, out):
+    """Mark-crossing times [s] of one block of exact angles into ``out``; returns the count.
+
+    The angle sequence is ``prev`` (when ``has_prev``: the previous block's last sample, stream
+    index ``i0``) followed by ``theta``. A pulse is a sample step where the count of revolutions
+    completed past the mark, ``floor((direction theta - mark) / 2 pi)``, increases; its time is
+    the linear interpolation of the crossing between the two samples.
+    """
+    two_pi = 2.0 * math.pi
+    n = 0
+    if has_prev:
+        a_prev = prev
+        j0 = 0
+    else:
+        a_prev = theta[0]
+        j0 = 1
+    rev_prev = math.floor((direction * a_prev - mark_rad) / two_pi)
+    for k in range(j0, theta.shape[0]):
+        th = theta[k]
+        rev = math.floor((direction * th - mark_rad) / two_pi)
+        if rev > rev_prev:
+            target = two_pi * rev + mark_rad
+            a = direction * a_prev
+            b = direction * th
+            frac = (target - a) / (b - a) if b != a else 0.0
+            j = k if has_prev else k - 1
+            out[n] = (i0 + j + frac) / fs
+            n += 1
+        rev_prev = rev
+        a_prev = th
+    return n
 
 
 # ------------------------------------------------------------------------------------ the chain
