@@ -118,3 +118,37 @@ def test_numba_cache_recompiles_when_an_inlined_kernel_in_another_file_changes(t
                                       'delta)\n        pc += load * cj'))
     edited, hits = _run_rhs(pkg_root, cache)
     assert hits == 0 and edited != before
+
+
+_BLAS_PROBE = """
+import sys
+import gear_sim.dynamics                      # loads scipy's cython_blas alone
+assert 'scipy.linalg.cython_blas' in sys.modules and 'scipy.linalg' not in sys.modules
+import numpy as np
+from numba import njit
+from numba.np import arraymath
+
+
+@njit
+def dot(a, b):
+    return np.dot(a, b)
+
+
+# the first compile loads Numba's registries and runs its BLAS probe: satisfied by the module
+# already loaded, so scipy.linalg stays out, and np.dot in Numba still goes through BLAS
+assert dot(np.arange(3.0), np.arange(3.0)) == 5.0
+assert arraymath._HAVE_BLAS and 'scipy.linalg' not in sys.modules
+import scipy.linalg                            # the package itself still imports normally
+from scipy.linalg import cython_blas
+assert cython_blas is sys.modules['scipy.linalg.cython_blas']
+assert scipy.linalg.blas.ddot(np.arange(3.0), np.arange(3.0)) == 5.0
+print('ok')
+"""
+
+
+def test_numba_blas_probe_does_not_import_scipy_linalg():
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(str(REPO / 'src' / p) for p in ('gear_rig', 'gear_sim'))
+    proc = subprocess.run([sys.executable, '-c', _BLAS_PROBE], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0 and proc.stdout.strip() == 'ok', proc.stdout + proc.stderr

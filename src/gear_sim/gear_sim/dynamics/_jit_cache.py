@@ -12,11 +12,19 @@ Registered from ``gear_sim/dynamics/__init__.py`` (which runs before any kernel 
 decorated). The three locators mirror Numba's own order: ``NUMBA_CACHE_DIR`` if set, the
 in-tree ``__pycache__`` if writable, else the user-wide cache directory. The kernels must only
 inline kernels of their own package directory (true for ``gear_sim.dynamics``).
+
+:func:`load_cython_blas_alone` takes scipy.linalg out of the warm start: loading the first cached
+kernel of a process makes Numba import ``numba.np.arraymath``, whose import-time BLAS probe runs
+``import scipy.linalg.cython_blas`` and with it the whole ``scipy.linalg`` package (0.2-0.3 s
+here). The probe only needs the extension module itself.
 """
 from __future__ import annotations
 
 import hashlib
+import importlib.machinery
+import importlib.util
 import os
+import sys
 from pathlib import Path
 
 from numba.core import caching
@@ -71,3 +79,45 @@ def register(directory: str | os.PathLike) -> None:
     for loc in reversed(_LOCATORS):
         if loc not in classes:
             classes.insert(0, loc)
+
+
+_CYTHON_BLAS = 'scipy.linalg.cython_blas'
+
+
+def load_cython_blas_alone() -> bool:
+    """Load scipy's ``cython_blas`` extension without executing ``scipy/linalg/__init__.py``.
+
+    The module is the real one, registered under its own name, so Numba's BLAS probe
+    (``numba.np.linalg.ensure_blas``) finds it and every later ``import scipy.linalg`` uses the
+    same module object (the package itself then imports normally; ``from scipy.linalg import
+    cython_blas`` and C-level cimports find the module in ``sys.modules``, only the attribute
+    ``scipy.linalg.cython_blas`` is not set on the package, as it is not by scipy itself until
+    something imports the module). Nothing happens when scipy.linalg or the module is already
+    loaded, or when the extension is not where scipy keeps it; then Numba's own import runs as
+    before.
+
+    Returns
+    -------
+    bool
+        Whether the module was loaded here.
+    """
+    if _CYTHON_BLAS in sys.modules or 'scipy.linalg' in sys.modules:
+        return False
+    try:
+        spec = importlib.util.find_spec('scipy')
+        if spec is None or spec.origin is None:
+            return False
+        folder = Path(spec.origin).parent / 'linalg'
+        path = next((folder / f'cython_blas{suffix}'
+                     for suffix in importlib.machinery.EXTENSION_SUFFIXES
+                     if (folder / f'cython_blas{suffix}').is_file()), None)
+        if path is None:
+            return False
+        mod_spec = importlib.util.spec_from_file_location(_CYTHON_BLAS, path)
+        module = importlib.util.module_from_spec(mod_spec)
+        sys.modules[_CYTHON_BLAS] = module
+        mod_spec.loader.exec_module(module)
+    except Exception:          # any failure: leave it to Numba's own import
+        sys.modules.pop(_CYTHON_BLAS, None)
+        return False
+    return True
