@@ -90,6 +90,41 @@ def single_runs(seconds: float, repeats: int) -> dict:
     return best
 
 
+def cost_split(seconds: float, repeats: int) -> dict:
+    """Best CPU cost per sample [us] of the kernel (``integrator.advance``) and of the chain.
+
+    The same blocks as :func:`single_runs` (750 samples), with the two halves of
+    ``RigStepper.advance`` timed apart: the integration kernel and the measured sensor chain
+    (accelerometer DAQ, encoders, tachometers, topic arrays).
+    """
+    from gear_sim.dynamics import integrator as it
+
+    out = {}
+    n = int(seconds * FS)
+    for s in SETTINGS:
+        st = _stepper(_setting(*s))
+        st.advance(750)
+        best_k = best_c = math.inf
+        for _ in range(repeats):
+            st.reset()
+            t_k = t_c = 0.0
+            u, sample = st._u, 0
+            while sample < n:
+                m = min(750, n - sample)
+                c0 = time.process_time()
+                res = it.advance(st.model, u, sample, m, st.profile,
+                                 sample_rate_hz=FS, substeps=s[1], integrator=s[0])
+                c1 = time.process_time()
+                st._measured_block(sample, res.encoders, res.transmission_error,
+                                   res.bearing_forces, res.mesh_forces)
+                t_k += c1 - c0
+                t_c += time.process_time() - c1
+                u, sample = res.state, sample + m
+            best_k, best_c = min(best_k, t_k), min(best_c, t_c)
+        out[s] = (1e6 * best_k / n, 1e6 * best_c / n)
+    return out
+
+
 def _response(tables, torque, rpm, fault, integrator, substeps):
     from gear_rig.contract import channels
     from gear_sim.dynamics.stepper import RigStepper
@@ -156,7 +191,8 @@ st = RigStepper(load_config({cfg!r}))
 t2 = time.perf_counter()
 st.advance(1)
 t3 = time.perf_counter()
-print(f'{{t1 - t0:.4f}} {{t2 - t1:.4f}} {{t3 - t2:.4f}}')
+import sys
+print(f'{{t1 - t0:.4f}} {{t2 - t1:.4f}} {{t3 - t2:.4f}} {{int("scipy.linalg" in sys.modules)}}')
 """
 
 
@@ -192,8 +228,12 @@ def numba_floor(repeats: int = 3) -> float:
                    for _ in range(repeats))
 
 
-def warm_start(repeats: int = 3) -> tuple[float, float, float]:
-    """Best (imports, stepper construction, first sample) [s] of fresh processes."""
+def warm_start(repeats: int = 5) -> tuple[float, float, float, float]:
+    """Best (imports, stepper construction, first sample, scipy.linalg loaded) of fresh processes.
+
+    Times in seconds; the last entry is 1 when the process had imported ``scipy.linalg`` by the
+    first sample, else 0.
+    """
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src' / 'gear_rig'),
                                          str(REPO / 'src' / 'gear_sim'),
@@ -252,12 +292,19 @@ def main() -> None:
                   f'clock, {cpu:6.2f}x per CPU second; vs ode3 x1: {wall / base[0]:.2f} '
                   f'(wall), {cpu / base[1]:.2f} (CPU)')
         accuracy_grid(args.quick)
-    imp, build, first = warm_start()
-    print(f'warm start (fresh process, Numba and mesh-table caches on disk): imports '
+    if not args.warm_only:
+        split = cost_split(args.seconds, args.repeats)
+        for s, (kern, chain) in split.items():
+            print(f'per sample, {s[0]} x{s[1]}: kernel {kern:.3f} us + sensor chain '
+                  f'{chain:.3f} us (CPU); the kernel alone would run '
+                  f'{1e6 / (FS * kern):.1f}x real time')
+    imp, build, first, linalg = warm_start()
+    print(f'warm start (fresh process, Numba and mesh-table caches on disk), best of 5: imports '
           f'{imp:.3f} s, RigStepper (tables from disk, equilibrium, kernel loads) {build:.3f} s, '
-          f'first sample {first:.3f} s, total {imp + build + first:.3f} s (goal < 0.5 s)')
-    print(f'  floor of any Numba program here (fresh process: import numba, load one cached '
-          f'kernel): {numba_floor():.3f} s')
+          f'first sample {first:.3f} s, total {imp + build + first:.3f} s (goal < 0.5 s); '
+          f'scipy.linalg imported: {"yes" if linalg else "no"}')
+    print(f'  a plain Numba program here (fresh process: import numba, load one cached '
+          f'kernel, which also imports scipy.linalg for its BLAS probe): {numba_floor():.3f} s')
     if args.jobs:
         agg, n_proc = batch(args.seconds / 2, args.jobs)
         print(f'batch of {args.jobs} parameter sets on {n_proc} processes: {agg:.2f}x real '
