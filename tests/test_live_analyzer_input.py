@@ -170,7 +170,7 @@ def test_source_lte_skips_the_accelerometers_and_a_bad_source_is_refused(ros_dom
 def test_window_signals_split_the_clip_flags_and_pass_the_tach_pulses():
     import numpy as np
 
-    from gear_analysis.ros.analyzer_node import window_signals
+    from gear_analysis.io.blocks import rig_signals_from_window as window_signals
     from gear_analysis.stream import Window
     from gear_rig.contract.channels import ACCELEROMETER_CHANNELS
 

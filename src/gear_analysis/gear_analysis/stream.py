@@ -36,6 +36,31 @@ import numpy as np
 GUARD_REVOLUTIONS = 2.0
 
 
+def needed_columns(encoders: str, transmission_error: str, vibration: tuple,
+                   accelerometers: str, accelerometer_channels: tuple = ()) -> dict:
+    """``{topic: columns}`` the analyser buffers; an empty topic name: not used.
+
+    The encoders (``theta_1``, ``theta_2``), the LTE (``lte``), the vibration ``(topic,
+    channel)`` and the accelerometers (all of ``accelerometer_channels``, first and in that
+    order: the order of the clip bits); a topic named twice is buffered once with the union of
+    its columns.
+    """
+    topics = {encoders: ('theta_1', 'theta_2')}
+
+    def need(topic, *columns):
+        have = topics.get(topic, ())
+        topics[topic] = have + tuple(c for c in columns if c not in have)
+    if transmission_error:
+        need(transmission_error, 'lte')
+    if vibration[0]:
+        need(*vibration)
+    if accelerometers:
+        have = topics.get(accelerometers, ())
+        topics[accelerometers] = tuple(accelerometer_channels) + tuple(
+            c for c in have if c not in accelerometer_channels)
+    return topics
+
+
 @dataclass
 class TopicBuffer:
     """Contiguous samples of the needed channels of one topic, as a deque of blocks.

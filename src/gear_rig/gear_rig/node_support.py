@@ -245,7 +245,8 @@ def diagnostic_array(stamp_s: float, statuses):
     """``diagnostic_msgs/DiagnosticArray`` stamped ``stamp_s`` [s].
 
     ``statuses``: ``(level, name, message, {key: value})`` tuples; ``level`` one of
-    ``DiagnosticStatus.OK/WARN/ERROR``; values are turned into strings here.
+    ``DiagnosticStatus.OK/WARN/ERROR`` or its name (``'OK'``, ``'WARN'``, ``'ERROR'``: what the
+    plain modules that format statuses return); values are turned into strings here.
     """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -253,8 +254,9 @@ def diagnostic_array(stamp_s: float, statuses):
 
     msg = DiagnosticArray()
     msg.header.stamp = time_msg(stamp_s)
-    msg.status = [DiagnosticStatus(level=level, name=name, message=message,
-                                   hardware_id='gear_rig',
+    msg.status = [DiagnosticStatus(level=getattr(DiagnosticStatus, level)
+                                   if isinstance(level, str) else level,
+                                   name=name, message=message, hardware_id='gear_rig',
                                    values=[KeyValue(key=k, value=str(v)) for k, v in kv.items()])
                   for level, name, message, kv in statuses]
     return msg

@@ -34,6 +34,7 @@ import numpy as np
 
 from gear_analysis.errors import AnalysisError, GapError, MissingTopicError
 from gear_analysis.diagnosis.pipeline import RigSignals
+from gear_analysis.io.blocks import TopicSamples, rig_signals
 
 from gear_rig.contract.channels import ACCELEROMETERS_TOPIC, BEARING_FORCES_TOPIC, ENCODERS_TOPIC
 from gear_rig.contract.channels import GROUND_TRUTH_TOPIC, GROUND_TRUTH_TYPE, SIGNAL_BLOCK_TYPE
@@ -52,42 +53,6 @@ __all__ = ['ACCELEROMETERS_TOPIC', 'BEARING_FORCES_TOPIC', 'ENCODERS_TOPIC', 'GR
 # axis); a bag without accelerometers falls back to the model's bearing force
 DEFAULT_VIBRATION = f'{ACCELEROMETERS_TOPIC}:1b1_y'
 FALLBACK_VIBRATION = f'{BEARING_FORCES_TOPIC}:1b1_loa'
-
-
-@dataclass(frozen=True)
-class TopicSamples:
-    """All samples of one SignalBlock topic.
-
-    Attributes
-    ----------
-    topic : str
-        Topic name.
-    fs_hz : float
-        Sample rate [Hz].
-    sample_index : ndarray of int64, shape (n,)
-        Stream index of every sample [1].
-    data : ndarray, shape (n, n_channels)
-        Samples [units].
-    channel_names, units : tuple of str
-        Channel names and SI units.
-    start_time_s : float
-        Time stamp of ``sample_index[0]`` [s].
-    """
-
-    topic: str
-    fs_hz: float
-    sample_index: np.ndarray
-    data: np.ndarray
-    channel_names: tuple[str, ...]
-    units: tuple[str, ...]
-    start_time_s: float
-
-    def channel(self, name: str) -> np.ndarray:
-        """Samples of one channel; :class:`MissingTopicError` if absent."""
-        if name not in self.channel_names:
-            raise MissingTopicError(f'{self.topic} has no channel {name!r} '
-                                    f'(channels: {", ".join(self.channel_names)})')
-        return self.data[:, self.channel_names.index(name)]
 
 
 @dataclass(frozen=True)
@@ -492,9 +457,8 @@ def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VI
     if ENCODERS_TOPIC not in bag.topics:
         raise MissingTopicError(f'{bag.path}: no {ENCODERS_TOPIC} SignalBlock topic; the bag has '
                                 f'{", ".join(bag.all_topics) or "no topics"}')
-    enc = bag.topics[ENCODERS_TOPIC]
-    theta_1, theta_2 = enc.channel('theta_1'), enc.channel('theta_2')
-    index = enc.sample_index
+    for name in ('theta_1', 'theta_2'):       # checked before the geometry
+        bag.topics[ENCODERS_TOPIC].channel(name)
     gt = bag.ground_truth[-1] if bag.ground_truth else None
     text = config_yaml if config_yaml is not None else (gt.config_yaml if gt is not None else '')
     if not text:
@@ -502,25 +466,13 @@ def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VI
                                 'no --config given: the tooth counts are unknown')
     geometry = geometry_from_config_yaml(text)
 
-    def aligned(topic: str, channel: str):
-        ts = bag.topics[topic]
-        values = ts.channel(channel)
-        if ts.fs_hz != enc.fs_hz:
-            raise AnalysisError(f'{topic} is sampled at {ts.fs_hz} Hz, the encoders at '
-                                f'{enc.fs_hz} Hz')
-        common, ia, ib = np.intersect1d(index, ts.sample_index, assume_unique=True,
-                                        return_indices=True)
-        return common, ia, values[ib]
-
-    keep = np.arange(index.size)
-    lte = vib = None
-    vib_name, vib_unit = '', ''
+    lte = None
     if truth_lte and TRANSMISSION_ERROR_TOPIC in bag.topics and \
             'lte' in bag.topics[TRANSMISSION_ERROR_TOPIC].channel_names:
-        common, ia, lte_v = aligned(TRANSMISSION_ERROR_TOPIC, 'lte')
-        keep, lte = ia, lte_v
+        lte = f'{TRANSMISSION_ERROR_TOPIC}:lte'
     candidates = [vibration] if vibration not in (None, DEFAULT_VIBRATION) else \
         ([DEFAULT_VIBRATION, FALLBACK_VIBRATION] if vibration else [])
+    vib = None
     for spec in candidates:
         topic, _, channel = spec.partition(':')
         ts = bag.topics.get(topic)
@@ -528,41 +480,14 @@ def rig_signals_from_bag(bag: BagContents, *, vibration: str | None = DEFAULT_VI
             if spec == vibration and vibration != DEFAULT_VIBRATION:
                 raise MissingTopicError(f'{bag.path}: no channel {spec!r}')
             continue
-        common, ia, v = aligned(topic, channel)
-        common_all, ka, kb = np.intersect1d(index[keep], common, assume_unique=True,
-                                            return_indices=True)
-        if lte is not None:
-            lte = lte[ka]
-        keep = keep[ka]
-        vib = v[kb]
-        vib_name, vib_unit = spec, ts.units[ts.channel_names.index(channel)]
+        vib = spec
         break
-    acc = acc_names = clip = None
-    if ACCELEROMETERS_TOPIC in bag.topics:
-        ts = bag.topics[ACCELEROMETERS_TOPIC]
-        acc_names = tuple(c for c in ts.channel_names if c != 'clipped')
-        if acc_names and ts.fs_hz == enc.fs_hz:
-            common, ia, ib = np.intersect1d(index[keep], ts.sample_index, assume_unique=True,
-                                            return_indices=True)
-            if lte is not None:
-                lte = lte[ia]
-            if vib is not None:
-                vib = vib[ia]
-            keep = keep[ia]
-            acc = ts.data[ib][:, [ts.channel_names.index(c) for c in acc_names]]
-            if 'clipped' in ts.channel_names:
-                clip = ts.data[ib, ts.channel_names.index('clipped')].astype(np.int64)
-    start = enc.start_time_s + (int(index[keep[0]]) - int(index[0])) / enc.fs_hz
-    signals = RigSignals(
-        fs_hz=enc.fs_hz, sample_index=index[keep], theta_1_rad=theta_1[keep],
-        theta_2_rad=theta_2[keep], lte_rad=lte, vibration=vib, vibration_name=vib_name,
-        vibration_unit=vib_unit, lte_name=f'{TRANSMISSION_ERROR_TOPIC}:lte',
-        encoder_name=ENCODERS_TOPIC, start_time_s=start,
+    signals = rig_signals(
+        bag.topics, encoders=ENCODERS_TOPIC, lte=lte, vibration=vib,
+        accelerometers=ACCELEROMETERS_TOPIC, tach=bag.tach,
         output_torque_n_m=float(gt.output_torque_n_m) if gt is not None else math.nan,
         input_speed_rad_s=float(gt.input_speed_rad_s) if gt is not None else math.nan,
-        accelerometers=acc, accelerometer_names=acc_names if acc is not None else (),
-        accelerometer_clip_flags=clip,
-        tach=dict(bag.tach or {}))
+        lte_name=f'{TRANSMISSION_ERROR_TOPIC}:lte')
     return signals, geometry
 
 

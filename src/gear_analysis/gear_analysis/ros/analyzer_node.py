@@ -1,38 +1,22 @@
 """``analyzer``: the live condition-monitoring node of the rig (node name ``gear_analyzer``).
 
-A thin node over two cores: :class:`gear_analysis.stream.LiveWindows` (buffers and the window
-schedule; :class:`~gear_analysis.stream.TachBuffers` for the tachometer pulses) and
-:func:`gear_analysis.diagnosis.sources.diagnose`, which gives the verdict from the source the
-``source`` parameter names: ``vibration`` (order tracking on the tachometers, TSA of the housing
-accelerometers, GMF-band demodulation), ``lte`` (transmission error from the measured encoders)
-or ``auto`` (every source the inputs allow; the default). The subscription callbacks only
-check, convert and buffer a block (microseconds); a worker thread takes the newest complete window
-and analyses it, so the analysis never holds the readers back.
+A thin node over plain modules: :class:`gear_analysis.stream.LiveWindows` and
+:class:`~gear_analysis.stream.TachBuffers` (buffers, the newest-window schedule),
+:func:`gear_analysis.io.blocks.rig_signals_from_window` (window -> RigSignals),
+:func:`gear_analysis.diagnosis.sources.diagnose` (the verdict from the ``source`` parameter:
+``vibration``, ``lte`` or ``auto``) and :mod:`gear_analysis.ros.messages` (Diagnosis messages,
+/diagnostics statuses). The subscription callbacks only check, convert and buffer a block; a
+worker thread takes the newest complete window and analyses it, so the analysis never holds the
+readers back. A lossy consumer by design (:func:`gear_rig.contract.qos.lossy_reader_qos`): the
+windows it had no time for are counted (``windows_skipped``), never queued.
 
-Flow control (:mod:`gear_rig.contract.qos`): the analyser is a lossy consumer by design. Its block
-readers are RELIABLE + KEEP_LAST (:func:`~gear_rig.contract.qos.lossy_reader_qos`): they never
-slow the simulator or cost the recorder anything. When the analysis is slower than the stream,
-the windows it had no time for are counted (``windows_skipped``), never queued; a block the
-reader itself replaced unread would show as a gap (``gaps``, ``samples_lost``).
-
-Inputs: the measured encoders, the transmission error, the vibration channel for the metrics,
-the housing accelerometers (every channel, ``clipped`` as the clip flags; not with
-``source:=lte``) and the tachometer pulses of both shafts (``gear_msgs/TachPulses``), all with
-the lossy reader policy. Publishes per window one ``gear_rig/diagnosis`` (``gear_msgs/Diagnosis``,
-``source`` set, the condition metrics as ``metric_names``/``metric_values``) per source that
-gave a verdict, and ``/diagnostics``: one status per source and gear or pair (``'<node>:
-<source>/<target>'``: OK healthy, WARN a fault), one ``'<node>: <source>'`` per source (OK,
-or WARN with the reason the source gave no verdict in this window), ERROR ``analysis`` when no
-source could; and, every wall second, the ``stream``
-status: samples received, gaps, restarts, windows due / analysed / skipped, ``backlog_s`` (stream
-time received and not yet covered by a verdict, measured when the status is sent, also while the
-worker is busy), analysis time, buffered bytes.
-
-The gear geometry comes from the ground truth (:func:`gear_rig.contract.truth.
-gearing_from_config_yaml`; a ground truth it cannot read is rejected with the reason) unless the
-four ``gears.*`` parameters give it (a real rig). This package must run on recordings of a real
-rig, so it never imports gear_sim: the topic names are parameters whose defaults are the rig's
-relative names (``gear_rig.contract.channels``).
+Publishes per window one ``gear_rig/diagnosis`` (``gear_msgs/Diagnosis``) per source that gave
+a verdict and the /diagnostics statuses; every wall second the ``stream`` status. The gear
+geometry comes from the ground truth (:func:`gear_rig.contract.truth.gearing_from_config_yaml`;
+one it cannot read is rejected with the reason) unless the four ``gears.*`` parameters give it
+(a real rig). It never imports gear_sim: topic names are parameters whose defaults are the
+rig's relative names (:mod:`gear_rig.contract.channels`). Parameters, inputs and statuses in
+full: docs/live_rig.md, "Analysis node".
 """
 from __future__ import annotations
 
@@ -44,58 +28,22 @@ import time
 import numpy as np
 from rclpy.node import Node
 
-from gear_analysis.ros.messages import block_values, diagnosis_msg, gear_status_values
+from gear_analysis.ros.messages import block_values, diagnosis_msg, stream_status_level
+from gear_analysis.ros.messages import stream_status_values, verdict_statuses
+from gear_analysis.ros.parameters import ANALYZER_NODE_NAME, ANALYZER_PARAMETERS, GEAR_KEYS
+from gear_analysis.ros.parameters import check_source, fixed_gearing
 from gear_rig import node_support as ns
 from gear_rig.contract import channels, qos
 from gear_rig.contract.stamps import stamp_to_s
-
-ANALYZER_NODE_NAME = 'gear_analyzer'
-GEAR_KEYS = ('n_teeth_1', 'n_teeth_2', 'module_m', 'pressure_angle_rad')
-
 
 class AnalyzerNode(Node):
     """The ``gear_analyzer`` node; see the module docstring. Call :meth:`configure` next."""
 
     def __init__(self, **node_kwargs) -> None:
         super().__init__(ANALYZER_NODE_NAME, **node_kwargs)
-        d = ns.declare
-        for name, default, text in (
-                ('encoder_topic', channels.ENCODERS, 'SignalBlock topic with theta_1, theta_2 '
-                 '[rad, unwrapped]'),
-                ('transmission_error_topic', channels.TRANSMISSION_ERROR,
-                 'SignalBlock topic with lte [rad] (eq. 5)'),
-                ('vibration_topic', channels.BEARING_FORCES, 'SignalBlock topic of the vibration '
-                 'channel for the metrics (empty: none)'),
-                ('vibration_channel', '1b1_loa', 'channel of vibration_topic (default: line-of-'
-                 'action force of bearing 1b1 [N])'),
-                ('accelerometer_topic', channels.ACCELEROMETERS, 'SignalBlock topic of the '
-                 'housing accelerometers for the vibration source (empty: none)'),
-                ('tachometer_input_topic', channels.TACHOMETERS['input'], 'TachPulses topic of '
-                 'the input shaft (empty: none; the vibration source then tracks theta_1)'),
-                ('tachometer_output_topic', channels.TACHOMETERS['output'], 'TachPulses topic '
-                 'of the output shaft (empty: none)'),
-                ('ground_truth_topic', channels.GROUND_TRUTH, 'GroundTruth topic (operating '
-                 'point; geometry in config_yaml)'),
-                ('diagnosis_topic', channels.DIAGNOSIS, 'where the Diagnosis goes')):
-            d(self, name, default, text, read_only=True)
-        d(self, 'source', 'auto', "what the verdict rests on: 'vibration' (tachometers + "
-          "accelerometers), 'lte' (transmission error from the measured encoders) or 'auto' "
-          '(every source the inputs allow, one Diagnosis each)', read_only=True)
-        d(self, 'window_revolutions', 8, '[1] complete input-shaft revolutions per verdict',
-          low=1, high=1000, read_only=True)
-        d(self, 'hop_revolutions', 0.0, '[1] input-shaft revolutions between verdicts (0 = '
-          'window_revolutions); live', low=0.0, high=1000.0)
-        d(self, 'settle_s', 0.1, '[s] stream time skipped after an operating-point change or '
-          'restart (the simulator ramps over simulation.ramp_duration_s); live', low=0.0,
-          high=100.0)
-        d(self, 'buffer_max_s', 20.0, '[s] most stream time buffered per topic (memory bound '
-          'at low speed)', low=0.1, high=600.0, read_only=True)
-        d(self, 'gears.n_teeth_1', 0, '[1] teeth of gear 1 (0: all four gears.* from the '
-          'ground truth)', low=0, high=400, read_only=True)
-        d(self, 'gears.n_teeth_2', 0, '[1] teeth of gear 2', low=0, high=400, read_only=True)
-        d(self, 'gears.module_m', 0.0, '[m] module', low=0.0, high=0.1, read_only=True)
-        d(self, 'gears.pressure_angle_rad', 0.0, '[rad] rack pressure angle', low=0.0,
-          high=0.62, read_only=True)
+        for spec in ANALYZER_PARAMETERS:
+            ns.declare(self, spec.name, spec.default, spec.description, low=spec.low,
+                       high=spec.high, read_only=spec.read_only)
         ns.accept_integers_for_doubles(self)
 
     def configure(self) -> None:
@@ -105,36 +53,17 @@ class AnalyzerNode(Node):
 
         from gear_analysis.diagnosis.pipeline import AnalysisSettings
         from gear_analysis.diagnosis.sources import SOURCES
-        from gear_analysis.stream import LiveWindows, TachBuffers
-        from gear_rig.contract.truth import nominal_gearing
+        from gear_analysis.stream import LiveWindows, TachBuffers, needed_columns
 
         p = self._p
-        given = [p(f'gears.{k}') for k in GEAR_KEYS]
-        self._fixed_gearing = None
-        if any(given):
-            if not all(given):
-                raise ValueError('give all four gears.* parameters or none (then the ground '
-                                 f'truth supplies them): got {dict(zip(GEAR_KEYS, given))}')
-            self._fixed_gearing = nominal_gearing(*given)
-        self.source = p('source')
-        if self.source not in SOURCES:
-            raise ValueError(f'source must be one of {", ".join(SOURCES)}, got '
-                             f'{self.source!r}')
+        self._fixed_gearing = fixed_gearing({k: p(f'gears.{k}') for k in GEAR_KEYS})
+        self.source = check_source(p('source'), SOURCES)
         self.settings = AnalysisSettings(window_revolutions=int(p('window_revolutions')))
         self._vib = (p('vibration_topic'), p('vibration_channel'))
         self._enc, self._te = p('encoder_topic'), p('transmission_error_topic')
         self._acc = p('accelerometer_topic') if self.source != 'lte' else ''
-        topics = {self._enc: ('theta_1', 'theta_2')}
-
-        def need(topic, *columns):
-            topics[topic] = topics.get(topic, ()) + tuple(c for c in columns
-                                                          if c not in topics.get(topic, ()))
-        if self._te:
-            need(self._te, 'lte')
-        if self._vib[0]:
-            need(*self._vib)
-        if self._acc:
-            need(self._acc, *channels.ACCELEROMETER_CHANNELS)
+        topics = needed_columns(self._enc, self._te, self._vib, self._acc,
+                                channels.ACCELEROMETER_CHANNELS)
         self.windows = LiveWindows(topics, window_revolutions=self.settings.window_revolutions,
                                    hop_revolutions=p('hop_revolutions'),
                                    settle_s=p('settle_s'), max_buffer_s=p('buffer_max_s'))
@@ -291,16 +220,15 @@ class AnalyzerNode(Node):
                 self._busy_since = 0.0
 
     def _analyse(self, w, tach: dict) -> None:
-        from diagnostic_msgs.msg import DiagnosticStatus as S
-
         from gear_analysis.diagnosis.metrics import VarianceEnsemble
         from gear_analysis.diagnosis.sources import diagnose
         from gear_analysis.errors import AnalysisError
+        from gear_analysis.io.blocks import rig_signals_from_window
 
         if w.epoch != self._epoch:   # NA4/NB4 reference: per operating condition
             self._epoch = w.epoch
             self._ensembles = {'na4': VarianceEnsemble(), 'nb4': VarianceEnsemble()}
-        signals = window_signals(w, encoders=self._enc, transmission_error=self._te,
+        signals = rig_signals_from_window(w, encoders=self._enc, transmission_error=self._te,
                                  vibration=self._vib, accelerometers=self._acc, tach=tach)
         t0 = time.perf_counter()
         try:
@@ -309,7 +237,7 @@ class AnalyzerNode(Node):
         except AnalysisError as exc:
             self.last_error = f'analysis failed: {exc}'
             self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
-            self._publish_statuses([(S.ERROR, ns.status_name(self, 'analysis'),
+            self._publish_statuses([('ERROR', ns.status_name(self, 'analysis'),
                                      self.last_error, {})])
             return
         self.last_analysis_s = time.perf_counter() - t0
@@ -318,24 +246,13 @@ class AnalyzerNode(Node):
         if self.n_diagnoses == 1:
             self.get_logger().info(f'first verdict after {self.last_analysis_s:.1f} s of '
                                    'analysis (includes the Numba compile or cache load)')
-        statuses = []
         for src, why in result.errors.items():
             self.n_no_verdict[src] += 1
             self.last_source_error = f'{src}: {why}'
         for src, d in result.by_source.items():
             self._diag_pub.publish(diagnosis_msg(d))
             self.n_by_source[src] += 1
-            statuses.append((S.OK, ns.status_name(self, src),
-                             ', '.join(f'{g.target}: {g.fault}' for g in d.gears),
-                             {'source': src, 'source_topic': d.source_topic,
-                              'window_first_sample_index': d.window.first_sample_index,
-                              'agree': str(result.agree).lower()}))
-            statuses += [(S.WARN if g.index_error_detected or g.runout_detected else S.OK,
-                          ns.status_name(self, f'{src}/{g.target}'), g.fault,
-                          {'source': src, **gear_status_values(d, g)}) for g in d.gears]
-        statuses += [(S.WARN, ns.status_name(self, src), f'no verdict: {why}',
-                      {'source': src, 'error': why}) for src, why in result.errors.items()]
-        self._publish_statuses(statuses)
+        self._publish_statuses(verdict_statuses(result, lambda part: ns.status_name(self, part)))
 
     # -- /diagnostics --------------------------------------------------------------------------
 
@@ -348,66 +265,25 @@ class AnalyzerNode(Node):
             pass
 
     def _stream_status(self):
-        from diagnostic_msgs.msg import DiagnosticStatus as S
-
         with self._lock:
             stats = self.windows.stats()
             event = self.windows.last_event or self.last_event
             tach_stats = self.tach.stats()
+            gaps = {t: b.gaps for t, b in self.windows.buffers.items()}
         busy = time.monotonic() - self._busy_since if self._busy_since else 0.0
-        level, message = S.OK, 'ok'
-        if self.geometry is None and stats['samples_received'] > 0:
-            level, message = S.WARN, 'no usable ground truth yet (gear geometry unknown)'
-        counts = (stats['windows_skipped'], stats['gaps'], stats['restarts'])
-        if counts != self._reported_counts:   # WARN for one status after each new event
-            self._reported_counts = counts
-            if self.geometry is not None:
-                level, message = S.WARN, (f'{counts[0]} windows skipped, {counts[1]} gaps, '
-                                          f'{counts[2]} restarts so far; last event: {event}')
-        kv = {**{k: (f'{v:.6f}' if isinstance(v, float) else v) for k, v in stats.items()},
-              **tach_stats, 'source': self.source,
-              **{f'diagnoses_{k}': v for k, v in self.n_by_source.items()},
-              **{f'no_verdict_{k}': v for k, v in self.n_no_verdict.items()},
-              'last_source_error': self.last_source_error,
-              'diagnoses': self.n_diagnoses, 'malformed_blocks': self.n_malformed,
-              'analysis_time_s': f'{self.last_analysis_s:.6f}',
-              'analysis_busy_s': f'{busy:.3f}', 'worker_idle': str(not busy).lower(),
-              'gaps_per_topic': ', '.join(f'{t}={b.gaps}'
-                                          for t, b in self.windows.buffers.items()),
-              'last_event': event, 'last_error': self.last_error}
+        level, message, self._reported_counts = stream_status_level(
+            stats, geometry_known=self.geometry is not None,
+            reported_counts=self._reported_counts, event=event)
+        kv = stream_status_values(
+            stats, tach_stats, source=self.source, n_by_source=self.n_by_source,
+            n_no_verdict=self.n_no_verdict, last_source_error=self.last_source_error,
+            n_diagnoses=self.n_diagnoses, n_malformed=self.n_malformed,
+            last_analysis_s=self.last_analysis_s, busy_s=busy, gaps_per_topic=gaps,
+            last_event=event, last_error=self.last_error)
         return (level, ns.status_name(self, 'stream'), message, kv)
 
     def _publish_stream_status(self) -> None:
         self._publish_statuses([])
-
-
-def window_signals(w, *, encoders: str, transmission_error: str, vibration: tuple,
-                   accelerometers: str, tach: dict):
-    """:class:`~gear_analysis.diagnosis.pipeline.RigSignals` of a stream window.
-
-    As the offline reader builds them from a bag: measured encoders, the accelerometers but
-    ``clipped`` as ``accelerometers`` with ``clipped`` as ``accelerometer_clip_flags``,
-    ``tach`` = ``{shaft: (pulse_times_s, pulse_index)}``. An empty topic name: not used.
-    """
-    from gear_analysis.diagnosis.pipeline import RigSignals
-
-    c = w.columns
-    vib = c.get(tuple(vibration)) if vibration[0] else None
-    acc = names = clip = None
-    if accelerometers:
-        names = tuple(n for n in channels.ACCELEROMETER_CHANNELS if n != 'clipped')
-        acc = np.column_stack([c[(accelerometers, n)] for n in names])
-        clip = c[(accelerometers, 'clipped')].astype(np.int64)
-    return RigSignals(
-        fs_hz=w.fs_hz, sample_index=np.arange(w.first, w.end, dtype=np.int64),
-        theta_1_rad=c[(encoders, 'theta_1')], theta_2_rad=c[(encoders, 'theta_2')],
-        lte_rad=c[(transmission_error, 'lte')] if transmission_error else None,
-        vibration=vib,
-        vibration_name=f'{vibration[0]}:{vibration[1]}' if vib is not None else '',
-        lte_name=transmission_error, encoder_name=encoders, start_time_s=w.start_stamp_s,
-        output_torque_n_m=w.output_torque_n_m, input_speed_rad_s=w.input_speed_rad_s,
-        accelerometers=acc, accelerometer_names=names or (), accelerometer_clip_flags=clip,
-        tach=dict(tach))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -77,3 +77,64 @@ def gear_status_values(result, g) -> dict:
             'input_speed_rad_s': f'{result.input_speed_rad_s:.6g}',
             **{f'feature.{k}': f'{v:.6g}' for k, v in g.features().items()},
             **{f'metric.{k}': f'{v:.6g}' for k, v in result.metrics.items()}}
+
+
+# -- /diagnostics statuses: ``(level, name, message, {key: value})``, level 'OK'|'WARN'|'ERROR'
+# (gear_rig.node_support.diagnostic_array turns them into a DiagnosticArray)
+
+def verdict_statuses(result, status_name) -> list[tuple]:
+    """The /diagnostics statuses of one analysed window (a ``diagnose`` result).
+
+    Per source that gave a verdict one ``'<source>'`` OK status and one per gear or pair (WARN
+    for a fault); per source without a verdict one WARN with the reason.
+
+    ``status_name(part)`` -> the status name (``'<node>: <part>'``).
+    """
+    statuses = []
+    for src, d in result.by_source.items():
+        statuses.append(('OK', status_name(src),
+                         ', '.join(f'{g.target}: {g.fault}' for g in d.gears),
+                         {'source': src, 'source_topic': d.source_topic,
+                          'window_first_sample_index': d.window.first_sample_index,
+                          'agree': str(result.agree).lower()}))
+        statuses += [('WARN' if g.index_error_detected or g.runout_detected else 'OK',
+                      status_name(f'{src}/{g.target}'), g.fault,
+                      {'source': src, **gear_status_values(d, g)}) for g in d.gears]
+    statuses += [('WARN', status_name(src), f'no verdict: {why}', {'source': src, 'error': why})
+                 for src, why in result.errors.items()]
+    return statuses
+
+
+def stream_status_level(stats: dict, *, geometry_known: bool, reported_counts: tuple,
+                        event: str) -> tuple[str, str, tuple]:
+    """Level and message of the ``stream`` status, and the event counts now reported.
+
+    WARN while samples arrive without a usable ground truth, and for one status after each new
+    skipped window, gap or restart (``reported_counts``: ``(windows_skipped, gaps, restarts)``
+    at the previous status).
+    """
+    level, message = 'OK', 'ok'
+    if not geometry_known and stats['samples_received'] > 0:
+        level, message = 'WARN', 'no usable ground truth yet (gear geometry unknown)'
+    counts = (stats['windows_skipped'], stats['gaps'], stats['restarts'])
+    if counts != reported_counts and geometry_known:
+        level, message = 'WARN', (f'{counts[0]} windows skipped, {counts[1]} gaps, '
+                                  f'{counts[2]} restarts so far; last event: {event}')
+    return level, message, counts
+
+
+def stream_status_values(stats: dict, tach_stats: dict, *, source: str, n_by_source: dict,
+                         n_no_verdict: dict, last_source_error: str, n_diagnoses: int,
+                         n_malformed: int, last_analysis_s: float, busy_s: float,
+                         gaps_per_topic: dict, last_event: str, last_error: str) -> dict:
+    """Key-values of the analyser's ``stream`` status (floats with 6 decimals) [s, 1]."""
+    return {**{k: (f'{v:.6f}' if isinstance(v, float) else v) for k, v in stats.items()},
+            **tach_stats, 'source': source,
+            **{f'diagnoses_{k}': v for k, v in n_by_source.items()},
+            **{f'no_verdict_{k}': v for k, v in n_no_verdict.items()},
+            'last_source_error': last_source_error,
+            'diagnoses': n_diagnoses, 'malformed_blocks': n_malformed,
+            'analysis_time_s': f'{last_analysis_s:.6f}',
+            'analysis_busy_s': f'{busy_s:.3f}', 'worker_idle': str(not busy_s).lower(),
+            'gaps_per_topic': ', '.join(f'{t}={n}' for t, n in gaps_per_topic.items()),
+            'last_event': last_event, 'last_error': last_error}
