@@ -1,6 +1,7 @@
 """What every node of the rig does the same way: parameters, paths, the main loop (needs rclpy).
 
 * :func:`declare` declares a parameter with a descriptor (description with units, range);
+  :func:`declare_spec` one row of a node's parameter table (:mod:`gear_rig.parameter_spec`);
 * :func:`accept_integers_for_doubles` makes an integer value acceptable for a double parameter,
   at start-up (``-p torque:=80``, a params file) and later (``ros2 param set`` / ``param load``):
   rclpy refuses ``expected DOUBLE got INTEGER`` otherwise;
@@ -55,6 +56,12 @@ def declare(node, name: str, default, description: str, *, low=None, high=None,
         except rclpy.exceptions.ParameterUninitializedException:
             return []
     return node.declare_parameter(name, default, desc).value
+
+
+def declare_spec(node, spec):
+    """:func:`declare` of a :class:`gear_rig.parameter_spec.ParameterSpec` row."""
+    return declare(node, spec.name, spec.default, spec.description, low=spec.low,
+                   high=spec.high, read_only=spec.read_only, array_of=spec.array_of)
 
 
 def _integer_override_to_double(node, name: str) -> None:

@@ -42,8 +42,7 @@ class AnalyzerNode(Node):
     def __init__(self, **node_kwargs) -> None:
         super().__init__(ANALYZER_NODE_NAME, **node_kwargs)
         for spec in ANALYZER_PARAMETERS:
-            ns.declare(self, spec.name, spec.default, spec.description, low=spec.low,
-                       high=spec.high, read_only=spec.read_only)
+            ns.declare_spec(self, spec)
         ns.accept_integers_for_doubles(self)
 
     def configure(self) -> None:

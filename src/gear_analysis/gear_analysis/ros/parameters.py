@@ -7,30 +7,13 @@ lists them for users. The checks that do not need the node (the four ``gears.*``
 """
 from __future__ import annotations
 
-from typing import NamedTuple
-
 from gear_rig.contract import channels
 from gear_rig.contract.truth import NominalGearing, nominal_gearing
+from gear_rig.parameter_spec import ParameterSpec
 
 ANALYZER_NODE_NAME = 'gear_analyzer'
 #: the ``gears.*`` parameters: the nominal gearing of a real rig (all four or none)
 GEAR_KEYS = ('n_teeth_1', 'n_teeth_2', 'module_m', 'pressure_angle_rad')
-
-
-class ParameterSpec(NamedTuple):
-    """One parameter of the node.
-
-    Name, default (its type fixes the ROS type), description with the unit, inclusive range for
-    numbers (None: none), and whether it is read-only (set at start only).
-    """
-
-    name: str
-    default: object
-    description: str
-    low: float | int | None = None
-    high: float | int | None = None
-    read_only: bool = True
-
 
 _P = ParameterSpec
 ANALYZER_PARAMETERS = (

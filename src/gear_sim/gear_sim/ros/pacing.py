@@ -120,3 +120,42 @@ class PublishLedger:
                 self.blocked_s += clock() - t0
             self.published[topic] += 1
             return True
+
+    def summary(self) -> str:
+        """One line: messages per topic, back-pressure time and retries, unpublished at stop."""
+        counts = ', '.join(f'{t}={n}' for t, n in sorted(self.published.items()))
+        return (f'published: {counts}; back-pressure {self.blocked_s:.3f} s over '
+                f'{self.retries} retries; unpublished at stop {self.unpublished_at_stop}')
+
+
+def stream_status(state: str, state_message: str, *, rtf: float, pacer: Pacer,
+                  ledger: PublishLedger, sim_time_s: float, samples_published: int,
+                  compute_s: tuple[float, float], matched: dict, torque_n_m: float,
+                  speed_rad_s: float, clock_topic: str) -> tuple[str, str, dict]:
+    """Level (``'OK'``, ``'WARN'``, ``'ERROR'``), message and key-values of the ``stream`` status.
+
+    ERROR when diverged or halted by an error; WARN when running at under 0.9 of a requested
+    real-time factor ``rtf`` > 0. ``matched``: ``{topic: readers matched}`` of every stream
+    writer; ``compute_s``: (last, max) compute time per block [s]; ``clock_topic``: the
+    ledger's name of the clock writer (its count is the blocks published).
+    """
+    achieved = pacer.achieved_rtf if state == 'running' else 0.0
+    level, message = 'OK', state
+    if state in ('diverged', 'error'):
+        level, message = 'ERROR', f'{state}: {state_message}'
+    elif state == 'running' and rtf > 0 and achieved < 0.9 * rtf:
+        level = 'WARN'
+        message = f'running behind: real-time factor {achieved:.3g} of {rtf:g} requested'
+    kv = {'state': state, 'sim_time_s': f'{sim_time_s:.6f}',
+          'real_time_factor_target': f'{rtf:g}', 'real_time_factor_achieved': f'{achieved:.4g}',
+          'overruns': pacer.overruns, 'schedule_restarts': pacer.restarts,
+          'back_pressure_s': f'{ledger.blocked_s:.3f}', 'publish_retries': ledger.retries,
+          'dropped_messages': ledger.unpublished_at_stop,
+          'blocks_published': ledger.published[clock_topic],
+          'samples_published': samples_published,
+          'compute_time_last_block_s': f'{compute_s[0]:.6f}',
+          'compute_time_max_block_s': f'{compute_s[1]:.6f}',
+          **{f'published:{t}': ledger.published[t] for t in matched},
+          **{f'matched:{t}': n for t, n in matched.items()},
+          'torque_n_m': f'{torque_n_m:g}', 'speed_rad_s': f'{speed_rad_s:g}'}
+    return level, message, kv

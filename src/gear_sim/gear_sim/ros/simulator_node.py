@@ -2,36 +2,23 @@
 
 A thin node over :class:`gear_sim.dynamics.stepper.RigStepper`: a worker thread advances the
 stepper one block at a time, paces it (:class:`gear_sim.ros.pacing.Pacer`) and publishes, on the
-relative names of :mod:`gear_rig.contract.channels` (so a namespace moves the whole rig):
+relative names of :mod:`gear_rig.contract.channels` (so a namespace moves the whole rig), every
+block topic (``gear_msgs/SignalBlock``), the tachometer pulses of each shaft
+(``gear_msgs/TachPulses``) and ``clock`` with :func:`~gear_rig.contract.qos.block_qos` (a refused
+publish is retried, never dropped: :class:`gear_sim.ros.pacing.PublishLedger`), the latched
+``gear_rig/ground_truth`` (at start, after each change or reset, every ``ground_truth_period_s``)
+and, once per wall second, the ``stream`` status on ``/diagnostics``
+(:func:`gear_sim.ros.pacing.stream_status`).
 
-* every block topic of the stepper (``gear_msgs/SignalBlock``: measured encoders and
-  accelerometers, the model truth: truth encoders, transmission error, bearing and mesh
-  forces), the tachometer pulses of each shaft (``gear_msgs/TachPulses`` on
-  ``channels.TACHOMETERS[shaft]``) and ``clock``, :func:`~gear_rig.contract.qos.block_qos`
-  (RELIABLE, KEEP_ALL: a lossless reader, the recorder, can hold the stream back; a refused
-  publish is retried until it goes out and the wait is reported as back-pressure, never
-  dropped: :class:`gear_sim.ros.pacing.PublishLedger`);
-* ``gear_rig/ground_truth`` latched, at start, after each change or reset, and every
-  ``ground_truth_period_s`` of simulated time;
-* ``/diagnostics`` once per wall second: state, real-time factor asked and achieved, overruns,
-  messages published per topic, back-pressure time, compute time per block.
-
-Parameters: ``config_file`` (rig YAML; relative paths are found from any working directory,
-:func:`gear_rig.node_support.find_config`), ``overrides``, ``scenario``, ``start_paused``
-(read-only); live: ``operating.output_torque_n_m`` [N m], ``operating.input_speed_rad_s``
-[rad/s], ``simulation.block_size_samples`` [samples] (the rig file's names and ranges),
-``real_time_factor`` [1], ``ground_truth_period_s`` [s], ``duration_s`` [s]. A value the node
-accepts is applied: the operating point is handed to the stepper inside the parameter callback,
-so the stepper's own checks (range, no reversal mid-run) decide, and a refusal comes back as
-``successful=False`` with its reason. Integers are accepted for the double parameters.
-
-Services (answer every call, queued in order; :func:`~gear_rig.contract.qos.service_qos`):
-``~/reset`` (``std_srvs/Trigger``: stepper back to sample 0, ``clock`` continues) and
-``~/set_paused`` (``gear_msgs/SetPaused``).
+Parameters: :mod:`gear_sim.ros.parameters` (the table, the live rig-file parameters, the one
+check of a change; the stepper decides on the operating point inside the parameter callback and
+a refusal comes back as ``successful=False`` with its reason). Services: ``~/reset``
+(``std_srvs/Trigger``: stepper back to sample 0, ``clock`` continues) and ``~/set_paused``
+(``gear_msgs/SetPaused``), :func:`~gear_rig.contract.qos.service_qos`. In full:
+docs/live_rig.md, "Simulator node".
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 import threading
@@ -40,7 +27,9 @@ import time
 from gear_rig import node_support as ns
 from gear_rig.contract import channels, qos
 from gear_sim.params import SIM_NODE_NAME
-from gear_sim.ros.pacing import Pacer, PublishLedger
+from gear_sim.ros.pacing import Pacer, PublishLedger, stream_status
+from gear_sim.ros.parameters import SIMULATOR_PARAMETERS, live_rig_parameters, matched
+from gear_sim.ros.parameters import parameter_changes
 
 from rclpy.node import Node
 
@@ -65,34 +54,17 @@ class SimulatorNode(Node):
         self._rebase = True
         self._compute_s = (0.0, 0.0)   # last, max [s]
         self._matched = False
-        d = ns.declare
-        d(self, 'config_file', 'config/table1_rig.yaml', 'rig YAML (gear_simulator: '
-          'ros__parameters: layout, extends: overlays); relative: from the working directory, '
-          'else the gear_rig share', read_only=True)
-        self._overrides = d(self, 'overrides', [], 'key=value overrides of the rig file '
-                            '(dotted keys, YAML values), e.g. '
-                            'faults.gear_1.runout_eccentricity_m=7e-6', read_only=True,
-                            array_of=str)
-        d(self, 'scenario', '', 'label copied into the ground truth', read_only=True)
-        d(self, 'start_paused', False, 'start paused (resume with ~/set_paused)', read_only=True)
-        d(self, 'start_when_matched', 0, '[1] hold the first block until the encoder writer has '
-          'matched N readers and every other block and clock writer N - 1 (the analyser reads '
-          'the encoders but not every topic): N = 2 with analyser and recorder, so a bag and '
-          'the verdicts start at sample 0 when a launch file starts the nodes in any order; '
-          '0 = stream at once', low=0, high=100, read_only=True)
-        d(self, 'real_time_factor', 1.0, '[1] simulated seconds per wall second: 1 = wall '
-          'clock, > 1 faster, 0 = as fast as possible', low=0.0, high=1000.0)
-        d(self, 'ground_truth_period_s', 1.0, '[s] simulated time between repeats of the '
-          'latched ground truth', low=0.01, high=3600.0)
-        d(self, 'duration_s', 0.0, '[s] simulated time after which streaming stops (0 = never)',
-          low=0.0, high=1e6)
+        for spec in SIMULATOR_PARAMETERS:
+            value = ns.declare_spec(self, spec)
+            if spec.name == 'overrides':
+                self._overrides = value
 
     # -- start-up ------------------------------------------------------------------------------
 
     def configure(self) -> None:
         """Load the rig, build (and JIT-compile) the model, declare the live parameters, start."""
         from gear_sim.dynamics.stepper import RigStepper
-        from gear_sim.params import OperatingParams, SimulationParams, load_config
+        from gear_sim.params import load_config
 
         p = self.get_parameter
         path = ns.find_config(p('config_file').value)
@@ -109,19 +81,8 @@ class SimulatorNode(Node):
         stepper.scenario = p('scenario').value or path.stem
         self.stepper = stepper
         self._paused = bool(p('start_paused').value)
-        op = {f.name: f.metadata for f in dataclasses.fields(OperatingParams)}
-        sim = {f.name: f.metadata for f in dataclasses.fields(SimulationParams)}
-        for name, meta, value in (
-                ('operating.output_torque_n_m', op['output_torque_n_m'],
-                 self.cfg.operating.output_torque_n_m),
-                ('operating.input_speed_rad_s', op['input_speed_rad_s'],
-                 self.cfg.operating.input_speed_rad_s),
-                ('simulation.block_size_samples', sim['block_size_samples'],
-                 self.cfg.simulation.block_size_samples)):
-            lo, hi = meta['range']
-            kind = int if name.endswith('_samples') else float
-            ns.declare(self, name, kind(value), f'[{meta["unit"]}] {meta["doc"]} (the rig file\'s '
-                       f'{name}); live, from the next block', low=kind(lo), high=kind(hi))
+        for spec in live_rig_parameters(self.cfg):
+            ns.declare_spec(self, spec)
         torque = p('operating.output_torque_n_m').value
         speed = p('operating.input_speed_rad_s').value
         stepper.set_operating_point(output_torque_n_m=torque, input_speed_rad_s=speed)
@@ -158,13 +119,9 @@ class SimulatorNode(Node):
         """One validation: finite values; the operating point goes to the stepper right here."""
         from rcl_interfaces.msg import SetParametersResult
 
-        op = {}
-        for prm in params:
-            if isinstance(prm.value, float) and not math.isfinite(prm.value):
-                return SetParametersResult(successful=False,
-                                           reason=f'{prm.name} must be finite, got {prm.value}')
-            if prm.name.startswith('operating.'):
-                op[prm.name.split('.', 1)[1]] = float(prm.value)
+        op, refused = parameter_changes([(prm.name, prm.value) for prm in params])
+        if refused:
+            return SetParametersResult(successful=False, reason=refused)
         if op:
             with self._step_lock:
                 try:
@@ -207,33 +164,14 @@ class SimulatorNode(Node):
         return response
 
     def _publish_diagnostics(self) -> None:
-        from diagnostic_msgs.msg import DiagnosticStatus as S
-
-        rtf = self.get_parameter('real_time_factor').value
-        achieved = self.pacer.achieved_rtf if self.state == 'running' else 0.0
-        level, message = S.OK, self.state
-        if self.state in ('diverged', 'error'):
-            level, message = S.ERROR, f'{self.state}: {self.state_message}'
-        elif self.state == 'running' and rtf > 0 and achieved < 0.9 * rtf:
-            level = S.WARN
-            message = f'running behind: real-time factor {achieved:.3g} of {rtf:g} requested'
-        ledger = self.ledger
         pubs = self._stream_pubs()
-        kv = {'state': self.state, 'sim_time_s': f'{self._sim_clock_s():.6f}',
-              'real_time_factor_target': f'{rtf:g}', 'real_time_factor_achieved':
-              f'{achieved:.4g}', 'overruns': self.pacer.overruns,
-              'schedule_restarts': self.pacer.restarts,
-              'back_pressure_s': f'{ledger.blocked_s:.3f}', 'publish_retries': ledger.retries,
-              'dropped_messages': ledger.unpublished_at_stop,
-              'blocks_published': ledger.published[channels.CLOCK],
-              'samples_published': self.stepper_samples,
-              'compute_time_last_block_s': f'{self._compute_s[0]:.6f}',
-              'compute_time_max_block_s': f'{self._compute_s[1]:.6f}',
-              **{f'published:{pub.topic_name}': ledger.published[pub.topic_name]
-                 for pub in pubs},
-              **{f'matched:{pub.topic_name}': pub.get_subscription_count() for pub in pubs},
-              'torque_n_m': f'{self.stepper.output_torque_n_m:g}',
-              'speed_rad_s': f'{self.stepper.input_speed_rad_s:g}'}
+        level, message, kv = stream_status(
+            self.state, self.state_message, rtf=self.get_parameter('real_time_factor').value,
+            pacer=self.pacer, ledger=self.ledger, sim_time_s=self._sim_clock_s(),
+            samples_published=self.stepper_samples, compute_s=self._compute_s,
+            matched={pub.topic_name: pub.get_subscription_count() for pub in pubs},
+            torque_n_m=self.stepper.output_torque_n_m,
+            speed_rad_s=self.stepper.input_speed_rad_s, clock_topic=self._clock_pub.topic_name)
         msg = ns.diagnostic_array(self._sim_clock_s(),
                                   [(level, ns.status_name(self, 'stream'), message, kv)])
         try:
@@ -263,11 +201,7 @@ class SimulatorNode(Node):
             if left <= 0 or not pub.wait_for_all_acked(Duration(seconds=left)):
                 self.get_logger().warning(f'{pub.topic_name}: not every reader acknowledged '
                                           'the last samples')
-        counts = ', '.join(f'{t}={n}' for t, n in sorted(self.ledger.published.items()))
-        self.get_logger().info(
-            f'published: {counts}; back-pressure {self.ledger.blocked_s:.3f} s over '
-            f'{self.ledger.retries} retries; unpublished at stop '
-            f'{self.ledger.unpublished_at_stop}')
+        self.get_logger().info(self.ledger.summary())
 
     def _stream_pubs(self) -> tuple:
         return (*self._block_pubs.values(), *self._tach_pubs.values(), self._clock_pub,
@@ -322,7 +256,7 @@ class SimulatorNode(Node):
             counts = [pub.get_subscription_count()
                       for pub in (*self._block_pubs.values(), *self._tach_pubs.values())]
             counts.append(self._clock_pub.get_subscription_count())
-            if counts[0] < need or min(counts[1:]) < need - 1:   # counts[0]: the encoders
+            if not matched(counts, need):   # counts[0]: the encoders
                 self.state = 'waiting for subscribers'
                 self._stop.wait(0.05)
                 self._rebase = True
