@@ -17,8 +17,9 @@ No message is silently lost:
 * the ground truth is subscribed TRANSIENT_LOCAL, so the latched operating point and fault
   labels published before the recorder started are in the bag too;
 * SIGINT and SIGTERM only set a flag: the main loop then drains every message already received
-  (spinning until the executor stays idle for :data:`DRAIN_IDLE_S`), closes the bag (which
-  writes the MCAP summary and ``metadata.yaml``) and exits with status 0.
+  (spinning until the executor stays idle for
+  :data:`gear_sim.ros.recording.DRAIN_IDLE_S`), closes the bag (which writes the MCAP summary
+  and ``metadata.yaml``) and exits with status 0.
 
 Usage::
 
@@ -43,66 +44,21 @@ chunks.
 """
 from __future__ import annotations
 
-import argparse
-import importlib
 import signal
 import sys
 import threading
-import time
 from pathlib import Path
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
 from gear_rig.contract import channels
 from gear_rig.contract.qos import lossless_reader_qos
-
-RECORDER_NODE_NAME = 'gear_recorder'
-#: the executor must stay idle this long after a stop signal before the bag is closed [s]
-DRAIN_IDLE_S = 0.3
-#: give up draining after this long (a publisher that never stops) [s]
-DRAIN_MAX_S = 10.0
-
-
-def message_class(type_name: str) -> type:
-    """Import the Python class of a ROS 2 message type name (``'gear_msgs/msg/SignalBlock'``).
-
-    Raises
-    ------
-    ValueError
-        If the name is not ``package/msg/Name`` or the package is not installed.
-    """
-    parts = type_name.split('/')
-    if len(parts) == 2:
-        parts = [parts[0], 'msg', parts[1]]
-    if len(parts) != 3 or parts[1] != 'msg' or not all(parts):
-        raise ValueError(f'message type must be package/msg/Name, got {type_name!r}')
-    try:
-        module = importlib.import_module(f'{parts[0]}.msg')
-        return getattr(module, parts[2])
-    except (ImportError, AttributeError) as exc:
-        raise ValueError(f'message type {type_name} is not installed: {exc}') from exc
-
-
-def _bag_qos(qos: QoSProfile):
-    """The rosbags ``Qos`` record of an rclpy profile (stored as offered_qos_profiles)."""
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
-    zero = QosTime(0, 0)
-    return Qos(
-        history=QosHistory.KEEP_LAST if qos.history == HistoryPolicy.KEEP_LAST
-        else QosHistory.KEEP_ALL,
-        depth=qos.depth,
-        reliability=QosReliability.RELIABLE if qos.reliability == ReliabilityPolicy.RELIABLE
-        else QosReliability.BEST_EFFORT,
-        durability=QosDurability.TRANSIENT_LOCAL
-        if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL else QosDurability.VOLATILE,
-        deadline=zero, lifespan=zero, liveliness=QosLiveliness.AUTOMATIC,
-        liveliness_lease_duration=zero, avoid_ros_namespace_conventions=False)
-
+from gear_sim.ros.recording import RECORDER_NODE_NAME, bag_qos, build_parser, drain
+from gear_sim.ros.recording import message_class, parse_topics, rig_topics, summary
 
 class BagRecorder(Node):
     """Node that writes raw messages of a set of topics into an MCAP bag.
@@ -136,14 +92,9 @@ class BagRecorder(Node):
         self._closed = False
         namespace = self.get_namespace()
         #: resolved name -> root-namespace name of the rig's block topics (BagOptions' names)
-        self._block_root = {channels.resolve(n, namespace): channels.resolve(n)
-                            for n in channels.BLOCK_NAMES}
+        rig, rig_latched, self._block_root = rig_topics(namespace, self.options.topics)
         if topics is None:
-            topics = {t: ty for t, ty in channels.rig_topic_types(namespace).items()
-                      if t not in self._block_root
-                      or self._block_root[t] in self.options.topics}
-            latched = set(latched) | {channels.resolve(n, namespace)
-                                      for n in channels.latched_names()}
+            topics, latched = rig, set(latched) | rig_latched
         topics = {channels.resolve(t, namespace): ty for t, ty in topics.items()}
         self._latched = {channels.resolve(t, namespace) for t in latched}
         self._topic_types: dict[str, tuple[str, object]] = {}
@@ -184,7 +135,7 @@ class BagRecorder(Node):
 
         try:
             return self._writer.add_connection(topic, full_type, typestore=self._typestore,
-                                               offered_qos_profiles=[_bag_qos(qos)])
+                                               offered_qos_profiles=[bag_qos(qos)])
         except TypesysError as exc:
             raise ValueError(f'no message definition of {full_type} for the bag: {exc}') \
                 from exc
@@ -259,65 +210,6 @@ class BagRecorder(Node):
                 self._writer.close()
 
 
-def drain(executor, recorder: BagRecorder, *, idle_s: float = DRAIN_IDLE_S,
-          max_s: float = DRAIN_MAX_S) -> None:
-    """Spin until the middleware has had nothing for us for ``idle_s`` (or ``max_s`` passed) [s].
-
-    Idle means a whole ``spin_once`` wait of ``idle_s`` without a message: the wait returns as
-    soon as anything is ready, so on a starved machine a slow recorder is not mistaken for an
-    idle one (a wall-clock gap between two messages would be).
-    """
-    t_end = time.monotonic() + max_s
-    while time.monotonic() < t_end:
-        before = recorder.n_received
-        t0 = time.monotonic()
-        executor.spin_once(timeout_sec=idle_s)
-        if recorder.n_received == before and time.monotonic() - t0 >= 0.9 * idle_s:
-            return
-
-
-def parse_topics(specs: list[str] | None) -> dict[str, str | None] | None:
-    """``['/a:std_msgs/msg/String', 'b']`` -> ``{'/a': 'std_msgs/msg/String', 'b': None}``.
-
-    None without specs: the rig's topics (resolved in the recorder's namespace).
-    """
-    if not specs:
-        return None
-    out: dict[str, str | None] = {}
-    for spec in specs:
-        topic, _, type_name = spec.partition(':')
-        if not topic or topic.startswith('~'):
-            raise ValueError(f'topic must be a name (absolute, or relative to the namespace), '
-                             f'got {topic!r}')
-        out[topic] = type_name or None
-    return out
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """Argument parser of ``recorder``."""
-    parser = argparse.ArgumentParser(prog='recorder', description=__doc__.splitlines()[0])
-    parser.add_argument('--output', '-o', required=True, help='bag directory to create')
-    parser.add_argument('--topic', action='append', metavar='NAME[:TYPE]',
-                        help='topic to record (repeatable); default: the rig topics')
-    parser.add_argument('--latched', action='append', metavar='NAME', default=[],
-                        help='subscribe this topic TRANSIENT_LOCAL (default: the rig ground '
-                             'truth when recording the rig topics)')
-    parser.add_argument('--split-size-mb', type=float, default=0.0, metavar='N',
-                        help='write a folder of complete bags BAG/part_NNNNN of about N MB '
-                             'each (default: one bag)')
-    parser.add_argument('--topics', default=None, metavar='PRESET|LIST',
-                        help='block topics of the rig to record: a preset (all, cm, sensors) or '
-                             'a comma-separated list (encoders,accelerometers); the other rig '
-                             'topics are always recorded (default: all; not with --topic)')
-    parser.add_argument('--float32', action='store_true',
-                        help='store signal blocks as float32 (data_f32; the measured encoders '
-                             'stay float64)')
-    parser.add_argument('--compression', default='none', choices=('none', 'zstd'),
-                        help='MCAP chunk compression (default %(default)s)')
-    parser.add_argument('--quiet', action='store_true', help='no summary line on exit')
-    return parser
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``recorder`` console script; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -367,17 +259,13 @@ def main(argv: list[str] | None = None) -> int:
         if recorder is not None:
             recorder.close()
             if not args.quiet:
-                total = sum(recorder.counts.values())
-                per_topic = ', '.join(f'{t}={n}' for t, n in sorted(recorder.counts.items()))
-                parts = (f' in {recorder.parts_closed + 1} parts'
-                         if args.split_size_mb else '')
-                print(f'recorder: wrote {total} messages to {args.output}{parts} ({per_topic})',
-                      flush=True)
-                if recorder.missing_topics:
-                    print(f'recorder: never saw a publisher on {recorder.missing_topics}',
-                          file=sys.stderr)
-                for topic, why in sorted(recorder.unrecordable.items()):
-                    print(f'recorder: did not record {topic}: {why}', file=sys.stderr)
+                line, warnings = summary(
+                    args.output, recorder.counts, missing=recorder.missing_topics,
+                    parts=recorder.parts_closed + 1 if args.split_size_mb else None,
+                    unrecordable=recorder.unrecordable)
+                print(line, flush=True)
+                for warning in warnings:
+                    print(warning, file=sys.stderr)
             recorder.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():
