@@ -46,7 +46,7 @@ def main() -> int:
     te = b.signals[channels.TRANSMISSION_ERROR_TOPIC].data
     bear = b.signals[channels.BEARING_FORCES_TOPIC].data
     mesh = b.signals[channels.MESH_FORCES_TOPIC].data
-    ch = st._measure
+    ch = st.measurement
     old = HousingAccelerometers(cfg.sensors, st.sample_rate_hz, 8, 1)
     parts = {
         'accelerometer chain': _best(lambda: ch.accelerometers.process(bear)),

@@ -64,11 +64,10 @@ def _assert_same(batched_block, single_block, what: str) -> int:
 
 def _chain_state(stepper) -> tuple:
     """The lane's measured sensor chain: noise stream, filter states, discs, pulse counts."""
-    m = stepper._measure
-    acc = m.accelerometers
-    return (acc._rng.bit_generator.state, acc._hz.copy(), acc._zs.copy(), acc.finite,
-            m.encoders.graduation_error_rad.copy(), m.encoders.eccentricity_phase_rad.copy(),
-            dict(m.tachometers._last), dict(m.tachometers._count))
+    st = stepper.measurement.state()
+    return tuple(st[k] for k in ('noise', 'housing_filter', 'anti_alias_filter', 'finite',
+                                 'graduation_rad', 'eccentricity_phase_rad', 'tach_last',
+                                 'tach_count'))
 
 
 def _assert_same_chain(lane_stepper, single_stepper, what: str) -> None:

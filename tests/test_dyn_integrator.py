@@ -132,7 +132,7 @@ def test_free_vibration_matches_linearised_eigenvalues(mode_pick, integrator, su
     scale = 2e-9 / np.max(np.abs(shape[[i for i, d in enumerate(free) if d % 3 != 2]]))
     u = u0.copy()
     u[free] += scale * shape
-    st._u = u
+    st.state = u
     h = 1.0 / (75000.0 * substeps)
     w = 2 * np.pi * freq[pick]
     if integrator == 'verlet':

@@ -393,6 +393,21 @@ class MeasurementChain:
         self.accelerometers.reset()
         self.tachometers.reset()
 
+    def state(self) -> dict:
+        """A copy of the chain's state: what two chains that will measure alike share.
+
+        ``noise``: the accelerometer noise generator's state; ``housing_filter``,
+        ``anti_alias_filter``: the filter states; ``finite``; ``graduation_rad``,
+        ``eccentricity_phase_rad``: the encoder discs; ``tach_last``, ``tach_count``: the
+        tachometers' last angle and pulse count per shaft.
+        """
+        acc, enc, tach = self.accelerometers, self.encoders, self.tachometers
+        return {'noise': acc._rng.bit_generator.state, 'housing_filter': acc._hz.copy(),
+                'anti_alias_filter': acc._zs.copy(), 'finite': acc.finite,
+                'graduation_rad': enc.graduation_error_rad.copy(),
+                'eccentricity_phase_rad': enc.eccentricity_phase_rad.copy(),
+                'tach_last': dict(tach._last), 'tach_count': dict(tach._count)}
+
     def apply(self, encoders_rad: np.ndarray, transmission_error: np.ndarray,
               bearing_forces_n: np.ndarray, mesh_forces: np.ndarray,
               first_sample_index: int) -> MeasuredBlock:

@@ -323,6 +323,11 @@ class RigStepper:
         return self._tables
 
     @property
+    def measurement(self) -> MeasurementChain:
+        """The measured sensor chain (accelerometers with DAQ, encoders, tachometers)."""
+        return self._measure
+
+    @property
     def profile(self) -> md.OperatingProfile:
         """The prescribed speed and load-torque ramps in effect."""
         return self._prof
@@ -346,6 +351,17 @@ class RigStepper:
     def state(self) -> np.ndarray:
         """Copy of the state ``(q, dq/dt)`` at :attr:`time_s`."""
         return self._u.copy()
+
+    @state.setter
+    def state(self, u: np.ndarray) -> None:
+        """Replace the state ``(q, dq/dt)`` at :attr:`time_s` (e.g. a mode-shape start).
+
+        ValueError unless it has the state's shape and is finite.
+        """
+        u = np.array(u, dtype=float)
+        if u.shape != self._u.shape or not np.all(np.isfinite(u)):
+            raise ValueError(f'state must be {self._u.shape} finite values, got shape {u.shape}')
+        self._u = u
 
     def _start(self, torque: float, speed: float) -> None:
         self._torque = float(torque)
