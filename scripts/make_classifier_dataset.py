@@ -23,6 +23,7 @@ while no simulator exists).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -39,11 +40,16 @@ sys.path[:0] = [str(ROOT / 'src' / p) for p in ('gear_analysis', 'gear_sim', 'ge
 from gear_analysis.diagnosis.classifier import FAULTS, classify, fault_label  # noqa: E402
 from gear_analysis.diagnosis.features import lte_features  # noqa: E402
 from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals, analyze  # noqa: E402
+from gear_analysis.io.blocks import rig_signals_from_block  # noqa: E402
+from dataset_cases import add_runout, load_case_config, log_uniform  # noqa: E402
+from gear_rig.contract import channels  # noqa: E402
 from gear_rig.contract.truth import NominalGearing  # noqa
 from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds  # noqa: E402
 
 FS_HZ = 75_000.0
 GEOMETRY = NominalGearing(28, 28, 3.175e-3, 0.3490658503988659)
+#: the vibration channel of the metrics: line-of-action force of bearing 1b1 (model truth)
+VIBRATION = f'{channels.BEARING_FORCES_TOPIC}:1b1_loa'
 LABEL_WEIGHTS = {'healthy': 0.25, 'index_error': 0.30, 'runout': 0.30, 'index_error+runout': 0.15}
 
 
@@ -56,7 +62,7 @@ def make_cases(n: int, seed: int) -> list[dict]:
         rpm = float(rng.uniform(600.0, 1500.0))
         case = {
             'id': i, 'label': str(label),
-            'torque_n_m': float(math.exp(rng.uniform(math.log(10.0), math.log(100.0)))),
+            'torque_n_m': log_uniform(rng, 10.0, 100.0),
             'speed_rad_s': float(rng.choice([-1.0, 1.0]) * rpm * 2 * math.pi / 60.0),
             'accelerometer_noise_m_s2': float(rng.choice([0.05, 0.5, 2.0])),
             'encoder_noise_rad': float(rng.choice([0.0, 2e-6, 1e-5])),
@@ -65,18 +71,14 @@ def make_cases(n: int, seed: int) -> list[dict]:
         }
         if 'index_error' in label:
             gear = f'gear_{int(rng.integers(1, 3))}'
-            amp = float(math.exp(rng.uniform(math.log(2e-6), math.log(15e-6))))
+            amp = log_uniform(rng, 2e-6, 15e-6)
             amps = [amp] if rng.random() < 0.7 else [amp, float(rng.uniform(0.2, 0.5)) * amp]
             case['faults'][gear].update({
                 'index_error_amplitudes_m': amps,
                 'index_error_reference_tooth': int(rng.integers(1, 29)),
                 'index_error_phase_rad': float(rng.uniform(-math.pi, math.pi))})
         if 'runout' in label:
-            gear = f'gear_{int(rng.integers(1, 3))}'
-            case['faults'][gear].update({
-                'runout_eccentricity_m': float(math.exp(rng.uniform(math.log(2e-6),
-                                                                    math.log(15e-6)))),
-                'runout_angle_rad': float(rng.uniform(0.0, 2 * math.pi))})
+            add_runout(rng, case)
         cases.append(case)
     return cases
 
@@ -86,26 +88,18 @@ _TABLES = {}
 
 def simulate(case: dict, revolutions: int) -> RigSignals:
     """Run ``gear_sim`` for one case and return its aligned signals."""
-    from gear_sim.params import load_config
     from gear_sim.dynamics.stepper import RigStepper
 
-    sets = [f'operating.output_torque_n_m={case["torque_n_m"]}',
-            f'operating.input_speed_rad_s={case["speed_rad_s"]}',
-            f'sensors.accelerometer_noise_m_s2={case["accelerometer_noise_m_s2"]}',
-            f'simulation.seed={case["seed"] % 100000}']
-    for gear, fault in case['faults'].items():
-        for key, value in fault.items():
-            sets.append(f'faults.{gear}.{key}={json.dumps(value)}')
-    cfg = load_config(ROOT / 'config' / 'table1_rig.yaml', sets)
+    cfg = load_case_config(case)
     stepper = RigStepper(cfg, mesh_tables=_TABLES.get('table'))
     _TABLES['table'] = stepper.mesh_tables          # the mesh tables do not depend on the faults
     shaft_hz = abs(case['speed_rad_s']) / (2 * math.pi)
     n = int(math.ceil(FS_HZ * revolutions / shaft_hz))
-    block = stepper.advance(n)
-    enc = block.signals['/gear_rig/encoders'].data
-    lte = block.signals['/gear_rig/transmission_error'].data[:, 0]
-    vib = block.signals['/gear_rig/bearing_forces'].data[:, 2]
-    return _signals(case, enc[:, 0], enc[:, 1], lte, vib)
+    signals = rig_signals_from_block(
+        stepper.advance(n), lte=f'{channels.TRANSMISSION_ERROR_TOPIC}:lte', vibration=VIBRATION,
+        accelerometers=None, output_torque_n_m=case['torque_n_m'],
+        input_speed_rad_s=case['speed_rad_s'])
+    return _with_encoder_noise(case, signals)
 
 
 def synthesize(case: dict, revolutions: int) -> RigSignals:
@@ -130,20 +124,24 @@ def synthesize(case: dict, revolutions: int) -> RigSignals:
                              force_noise_n=10 * case['accelerometer_noise_m_s2'],
                              seed=case['seed'], **kw)
     sign = 1.0 if case['speed_rad_s'] > 0 else -1.0
-    return _signals(case, sign * phi, -sign * s['theta_2_rad'], sign * s['lte_rad'], s['force_n'])
+    theta_1 = sign * phi
+    signals = RigSignals(fs_hz=FS_HZ, sample_index=np.arange(theta_1.size), theta_1_rad=theta_1,
+                         theta_2_rad=-sign * s['theta_2_rad'], lte_rad=sign * s['lte_rad'],
+                         vibration=s['force_n'], vibration_name=VIBRATION,
+                         output_torque_n_m=case['torque_n_m'],
+                         input_speed_rad_s=case['speed_rad_s'])
+    return _with_encoder_noise(case, signals)
 
 
-def _signals(case, theta_1, theta_2, lte, vib) -> RigSignals:
+def _with_encoder_noise(case, signals: RigSignals) -> RigSignals:
+    """The case's encoder noise added (seeded); the LTE is then derived from the encoders."""
     sigma = case['encoder_noise_rad']
-    if sigma > 0:
-        rng = np.random.default_rng(case['seed'])
-        theta_1 = theta_1 + sigma * rng.standard_normal(theta_1.size)
-        theta_2 = theta_2 + sigma * rng.standard_normal(theta_2.size)
-        lte = None                               # derived from the noisy encoders
-    return RigSignals(fs_hz=FS_HZ, sample_index=np.arange(theta_1.size), theta_1_rad=theta_1,
-                      theta_2_rad=theta_2, lte_rad=lte, vibration=vib,
-                      vibration_name='/gear_rig/bearing_forces:1b1_loa',
-                      output_torque_n_m=case['torque_n_m'], input_speed_rad_s=case['speed_rad_s'])
+    if sigma <= 0:
+        return signals
+    rng = np.random.default_rng(case['seed'])
+    theta_1 = signals.theta_1_rad + sigma * rng.standard_normal(signals.n_samples)
+    theta_2 = signals.theta_2_rad + sigma * rng.standard_normal(signals.n_samples)
+    return dataclasses.replace(signals, theta_1_rad=theta_1, theta_2_rad=theta_2, lte_rad=None)
 
 
 def run_case(args) -> dict:

@@ -40,10 +40,11 @@ sys.path[:0] = [str(ROOT / 'src' / p) for p in ('gear_analysis', 'gear_sim', 'ge
 from gear_analysis.diagnosis.classifier import FAULTS, classify, fault_label  # noqa: E402
 from gear_analysis.diagnosis.features import lte_features  # noqa: E402
 from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals  # noqa: E402
+from gear_analysis.io.blocks import rig_signals_from_block  # noqa: E402
+from dataset_cases import add_runout, load_case_config, log_uniform  # noqa: E402
 from gear_analysis.diagnosis import sources  # noqa: E402
 from gear_analysis.diagnosis import vibration as vb  # noqa: E402
 from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds  # noqa: E402
-from gear_rig.contract import channels  # noqa: E402
 from gear_rig.contract.truth import NominalGearing  # noqa: E402
 
 PAIRS = ((28, 28), (25, 31), (21, 37))
@@ -54,7 +55,7 @@ FEATURES_VERSION = 3
 
 
 def _index_fault(rng, z: int) -> dict:
-    amp = float(math.exp(rng.uniform(math.log(2e-6), math.log(15e-6))))
+    amp = log_uniform(rng, 2e-6, 15e-6)
     if rng.random() < 0.35:                      # a local pitch defect: 1-3 displaced teeth
         table = [0.0] * z
         first = int(rng.integers(0, z))
@@ -78,7 +79,7 @@ def make_cases(n: int, seed: int) -> list[dict]:
         label = str(rng.choice(list(LABEL_WEIGHTS), p=list(LABEL_WEIGHTS.values())))
         rpm = float(rng.uniform(600.0, 3000.0))
         case = {'id': i, 'seed_set': seed, 'z1': z1, 'z2': z2, 'label': label,
-                'torque_n_m': float(math.exp(rng.uniform(math.log(10.0), math.log(150.0)))),
+                'torque_n_m': log_uniform(rng, 10.0, 150.0),
                 'speed_rad_s': float(rng.choice([-1.0, 1.0]) * rpm * 2 * math.pi / 60.0),
                 'accelerometer_noise_m_s2': float(rng.choice([0.05, 0.5, 2.0])),
                 'seed': int(rng.integers(1, 2**31 - 1)), 'faults': {'gear_1': {}, 'gear_2': {}},
@@ -89,11 +90,7 @@ def make_cases(n: int, seed: int) -> list[dict]:
             case['kinds'][gear] = f.pop('kind')
             case['faults'][gear].update(f)
         if 'runout' in label:
-            gear = f'gear_{int(rng.integers(1, 3))}'
-            case['faults'][gear].update({
-                'runout_eccentricity_m': float(math.exp(rng.uniform(math.log(2e-6),
-                                                                    math.log(15e-6)))),
-                'runout_angle_rad': float(rng.uniform(0.0, 2 * math.pi))})
+            add_runout(rng, case)
         cases.append(case)
     return cases
 
@@ -115,17 +112,9 @@ _TABLES: dict = {}
 def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
     """Run the measured rig for one case; signals as the bag reader builds them."""
     from gear_sim.dynamics.stepper import RigStepper
-    from gear_sim.params import load_config
 
-    sets = [f'gears.n_teeth_1={case["z1"]}', f'gears.n_teeth_2={case["z2"]}',
-            f'operating.output_torque_n_m={case["torque_n_m"]}',
-            f'operating.input_speed_rad_s={case["speed_rad_s"]}',
-            f'sensors.accelerometer_noise_m_s2={case["accelerometer_noise_m_s2"]}',
-            f'simulation.seed={case["seed"] % 100000}']
-    for gear, fault in case['faults'].items():
-        for key, value in fault.items():
-            sets.append(f'faults.{gear}.{key}={json.dumps(value)}')
-    cfg = load_config(ROOT / 'config' / 'table1_rig.yaml', sets)
+    cfg = load_case_config(case, first=(f'gears.n_teeth_1={case["z1"]}',
+                                        f'gears.n_teeth_2={case["z2"]}'))
     key = (case['z1'], case['z2'])
     if key not in _TABLES:
         # The mesh tables depend on the gears only; one fixed torque grid per pair, so that a
@@ -137,16 +126,9 @@ def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
     fs = stepper.sample_rate_hz
     shaft_hz = abs(case['speed_rad_s']) / (2 * math.pi)
     n = int(math.ceil(fs * (case.get('window', WINDOW) + 4) / shaft_hz))
-    block = stepper.advance(n)
-    enc = block.signals[channels.ENCODERS_TOPIC].data
-    acc = block.signals[channels.ACCELEROMETERS_TOPIC]
-    tach = {tb.shaft: (tb.pulse_times_s, tb.first_pulse_index + np.arange(tb.pulse_times_s.size))
-            for tb in block.tach}
-    signals = RigSignals(
-        fs_hz=fs, sample_index=np.arange(n), theta_1_rad=enc[:, 0], theta_2_rad=enc[:, 1],
-        accelerometers=acc.data[:, :8], accelerometer_names=acc.channel_names[:8], tach=tach,
-        vibration_name=channels.ACCELEROMETERS_TOPIC,
-        output_torque_n_m=case['torque_n_m'], input_speed_rad_s=case['speed_rad_s'])
+    # measured encoders, accelerometers (with their clip flags) and tachometers, as from a bag
+    signals = rig_signals_from_block(stepper.advance(n), output_torque_n_m=case['torque_n_m'],
+                                     input_speed_rad_s=case['speed_rad_s'])
     geometry = NominalGearing(case['z1'], case['z2'], cfg.gears.module_m,
                               cfg.gears.pressure_angle_rad)
     return signals, geometry

@@ -13,6 +13,8 @@ from gear_analysis.diagnosis.classifier import FAULT_RUNOUT
 from gear_analysis.diagnosis.classifier import classify, fault_label
 from gear_analysis.diagnosis.features import LteFeatures, lte_features, staircase_ratios
 from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals, analyze
+from gear_analysis.io.blocks import rig_signals_from_block
+from gear_rig.contract import channels
 from gear_rig.contract.truth import NominalGearing
 from gear_analysis.dsp.spectra import order_spectrum
 from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds
@@ -103,14 +105,11 @@ def simulate():
         tables[key] = stepper.mesh_tables
         shaft_hz = abs(cfg.operating.input_speed_rad_s) / (2 * np.pi)
         block = stepper.advance(int(75_000 * revolutions / shaft_hz))
-        enc = block.signals['/gear_rig/encoders'].data
-        lte = block.signals['/gear_rig/transmission_error'].data[:, 0]
-        return RigSignals(
-            fs_hz=75_000.0, sample_index=np.arange(enc.shape[0]), theta_1_rad=enc[:, 0],
-            theta_2_rad=enc[:, 1], lte_rad=lte,
-            vibration=block.signals['/gear_rig/bearing_forces'].data[:, 2],
-            vibration_name='/gear_rig/bearing_forces:1b1_loa', output_torque_n_m=torque_n_m,
-            input_speed_rad_s=cfg.operating.input_speed_rad_s)
+        # model truth: the exact LTE and the 1b1 line-of-action bearing force
+        return rig_signals_from_block(
+            block, lte=f'{channels.TRANSMISSION_ERROR_TOPIC}:lte',
+            vibration=f'{channels.BEARING_FORCES_TOPIC}:1b1_loa', accelerometers=None,
+            output_torque_n_m=torque_n_m, input_speed_rad_s=cfg.operating.input_speed_rad_s)
 
     return run
 

@@ -20,7 +20,7 @@ from gear_analysis.diagnosis import vibration as vb
 from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals
 from gear_analysis.dsp.order_tracking import angle_from_counts, angle_from_tach
 from gear_analysis.errors import AnalysisError, MissingTopicError
-from gear_rig.contract import channels
+from gear_analysis.io.blocks import rig_signals_from_block
 from gear_rig.contract.truth import NominalGearing
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -197,15 +197,8 @@ def _simulate(z1: int, z2: int, rpm: float, torque: float, faults: dict, revolut
     st = RigStepper(cfg, mesh_tables=_TABLES.get((z1, z2)))
     _TABLES[(z1, z2)] = st.mesh_tables
     n = int(FS * revolutions / (rpm / 60))
-    block = st.advance(n)
-    enc = block.signals[channels.ENCODERS_TOPIC].data
-    acc = block.signals[channels.ACCELEROMETERS_TOPIC]
-    tach = {tb.shaft: (tb.pulse_times_s, tb.first_pulse_index + np.arange(tb.pulse_times_s.size))
-            for tb in block.tach}
-    signals = RigSignals(fs_hz=FS, sample_index=np.arange(n), theta_1_rad=enc[:, 0],
-                         theta_2_rad=enc[:, 1], accelerometers=acc.data[:, :8],
-                         accelerometer_names=acc.channel_names[:8], tach=tach,
-                         output_torque_n_m=torque, input_speed_rad_s=-rpm * 2 * math.pi / 60)
+    signals = rig_signals_from_block(st.advance(n), output_torque_n_m=torque,
+                                     input_speed_rad_s=-rpm * 2 * math.pi / 60)
     return signals, NominalGearing(z1, z2, cfg.gears.module_m, cfg.gears.pressure_angle_rad)
 
 
