@@ -12,64 +12,18 @@ from __future__ import annotations
 import math
 import os
 import signal
-import sys
-import textwrap
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from live_support import N_CHANNELS, N_SAMPLES, expected_blocks, rig_env
+from live_support import start_block_publisher, start_block_recorder
 
 pytestmark = pytest.mark.live
 
-REPO = Path(__file__).resolve().parents[1]
 K = 300
 TOPIC = '/badinput_test/blocks'
-N_SAMPLES = 750
-N_CHANNELS = 3
 SEED = 11
-
-# Publishes K blocks of seeded samples, reliable, and waits until the recorder acknowledged all.
-PUBLISHER = textwrap.dedent("""
-    import array, sys, time
-    import numpy as np
-    import rclpy
-    from rclpy.duration import Duration
-    from gear_msgs.msg import SignalBlock
-    from gear_rig.contract.qos import block_qos
-    k, topic, n, c, seed = (int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), int(sys.argv[4]),
-                            int(sys.argv[5]))
-    rclpy.init()
-    node = rclpy.create_node('badinput_test_publisher')
-    pub = node.create_publisher(SignalBlock, topic, block_qos())
-    while pub.get_subscription_count() == 0:
-        time.sleep(0.02)
-    rng = np.random.default_rng(seed)
-    for i in range(k):
-        msg = SignalBlock(sample_rate_hz=75000.0, first_sample_index=i * n, n_samples=n,
-                          channel_names=['a', 'b', 'c'][:c], units=['m'] * c)
-        msg.header.stamp.sec = i
-        msg.data = array.array('d', rng.standard_normal(n * c).tobytes())
-        pub.publish(msg)
-    ok = pub.wait_for_all_acked(Duration(seconds=60))
-    print('acked' if ok else 'NOT ACKED', flush=True)
-    node.destroy_node()
-    rclpy.shutdown()
-""")
-
-
-def _env(ros_env) -> dict:
-    env = dict(ros_env)
-    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
-                                         str(REPO / 'src/gear_analysis'),
-                                         str(REPO / 'src/gear_rig'),
-                                         env.get('PYTHONPATH', '')])
-    return env
-
-
-def _expected_blocks(k: int) -> np.ndarray:
-    rng = np.random.default_rng(SEED)
-    return np.stack([rng.standard_normal(N_SAMPLES * N_CHANNELS) for _ in range(k)])
 
 
 def _record_bytes() -> int:
@@ -95,13 +49,10 @@ def test_sigkilled_recorder_bag_is_recovered_up_to_its_last_chunk(tmp_path, ros_
     from gear_analysis.io.mcap_recovery import recover_mcap
     from gear_sim.io.bag_writer import CHUNK_BYTES
 
-    env = _env(ros_env)
+    env = rig_env(ros_env)
     bag = tmp_path / 'bag'
-    recorder = ros_processes.start(
-        [sys.executable, '-m', 'gear_sim.ros.recorder_node', '--output', bag,
-         '--topic', f'{TOPIC}:gear_msgs/msg/SignalBlock'], timeout_s=120, env=env)
-    publisher = ros_processes.start([sys.executable, '-c', PUBLISHER, K, TOPIC, N_SAMPLES,
-                                     N_CHANNELS, SEED], timeout_s=90, env=env)
+    recorder = start_block_recorder(ros_processes, env, bag, TOPIC, timeout_s=120)
+    publisher = start_block_publisher(ros_processes, env, K, TOPIC, SEED, timeout_s=90)
     out, err = publisher.communicate(timeout=100)
     assert publisher.returncode == 0 and 'acked' in out, err
     # Wait until the complete chunks in the file (read as recovery reads them, while the
@@ -124,7 +75,7 @@ def test_sigkilled_recorder_bag_is_recovered_up_to_its_last_chunk(tmp_path, ros_
     n_blocks = ts.sample_index.size // N_SAMPLES
     assert ts.sample_index.size == n_blocks * N_SAMPLES
     np.testing.assert_array_equal(ts.sample_index, np.arange(n_blocks * N_SAMPLES))
-    expected = _expected_blocks(K)
+    expected = expected_blocks(K, SEED)
     np.testing.assert_array_equal(ts.data.reshape(n_blocks, -1), expected[:n_blocks])
     # every block in a complete chunk before the kill is back, and the kill lost at most what
     # one open chunk holds

@@ -9,7 +9,6 @@ processes ``ros2 launch`` would start (``python -m MODULE ... --ros-args -r __ns
 from __future__ import annotations
 
 import importlib.util
-import os
 import runpy
 import signal
 import sys
@@ -17,6 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
+from live_support import read_bag_messages, rig_env
 
 pytest.importorskip('gear_msgs.msg')
 pytest.importorskip('gear_sim.dynamics.stepper')
@@ -24,15 +24,6 @@ pytest.importorskip('gear_sim.dynamics.stepper')
 REPO = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = REPO / 'src/gear_rig/launch/rig.launch.py'
 FS_HZ = 75000.0  # simulation.output_sample_rate_hz of config/table1_rig.yaml
-
-
-def _env(ros_env):
-    env = dict(ros_env)
-    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
-                                         str(REPO / 'src/gear_analysis'),
-                                         str(REPO / 'src/gear_rig'),
-                                         env.get('PYTHONPATH', '')])
-    return env
 
 
 def test_launch_file_describes_the_rig_gear_rig_starts():
@@ -101,16 +92,6 @@ def test_params_file_applies_in_a_namespace(ros_domain_id, tmp_path, monkeypatch
         rclpy.try_shutdown(context=context)
 
 
-def _read_bag(bag: Path) -> dict[str, list]:
-    from rosbags.highlevel import AnyReader
-
-    out: dict[str, list] = {}
-    with AnyReader([bag]) as reader:
-        for conn, _, raw in reader.messages():
-            out.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
-    return out
-
-
 def _check_rig_bag(msgs, namespace: str, fault: str, duration_s: float) -> None:
     ns = f'/{namespace}'
     foreign = [t for t in msgs if not (t.startswith(ns + '/') or t == '/diagnostics')]
@@ -136,7 +117,7 @@ def test_two_namespaced_rigs_in_one_domain_do_not_cross(ros_processes, ros_env, 
     from gear_rig.bringup import params_file_text
     from gear_rig.launcher import RigMonitor, _analyzer_idle, node_argv
 
-    env = _env(ros_env)
+    env = rig_env(ros_env)
     duration = 2.0
     bag_a, bag_b = tmp_path / 'bag_a', tmp_path / 'bag_b'
     rig_a = ros_processes.start(
@@ -173,5 +154,5 @@ def test_two_namespaced_rigs_in_one_domain_do_not_cross(ros_processes, ros_env, 
         assert procs[name].returncode == 0, err
     out, err = rig_a.communicate(timeout=600)
     assert rig_a.returncode == 0, out + err
-    _check_rig_bag(_read_bag(bag_a), 'rig_a', 'healthy', duration)
-    _check_rig_bag(_read_bag(bag_b), 'rig_b', 'index_error', duration)
+    _check_rig_bag(read_bag_messages(bag_a), 'rig_a', 'healthy', duration)
+    _check_rig_bag(read_bag_messages(bag_b), 'rig_b', 'index_error', duration)

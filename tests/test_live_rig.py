@@ -22,12 +22,12 @@ Checks, per run, on the recorded bag (what the nodes really exchanged):
 """
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from live_support import read_bag_messages, rig_env
 
 pytestmark = pytest.mark.live
 
@@ -41,15 +41,6 @@ from gear_rig.contract.channels import TRUTH_ENCODERS_TOPIC  # noqa: E402 - afte
 FS_HZ = 75000.0  # simulation.output_sample_rate_hz of config/table1_rig.yaml
 
 
-def _env(ros_env):
-    env = dict(ros_env)
-    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
-                                         str(REPO / 'src/gear_analysis'),
-                                         str(REPO / 'src/gear_rig'),
-                                         env.get('PYTHONPATH', '')])
-    return env
-
-
 def _run_rig(env, tmp_path, scenario: str, duration_s: float, rtf: float):
     bag = tmp_path / 'bag'
     cmd = [sys.executable, '-m', 'gear_rig.launcher', 'run', REPO / 'config/scenarios' / scenario,
@@ -59,16 +50,6 @@ def _run_rig(env, tmp_path, scenario: str, duration_s: float, rtf: float):
                          timeout=300, stdin=subprocess.DEVNULL)
     assert res.returncode == 0, res.stdout + res.stderr
     return res, bag
-
-
-def _read_bag(bag: Path) -> dict[str, list]:
-    from rosbags.highlevel import AnyReader
-
-    out: dict[str, list] = {}
-    with AnyReader([bag]) as reader:
-        for conn, _, raw in reader.messages():
-            out.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
-    return out
 
 
 def _check_stream(msgs: dict[str, list], duration_s: float) -> None:
@@ -147,8 +128,8 @@ def _achieved_rtf(msgs) -> list[float]:
 
 
 def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
-    res, bag = _run_rig(_env(ros_env), tmp_path, 'index_error_gear1.yaml', 10.0, 1.0)
-    msgs = _read_bag(bag)
+    res, bag = _run_rig(rig_env(ros_env), tmp_path, 'index_error_gear1.yaml', 10.0, 1.0)
+    msgs = read_bag_messages(bag)
     _check_stream(msgs, 10.0)
     verdicts = _verdicts(msgs)
     assert verdicts and all(v == 'index_error' for v in verdicts), _sources(msgs)
@@ -162,8 +143,8 @@ def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
 
 
 def test_rig_runout_as_fast_as_possible(ros_processes, ros_env, tmp_path):
-    _, bag = _run_rig(_env(ros_env), tmp_path, 'runout_gear1.yaml', 10.0, 0.0)
-    msgs = _read_bag(bag)
+    _, bag = _run_rig(rig_env(ros_env), tmp_path, 'runout_gear1.yaml', 10.0, 0.0)
+    msgs = read_bag_messages(bag)
     _check_stream(msgs, 10.0)
     # the LTE of the measured encoders sees the run-out; the housing accelerometers do not, and
     # the vibration source says healthy (docs/analysis.md: "Why run-out stays invisible")
@@ -174,8 +155,8 @@ def test_rig_runout_as_fast_as_possible(ros_processes, ros_env, tmp_path):
 
 
 def test_rig_healthy(ros_processes, ros_env, tmp_path):
-    _, bag = _run_rig(_env(ros_env), tmp_path, 'healthy.yaml', 2.0, 0.0)
-    msgs = _read_bag(bag)
+    _, bag = _run_rig(rig_env(ros_env), tmp_path, 'healthy.yaml', 2.0, 0.0)
+    msgs = read_bag_messages(bag)
     _check_stream(msgs, 2.0)
     verdicts = _verdicts(msgs)
     assert verdicts and all(v == 'healthy' for v in verdicts), _sources(msgs)

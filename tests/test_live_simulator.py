@@ -18,7 +18,6 @@ function in process). References:
 """
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import time
@@ -26,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from live_support import rig_env
 
 pytestmark = pytest.mark.live
 
@@ -38,15 +38,6 @@ BLOCK = 750
 TE_TOPIC = '/gear_rig/transmission_error'
 TORQUE = 'operating.output_torque_n_m'
 SPEED = 'operating.input_speed_rad_s'
-
-
-def _env(ros_env):
-    env = dict(ros_env)
-    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
-                                         str(REPO / 'src/gear_analysis'),
-                                         str(REPO / 'src/gear_rig'),
-                                         env.get('PYTHONPATH', '')])
-    return env
 
 
 class Probe:
@@ -151,7 +142,7 @@ def _assert_continuous(blocks):
 
 
 def test_live_torque_change_and_rejected_parameters(ros_processes, ros_env, probe):
-    env = _env(ros_env)
+    env = rig_env(ros_env)
     # paused until the probe has matched the stream: its first block must be sample 0
     sim = _start_simulator(ros_processes, env, 'real_time_factor:=1.0', 'start_paused:=true')
     assert probe.spin_until(lambda: probe.te_sub.get_publisher_count() >= 1, 120)
@@ -224,7 +215,7 @@ def test_live_torque_change_and_rejected_parameters(ros_processes, ros_env, prob
 
 
 def test_pause_resume_reset_keep_clock_monotonic(ros_processes, ros_env, probe):
-    env = _env(ros_env)
+    env = rig_env(ros_env)
     sim = _start_simulator(ros_processes, env, 'real_time_factor:=2.0')
     assert probe.spin_until(lambda: len(probe.blocks) >= 20, 90)
 
@@ -273,7 +264,7 @@ def test_a_burst_of_service_calls_is_answered_in_full(ros_processes, ros_env, pr
 
     from gear_rig.contract.qos import service_qos
 
-    env = _env(ros_env)
+    env = rig_env(ros_env)
     sim = _start_simulator(ros_processes, env, 'real_time_factor:=1.0')
     assert probe.spin_until(lambda: len(probe.blocks) >= 5, 120)
     node = probe.client_node
