@@ -26,7 +26,6 @@ Choices the paper leaves open (see docs/dynamics.md):
 """
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -112,7 +111,11 @@ class OperatingProfile(NamedTuple):
 
 
 class KernelModel(NamedTuple):
-    """The packed model arrays in one argument of the kernels (see :class:`SimModel`)."""
+    """The packed model arrays in one argument of the kernels (see :class:`SimModel`).
+
+    The one list of the arrays: :class:`SimModel` holds one of these as ``kernel`` and reads
+    each field through a property of the same name (``model.par is model.kernel.par``).
+    """
 
     par: np.ndarray
     geo: np.ndarray
@@ -180,8 +183,13 @@ def speed_sign(input_speed_rad_s: float) -> int:
 class SimModel:
     """Everything the Numba right-hand side needs, packed into contiguous float64 arrays.
 
+    The arrays are the fields of ``kernel`` (:class:`KernelModel`, what the kernels take), each
+    also readable as an attribute of the model.
+
     Attributes
     ----------
+    kernel : KernelModel
+        The arrays below, in one named tuple.
     par : ndarray, shape (N_PAR,)
         Linear and bearing parameters, masses (indices ``P_*``).
     geo : ndarray, shape (mesh_forces.N_GEO,)
@@ -201,24 +209,11 @@ class SimModel:
         ``speed_sign`` of the run (flanks loaded).
     """
 
-    par: np.ndarray
-    geo: np.ndarray
-    torques: np.ndarray
-    k_tab: np.ndarray
-    gap_tab: np.ndarray
-    ang_tab: np.ndarray
-    e1: np.ndarray
-    e2: np.ndarray
+    kernel: KernelModel
     n_slots: int
     sign: int
     tables: MeshTables
     _solves: dict = field(default_factory=dict, repr=False, compare=False)
-
-    @functools.cached_property
-    def kernel(self) -> KernelModel:
-        """The arrays as the kernels take them, in one named tuple (built once)."""
-        return KernelModel(self.par, self.geo, self.torques, self.k_tab, self.gap_tab,
-                           self.ang_tab, self.e1, self.e2)
 
     def damping_solve(self, step_s: float) -> DampingSolve:
         """``(M + h/2 C)^-1 D`` of the implicit linear damping, step ``h`` (cached per step).
@@ -229,6 +224,14 @@ class SimModel:
         if key not in self._solves:
             self._solves[key] = damping_solve(self.par, key)
         return self._solves[key]
+
+
+def _kernel_field(name: str) -> property:
+    return property(lambda self: getattr(self.kernel, name), doc=f'``kernel.{name}``.')
+
+
+for _name in KernelModel._fields:      # SimModel.par ... SimModel.e2, from the one list
+    setattr(SimModel, _name, _kernel_field(_name))
 
 
 def damping_matrix(par: np.ndarray) -> np.ndarray:
@@ -384,12 +387,12 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
     geo[mf.G_EMAX] = 1.000001 * math.cos(g.pressure_angle_rad) * (
         max(np.max(np.abs(e1l)), np.max(np.abs(e1r))) + max(np.max(np.abs(e2l)),
                                                             np.max(np.abs(e2r))))
-    return SimModel(par=par, geo=geo, torques=_f64(tables.torque_n_m),
-                    k_tab=_f64(np.stack([tables.drive_stiffness_n_per_m,
-                                         tables.back_stiffness_n_per_m])),
-                    gap_tab=_f64(np.stack([tables.drive_gap_m, tables.back_gap_m])),
-                    ang_tab=_f64(np.nan_to_num(np.stack([tables.drive_normal_angle_rad,
-                                                         tables.back_normal_angle_rad]),
-                                               nan=0.0, posinf=0.0, neginf=0.0)),
-                    e1=_f64(np.stack([e1l, e1r])), e2=_f64(np.stack([e2l, e2r])),
-                    n_slots=n_slots, sign=sign, tables=tables)
+    kernel = KernelModel(
+        par=par, geo=geo, torques=_f64(tables.torque_n_m),
+        k_tab=_f64(np.stack([tables.drive_stiffness_n_per_m, tables.back_stiffness_n_per_m])),
+        gap_tab=_f64(np.stack([tables.drive_gap_m, tables.back_gap_m])),
+        ang_tab=_f64(np.nan_to_num(np.stack([tables.drive_normal_angle_rad,
+                                             tables.back_normal_angle_rad]),
+                                   nan=0.0, posinf=0.0, neginf=0.0)),
+        e1=_f64(np.stack([e1l, e1r])), e2=_f64(np.stack([e2l, e2r])))
+    return SimModel(kernel=kernel, n_slots=n_slots, sign=sign, tables=tables)
