@@ -21,6 +21,7 @@ from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals
 from gear_analysis.dsp.order_tracking import angle_from_counts, angle_from_tach
 from gear_analysis.errors import AnalysisError, MissingTopicError
 from gear_analysis.io.blocks import rig_signals_from_block
+from gear_rig.contract import channels
 from gear_rig.contract.truth import NominalGearing
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -216,7 +217,8 @@ def test_local_pitch_defect_is_an_index_error_from_vibration_and_from_the_encode
     v, res = _verdicts(signals, geometry)
     assert v == {'vibration': {'pair': 'index_error'}, 'lte': {'pair': 'index_error'}}
     assert res.agree is True
-    assert res.by_source['lte'].source_topic.startswith('encoders')
+    # the LTE from the measured encoders (named as from a bag), not the model's exact LTE
+    assert res.by_source['lte'].source_topic == f'{channels.ENCODERS_TOPIC} (LTE by eq. 5)'
 
 
 def test_healthy_and_runout_from_the_measured_rig():
