@@ -215,3 +215,34 @@ def test_needed_columns_put_the_accelerometers_in_contract_order():
     assert cols['acc'] == acc                  # 1b1_y in its place, the clip bits in order
     cols = needed_columns('enc', '', ('bf', '1b1_loa'), '', acc)
     assert cols == {'enc': ('theta_1', 'theta_2'), 'bf': ('1b1_loa',)}
+
+
+def test_verdict_statuses_of_a_real_diagnosis():
+    # a synthetic run-out of 6 um (quasi-static model): the lte source flags it, the vibration
+    # source has no accelerometers and says why; statuses as the analyser publishes them
+    import numpy as np
+
+    from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals
+    from gear_analysis.diagnosis.sources import diagnose
+    from gear_analysis.ros.messages import verdict_statuses
+    from gear_analysis.synthetic import quasi_static_signals
+    from gear_rig.contract.truth import NominalGearing
+
+    fs, shaft_hz = 75_000.0, 1000.0 / 60.0
+    phi = 2 * np.pi * shaft_hz * np.arange(int(fs * 10 / shaft_hz)) / fs
+    s = quasi_static_signals(phi, torque_n_m=20.0, runout_m=6e-6)
+    sig = RigSignals(fs_hz=fs, sample_index=np.arange(phi.size), theta_1_rad=phi,
+                     theta_2_rad=-s['theta_2_rad'])
+    result = diagnose(sig, NominalGearing(28, 28, 3.175e-3, 0.3490658503988659),
+                      source='auto', settings=AnalysisSettings(window_revolutions=8))
+    statuses = verdict_statuses(result, lambda part: f'gear_analyzer: {part}')
+    by_name = {name: (level, message, kv) for level, name, message, kv in statuses}
+    assert list(by_name) == ['gear_analyzer: lte', 'gear_analyzer: lte/pair',
+                             'gear_analyzer: vibration']
+    level, message, kv = by_name['gear_analyzer: lte']
+    assert (level, message, kv['agree']) == ('OK', 'pair: runout', 'none')
+    assert kv['source_topic'] == 'encoders (LTE by eq. 5)'     # RigSignals' default encoder name
+    level, message, kv = by_name['gear_analyzer: lte/pair']
+    assert (level, message, kv['runout_detected']) == ('WARN', 'runout', 'true')
+    level, message, kv = by_name['gear_analyzer: vibration']
+    assert level == 'WARN' and message == f'no verdict: {result.errors["vibration"]}'
