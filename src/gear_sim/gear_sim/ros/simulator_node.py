@@ -2,20 +2,13 @@
 
 A thin node over :class:`gear_sim.dynamics.stepper.RigStepper`: a worker thread advances the
 stepper one block at a time, paces it (:class:`gear_sim.ros.pacing.Pacer`) and publishes, on the
-relative names of :mod:`gear_rig.contract.channels` (so a namespace moves the whole rig), every
-block topic (``gear_msgs/SignalBlock``), the tachometer pulses of each shaft
-(``gear_msgs/TachPulses``) and ``clock`` with :func:`~gear_rig.contract.qos.block_qos` (a refused
-publish is retried, never dropped: :class:`gear_sim.ros.pacing.PublishLedger`), the latched
-``gear_rig/ground_truth`` (at start, after each change or reset, every ``ground_truth_period_s``)
-and, once per wall second, the ``stream`` status on ``/diagnostics``
-(:func:`gear_sim.ros.pacing.stream_status`).
-
-Parameters: :mod:`gear_sim.ros.parameters` (the table, the live rig-file parameters, the one
-check of a change; the stepper decides on the operating point inside the parameter callback and
-a refusal comes back as ``successful=False`` with its reason). Services: ``~/reset``
-(``std_srvs/Trigger``: stepper back to sample 0, ``clock`` continues) and ``~/set_paused``
-(``gear_msgs/SetPaused``), :func:`~gear_rig.contract.qos.service_qos`. In full:
-docs/live_rig.md, "Simulator node".
+relative names of :mod:`gear_rig.contract.channels`, every block topic, the tachometer pulses and
+``clock`` (:func:`~gear_rig.contract.qos.block_qos`; a refused publish is retried, never dropped:
+:class:`~gear_sim.ros.pacing.PublishLedger`), the latched ground truth and, every wall second,
+the ``stream`` status (:func:`gear_sim.ros.pacing.stream_status`). Parameters and their one
+check: :mod:`gear_sim.ros.parameters` (the stepper decides on the operating point inside the
+parameter callback; a refusal comes back with its reason). Services: ``~/reset`` (stepper back
+to sample 0, ``clock`` continues), ``~/set_paused``. In full: docs/live_rig.md, "Simulator node".
 """
 from __future__ import annotations
 
@@ -253,10 +246,9 @@ class SimulatorNode(Node):
             return
         if not self._matched:
             need = p('start_when_matched').value
-            counts = [pub.get_subscription_count()
-                      for pub in (*self._block_pubs.values(), *self._tach_pubs.values())]
-            counts.append(self._clock_pub.get_subscription_count())
-            if not matched(counts, need):   # counts[0]: the encoders
+            counts = [pub.get_subscription_count() for pub in (    # [0]: the encoders
+                *self._block_pubs.values(), *self._tach_pubs.values(), self._clock_pub)]
+            if not matched(counts, need):
                 self.state = 'waiting for subscribers'
                 self._stop.wait(0.05)
                 self._rebase = True
