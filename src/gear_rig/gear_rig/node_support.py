@@ -1,6 +1,7 @@
 """What every node of the rig does the same way: parameters, paths, the main loop (needs rclpy).
 
 * :func:`declare` declares a parameter with a descriptor (description with units, range);
+  :func:`declare_spec` one row of a node's parameter table (:mod:`gear_rig.parameter_spec`);
 * :func:`accept_integers_for_doubles` makes an integer value acceptable for a double parameter,
   at start-up (``-p torque:=80``, a params file) and later (``ros2 param set`` / ``param load``):
   rclpy refuses ``expected DOUBLE got INTEGER`` otherwise;
@@ -55,6 +56,12 @@ def declare(node, name: str, default, description: str, *, low=None, high=None,
         except rclpy.exceptions.ParameterUninitializedException:
             return []
     return node.declare_parameter(name, default, desc).value
+
+
+def declare_spec(node, spec):
+    """:func:`declare` of a :class:`gear_rig.parameter_spec.ParameterSpec` row."""
+    return declare(node, spec.name, spec.default, spec.description, low=spec.low,
+                   high=spec.high, read_only=spec.read_only, array_of=spec.array_of)
 
 
 def _integer_override_to_double(node, name: str) -> None:
@@ -261,7 +268,8 @@ def diagnostic_array(stamp_s: float, statuses):
     """``diagnostic_msgs/DiagnosticArray`` stamped ``stamp_s`` [s].
 
     ``statuses``: ``(level, name, message, {key: value})`` tuples; ``level`` one of
-    ``DiagnosticStatus.OK/WARN/ERROR``; values are turned into strings here.
+    ``DiagnosticStatus.OK/WARN/ERROR`` or its name (``'OK'``, ``'WARN'``, ``'ERROR'``: what the
+    plain modules that format statuses return); values are turned into strings here.
     """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -269,8 +277,9 @@ def diagnostic_array(stamp_s: float, statuses):
 
     msg = DiagnosticArray()
     msg.header.stamp = time_msg(stamp_s)
-    msg.status = [DiagnosticStatus(level=level, name=name, message=message,
-                                   hardware_id='gear_rig',
+    msg.status = [DiagnosticStatus(level=getattr(DiagnosticStatus, level)
+                                   if isinstance(level, str) else level,
+                                   name=name, message=message, hardware_id='gear_rig',
                                    values=[KeyValue(key=k, value=str(v)) for k, v in kv.items()])
                   for level, name, message, kv in statuses]
     return msg
