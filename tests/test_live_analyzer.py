@@ -20,8 +20,13 @@ waits until its worker is idle):
   (``source`` = ``lte`` / ``vibration``, counted by the analyser per source), the
   LTE one with its metrics
   (``metric_names``/``metric_values``, ``fm0`` finite); the analyser's per-source statuses agree;
-* every tachometer pulse is accounted for by the analyser, received or lost in a counted gap
-  (at least the dropped stretch on each shaft);
+* every tachometer pulse sent is received, and the dropped stretch is one counted gap per shaft
+  of exactly its pulses; the vibration verdicts are tracked on the input tachometer. This
+  process publishes with the rig's middleware profiles
+  (:func:`gear_rig.node_support.bound_middleware_queues`, as the simulator does): with Fast
+  DDS's default 3 s heartbeat a sample the shared-memory transport lost in a burst was repaired
+  only seconds later, and the analyser's keep-last tachometer readers, stalled behind it, lost
+  24-28 of 100 pulses in about a third of the runs;
 * every window that came due was analysed or counted as skipped (the analyser's own account);
 * after the malformed block (channel count not matching the data), the node goes on analysing.
 """
@@ -50,7 +55,7 @@ TOPICS = ('/gear_rig/encoders', '/gear_rig/transmission_error', '/gear_rig/beari
 TACH = {'input': '/gear_rig/tachometer/input', 'output': '/gear_rig/tachometer/output'}
 
 
-def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
+def test_analyzer_gap_and_malformed_block(ros_processes, ros_env, tmp_path, monkeypatch):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from gear_msgs.msg import Diagnosis, GroundTruth, SignalBlock, TachPulses
@@ -72,6 +77,11 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
                                    env=env)
 
     stepper = RigStepper(load_config(CONFIG))
+    from gear_rig.node_support import middleware_profiles_xml
+
+    profiles = tmp_path / 'fastdds_profiles.xml'      # what the simulator's run_node sets up
+    profiles.write_text(middleware_profiles_xml('/'))
+    monkeypatch.setenv('FASTRTPS_DEFAULT_PROFILES_FILE', str(profiles))
     rclpy.init()
     node = rclpy.create_node('live_test_fake_rig')
     pubs = {t: node.create_publisher(SignalBlock, t, block_qos()) for t in TOPICS}
@@ -157,24 +167,19 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env):
     assert int(last['samples_lost']) == n_gap * BLOCK, last
     assert int(last['malformed_blocks']) == 1, last
     assert int(last['windows_due']) == int(last['windows_analysed']) + int(last['windows_skipped'])
-    # every pulse accounted for: received, or lost in a gap (the dropped stretch on each shaft;
-    # the tachometer readers are lossy too, so more gaps are allowed, never a miscount)
-    assert int(last['tach_pulses_received']) + int(last['tach_pulses_lost']) == pulses_made, last
-    assert int(last['tach_pulses_received']) <= pulses_sent, last
-    assert int(last['tach_gaps']) >= 2, last
+    # every pulse sent received; the dropped stretch one gap per shaft, of exactly its pulses
+    assert int(last['tach_pulses_received']) == pulses_sent, last
+    assert int(last['tach_pulses_lost']) == pulses_made - pulses_sent > 0, last
+    assert int(last['tach_gaps']) == 2, last
     assert last['source'] == 'auto'
     sources = [d.source for d in diagnoses]
     # the LTE gives a verdict in every window; vibration in every window it has data for
     assert sources.count('lte') == int(last['diagnoses']) == int(last['diagnoses_lte']), last
-    # (not asserted > 0: see the note on the tachometer readers below)
-    assert sources.count('vibration') == int(last['diagnoses_vibration']), last
+    assert sources.count('vibration') == int(last['diagnoses_vibration']) > 0, last
     assert int(last['diagnoses_vibration']) + int(last['no_verdict_vibration']) == \
         int(last['diagnoses']), last
-    # (not asserted: that the vibration verdicts here are tracked on the tachometer. In this
-    # test the analyser's tachometer readers lose about a quarter of the pulses beyond the
-    # dropped stretch and the vibration source falls back to the encoder angle; open, see
-    # docs/live_rig.md "Limits")
-    assert all(('tachometer/input' in d.source_topic or 'encoders:theta_1' in d.source_topic)
+    # every pulse there: the vibration source tracks the input tachometer, not the encoder
+    assert all('tachometer/input' in d.source_topic
                for d in diagnoses if d.source == 'vibration'), [d.source_topic for d in diagnoses]
     for d in diagnoses:
         if d.source == 'lte':

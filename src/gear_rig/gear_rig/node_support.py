@@ -133,6 +133,10 @@ def find_config(path: str | Path) -> Path:
 
 #: history resource limit of the rig's stream writers and readers [messages]: 2 s of 10 ms blocks
 STREAM_QUEUE_SAMPLES = 200
+#: heartbeat period of the rig's reliable stream writers [s] (Fast DDS default: 3 s): how soon a
+#: reader learns of a sample the transport lost and asks for it again (see
+#: :func:`middleware_profiles_xml`)
+STREAM_HEARTBEAT_PERIOD_S = 0.05
 
 
 def namespace_from_args(argv: list[str]) -> str:
@@ -144,16 +148,27 @@ def namespace_from_args(argv: list[str]) -> str:
     return ns
 
 
-def middleware_profiles_xml(namespace: str, samples: int = STREAM_QUEUE_SAMPLES) -> str:
-    """Fast DDS profiles that bound the history of the rig's stream topics to ``samples``.
+def middleware_profiles_xml(namespace: str, samples: int = STREAM_QUEUE_SAMPLES,
+                            heartbeat_period_s: float = STREAM_HEARTBEAT_PERIOD_S) -> str:
+    """Fast DDS profiles for the rig's stream topics: bounded histories, prompt repairs.
 
-    Fast DDS keeps up to ``resource_limits.max_samples`` (5000 by default) samples in a KEEP_ALL
-    history, and ROS QoS cannot set it: with 72 kB blocks a lagging lossless reader let the
-    writer and reader histories grow past 1 GB each (measured here). rmw_fastrtps applies a
-    ``data_writer``/``data_reader`` profile whose name is the topic's name; these profiles set
-    the limit for the block and tachometer topics and the clock of a rig in ``namespace``, so
-    a KEEP_ALL writer holds at most ``samples`` unacknowledged messages (then ``publish``
-    blocks and the simulator retries: back-pressure) and memory stays bounded.
+    * **Bounded histories.** Fast DDS keeps up to ``resource_limits.max_samples`` (5000 by
+      default) samples in a KEEP_ALL history, and ROS QoS cannot set it: with 72 kB blocks a
+      lagging lossless reader let the writer and reader histories grow past 1 GB each (measured
+      here). These profiles set the limit to ``samples``, so a KEEP_ALL writer holds at most
+      ``samples`` unacknowledged messages (then ``publish`` blocks and the simulator retries:
+      back-pressure) and memory stays bounded.
+    * **Prompt repairs.** A sample the transport loses (a shared-memory segment or port that
+      overflowed in a burst) is sent again only when the reader learns of it from the writer's
+      next heartbeat, by default up to 3 s later. A reliable reader delivers in order, so its
+      topic stalls meanwhile; a keep-last reader (the analyser's) that receives more than its
+      depth in the stall drops the oldest of what it holds, i.e. loses data although the
+      analyser keeps up (measured: 24-28 of 100 tachometer pulses in ``test_live_analyzer``).
+      The writers here send a heartbeat every ``heartbeat_period_s`` [s] (50 ms: 5 blocks of
+      10 ms at real time), so a repair comes within a few blocks.
+
+    rmw_fastrtps applies a ``data_writer``/``data_reader`` profile whose name is the topic's
+    name; these name the block and tachometer topics and the clock of a rig in ``namespace``.
     """
     from gear_rig.contract import channels
 
@@ -162,13 +177,18 @@ def middleware_profiles_xml(namespace: str, samples: int = STREAM_QUEUE_SAMPLES)
               f'<max_samples_per_instance>{samples}</max_samples_per_instance>'
               f'<allocated_samples>{min(samples, 20)}</allocated_samples>'
               '</resourceLimitsQos></topic>')
+    sec = int(heartbeat_period_s)
+    nanosec = int(round((heartbeat_period_s - sec) * 1e9))
+    times = (f'<times><heartbeatPeriod><sec>{sec}</sec><nanosec>{nanosec}</nanosec>'
+             '</heartbeatPeriod></times>')
     names = [channels.resolve(n, namespace)
              for n in (*channels.BLOCK_NAMES, *channels.TACHOMETERS.values(), channels.CLOCK)]
     entries = []
     for name in names:
         for profile in (name, 'rt' + name):   # the ROS name and the DDS topic name
-            for kind in ('data_writer', 'data_reader'):
-                entries.append(f'  <{kind} profile_name="{profile}">{limits}</{kind}>')
+            entries.append(f'  <data_writer profile_name="{profile}">{limits}{times}'
+                           '</data_writer>')
+            entries.append(f'  <data_reader profile_name="{profile}">{limits}</data_reader>')
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             '<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles>\n'
             + '\n'.join(entries) + '\n</profiles></dds>\n')
