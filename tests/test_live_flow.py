@@ -79,7 +79,8 @@ def test_profiles_name_the_stream_topics_of_the_namespace():
         assert f'<data_reader profile_name="{name}">' in xml
     assert '<max_samples>7</max_samples>' in xml
     # writers heartbeat every 50 ms (Fast DDS: 3 s), so a lost sample is repaired within blocks
-    hb = '<times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>'
+    hb = ('<times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>'
+          '</times>')
     assert xml.count(hb) == xml.count('<data_writer ') > 0
     assert xml.count('<data_reader ') == xml.count('<data_writer ')
     assert '/rig2/gear_rig/ground_truth' not in xml      # latched keep-last: its own depth
