@@ -19,7 +19,7 @@ import hashlib
 import os
 from pathlib import Path
 
-from numba.core import caching
+from numba.core import caching, event
 
 _DIRS: set[str] = set()
 _STAMPS: dict[str, str] = {}
@@ -71,3 +71,114 @@ def register(directory: str | os.PathLike) -> None:
     for loc in reversed(_LOCATORS):
         if loc not in classes:
             classes.insert(0, loc)
+
+
+# -- compiling in a short-lived process ---------------------------------------------------------
+#
+# A Numba compile leaves its memory behind: the simulator node started at 820 MB of RSS after
+# compiling the rig's kernels in process, at 193 MB when it loaded them from this cache
+# (measured here, ``RigStepper`` built and advanced once). A long-running process therefore
+# compiles nothing itself: it builds with compiles forbidden, and when the cache is cold a
+# child process compiles (and writes the cache) and exits, taking that memory with it.
+
+
+class ColdCache(RuntimeError):
+    """A Numba compile was about to start where :func:`no_compiles` forbids it."""
+
+
+class _RefuseCompiles(event.Listener):
+    """``numba:compile`` listener that refuses a compile started by one thread."""
+
+    def __init__(self, thread_id: int) -> None:
+        self.thread_id = thread_id
+
+    def on_start(self, ev) -> None:
+        import threading
+
+        if threading.get_ident() == self.thread_id:
+            disp = (ev.data or {}).get('dispatcher')
+            name = getattr(getattr(disp, 'py_func', None), '__qualname__', repr(disp))
+            raise ColdCache(f'{name} is not in the Numba cache')
+
+    def on_end(self, ev) -> None:
+        pass
+
+
+def no_compiles():
+    """Context: a Numba compile started by this thread raises :class:`ColdCache` instead.
+
+    Loading from the on-disk cache is allowed (it emits no ``numba:compile`` event). Uses
+    Numba's event API (``numba.core.event``).
+    """
+    import threading
+
+    return event.install_listener('numba:compile', _RefuseCompiles(threading.get_ident()))
+
+
+def build_compiled_elsewhere(build, child_argv: list[str], log=None, *,
+                             timeout_s: float = 1800.0):
+    """``build()`` with every Numba kernel it needs loaded from the cache, compiled in a child.
+
+    ``build()`` runs under :func:`no_compiles`; when it needs a compile, ``child_argv`` (a
+    process that calls the same kernels, e.g. :func:`warm_rig_main`) runs to fill the cache,
+    then ``build()`` again. Where the cache cannot serve (not writable, ``NUMBA_CACHE_DIR``
+    unusable, the child failed), the last try compiles in this process after all. ``log``:
+    a callable taking one message (the node's logger ``info``).
+
+    Returns
+    -------
+    (result, how) : tuple
+        ``build()``'s result and ``'cache'``, ``'child'`` or ``'in process'``.
+    """
+    import subprocess
+    import time
+
+    say = log or (lambda _msg: None)
+    try:
+        with no_compiles():
+            return build(), 'cache'
+    except ColdCache as exc:
+        say(f'compiling Numba kernels in a child process ({exc}) ...')
+    t0 = time.perf_counter()
+    res = subprocess.run(child_argv, stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                         timeout=timeout_s, check=False)
+    dt = time.perf_counter() - t0
+    if res.returncode == 0:
+        say(f'compiling Numba kernels in a child process took {dt:.1f} s')
+        try:
+            with no_compiles():
+                return build(), 'child'
+        except ColdCache as exc:
+            say(f'the Numba cache did not serve after the child compiled ({exc}): compiling '
+                'in this process')
+    else:
+        say(f'the compile process failed (exit {res.returncode}, {dt:.1f} s): '
+            f'{res.stderr.strip()[-500:]}; compiling in this process')
+    return build(), 'in process'
+
+
+def warm_rig_argv(config_path, overrides=()) -> list[str]:
+    """The command line of a child that compiles the rig's kernels (:func:`warm_rig_main`)."""
+    import sys
+
+    return [sys.executable, '-c', 'import sys; from gear_sim.dynamics._jit_cache import '
+            'warm_rig_main; sys.exit(warm_rig_main(sys.argv[1:]))', str(config_path),
+            *map(str, overrides)]
+
+
+def warm_rig_main(argv: list[str]) -> int:
+    """Compile (or load) what a streaming :class:`RigStepper` calls, then exit.
+
+    ``argv``: the rig file and its ``key=value`` overrides. Runs what the simulator node runs:
+    build, a first block, a live operating-point change, a reset.
+    """
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.params import load_config
+
+    cfg = load_config(argv[0], list(argv[1:]))
+    stepper = RigStepper(cfg)
+    stepper.advance(16)
+    stepper.set_operating_point(output_torque_n_m=stepper.output_torque_n_m)
+    stepper.advance(16)
+    stepper.reset()
+    return 0

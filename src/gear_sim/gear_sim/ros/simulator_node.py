@@ -100,11 +100,18 @@ class SimulatorNode(Node):
         log = self.get_logger()
         log.info(f'rig {path}: building the model and compiling the dynamics kernels (Numba: '
                  'tens of seconds on the first start after an install, then from its cache)')
+        from gear_sim.dynamics._jit_cache import build_compiled_elsewhere, warm_rig_argv
+
+        def build():
+            st = RigStepper(self.cfg)
+            st.advance(16)       # loads the block kernel before streaming starts
+            st.reset()
+            return st
         t0 = time.perf_counter()
-        stepper = RigStepper(self.cfg)
-        stepper.advance(16)      # compiles (or loads) the block kernel before streaming starts
-        stepper.reset()
-        log.info(f'model ready in {time.perf_counter() - t0:.1f} s '
+        # a compile here would stay in this process's memory (~600 MB): a child compiles
+        stepper, how = build_compiled_elsewhere(build, warm_rig_argv(path, self._overrides),
+                                                log.info)
+        log.info(f'model ready in {time.perf_counter() - t0:.1f} s, kernels {how} '
                  f'({stepper.sample_rate_hz:g} Hz, {stepper.n_slots} mesh slots)')
         stepper.scenario = p('scenario').value or path.stem
         self.stepper = stepper
