@@ -48,6 +48,16 @@ def test_launch_file_describes_the_rig_gear_rig_starts():
     sim = specs[-1].parameters
     assert sim['config_file'] == 'config/scenarios/index_error_gear1.yaml'
     assert sim['start_when_matched'] == 2          # recording: wait for analyser and recorder
+    assert specs[0].arguments == ['--output', '/tmp/x']
+    # the recorder's compact-bag options, with gear-rig run's and gear-sim simulate's names
+    compact = launch_file['node_specs']({'record': '/tmp/x', 'topics': 'cm', 'float32': 'true',
+                                         'compression': 'zstd'})
+    assert compact[0].arguments == ['--output', '/tmp/x', '--topics', 'cm', '--float32',
+                                    '--compression', 'zstd']
+    # a subset leaves some writers without the recorder's reader: wait for the analyser only
+    assert compact[-1].parameters['start_when_matched'] == 1
+    with pytest.raises(ValueError, match='expected true or false'):
+        launch_file['node_specs']({'record': '/tmp/x', 'float32': 'yes please'})
     # (src/gear_rig/launch is a namespace portion named 'launch' when src/gear_rig is on the path;
     # a real launch package, where installed, is a regular package and wins)
     if getattr(importlib.util.find_spec('launch'), 'origin', None) and \

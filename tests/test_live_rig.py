@@ -50,11 +50,11 @@ def _env(ros_env):
     return env
 
 
-def _run_rig(env, tmp_path, scenario: str, duration_s: float, rtf: float):
+def _run_rig(env, tmp_path, scenario: str, duration_s: float, rtf: float, *extra):
     bag = tmp_path / 'bag'
     cmd = [sys.executable, '-m', 'gear_rig.launcher', 'run', REPO / 'config/scenarios' / scenario,
            '--duration', duration_s, '--real-time-factor', rtf, '--record', bag,
-           '--log-dir', tmp_path / 'logs', '--wall-timeout', 240]
+           '--log-dir', tmp_path / 'logs', '--wall-timeout', 240, *extra]
     res = subprocess.run([str(c) for c in cmd], env=env, capture_output=True, text=True,
                          timeout=300, stdin=subprocess.DEVNULL)
     assert res.returncode == 0, res.stdout + res.stderr
@@ -71,9 +71,9 @@ def _read_bag(bag: Path) -> dict[str, list]:
     return out
 
 
-def _check_stream(msgs: dict[str, list], duration_s: float) -> None:
+def _check_stream(msgs: dict[str, list], duration_s: float, topics=BLOCK_TOPICS) -> None:
     n_total = int(round(duration_s * FS_HZ))
-    for topic in BLOCK_TOPICS:
+    for topic in topics:
         blocks = msgs[topic]
         expected = 0
         for m in blocks:
@@ -181,3 +181,52 @@ def test_rig_healthy(ros_processes, ros_env, tmp_path):
     assert verdicts and all(v == 'healthy' for v in verdicts), _sources(msgs)
     assert {src for src, _ in _sources(msgs)} == {'vibration', 'lte'}
     _check_window_account(msgs)
+
+
+def test_rig_compact_bag_holds_what_its_options_say(ros_processes, ros_env, tmp_path):
+    """``gear-rig run --record --topics cm --float32 --compression zstd`` (the offline options).
+
+    The bag holds exactly the ``cm`` block topics (no mesh forces, no truth encoders), each
+    gap-free, plus tachometers, ground truth and clock; the measured encoders in float64 and
+    every other block in ``data_f32``, equal to a :class:`RigStepper` driven directly with the
+    same blocks, rounded to float32 (to one float32 ulp: the stream equals the stepper to
+    ~1e-15, which may move a value across a rounding boundary); MCAP chunks zstd-compressed.
+    """
+    import numpy as np
+    from mcap.reader import make_reader
+
+    from gear_rig.contract import channels
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.io.bag_writer import TOPIC_PRESETS
+    from gear_sim.params import load_config
+
+    _, bag = _run_rig(_env(ros_env), tmp_path, 'healthy.yaml', 1.0, 0.0, '--topics', 'cm',
+                      '--float32', '--compression', 'zstd')
+    msgs = _read_bag(bag)
+    cm = tuple(TOPIC_PRESETS['cm'])
+    assert {t for t in msgs if t in BLOCK_TOPICS} == set(cm)
+    assert channels.MESH_FORCES_TOPIC not in msgs and TRUTH_ENCODERS_TOPIC not in msgs
+    assert {*TACHOMETER_TOPICS.values(), channels.GROUND_TRUTH_TOPIC, '/clock'} <= set(msgs)
+    for topic in cm:
+        n_total, expected = int(round(1.0 * FS_HZ)), 0
+        for m in msgs[topic]:
+            assert m.first_sample_index == expected, (topic, expected, m.first_sample_index)
+            expected += m.n_samples
+            n = m.n_samples * len(m.channel_names)
+            if topic == channels.ENCODERS_TOPIC:
+                assert len(m.data) == n and len(m.data_f32) == 0
+            else:
+                assert len(m.data) == 0 and len(m.data_f32) == n
+        assert expected == n_total, (topic, expected)
+    stepper = RigStepper(load_config(REPO / 'config/scenarios/healthy.yaml'))
+    for k, m in enumerate(msgs[channels.ACCELEROMETERS_TOPIC][:20]):
+        block = stepper.advance(m.n_samples)
+        ref = np.asarray(block.signals[channels.ACCELEROMETERS_TOPIC].data).reshape(-1)
+        got = np.asarray(m.data_f32, dtype=np.float64)
+        np.testing.assert_allclose(got, ref, rtol=2.0 ** -23, atol=0.0, err_msg=f'block {k}')
+        enc = np.asarray(block.signals[channels.ENCODERS_TOPIC].data).reshape(-1)
+        np.testing.assert_allclose(msgs[channels.ENCODERS_TOPIC][k].data, enc, rtol=0,
+                                   atol=1e-12)
+    (mcap_file,) = bag.glob('*.mcap')
+    with open(mcap_file, 'rb') as fh:
+        assert {c.compression for c in make_reader(fh).get_summary().chunk_indexes} == {'zstd'}

@@ -43,17 +43,22 @@ class NodeSpec:
 def rig_nodes(*, config: str, real_time_factor: float = 1.0, duration_s: float = 0.0,
               record: str = '', split_size_mb: float = 0.0, start_paused: bool = False,
               scenario: str = '', overrides: tuple[str, ...] = (), block_size: int = 0,
-              window_revolutions: int = 8) -> list[NodeSpec]:
+              window_revolutions: int = 8, topics: str = 'all', float32: bool = False,
+              compression: str = 'none') -> list[NodeSpec]:
     """The nodes of one rig: simulator, analyser and (with ``record``, a bag path) the recorder.
 
     ``config`` is the rig file (found from any working directory by the simulator); the other
-    arguments are the node parameters of the same name (see ``config/rig_nodes.yaml``).
+    arguments are the node parameters of the same name (see ``config/rig_nodes.yaml``), and
+    ``topics``, ``float32``, ``compression`` the recorder's compact-bag options (the options of
+    the same names of ``gear-sim simulate``; checked by the recorder, exit 2 if unknown).
     """
+    every_topic = str(topics).strip() in ('', 'all')
     sim = {'config_file': str(config), 'real_time_factor': float(real_time_factor),
            'duration_s': float(duration_s), 'start_paused': bool(start_paused),
            'scenario': scenario,
-           # the first block waits for the analyser (and the recorder on every writer)
-           'start_when_matched': 2 if record else 1}
+           # the first block waits for the analyser, and for the recorder on every writer
+           # when it records every topic (with a subset some writers never get its reader)
+           'start_when_matched': 2 if record and every_topic else 1}
     if overrides:
         sim['overrides'] = list(overrides)
     if block_size:
@@ -63,6 +68,12 @@ def rig_nodes(*, config: str, real_time_factor: float = 1.0, duration_s: float =
         args = ['--output', str(record)]
         if split_size_mb:
             args += ['--split-size-mb', f'{float(split_size_mb):g}']
+        if not every_topic:
+            args += ['--topics', str(topics).strip()]
+        if float32:
+            args.append('--float32')
+        if compression != 'none':
+            args += ['--compression', str(compression)]
         nodes.append(NodeSpec(RECORDER_NODE, 'gear_sim', 'recorder',
                               'gear_sim.ros.recorder_node', {}, args))
     nodes.append(NodeSpec(ANALYZER_NODE, 'gear_analysis', 'analyzer',

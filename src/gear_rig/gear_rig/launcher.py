@@ -393,6 +393,9 @@ def cmd_run(args) -> int:
     try:
         config = find_config(args.config)
         load_config(config, args.set or [])  # fail fast, before any process starts
+        from gear_sim.cli.simulate import bag_options
+
+        recorded = bag_options(args).topics   # the block topics the recorder keeps
     except (ConfigError, FileNotFoundError) as exc:
         print(f'gear-rig run: configuration error: {exc}', file=sys.stderr)
         return 2
@@ -408,7 +411,8 @@ def cmd_run(args) -> int:
                       record=str(Path(args.record).resolve()) if args.record else '',
                       split_size_mb=args.split_size_mb, scenario=args.scenario or config.stem,
                       overrides=tuple(args.set or ()), block_size=args.block_size,
-                      window_revolutions=args.window_revolutions)
+                      window_revolutions=args.window_revolutions, topics=args.topics,
+                      float32=args.float32, compression=args.compression)
     params_file = workdir / 'rig_nodes.yaml'
     params_file.write_text(params_file_text(specs))
     procs: list[ManagedProcess] = []
@@ -451,10 +455,11 @@ def cmd_run(args) -> int:
             sim = monitor.status_of(SIM_NODE)
             rec = int(recording)
             ns = '/' + namespace
-            need = {channels.resolve(t, ns): rec for t in channels.BLOCK_NAMES}
-            for name in (channels.ENCODERS, channels.TRANSMISSION_ERROR, channels.BEARING_FORCES,
-                         channels.GROUND_TRUTH):
-                need[channels.resolve(name, ns)] = 1 + rec
+            kept = {t: rec * (channels.resolve(t) in recorded) for t in channels.BLOCK_NAMES}
+            need = {channels.resolve(t, ns): n for t, n in kept.items()}
+            for name in (channels.ENCODERS, channels.TRANSMISSION_ERROR, channels.BEARING_FORCES):
+                need[channels.resolve(name, ns)] = 1 + kept[name]
+            need[channels.resolve(channels.GROUND_TRUTH, ns)] = 1 + rec
             need[channels.resolve(channels.CLOCK, ns)] = 1 + rec  # this monitor reads it too
             try:
                 return all(int(sim.get(f'matched:{t}', -1)) >= n for t, n in need.items())
@@ -548,6 +553,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--record', metavar='BAG', help='record every rig topic into this MCAP bag')
     p.add_argument('--split-size-mb', type=float, default=0.0, metavar='N',
                    help='record a folder of complete bags of about N MB each (long runs)')
+    from gear_sim.cli.simulate import add_bag_options
+
+    add_bag_options(p)     # --topics, --float32, --compression: the recorder's compact bag
     p.add_argument('--namespace', default='',
                    help='ROS namespace of the rig (e.g. rig2: topics /rig2/gear_rig/..., '
                         'clock /rig2/clock); default: the root namespace')

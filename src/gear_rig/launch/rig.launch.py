@@ -11,7 +11,10 @@ Arguments (``name:=value``):
 * ``duration_s``: simulated seconds, then the simulator stops publishing (default 0 = never);
 * ``record``: bag path; empty (default) = no recorder;
 * ``split_size_mb``: record a folder of complete bags of about this size (default 0 = one bag);
-* ``window_revolutions``: revolutions per verdict (default 8).
+* ``window_revolutions``: revolutions per verdict (default 8);
+* ``topics``, ``float32``, ``compression``: the recorder's compact-bag options, as
+  ``gear-sim simulate --topics/--float32/--compression`` (defaults ``all``, ``false``,
+  ``none``; e.g. ``topics:=cm float32:=true compression:=zstd``).
 
 The nodes and their parameters come from :func:`gear_rig.bringup.rig_nodes`, the description that
 ``gear-rig run`` starts as processes on a machine without ``ros2``.
@@ -26,6 +29,10 @@ ARGUMENTS = {
     'record': ('', 'bag to record every rig topic into (empty: no recorder)'),
     'split_size_mb': ('0.0', 'record a folder of bags of about this many MB (0: one bag)'),
     'window_revolutions': ('8', 'input-shaft revolutions per verdict'),
+    'topics': ('all', 'block topics the recorder keeps: all, cm, sensors or a comma-separated '
+               'list (encoders,accelerometers)'),
+    'float32': ('false', 'record signal blocks as float32 (the encoders stay float64)'),
+    'compression': ('none', 'MCAP chunk compression of the bag: none or zstd'),
 }
 
 
@@ -37,7 +44,16 @@ def node_specs(values: dict[str, str]):
     return rig_nodes(config=v['config'], real_time_factor=float(v['real_time_factor']),
                      duration_s=float(v['duration_s']), record=v['record'],
                      split_size_mb=float(v['split_size_mb']),
-                     window_revolutions=int(v['window_revolutions']))
+                     window_revolutions=int(v['window_revolutions']), topics=v['topics'],
+                     float32=_flag(v['float32']), compression=v['compression'])
+
+
+def _flag(text: str) -> bool:
+    """A launch argument as a bool (``true``/``false``, as ROS writes them; also 1/0)."""
+    value = str(text).strip().lower()
+    if value not in ('true', 'false', '1', '0'):
+        raise ValueError(f'expected true or false, got {text!r}')
+    return value in ('true', '1')
 
 
 def generate_launch_description():
