@@ -64,18 +64,24 @@ def block_index(raw: bytes) -> tuple[int, int]:
 def scan_part(part: str) -> dict:
     """Counts per topic and the block topics' index runs of one bag part (run in a subprocess).
 
-    Returns ``{'counts': {topic: n}, 'runs': {topic: [first, next]}, 'gaps': {topic: n}}``:
-    ``first`` the first block's ``first_sample_index``, ``next`` one past the last sample,
-    ``gaps`` the jumps inside the part.
+    Returns ``{'counts': {topic: n}, 'runs': {topic: [first, next]}, 'gaps': {topic: n},
+    'digests': {topic: [hex]}}``: ``first`` the first block's ``first_sample_index``, ``next``
+    one past the last sample, ``gaps`` the jumps inside the part, ``digests`` the sha1 of each
+    ground-truth message's CDR bytes (a latched topic: the same message may be delivered again).
     """
+    import hashlib
+
     from rosbags.rosbag2 import Reader
 
     counts: dict[str, int] = {}
     runs: dict[str, list[int]] = {}
     gaps: dict[str, int] = {}
+    digests: dict[str, list[str]] = {}
     with Reader(Path(part)) as reader:
         for conn, _, raw in reader.messages():
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if conn.msgtype == 'gear_msgs/msg/GroundTruth':
+                digests.setdefault(conn.topic, []).append(hashlib.sha1(raw).hexdigest())
             if conn.msgtype == 'gear_msgs/msg/SignalBlock':
                 first, n = block_index(raw)
                 run = runs.get(conn.topic)
@@ -85,7 +91,7 @@ def scan_part(part: str) -> dict:
                 if first != run[1]:
                     gaps[conn.topic] = gaps.get(conn.topic, 0) + 1
                 run[1] = first + n
-    return {'counts': counts, 'runs': runs, 'gaps': gaps}
+    return {'counts': counts, 'runs': runs, 'gaps': gaps, 'digests': digests}
 
 
 class BagChecker:
@@ -100,6 +106,9 @@ class BagChecker:
         self.counts: dict[str, int] = {}
         self.next_index: dict[str, int] = {}
         self.gaps: dict[str, int] = {}
+        #: latched topics: the distinct messages (sha1 of the CDR bytes) and the repeats
+        self.digests: dict[str, set[str]] = {}
+        self.repeats: dict[str, int] = {}
         self.parts_checked = 0
         self.bytes_checked = 0
         self.errors: list[str] = []
@@ -116,6 +125,12 @@ class BagChecker:
             self.counts[topic] = self.counts.get(topic, 0) + n
         for topic, n in scan['gaps'].items():
             self.gaps[topic] = self.gaps.get(topic, 0) + n
+        for topic, hexes in scan['digests'].items():
+            seen = self.digests.setdefault(topic, set())
+            for h in hexes:
+                if h in seen:
+                    self.repeats[topic] = self.repeats.get(topic, 0) + 1
+                seen.add(h)
         for topic, (first, nxt) in scan['runs'].items():
             if topic in self.next_index and first != self.next_index[topic]:
                 self.gaps[topic] = self.gaps.get(topic, 0) + 1   # across two parts
@@ -249,6 +264,28 @@ def wall_lags(clock_track, diag_track) -> np.ndarray:
     return np.asarray(out)
 
 
+def steady_state(series: list[tuple[float, float]], tol_mb: float = 10.0) -> dict:
+    """Whether an RSS series ``[(t_s, MB)]`` is flat: the growth over its second half.
+
+    Growth = median of the last quarter minus median of the second quarter of the samples
+    (medians: a single sample at a garbage-collection peak does not decide). Steady when under
+    ``tol_mb`` [MB] (allocator noise at these sizes) and the maximum is under 400 MB.
+    """
+    v = np.asarray([mb for _, mb in series], dtype=float)
+    n = v.size
+    if n < 8:
+        return {'growth_second_half_mb': float('nan'), 'verdict': 'too few samples'}
+    growth = float(np.median(v[3 * n // 4:]) - np.median(v[n // 4:n // 2]))
+    flat = growth < tol_mb
+    verdict = ('steady' if flat else 'GROWING') + (', under 400 MB' if v.max() < 400.0
+                                                   else ', OVER 400 MB')
+    return {'growth_second_half_mb': growth, 'verdict': verdict}
+
+
+def fmt_load(load) -> str:
+    return '/'.join(f'{x:.2f}' for x in load)
+
+
 def main() -> int:
     if len(sys.argv) == 3 and sys.argv[1] == '--scan-part':
         print(json.dumps(scan_part(sys.argv[2])))
@@ -266,6 +303,7 @@ def main() -> int:
 
     import tempfile
 
+    load_start = os.getloadavg()
     workdir = Path(args.workdir or tempfile.mkdtemp(prefix='gear_soak_'))
     workdir.mkdir(parents=True, exist_ok=True)
     bag, logs = workdir / 'bag', workdir / 'logs'
@@ -334,7 +372,11 @@ def main() -> int:
         'analyzer': {k: ana.get(k) for k in ('samples_received', 'gaps', 'samples_lost',
                                              'restarts', 'windows_due', 'windows_analysed',
                                              'windows_skipped', 'diagnoses', 'malformed_blocks',
-                                             'buffered_bytes', 'analysis_time_s')},
+                                             'tach_pulses_received', 'tach_gaps',
+                                             'tach_pulses_lost', 'buffered_bytes',
+                                             'analysis_time_s')},
+        'recorded_repeats': checker.repeats,
+        'load_average': {'start': load_start, 'end': os.getloadavg()},
         'diagnoses_seen': int(lags.size),
         'lag_wall_s': ({'p50': float(np.percentile(wlags, 50)),
                         'p95': float(np.percentile(wlags, 95)), 'max': float(wlags.max())}
@@ -343,7 +385,8 @@ def main() -> int:
                    'max': float(lags.max())} if lags.size else {}),
         'rss_mb': {name: {'start': s[0][1], 'end': s[-1][1], 'max': max(v for _, v in s),
                           'quartiles': [s[min(len(s) - 1, len(s) * q // 4)][1]
-                                        for q in (1, 2, 3)]}
+                                        for q in (1, 2, 3)],
+                          **steady_state(s)}
                    for name, s in rss.items() if s},
         'rss_series_mb': rss,
         'gear_rig_exit': rig.returncode, 'gear_rig_tail': output[-6:],
@@ -353,12 +396,20 @@ def main() -> int:
     print(f'  wall {run_wall:.0f} s, simulated {report["sim_s"]:.1f} s: achieved speed '
           f'{report["achieved_speed"]:.3f} (target {args.real_time_factor:g}; median of the '
           f'simulator\'s 2 s figures {report["achieved_rtf_median_2s"]:.3f})')
-    print('  topic                              published   recorded   gaps')
+    print(f'  load average (1/5/15 min) at start {fmt_load(load_start)}, at end '
+          f'{fmt_load(os.getloadavg())}')
+    print('  topic                              published   recorded   gaps  (latched: '
+          'recorded = distinct messages; repeats = the same message delivered again)')
     for topic in sorted(set(published) | set(checker.counts)):
         pub = published.get(topic, '-')
         rec = checker.counts.get(topic, 0)
+        extra = ''
+        if topic in checker.digests:
+            rec = len(checker.digests[topic])
+            extra = f'   repeats {checker.repeats.get(topic, 0)}'
         flag = '' if pub == '-' or pub == rec else '   <-- UNEQUAL'
-        print(f'  {topic:34s} {pub!s:>9}  {rec:>9}  {checker.gaps.get(topic, 0):>5}{flag}')
+        print(f'  {topic:34s} {pub!s:>9}  {rec:>9}  {checker.gaps.get(topic, 0):>5}'
+              f'{extra}{flag}')
     print(f'  bag: {checker.parts_checked} parts, {checker.bytes_checked / 1e9:.2f} GB checked; '
           f'errors: {checker.errors or "none"}')
     print(f'  simulator (last status seen): dropped {report["dropped_messages"]}, '
@@ -379,7 +430,8 @@ def main() -> int:
         flag = '   <-- over 400 MB' if r['max'] > 400 else ''
         q1, q2, q3 = r['quartiles']
         print(f'  RSS {name:9s}: start {r["start"]:7.1f} MB, at 1/4 {q1:7.1f}, 1/2 {q2:7.1f}, '
-              f'3/4 {q3:7.1f}, end {r["end"]:7.1f} MB, max {r["max"]:7.1f} MB{flag}')
+              f'3/4 {q3:7.1f}, end {r["end"]:7.1f} MB, max {r["max"]:7.1f} MB; second half '
+              f'{r["growth_second_half_mb"]:+.1f} MB: {r["verdict"]}{flag}')
     print(f'  gear-rig exit status {rig.returncode}; last lines: {output[-3:]}')
     return 0
 
