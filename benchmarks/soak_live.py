@@ -155,6 +155,24 @@ def rss_mb(pid: int) -> float:
         return float('nan')
 
 
+def rss_parts_mb(pid: int) -> dict[str, float]:
+    """``RssAnon``, ``RssFile``, ``RssShmem`` of ``/proc/PID/status`` [MB] (Linux; {} elsewhere).
+
+    Tells heap growth (anonymous) from mapped shared memory touched (the middleware's
+    shared-memory segments of the other processes count as ``RssShmem``).
+    """
+    out = {}
+    try:
+        with open(f'/proc/{pid}/status') as fh:
+            for line in fh:
+                key, _, value = line.partition(':')
+                if key in ('RssAnon', 'RssFile', 'RssShmem'):
+                    out[key] = int(value.split()[0]) * 1024 / 1e6
+    except OSError:
+        pass
+    return out
+
+
 def node_pids(root_pid: int) -> dict[str, int]:
     import psutil
 
@@ -328,6 +346,7 @@ def main() -> int:
     reader.start()
     checker = BagChecker(bag, args.keep_bag, env)
     rss: dict[str, list[tuple[float, float]]] = {}
+    rss_parts: dict[str, list[tuple[float, dict]]] = {}
     t_running = None
     sim_at_start = 0.0
     next_sample = 0.0
@@ -340,6 +359,7 @@ def main() -> int:
             next_sample = now + args.sample_s
             for name, pid in node_pids(rig.pid).items():
                 rss.setdefault(name, []).append((now - t_running, rss_mb(pid)))
+                rss_parts.setdefault(name, []).append((now - t_running, rss_parts_mb(pid)))
         for part in checker.closed_parts(final=False):
             checker.check(part)
     t_end = time.monotonic()
@@ -389,6 +409,7 @@ def main() -> int:
                           **steady_state(s)}
                    for name, s in rss.items() if s},
         'rss_series_mb': rss,
+        'rss_parts_series_mb': rss_parts,
         'gear_rig_exit': rig.returncode, 'gear_rig_tail': output[-6:],
     }
     (workdir / 'soak_report.json').write_text(json.dumps(report, indent=1))
@@ -432,6 +453,11 @@ def main() -> int:
         print(f'  RSS {name:9s}: start {r["start"]:7.1f} MB, at 1/4 {q1:7.1f}, 1/2 {q2:7.1f}, '
               f'3/4 {q3:7.1f}, end {r["end"]:7.1f} MB, max {r["max"]:7.1f} MB; second half '
               f'{r["growth_second_half_mb"]:+.1f} MB: {r["verdict"]}{flag}')
+    for name, series in rss_parts.items():
+        if series and series[0][1] and series[-1][1]:
+            first, last = series[0][1], series[-1][1]
+            print(f'  RSS {name:9s} by kind, start -> end [MB]: '
+                  + ', '.join(f'{k[3:]} {first[k]:.1f} -> {last[k]:.1f}' for k in first))
     print(f'  gear-rig exit status {rig.returncode}; last lines: {output[-3:]}')
     return 0
 
