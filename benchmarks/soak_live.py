@@ -65,23 +65,22 @@ def scan_part(part: str) -> dict:
     """Counts per topic and the block topics' index runs of one bag part (run in a subprocess).
 
     Returns ``{'counts': {topic: n}, 'runs': {topic: [first, next]}, 'gaps': {topic: n},
-    'digests': {topic: [hex]}}``: ``first`` the first block's ``first_sample_index``, ``next``
-    one past the last sample, ``gaps`` the jumps inside the part, ``digests`` the sha1 of each
-    ground-truth message's CDR bytes (a latched topic: the same message may be delivered again).
+    'times': {topic: [ns]}}``: ``first`` the first block's ``first_sample_index``, ``next``
+    one past the last sample, ``gaps`` the jumps inside the part, ``times`` the receive times of
+    the ground-truth messages (their bytes repeat: a periodic ground truth is stamped with the
+    time its operating point holds from, so only the arrival times tell where one is missing).
     """
-    import hashlib
-
     from rosbags.rosbag2 import Reader
 
     counts: dict[str, int] = {}
     runs: dict[str, list[int]] = {}
     gaps: dict[str, int] = {}
-    digests: dict[str, list[str]] = {}
+    times: dict[str, list[int]] = {}
     with Reader(Path(part)) as reader:
-        for conn, _, raw in reader.messages():
+        for conn, t_ns, raw in reader.messages():
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             if conn.msgtype == 'gear_msgs/msg/GroundTruth':
-                digests.setdefault(conn.topic, []).append(hashlib.sha1(raw).hexdigest())
+                times.setdefault(conn.topic, []).append(int(t_ns))
             if conn.msgtype == 'gear_msgs/msg/SignalBlock':
                 first, n = block_index(raw)
                 run = runs.get(conn.topic)
@@ -91,7 +90,7 @@ def scan_part(part: str) -> dict:
                 if first != run[1]:
                     gaps[conn.topic] = gaps.get(conn.topic, 0) + 1
                 run[1] = first + n
-    return {'counts': counts, 'runs': runs, 'gaps': gaps, 'digests': digests}
+    return {'counts': counts, 'runs': runs, 'gaps': gaps, 'times': times}
 
 
 class BagChecker:
@@ -106,9 +105,8 @@ class BagChecker:
         self.counts: dict[str, int] = {}
         self.next_index: dict[str, int] = {}
         self.gaps: dict[str, int] = {}
-        #: latched topics: the distinct messages (sha1 of the CDR bytes) and the repeats
-        self.digests: dict[str, set[str]] = {}
-        self.repeats: dict[str, int] = {}
+        #: latched topics: receive times [ns] of every message
+        self.times: dict[str, list[int]] = {}
         self.parts_checked = 0
         self.bytes_checked = 0
         self.errors: list[str] = []
@@ -125,12 +123,8 @@ class BagChecker:
             self.counts[topic] = self.counts.get(topic, 0) + n
         for topic, n in scan['gaps'].items():
             self.gaps[topic] = self.gaps.get(topic, 0) + n
-        for topic, hexes in scan['digests'].items():
-            seen = self.digests.setdefault(topic, set())
-            for h in hexes:
-                if h in seen:
-                    self.repeats[topic] = self.repeats.get(topic, 0) + 1
-                seen.add(h)
+        for topic, t_ns in scan['times'].items():
+            self.times.setdefault(topic, []).extend(t_ns)
         for topic, (first, nxt) in scan['runs'].items():
             if topic in self.next_index and first != self.next_index[topic]:
                 self.gaps[topic] = self.gaps.get(topic, 0) + 1   # across two parts
@@ -300,6 +294,19 @@ def steady_state(series: list[tuple[float, float]], tol_mb: float = 10.0) -> dic
     return {'growth_second_half_mb': growth, 'verdict': verdict}
 
 
+def arrival_gaps(t_ns: list[int]) -> dict:
+    """Median interval of the arrival times [s] and the intervals over 1.5x it."""
+    t = np.sort(np.asarray(t_ns, dtype=np.int64)) / 1e9
+    if t.size < 3:
+        return {'median_s': float('nan'), 'long': [], 'first_s': float('nan'),
+                'last_s': float('nan')}
+    d = np.diff(t)
+    med = float(np.median(d))
+    long_ = [(round(float(t[i] - t[0]), 3), round(float(d[i]), 3))
+             for i in np.flatnonzero(d > 1.5 * med)]
+    return {'median_s': med, 'long': long_, 'first_s': 0.0, 'last_s': float(t[-1] - t[0])}
+
+
 def fmt_load(load) -> str:
     return '/'.join(f'{x:.2f}' for x in load)
 
@@ -395,7 +402,7 @@ def main() -> int:
                                              'tach_pulses_received', 'tach_gaps',
                                              'tach_pulses_lost', 'buffered_bytes',
                                              'analysis_time_s')},
-        'recorded_repeats': checker.repeats,
+        'ground_truth_arrival': {t: arrival_gaps(v) for t, v in checker.times.items()},
         'load_average': {'start': load_start, 'end': os.getloadavg()},
         'diagnoses_seen': int(lags.size),
         'lag_wall_s': ({'p50': float(np.percentile(wlags, 50)),
@@ -419,18 +426,17 @@ def main() -> int:
           f'simulator\'s 2 s figures {report["achieved_rtf_median_2s"]:.3f})')
     print(f'  load average (1/5/15 min) at start {fmt_load(load_start)}, at end '
           f'{fmt_load(os.getloadavg())}')
-    print('  topic                              published   recorded   gaps  (latched: '
-          'recorded = distinct messages; repeats = the same message delivered again)')
+    print('  topic                              published   recorded   gaps')
     for topic in sorted(set(published) | set(checker.counts)):
         pub = published.get(topic, '-')
         rec = checker.counts.get(topic, 0)
-        extra = ''
-        if topic in checker.digests:
-            rec = len(checker.digests[topic])
-            extra = f'   repeats {checker.repeats.get(topic, 0)}'
         flag = '' if pub == '-' or pub == rec else '   <-- UNEQUAL'
-        print(f'  {topic:34s} {pub!s:>9}  {rec:>9}  {checker.gaps.get(topic, 0):>5}'
-              f'{extra}{flag}')
+        print(f'  {topic:34s} {pub!s:>9}  {rec:>9}  {checker.gaps.get(topic, 0):>5}{flag}')
+    for topic, g in report['ground_truth_arrival'].items():
+        print(f'  {topic}: arrivals every {g["median_s"]:.3f} s (median, recorder clock); '
+              f'{len(g["long"])} intervals over 1.5x that (a missing message, or the '
+              f'stream held back): {g["long"][:10]}; first {g["first_s"]:.3f} s, last '
+              f'{g["last_s"]:.3f} s after the first')
     print(f'  bag: {checker.parts_checked} parts, {checker.bytes_checked / 1e9:.2f} GB checked; '
           f'errors: {checker.errors or "none"}')
     print(f'  simulator (last status seen): dropped {report["dropped_messages"]}, '
