@@ -82,5 +82,8 @@ def test_profiles_name_the_stream_topics_of_the_namespace():
     hb = ('<times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>'
           '</times>')
     assert xml.count(hb) == xml.count('<data_writer ') > 0
-    assert xml.count('<data_reader ') == xml.count('<data_writer ')
-    assert '/rig2/gear_rig/ground_truth' not in xml      # latched keep-last: its own depth
+    # the latched ground truth: the heartbeat, no resource limits (it keeps its own depth)
+    gt = '<data_writer profile_name="/rig2/gear_rig/ground_truth">'
+    assert gt + hb + '</data_writer>' in xml
+    assert '<data_reader profile_name="/rig2/gear_rig/ground_truth">' not in xml
+    assert xml.count('<data_reader ') == xml.count('<data_writer ') - 2

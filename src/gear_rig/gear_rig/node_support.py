@@ -168,7 +168,8 @@ def middleware_profiles_xml(namespace: str, samples: int = STREAM_QUEUE_SAMPLES,
       10 ms at real time), so a repair comes within a few blocks.
 
     rmw_fastrtps applies a ``data_writer``/``data_reader`` profile whose name is the topic's
-    name; these name the block and tachometer topics and the clock of a rig in ``namespace``.
+    name; these name the block and tachometer topics and the clock of a rig in ``namespace``
+    (limits and heartbeat), and its ground truth (heartbeat only: a latched keep-last topic).
     """
     from gear_rig.contract import channels
 
@@ -189,6 +190,12 @@ def middleware_profiles_xml(namespace: str, samples: int = STREAM_QUEUE_SAMPLES,
             entries.append(f'  <data_writer profile_name="{profile}">{limits}{times}'
                            '</data_writer>')
             entries.append(f'  <data_reader profile_name="{profile}">{limits}</data_reader>')
+    # the latched ground truth keeps its own keep-last depth, but is repaired as promptly: with
+    # 3 s heartbeats a ground truth lost at the end of a run was still unrepaired when the
+    # simulator exited (302 published, 300 in the bag, RTF 0 soak)
+    gt = channels.resolve(channels.GROUND_TRUTH, namespace)
+    for profile in (gt, 'rt' + gt):
+        entries.append(f'  <data_writer profile_name="{profile}">{times}</data_writer>')
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             '<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles>\n'
             + '\n'.join(entries) + '\n</profiles></dds>\n')
