@@ -64,18 +64,23 @@ def block_index(raw: bytes) -> tuple[int, int]:
 def scan_part(part: str) -> dict:
     """Counts per topic and the block topics' index runs of one bag part (run in a subprocess).
 
-    Returns ``{'counts': {topic: n}, 'runs': {topic: [first, next]}, 'gaps': {topic: n}}``:
-    ``first`` the first block's ``first_sample_index``, ``next`` one past the last sample,
-    ``gaps`` the jumps inside the part.
+    Returns ``{'counts': {topic: n}, 'runs': {topic: [first, next]}, 'gaps': {topic: n},
+    'times': {topic: [ns]}}``: ``first`` the first block's ``first_sample_index``, ``next``
+    one past the last sample, ``gaps`` the jumps inside the part, ``times`` the receive times of
+    the ground-truth messages (their bytes repeat: a periodic ground truth is stamped with the
+    time its operating point holds from, so only the arrival times tell where one is missing).
     """
     from rosbags.rosbag2 import Reader
 
     counts: dict[str, int] = {}
     runs: dict[str, list[int]] = {}
     gaps: dict[str, int] = {}
+    times: dict[str, list[int]] = {}
     with Reader(Path(part)) as reader:
-        for conn, _, raw in reader.messages():
+        for conn, t_ns, raw in reader.messages():
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if conn.msgtype == 'gear_msgs/msg/GroundTruth':
+                times.setdefault(conn.topic, []).append(int(t_ns))
             if conn.msgtype == 'gear_msgs/msg/SignalBlock':
                 first, n = block_index(raw)
                 run = runs.get(conn.topic)
@@ -85,7 +90,7 @@ def scan_part(part: str) -> dict:
                 if first != run[1]:
                     gaps[conn.topic] = gaps.get(conn.topic, 0) + 1
                 run[1] = first + n
-    return {'counts': counts, 'runs': runs, 'gaps': gaps}
+    return {'counts': counts, 'runs': runs, 'gaps': gaps, 'times': times}
 
 
 class BagChecker:
@@ -100,6 +105,8 @@ class BagChecker:
         self.counts: dict[str, int] = {}
         self.next_index: dict[str, int] = {}
         self.gaps: dict[str, int] = {}
+        #: latched topics: receive times [ns] of every message
+        self.times: dict[str, list[int]] = {}
         self.parts_checked = 0
         self.bytes_checked = 0
         self.errors: list[str] = []
@@ -116,6 +123,8 @@ class BagChecker:
             self.counts[topic] = self.counts.get(topic, 0) + n
         for topic, n in scan['gaps'].items():
             self.gaps[topic] = self.gaps.get(topic, 0) + n
+        for topic, t_ns in scan['times'].items():
+            self.times.setdefault(topic, []).extend(t_ns)
         for topic, (first, nxt) in scan['runs'].items():
             if topic in self.next_index and first != self.next_index[topic]:
                 self.gaps[topic] = self.gaps.get(topic, 0) + 1   # across two parts
@@ -138,6 +147,24 @@ def rss_mb(pid: int) -> float:
         return psutil.Process(pid).memory_info().rss / 1e6
     except psutil.Error:
         return float('nan')
+
+
+def rss_parts_mb(pid: int) -> dict[str, float]:
+    """``RssAnon``, ``RssFile``, ``RssShmem`` of ``/proc/PID/status`` [MB] (Linux; {} elsewhere).
+
+    Tells heap growth (anonymous) from mapped shared memory touched (the middleware's
+    shared-memory segments of the other processes count as ``RssShmem``).
+    """
+    out = {}
+    try:
+        with open(f'/proc/{pid}/status') as fh:
+            for line in fh:
+                key, _, value = line.partition(':')
+                if key in ('RssAnon', 'RssFile', 'RssShmem'):
+                    out[key] = int(value.split()[0]) * 1024 / 1e6
+    except OSError:
+        pass
+    return out
 
 
 def node_pids(root_pid: int) -> dict[str, int]:
@@ -249,6 +276,41 @@ def wall_lags(clock_track, diag_track) -> np.ndarray:
     return np.asarray(out)
 
 
+def steady_state(series: list[tuple[float, float]], tol_mb: float = 10.0) -> dict:
+    """Whether an RSS series ``[(t_s, MB)]`` is flat: the growth over its second half.
+
+    Growth = median of the last quarter minus median of the second quarter of the samples
+    (medians: a single sample at a garbage-collection peak does not decide). Steady when under
+    ``tol_mb`` [MB] (allocator noise at these sizes) and the maximum is under 400 MB.
+    """
+    v = np.asarray([mb for _, mb in series], dtype=float)
+    n = v.size
+    if n < 8:
+        return {'growth_second_half_mb': float('nan'), 'verdict': 'too few samples'}
+    growth = float(np.median(v[3 * n // 4:]) - np.median(v[n // 4:n // 2]))
+    flat = growth < tol_mb
+    verdict = ('steady' if flat else 'GROWING') + (', under 400 MB' if v.max() < 400.0
+                                                   else ', OVER 400 MB')
+    return {'growth_second_half_mb': growth, 'verdict': verdict}
+
+
+def arrival_gaps(t_ns: list[int]) -> dict:
+    """Median interval of the arrival times [s] and the intervals over 1.5x it."""
+    t = np.sort(np.asarray(t_ns, dtype=np.int64)) / 1e9
+    if t.size < 3:
+        return {'median_s': float('nan'), 'long': [], 'first_s': float('nan'),
+                'last_s': float('nan')}
+    d = np.diff(t)
+    med = float(np.median(d))
+    long_ = [(round(float(t[i] - t[0]), 3), round(float(d[i]), 3))
+             for i in np.flatnonzero(d > 1.5 * med)]
+    return {'median_s': med, 'long': long_, 'first_s': 0.0, 'last_s': float(t[-1] - t[0])}
+
+
+def fmt_load(load) -> str:
+    return '/'.join(f'{x:.2f}' for x in load)
+
+
 def main() -> int:
     if len(sys.argv) == 3 and sys.argv[1] == '--scan-part':
         print(json.dumps(scan_part(sys.argv[2])))
@@ -266,6 +328,7 @@ def main() -> int:
 
     import tempfile
 
+    load_start = os.getloadavg()
     workdir = Path(args.workdir or tempfile.mkdtemp(prefix='gear_soak_'))
     workdir.mkdir(parents=True, exist_ok=True)
     bag, logs = workdir / 'bag', workdir / 'logs'
@@ -290,6 +353,7 @@ def main() -> int:
     reader.start()
     checker = BagChecker(bag, args.keep_bag, env)
     rss: dict[str, list[tuple[float, float]]] = {}
+    rss_parts: dict[str, list[tuple[float, dict]]] = {}
     t_running = None
     sim_at_start = 0.0
     next_sample = 0.0
@@ -302,6 +366,7 @@ def main() -> int:
             next_sample = now + args.sample_s
             for name, pid in node_pids(rig.pid).items():
                 rss.setdefault(name, []).append((now - t_running, rss_mb(pid)))
+                rss_parts.setdefault(name, []).append((now - t_running, rss_parts_mb(pid)))
         for part in checker.closed_parts(final=False):
             checker.check(part)
     t_end = time.monotonic()
@@ -334,7 +399,11 @@ def main() -> int:
         'analyzer': {k: ana.get(k) for k in ('samples_received', 'gaps', 'samples_lost',
                                              'restarts', 'windows_due', 'windows_analysed',
                                              'windows_skipped', 'diagnoses', 'malformed_blocks',
-                                             'buffered_bytes', 'analysis_time_s')},
+                                             'tach_pulses_received', 'tach_gaps',
+                                             'tach_pulses_lost', 'buffered_bytes',
+                                             'analysis_time_s')},
+        'ground_truth_arrival': {t: arrival_gaps(v) for t, v in checker.times.items()},
+        'load_average': {'start': load_start, 'end': os.getloadavg()},
         'diagnoses_seen': int(lags.size),
         'lag_wall_s': ({'p50': float(np.percentile(wlags, 50)),
                         'p95': float(np.percentile(wlags, 95)), 'max': float(wlags.max())}
@@ -343,9 +412,11 @@ def main() -> int:
                    'max': float(lags.max())} if lags.size else {}),
         'rss_mb': {name: {'start': s[0][1], 'end': s[-1][1], 'max': max(v for _, v in s),
                           'quartiles': [s[min(len(s) - 1, len(s) * q // 4)][1]
-                                        for q in (1, 2, 3)]}
+                                        for q in (1, 2, 3)],
+                          **steady_state(s)}
                    for name, s in rss.items() if s},
         'rss_series_mb': rss,
+        'rss_parts_series_mb': rss_parts,
         'gear_rig_exit': rig.returncode, 'gear_rig_tail': output[-6:],
     }
     (workdir / 'soak_report.json').write_text(json.dumps(report, indent=1))
@@ -353,12 +424,19 @@ def main() -> int:
     print(f'  wall {run_wall:.0f} s, simulated {report["sim_s"]:.1f} s: achieved speed '
           f'{report["achieved_speed"]:.3f} (target {args.real_time_factor:g}; median of the '
           f'simulator\'s 2 s figures {report["achieved_rtf_median_2s"]:.3f})')
+    print(f'  load average (1/5/15 min) at start {fmt_load(load_start)}, at end '
+          f'{fmt_load(os.getloadavg())}')
     print('  topic                              published   recorded   gaps')
     for topic in sorted(set(published) | set(checker.counts)):
         pub = published.get(topic, '-')
         rec = checker.counts.get(topic, 0)
         flag = '' if pub == '-' or pub == rec else '   <-- UNEQUAL'
         print(f'  {topic:34s} {pub!s:>9}  {rec:>9}  {checker.gaps.get(topic, 0):>5}{flag}')
+    for topic, g in report['ground_truth_arrival'].items():
+        print(f'  {topic}: arrivals every {g["median_s"]:.3f} s (median, recorder clock); '
+              f'{len(g["long"])} intervals over 1.5x that (a missing message, or the '
+              f'stream held back): {g["long"][:10]}; first {g["first_s"]:.3f} s, last '
+              f'{g["last_s"]:.3f} s after the first')
     print(f'  bag: {checker.parts_checked} parts, {checker.bytes_checked / 1e9:.2f} GB checked; '
           f'errors: {checker.errors or "none"}')
     print(f'  simulator (last status seen): dropped {report["dropped_messages"]}, '
@@ -379,7 +457,13 @@ def main() -> int:
         flag = '   <-- over 400 MB' if r['max'] > 400 else ''
         q1, q2, q3 = r['quartiles']
         print(f'  RSS {name:9s}: start {r["start"]:7.1f} MB, at 1/4 {q1:7.1f}, 1/2 {q2:7.1f}, '
-              f'3/4 {q3:7.1f}, end {r["end"]:7.1f} MB, max {r["max"]:7.1f} MB{flag}')
+              f'3/4 {q3:7.1f}, end {r["end"]:7.1f} MB, max {r["max"]:7.1f} MB; second half '
+              f'{r["growth_second_half_mb"]:+.1f} MB: {r["verdict"]}{flag}')
+    for name, series in rss_parts.items():
+        if series and series[0][1] and series[-1][1]:
+            first, last = series[0][1], series[-1][1]
+            print(f'  RSS {name:9s} by kind, start -> end [MB]: '
+                  + ', '.join(f'{k[3:]} {first[k]:.1f} -> {last[k]:.1f}' for k in first))
     print(f'  gear-rig exit status {rig.returncode}; last lines: {output[-3:]}')
     return 0
 

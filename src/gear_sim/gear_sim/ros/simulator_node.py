@@ -56,33 +56,18 @@ class SimulatorNode(Node):
 
     def configure(self) -> None:
         """Load the rig, build (and JIT-compile) the model, declare the live parameters, start."""
-        from gear_sim.dynamics.stepper import RigStepper, SimulationDiverged
-        from gear_sim.params import ConfigError, load_config
-        from gear_sim.validity import EQUILIBRIUM_HINT
+        from gear_sim.params import load_config
+        from gear_sim.ros.startup import build_streaming_stepper
 
         p = self.get_parameter
         path = ns.find_config(p('config_file').value)
         self.cfg = load_config(path, self._overrides)
         log = self.get_logger()
-        log.info(f'rig {path}: building the model and compiling the dynamics kernels (Numba: '
-                 'tens of seconds on the first start after an install, then from its cache)')
+        log.info(f'rig {path}: building the model and loading the dynamics kernels (Numba: '
+                 'compiled in a child process on the first start after an install)')
         t0 = time.perf_counter()
-        try:
-            stepper = RigStepper(self.cfg)
-        except SimulationDiverged as exc:   # a start-up error (FATAL, exit 2), not a traceback
-            raise ConfigError(f'no static equilibrium at start-up ({exc}); '
-                              f'{EQUILIBRIUM_HINT}') from None
-        except ArithmeticError as exc:
-            raise ConfigError(f'the model cannot be set up for this rig ({type(exc).__name__}: '
-                              f'{exc}); move the values towards config/table1_rig.yaml') from None
-        try:
-            stepper.advance(16)  # compiles (or loads) the block kernel before streaming starts
-        except SimulationDiverged as exc:
-            raise ConfigError(f'the model diverges at start-up ({exc}); a step too long for a '
-                              'stiff or strongly damped mode: raise '
-                              'simulation.substeps_per_sample') from None
-        stepper.reset()
-        log.info(f'model ready in {time.perf_counter() - t0:.1f} s '
+        stepper, how = build_streaming_stepper(self.cfg, path, self._overrides, log.info)
+        log.info(f'model ready in {time.perf_counter() - t0:.1f} s, kernels {how} '
                  f'({stepper.sample_rate_hz:g} Hz, {stepper.n_slots} mesh slots)')
         stepper.scenario = p('scenario').value or path.stem
         self.stepper = stepper
