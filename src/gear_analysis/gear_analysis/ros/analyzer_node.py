@@ -132,6 +132,12 @@ class AnalyzerNode(Node):
         worker = getattr(self, '_worker', None)
         if worker is not None:
             worker.join(30.0)
+            # a last stream status, so that even a run shorter than one status period records
+            # the final window account (the recorder stops after the analyser)
+            from rclpy.duration import Duration
+
+            self._publish_stream_status()
+            self._status_pub.wait_for_all_acked(Duration(seconds=2.0))
 
     # -- inputs (executor thread) --------------------------------------------------------------
 
