@@ -119,6 +119,7 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env, tmp_path, monk
         n_before, n_gap, n_after = 150, 10, 150
         gap_start, gap_end = n_before * BLOCK, (n_before + n_gap) * BLOCK
         sent = pulses_sent = pulses_made = 0
+        pulses_s: dict[str, list[float]] = {'input': [], 'output': []}
 
         def received() -> int:
             return int(streams[-1]['samples_received']) if streams else -1
@@ -135,6 +136,7 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env, tmp_path, monk
                 tach_pubs[tb.shaft].publish(tach_pulses_msg(tb, offset_s=0.0,
                                                             frame_id='gear_rig'))
                 pulses_sent += len(tb.pulse_times_s)
+                pulses_s[tb.shaft].extend(float(t) for t in tb.pulse_times_s)
             sent += BLOCK
             if k == n_before + n_gap:
                 bad = signal_block_msg(block, TOPICS[0], stamp_s=block.start_time_s,
@@ -178,9 +180,32 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env, tmp_path, monk
     assert sources.count('vibration') == int(last['diagnoses_vibration']) > 0, last
     assert int(last['diagnoses_vibration']) + int(last['no_verdict_vibration']) == \
         int(last['diagnoses']), last
-    # every pulse there: the vibration source tracks the input tachometer, not the encoder
-    assert all('tachometer/input' in d.source_topic
-               for d in diagnoses if d.source == 'vibration'), [d.source_topic for d in diagnoses]
+    # the vibration source tracks the input tachometer before the dropped stretch, and the
+    # encoder wherever the pulses bracketing a window span the dropped pulses (windows never
+    # straddle a tachometer gap: gear_analysis.stream.TachBuffers.for_window); after the gap
+    # either (the tachometer when its pulses there have arrived in time)
+    fs = stepper.sample_rate_hz
+    edges = []
+    for times in pulses_s.values():
+        t = np.asarray(times)
+        edges.append((t[t < gap_start / fs].max(), t[t >= gap_end / fs].min()))
+    assert any(d.source == 'vibration' and (d.window_first_sample_index + d.window_n_samples
+                                             - 1) / fs <= min(e[0] for e in edges)
+               for d in diagnoses), 'no vibration window before the gap'
+    for d in diagnoses:
+        if d.source != 'vibration':
+            continue
+        t0 = d.window_first_sample_index / fs
+        t1 = (d.window_first_sample_index + d.window_n_samples - 1) / fs
+        before = all(t1 <= last_before for last_before, _ in edges)
+        after = all(t0 >= first_after for _, first_after in edges)
+        if before:
+            tracked = 'tachometer/input'
+        elif after:
+            tracked = ''
+        else:
+            tracked = 'encoders:theta_1'
+        assert tracked in d.source_topic, (t0, t1, edges, d.source_topic)
     for d in diagnoses:
         if d.source == 'lte':
             metrics = dict(zip(d.metric_names, d.metric_values))

@@ -138,8 +138,14 @@ def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
     assert 'pair: index_error' in res.stdout
     _check_window_account(msgs)
     rtf = _achieved_rtf(msgs)
-    # paced on the wall clock: never faster than asked (a 2 s window of 10 ms blocks: +-1 %)
-    assert rtf and max(rtf) < 1.05, rtf
+    # paced on the wall clock: never faster than asked, except that a schedule up to MAX_LAG_S
+    # behind is caught up (a busy machine) and a longer lag restarts it, so over the
+    # RATE_WINDOW_S measuring window at most (RATE_WINDOW_S + MAX_LAG_S) / RATE_WINDOW_S, plus
+    # one 10 ms block of resolution (gear_sim.ros.pacing)
+    from gear_sim.ros.pacing import MAX_LAG_S, RATE_WINDOW_S
+
+    bound = (RATE_WINDOW_S + MAX_LAG_S + 0.01) / RATE_WINDOW_S
+    assert rtf and max(rtf) <= bound, (rtf, bound)
 
 
 def test_rig_runout_as_fast_as_possible(ros_processes, ros_env, tmp_path):

@@ -102,3 +102,18 @@ def test_a_window_waits_for_lagging_pulses_but_not_for_a_stopped_tachometer():
     assert not tach.lagging(1.25, 0.0)
     assert tach.lagging(1.25 + TACH_MAX_LAG_S - 0.01, 0.0)
     assert not tach.lagging(1.25 + TACH_MAX_LAG_S, 0.0)  # stopped (or that far behind): go on
+
+
+def test_a_window_over_lost_pulses_leaves_that_shaft_to_its_encoder():
+    """Pulses lost inside a window: the shaft is left out (windows never straddle a gap)."""
+    tach = TachBuffers()
+    for k in range(8):                                    # 2 s: pulses 0 .. 31
+        tach.push('input', *message(k))
+        if k != 2:                                        # output: message 2 (8 .. 11) lost
+            tach.push('output', *message(k))
+    # [0.4, 0.9] holds the output's lost pulses 8 .. 11 (0.5 .. 0.6875 s): input only
+    assert list(tach.for_window(0.4, 0.9)) == ['input']
+    # a window after the gap, bracketed by pulses 16 .. 24 of both shafts: both
+    out = tach.for_window(1.0, 1.5)
+    assert sorted(out) == ['input', 'output']
+    assert out['output'][1].tolist() == list(range(16, 25))

@@ -542,12 +542,17 @@ class TachBuffers:
         """``{shaft: (pulse_times_s, pulse_index)}`` for the window (shafts with >= 2 pulses).
 
         The form of :attr:`gear_analysis.diagnosis.pipeline.RigSignals.tach`; a shaft with fewer
-        pulses is left out (the vibration source then tracks that shaft's encoder).
+        pulses, or with pulses lost inside the window (a step of the pulse index other than 1),
+        is left out: the vibration source then tracks that shaft's encoder. A window never
+        straddles a tachometer gap, as it never straddles a block gap: an angle interpolated
+        over lost revolutions carries the speed changes of those revolutions as a phase error
+        that the demodulation would read as a tooth-to-tooth modulation (an index error seen
+        on a run-out rig whose analyser had lost three pulses, 2026-12-16).
         """
         out = {}
         for shaft, buf in self.buffers.items():
             times, index = buf.pulses(t_start_s, t_end_s)
-            if times.size >= 2:
+            if times.size >= 2 and np.all(np.diff(index) == 1):
                 out[shaft] = (times, index)
         return out
 
