@@ -131,9 +131,12 @@ duration_s: 0.25
 seed: 11
 grid:
   faults.gear_1.runout_eccentricity_m: [0.0, 2.0e-6, 4.0e-6, 6.0e-6, 8.0e-6, 1.0e-5]
-  operating.output_torque_n_m: [20.0, 40.0]
+  operating.output_torque_n_m: [20.0, 40.0, 60.0, 80.0]
 bag: {{topics: cm, float32: true, compression: zstd}}
 """
+# 24 cases: after the first finished case (when the test sends SIGINT) about 23 cases of work are
+# left, seconds even on a fast machine, so a test process starved for a moment still interrupts
+# the sweep part-way (12 cases once finished in the 3 s a loaded machine took to deliver it)
 
 
 def _sweep_cmd(spec, out):
