@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import pytest
+from live_support import rig_env
 
 pytest.importorskip('gear_msgs.msg')
 rcl_interfaces = pytest.importorskip('rcl_interfaces.msg')
@@ -39,15 +40,6 @@ DOUBLE = rcl_interfaces.ParameterType.PARAMETER_DOUBLE
 INTEGER = rcl_interfaces.ParameterType.PARAMETER_INTEGER
 DOUBLE_MAX = sys.float_info.max          # 1.7976931348623157e308 (IEEE 754 binary64)
 DIGITS_400 = '1' * 400
-
-
-def _env(ros_env):
-    env = dict(ros_env)
-    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_sim'),
-                                         str(REPO / 'src/gear_analysis'),
-                                         str(REPO / 'src/gear_rig'),
-                                         env.get('PYTHONPATH', '')])
-    return env
 
 
 # ----------------------------------------------------------------------------------------------
@@ -143,7 +135,7 @@ def _gear_rig(env, *args) -> subprocess.CompletedProcess:
 
 @pytest.mark.live
 def test_set_400_digits_against_a_running_simulator(ros_processes, ros_env):
-    env = _env(ros_env)
+    env = rig_env(ros_env)
     sim = ros_processes.start([sys.executable, '-m', 'gear_sim.ros.simulator_node', '--ros-args',
                                '-p', f'config_file:={CONFIG}', '-p', 'start_paused:=true'],
                               timeout_s=300, env=env)
@@ -242,7 +234,7 @@ def _wait_for(predicate, what: str, proc, timeout_s: float = 240.0) -> None:
                                          (signal.SIGINT, 'model build')])
 def test_signal_during_run_start_up_stops_everything(sig, moment, ros_processes, ros_env,
                                                      tmp_path):
-    env = _env(ros_env)
+    env = rig_env(ros_env)
     bag, logs = tmp_path / 'bag', tmp_path / 'logs'
     if moment == 'model build':
         # an empty Numba cache: the simulator compiles its kernels for tens of seconds, so the

@@ -44,12 +44,17 @@ def register(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def add_bag_options(p: argparse.ArgumentParser) -> None:
-    """The compact-bag options shared by the offline commands (and the recorder's parameters)."""
-    p.add_argument('--topics', default='all', metavar='PRESET|LIST',
+def add_bag_options(p: argparse.ArgumentParser, *, topics_default: str | None = 'all') -> None:
+    """The compact-bag options of the offline commands, ``gear-rig run`` and the recorder.
+
+    ``topics_default``: the recorder passes None (``--topics`` not given: every rig topic, or
+    the ``--topic`` list it is exclusive with).
+    """
+    p.add_argument('--topics', default=topics_default, metavar='PRESET|LIST',
                    help='block topics to write: all (default), cm (no per-contact mesh forces), '
                         'sensors (encoders, transmission error, accelerometers) or a '
-                        'comma-separated list (encoders,accelerometers,...)')
+                        'comma-separated list (encoders,accelerometers,...); the other rig '
+                        'topics (tachometers, ground truth, clock) are always written')
     p.add_argument('--float32', action='store_true',
                    help='store signal blocks as float32 (SignalBlock.data_f32; the encoders '
                         'stay float64)')

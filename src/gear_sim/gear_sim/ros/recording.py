@@ -102,6 +102,8 @@ def parse_topics(specs: list[str] | None) -> dict[str, str | None] | None:
 
 def build_parser() -> argparse.ArgumentParser:
     """Argument parser of ``recorder``."""
+    from gear_sim.cli.simulate import add_bag_options
+
     parser = argparse.ArgumentParser(prog='recorder', description=DESCRIPTION)
     parser.add_argument('--output', '-o', required=True, help='bag directory to create')
     parser.add_argument('--topic', action='append', metavar='NAME[:TYPE]',
@@ -112,15 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--split-size-mb', type=float, default=0.0, metavar='N',
                         help='write a folder of complete bags BAG/part_NNNNN of about N MB '
                              'each (default: one bag)')
-    parser.add_argument('--topics', default=None, metavar='PRESET|LIST',
-                        help='block topics of the rig to record: a preset (all, cm, sensors) or '
-                             'a comma-separated list (encoders,accelerometers); the other rig '
-                             'topics are always recorded (default: all; not with --topic)')
-    parser.add_argument('--float32', action='store_true',
-                        help='store signal blocks as float32 (data_f32; the measured encoders '
-                             'stay float64)')
-    parser.add_argument('--compression', default='none', choices=('none', 'zstd'),
-                        help='MCAP chunk compression (default %(default)s)')
+    add_bag_options(parser, topics_default=None)     # the offline commands' options
     parser.add_argument('--quiet', action='store_true', help='no summary line on exit')
     return parser
 
