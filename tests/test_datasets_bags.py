@@ -166,3 +166,54 @@ def test_simulate_divergence_keeps_the_samples_before_it(tmp_path, capsys):
     assert not (tmp_path / '.partial').exists()
     bag = read_bag(out)
     assert bag.topics == {} and len(bag.ground_truth) == 1
+
+
+def test_float32_bags_keep_every_encoder_count_of_a_long_run(tmp_path):
+    """Encoder angles grow without bound: the float32 option keeps them float64, count-exact.
+
+    Source: the measured encoder reads the centre ``(k + 1/2) q`` of its x4 count interval,
+    ``q = 2 pi / 40000 = 157 urad`` (table-1 rig, ``Encoders.measure``). After 600 s at
+    157.08 rad/s the input angle is 9.4e4 rad, where the float32 spacing is ``2^(16-23) =
+    7.8e-3`` rad, 50 counts: float32 would merge counts (asserted below, so the test fails if
+    the encoders were stored as float32). The bag must give back every reading bit for bit and
+    hence every count ``k = floor(reading / q)``; the transmission error beside it is float32.
+    """
+    from gear_sim.dynamics.measurement import Encoders
+    from gear_sim.dynamics.stepper import RigBlock, Signal
+    from gear_sim.io.bag_writer import RigBagWriter
+
+    cfg = config()
+    enc = Encoders(cfg.sensors, seed=3)
+    fs, n, t0 = 75000.0, 750, 600.0
+    t = t0 + np.arange(n) / fs
+    theta = np.stack([157.08 * t, -157.08 * t / 2.0, 157.08 * t / 3.0], axis=1)
+    reading = enc.measure(theta)
+    counts = np.floor(reading / enc.count_rad)
+    assert np.all(np.diff(counts[:, 0]) >= 0) and counts[-1, 0] - counts[0, 0] > 100
+    f32_counts = np.floor(reading.astype(np.float32).astype(np.float64) / enc.count_rad)
+    assert np.count_nonzero(f32_counts != counts) > n       # float32 would lose counts
+    te = np.stack([np.sin(t), np.cos(t)], axis=1) * 1e-5
+    block = RigBlock(first_sample_index=int(t0 * fs), start_time_s=t0, sample_rate_hz=fs,
+                     signals={channels.ENCODERS_TOPIC: Signal(channels.ENCODER_CHANNELS,
+                                                              channels.ENCODER_UNITS, reading),
+                              channels.TRANSMISSION_ERROR_TOPIC: Signal(
+                                  channels.TRANSMISSION_ERROR_CHANNELS,
+                                  channels.TRANSMISSION_ERROR_UNITS, te)})
+    opts = BagOptions(topics=resolve_topics('encoders,transmission_error'), float32=True,
+                      compression='zstd')
+    with RigBagWriter(tmp_path / 'long', options=opts) as w:
+        w.write_block(block)
+    back = read_bag(tmp_path / 'long')
+    np.testing.assert_array_equal(back.topics[channels.ENCODERS_TOPIC].data, reading)
+    np.testing.assert_array_equal(
+        np.floor(back.topics[channels.ENCODERS_TOPIC].data / enc.count_rad), counts)
+    np.testing.assert_array_equal(back.topics[channels.TRANSMISSION_ERROR_TOPIC].data,
+                                  te.astype(np.float32).astype(np.float64))
+
+
+def test_cm_preset_holds_the_measured_signals_and_the_lte_label():
+    """The CM preset: measured encoders, accelerometers and the exact LTE; no model forces."""
+    assert set(resolve_topics('cm')) == {channels.ENCODERS_TOPIC, channels.ACCELEROMETERS_TOPIC,
+                                         channels.TRANSMISSION_ERROR_TOPIC}
+    assert set(resolve_topics('sensors')) == {channels.ENCODERS_TOPIC,
+                                              channels.ACCELEROMETERS_TOPIC}

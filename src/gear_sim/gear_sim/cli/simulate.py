@@ -8,10 +8,11 @@
 Streams block by block (``simulation.block_size_samples``), so memory does not grow with the
 duration; writes the same topics and messages as the live simulator (see
 :mod:`gear_rig.contract.channels`), ground truth first and again at every change of an
-operating profile (:mod:`gear_sim.dynamics.profiles`). Compact bags: ``--topics cm`` (no
-per-contact mesh forces), ``--float32`` (``SignalBlock.data_f32``), ``--compression zstd``
-(MCAP chunks). The bag is written as ``.NAME.partial`` and renamed when complete (after a
-divergence it holds the samples before it). Progress goes to stderr.
+operating profile (:mod:`gear_sim.dynamics.profiles`). Compact bags: ``--topics cm`` (measured
+encoders, accelerometers, the exact transmission error), ``--float32``
+(``SignalBlock.data_f32``), ``--compression zstd`` (MCAP chunks). The bag is written as
+``.NAME.partial`` and renamed when complete (after a divergence it holds the samples before
+it). Progress goes to stderr.
 """
 from __future__ import annotations
 
@@ -51,8 +52,9 @@ def add_bag_options(p: argparse.ArgumentParser, *, topics_default: str | None = 
     the ``--topic`` list it is exclusive with).
     """
     p.add_argument('--topics', default=topics_default, metavar='PRESET|LIST',
-                   help='block topics to write: all (default), cm (no per-contact mesh forces), '
-                        'sensors (encoders, transmission error, accelerometers) or a '
+                   help='block topics to write: all (default), cm (measured encoders, '
+                        'accelerometers, transmission error), sensors (encoders, '
+                        'accelerometers) or a '
                         'comma-separated list (encoders,accelerometers,...); the other rig '
                         'topics (tachometers, ground truth, clock) are always written')
     p.add_argument('--float32', action='store_true',

@@ -13,10 +13,10 @@
   time, whichever comes first, and flushes it to the file at once, so a process killed at any
   moment (SIGKILL, power cut of the process) loses at most the chunk it was filling; the rest
   is recovered by ``gear-analysis ... --recover`` (:mod:`gear_analysis.io.mcap_recovery`).
-* compact bags (:class:`BagOptions`): a topic selection (preset ``cm``: everything but the
-  per-contact mesh forces), float32 signal blocks (``SignalBlock.data_f32``; exactly one of
-  ``data`` / ``data_f32`` is filled) and MCAP chunk compression (zstd, rosbags' storage
-  compression mode).
+* compact bags (:class:`BagOptions`): a topic selection (preset ``cm``: measured encoders,
+  accelerometers and the exact transmission error; :data:`TOPIC_PRESETS`), float32 signal
+  blocks (``SignalBlock.data_f32``; exactly one of ``data`` / ``data_f32`` is filled) and MCAP
+  chunk compression (zstd, rosbags' storage compression mode).
 """
 from __future__ import annotations
 
@@ -86,15 +86,17 @@ def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
     return writer
 
 
-#: topic presets of :func:`resolve_topics`: ``all``; ``cm`` (condition monitoring: everything
-#: but the per-contact mesh forces); ``sensors`` (what a test rig measures: encoders, the
-#: transmission error derived from them, housing accelerometers; no simulated forces)
+#: topic presets of :func:`resolve_topics` (the tachometers, the ground truth and ``/clock`` are
+#: always written): ``all``; ``cm`` (condition monitoring: what a test rig measures, the
+#: measured encoders and the housing accelerometers, plus the exact transmission error as a
+#: label; no simulated forces: the bearing forces are the model's internal loads, which no rig
+#: measures, the accelerometers carry their effect, and they were 42 % of a float32 bag);
+#: ``sensors`` (the measured signals alone: encoders and accelerometers)
 TOPIC_PRESETS = {
     'all': channels.BLOCK_TOPICS,
     'cm': (channels.ENCODERS_TOPIC, channels.TRANSMISSION_ERROR_TOPIC,
-           channels.BEARING_FORCES_TOPIC, channels.ACCELEROMETERS_TOPIC),
-    'sensors': (channels.ENCODERS_TOPIC, channels.TRANSMISSION_ERROR_TOPIC,
-                channels.ACCELEROMETERS_TOPIC),
+           channels.ACCELEROMETERS_TOPIC),
+    'sensors': (channels.ENCODERS_TOPIC, channels.ACCELEROMETERS_TOPIC),
 }
 #: topics kept in float64 by ``float32=True``: unwrapped angles grow without bound (float32 has
 #: a resolution of 3e-5 rad at 500 rad, coarser than the transmission error it must resolve)
