@@ -9,10 +9,13 @@ Prints, in one run:
    and its ratio to the baseline;
 3. bag size per simulated second for the topic presets, float32 and zstd;
 4. a whole ``gear-sim sweep`` of ``--cases`` cases (CM preset, float32, zstd) on a local Dask
-   cluster: aggregate real-time factor including the cluster's start.
+   cluster: aggregate real-time factor including the cluster's start, where its wall time went
+   and the workers' CPU time per simulated second; again with ``--long-sweep`` seconds per
+   case, where the fixed costs are amortised.
 
 Usage: ``PYTHONPATH=src/gear_rig:src/gear_sim:src/gear_analysis python
-benchmarks/bench_datasets.py [--seconds S] [--widths 1,2,4,8] [--processes 1,2] [--cases 16]``.
+benchmarks/bench_datasets.py [--seconds S] [--widths 1,2,4,8] [--processes 1,2] [--cases 16]
+[--long-sweep 10]``.
 Goals: lane-batched aggregate >= 100x on 2 cores, sweep >= 40x aggregate, CM bag <= 6 MB/s.
 """
 from __future__ import annotations
@@ -127,7 +130,32 @@ def bag_sizes(seconds: float, tmp: Path) -> list[tuple[str, float, float]]:
     return out
 
 
-def sweep(n_cases: int, seconds: float, width: int, workers: int, tmp: Path) -> float:
+def topic_bytes(seconds: float, tmp: Path) -> list[tuple[str, int, float]]:
+    """What a CM float32 bag holds: per topic, messages and serialized bytes per simulated s.
+
+    Bytes are the CDR payloads before zstd (the chunk compression acts on all topics together).
+    """
+    from rosbags.rosbag2 import Reader
+
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.io.bag_writer import BagOptions
+    from gear_sim.io.simulate_bag import simulate_to_bag
+
+    path = tmp / 'topics_cm'
+    simulate_to_bag(RigStepper(_cfg(1)), path, int(seconds * FS),
+                    options=BagOptions.from_strings('cm', True, 'zstd'))
+    count: dict = {}
+    size: dict = {}
+    with Reader(path) as reader:
+        for conn, _, raw in reader.messages():
+            count[conn.topic] = count.get(conn.topic, 0) + 1
+            size[conn.topic] = size.get(conn.topic, 0) + len(raw)
+    return [(t, count[t], size[t] / seconds / 1e6) for t in sorted(size, key=size.get,
+                                                                   reverse=True)]
+
+
+def sweep(n_cases: int, seconds: float, width: int, workers: int, tmp: Path,
+          timings: dict) -> float:
     """Aggregate real-time factor of a whole sweep (cluster start included)."""
     from gear_sim.sweep.runner import run_sweep
     from gear_sim.sweep.spec import load_spec
@@ -143,7 +171,8 @@ def sweep(n_cases: int, seconds: float, width: int, workers: int, tmp: Path) -> 
         'bag: {topics: cm, float32: true, compression: zstd}\n')
     s = load_spec(spec)
     w0 = time.perf_counter()
-    rc = run_sweep(s, str(tmp / 'sweep'), workers=workers, progress=False)
+    rc = run_sweep(s, str(tmp / f'sweep_{n_cases}_{seconds}'), workers=workers, progress=False,
+                   timings=timings)
     wall = time.perf_counter() - w0
     if rc != 0:
         print(f'  sweep exit status {rc}', file=sys.stderr)
@@ -158,6 +187,8 @@ def main() -> int:
     p.add_argument('--cases', type=int, default=16, help='sweep cases')
     p.add_argument('--sweep-seconds', type=float, default=1.0, help='simulated s per case')
     p.add_argument('--sweep-width', type=int, default=4, help='lane width of the sweep')
+    p.add_argument('--long-sweep', type=float, nargs='*', default=[10.0],
+                   help='further simulated s per case of the same sweep (fixed costs amortised)')
     args = p.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix='bench_datasets_'))
     try:
@@ -183,11 +214,22 @@ def main() -> int:
               f'{1.0 / b["kernel_cpu_rtf"]:.3f})')
         for name, mb, cpu in bag_sizes(min(args.seconds, 1.0), tmp):
             print(f'   {name:<24} {mb:6.2f} MB/s   {cpu:.3f} CPU s/s')
-        rtf = sweep(args.cases, args.sweep_seconds, args.sweep_width, 2, tmp)
-        print(f'4. sweep of {args.cases} cases x {args.sweep_seconds:g} s, CM float32 zstd, '
-              f'lane width {args.sweep_width}, 2 workers: {rtf:.1f}x aggregate real time '
-              f'(cluster start included; goal >= 40x), {rtf / b["simulate_rtf"]:.2f}x the '
-              'single-run simulate')
+        print('   CM float32 bag per topic (serialized, before zstd):')
+        for topic, n, mb in topic_bytes(min(args.seconds, 1.0), tmp):
+            print(f'     {topic:<34} {n / min(args.seconds, 1.0):6.0f} msg/s {mb:6.3f} MB/s')
+        for secs in sorted({args.sweep_seconds, *args.long_sweep}):
+            tm: dict = {}
+            rtf = sweep(args.cases, secs, args.sweep_width, 2, tmp, tm)
+            sim = args.cases * secs
+            print(f'4. sweep of {args.cases} cases x {secs:g} s, CM float32 zstd, '
+                  f'lane width {args.sweep_width}, 2 workers: {rtf:.1f}x aggregate real time '
+                  f'(cluster start included; goal >= 40x), {rtf / b["simulate_rtf"]:.2f}x the '
+                  'single-run simulate')
+            print(f'   wall: cluster start {tm["cluster_start_s"]:.1f} s, cases '
+                  f'{tm["tasks_s"]:.1f} s, close {tm["close_s"]:.1f} s, total '
+                  f'{tm["total_s"]:.1f} s; worker CPU {tm["worker_cpu_s"]:.2f} s = '
+                  f'{tm["worker_cpu_s"] / sim:.3f} CPU s per simulated s (2 cores at that '
+                  f'cost: {2 * sim / tm["worker_cpu_s"]:.1f}x)')
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

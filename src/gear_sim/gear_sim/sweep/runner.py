@@ -58,11 +58,14 @@ def run_task(cases: list, output: str, duration_s: float, options) -> list[dict]
     """Simulate the cases of one task into their bags (runs on a worker).
 
     Returns one result per case: ``case_id``, ``status``, ``error``, ``wall_s`` (of the task,
-    shared by its lanes), ``n_messages``, ``bag_bytes``, ``sim_s``.
+    shared by its lanes), ``n_messages``, ``bag_bytes``, ``sim_s``, and ``cpu_s`` (the task's
+    CPU time in its worker process [s], on the first case only, so that the sum over the cases
+    is the sweep's).
     """
     from gear_sim.io.simulate_bag import simulate_to_bag
 
     wall0 = time.monotonic()
+    cpu0 = time.process_time()
     bag_dir = Path(output) / BAG_DIR
     results = []
     for c in cases:            # a bag left at the final path by an interrupted run is redone
@@ -97,8 +100,9 @@ def run_task(cases: list, output: str, duration_s: float, options) -> list[dict]
         results = simulate_lanes_to_bags(cases, [bag_dir / c.case_id for c in cases],
                                          duration_s, options=options, mesh_tables=tables)
     wall = time.monotonic() - wall0
-    for r in results:
+    for i, r in enumerate(results):
         r['wall_s'] = wall
+        r['cpu_s'] = time.process_time() - cpu0 if i == 0 else 0.0
     return results
 
 
@@ -156,23 +160,48 @@ def _bag_complete(output: Path, row: dict) -> bool:
         return False
 
 
+#: modules the local workers' forkserver imports once (see :mod:`gear_sim.sweep.preload`)
+FORKSERVER_PRELOAD = ('distributed', 'numpy', 'gear_sim.sweep.preload')
+
+
+def _start_method() -> str:
+    """``forkserver`` where the platform has it (workers start with the modules imported)."""
+    import multiprocessing
+
+    return 'forkserver' if 'forkserver' in multiprocessing.get_all_start_methods() else 'spawn'
+
+
 def _local_cluster(workers: int):
-    """A LocalCluster of worker processes that ignore SIGINT.
+    """A LocalCluster of worker processes that ignore SIGINT, forked from a preloaded server.
 
     A Ctrl-C in a terminal reaches the whole process group: the workers ignore it (the
-    disposition is inherited by the processes the cluster starts) and the driver alone handles
+    disposition is inherited by the processes the cluster starts: the forkserver, started here
+    for the first local cluster of the process, and its children) and the driver alone handles
     it, cancelling the tasks and closing the cluster, so no worker prints a traceback.
+
+    The workers start by ``forkserver`` (:func:`_start_method`): the server imports
+    :data:`FORKSERVER_PRELOAD` once and every worker is a fork of it, so a worker starts
+    without importing Dask, NumPy, Numba, rosbags and the simulator again, and closes at once
+    (measured in docs/datasets.md, "Where a sweep's time goes").
     """
     import signal
     import threading
 
+    import dask
     from distributed import LocalCluster
+    from distributed.utils import get_mp_context
 
+    method = _start_method()
     main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None)
+        with dask.config.set({'distributed.worker.multiprocessing-method': method}):
+            if method == 'forkserver':
+                # distributed sets its own preload list once; ours replaces it (no effect
+                # once the server runs)
+                get_mp_context().set_forkserver_preload(list(FORKSERVER_PRELOAD))
+            return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                dashboard_address=None)
     finally:
         if main:
             signal.signal(signal.SIGINT, old)
@@ -180,7 +209,8 @@ def _local_cluster(workers: int):
 
 def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str | None = None,
               manifest_format: str = 'parquet', retry_failed: bool = False,
-              progress: bool = True, lane_width: int | None = None) -> int:
+              progress: bool = True, lane_width: int | None = None,
+              timings: dict | None = None) -> int:
     """Run (or resume) a sweep; returns the exit status (0 all done, 1 some failed, 130 Ctrl-C).
 
     Parameters
@@ -201,6 +231,11 @@ def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str 
         Show the tqdm bar on stderr.
     lane_width : int, optional
         Overrides the spec's ``lane_width``.
+    timings : dict, optional
+        Filled with where the wall time went [s]: ``cluster_start_s`` (cluster and client up),
+        ``tasks_s`` (first submit to last result), ``close_s`` (client and cluster closed),
+        ``total_s`` (the whole call), and ``worker_cpu_s`` (CPU time of the tasks in the
+        workers, summed).
     """
     from distributed import Client, as_completed
     from tqdm import tqdm
@@ -253,12 +288,16 @@ def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str 
     postfix()
     cluster = client = None
     interrupted = False
+    tm = timings if timings is not None else {}
+    tm.update(cluster_start_s=0.0, tasks_s=0.0, close_s=0.0, worker_cpu_s=0.0)
     try:
         if scheduler:
             client = Client(scheduler)
         else:
             cluster = _local_cluster(max(1, int(workers)))
             client = Client(cluster)
+        t_up = time.monotonic()
+        tm['cluster_start_s'] = t_up - wall0
         futures = [client.submit(run_task, t, str(out), spec.duration_s, spec.bag,
                                  pure=False, key=f'sweep-{t[0].case_id}-{len(t)}')
                    for t in tasks]
@@ -271,6 +310,7 @@ def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str 
                                 wall_s=None, n_messages=0, bag_bytes=0, sim_s=0.0)
                            for c in members[fut.key]]
             for r in results:
+                tm['worker_cpu_s'] += r.get('cpu_s') or 0.0
                 row = rows[r['case_id']]
                 for k in ('status', 'error', 'wall_s', 'n_messages', 'bag_bytes'):
                     row[k] = r[k]
@@ -282,9 +322,11 @@ def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str 
             write_manifest([rows[c.case_id] for c in spec.cases], columns, mpath)
             bar.update(len(results))
             postfix()
+        tm['tasks_s'] = time.monotonic() - t_up
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        t_close = time.monotonic()
         write_manifest([rows[c.case_id] for c in spec.cases], columns, mpath)
         bar.close()
         for obj in (client, cluster):
@@ -294,10 +336,15 @@ def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str 
                 except Exception:   # noqa: BLE001 - shutting down anyway
                     pass
         shutil.rmtree(out / BAG_DIR / '.partial', ignore_errors=True)
+        tm['close_s'] = time.monotonic() - t_close
     wall = time.monotonic() - wall0
+    tm['total_s'] = wall
     rtf = sim_s / max(wall, 1e-9)
     msg = (f'gear-sim sweep: {n_done} done, {n_failed} failed of {len(spec.cases)} cases; '
-           f'{sim_s:g} s simulated in {wall:.1f} s ({rtf:.1f}x real time); manifest {mpath}')
+           f'{sim_s:g} s simulated in {wall:.1f} s ({rtf:.1f}x real time: cluster start '
+           f'{tm["cluster_start_s"]:.1f} s, cases {tm["tasks_s"]:.1f} s using '
+           f'{tm["worker_cpu_s"]:.1f} worker CPU s, close {tm["close_s"]:.1f} s); '
+           f'manifest {mpath}')
     if interrupted:
         print(f'{msg}\ngear-sim sweep: interrupted; run the same command to resume',
               file=sys.stderr)
