@@ -20,8 +20,10 @@
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +33,7 @@ import numpy as np
 from gear_rig.contract import channels
 from gear_rig.contract.stamps import split_time, time_msg
 from gear_rig.contract.typestore import rig_typestore
+from gear_sim.io.cdr import SignalBlockEncoder, TachPulsesEncoder, clock_cdr
 
 #: Largest chunk kept open [B] (rosbags alone closes chunks at 1 MiB and flushes nothing).
 CHUNK_BYTES = 256 * 1024
@@ -38,8 +41,16 @@ CHUNK_BYTES = 256 * 1024
 CHUNK_DURATION_S = 1.0
 
 
+#: zstd level of compressed chunks (rosbags uses zstd's default, 3). Level 1 on the CM float32
+#: chunks: 4.38 vs 4.09 MB per simulated s, 0.6 of the CPU time (docs/datasets.md#measured).
+ZSTD_LEVEL = 1
+#: MCAP message record header: opcode, record length, channel id, sequence, log and publish time
+_MESSAGE_RECORD = struct.Struct('<BQHIQQ')
+
+
 def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
-                     chunk_duration_s: float = CHUNK_DURATION_S, configure=None):
+                     chunk_duration_s: float = CHUNK_DURATION_S, configure=None,
+                     zstd_level: int = ZSTD_LEVEL):
     """Open a rosbags rosbag2 MCAP writer whose complete chunks reach the file at once.
 
     Parameters
@@ -53,22 +64,47 @@ def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
     configure : callable, optional
         Called with the writer before it is opened (compression, custom data:
         :func:`configure_writer`).
+    zstd_level : int
+        zstd level of the chunks when the writer compresses them (storage compression mode).
 
     Returns
     -------
     rosbags.rosbag2.Writer
-        Opened; use ``add_connection``, ``write`` and ``close`` as usual.
+        Opened; use ``add_connection``, ``write`` and ``close`` as usual. ``write`` takes the
+        serialized message (bytes); its records are byte for byte rosbags' own.
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.rosbag2.storage_mcap import McapWriter
+    from rosbags.rosbag2.enums import CompressionMode
+    from rosbags.rosbag2.storage_mcap import McapWriter, zstd
 
     limit_ns = int(chunk_duration_s * 1e9)
+    limit_bytes = min(int(chunk_bytes), 2**20)     # rosbags' own limit stays in force
+    pack_record = _MESSAGE_RECORD.pack
 
     class _FlushingMcapWriter(McapWriter):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            if self.compression == 'zstd':
+                self.compressor = functools.partial(zstd.compress, level=int(zstd_level))
+
         def write(self, connection, timestamp: int, data) -> None:
-            super().write(connection, timestamp, data)
+            # McapWriter.write with the record packed at once (same bytes), then the flush rule
+            cid = connection.id
             chunk = self.chunk
-            if chunk.bio.tell() > chunk_bytes or \
+            if timestamp < self.message_start_time:
+                self.message_start_time = timestamp
+            if timestamp > self.message_end_time:
+                self.message_end_time = timestamp
+            self.channel_stats[cid] += 1
+            if timestamp < chunk.message_start_time:
+                chunk.message_start_time = timestamp
+            if timestamp > chunk.message_end_time:
+                chunk.message_end_time = timestamp
+            bio = chunk.bio
+            chunk.msgs[cid].append((timestamp, bio.tell()))
+            bio.write(pack_record(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
+            bio.write(data)
+            if bio.tell() > limit_bytes or \
                     chunk.message_end_time - chunk.message_start_time > limit_ns:
                 self.close_chunk()
 
@@ -78,6 +114,25 @@ def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
 
     class _RigWriter(Writer):
         STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _FlushingMcapWriter}
+
+        def add_connection(self, *args, **kwargs):
+            conn = super().add_connection(*args, **kwargs)
+            self._by_id = {c.id: c for c in self.connections}
+            return conn
+
+        def write(self, connection, timestamp: int, data) -> None:
+            # Writer.write without its list search of the connection (a dataclass comparison
+            # per earlier connection and message); anything unusual goes to rosbags' own
+            if not self.storage or self.compression_mode == CompressionMode.MESSAGE or \
+                    getattr(self, '_by_id', {}).get(connection.id) is not connection:
+                super().write(connection, timestamp, data)
+                return
+            self.storage.write(connection, timestamp, data)
+            self.counts[connection.id] += 1
+            if timestamp < self.min_timestamp:
+                self.min_timestamp = timestamp
+            if timestamp > self.max_timestamp:
+                self.max_timestamp = timestamp
 
     writer = _RigWriter(Path(path), version=9, storage_plugin=StoragePlugin.MCAP)
     if configure is not None:
@@ -276,12 +331,15 @@ class RigBagWriter:
     custom_data : dict of str, optional
         Key/value strings stored in the bag's ``metadata.yaml`` (``custom_data``), e.g. the
         operating profile.
+    zstd_level : int
+        zstd level of the chunks with ``compression='zstd'`` (:data:`ZSTD_LEVEL`).
     """
 
     def __init__(self, path: str | os.PathLike, *, frame_id: str = 'gear_rig',
                  topics=channels.BLOCK_TOPICS, options: BagOptions | None = None,
-                 custom_data: dict | None = None) -> None:
+                 custom_data: dict | None = None, zstd_level: int = ZSTD_LEVEL) -> None:
         self.path = Path(path)
+        self.zstd_level = int(zstd_level)
         if self.path.exists():
             raise FileExistsError(f'{self.path} exists; choose a new bag path')
         self.frame_id = frame_id
@@ -291,6 +349,7 @@ class RigBagWriter:
         self.store = rig_typestore()
         self._writer = None
         self._conns: dict[str, Any] = {}
+        self._encoders: dict = {}
         self.n_messages = 0
 
     def __enter__(self) -> RigBagWriter:
@@ -303,7 +362,8 @@ class RigBagWriter:
     def open(self) -> None:
         """Create the bag and its connections."""
         self._writer = open_mcap_writer(
-            self.path, configure=lambda w: _configure_compact(w, self.options, self.custom_data))
+            self.path, configure=lambda w: _configure_compact(w, self.options, self.custom_data),
+            zstd_level=self.zstd_level)
         for topic in self.topics:
             self._conns[topic] = self._writer.add_connection(
                 topic, channels.SIGNAL_BLOCK_TYPE, typestore=self.store)
@@ -322,27 +382,46 @@ class RigBagWriter:
             self._writer = None
 
     def _write(self, topic: str, msg, msgtype: str, t_s: float) -> None:
-        data = self.store.serialize_cdr(msg, msgtype)
+        self._write_raw(topic, self.store.serialize_cdr(msg, msgtype), t_s)
+
+    def _write_raw(self, topic: str, data: bytes, t_s: float) -> None:
         self._writer.write(self._conns[topic], int(round(t_s * 1e9)), data)
         self.n_messages += 1
 
+    def _block_encoder(self, topic: str, sig) -> SignalBlockEncoder:
+        key = (topic, tuple(sig.channel_names), tuple(sig.units))
+        enc = self._encoders.get(key)
+        if enc is None:
+            enc = self._encoders[key] = SignalBlockEncoder(
+                self.frame_id, key[1], key[2], float32=self.options.is_float32(topic))
+        return enc
+
+    def _tach_encoder(self, shaft: str) -> TachPulsesEncoder:
+        enc = self._encoders.get(shaft)
+        if enc is None:
+            enc = self._encoders[shaft] = TachPulsesEncoder(self.frame_id, str(shaft))
+        return enc
+
     def write_block(self, block) -> None:
-        """Write ``/clock`` (block start) and one SignalBlock per block topic."""
+        """Write ``/clock`` (block start) and one SignalBlock per block topic.
+
+        Messages are encoded by :mod:`gear_sim.io.cdr` (the same bytes as the typestore's
+        serialiser of :func:`signal_block_msg`, :func:`tach_pulses_msg` and the clock).
+        """
         t = block.start_time_s
-        clock = self.store.types[channels.CLOCK_TYPE](clock=_stamp(self.store, t))
-        self._write(channels.CLOCK_TOPIC, clock, channels.CLOCK_TYPE, t)
+        self._write_raw(channels.CLOCK_TOPIC, clock_cdr(t), t)
+        fs, first = float(block.sample_rate_hz), int(block.first_sample_index)
         for topic in self.topics:
             sig = block.signals[topic]
-            if not np.all(np.isfinite(sig.data)):   # never write non-finite data
+            if not np.isfinite(sig.data).all():     # never write non-finite data
                 raise ValueError(f'{topic}: non-finite samples in block '
                                  f'{block.first_sample_index}')
-            self._write(topic, signal_block_msg(self.store, block, topic, self.frame_id,
-                                                float32=self.options.is_float32(topic)),
-                        channels.SIGNAL_BLOCK_TYPE, t)
+            self._write_raw(topic, self._block_encoder(topic, sig).encode(t, fs, first,
+                                                                          sig.data), t)
         for tb in getattr(block, 'tach', ()):                      # measured sensor chain
-            self._write(channels.TACHOMETER_TOPICS[tb.shaft],
-                        tach_pulses_msg(self.store, tb, self.frame_id),
-                        channels.TACH_PULSES_TYPE, t)
+            self._write_raw(channels.TACHOMETER_TOPICS[tb.shaft], self._tach_encoder(
+                tb.shaft).encode(tb.interval_end_s, tb.first_pulse_index, tb.interval_start_s,
+                                 tb.interval_end_s, tb.timer_resolution_s, tb.pulse_times_s), t)
 
     def write_ground_truth(self, gt) -> None:
         """Write one ``/gear_rig/ground_truth`` message, logged at its stamp."""
