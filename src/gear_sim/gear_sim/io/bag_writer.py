@@ -315,6 +315,16 @@ def ground_truth_ros_msg(stepper, *, stamp_s: float, scenario: str = '',
     return msg
 
 
+@functools.lru_cache(maxsize=None)
+def _msgdef(msgtype: str) -> tuple[str, str]:
+    """``(msgdef, rihs01)`` of a rig type, as rosbags' ``add_connection(typestore=...)`` does.
+
+    Generated once per process instead of once per connection and bag.
+    """
+    store = rig_typestore()
+    return store.generate_msgdef(msgtype, ros_version=2)[0], store.hash_rihs01(msgtype)
+
+
 class RigBagWriter:
     """Streaming rosbag2 MCAP writer of rig blocks (a context manager).
 
@@ -364,16 +374,17 @@ class RigBagWriter:
         self._writer = open_mcap_writer(
             self.path, configure=lambda w: _configure_compact(w, self.options, self.custom_data),
             zstd_level=self.zstd_level)
+        def add(topic: str, msgtype: str) -> None:
+            msgdef, rihs01 = _msgdef(msgtype)
+            self._conns[topic] = self._writer.add_connection(topic, msgtype, msgdef=msgdef,
+                                                             rihs01=rihs01)
+
         for topic in self.topics:
-            self._conns[topic] = self._writer.add_connection(
-                topic, channels.SIGNAL_BLOCK_TYPE, typestore=self.store)
-        self._conns[channels.GROUND_TRUTH_TOPIC] = self._writer.add_connection(
-            channels.GROUND_TRUTH_TOPIC, channels.GROUND_TRUTH_TYPE, typestore=self.store)
-        self._conns[channels.CLOCK_TOPIC] = self._writer.add_connection(
-            channels.CLOCK_TOPIC, channels.CLOCK_TYPE, typestore=self.store)
+            add(topic, channels.SIGNAL_BLOCK_TYPE)
+        add(channels.GROUND_TRUTH_TOPIC, channels.GROUND_TRUTH_TYPE)
+        add(channels.CLOCK_TOPIC, channels.CLOCK_TYPE)
         for topic in channels.TACHOMETER_TOPICS.values():          # measured sensor chain
-            self._conns[topic] = self._writer.add_connection(
-                topic, channels.TACH_PULSES_TYPE, typestore=self.store)
+            add(topic, channels.TACH_PULSES_TYPE)
 
     def close(self) -> None:
         """Finish the bag (writes the metadata)."""
