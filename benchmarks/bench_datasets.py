@@ -7,7 +7,8 @@ Prints, in one run:
 2. the lane-batched kernel's aggregate real-time factor for lane widths x process counts
    (each process one :class:`~gear_sim.dynamics.batched.BatchedStepper`, started together),
    and its ratio to the baseline;
-3. bag size per simulated second for the topic presets, float32 and zstd;
+3. bag size per simulated second for the topic presets, float32 and zstd, and the CPU cost of
+   writing a CM bag in one case (the stepper alone vs with the bag, medians);
 4. a whole ``gear-sim sweep`` of ``--cases`` cases (CM preset, float32, zstd) on a local Dask
    cluster: aggregate real-time factor including the cluster's start, where its wall time went
    and the workers' CPU time per simulated second; again with ``--long-sweep`` seconds per
@@ -154,6 +155,41 @@ def topic_bytes(seconds: float, tmp: Path) -> list[tuple[str, int, float]]:
                                                                    reverse=True)]
 
 
+def writing_cost(seconds: float, reps: int, tmp: Path) -> dict[str, tuple[float, float]]:
+    """Median / min CPU s per simulated s of one case, with and without its bag.
+
+    The stepper alone, with a CM float32 bag, and with zstd chunks too: interleaved, ``reps``
+    of each, in this process.
+    """
+    import statistics
+
+    from gear_sim.dynamics.profiles import CONSTANT, drive
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.io.bag_writer import BagOptions, RigBagWriter
+
+    st = RigStepper(_cfg(1))
+    n = int(seconds * FS)
+    runs: dict[str, list[float]] = {'stepper alone': [], 'CM float32 bag': [],
+                                    'CM float32 + zstd bag': []}
+    comps = {'stepper alone': None, 'CM float32 bag': 'none', 'CM float32 + zstd bag': 'zstd'}
+    for rep in range(reps + 1):                       # the first round warms up
+        for name, comp in comps.items():
+            st.reset()
+            w = None if comp is None else RigBagWriter(
+                tmp / f'cost_{rep}_{comp}', options=BagOptions.from_strings('cm', True, comp))
+            c0 = time.process_time()
+            if w is not None:
+                w.open()
+            for kind, item in drive(st, CONSTANT, n, 750):
+                if w is not None:
+                    (w.write_ground_truth if kind == 'truth' else w.write_block)(item)
+            if w is not None:
+                w.close()
+            if rep:
+                runs[name].append((time.process_time() - c0) / seconds)
+    return {k: (statistics.median(v), min(v)) for k, v in runs.items()}
+
+
 def sweep(n_cases: int, seconds: float, width: int, workers: int, tmp: Path,
           timings: dict) -> float:
     """Aggregate real-time factor of a whole sweep (cluster start included)."""
@@ -189,6 +225,8 @@ def main() -> int:
     p.add_argument('--sweep-width', type=int, default=4, help='lane width of the sweep')
     p.add_argument('--long-sweep', type=float, nargs='*', default=[10.0],
                    help='further simulated s per case of the same sweep (fixed costs amortised)')
+    p.add_argument('--writing-reps', type=int, default=4,
+                   help='runs of each variant of the one-case writing cost')
     args = p.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix='bench_datasets_'))
     try:
@@ -217,6 +255,12 @@ def main() -> int:
         print('   CM float32 bag per topic (serialized, before zstd):')
         for topic, n, mb in topic_bytes(min(args.seconds, 1.0), tmp):
             print(f'     {topic:<34} {n / min(args.seconds, 1.0):6.0f} msg/s {mb:6.3f} MB/s')
+        cost = writing_cost(min(args.seconds, 1.0), args.writing_reps, tmp)
+        base = cost['stepper alone'][0]
+        print(f'   one case, CPU s per simulated s (median / min of {args.writing_reps}):')
+        for name, (med, low) in cost.items():
+            extra = '' if name == 'stepper alone' else f'   writing {med - base:.3f}'
+            print(f'     {name:<24} {med:.3f} / {low:.3f}{extra}')
         for secs in sorted({args.sweep_seconds, *args.long_sweep}):
             tm: dict = {}
             rtf = sweep(args.cases, secs, args.sweep_width, 2, tmp, tm)
