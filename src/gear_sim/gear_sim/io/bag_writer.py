@@ -13,15 +13,17 @@
   time, whichever comes first, and flushes it to the file at once, so a process killed at any
   moment (SIGKILL, power cut of the process) loses at most the chunk it was filling; the rest
   is recovered by ``gear-analysis ... --recover`` (:mod:`gear_analysis.io.mcap_recovery`).
-* compact bags (:class:`BagOptions`): a topic selection (preset ``cm``: everything but the
-  per-contact mesh forces), float32 signal blocks (``SignalBlock.data_f32``; exactly one of
-  ``data`` / ``data_f32`` is filled) and MCAP chunk compression (zstd, rosbags' storage
-  compression mode).
+* compact bags (:class:`BagOptions`): a topic selection (preset ``cm``: measured encoders,
+  accelerometers and the exact transmission error; :data:`TOPIC_PRESETS`), float32 signal
+  blocks (``SignalBlock.data_f32``; exactly one of ``data`` / ``data_f32`` is filled) and MCAP
+  chunk compression (zstd, rosbags' storage compression mode).
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +33,7 @@ import numpy as np
 from gear_rig.contract import channels
 from gear_rig.contract.stamps import split_time, time_msg
 from gear_rig.contract.typestore import rig_typestore
+from gear_sim.io.cdr import SignalBlockEncoder, TachPulsesEncoder, clock_cdr
 
 #: Largest chunk kept open [B] (rosbags alone closes chunks at 1 MiB and flushes nothing).
 CHUNK_BYTES = 256 * 1024
@@ -38,8 +41,16 @@ CHUNK_BYTES = 256 * 1024
 CHUNK_DURATION_S = 1.0
 
 
+#: zstd level of compressed chunks (rosbags uses zstd's default, 3). Level 1 on the CM float32
+#: chunks: 4.38 vs 4.09 MB per simulated s, 0.6 of the CPU time (docs/datasets.md#measured).
+ZSTD_LEVEL = 1
+#: MCAP message record header: opcode, record length, channel id, sequence, log and publish time
+_MESSAGE_RECORD = struct.Struct('<BQHIQQ')
+
+
 def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
-                     chunk_duration_s: float = CHUNK_DURATION_S, configure=None):
+                     chunk_duration_s: float = CHUNK_DURATION_S, configure=None,
+                     zstd_level: int = ZSTD_LEVEL):
     """Open a rosbags rosbag2 MCAP writer whose complete chunks reach the file at once.
 
     Parameters
@@ -53,22 +64,47 @@ def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
     configure : callable, optional
         Called with the writer before it is opened (compression, custom data:
         :func:`configure_writer`).
+    zstd_level : int
+        zstd level of the chunks when the writer compresses them (storage compression mode).
 
     Returns
     -------
     rosbags.rosbag2.Writer
-        Opened; use ``add_connection``, ``write`` and ``close`` as usual.
+        Opened; use ``add_connection``, ``write`` and ``close`` as usual. ``write`` takes the
+        serialized message (bytes); its records are byte for byte rosbags' own.
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.rosbag2.storage_mcap import McapWriter
+    from rosbags.rosbag2.enums import CompressionMode
+    from rosbags.rosbag2.storage_mcap import McapWriter, zstd
 
     limit_ns = int(chunk_duration_s * 1e9)
+    limit_bytes = min(int(chunk_bytes), 2**20)     # rosbags' own limit stays in force
+    pack_record = _MESSAGE_RECORD.pack
 
     class _FlushingMcapWriter(McapWriter):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            if self.compression == 'zstd':
+                self.compressor = functools.partial(zstd.compress, level=int(zstd_level))
+
         def write(self, connection, timestamp: int, data) -> None:
-            super().write(connection, timestamp, data)
+            # McapWriter.write with the record packed at once (same bytes), then the flush rule
+            cid = connection.id
             chunk = self.chunk
-            if chunk.bio.tell() > chunk_bytes or \
+            if timestamp < self.message_start_time:
+                self.message_start_time = timestamp
+            if timestamp > self.message_end_time:
+                self.message_end_time = timestamp
+            self.channel_stats[cid] += 1
+            if timestamp < chunk.message_start_time:
+                chunk.message_start_time = timestamp
+            if timestamp > chunk.message_end_time:
+                chunk.message_end_time = timestamp
+            bio = chunk.bio
+            chunk.msgs[cid].append((timestamp, bio.tell()))
+            bio.write(pack_record(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
+            bio.write(data)
+            if bio.tell() > limit_bytes or \
                     chunk.message_end_time - chunk.message_start_time > limit_ns:
                 self.close_chunk()
 
@@ -79,6 +115,25 @@ def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
     class _RigWriter(Writer):
         STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _FlushingMcapWriter}
 
+        def add_connection(self, *args, **kwargs):
+            conn = super().add_connection(*args, **kwargs)
+            self._by_id = {c.id: c for c in self.connections}
+            return conn
+
+        def write(self, connection, timestamp: int, data) -> None:
+            # Writer.write without its list search of the connection (a dataclass comparison
+            # per earlier connection and message); anything unusual goes to rosbags' own
+            if not self.storage or self.compression_mode == CompressionMode.MESSAGE or \
+                    getattr(self, '_by_id', {}).get(connection.id) is not connection:
+                super().write(connection, timestamp, data)
+                return
+            self.storage.write(connection, timestamp, data)
+            self.counts[connection.id] += 1
+            if timestamp < self.min_timestamp:
+                self.min_timestamp = timestamp
+            if timestamp > self.max_timestamp:
+                self.max_timestamp = timestamp
+
     writer = _RigWriter(Path(path), version=9, storage_plugin=StoragePlugin.MCAP)
     if configure is not None:
         configure(writer)
@@ -86,15 +141,17 @@ def open_mcap_writer(path: str | os.PathLike, *, chunk_bytes: int = CHUNK_BYTES,
     return writer
 
 
-#: topic presets of :func:`resolve_topics`: ``all``; ``cm`` (condition monitoring: everything
-#: but the per-contact mesh forces); ``sensors`` (what a test rig measures: encoders, the
-#: transmission error derived from them, housing accelerometers; no simulated forces)
+#: topic presets of :func:`resolve_topics` (the tachometers, the ground truth and ``/clock`` are
+#: always written): ``all``; ``cm`` (condition monitoring: what a test rig measures, the
+#: measured encoders and the housing accelerometers, plus the exact transmission error as a
+#: label; no simulated forces: the bearing forces are the model's internal loads, which no rig
+#: measures, the accelerometers carry their effect, and they were 42 % of a float32 bag);
+#: ``sensors`` (the measured signals alone: encoders and accelerometers)
 TOPIC_PRESETS = {
     'all': channels.BLOCK_TOPICS,
     'cm': (channels.ENCODERS_TOPIC, channels.TRANSMISSION_ERROR_TOPIC,
-           channels.BEARING_FORCES_TOPIC, channels.ACCELEROMETERS_TOPIC),
-    'sensors': (channels.ENCODERS_TOPIC, channels.TRANSMISSION_ERROR_TOPIC,
-                channels.ACCELEROMETERS_TOPIC),
+           channels.ACCELEROMETERS_TOPIC),
+    'sensors': (channels.ENCODERS_TOPIC, channels.ACCELEROMETERS_TOPIC),
 }
 #: topics kept in float64 by ``float32=True``: unwrapped angles grow without bound (float32 has
 #: a resolution of 3e-5 rad at 500 rad, coarser than the transmission error it must resolve)
@@ -258,6 +315,16 @@ def ground_truth_ros_msg(stepper, *, stamp_s: float, scenario: str = '',
     return msg
 
 
+@functools.lru_cache(maxsize=None)
+def _msgdef(msgtype: str) -> tuple[str, str]:
+    """``(msgdef, rihs01)`` of a rig type, as rosbags' ``add_connection(typestore=...)`` does.
+
+    Generated once per process instead of once per connection and bag.
+    """
+    store = rig_typestore()
+    return store.generate_msgdef(msgtype, ros_version=2)[0], store.hash_rihs01(msgtype)
+
+
 class RigBagWriter:
     """Streaming rosbag2 MCAP writer of rig blocks (a context manager).
 
@@ -274,12 +341,15 @@ class RigBagWriter:
     custom_data : dict of str, optional
         Key/value strings stored in the bag's ``metadata.yaml`` (``custom_data``), e.g. the
         operating profile.
+    zstd_level : int
+        zstd level of the chunks with ``compression='zstd'`` (:data:`ZSTD_LEVEL`).
     """
 
     def __init__(self, path: str | os.PathLike, *, frame_id: str = 'gear_rig',
                  topics=channels.BLOCK_TOPICS, options: BagOptions | None = None,
-                 custom_data: dict | None = None) -> None:
+                 custom_data: dict | None = None, zstd_level: int = ZSTD_LEVEL) -> None:
         self.path = Path(path)
+        self.zstd_level = int(zstd_level)
         if self.path.exists():
             raise FileExistsError(f'{self.path} exists; choose a new bag path')
         self.frame_id = frame_id
@@ -289,6 +359,7 @@ class RigBagWriter:
         self.store = rig_typestore()
         self._writer = None
         self._conns: dict[str, Any] = {}
+        self._encoders: dict = {}
         self.n_messages = 0
 
     def __enter__(self) -> RigBagWriter:
@@ -301,17 +372,19 @@ class RigBagWriter:
     def open(self) -> None:
         """Create the bag and its connections."""
         self._writer = open_mcap_writer(
-            self.path, configure=lambda w: _configure_compact(w, self.options, self.custom_data))
+            self.path, configure=lambda w: _configure_compact(w, self.options, self.custom_data),
+            zstd_level=self.zstd_level)
+        def add(topic: str, msgtype: str) -> None:
+            msgdef, rihs01 = _msgdef(msgtype)
+            self._conns[topic] = self._writer.add_connection(topic, msgtype, msgdef=msgdef,
+                                                             rihs01=rihs01)
+
         for topic in self.topics:
-            self._conns[topic] = self._writer.add_connection(
-                topic, channels.SIGNAL_BLOCK_TYPE, typestore=self.store)
-        self._conns[channels.GROUND_TRUTH_TOPIC] = self._writer.add_connection(
-            channels.GROUND_TRUTH_TOPIC, channels.GROUND_TRUTH_TYPE, typestore=self.store)
-        self._conns[channels.CLOCK_TOPIC] = self._writer.add_connection(
-            channels.CLOCK_TOPIC, channels.CLOCK_TYPE, typestore=self.store)
+            add(topic, channels.SIGNAL_BLOCK_TYPE)
+        add(channels.GROUND_TRUTH_TOPIC, channels.GROUND_TRUTH_TYPE)
+        add(channels.CLOCK_TOPIC, channels.CLOCK_TYPE)
         for topic in channels.TACHOMETER_TOPICS.values():          # measured sensor chain
-            self._conns[topic] = self._writer.add_connection(
-                topic, channels.TACH_PULSES_TYPE, typestore=self.store)
+            add(topic, channels.TACH_PULSES_TYPE)
 
     def close(self) -> None:
         """Finish the bag (writes the metadata)."""
@@ -320,27 +393,46 @@ class RigBagWriter:
             self._writer = None
 
     def _write(self, topic: str, msg, msgtype: str, t_s: float) -> None:
-        data = self.store.serialize_cdr(msg, msgtype)
+        self._write_raw(topic, self.store.serialize_cdr(msg, msgtype), t_s)
+
+    def _write_raw(self, topic: str, data: bytes, t_s: float) -> None:
         self._writer.write(self._conns[topic], int(round(t_s * 1e9)), data)
         self.n_messages += 1
 
+    def _block_encoder(self, topic: str, sig) -> SignalBlockEncoder:
+        key = (topic, tuple(sig.channel_names), tuple(sig.units))
+        enc = self._encoders.get(key)
+        if enc is None:
+            enc = self._encoders[key] = SignalBlockEncoder(
+                self.frame_id, key[1], key[2], float32=self.options.is_float32(topic))
+        return enc
+
+    def _tach_encoder(self, shaft: str) -> TachPulsesEncoder:
+        enc = self._encoders.get(shaft)
+        if enc is None:
+            enc = self._encoders[shaft] = TachPulsesEncoder(self.frame_id, str(shaft))
+        return enc
+
     def write_block(self, block) -> None:
-        """Write ``/clock`` (block start) and one SignalBlock per block topic."""
+        """Write ``/clock`` (block start) and one SignalBlock per block topic.
+
+        Messages are encoded by :mod:`gear_sim.io.cdr` (the same bytes as the typestore's
+        serialiser of :func:`signal_block_msg`, :func:`tach_pulses_msg` and the clock).
+        """
         t = block.start_time_s
-        clock = self.store.types[channels.CLOCK_TYPE](clock=_stamp(self.store, t))
-        self._write(channels.CLOCK_TOPIC, clock, channels.CLOCK_TYPE, t)
+        self._write_raw(channels.CLOCK_TOPIC, clock_cdr(t), t)
+        fs, first = float(block.sample_rate_hz), int(block.first_sample_index)
         for topic in self.topics:
             sig = block.signals[topic]
-            if not np.all(np.isfinite(sig.data)):   # never write non-finite data
+            if not np.isfinite(sig.data).all():     # never write non-finite data
                 raise ValueError(f'{topic}: non-finite samples in block '
                                  f'{block.first_sample_index}')
-            self._write(topic, signal_block_msg(self.store, block, topic, self.frame_id,
-                                                float32=self.options.is_float32(topic)),
-                        channels.SIGNAL_BLOCK_TYPE, t)
+            self._write_raw(topic, self._block_encoder(topic, sig).encode(t, fs, first,
+                                                                          sig.data), t)
         for tb in getattr(block, 'tach', ()):                      # measured sensor chain
-            self._write(channels.TACHOMETER_TOPICS[tb.shaft],
-                        tach_pulses_msg(self.store, tb, self.frame_id),
-                        channels.TACH_PULSES_TYPE, t)
+            self._write_raw(channels.TACHOMETER_TOPICS[tb.shaft], self._tach_encoder(
+                tb.shaft).encode(tb.interval_end_s, tb.first_pulse_index, tb.interval_start_s,
+                                 tb.interval_end_s, tb.timer_resolution_s, tb.pulse_times_s), t)
 
     def write_ground_truth(self, gt) -> None:
         """Write one ``/gear_rig/ground_truth`` message, logged at its stamp."""
