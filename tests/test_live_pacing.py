@@ -4,10 +4,12 @@ A fake clock makes every wall time exact, so each expected value is arithmetic o
 """
 from __future__ import annotations
 
+import math
 import sys
 
 import pytest
 
+from gear_sim.ros import pacing
 from gear_sim.ros.pacing import MAX_LAG_S, Pacer, PublishLedger
 
 
@@ -87,3 +89,41 @@ def test_ledger_never_reports_a_failed_publish_as_done():
     assert not ledger.publish('/t', attempt, stopping=lambda: next(stop), wait=lambda s: None)
     assert ledger.published['/t'] == 0
     assert ledger.unpublished_at_stop == 1 and ledger.retries == 2
+
+
+def test_a_topic_published_last_is_judged_by_its_own_readers_at_the_stop():
+    """The stop's acknowledgement wait against readers that take their time.
+
+    ``pacing.unacknowledged``: the recorder drains the block topics for the whole 10 s budget
+    (real_time_factor 0); ``/clock`` and the ground truth, acknowledged already, must not be
+    reported (before, they were: no budget left, no look), and a topic whose reader never
+    acknowledges must be.
+    """
+    now = [0.0]
+    acked_at = {'/gear_rig/encoders': 7.0, '/gear_rig/bearing_forces': 10.0,
+                '/clock': 0.0, '/gear_rig/ground_truth': 0.0, '/gear_rig/never': math.inf}
+    waits = {}
+
+    def acked(topic, wait_s):
+        waits[topic] = wait_s
+        done = acked_at[topic] <= now[0] + wait_s
+        now[0] = max(now[0], acked_at[topic]) if done else now[0] + wait_s
+        return done
+
+    topics = list(acked_at)
+    assert pacing.unacknowledged(topics, acked, 10.0, clock=lambda: now[0]) == ['/gear_rig/never']
+    assert waits['/gear_rig/encoders'] == 10.0      # the whole budget, then the 3 s left
+    assert waits['/gear_rig/bearing_forces'] == 3.0
+    assert waits['/clock'] == pacing.MIN_ACK_WAIT_S     # budget spent: the minimum wait
+
+
+def test_the_stop_reports_every_topic_a_reader_never_acknowledged():
+    now = [0.0]
+
+    def acked(topic, wait_s):
+        now[0] += wait_s
+        return topic == '/clock'
+
+    assert pacing.unacknowledged(['/a', '/clock', '/b'], acked, 1.0,
+                                 clock=lambda: now[0]) == ['/a', '/b']
+    assert now[0] == 1.0 + 2 * pacing.MIN_ACK_WAIT_S

@@ -117,3 +117,73 @@ def test_a_window_over_lost_pulses_leaves_that_shaft_to_its_encoder():
     out = tach.for_window(1.0, 1.5)
     assert sorted(out) == ['input', 'output']
     assert out['output'][1].tolist() == list(range(16, 25))
+
+
+def _rig_stream(windows, tach, k, *, fs_hz=75_000.0, n=750, f_rev_hz=1000.0 / 60.0,
+                phase_rev=0.37):
+    """Block ``k`` of an exact 1000 rpm stream: encoder angle and its once-per-revolution pulses.
+
+    Pulse ``j`` at ``(j + phase_rev) / f_rev_hz`` s (the pulse is off the encoder's zero), and
+    the message of block ``k`` holds the pulses inside the block's interval.
+    """
+    idx = np.arange(k * n, (k + 1) * n)
+    theta = 2.0 * np.pi * f_rev_hz * idx / fs_hz
+    t0, t1 = k * n / fs_hz, (k + 1) * n / fs_hz
+    j = np.arange(int(np.ceil(t0 * f_rev_hz - phase_rev)), int(np.ceil(t1 * f_rev_hz - phase_rev)))
+    windows.push('enc', k * n, t0, fs_hz, np.column_stack([theta, -theta]))
+    tach.push('input', int(np.ceil(t0 * f_rev_hz - phase_rev)), t0, t1, (j + phase_rev) / f_rev_hz)
+
+
+@pytest.mark.parametrize('limit', [True, False])
+def test_a_window_order_tracked_on_the_pulses_lies_inside_them(limit):
+    """A window ends at the newest pulse (``TachBuffers.window_end_limit``).
+
+    So the tachometer angle (:func:`gear_analysis.dsp.order_tracking.angle_from_tach`) is
+    defined at every sample (the stream's first window excepted: it starts a sample before
+    the first pulse ever, at 0.37 rev = 1665 samples). Without the limit a window ends on the
+    newest block, up to one revolution after the newest pulse (the next has not happened yet):
+    its last samples are outside the pulses, which cost the vibration source a revolution
+    ("needs 8 complete revolutions, has 7"). At 1000 rpm and 10 ms blocks, 6 blocks per
+    revolution: most windows end after the newest pulse.
+    """
+    from gear_analysis.dsp.order_tracking import angle_from_tach
+    from gear_analysis.stream import LiveWindows
+
+    windows = LiveWindows({'enc': ('theta_1', 'theta_2')}, window_revolutions=8,
+                          hop_revolutions=1.0)
+    windows.operating_point(0.0, 20.0, -104.7)
+    tach = TachBuffers(('input',))
+    outside, n_windows = [], 0
+    for k in range(400):                                  # 4 s, 66.7 revolutions
+        _rig_stream(windows, tach, k)
+        end_limit = tach.window_end_limit(windows.latest_stamp_s) if limit else None
+        w = windows.next_window(end_limit)
+        if w is None:
+            continue
+        n_windows += 1
+        t = w.start_stamp_s + np.arange(w.end - w.first) / w.fs_hz
+        times, index = tach.for_window(w.start_stamp_s, w.end_stamp_s)['input']
+        valid = angle_from_tach(t, times, index)[1]
+        if times[0] <= t[0]:                              # not the stream's first window
+            outside.append(int(np.count_nonzero(~valid)))
+        tach.trim_before(w.start_stamp_s)
+    # 66.7 revolutions, windows of 8 + 2 guard, hop 1: about 55 windows either way
+    assert len(outside) >= 50 and len(outside) >= n_windows - 1
+    if limit:
+        assert outside == [0] * len(outside)
+    else:
+        assert sum(o > 0 for o in outside) > len(outside) // 2
+
+
+def test_the_window_end_limit_is_the_slowest_shafts_newest_pulse_and_ignores_a_stopped_one():
+    tach = TachBuffers()
+    assert tach.window_end_limit(1.0) is None              # no pulses: no limit
+    for k in range(4):                                     # both shafts: pulses 0 .. 15
+        tach.push('input', *message(k))
+        tach.push('output', *message(k))
+    assert tach.window_end_limit(1.0) == 15 / F_REV_HZ
+    tach.push('input', *message(4))                        # input to pulse 19
+    assert tach.window_end_limit(1.25) == 15 / F_REV_HZ    # the output shaft's newest
+    # the output's newest pulse (0.9375 s) more than TACH_MAX_LAG_S + 2 intervals behind: stopped
+    late = 15 / F_REV_HZ + TACH_MAX_LAG_S + 2 / F_REV_HZ + 0.01
+    assert tach.window_end_limit(late) == 19 / F_REV_HZ

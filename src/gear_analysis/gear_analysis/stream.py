@@ -343,11 +343,22 @@ class LiveWindows:
         """Revolutions since the last sample of the previous window (inside ``[a, b)``)."""
         return self._revolutions(max(a, self._last_end - 1), b)
 
-    def next_window(self) -> Window | None:
-        """The newest complete window, if one is due (copies its samples); else None."""
+    def next_window(self, end_limit_s: float | None = None) -> Window | None:
+        """The newest complete window, if one is due (copies its samples); else None.
+
+        ``end_limit_s`` [s of stream]: the window's last sample is at or before it (the newest
+        tachometer pulse, :meth:`TachBuffers.window_end_limit`: a window order-tracked on the
+        pulses then has a pulse at each end, so all of its revolutions are inside them).
+        """
         if not self.known_operating_point and not self._pending:
             return None
         a, b = self.common_range()
+        enc = self.buffers[self._angle_topic]
+        if end_limit_s is not None and enc.fs_hz > 0 and b > a:
+            # last sample index at or before the limit; a sample on the pulse to within 1e-6 of
+            # a sample period is left out (its time, computed elsewhere, may round after it)
+            last = enc.start + math.floor((end_limit_s - enc.start_stamp_s) * enc.fs_hz - 1e-6)
+            b = min(b, last + 1)
         if b - a < 16:
             return None
         b = self._apply_changes(b)
@@ -365,7 +376,6 @@ class LiveWindows:
             skipped = max(0, int(math.floor(new / self.hop_revolutions * (1.0 + 1e-9))) - 1)
         start = max(a, b - int(math.ceil((self.window_revolutions + GUARD_REVOLUTIONS)
                                          * rev_samples)))
-        enc = self.buffers[self._angle_topic]
         cols = {}
         for topic, buf in self.buffers.items():
             block = buf.take(start, b)
@@ -555,6 +565,29 @@ class TachBuffers:
             if times.size >= 2 and np.all(np.diff(index) == 1):
                 out[shaft] = (times, index)
         return out
+
+    def window_end_limit(self, latest_s: float,
+                         max_lag_s: float = TACH_MAX_LAG_S) -> float | None:
+        """The end of the newest window the pulses cover at both ends [s], or None (no limit).
+
+        The newest pulse of the slowest shaft: the pulse after a window's end must have come,
+        or the tachometer angle stops at the last pulse before it and the window loses up to
+        one revolution at its newest end (then with the order-tracking filter's edge guard,
+        :func:`gear_analysis.dsp.tsa.tsa`, 7 of the 8 complete revolutions asked for: the
+        windows without a vibration verdict of 2026-12-16). A shaft with fewer than two pulses,
+        or whose newest pulse is more than ``max_lag_s`` plus two pulse intervals before
+        ``latest_s`` (stopped, or standing still), sets no limit: that shaft is tracked on its
+        encoder (:meth:`for_window`).
+        """
+        limit = None
+        for buf in self.buffers.values():
+            if len(buf) < 2:
+                continue
+            newest, interval = buf._times[-1], buf._times[-1] - buf._times[-2]
+            if newest < latest_s - max_lag_s - 2.0 * interval:
+                continue
+            limit = newest if limit is None else min(limit, newest)
+        return limit
 
     def lagging(self, latest_s: float, since_s: float,
                 max_lag_s: float = TACH_MAX_LAG_S) -> bool:

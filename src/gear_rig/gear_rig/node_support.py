@@ -234,6 +234,10 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
     one of ``config_errors`` (logged as FATAL through the node's logger, exit status 2);
     ``stop(node)`` (optional) runs before the node is destroyed.
     """
+    from gear_rig.memory import MemoryProbe, apply_allocator_policy
+
+    apply_allocator_policy()          # before any thread allocates (docs/live_rig.md, memory)
+    probe = MemoryProbe.from_environ(prog)
     argv = list(sys.argv if argv is None else [prog] + list(argv))
     profiles = bound_middleware_queues(argv)
     stop_event = threading.Event()
@@ -286,6 +290,8 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
                     node.get_logger().error(f'while stopping: {exc!r}')
             node.destroy_node()
         rclpy.try_shutdown()
+        if probe is not None:
+            probe.close()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return status

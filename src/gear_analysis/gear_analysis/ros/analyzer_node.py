@@ -202,6 +202,9 @@ class AnalyzerNode(Node):
     # -- analysis (worker thread) --------------------------------------------------------------
 
     def _work(self) -> None:
+        from gear_rig.memory import Trimmer
+
+        self.trimmer = Trimmer()   # hand freed window buffers back (docs/live_rig.md, memory)
         while not self._stop.is_set():
             self._wake.wait(0.5)
             self._wake.clear()
@@ -210,11 +213,14 @@ class AnalyzerNode(Node):
                     ready = self.geometry is not None and not (
                         self._acc and self._first_stamp_s is not None
                         and self.tach.lagging(self.windows.latest_stamp_s, self._first_stamp_s))
-                    window = self.windows.next_window() if ready else None
+                    limit = (self.tach.window_end_limit(self.windows.latest_stamp_s)
+                             if self._acc else None)   # whole revolutions inside the pulses
+                    window = self.windows.next_window(limit) if ready else None
                     if window is not None:
                         tach = self.tach.for_window(window.start_stamp_s, window.end_stamp_s)
                         self.tach.trim_before(window.start_stamp_s)
                 if window is None:
+                    self.trimmer.maybe()
                     break
                 self._busy_since = time.monotonic()
                 try:

@@ -159,3 +159,27 @@ def stream_status(state: str, state_message: str, *, rtf: float, pacer: Pacer,
           **{f'matched:{t}': n for t, n in matched.items()},
           'torque_n_m': f'{torque_n_m:g}', 'speed_rad_s': f'{speed_rad_s:g}'}
     return level, message, kv
+
+
+#: the shortest wait given to each publisher at the stop, even once the shared budget is spent [s]
+MIN_ACK_WAIT_S = 0.5
+
+
+def unacknowledged(topics, acked, budget_s: float, clock=time.monotonic,
+                   min_wait_s: float = MIN_ACK_WAIT_S) -> list[str]:
+    """The topics whose last samples some reader has still not acknowledged at the stop.
+
+    ``acked(topic, wait_s)`` waits up to ``wait_s`` wall seconds for every reliable reader of
+    ``topic`` to acknowledge what was published (``Publisher.wait_for_all_acked``) and says
+    whether they did. The topics share ``budget_s``; each still gets ``min_wait_s`` once the budget
+    is spent, so a topic published last is judged by its own readers, not by the time the topics
+    before it took (a recorder draining the block topics at real_time_factor 0 used the whole
+    budget, and ``/clock`` and the ground truth were then reported unacknowledged without a
+    look).
+    """
+    t_end = clock() + budget_s
+    out = []
+    for topic in topics:
+        if not acked(topic, max(min_wait_s, t_end - clock())):
+            out.append(topic)
+    return out

@@ -20,7 +20,7 @@ import time
 from gear_rig import node_support as ns
 from gear_rig.contract import channels, qos
 from gear_sim.params import SIM_NODE_NAME
-from gear_sim.ros.pacing import Pacer, PublishLedger, stream_status
+from gear_sim.ros.pacing import Pacer, PublishLedger, stream_status, unacknowledged
 from gear_sim.ros.parameters import SIMULATOR_PARAMETERS, live_rig_parameters, matched
 from gear_sim.ros.parameters import parameter_changes
 
@@ -186,12 +186,10 @@ class SimulatorNode(Node):
         if self.stepper is None:
             return
         self._worker.join(timeout_s)
-        t_end = time.monotonic() + timeout_s
-        for pub in self._stream_pubs():
-            left = t_end - time.monotonic()
-            if left <= 0 or not pub.wait_for_all_acked(Duration(seconds=left)):
-                self.get_logger().warning(f'{pub.topic_name}: not every reader acknowledged '
-                                          'the last samples')
+        pubs = {pub.topic_name: pub for pub in self._stream_pubs()}
+        for topic in unacknowledged(pubs, lambda t, s: pubs[t].wait_for_all_acked(
+                Duration(seconds=s)), timeout_s):
+            self.get_logger().warning(f'{topic}: not every reader acknowledged the last samples')
         self.get_logger().info(self.ledger.summary())
 
     def _stream_pubs(self) -> tuple:
