@@ -276,22 +276,48 @@ def wall_lags(clock_track, diag_track) -> np.ndarray:
     return np.asarray(out)
 
 
-def steady_state(series: list[tuple[float, float]], tol_mb: float = 10.0) -> dict:
-    """Whether an RSS series ``[(t_s, MB)]`` is flat: the growth over its second half.
+#: steady when the last third of an RSS series rises by less than this [MB/h]
+STEADY_SLOPE_MB_H = 10.0
+#: the hours of streaming the projection is made for (a shift)
+PROJECT_H = 8.0
 
-    Growth = median of the last quarter minus median of the second quarter of the samples
-    (medians: a single sample at a garbage-collection peak does not decide). Steady when under
-    ``tol_mb`` [MB] (allocator noise at these sizes) and the maximum is under 400 MB.
+
+def steady_state(series: list[tuple[float, float]], limit_mb: float = 400.0) -> dict:
+    """Whether an RSS series ``[(t_s, MB)]`` is flat, from its slopes.
+
+    Theil-Sen slopes (the median of the pairwise slopes: a sample at a garbage-collection peak
+    or a one-off step does not decide) over the first and the last third of the samples [MB/h].
+    ``steady``: the last third rises by less than :data:`STEADY_SLOPE_MB_H` and the end value
+    plus that slope over :data:`PROJECT_H` hours stays under ``limit_mb``. ``saturating``: the
+    last third rises faster than that but less than a quarter as fast as the first third (a
+    curve levelling off, not yet flat over this run). Otherwise ``GROWING``. Also the earlier
+    figure, median of the last quarter minus median of the second quarter [MB].
     """
+    from scipy.stats import theilslopes
+
+    t = np.asarray([ts for ts, _ in series], dtype=float)
     v = np.asarray([mb for _, mb in series], dtype=float)
+    ok = np.isfinite(v)
+    t, v = t[ok], v[ok]
     n = v.size
-    if n < 8:
-        return {'growth_second_half_mb': float('nan'), 'verdict': 'too few samples'}
+    if n < 9:
+        return {'growth_second_half_mb': float('nan'), 'slope_first_third_mb_h': float('nan'),
+                'slope_last_third_mb_h': float('nan'), 'projected_mb': float('nan'),
+                'verdict': 'too few samples'}
+    k = n // 3
+    first = float(theilslopes(v[:k], t[:k])[0]) * 3600.0
+    last = float(theilslopes(v[-k:], t[-k:])[0]) * 3600.0
+    projected = float(v[-1] + max(0.0, last) * max(0.0, PROJECT_H - t[-1] / 3600.0))
+    if last < STEADY_SLOPE_MB_H and projected < limit_mb:
+        verdict = 'steady'
+    elif last < 0.25 * first:
+        verdict = 'saturating'
+    else:
+        verdict = 'GROWING'
+    verdict += f', under {limit_mb:g} MB' if v.max() < limit_mb else f', OVER {limit_mb:g} MB'
     growth = float(np.median(v[3 * n // 4:]) - np.median(v[n // 4:n // 2]))
-    flat = growth < tol_mb
-    verdict = ('steady' if flat else 'GROWING') + (', under 400 MB' if v.max() < 400.0
-                                                   else ', OVER 400 MB')
-    return {'growth_second_half_mb': growth, 'verdict': verdict}
+    return {'growth_second_half_mb': growth, 'slope_first_third_mb_h': first,
+            'slope_last_third_mb_h': last, 'projected_mb': projected, 'verdict': verdict}
 
 
 def arrival_gaps(t_ns: list[int]) -> dict:
@@ -458,7 +484,9 @@ def main() -> int:
         q1, q2, q3 = r['quartiles']
         print(f'  RSS {name:9s}: start {r["start"]:7.1f} MB, at 1/4 {q1:7.1f}, 1/2 {q2:7.1f}, '
               f'3/4 {q3:7.1f}, end {r["end"]:7.1f} MB, max {r["max"]:7.1f} MB; second half '
-              f'{r["growth_second_half_mb"]:+.1f} MB: {r["verdict"]}{flag}')
+              f'{r["growth_second_half_mb"]:+.1f} MB; slope first/last third '
+              f'{r["slope_first_third_mb_h"]:+.1f}/{r["slope_last_third_mb_h"]:+.1f} MB/h, '
+              f'at {PROJECT_H:g} h {r["projected_mb"]:.0f} MB: {r["verdict"]}{flag}')
     for name, series in rss_parts.items():
         if series and series[0][1] and series[-1][1]:
             first, last = series[0][1], series[-1][1]

@@ -5,12 +5,14 @@ Plain module (no rclpy). Two parts:
 * :class:`MemoryProbe` (off unless ``GEAR_MEMORY_PROBE=<folder>`` is set): a daemon thread that
   every ``GEAR_MEMORY_PROBE_S`` wall seconds (default 60) appends one JSON line to
   ``<folder>/<prog>.memory.jsonl``: ``/proc/self/status`` (RssAnon, RssFile, threads),
-  ``/proc/self/smaps_rollup``, glibc's ``mallinfo2`` (bytes in use vs free inside the malloc
-  arenas, mmapped blocks), the number of malloc arenas, and with ``GEAR_MEMORY_PROBE_TRACE=1``
-  the Python heap traced by :mod:`tracemalloc` with the 15 allocation sites that grew most since
-  the first snapshot (``=1``: every node; or a comma-separated list of the ``prog`` names, e.g.
-  ``analyzer``). It tells a growing structure (traced bytes and ``in_use`` grow) from
-  allocator retention (``free_in_arenas`` grows while ``in_use`` stays flat).
+  ``/proc/self/smaps_rollup``, the anonymous mappings by kind (main heap, thread arenas),
+  glibc's ``mallinfo2`` (bytes in use vs free inside the malloc arenas, mmapped blocks), the
+  number of Python objects and the modules imported since the last sample; with
+  ``GEAR_MEMORY_PROBE_TRACE=1`` (every node) or a comma-separated list of ``prog`` names (e.g.
+  ``analyzer``) also the Python heap traced by :mod:`tracemalloc` and the 15 allocation sites
+  that grew most since the first snapshot. It tells a growing structure (traced bytes and
+  ``in_use`` grow) from allocator retention (``free_in_arenas`` grows, ``in_use`` flat) and
+  from a first use (new modules, a Numba compile or cache load: a step, once).
 * :func:`apply_allocator_policy` / :func:`trim`: the glibc settings the rig's nodes run with
   (see docs/live_rig.md, "Memory over hours"): at most ``GEAR_MALLOC_ARENA_MAX`` (default 2)
   malloc arenas, set by ``mallopt(M_ARENA_MAX)`` at start-up before any thread allocates, and
@@ -160,6 +162,7 @@ class MemoryProbe:
         self.path, self.period_s, self.trace = Path(path), float(period_s), trace
         self._stop = threading.Event()
         self._first = None
+        self._modules: set = set()
         self._t0 = time.monotonic()
         if trace:
             import tracemalloc
@@ -185,9 +188,15 @@ class MemoryProbe:
         """One record: the figures of the module docstring, ``t_s`` since the probe started."""
         import gc
 
+        import sys
+
+        modules = set(sys.modules)
+        new = sorted(modules - self._modules) if self._modules else []
+        self._modules = modules
         rec = {'t_s': round(time.monotonic() - self._t0, 1), **proc_status(),
                'smaps': smaps_rollup(), 'maps': heap_mappings(), 'malloc': mallinfo(),
-               'gc_objects': len(gc.get_objects())}
+               'gc_objects': len(gc.get_objects()), 'modules': len(modules),
+               'new_modules': new[:40]}
         if self.trace:
             import tracemalloc
 
