@@ -248,6 +248,10 @@ class Trimmer:
         self.n = 0
         self.busy_s = 0.0
 
+    def stats(self) -> dict:
+        """``malloc_trims`` and ``malloc_trim_s`` (their total duration [s]) for /diagnostics."""
+        return {'malloc_trims': self.n, 'malloc_trim_s': f'{self.busy_s:.6f}'}
+
     def maybe(self) -> bool:
         """Trim if the period has passed; whether it trimmed."""
         if self.period_s <= 0 or time.monotonic() - self._last < self.period_s:

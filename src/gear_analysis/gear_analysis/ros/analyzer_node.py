@@ -35,6 +35,7 @@ from gear_analysis.ros.parameters import check_source, fixed_gearing
 from gear_rig import node_support as ns
 from gear_rig.contract import channels, qos
 from gear_rig.contract.stamps import stamp_to_s
+from gear_rig.memory import Trimmer
 
 class AnalyzerNode(Node):
     """The ``gear_analyzer`` node; see the module docstring. Call :meth:`configure` next."""
@@ -85,6 +86,7 @@ class AnalyzerNode(Node):
         self.last_analysis_s = 0.0
         self._busy_since = 0.0
         self._reported_counts = (0, 0, 0)
+        self.trimmer = Trimmer()   # hands freed window buffers back (docs/live_rig.md, memory)
         self._subs = [self.create_subscription(
             SignalBlock, topic, lambda m, _t=topic: self._on_block(_t, m),
             qos.lossy_reader_qos()) for topic in topics]
@@ -202,9 +204,6 @@ class AnalyzerNode(Node):
     # -- analysis (worker thread) --------------------------------------------------------------
 
     def _work(self) -> None:
-        from gear_rig.memory import Trimmer
-
-        self.trimmer = Trimmer()   # hand freed window buffers back (docs/live_rig.md, memory)
         while not self._stop.is_set():
             self._wake.wait(0.5)
             self._wake.clear()
@@ -290,7 +289,7 @@ class AnalyzerNode(Node):
             n_no_verdict=self.n_no_verdict, last_source_error=self.last_source_error,
             n_diagnoses=self.n_diagnoses, n_malformed=self.n_malformed,
             last_analysis_s=self.last_analysis_s, busy_s=busy, gaps_per_topic=gaps,
-            last_event=event, last_error=self.last_error)
+            last_event=event, last_error=self.last_error) | self.trimmer.stats()
         return (level, ns.status_name(self, 'stream'), message, kv)
 
     def _publish_stream_status(self) -> None:
