@@ -136,7 +136,11 @@ def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
     # source auto: every window has a verdict from each source, both seeing the index error
     assert _verdicts(msgs, 'vibration') and _verdicts(msgs, 'lte'), _sources(msgs)
     assert 'pair: index_error' in res.stdout
-    _check_window_account(msgs)
+    account = _check_window_account(msgs)
+    # a window tracked on the pulses ends at the newest pulse, so it holds its 8 revolutions
+    # inside them; only the stream's first window (it starts before the first pulse) may have
+    # no vibration verdict (gear_analysis.stream.TachBuffers.window_end_limit)
+    assert int(account['no_verdict_vibration']) <= 1, account
     rtf = _achieved_rtf(msgs)
     # paced on the wall clock: never faster than asked, except that a schedule up to MAX_LAG_S
     # behind is caught up (a busy machine) and a longer lag restarts it, so over the
@@ -152,6 +156,11 @@ def test_rig_runout_as_fast_as_possible(ros_processes, ros_env, tmp_path):
     _, bag = _run_rig(rig_env(ros_env), tmp_path, 'runout_gear1.yaml', 10.0, 0.0)
     msgs = read_bag_messages(bag)
     _check_stream(msgs, 10.0)
+    # everything arrived (above), so the simulator's stop must not say that a reader left
+    # anything unacknowledged (it did for /clock and the ground truth, published last, when the
+    # recorder's drain of the block topics had used the shared wait: gear_sim.ros.pacing)
+    log = (tmp_path / 'logs' / 'simulator.log').read_text()
+    assert 'not every reader acknowledged' not in log, log[-2000:]
     # the LTE of the measured encoders sees the run-out; the housing accelerometers do not, and
     # the vibration source says healthy (docs/analysis.md: "Why run-out stays invisible")
     lte, vib = _verdicts(msgs, 'lte'), _verdicts(msgs, 'vibration')
