@@ -32,7 +32,7 @@ def _child(code: str, **env) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
-THREADS = '''
+THREADS = """
 import json, threading
 from gear_rig import memory
 cap = memory.apply_allocator_policy()
@@ -48,7 +48,7 @@ arenas = memory.heap_mappings()['arenas']
 started.wait()
 [t.join() for t in threads]
 print(json.dumps({'cap': cap, 'arenas': arenas}))
-'''
+"""
 
 
 def test_the_arena_cap_keeps_six_allocating_threads_to_one_thread_arena():
@@ -60,7 +60,7 @@ def test_the_arena_cap_keeps_six_allocating_threads_to_one_thread_arena():
     assert free['arenas'] >= 2, free
 
 
-TRIM = '''
+TRIM = """
 import json
 from gear_rig import memory
 memory.apply_allocator_policy()
@@ -71,7 +71,7 @@ before = memory.proc_status()['RssAnon']
 trimmed = memory.trim()
 after = memory.proc_status()['RssAnon']
 print(json.dumps({'before': before, 'after': after, 'trimmed': trimmed, 'kept': len(keep)}))
-'''
+"""
 
 
 def test_trim_returns_the_free_pages_that_free_alone_keeps():
@@ -95,7 +95,7 @@ def test_the_trimmer_keeps_its_period_and_counts():
 
 def test_the_probe_is_off_by_default_and_names_the_site_that_grew(tmp_path):
     assert memory.MemoryProbe.from_environ('analyzer', {}) is None
-    r = _child(f'''
+    r = _child(f"""
 import json, time
 from gear_rig import memory
 probe = memory.MemoryProbe.from_environ('analyzer')
@@ -105,7 +105,7 @@ time.sleep(0.5)
 probe.close()
 lines = open({str(tmp_path / 'analyzer.memory.jsonl')!r}).read().splitlines()
 print(json.dumps({{'n': len(lines), 'last': json.loads(lines[-1])}}))
-''', GEAR_MEMORY_PROBE=str(tmp_path), GEAR_MEMORY_PROBE_S='0.2',
+""", GEAR_MEMORY_PROBE=str(tmp_path), GEAR_MEMORY_PROBE_S='0.2',
                GEAR_MEMORY_PROBE_TRACE='simulator,analyzer')
     last = r['last']
     assert r['n'] >= 3                                     # every 0.2 s and one at close
