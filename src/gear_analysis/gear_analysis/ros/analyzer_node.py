@@ -35,6 +35,7 @@ from gear_analysis.ros.parameters import check_source, fixed_gearing
 from gear_rig import node_support as ns
 from gear_rig.contract import channels, qos
 from gear_rig.contract.stamps import stamp_to_s
+from gear_rig.memory import Trimmer
 
 class AnalyzerNode(Node):
     """The ``gear_analyzer`` node; see the module docstring. Call :meth:`configure` next."""
@@ -85,6 +86,7 @@ class AnalyzerNode(Node):
         self.last_analysis_s = 0.0
         self._busy_since = 0.0
         self._reported_counts = (0, 0, 0)
+        self.trimmer = Trimmer()   # hands freed window buffers back (docs/live_rig.md, memory)
         self._subs = [self.create_subscription(
             SignalBlock, topic, lambda m, _t=topic: self._on_block(_t, m),
             qos.lossy_reader_qos()) for topic in topics]
@@ -210,11 +212,14 @@ class AnalyzerNode(Node):
                     ready = self.geometry is not None and not (
                         self._acc and self._first_stamp_s is not None
                         and self.tach.lagging(self.windows.latest_stamp_s, self._first_stamp_s))
-                    window = self.windows.next_window() if ready else None
+                    limit = (self.tach.window_end_limit(self.windows.latest_stamp_s)
+                             if self._acc else None)   # whole revolutions inside the pulses
+                    window = self.windows.next_window(limit) if ready else None
                     if window is not None:
                         tach = self.tach.for_window(window.start_stamp_s, window.end_stamp_s)
                         self.tach.trim_before(window.start_stamp_s)
                 if window is None:
+                    self.trimmer.maybe()
                     break
                 self._busy_since = time.monotonic()
                 try:
@@ -284,7 +289,7 @@ class AnalyzerNode(Node):
             n_no_verdict=self.n_no_verdict, last_source_error=self.last_source_error,
             n_diagnoses=self.n_diagnoses, n_malformed=self.n_malformed,
             last_analysis_s=self.last_analysis_s, busy_s=busy, gaps_per_topic=gaps,
-            last_event=event, last_error=self.last_error)
+            last_event=event, last_error=self.last_error) | self.trimmer.stats()
         return (level, ns.status_name(self, 'stream'), message, kv)
 
     def _publish_stream_status(self) -> None:
