@@ -9,7 +9,10 @@ Prints, in one run on this machine:
    index error / run-out, plus two light-load points with contact loss) against ODE3 with
    8 sub-steps per sample: mean-LTE error and the worst of the GMF 1-3 amplitude errors of the
    LTE and of the 1b1 line-of-action bearing force, with the criteria of the dynamics issue
-   (mean 1 %, amplitudes 5 %); and a reference check (ODE3 x 16 against x 8);
+   (mean 1 %, amplitudes 5 %); and a reference check (ODE3 x 16 against x 8). A second
+   criterion is printed beside it, not instead of it: each harmonic's error relative to
+   ``max(its own amplitude, FLOOR_FRACTION x the largest GMF 1-3 amplitude of that signal)``,
+   for harmonics far below the others, whose relative error is ill-posed;
 3. the warm start: a fresh process with the Numba and mesh-table caches on disk, from the first
    import to the first sample of a ``RigStepper``;
 4. optionally (``--jobs N``) the aggregate real-time factor of N parameter sets on all cores.
@@ -49,6 +52,11 @@ GRID_TORQUES = (10.0, 40.0, 150.0)
 GRID_RPM = (500.0, 1500.0, 3000.0)
 #: light-load points near the mesh resonance where the drive flanks lose contact
 CONTACT_LOSS_POINTS = ((10.0, 2750.0, 'runout'), (20.0, 2750.0, 'runout'))
+
+
+def _load() -> str:
+    """The 1-minute load average, printed with every figure."""
+    return f'[load {os.getloadavg()[0]:.2f}]'
 
 
 def _config(overrides=()):
@@ -150,11 +158,32 @@ def _response(tables, torque, rpm, fault, integrator, substeps):
     return np.mean(lte), gmf(lte), gmf(force), float(np.mean(drive <= 0.0)), st.mesh_tables
 
 
+#: floor of the second criterion, as a fraction of the largest GMF 1-3 amplitude of the signal
+FLOOR_FRACTION = 0.1
+
+
 def _errors(res, ref):
+    """Errors [%] of one setting against the reference, and whether each criterion is met.
+
+    Returns ``(mean, lte, force, ok, lte_floored, force_floored, ok_floored, worst)``: the
+    mean-LTE error, the worst GMF 1-3 amplitude error of the LTE and of the 1b1 force relative
+    to each harmonic's own reference amplitude (the issue's criterion, ``ok``), the same with
+    each harmonic's error taken relative to ``max(own amplitude, FLOOR_FRACTION x the largest
+    GMF 1-3 amplitude of that signal)`` (``ok_floored``), and which harmonics were worst
+    (e.g. ``'3/3'``, LTE / force, issue criterion).
+    """
     mean = 100.0 * abs(res[0] / ref[0] - 1.0)
-    lte = 100.0 * np.max(np.abs(res[1] / ref[1] - 1.0))
-    force = 100.0 * np.max(np.abs(res[2] / ref[2] - 1.0))
-    return mean, lte, force, mean < 1.0 and lte < 5.0 and force < 5.0
+    rel_l = np.abs(res[1] / ref[1] - 1.0)
+    rel_f = np.abs(res[2] / ref[2] - 1.0)
+    lte = 100.0 * np.max(rel_l)
+    force = 100.0 * np.max(rel_f)
+    floor_l = np.maximum(ref[1], FLOOR_FRACTION * np.max(ref[1]))
+    floor_f = np.maximum(ref[2], FLOOR_FRACTION * np.max(ref[2]))
+    lte_fl = 100.0 * np.max(np.abs(res[1] - ref[1]) / floor_l)
+    force_fl = 100.0 * np.max(np.abs(res[2] - ref[2]) / floor_f)
+    worst = f'{1 + int(np.argmax(rel_l))}/{1 + int(np.argmax(rel_f))}'
+    return (mean, lte, force, mean < 1.0 and lte < 5.0 and force < 5.0, lte_fl, force_fl,
+            mean < 1.0 and lte_fl < 5.0 and force_fl < 5.0, worst)
 
 
 def accuracy_grid(quick: bool):
@@ -163,27 +192,38 @@ def accuracy_grid(quick: bool):
         points = [(20.0, 1000.0, 'index'), (150.0, 3000.0, 'healthy'), CONTACT_LOSS_POINTS[0]]
     tables: dict[float, object] = {}
     passed = {s: 0 for s in SETTINGS}
-    head = ' '.join(f'| {s[0]} x{s[1]}: mean/LTE/force %   ' for s in SETTINGS)
+    passed_fl = {s: 0 for s in SETTINGS}
+    head = ' '.join(f'| {s[0]} x{s[1]}: mean/LTE/force % h  floored    ' for s in SETTINGS)
+    print('accuracy against ode3 x8 (issue criterion: mean < 1 %, each GMF 1-3 amplitude of the '
+          'LTE and of the 1b1 LOA force < 5 % of itself; "h" = worst harmonic LTE/force; '
+          f'"floored": < 5 % of max(itself, {FLOOR_FRACTION:g} x the largest GMF 1-3 amplitude '
+          'of that signal))')
     print(f'torque  rpm fault    loss  | ref x16 vs x8 % {head}')
     for torque, rpm, fault in points:
         ref = _response(tables.get(torque), torque, rpm, fault, *REFERENCE)
         tables[torque] = ref[4]
         fine = _response(tables[torque], torque, rpm, fault, 'ode3', 16)
-        em, el, ef, _ = _errors(fine, ref)
+        em, el, ef = _errors(fine, ref)[:3]
         line = (f'{torque:6.0f} {rpm:4.0f} {fault:8s} {ref[3]:5.3f} '
                 f'| {em:5.3f}/{el:5.2f}/{ef:5.2f}  ')
         for s in SETTINGS:
-            em, el, ef, ok = _errors(_response(tables[torque], torque, rpm, fault, *s), ref)
+            em, el, ef, ok, elf, eff, okf, worst = _errors(
+                _response(tables[torque], torque, rpm, fault, *s), ref)
             passed[s] += ok
-            line += f' | {em:6.3f}/{el:6.2f}/{ef:6.2f} {"ok" if ok else "NO"}  '
-        print(line, flush=True)
-    print('points meeting the criteria: ' + ', '.join(
+            passed_fl[s] += okf
+            line += (f' | {em:6.3f}/{el:6.2f}/{ef:6.2f} {worst} {"ok" if ok else "NO"} '
+                     f'{elf:5.2f}/{eff:5.2f} {"ok" if okf else "NO"}')
+        print(line + ' ' + _load(), flush=True)
+    print('points meeting the issue criterion: ' + ', '.join(
         f'{s[0]} x{s[1]} {passed[s]}/{len(points)}' for s in SETTINGS))
+    print('points meeting the floored criterion: ' + ', '.join(
+        f'{s[0]} x{s[1]} {passed_fl[s]}/{len(points)}' for s in SETTINGS))
 
 
 _WARM = """
 import time
 t0 = time.perf_counter()
+{pre}
 from gear_sim.dynamics.stepper import RigStepper
 from gear_sim.params import load_config
 t1 = time.perf_counter()
@@ -228,17 +268,17 @@ def numba_floor(repeats: int = 3) -> float:
                    for _ in range(repeats))
 
 
-def warm_start(repeats: int = 5) -> tuple[float, float, float, float]:
+def warm_start(repeats: int = 5, pre: str = '') -> tuple[float, float, float, float]:
     """Best (imports, stepper construction, first sample, scipy.linalg loaded) of fresh processes.
 
     Times in seconds; the last entry is 1 when the process had imported ``scipy.linalg`` by the
-    first sample, else 0.
+    first sample, else 0. ``pre`` is a statement run first (timed with the imports).
     """
     env = dict(os.environ)
     env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src' / 'gear_rig'),
                                          str(REPO / 'src' / 'gear_sim'),
                                          env.get('PYTHONPATH', '')])
-    code = _WARM.format(cfg=str(CONFIG))
+    code = _WARM.format(cfg=str(CONFIG), pre=pre)
     subprocess.run([sys.executable, '-c', code], env=env, check=True, capture_output=True)
     runs = []
     for _ in range(repeats):
@@ -290,21 +330,25 @@ def main() -> None:
             mark = ' (default)' if s == default else ''
             print(f'one 75 kHz run, {s[0]} x{s[1]}{mark}: {wall:6.2f}x real time by wall '
                   f'clock, {cpu:6.2f}x per CPU second; vs ode3 x1: {wall / base[0]:.2f} '
-                  f'(wall), {cpu / base[1]:.2f} (CPU)')
+                  f'(wall), {cpu / base[1]:.2f} (CPU) {_load()}')
         accuracy_grid(args.quick)
     if not args.warm_only:
         split = cost_split(args.seconds, args.repeats)
         for s, (kern, chain) in split.items():
             print(f'per sample, {s[0]} x{s[1]}: kernel {kern:.3f} us + sensor chain '
                   f'{chain:.3f} us (CPU); the kernel alone would run '
-                  f'{1e6 / (FS * kern):.1f}x real time')
+                  f'{1e6 / (FS * kern):.1f}x real time {_load()}')
     imp, build, first, linalg = warm_start()
     print(f'warm start (fresh process, Numba and mesh-table caches on disk), best of 5: imports '
           f'{imp:.3f} s, RigStepper (tables from disk, equilibrium, kernel loads) {build:.3f} s, '
           f'first sample {first:.3f} s, total {imp + build + first:.3f} s (goal < 0.5 s); '
-          f'scipy.linalg imported: {"yes" if linalg else "no"}')
+          f'scipy.linalg imported: {"yes" if linalg else "no"} {_load()}')
+    imp, build, first, _ = warm_start(pre='import coverage')
+    print("  the same with `import coverage` first (what Numba's import did before "
+          f'_jit_cache hid it): imports {imp:.3f} s, total {imp + build + first:.3f} s {_load()}')
     print(f'  a plain Numba program here (fresh process: import numba, load one cached '
-          f'kernel, which also imports scipy.linalg for its BLAS probe): {numba_floor():.3f} s')
+          f'kernel, which also imports scipy.linalg for its BLAS probe): {numba_floor():.3f} s '
+          f'{_load()}')
     if args.jobs:
         agg, n_proc = batch(args.seconds / 2, args.jobs)
         print(f'batch of {args.jobs} parameter sets on {n_proc} processes: {agg:.2f}x real '

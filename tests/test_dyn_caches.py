@@ -63,6 +63,40 @@ def test_mesh_table_key_changes_with_every_input(monkeypatch):
     assert {'quasistatic.py', 'compliance.py', 'contacts.py', 'tables.py', 'faults.py'} <= sources
 
 
+def test_mesh_table_key_follows_the_mesh_and_mesh_forces_sources(tmp_path, monkeypatch):
+    """An edit of any mesh/ module or of dynamics/mesh_forces.py gives another key.
+
+    The real sources are copied (the code version hashes file content), one copy is edited, and
+    the key is recomputed from the copies with the memo cleared.
+    """
+    sources = {p.relative_to(p.parents[1]).as_posix() for p in table_cache.SOURCE_FILES}
+    assert 'dynamics/mesh_forces.py' in sources
+    mesh_dir = REPO / 'src' / 'gear_sim' / 'gear_sim' / 'mesh'
+    assert {f'mesh/{p.name}' for p in mesh_dir.glob('*.py')} <= sources
+    copies = []
+    for i, p in enumerate(table_cache.SOURCE_FILES):
+        c = tmp_path / f'{i}' / p.name
+        c.parent.mkdir()
+        shutil.copyfile(p, c)
+        copies.append(c)
+    monkeypatch.setattr(table_cache, 'SOURCE_FILES', tuple(copies))
+    cfg = config()
+
+    def key():
+        monkeypatch.setattr(table_cache, '_CODE_VERSION', [])
+        return table_cache.table_key(cfg.gears, TORQUES, N_ROLL)
+
+    base = key()
+    assert key() == base                      # content, not time: the same text, the same key
+    for name in ('mesh_forces.py', 'quasistatic.py'):
+        (edited,) = [c for c in copies if c.name == name]
+        text = edited.read_text()
+        edited.write_text(text + '\n# edited\n')
+        assert key() != base, name
+        edited.write_text(text)
+        assert key() == base, name
+
+
 def test_corrupt_cache_file_is_rebuilt(tmp_path):
     cfg = config()
     good = table_cache.cached_mesh_tables(cfg, TORQUES, n_roll=N_ROLL, directory=tmp_path)
@@ -152,3 +186,40 @@ def test_numba_blas_probe_does_not_import_scipy_linalg():
     proc = subprocess.run([sys.executable, '-c', _BLAS_PROBE], env=env, capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 0 and proc.stdout.strip() == 'ok', proc.stdout + proc.stderr
+
+
+_COVERAGE_PROBE = r"""
+import sys
+pre = sys.argv[1] == 'pre'
+if pre:
+    import coverage                           # a measurement tool loaded before the simulator
+import gear_sim.dynamics  # noqa: F401
+from gear_sim.dynamics import _jit_cache
+from numba.misc import coverage_support
+print(int(_jit_cache.NUMBA_WITHOUT_COVERAGE), int(coverage_support.coverage_available),
+      int('coverage' in sys.modules))
+import coverage                               # still importable afterwards
+print(coverage.Coverage.current() is None)
+"""
+
+
+def test_numba_is_imported_without_coverage_unless_coverage_is_loaded():
+    """A fresh process: coverage stays out of Numba's import, unless it was imported first."""
+    import importlib.util
+
+    if importlib.util.find_spec('coverage') is None:
+        import pytest
+
+        pytest.skip('the coverage package is not installed: nothing to hide')
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(str(REPO / 'src' / p) for p in ('gear_rig', 'gear_sim'))
+    out = {}
+    for mode in ('plain', 'pre'):
+        proc = subprocess.run([sys.executable, '-c', _COVERAGE_PROBE, mode], env=env,
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        out[mode] = proc.stdout.split()
+    # hidden, so Numba saw no coverage and none was in sys.modules at the probe
+    assert out['plain'] == ['1', '0', '0', 'True']
+    # imported first: Numba's import is untouched and sees it
+    assert out['pre'] == ['0', '1', '1', 'True']

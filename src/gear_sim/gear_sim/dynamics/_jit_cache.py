@@ -16,7 +16,8 @@ inline kernels of their own package directory (true for ``gear_sim.dynamics``).
 :func:`load_cython_blas_alone` takes scipy.linalg out of the warm start: loading the first cached
 kernel of a process makes Numba import ``numba.np.arraymath``, whose import-time BLAS probe runs
 ``import scipy.linalg.cython_blas`` and with it the whole ``scipy.linalg`` package (0.2-0.3 s
-here). The probe only needs the extension module itself.
+here). The probe only needs the extension module itself. Numba is imported without the
+``coverage`` package when no coverage measurement runs (:func:`_import_numba_without_coverage`).
 """
 from __future__ import annotations
 
@@ -27,7 +28,33 @@ import os
 import sys
 from pathlib import Path
 
-from numba.core import caching, event
+
+
+def _import_numba_without_coverage() -> bool:
+    """Import Numba without the ``coverage`` package when no coverage measurement runs.
+
+    ``numba.misc.coverage_support`` imports ``coverage`` at Numba's import, if installed, only
+    to ask later whether a measurement is active (``coverage.Coverage.current()``); the import
+    costs 30-60 ms of a warm start. When ``coverage`` is not imported yet, no measurement can be
+    active, so Numba is imported with ``coverage`` hidden (``sys.modules['coverage'] = None``:
+    its ``ImportError`` branch, "not available") and the entry is removed again, so that a
+    later ``import coverage`` works as usual. Under ``coverage run`` or pytest-cov the package
+    is already imported and nothing changes. Returns whether it was hidden.
+    """
+    if 'numba' in sys.modules or 'coverage' in sys.modules:
+        return False
+    sys.modules['coverage'] = None
+    try:
+        import numba  # noqa: F401
+    finally:
+        if 'coverage' in sys.modules and sys.modules['coverage'] is None:
+            del sys.modules['coverage']
+    return True
+
+
+NUMBA_WITHOUT_COVERAGE = _import_numba_without_coverage()
+
+from numba.core import caching, event  # noqa: E402
 
 _DIRS: set[str] = set()
 _STAMPS: dict[str, str] = {}

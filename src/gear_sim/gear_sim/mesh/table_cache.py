@@ -8,9 +8,10 @@ tables in one ``.npz`` file per key::
     key = sha256(gear parameters (exact float hex), torques, n_roll, code version)
 
 where the code version is the sha256 of the source of every module the tables come from
-(:data:`SOURCE_FILES`: the ``gear_sim.mesh`` package, ``faults.py``, ``params.py``). Editing any
-of them, or changing a gear parameter or the torque grid, gives a new key: a stale table is
-never read, nothing needs deleting by hand. A file that cannot be read or fails
+(:data:`SOURCE_FILES`: the ``gear_sim.mesh`` package, ``faults.py``, ``params.py`` and
+``dynamics/mesh_forces.py``, the reader of the tables, whose packing may change with them).
+Editing any of them, or changing a gear parameter or the torque grid, gives a new key: a stale
+table is never read, nothing needs deleting by hand. A file that cannot be read or fails
 :class:`~gear_sim.mesh.tables.MeshTables` validation is rebuilt and replaced; writes go to a
 temporary file first and are renamed into place (safe with several processes).
 
@@ -35,8 +36,8 @@ from gear_sim.params import GearPairParams, RigConfig
 
 _PKG = Path(__file__).resolve().parents[1]
 #: sources whose content is part of every key
-SOURCE_FILES = tuple(sorted((_PKG / 'mesh').glob('*.py'))) + (_PKG / 'faults.py',
-                                                              _PKG / 'params.py')
+SOURCE_FILES = tuple(sorted((_PKG / 'mesh').glob('*.py'))) + (
+    _PKG / 'faults.py', _PKG / 'params.py', _PKG / 'dynamics' / 'mesh_forces.py')
 _ARRAYS = ('torque_n_m', 'pair_roll_rad', 'drive_stiffness_n_per_m', 'drive_gap_m',
            'drive_normal_angle_rad', 'back_stiffness_n_per_m', 'back_gap_m',
            'back_normal_angle_rad')
