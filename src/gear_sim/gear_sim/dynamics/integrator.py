@@ -537,7 +537,7 @@ check = _check
 
 @njit(cache=True, error_model='numpy', _nrt=False)
 def _advance(u, first_sample, fs, n_sub, n_samples, method, km, prof, dsolve, enc, te, bear,
-             mesh, status, work):
+             mesh, status, work, resume):
     """Record ``n_samples`` output rows and integrate ``u`` in place from sample to sample.
 
     The rows go to the four topic arrays of :func:`_record` (``enc (n, 3)``, ``te (n, 2)``,
@@ -548,11 +548,15 @@ def _advance(u, first_sample, fs, n_sub, n_samples, method, km, prof, dsolve, en
     ``method`` lie between samples. Stops at the first sample whose state fails :func:`_check`
     (status[0] != 0); rows from that one on are left untouched. ``work`` is caller-allocated
     scratch, shape :func:`work_shape` (no allocation inside: compiled without the Numba
-    runtime).
+    runtime). With ``resume`` true, ``work`` is the scratch a previous call left at this very
+    state (``u`` its final state) and is used as it is instead of :func:`begin`: the step then
+    continues exactly as within one block (Verlet carries its ``a_n`` and cage-angle reference
+    there, which :func:`begin` would recompute differently).
     """
     h = 1.0 / (fs * n_sub)
     status[0] = ST_OK
-    begin(first_sample / fs, u, km, prof, work)
+    if not resume:
+        begin(first_sample / fs, u, km, prof, work)
     for r in range(n_samples):
         sample = first_sample + r
         if _check(u, status, r) != ST_OK:
@@ -600,6 +604,10 @@ class AdvanceResult:
         Row of the failing sample (``n_samples`` if only the final state failed).
     failed_index : int
         State index (0..37) that failed, or ``-1 - column`` of a non-finite output column.
+    work : ndarray
+        The kernels' scratch at ``state`` (forces, du/dt, cage-angle reference): pass it as
+        ``advance(..., work=)`` with that state to continue exactly as one long block. Only
+        meaningful when :attr:`ok`.
     """
 
     state: np.ndarray
@@ -610,6 +618,7 @@ class AdvanceResult:
     status: int
     failed_row: int
     failed_index: int
+    work: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -626,7 +635,7 @@ def integrator_code(name: str) -> int:
 
 def advance(model: md.SimModel, state: np.ndarray, first_sample: int, n_samples: int,
             profile: md.OperatingProfile, *, sample_rate_hz: float, substeps: int,
-            integrator: str) -> AdvanceResult:
+            integrator: str, work: np.ndarray | None = None) -> AdvanceResult:
     """Integrate ``n_samples`` output samples of the 19-dof model from ``state``.
 
     Parameters
@@ -647,6 +656,11 @@ def advance(model: md.SimModel, state: np.ndarray, first_sample: int, n_samples:
         Integration steps per output sample (at least 1).
     integrator : str
         One of :data:`INTEGRATORS`.
+    work : ndarray, optional
+        ``AdvanceResult.work`` of the call that ended at ``state`` with the same model,
+        profile, rate, sub-steps and integrator: the integration continues exactly (blocks join
+        bit-identically for every integrator). Not modified. Without it the step starts afresh
+        from ``state`` (:func:`begin`).
 
     Raises
     ------
@@ -673,14 +687,22 @@ def advance(model: md.SimModel, state: np.ndarray, first_sample: int, n_samples:
     bear = np.empty((n, O_MESH - O_BEAR))
     mesh = np.empty((n, n_outputs(model.n_slots) - O_MESH))
     status = np.zeros(3, dtype=np.int64)
-    work = np.zeros(work_shape(model.n_slots, int(model.par[md.P_NB])))
+    shape = work_shape(model.n_slots, int(model.par[md.P_NB]))
+    resume = work is not None
+    if resume:
+        work = np.array(work, dtype=np.float64)
+        if work.shape != shape:
+            raise ValueError(f'work must have the shape {shape}, got {work.shape}.')
+    else:
+        work = np.zeros(shape)
     start = u.copy()
     _advance(u, int(first_sample), fs, n_sub, n, method, model.kernel, prof,
-             model.damping_solve(h), enc, te, bear, mesh, status, work)
+             model.damping_solve(h), enc, te, bear, mesh, status, work, resume)
     code, row, idx = (int(v) for v in status)
     return AdvanceResult(state=u if code == ST_OK else start, encoders=enc,
                          transmission_error=te, bearing_forces=bear, mesh_forces=mesh,
-                         status=code, failed_row=row, failed_index=idx)
+                         status=code, failed_row=row, failed_index=idx,
+                         work=work if code == ST_OK else None)
 
 
 def rhs(model: md.SimModel, t_s: float, u: np.ndarray,
