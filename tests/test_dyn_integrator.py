@@ -241,6 +241,34 @@ def test_damping_solve_inverts_the_linear_damping_of_eq_1():
     assert np.count_nonzero(g) < 0.2 * g.size
 
 
+@pytest.mark.parametrize('integrator', ['verlet', 'ode3'])
+def test_advance_with_the_returned_work_continues_exactly(integrator):
+    """advance(work=) from the last call's scratch gives the bits of one long call.
+
+    Uneven blocks, 2 sub-steps. Verlet carries ``a_n`` and a cage-angle reference from step to
+    step, which a fresh start (``begin``) recomputes from the state alone: 1.7e-9 rad of LTE
+    apart after 750 samples without the scratch.
+    """
+    from gear_sim.dynamics import integrator as it
+
+    cfg = config('operating.output_torque_n_m=30', 'faults.gear_1.runout_eccentricity_m=5e-6')
+    st = RigStepper(cfg)
+    kw = dict(sample_rate_hz=75000.0, substeps=2, integrator=integrator)
+    whole = it.advance(st.model, st.state, 0, 750, st.profile, **kw)
+    u, first, work, parts = st.state, 0, None, []
+    for n in (1, 299, 64, 386):
+        res = it.advance(st.model, u, first, n, st.profile, work=work, **kw)
+        assert res.ok and res.work.shape == it.work_shape(st.n_slots, cfg.bearings.n_balls)
+        u, first, work = res.state, first + n, res.work
+        parts.append(res)
+    for name in ('encoders', 'transmission_error', 'bearing_forces', 'mesh_forces'):
+        np.testing.assert_array_equal(np.concatenate([getattr(r, name) for r in parts]),
+                                      getattr(whole, name), err_msg=name)
+    np.testing.assert_array_equal(u, whole.state)
+    with pytest.raises(ValueError, match='work'):
+        it.advance(st.model, u, first, 10, st.profile, work=np.zeros((2, 3)), **kw)
+
+
 @pytest.mark.parametrize('integrator', ['ode3', 'verlet'])
 def test_lane_step_reproduces_advance(integrator):
     """Begin + step over caller-allocated arrays is the integrator advance() runs."""

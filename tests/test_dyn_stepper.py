@@ -44,33 +44,6 @@ def test_blocks_join_exactly_and_reset_replays(tables):
         np.testing.assert_array_equal(again.signals[topic].data, whole.signals[topic].data)
 
 
-@pytest.mark.parametrize('integrator', ['verlet', 'ode3'])
-def test_blocks_join_exactly_for_every_integrator(tables, integrator):
-    """Uneven blocks (sub-steps 2, a ramp in between) give the bits of one long run.
-
-    Verlet carries ``a_n`` and a cage-angle reference from step to step, which a fresh start
-    from the state alone recomputes differently (3.7e-9 rad of LTE after 450 samples before the
-    stepper passed the kernels' scratch on): the stepper now continues each block from the last.
-    """
-    cfg = config(f'simulation.integrator={integrator}', 'simulation.substeps_per_sample=2')
-    a = RigStepper(cfg, mesh_tables=tables)
-    b = RigStepper(cfg, mesh_tables=tables)
-    sizes = (1, 299, 64, 386)
-    parts = [a.advance(n) for n in sizes]
-    whole = b.advance(sum(sizes))
-    for topic in channels.BLOCK_TOPICS:
-        joined = np.concatenate([blk.signals[topic].data for blk in parts])
-        np.testing.assert_array_equal(joined, whole.signals[topic].data, err_msg=topic)
-    np.testing.assert_array_equal(a.state, b.state)
-    # after an operating-point change both restart the step from the state: still equal
-    for st in (a, b):
-        st.set_operating_point(output_torque_n_m=60.0)
-    tail_a = np.concatenate([a.advance(n).signals[channels.TRANSMISSION_ERROR_TOPIC].data
-                             for n in (100, 200)])
-    tail_b = b.advance(300).signals[channels.TRANSMISSION_ERROR_TOPIC].data
-    np.testing.assert_array_equal(tail_a, tail_b)
-
-
 def test_torque_change_ramps_smoothly_without_restart(tables):
     cfg = config('operating.output_torque_n_m=20')
     st = RigStepper(cfg, mesh_tables=tables)

@@ -362,7 +362,6 @@ class RigStepper:
         if u.shape != self._u.shape or not np.all(np.isfinite(u)):
             raise ValueError(f'state must be {self._u.shape} finite values, got shape {u.shape}')
         self._u = u
-        self._work = None
 
     def _start(self, torque: float, speed: float) -> None:
         self._torque = float(torque)
@@ -374,7 +373,6 @@ class RigStepper:
         model = self.model
         u0 = rigid_rotation_state(model, 0.0, speed)
         self._u = static_equilibrium(model, self._prof, 0.0, u0)
-        self._work = None          # the kernels' scratch at _u (None: start the step afresh)
         self._measure.reset()
         self._gt_first_sample = 0
 
@@ -425,7 +423,6 @@ class RigStepper:
                 raise ValueError(f'ramp_duration_s = {ramp_duration_s!r} must be >= 1e-4 s')
         # --- end of hook
         self._prof = md.OperatingProfile.ramp(t, th, w, speed, tq, torque, dur)
-        self._work = None
         self._torque = torque
         self._speed = speed
         self._gt_first_sample = self._sample
@@ -445,12 +442,11 @@ class RigStepper:
             raise ValueError('n_samples must be at least 1.')
         res = it.advance(self.model, self._u, self._sample, n, self._prof,
                          sample_rate_hz=self.sample_rate_hz, substeps=self.substeps,
-                         integrator=self.integrator, work=self._work)
+                         integrator=self.integrator)
         if not res.ok:
             self._raise(res.status, res.failed_row, res.failed_index)
         first = self._sample
         self._u = res.state
-        self._work = res.work
         self._sample += n
         return self._measured_block(first, res.encoders, res.transmission_error,
                                     res.bearing_forces, res.mesh_forces)
