@@ -351,6 +351,8 @@ def main() -> int:
     parser.add_argument('--sample-s', type=float, default=10.0, help='RSS sampling period [s]')
     parser.add_argument('--keep-bag', action='store_true')
     args = parser.parse_args()
+    if not 0 <= args.domain <= 232:
+        parser.error(f'--domain {args.domain}: allowed 0-232 (the RTPS port mapping)')
 
     import tempfile
 

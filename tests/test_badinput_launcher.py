@@ -43,6 +43,37 @@ DIGITS_400 = '1' * 400
 
 
 # ----------------------------------------------------------------------------------------------
+# gear-rig run: the ROS domain, checked before anything starts
+# ----------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize('text, reason', [('233', 'out of range (allowed 0-232)'),
+                                          ('-1', 'out of range (allowed 0-232)'),
+                                          ('241', 'out of range (allowed 0-232)'),
+                                          ('rig2', 'is not an integer (allowed 0-232)')])
+def test_run_refuses_a_domain_the_middleware_cannot_map(text, reason, capsys):
+    """RTPS maps domain d to UDP port 7400 + 250 d + offsets (< 65536): 232 is the last one."""
+    assert launcher.domain_id_error({'ROS_DOMAIN_ID': text}).endswith(reason)
+    old = os.environ.get('ROS_DOMAIN_ID')
+    os.environ['ROS_DOMAIN_ID'] = text
+    try:
+        status = launcher.main(['run', 'config/table1_rig.yaml', '--duration', '1'])
+    finally:
+        if old is None:
+            del os.environ['ROS_DOMAIN_ID']
+        else:
+            os.environ['ROS_DOMAIN_ID'] = old
+    assert status == 2
+    err = capsys.readouterr().err
+    assert err.startswith('gear-rig run: ROS_DOMAIN_ID=') and reason in err
+
+
+@pytest.mark.parametrize('text', ['', '0', '101', '215', '232', ' 7 '])
+def test_run_accepts_every_mappable_domain(text):
+    assert launcher.domain_id_error({'ROS_DOMAIN_ID': text}) is None
+    assert launcher.domain_id_error({}) is None
+
+
+# ----------------------------------------------------------------------------------------------
 # gear-rig set: parsing and conversion (in process, no middleware)
 # ----------------------------------------------------------------------------------------------
 

@@ -516,6 +516,31 @@ class _StopRequested(Exception):
     """A signal arrived during the start-up wait: skip to stopping the children."""
 
 
+#: The largest ROS_DOMAIN_ID the RTPS port mapping allows (port 7400 + 250 x domain + offsets must
+#: stay under 65536; Fast DDS refuses "domainId is over 232"). ROS 2 docs, "The ROS_DOMAIN_ID":
+#: 0-101 are safe on every platform, 215-232 also on Linux.
+MAX_DOMAIN_ID = 232
+
+
+def domain_id_error(environ=None) -> str | None:
+    """Why ``ROS_DOMAIN_ID`` in ``environ`` (default: the process's) cannot be used, or ``None``.
+
+    Unset or empty is the default domain 0. Checked before any node starts: with an
+    out-of-range domain the middleware logs an error per participant and nothing connects.
+    """
+    env = os.environ if environ is None else environ
+    text = env.get('ROS_DOMAIN_ID', '').strip()
+    if not text:
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        return f'ROS_DOMAIN_ID={text!r} is not an integer (allowed 0-{MAX_DOMAIN_ID})'
+    if not 0 <= value <= MAX_DOMAIN_ID:
+        return f'ROS_DOMAIN_ID={value} is out of range (allowed 0-{MAX_DOMAIN_ID})'
+    return None
+
+
 def cmd_run(args) -> int:
     """``gear-rig run CONFIG ...``; returns the exit status."""
     signals = StopSignals()
@@ -538,6 +563,10 @@ def _cmd_run(args, signals: StopSignals) -> int:
     from gear_rig.bringup import params_file_text, rig_nodes
     from gear_rig.node_support import find_config
 
+    domain_error = domain_id_error()
+    if domain_error:
+        print(f'gear-rig run: {domain_error}', file=sys.stderr)
+        return 2
     try:
         config = find_config(args.config)
         load_config(config, args.set or [])  # fail fast, before any process starts
