@@ -50,8 +50,9 @@ from gear_rig.contract.truth import NominalGearing  # noqa: E402
 PAIRS = ((28, 28), (25, 31), (21, 37))
 LABEL_WEIGHTS = {'healthy': 0.25, 'index_error': 0.35, 'runout': 0.25, 'index_error+runout': 0.15}
 WINDOW = 10
-#: bumped when the vibration features change (cached runs of an older version are redone)
-FEATURES_VERSION = 3
+#: bumped when the vibration features or the simulated model change (cached runs of an older
+#: version are redone); 4: the run-out mesh phase of the dynamic model (issue 9)
+FEATURES_VERSION = 4
 
 
 def _index_fault(rng, z: int) -> dict:

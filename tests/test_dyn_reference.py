@@ -148,6 +148,29 @@ def reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque):
         centre = th2 + k * thp2 + math.pi - sign * thp2 / 4.0
         return centre + sigma * (thp2 / 4.0 + inv_w)
 
+    # run-out roll (mesh_forces doc, "Contact position on the line of action"): the tangent
+    # points of the run-out centres alone against the nominal ones, by atan2 / acos / hypot
+    ce1, ce2 = r1, np.array([tables.centre_distance_m, 0.0]) + r2
+    de_vec = ce2 - ce1
+    de = math.hypot(*de_vec)
+    gamma_e = math.atan2(de_vec[1], de_vec[0])
+    alpha_e = math.acos((rb1 + rb2) / de)
+    alpha_n = math.acos((rb1 + rb2) / tables.centre_distance_m)
+    len_e = math.sqrt(de * de - (rb1 + rb2) ** 2)          # T1 T2
+    len_n = math.sqrt(tables.centre_distance_m ** 2 - (rb1 + rb2) ** 2)
+    dv = w2 * np.array([-r2[1], r2[0]]) - w1 * np.array([-r1[1], r1[0]])
+    de_dot = float(de_vec @ dv) / de
+    gamma_dot = float(de_vec[0] * dv[1] - de_vec[1] * dv[0]) / de ** 2
+    alpha_dot = (rb1 + rb2) * de_dot / (de * de * math.sqrt(1.0 - ((rb1 + rb2) / de) ** 2))
+    len_dot = de * de_dot / len_e
+
+    def path_ends(gap):
+        fin = np.flatnonzero(np.isfinite(gap))
+        if fin.size == 0:
+            return 0.0, 0.0
+        return (roll[fin[-1]], roll[fin[0]]) if gap is tables.drive_gap_m else (
+            roll[fin[0]], roll[fin[-1]])
+
     f_gear2 = np.zeros(2)
     t1 = t2 = 0.0
     for side in ('drive', 'back'):
@@ -159,9 +182,23 @@ def reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque):
         t = np.array([math.cos(gamma) * sa - math.sin(gamma) * sigma * ca,
                       math.sin(gamma) * sa + math.cos(gamma) * sigma * ca])
         e1, e2 = (e1l, e2l) if sigma > 0 else (e1r, e2r)
+        # gear-1 roll of the flank from its tangent point T1 (angle gamma - sigma alpha'),
+        # run-out minus nominal, in mesh-progress units (roll = sigma sign psi + const)
+        shift = sign * sigma * sigma * ((-sigma * alpha_n) - (gamma_e - sigma * alpha_e))
+        shift_dot = sign * sigma * sigma * (-(gamma_dot - sigma * alpha_dot))
+        end1, end2 = path_ends(gap_tab)
+        # the gear-2 tip end moves with T1 T2, the gear-1 tip end stays at its gear-1 roll;
+        # linear in between
+        d2 = sign * sigma * (len_e - len_n) / rb1
+        d2_dot = sign * sigma * len_dot / rb1
         f_side = 0.0
         for k1 in range(z1):
-            psi = sign * _wrap(th1 + k1 * thp1)
+            u_roll = sign * _wrap(th1 + k1 * thp1) + shift
+            lam = (end1 - u_roll) / (end1 - end2) if end1 != end2 else 0.0
+            psi = u_roll - d2 * lam
+            u_dot = sign * w1 + shift_dot
+            psi_dot = u_dot - d2_dot * lam - d2 * (-u_dot / (end1 - end2) if end1 != end2
+                                                   else 0.0)
             if not roll[0] <= psi < roll[-1]:
                 continue
             gp = np.interp(psi, roll, gap_tab)
@@ -177,7 +214,7 @@ def reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque):
                 continue
             kk = stiffness(k_tab, psi)
             slope = (gap_tab[i + 1] - gap_tab[i]) / (roll[i + 1] - roll[i])
-            rate = (cd1 - cd2) @ t + sigma * (rb1 * w1 + rb2 * w2) - slope * sign * w1
+            rate = (cd1 - cd2) @ t + sigma * (rb1 * w1 + rb2 * w2) - slope * psi_dot
             force = kk * ov + 2 * zeta * math.sqrt(kk * _me(cfg, tables)) * rate
             if force <= 0.0:
                 continue

@@ -19,7 +19,41 @@ Theory*, ch. 10). All pairs of involute teeth share it (equal base pitches). The
 of side ``sigma`` is ``t = R(gamma) (sin alpha', sigma cos alpha')``; run-out therefore tilts it
 and changes ``alpha'`` once per turn.
 
-Overlap of tooth pair ``n`` (mesh-progress angle ``psi_n = s theta_1 - n theta_p1``; gear-1 tooth
+Contact position on the line of action (run-out). The tables are tabulated against the
+mesh-progress angle, i.e. the gear-1 roll of the pair at nominal centres. The contact of a flank
+lies on the line of action at ``r_b1 rho_1`` from gear 1's tangent point ``T1``, whose direction
+is ``gamma - sigma alpha'``, so the gear-1 roll is ``rho_1 = sigma (beta_1 - gamma) + alpha'``
+(``beta_1`` the flank's base-point angle): a turn of the line of centres and a change of the
+working pressure angle move the contact like a rotation of gear 1 (Velex & Maatar, J. Sound
+Vib. 191 (1996) 629-660: contact positions on the displaced base plane; Litvin & Fuentes ch. 10).
+In mesh-progress units (``rho_1 = sigma s psi + const``) the roll of pair ``n`` is::
+
+    u_n = p_n + du,  p_n = s theta_1 - n theta_p1,  du = -s gamma_e + sigma s (alpha'_e - alpha_w)
+
+The contact-path ends: the one on gear 1's tip circle is a fixed gear-1 roll (``tan alpha_a1``),
+so it stays at ``u = end_1`` of the table; the one on gear 2's tip circle lies ``r_b2 tan
+alpha_a2`` from ``T2``, i.e. at gear-1 roll ``(T1T2 - r_b2 tan alpha_a2) / r_b1`` with ``T1T2 =
+(r_b1 + r_b2) tan alpha'``: it moves by ``d_2 = sigma s (r_b1 + r_b2)(tan alpha'_e - tan
+alpha_w) / r_b1`` in ``u``. The single-``psi`` tables honour both by a linear stretch between the
+two ends (``end_1``, ``end_2``: last / first finite gap of the drive table, first / last of the
+back one, :func:`pack_contact_path`)::
+
+    psi_read = u_n - d_2 (end_1 - u_n) / (end_1 - end_2)
+
+exact at both ends and first order in ``e / r_b`` between them (the tabulated gap near an end is
+that gear's tip modification; between, the involute flanks' gap is 0 and the stiffness varies
+smoothly). Its rate ``d psi_read / dt`` (run-out centre velocities ``w x e``) enters the gap rate
+of the damping. ``gamma_e``, ``alpha'_e`` are those of the run-out offsets alone (eq. 4 at zero
+bearing displacement): the tables are the quasi-static solution at the nominal bearing seats, and
+a healthy rig (``e = 0``) reads them exactly as before (bit for bit; the bearing displacements,
+a few micrometres of static deflection under load, move ``A_sigma`` and ``t`` but not the
+roll). For 28/28 at 20 deg the mean shift of the two ends is about ``-s gamma_e - 0.13 sigma s
+(alpha'_e - alpha_w)``, which gives the phase modulation ``~0.5 h Z e / r_b`` at mesh harmonic
+``h`` that the quasi-static contact solver finds with the displaced centres. Cost: one sqrt and
+series (no library trig) per call, and one multiply-add per pair, only when ``e != 0``.
+
+Overlap of tooth pair ``n`` (mesh-progress angle ``psi_n = s theta_1 - n theta_p1``, read at
+``psi_read`` above under run-out; gear-1 tooth
 ``k_1 = -s n mod Z_1`` with gear-2 tooth ``k_2 = s n mod Z_2`` on the drive side and ``s (n + 1)
 mod Z_2`` on the back side)::
 
@@ -54,7 +88,11 @@ G_PSI0, G_DPSI, G_NROLL, G_INVW = range(16, 20)
 # approach stays below gap_min - err_max cannot touch and is skipped
 G_GMIN_DRIVE, G_GMIN_BACK, G_EMAX = range(20, 23)
 G_COSW, G_SINW = range(23, 25)    # cos, sin of the operating pressure angle
-N_GEO = 25
+# contact-path ends of each side on the tabulated mesh-progress grid [rad]: the end set by gear
+# 1's tip circle and the one set by gear 2's tip circle (first and last finite gap), for the
+# run-out roll correction (:func:`pack_contact_path`)
+G_END1_DRIVE, G_END2_DRIVE, G_END1_BACK, G_END2_BACK = range(25, 29)
+N_GEO = 29
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -159,6 +197,59 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
     roll_term = rb1 * (th1 - gamma) + rb2 * (th2 - gamma)
     roll_rate = rb1 * w1 + rb2 * w2
 
+    # run-out roll correction (module doc, "Contact position on the line of action"): the
+    # tables are read at psi_read = p + p q_a + q_b (p = s theta_1 - n theta_p1) with side
+    # constants from the run-out centres alone; all 0 for e = 0, which leaves psi and the gap
+    # rate bit for bit as they were
+    qa_d = 0.0
+    qb_d = 0.0
+    kd_d = 0.0
+    sl_d = s * w1
+    qa_b = 0.0
+    qb_b = 0.0
+    kd_b = 0.0
+    sl_b = s * w1
+    margin = 0.0
+    if geo[G_E1] != 0.0 or geo[G_E2] != 0.0:
+        # line of centres of the run-out offsets alone and its rate (c_dot = w x offset)
+        ux = geo[G_A] + ex2 - ex1
+        uy = ey2 - ey1
+        uvx = ey1 * w1 - ey2 * w2
+        uvy = ex2 * w2 - ex1 * w1
+        de2 = ux * ux + uy * uy
+        de = math.sqrt(de2)
+        re = uy / ux
+        re2 = re * re
+        g_e = re * (1.0 - re2 * (1.0 / 3.0 - re2 * (0.2 - re2 * (1.0 / 7.0 - re2 / 9.0))))
+        cal_e = rsum / de
+        sal_e = math.sqrt(1.0 - cal_e * cal_e)
+        ye = sal_e * geo[G_COSW] - cal_e * geo[G_SINW]              # sin(alpha'_e - alpha_w)
+        ye2 = ye * ye
+        da_e = ye * (1.0 + ye2 * (1.0 / 6.0 + ye2 * (3.0 / 40.0 + ye2 * (5.0 / 112.0
+                                                                       + ye2 * 35.0 / 1152.0))))
+        g_r = (ux * uvy - uy * uvx) / de2                             # d gamma_e / dt
+        da_r = rsum * (ux * uvx + uy * uvy) / (de * de2 * sal_e)      # d alpha'_e / dt
+        # gear-2 tip end: T1T2 = (r_b1 + r_b2) tan alpha' moves, in gear-1 roll [rad]
+        dl = rsum * (sal_e / cal_e - geo[G_SINW] / geo[G_COSW]) / rb1
+        dl_r = rsum * da_r / (rb1 * cal_e * cal_e)
+        p_max = max(abs(geo[G_PSI0]), abs(geo[G_PSI0] + (n_roll - 1) * dpsi))
+        for side in range(2):
+            ss = 1.0 if side == 0 else -1.0                          # sigma s
+            e1end = geo[G_END1_DRIVE + 2 * side]
+            span = e1end - geo[G_END2_DRIVE + 2 * side]
+            inv_span = 1.0 / span if span != 0.0 else 0.0
+            du = -s * g_e + ss * da_e                                # gear-1 roll shift
+            du_r = -s * g_r + ss * da_r
+            q_a = ss * dl * inv_span                                  # gear-2 end shift / span
+            kd = ss * dl_r * inv_span
+            q_b = du * (1.0 + q_a) - q_a * e1end
+            sl = (s * w1 + du_r) * (1.0 + q_a) + kd * (du - e1end)
+            margin = max(margin, abs(q_a) * p_max + abs(q_b))
+            if side == 0:
+                qa_d, qb_d, kd_d, sl_d = q_a, q_b, kd, sl
+            else:
+                qa_b, qb_b, kd_b, sl_b = q_a, q_b, kd, sl
+
     # torque interpolation weights (clamped to the tabulated range)
     n_t = torques.shape[0]
     it = 0
@@ -184,8 +275,8 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
     inv_dpsi = 1.0 / dpsi
     psi_max = psi0 + (n_roll - 1) * dpsi
     s_th1 = s * th1
-    n_lo = int(math.ceil((s_th1 - psi_max) / thp))
-    n_hi = int(math.floor((s_th1 - psi0) / thp))
+    n_lo = int(math.ceil((s_th1 - psi_max - margin) / thp))
+    n_hi = int(math.floor((s_th1 - psi0 + margin) / thp))
     # tooth numbers of the pair before the first one: gear 1 -s n mod Z1, gear 2 s n mod Z2
     # (drive side) and s (n + 1) mod Z2 (back side); they step by -s and +s per pair. The
     # non-negative remainders come from a floating-point division, exact here (|n| << 2^52,
@@ -196,9 +287,12 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
     k2_first = int(m2 - z2 * math.floor(m2 / z2))
     m3 = float(n_lo - 1)
     slot_first = int(m3 - n_slots * math.floor(m3 / n_slots))        # (n_lo - 1) mod n_slots
-    slope_scale = s * w1 * inv_dpsi
     for side in range(2):
         sigma = s if side == 0 else -s
+        if side == 0:
+            q_a, q_b, slope_scale, slope_psi = qa_d, qb_d, sl_d * inv_dpsi, kd_d * inv_dpsi
+        else:
+            q_a, q_b, slope_scale, slope_psi = qa_b, qb_b, sl_b * inv_dpsi, kd_b * inv_dpsi
         fl = 0 if sigma > 0 else 1
         tx = cg * sal - sg * sigma * cal
         ty = sg * sal + cg * sigma * cal
@@ -231,7 +325,8 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
             slot += 1
             if slot == n_slots:
                 slot = 0
-            psi = s_th1 - n * thp
+            p_n = s_th1 - n * thp
+            psi = p_n + (p_n * q_a + q_b)
             xr = (psi - psi0) * inv_dpsi
             if xr < 0.0 or xr >= n_roll - 1:
                 continue
@@ -251,7 +346,7 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
                 k = ka + (kb - ka) * wt
             else:
                 k = k_tab[side, 0, ir] + (k_tab[side, 0, ir + 1] - k_tab[side, 0, ir]) * wr
-            rate = a_rate - (g1 - g0) * slope_scale
+            rate = a_rate - (g1 - g0) * (slope_scale + slope_psi * p_n)
             force = k * overlap + 2.0 * zeta * math.sqrt(k * m_e) * rate
             if force <= 0.0:
                 continue
@@ -291,6 +386,23 @@ def pressure_angle(f2x, f2y):
     if total > 0.0:
         return math.atan2(f2x, abs(f2y)), total
     return 0.0, total
+
+
+def pack_contact_path(geo: np.ndarray, tables) -> None:
+    """Write the contact-path ends of both sides into ``geo`` (``G_END1_*``, ``G_END2_*``).
+
+    The ends are the first and last tabulated mesh-progress angles [rad] with a finite gap (the
+    profiles can touch). On the drive flanks the mesh begins on gear 2's tip circle (low
+    ``psi``) and ends on gear 1's; on the back flanks, whose gear-1 roll falls as the mesh
+    progresses, the other way round. A side that never touches gets both ends 0 (no stretch).
+    """
+    roll = np.asarray(tables.pair_roll_rad, dtype=float)
+    for side, gap in enumerate((tables.drive_gap_m, tables.back_gap_m)):
+        idx = np.flatnonzero(np.isfinite(np.asarray(gap, dtype=float)))
+        lo, hi = (float(roll[idx[0]]), float(roll[idx[-1]])) if idx.size else (0.0, 0.0)
+        end1, end2 = (hi, lo) if side == 0 else (lo, hi)
+        geo[G_END1_DRIVE + 2 * side] = end1
+        geo[G_END2_DRIVE + 2 * side] = end2
 
 
 def n_contact_slots(pair_roll_rad: np.ndarray, pitch_angle_1_rad: float) -> int:

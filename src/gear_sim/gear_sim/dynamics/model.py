@@ -381,6 +381,7 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
     geo[mf.G_INVW] = math.tan(alw) - alw
     geo[mf.G_COSW] = math.cos(alw)
     geo[mf.G_SINW] = math.sin(alw)
+    mf.pack_contact_path(geo, tables)
     for idx, gap in ((mf.G_GMIN_DRIVE, tables.drive_gap_m), (mf.G_GMIN_BACK, tables.back_gap_m)):
         finite = np.asarray(gap)[np.isfinite(gap)]
         geo[idx] = float(finite.min()) if finite.size else math.inf
