@@ -269,10 +269,6 @@ def test_auto_lists_a_source_the_signals_do_not_allow():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    'gear_sim model defect (reported, issue 9): the mesh tables are read at the roll angle of '
-    'gear 1 alone (mesh_forces: psi = s theta_1 - n theta_p1), so a centre run-out does not '
-    'move the mesh phase; the carrier stays locked to theta_1 (scripts/runout_phase.py)'))
 def test_runout_phase_modulates_the_mesh_against_the_input_tachometer():
     # Physics: a gear whose centre runs out by e moves its flanks along the line of action by
     # e sin(theta); the contact-path end set by the other gear's tip circle stays put in
@@ -280,7 +276,9 @@ def test_runout_phase_modulates_the_mesh_against_the_input_tachometer():
     # quasi-static contact solver gives about half of h Z e / r_b at mesh harmonic h (test
     # below). Asserted: at least 0.3 x at h = 3 (30 mrad for 15 um, 28 teeth, r_b = 41.8 mm),
     # run-out minus healthy with the same seed, no sensor noise, 20 revolutions (standard error
-    # about 2 mrad, measured).
+    # about 2 mrad, measured). Before the issue-9 fix of gear_sim's mesh_forces (tables read at
+    # the roll of gear 1 alone) this was a strict xfail at 0.19 mrad; after it 0.415 x h Z e /
+    # r_b at h = 3 over 12 revolutions (docs/measurements.md).
     from gear_sim.dynamics.stepper import RigStepper
     from gear_sim.params import load_config
     from gear_analysis.dsp.tsa import tsa
@@ -339,3 +337,64 @@ def test_quasi_static_contact_solver_phase_modulates_the_mesh_under_runout():
         rb = cfg.gears.module_m * z / 2 * math.cos(cfg.gears.pressure_angle_rad)
         ratio = np.abs(runout - healthy) / (harmonics * z * e / rb)
         assert np.all((ratio > 0.35) & (ratio < 0.65)), (gear, ratio)
+
+
+def _qs_pm(extra, z, harmonics, torque):
+    """Complex order-1 PM of mesh harmonics of the quasi-static LTE against theta_1 [rad]."""
+    from gear_sim.mesh.quasistatic import solve_quasistatic
+    from gear_sim.params import load_config
+
+    cfg = load_config(ROOT / 'config' / 'table1_rig.yaml',
+                      ['operating.input_speed_rad_s=-104.72', *extra])
+    lte = solve_quasistatic(cfg, torque, positions_per_mesh_cycle=64,
+                            n_mesh_cycles=z).lte_loa_m
+    c = np.fft.rfft(lte) * 2 / lte.size
+    c0, u, lo = c[harmonics * z], c[harmonics * z + 1], c[harmonics * z - 1]
+    return (u / c0 - np.conj(lo / c0)) / 1j
+
+
+@pytest.mark.slow
+def test_dynamic_mesh_phase_under_runout_matches_the_quasi_static_solver():
+    # The dynamic model's mesh (total mesh force, model truth, TSA on the exact theta_1, no
+    # sensor noise) against the quasi-static contact solver with the displaced centres: the
+    # order-1 PM that 15 um of run-out on either gear adds at mesh harmonic h = 2, in units of
+    # h Z e / r_b. Measured (issue 9 fix): dynamic 0.558 / 0.507 (gear 1 / gear 2, standard
+    # error 0.05 over 12 revolutions), quasi-static 0.51-0.52. Asserted: within 0.2 (4 standard
+    # errors; the dynamic response is not quasi-static, but h = 2 lies far from the mesh
+    # resonance at 1000 rpm); the kernel before the fix gave 0.005.
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.params import load_config
+    from gear_analysis.dsp.tsa import tsa
+
+    rpm, e, z, h, revs, torque = 1000.0, 15e-6, 28, np.array([2]), 12, 50.0
+    qs_healthy = _qs_pm([], z, h, torque)
+    pm = {}
+    cases = (('healthy', {}),
+             ('gear_1', {'gear_1.runout_eccentricity_m': e, 'gear_1.runout_angle_rad': 2.0}),
+             ('gear_2', {'gear_2.runout_eccentricity_m': e, 'gear_2.runout_angle_rad': 2.0}))
+    for name, faults in cases:
+        sets = [f'operating.output_torque_n_m={torque}',
+                f'operating.input_speed_rad_s={-rpm * math.pi / 30}',
+                'sensors.accelerometer_noise_m_s2=0.0', 'simulation.seed=11']
+        sets += [f'faults.{k}={json.dumps(v)}' for k, v in faults.items()]
+        cfg = load_config(ROOT / 'config' / 'table1_rig.yaml', sets)
+        st = RigStepper(cfg, mesh_tables=_TABLES.get((28, 28)))
+        _TABLES[(28, 28)] = st.mesh_tables
+        n = int(st.sample_rate_hz * (revs + 3) / (rpm / 60))
+        block = st.advance(n)
+        theta = -block.signals[channels.TRUTH_ENCODERS_TOPIC].data[:, 0]   # clockwise rig
+        mesh = block.signals[channels.MESH_FORCES_TOPIC]
+        force = mesh.data[:, mesh.channel_names.index('total')]
+        res = tsa(force[:, None], theta - theta[0], fs=st.sample_rate_hz, n_per_rev=2048,
+                  n_revolutions=revs)
+        _, _, p, var = vb.order1_modulation(res.revolutions, z, h)
+        pm[name] = (complex(p[0]), float(var[0]))
+    rb = cfg.gears.module_m * z / 2 * math.cos(cfg.gears.pressure_angle_rad)
+    unit = float(h[0]) * z * e / rb
+    for gear, faults in cases[1:]:
+        extra = [f'faults.{k}={v}' for k, v in faults.items()]
+        qs = abs(_qs_pm(extra, z, h, torque)[0] - qs_healthy[0]) / unit
+        dyn = abs(pm[gear][0] - pm['healthy'][0]) / unit
+        se = math.sqrt(pm[gear][1] + pm['healthy'][1]) / unit
+        assert se < 0.1, (gear, se)
+        assert abs(dyn - qs) < 0.2, (gear, dyn, qs, se)

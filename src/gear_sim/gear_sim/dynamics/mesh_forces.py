@@ -88,10 +88,10 @@ G_PSI0, G_DPSI, G_NROLL, G_INVW = range(16, 20)
 # approach stays below gap_min - err_max cannot touch and is skipped
 G_GMIN_DRIVE, G_GMIN_BACK, G_EMAX = range(20, 23)
 G_COSW, G_SINW = range(23, 25)    # cos, sin of the operating pressure angle
-# contact-path ends of each side on the tabulated mesh-progress grid [rad]: the end set by gear
-# 1's tip circle and the one set by gear 2's tip circle (first and last finite gap), for the
-# run-out roll correction (:func:`pack_contact_path`)
-G_END1_DRIVE, G_END2_DRIVE, G_END1_BACK, G_END2_BACK = range(25, 29)
+# contact path of each side on the tabulated mesh-progress grid, for the run-out roll
+# correction (:func:`pack_contact_path`): the end set by gear 1's tip circle [rad] and
+# 1 / (that end - the end set by gear 2's tip circle) [1/rad]
+G_END1_DRIVE, G_ISPAN_DRIVE, G_END1_BACK, G_ISPAN_BACK = range(25, 29)
 N_GEO = 29
 
 
@@ -216,28 +216,29 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
         uy = ey2 - ey1
         uvx = ey1 * w1 - ey2 * w2
         uvy = ex2 * w2 - ex1 * w1
-        de2 = ux * ux + uy * uy
-        de = math.sqrt(de2)
+        inv_de = 1.0 / math.sqrt(ux * ux + uy * uy)
         re = uy / ux
         re2 = re * re
         g_e = re * (1.0 - re2 * (1.0 / 3.0 - re2 * (0.2 - re2 * (1.0 / 7.0 - re2 / 9.0))))
-        cal_e = rsum / de
+        cal_e = rsum * inv_de
         sal_e = math.sqrt(1.0 - cal_e * cal_e)
+        inv_sal = 1.0 / sal_e
         ye = sal_e * geo[G_COSW] - cal_e * geo[G_SINW]              # sin(alpha'_e - alpha_w)
         ye2 = ye * ye
         da_e = ye * (1.0 + ye2 * (1.0 / 6.0 + ye2 * (3.0 / 40.0 + ye2 * (5.0 / 112.0
                                                                        + ye2 * 35.0 / 1152.0))))
-        g_r = (ux * uvy - uy * uvx) / de2                             # d gamma_e / dt
-        da_r = rsum * (ux * uvx + uy * uvy) / (de * de2 * sal_e)      # d alpha'_e / dt
-        # gear-2 tip end: T1T2 = (r_b1 + r_b2) tan alpha' moves, in gear-1 roll [rad]
-        dl = rsum * (sal_e / cal_e - geo[G_SINW] / geo[G_COSW]) / rb1
-        dl_r = rsum * da_r / (rb1 * cal_e * cal_e)
+        dd_r = (ux * uvx + uy * uvy) * inv_de                        # d |c2 - c1| / dt
+        g_r = (ux * uvy - uy * uvx) * inv_de * inv_de                # d gamma_e / dt
+        da_r = cal_e * dd_r * inv_de * inv_sal                       # d alpha'_e / dt
+        # gear-2 tip end: T1T2 = d sin alpha' (nominal a sin alpha_w) moves; in gear-1 roll
+        inv_rb1 = 1.0 / rb1
+        dl = (sal_e / inv_de - geo[G_A] * geo[G_SINW]) * inv_rb1
+        dl_r = dd_r * inv_sal * inv_rb1
         p_max = max(abs(geo[G_PSI0]), abs(geo[G_PSI0] + (n_roll - 1) * dpsi))
         for side in range(2):
             ss = 1.0 if side == 0 else -1.0                          # sigma s
             e1end = geo[G_END1_DRIVE + 2 * side]
-            span = e1end - geo[G_END2_DRIVE + 2 * side]
-            inv_span = 1.0 / span if span != 0.0 else 0.0
+            inv_span = geo[G_ISPAN_DRIVE + 2 * side]
             du = -s * g_e + ss * da_e                                # gear-1 roll shift
             du_r = -s * g_r + ss * da_r
             q_a = ss * dl * inv_span                                  # gear-2 end shift / span
@@ -389,12 +390,12 @@ def pressure_angle(f2x, f2y):
 
 
 def pack_contact_path(geo: np.ndarray, tables) -> None:
-    """Write the contact-path ends of both sides into ``geo`` (``G_END1_*``, ``G_END2_*``).
+    """Write the contact path of both sides into ``geo`` (``G_END1_*``, ``G_ISPAN_*``).
 
     The ends are the first and last tabulated mesh-progress angles [rad] with a finite gap (the
     profiles can touch). On the drive flanks the mesh begins on gear 2's tip circle (low
     ``psi``) and ends on gear 1's; on the back flanks, whose gear-1 roll falls as the mesh
-    progresses, the other way round. A side that never touches gets both ends 0 (no stretch).
+    progresses, the other way round. A side that never touches gets 0 (no stretch).
     """
     roll = np.asarray(tables.pair_roll_rad, dtype=float)
     for side, gap in enumerate((tables.drive_gap_m, tables.back_gap_m)):
@@ -402,7 +403,7 @@ def pack_contact_path(geo: np.ndarray, tables) -> None:
         lo, hi = (float(roll[idx[0]]), float(roll[idx[-1]])) if idx.size else (0.0, 0.0)
         end1, end2 = (hi, lo) if side == 0 else (lo, hi)
         geo[G_END1_DRIVE + 2 * side] = end1
-        geo[G_END2_DRIVE + 2 * side] = end2
+        geo[G_ISPAN_DRIVE + 2 * side] = 1.0 / (end1 - end2) if end1 != end2 else 0.0
 
 
 def n_contact_slots(pair_roll_rad: np.ndarray, pitch_angle_1_rad: float) -> int:
