@@ -227,9 +227,10 @@ def test_healthy_and_runout_from_the_measured_rig():
     assert v == {'vibration': {'pair': 'healthy'}, 'lte': {'pair': 'healthy'}}
     signals, geometry = _simulate(28, 28, 1200.0, 40.0, {'gear_2.runout_eccentricity_m': 10e-6})
     v, res = _verdicts(signals, geometry)
-    # run-out is a smooth once-per-turn error: seen in the LTE of the measured encoders; the
-    # housing accelerometers do not see it (gear_sim carries no run-out mesh PM: the strict
-    # xfail below, docs/analysis.md), and say healthy
+    # run-out is a smooth once-per-turn error: seen in the LTE of the measured encoders. Since
+    # the issue-9 fix gear_sim's mesh carries the run-out phase modulation (tests below), but
+    # the shipped vibration rule, calibrated before it, has no run-out PM term and says
+    # healthy (docs/analysis.md); to be changed with the recalibration on the regenerated set
     assert v['lte'] == {'pair': 'runout'}
     assert v['vibration'] == {'pair': 'healthy'}
     assert res.agree is False

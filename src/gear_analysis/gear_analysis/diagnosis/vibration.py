@@ -62,14 +62,14 @@ runs out by ``e`` move along the line of action by about ``e sin(theta)`` while 
 end set by the other gear's tip circle stays put, an order-1 PM of about half of
 ``h Z e / r_b`` at harmonic ``h`` (the quasi-static contact solver: 0.51-0.52; 15 mrad at h = 3
 for 15 um on 28 teeth), which this chain would measure (standard error 1.4-4 mrad over 40
-revolutions). gear_sim does not produce it: its mesh tables
-are read at the roll angle of gear 1 alone, so the carrier stays locked to ``theta_1`` and 15 um
-of run-out adds 0.05-0.2 mrad against the input tachometer (``scripts/runout_phase.py``,
-docs/analysis.md; a model defect, reported). What the model does carry is a modulation of the
-*direction* of the mesh force (line of centres, operating pressure angle), i.e. opposite-signed
-AM in the x and y axes (``am1_xy_diff_snr``), but at 15 um that AM is about one standard error of
-the rig's own asynchronous scatter over 20 revolutions, even without sensor noise
-(``scripts/runout_visibility.py``): it is reported as a feature, not used by the rule. The run-out
+revolutions). gear_sim produces it since the issue-9 fix of its mesh kernel (before, its
+tables were read at the roll angle of gear 1 alone and 15 um added 0.05-0.2 mrad), but this
+rule, calibrated before that fix, has no run-out PM term (docs/analysis.md). The model also
+carries a modulation of the *direction* of the mesh force (line of centres, operating pressure
+angle), i.e. opposite-signed AM in the x and y axes (``am1_xy_diff_snr``), but at 15 um that
+AM is about one standard error of the rig's own asynchronous scatter over 20 revolutions, even
+without sensor noise (``scripts/runout_visibility.py``): it is reported as a feature, not used by
+the rule. The run-out
 band lies between the healthy floor and the index level; the last run-out term keeps a strong
 (index) modulation from also counting as run-out, so this rule never reports index error +
 run-out: a combined fault reads as index error from vibration (its run-out part is what the LTE
@@ -126,8 +126,9 @@ class VibrationThresholds:
 #: 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A (119 runs, 197 targets).
 #: ``index_modulation`` came out at the bottom of its grid: the significance test
 #: (``index_snr``) alone keeps every healthy target unflagged. ``runout_sideband_1`` likewise:
-#: no run-out signature rises above the noise in the housing accelerometers (gear_sim carries
-#: no run-out mesh PM, docs/analysis.md), so this rule cannot report run-out on gear_sim data.
+#: no run-out signature rises above the noise in the housing accelerometers (the set was made
+#: before gear_sim's mesh carried the run-out PM, issue 9; docs/analysis.md), so this rule
+#: cannot report run-out on gear_sim data.
 #: ``index_pm_snr`` (the joint order-1 PM of every mesh harmonic, :func:`order1_modulation`)
 #: came out at 1.05 x the largest healthy ``pm1_snr`` of the tuning half (3.61),
 #: ``index_pm_high_z`` (tooth-wise PM) at 1.05 x the largest healthy ``pm_high_z`` (17.6).
