@@ -270,51 +270,55 @@ def _tune_lte_at(tune: list[dict], floor_factor: float) -> tuple[float, Classifi
 
 
 def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
-    """Tune the vibration constants: best accuracy, no healthy target flagged.
+    """Tune the vibration constants on the tuning half: best accuracy, no healthy target flagged.
 
     ``index_snr`` is fixed at 8 (a sideband sum 8 standard errors out of the asynchronous
-    scatter); the two ratio thresholds are searched on a grid from just above the largest
-    healthy value. Documented in docs/analysis.md (Calibration).
+    scatter); ``index_modulation`` (strong sidebands: index), ``index_pm_high_z`` (tooth-wise PM:
+    index), ``order1_snr`` (once-per-turn AM/PM detected) and ``runout_am_pm_ratio`` (its AM/PM
+    split: run-out above, index below) on a grid, each detection threshold from just above the
+    largest healthy value of the tuning half; the old sideband-1 run-out term and the plain
+    ``pm1_snr`` term are off (the order-1 terms replace them). On a tie the first grid point
+    wins. Documented in docs/analysis.md (Calibration).
     """
     rows = [(_feat(r['vibration'][t]), lab) for r in tune if 'vibration' in r
             for t, lab in r['truth'].items()]
     snr_thr = 8.0
+    feats = [f for f, _ in rows]
+    labels = np.array([lab for _, lab in rows])
+    truth_i = np.array(['index_error' in lab for lab in labels])
+    truth_r = np.array(['runout' in lab for lab in labels])
     healthy = [f for f, lab in rows if lab == 'healthy']
-    sig = [f for f in healthy if f.sideband_snr >= snr_thr]
-    mod_floor = max([f.modulation_ratio for f in sig], default=1e-4)
-    sb1_floor = max([f.sideband_1_ratio for f in sig], default=1e-5)
-    mods = np.array([f.modulation_ratio for f, _ in rows])
-    best = None
-    for idx_thr in np.geomspace(mod_floor * 1.05, max(mods.max(), mod_floor * 2), 80):
-        for ro_thr in np.geomspace(sb1_floor * 1.05, max(idx_thr, sb1_floor * 1.1), 40):
-            th = vb.VibrationThresholds(float(idx_thr), snr_thr, float(ro_thr), 'tmp')
-            acc = np.mean([vb.classify_vibration(f, th).fault == lab for f, lab in rows])
-            if best is None or acc > best[0] + 1e-12:
-                best = (acc, idx_thr, ro_thr)
-    th = vb.VibrationThresholds(round(float(best[1]), 5), snr_thr, round(float(best[2]), 5),
-                                'tuned')
-    # then the joint order-1 PM significance (pm1_snr): from just above the largest healthy
-    # value, the lowest threshold of the best accuracy
-    pm_floor = max(f.pm1_snr for f in healthy)
-    best = None
-    for pm_thr in pm_floor * np.geomspace(1.05, 8.0, 60):
-        cand = dataclasses.replace(th, index_pm_snr=float(pm_thr))
-        acc = np.mean([vb.classify_vibration(f, cand).fault == lab for f, lab in rows])
-        if best is None or acc > best[0] + 1e-12:
-            best = (acc, pm_thr)
-    if best[0] > np.mean([vb.classify_vibration(f, th).fault == lab for f, lab in rows]) + 1e-12:
-        th = dataclasses.replace(th, index_pm_snr=round(float(best[1]), 3))
-    # then the tooth-wise PM z-score (pm_high_z), the same way
+
+    def arr(name):
+        return np.array([getattr(f, name) for f in feats], dtype=float)
+    mod, sb_snr, hz = arr('modulation_ratio'), arr('sideband_snr'), arr('pm_high_z')
+    am, pm = arr('am1_snr'), arr('pm1_snr')
+    o1 = np.hypot(am, pm)
+    am_pm = am / np.maximum(pm, 1e-300)
+    o1_floor = max(math.hypot(f.am1_snr, f.pm1_snr) for f in healthy)
     z_floor = max(3.0, max(f.pm_high_z for f in healthy))
+    o1_grid = o1_floor * np.geomspace(1.05, 4.0, 25)[:, None, None]
+    ratio_grid = np.geomspace(0.05, 3.0, 30)[None, :, None]
     best = None
-    for z_thr in z_floor * np.geomspace(1.05, 8.0, 60):
-        cand = dataclasses.replace(th, index_pm_high_z=float(z_thr))
-        acc = np.mean([vb.classify_vibration(f, cand).fault == lab for f, lab in rows])
-        if best is None or acc > best[0] + 1e-12:
-            best = (acc, z_thr)
-    if best[0] > np.mean([vb.classify_vibration(f, th).fault == lab for f, lab in rows]) + 1e-12:
-        th = dataclasses.replace(th, index_pm_high_z=round(float(best[1]), 3))
-    return th
+    for z_thr in z_floor * np.geomspace(1.05, 4.0, 8):
+        for mod_thr in np.geomspace(0.01, 0.3, 25):
+            sb = np.minimum(mod / mod_thr, sb_snr / snr_thr)
+            tooth = hz / z_thr
+            det = o1[None, None, :] / o1_grid
+            idx = np.maximum(np.maximum(sb, tooth)[None, None, :],
+                             np.minimum(det, ratio_grid / np.maximum(am_pm, 1e-300)))
+            ro = np.minimum(np.minimum(det, am_pm[None, None, :] / ratio_grid),
+                            np.minimum(mod_thr / np.maximum(mod, 1e-300),
+                                       z_thr / np.maximum(hz, 1e-300))[None, None, :])
+            acc = np.mean(((idx >= 1) == truth_i) & ((ro >= 1) == truth_r), axis=2)
+            i, j = np.unravel_index(int(np.argmax(acc)), acc.shape)
+            if best is None or acc[i, j] > best[0] + 1e-12:
+                best = (float(acc[i, j]), float(mod_thr), float(z_thr),
+                        float(o1_grid[i, 0, 0]), float(ratio_grid[0, j, 0]))
+    return vb.VibrationThresholds(
+        index_modulation=round(best[1], 5), index_snr=snr_thr, runout_sideband_1=math.inf,
+        source='tuned', index_pm_snr=math.inf, index_pm_high_z=round(best[2], 3),
+        order1_snr=round(best[3], 3), runout_am_pm_ratio=round(best[4], 4))
 
 
 def _feat(f: dict) -> vb.VibrationFeatures:
@@ -414,7 +418,9 @@ def main(argv=None) -> int:
     vib = [r['vib_wall_s'] for r in results]
     print(f'\nsimulation per run: median {np.median(sim):.2f} s; vibration analysis per run: '
           f'median {np.median(vib) * 1e3:.0f} ms')
-    (cache / 'vibration_thresholds.json').write_text(json.dumps(th.__dict__, indent=2))
+    (cache / 'vibration_thresholds.json').write_text(json.dumps(
+        {k: (v if not isinstance(v, float) or math.isfinite(v) else str(v))
+         for k, v in th.__dict__.items()}, indent=2))
     return 0
 
 

@@ -55,23 +55,24 @@ class ClassifierThresholds:
 
 #: Recalibrated for the measured encoders (LTE from the two quadrature encoders, not the model's
 #: exact LTE) on gear_sim runs over three pairs (28/28, 25/31, 21/37), 600-3000 rpm, 10-150 N m,
-#: eq. 3 with 1-3 harmonics, local pitch defects (per-tooth tables), run-out, combined faults:
+#: eq. 3 with 1-3 harmonics, local pitch defects (per-tooth tables), run-out, combined faults,
+#: with the run-out mesh phase of the issue-9 dynamic model (dataset FEATURES_VERSION 4):
 #: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
 #: --holdout-cases 120 --tune`` (10-revolution window), tuned on a seeded half of set A (197
-#: targets; ``floor_factor`` from a grid, 1.0 won on the tuning half: 190/197 against 188/197 at
-#: the earlier fixed 2.0). Held-out half: 191/201 targets correct (95.0 %; 189/201 with the
-#: earlier constants); set B: 196/200 (98.0 %); no healthy target flagged in either. The
-#: previous constants (commit b064579, 28/28 only, up to 1500 rpm, exact LTE, no per-tooth
-#: tables): 95.8 % on their own held-out half.
+#: targets, 191/197 there; ``floor_factor`` 0.75 won the grid). Held-out half: 189/201 targets
+#: correct (94.0 %, one target without a verdict); set B: 190/200 (95.0 %); no healthy target
+#: flagged in either. The constants before (tuned on the model without the run-out mesh
+#: phase): held-out 95.0 %, set B 98.0 % on that model.
 CALIBRATED = ClassifierThresholds(
-    staircase_gain=0.2621,
-    staircase_gain_exponent=0.7418,
-    floor_factor=1.0,
-    index_ratio=0.3155,
+    staircase_gain=0.3002,
+    staircase_gain_exponent=0.7362,
+    floor_factor=0.75,
+    index_ratio=0.3972,
     index_um=0.5,
     runout_um=0.5,
-    runout_fraction=0.55,
+    runout_fraction=0.45,
     tooth_um=0.688,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 197 '
-            'targets of gear_sim runs with measured encoders; held-out 95.0 %, set B 98.0 %'),
+            'targets of gear_sim runs with measured encoders (issue-9 model); held-out 94.0 %, '
+            'set B 95.0 %'),
 )

@@ -111,6 +111,12 @@ class VibrationThresholds:
         ``pm1_snr`` at which the index score reaches 1 on its own [1] (infinite: not used).
     index_pm_high_z : float
         ``pm_high_z`` at which the index score reaches 1 on its own [1] (infinite: not used).
+    order1_snr : float
+        ``hypot(am1_snr, pm1_snr)`` (joint once-per-turn AM and PM significance) at which an
+        order-1 modulation counts as detected [1] (infinite: the order-1 terms are not used).
+    runout_am_pm_ratio : float
+        ``am1_snr / pm1_snr`` that splits a detected order-1 modulation: above, run-out (AM from
+        the centre-distance and pressure-angle swing), below, an index error (pure PM) [1].
     """
 
     index_modulation: float
@@ -119,23 +125,25 @@ class VibrationThresholds:
     source: str
     index_pm_snr: float = math.inf
     index_pm_high_z: float = math.inf
+    order1_snr: float = math.inf
+    runout_am_pm_ratio: float = 1.0
 
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
-#: 10-150 N m): ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed
-#: 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A (119 runs, 197 targets).
-#: ``index_modulation`` came out at the bottom of its grid: the significance test
-#: (``index_snr``) alone keeps every healthy target unflagged. ``runout_sideband_1`` likewise:
-#: no run-out signature rises above the noise in the housing accelerometers (the set was made
-#: before gear_sim's mesh carried the run-out PM, issue 9; docs/analysis.md), so this rule
-#: cannot report run-out on gear_sim data.
-#: ``index_pm_snr`` (the joint order-1 PM of every mesh harmonic, :func:`order1_modulation`)
-#: came out at 1.05 x the largest healthy ``pm1_snr`` of the tuning half (3.61),
-#: ``index_pm_high_z`` (tooth-wise PM) at 1.05 x the largest healthy ``pm_high_z`` (17.6).
+#: 10-150 N m), with the run-out mesh phase of the issue-9 model (FEATURES_VERSION 4):
+#: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
+#: --holdout-cases 120 --tune``, tuned on a seeded half of set A (119 runs, 197 targets; 80.7 %
+#: there). Held-out half 157/201 (78.1 %), set B 159/200 (79.5 %), no healthy target flagged;
+#: short of the 95 % goal, mostly run-out below the detection level over 10 revolutions
+#: (docs/analysis.md). ``order1_snr`` came out at 1.05 x the largest healthy
+#: ``hypot(am1_snr, pm1_snr)`` (4.16), ``index_pm_high_z`` at 1.05 x the largest healthy
+#: ``pm_high_z`` (17.26); the old sideband-1 run-out term and the plain ``pm1_snr`` index
+#: term are off (the order-1 terms replace them).
 VIBRATION_CALIBRATED = VibrationThresholds(
-    index_modulation=0.00011, index_snr=8.0, runout_sideband_1=1e-05,
+    index_modulation=0.08379, index_snr=8.0, runout_sideband_1=math.inf,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 119 '
-            'gear_sim runs (half of set A)'), index_pm_snr=3.795, index_pm_high_z=18.469)
+            'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=18.123,
+    order1_snr=4.369, runout_am_pm_ratio=0.1166)
 
 
 @dataclass(frozen=True)
@@ -374,10 +382,21 @@ def _snr(power: np.ndarray, standard_error: np.ndarray) -> float:
 
 def classify_vibration(f: VibrationFeatures,
                        th: VibrationThresholds = VIBRATION_CALIBRATED) -> Verdict:
-    """The rule of the module docstring."""
+    """The rule of the module docstring (the order-1 terms only where ``order1_snr`` is finite)."""
     significance = f.sideband_snr / th.index_snr
     index_score = max(min(f.modulation_ratio / th.index_modulation, significance),
                       f.pm1_snr / th.index_pm_snr, f.pm_high_z / th.index_pm_high_z)
     runout_score = min(f.sideband_1_ratio / th.runout_sideband_1, significance,
                        th.index_modulation / max(f.modulation_ratio, 1e-300))
+    if math.isfinite(th.order1_snr):
+        order1 = math.hypot(f.am1_snr, f.pm1_snr) / th.order1_snr
+        am_pm = f.am1_snr / max(f.pm1_snr, 1e-300)
+        # smooth once-per-turn PM with little AM: the order-1 content of an eq. 3 staircase
+        index_score = max(index_score, min(order1, th.runout_am_pm_ratio / max(am_pm, 1e-300)))
+        # once-per-turn modulation with the AM of the centre-distance swing, no tooth-wise PM,
+        # no strong sidebands: run-out
+        runout_score = max(runout_score, min(
+            order1, am_pm / th.runout_am_pm_ratio,
+            th.index_modulation / max(f.modulation_ratio, 1e-300),
+            th.index_pm_high_z / max(f.pm_high_z, 1e-300)))
     return Verdict(index_error_score=float(index_score), runout_score=float(runout_score))
