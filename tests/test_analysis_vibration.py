@@ -120,6 +120,31 @@ def test_rule_pm_term_flags_an_index_error_the_sidebands_miss():
                                  th_off).fault == 'healthy'
 
 
+def test_rule_order1_terms_split_runout_from_index_by_the_am_to_pm_ratio():
+    # order1 = hypot(am1_snr, pm1_snr) / order1_snr; am_pm = am1_snr / pm1_snr (module doc)
+    th = vb.VibrationThresholds(index_modulation=0.05, index_snr=8.0, runout_sideband_1=math.inf,
+                                source='test', index_pm_high_z=5.0, order1_snr=4.0,
+                                runout_am_pm_ratio=0.5)
+    quiet = dict(sideband_snr=3.0, modulation_ratio=0.01, sideband_1_ratio=0.01)
+    assert vb.classify_vibration(_features(**quiet, am1_snr=2.0, pm1_snr=2.0), th).fault \
+        == 'healthy'
+    # once-per-turn PM with the AM of the centre-distance swing: run-out
+    v = vb.classify_vibration(_features(**quiet, am1_snr=6.0, pm1_snr=8.0), th)
+    assert v.fault == 'runout'
+    assert v.runout_score == pytest.approx(min(10.0 / 4.0, 0.75 / 0.5, 5.0))
+    # nearly pure PM (an eq. 3 staircase's order 1): index error
+    v = vb.classify_vibration(_features(**quiet, am1_snr=1.0, pm1_snr=8.0), th)
+    assert v.fault == 'index_error'
+    assert v.index_error_score == pytest.approx(min(math.hypot(1.0, 8.0) / 4.0, 0.5 / 0.125))
+    # tooth-wise PM vetoes the run-out term (a local pitch defect carries AM too)
+    v = vb.classify_vibration(_features(**quiet, am1_snr=6.0, pm1_snr=8.0, pm_high_z=10.0), th)
+    assert v.fault == 'index_error'
+    # strong sidebands veto it as well
+    v = vb.classify_vibration(_features(am1_snr=6.0, pm1_snr=8.0, sideband_snr=20.0,
+                                        modulation_ratio=0.1), th)
+    assert v.fault == 'index_error'
+
+
 def test_order1_modulation_recovers_am_and_pm_of_every_harmonic():
     # x(phi) = (1 + a cos(phi + pa)) sum_m A_m cos(m Z phi + p cos(phi + pp)) + noise: the
     # order-1 AM a e^{i pa} and PM p e^{i pp} (small-modulation identities of the docstring;
