@@ -152,11 +152,12 @@ def test_rig_runout_as_fast_as_possible(ros_processes, ros_env, tmp_path):
     _, bag = _run_rig(rig_env(ros_env), tmp_path, 'runout_gear1.yaml', 10.0, 0.0)
     msgs = read_bag_messages(bag)
     _check_stream(msgs, 10.0)
-    # the LTE of the measured encoders sees the run-out; the housing accelerometers do not, and
-    # the vibration source says healthy (docs/analysis.md: "Why run-out stays invisible")
+    # the LTE of the measured encoders sees the run-out; so does the vibration source since
+    # issue 9: the mesh carries the once-per-turn PM (0.5 h Z e / r_b) with the AM of the
+    # centre-distance swing and no tooth-wise PM (docs/analysis.md, the run-out term)
     lte, vib = _verdicts(msgs, 'lte'), _verdicts(msgs, 'vibration')
     assert lte and all(v == 'runout' for v in lte), _sources(msgs)
-    assert vib and all(v == 'healthy' for v in vib), _sources(msgs)
+    assert vib and all(v == 'runout' for v in vib), _sources(msgs)
     _check_window_account(msgs)
 
 
