@@ -44,10 +44,15 @@ response ``(f / f_housing)^2`` is about ``1e-5``) plus a once-per-turn swing of 
 and centre distance, which modulates the mesh only weakly: a small ``+-1`` sideband, no tooth-wise
 content. Hence::
 
+    order1       = hypot(am1_snr, pm1_snr) / order1_snr
+    am_pm        = am1_snr / pm1_snr
     index_score  = max(min(modulation_ratio / index_modulation, sideband_snr / index_snr),
-                       pm1_snr / index_pm_snr, pm_high_z / index_pm_high_z)
-    runout_score = min(sideband_1_ratio / runout_sideband_1, sideband_snr / index_snr,
-                       index_modulation / modulation_ratio)
+                       pm1_snr / index_pm_snr, pm_high_z / index_pm_high_z,
+                       min(order1, runout_am_pm_ratio / am_pm))
+    runout_score = max(min(sideband_1_ratio / runout_sideband_1, sideband_snr / index_snr,
+                           index_modulation / modulation_ratio),
+                       min(order1, am_pm / runout_am_pm_ratio,
+                           index_modulation / modulation_ratio, index_pm_high_z / pm_high_z))
 
 (a score >= 1 means detected; ``sideband_snr >= index_snr`` makes sure the sidebands are
 synchronous content, not noise). The second index term is the joint order-1 phase modulation of
@@ -63,8 +68,14 @@ end set by the other gear's tip circle stays put, an order-1 PM of about half of
 ``h Z e / r_b`` at harmonic ``h`` (the quasi-static contact solver: 0.51-0.52; 15 mrad at h = 3
 for 15 um on 28 teeth), which this chain would measure (standard error 1.4-4 mrad over 40
 revolutions). gear_sim produces it since the issue-9 fix of its mesh kernel (before, its
-tables were read at the roll angle of gear 1 alone and 15 um added 0.05-0.2 mrad), but this
-rule, calibrated before that fix, has no run-out PM term (docs/analysis.md). The model also
+tables were read at the roll angle of gear 1 alone and 15 um added 0.05-0.2 mrad). The
+order-1 terms (issue 9) use it: a once-per-turn modulation detected jointly in AM and PM
+(``order1``) is run-out when it carries AM (the centre distance and the pressure angle swing
+once per turn: ``am_pm`` above ``runout_am_pm_ratio``) and has neither tooth-wise PM nor strong
+sidebands; nearly pure order-1 PM is the order-1 content of an eq. 3 index error (whole teeth
+shifted smoothly move no load between them to first order). The split is weak (run-out AM
+varies with the operating point; docs/analysis.md gives the measured ranges and the limits).
+The model also
 carries a modulation of the *direction* of the mesh force (line of centres, operating pressure
 angle), i.e. opposite-signed AM in the x and y axes (``am1_xy_diff_snr``), but at 15 um that
 AM is about one standard error of the rig's own asynchronous scatter over 20 revolutions, even
