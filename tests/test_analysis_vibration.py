@@ -120,6 +120,31 @@ def test_rule_pm_term_flags_an_index_error_the_sidebands_miss():
                                  th_off).fault == 'healthy'
 
 
+def test_rule_order1_terms_split_runout_from_index_by_the_am_to_pm_ratio():
+    # order1 = hypot(am1_snr, pm1_snr) / order1_snr; am_pm = am1_snr / pm1_snr (module doc)
+    th = vb.VibrationThresholds(index_modulation=0.05, index_snr=8.0, runout_sideband_1=math.inf,
+                                source='test', index_pm_high_z=5.0, order1_snr=4.0,
+                                runout_am_pm_ratio=0.5)
+    quiet = dict(sideband_snr=3.0, modulation_ratio=0.01, sideband_1_ratio=0.01)
+    assert vb.classify_vibration(_features(**quiet, am1_snr=2.0, pm1_snr=2.0), th).fault \
+        == 'healthy'
+    # once-per-turn PM with the AM of the centre-distance swing: run-out
+    v = vb.classify_vibration(_features(**quiet, am1_snr=6.0, pm1_snr=8.0), th)
+    assert v.fault == 'runout'
+    assert v.runout_score == pytest.approx(min(10.0 / 4.0, 0.75 / 0.5, 5.0))
+    # nearly pure PM (an eq. 3 staircase's order 1): index error
+    v = vb.classify_vibration(_features(**quiet, am1_snr=1.0, pm1_snr=8.0), th)
+    assert v.fault == 'index_error'
+    assert v.index_error_score == pytest.approx(min(math.hypot(1.0, 8.0) / 4.0, 0.5 / 0.125))
+    # tooth-wise PM vetoes the run-out term (a local pitch defect carries AM too)
+    v = vb.classify_vibration(_features(**quiet, am1_snr=6.0, pm1_snr=8.0, pm_high_z=10.0), th)
+    assert v.fault == 'index_error'
+    # strong sidebands veto it as well
+    v = vb.classify_vibration(_features(am1_snr=6.0, pm1_snr=8.0, sideband_snr=20.0,
+                                        modulation_ratio=0.1), th)
+    assert v.fault == 'index_error'
+
+
 def test_order1_modulation_recovers_am_and_pm_of_every_harmonic():
     # x(phi) = (1 + a cos(phi + pa)) sum_m A_m cos(m Z phi + p cos(phi + pp)) + noise: the
     # order-1 AM a e^{i pa} and PM p e^{i pp} (small-modulation identities of the docstring;
@@ -227,12 +252,21 @@ def test_healthy_and_runout_from_the_measured_rig():
     assert v == {'vibration': {'pair': 'healthy'}, 'lte': {'pair': 'healthy'}}
     signals, geometry = _simulate(28, 28, 1200.0, 40.0, {'gear_2.runout_eccentricity_m': 10e-6})
     v, res = _verdicts(signals, geometry)
-    # run-out is a smooth once-per-turn error: seen in the LTE of the measured encoders; the
-    # housing accelerometers do not see it (gear_sim carries no run-out mesh PM: the strict
-    # xfail below, docs/analysis.md), and say healthy
+    # run-out is a smooth once-per-turn error: seen in the LTE of the measured encoders. In the
+    # vibration it is a once-per-turn PM of every mesh harmonic (0.5 h Z e / r_b) with the AM of
+    # the centre-distance swing, but at 1200 rpm and 40 N m the housing response carries little
+    # of it: hypot(am1_snr, pm1_snr) = 3.2 over 10 revolutions (measured; 3.7 over 40), below
+    # the rule's order-1 detection level (order1_snr = 4.37, just above the healthy maximum),
+    # so the vibration says healthy and the sources disagree (docs/analysis.md)
     assert v['lte'] == {'pair': 'runout'}
     assert v['vibration'] == {'pair': 'healthy'}
     assert res.agree is False
+    # at 2900 rpm the order-1 modulation is well out of the noise (hypot 18.7) and carries AM
+    # (am1_snr / pm1_snr = 0.29 > runout_am_pm_ratio = 0.117) with no tooth-wise PM: run-out
+    signals, geometry = _simulate(28, 28, 2900.0, 40.0, {'gear_2.runout_eccentricity_m': 12e-6})
+    v, res = _verdicts(signals, geometry)
+    assert v == {'vibration': {'pair': 'runout'}, 'lte': {'pair': 'runout'}}
+    assert res.agree is True
 
 
 def test_unequal_pair_index_error_on_gear_2_by_vibration():
@@ -269,10 +303,6 @@ def test_auto_lists_a_source_the_signals_do_not_allow():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    'gear_sim model defect (reported, issue 9): the mesh tables are read at the roll angle of '
-    'gear 1 alone (mesh_forces: psi = s theta_1 - n theta_p1), so a centre run-out does not '
-    'move the mesh phase; the carrier stays locked to theta_1 (scripts/runout_phase.py)'))
 def test_runout_phase_modulates_the_mesh_against_the_input_tachometer():
     # Physics: a gear whose centre runs out by e moves its flanks along the line of action by
     # e sin(theta); the contact-path end set by the other gear's tip circle stays put in
@@ -280,7 +310,9 @@ def test_runout_phase_modulates_the_mesh_against_the_input_tachometer():
     # quasi-static contact solver gives about half of h Z e / r_b at mesh harmonic h (test
     # below). Asserted: at least 0.3 x at h = 3 (30 mrad for 15 um, 28 teeth, r_b = 41.8 mm),
     # run-out minus healthy with the same seed, no sensor noise, 20 revolutions (standard error
-    # about 2 mrad, measured).
+    # about 2 mrad, measured). Before the issue-9 fix of gear_sim's mesh_forces (tables read at
+    # the roll of gear 1 alone) this was a strict xfail at 0.19 mrad; after it 0.415 x h Z e /
+    # r_b at h = 3 over 12 revolutions (docs/measurements.md).
     from gear_sim.dynamics.stepper import RigStepper
     from gear_sim.params import load_config
     from gear_analysis.dsp.tsa import tsa
@@ -339,3 +371,64 @@ def test_quasi_static_contact_solver_phase_modulates_the_mesh_under_runout():
         rb = cfg.gears.module_m * z / 2 * math.cos(cfg.gears.pressure_angle_rad)
         ratio = np.abs(runout - healthy) / (harmonics * z * e / rb)
         assert np.all((ratio > 0.35) & (ratio < 0.65)), (gear, ratio)
+
+
+def _qs_pm(extra, z, harmonics, torque):
+    """Complex order-1 PM of mesh harmonics of the quasi-static LTE against theta_1 [rad]."""
+    from gear_sim.mesh.quasistatic import solve_quasistatic
+    from gear_sim.params import load_config
+
+    cfg = load_config(ROOT / 'config' / 'table1_rig.yaml',
+                      ['operating.input_speed_rad_s=-104.72', *extra])
+    lte = solve_quasistatic(cfg, torque, positions_per_mesh_cycle=64,
+                            n_mesh_cycles=z).lte_loa_m
+    c = np.fft.rfft(lte) * 2 / lte.size
+    c0, u, lo = c[harmonics * z], c[harmonics * z + 1], c[harmonics * z - 1]
+    return (u / c0 - np.conj(lo / c0)) / 1j
+
+
+@pytest.mark.slow
+def test_dynamic_mesh_phase_under_runout_matches_the_quasi_static_solver():
+    # The dynamic model's mesh (total mesh force, model truth, TSA on the exact theta_1, no
+    # sensor noise) against the quasi-static contact solver with the displaced centres: the
+    # order-1 PM that 15 um of run-out on either gear adds at mesh harmonic h = 2, in units of
+    # h Z e / r_b. Measured (issue 9 fix): dynamic 0.558 / 0.507 (gear 1 / gear 2, standard
+    # error 0.05 over 12 revolutions), quasi-static 0.51-0.52. Asserted: within 0.2 (4 standard
+    # errors; the dynamic response is not quasi-static, but h = 2 lies far from the mesh
+    # resonance at 1000 rpm); the kernel before the fix gave 0.005.
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.params import load_config
+    from gear_analysis.dsp.tsa import tsa
+
+    rpm, e, z, h, revs, torque = 1000.0, 15e-6, 28, np.array([2]), 12, 50.0
+    qs_healthy = _qs_pm([], z, h, torque)
+    pm = {}
+    cases = (('healthy', {}),
+             ('gear_1', {'gear_1.runout_eccentricity_m': e, 'gear_1.runout_angle_rad': 2.0}),
+             ('gear_2', {'gear_2.runout_eccentricity_m': e, 'gear_2.runout_angle_rad': 2.0}))
+    for name, faults in cases:
+        sets = [f'operating.output_torque_n_m={torque}',
+                f'operating.input_speed_rad_s={-rpm * math.pi / 30}',
+                'sensors.accelerometer_noise_m_s2=0.0', 'simulation.seed=11']
+        sets += [f'faults.{k}={json.dumps(v)}' for k, v in faults.items()]
+        cfg = load_config(ROOT / 'config' / 'table1_rig.yaml', sets)
+        st = RigStepper(cfg, mesh_tables=_TABLES.get((28, 28)))
+        _TABLES[(28, 28)] = st.mesh_tables
+        n = int(st.sample_rate_hz * (revs + 3) / (rpm / 60))
+        block = st.advance(n)
+        theta = -block.signals[channels.TRUTH_ENCODERS_TOPIC].data[:, 0]   # clockwise rig
+        mesh = block.signals[channels.MESH_FORCES_TOPIC]
+        force = mesh.data[:, mesh.channel_names.index('total')]
+        res = tsa(force[:, None], theta - theta[0], fs=st.sample_rate_hz, n_per_rev=2048,
+                  n_revolutions=revs)
+        _, _, p, var = vb.order1_modulation(res.revolutions, z, h)
+        pm[name] = (complex(p[0]), float(var[0]))
+    rb = cfg.gears.module_m * z / 2 * math.cos(cfg.gears.pressure_angle_rad)
+    unit = float(h[0]) * z * e / rb
+    for gear, faults in cases[1:]:
+        extra = [f'faults.{k}={v}' for k, v in faults.items()]
+        qs = abs(_qs_pm(extra, z, h, torque)[0] - qs_healthy[0]) / unit
+        dyn = abs(pm[gear][0] - pm['healthy'][0]) / unit
+        se = math.sqrt(pm[gear][1] + pm['healthy'][1]) / unit
+        assert se < 0.1, (gear, se)
+        assert abs(dyn - qs) < 0.2, (gear, dyn, qs, se)
