@@ -320,3 +320,43 @@ def test_signal_during_run_start_up_stops_everything(sig, moment, ros_processes,
     if moment == 'model build':
         # the build was cut short, not waited for
         assert 'model ready' not in (logs / 'simulator.log').read_text()
+
+
+_SWALLOWED_SIGNAL = r"""
+import os, signal, sys, threading, time
+from gear_rig import node_support
+
+swallowed = []
+
+
+def factory():
+    threading.Timer(0.2, os.kill, args=(os.getpid(), signal.SIGTERM)).start()
+    t_end = time.monotonic() + 120.0
+    while time.monotonic() < t_end:
+        try:
+            time.sleep(0.05)
+        except KeyboardInterrupt:
+            if not swallowed:          # lost, as in a ctypes callback during a Numba compile
+                swallowed.append(1)
+                continue
+            raise
+    print('never interrupted')
+    sys.exit(3)
+
+
+print('status', node_support.run_node(factory, [], prog='swallow_test'), 'swallowed',
+      len(swallowed))
+"""
+
+
+def test_a_start_up_signal_lost_in_a_callback_is_sent_again(ros_env):
+    """A start-up interrupt swallowed once still aborts the construction.
+
+    CI at 6db7293: SIGINT to gear-rig during a cold-cache build; the simulator's interrupt was
+    raised inside llvmlite's ctypes object-cache callback, swallowed ("Exception ignored on
+    calling ctypes callback function"), and the node built on until gear-rig sent SIGKILL.
+    """
+    res = subprocess.run([sys.executable, '-c', _SWALLOWED_SIGNAL], env=rig_env(ros_env),
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, (res.stdout, res.stderr)
+    assert res.stdout.split() == ['status', '0', 'swallowed', '1'], (res.stdout, res.stderr)

@@ -13,6 +13,7 @@
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -226,6 +227,11 @@ def bound_middleware_queues(argv: list[str]) -> str:
     return path
 
 
+#: Period [s] at which a start-up signal is sent again until the construction has been aborted
+#: (a KeyboardInterrupt raised inside a ctypes callback is lost; see :func:`run_node`).
+RESIGNAL_S = 2.0
+
+
 def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=None,
              config_errors: tuple = ()) -> int:
     """The ``main`` of a node: build, start, spin until SIGINT/SIGTERM, stop, shut down.
@@ -242,19 +248,28 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
     profiles = bound_middleware_queues(argv)
     stop_event = threading.Event()
     # While the node is being built (loading the rig, Numba compiling for tens of seconds) there
-    # is nothing to finish: the first signal aborts the construction at once (KeyboardInterrupt;
-    # the half-built node is destroyed without its ``stop``, which expects a started node); once
-    # it spins, a signal only ends the loop. One raise at most, so a second signal cannot
-    # interrupt the clean-up.
+    # is nothing to finish: a signal aborts the construction at once (KeyboardInterrupt; the
+    # half-built node is destroyed without its ``stop``, which expects a started node); once it
+    # spins, a signal only ends the loop. A KeyboardInterrupt raised while the main thread is in
+    # a ctypes callback (llvmlite's object-cache hook during a compile) is swallowed ("Exception
+    # ignored on calling ctypes callback function") and the build would go on, so the handler
+    # sends the signal again every RESIGNAL_S until the raise has reached this function; from
+    # there on (the clean-up) a signal only sets the stop event.
     constructing = [True]
     interrupted_start = False
+
+    def resend(signum) -> None:
+        if constructing[0]:
+            os.kill(os.getpid(), signum)
 
     def on_signal(signum, frame):   # noqa: ARG001 - signal handler signature
         nonlocal interrupted_start
         stop_event.set()
         if constructing[0]:
-            constructing[0] = False
             interrupted_start = True
+            timer = threading.Timer(RESIGNAL_S, resend, args=(signum,))
+            timer.daemon = True
+            timer.start()
             raise KeyboardInterrupt
 
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
@@ -271,16 +286,16 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
         while not stop_event.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        constructing[0] = False
     except (rclpy.exceptions.ParameterException, ValueError, FileNotFoundError,
             *config_errors) as exc:
+        constructing[0] = False
         logger = node.get_logger() if node is not None else rclpy.logging.get_logger(prog)
         logger.fatal(f'cannot start: {exc}')
         status = 2
     finally:
+        constructing[0] = False
         if profiles:
-            import os
-
             os.unlink(profiles)
         if node is not None:
             if stop is not None and not interrupted_start:
