@@ -169,3 +169,41 @@ def test_restart_and_operating_point_change_restart_the_window_after_settling():
     # a backward jump (simulator reset) restarts too
     feed(windows, 0)
     assert windows.stats()['restarts'] == 1 and windows.epoch == epoch + 2
+
+
+def test_a_lossy_reader_accounts_for_every_published_sample_and_the_drain_ends():
+    """A drain waits for the samples *accounted for*, not only those received (CI, 2026-12-16).
+
+    The analyser's block readers are keep-last: blocks replaced in the queue before the node
+    took them are never received. Here the reader joins at block 3 (blocks 0-2 replaced before
+    its first take) and loses blocks 50-52 (a gap) of 120 published: received = 114 blocks, so a
+    drain on ``samples_received >= samples_published`` would wait for ever; accounted =
+    114 + 3 (gap) + 3 (before the first block) = 120 blocks = the published count, exactly.
+    """
+    from gear_analysis.ros.messages import stream_status_values
+    from gear_rig.launcher import analyzer_drained
+
+    windows = core()
+    lost = {0, 1, 2, 50, 51, 52}
+    for k in range(120):
+        if k not in lost:
+            feed(windows, k)
+    stats = windows.stats()
+    assert stats['samples_received'] == 114 * BLOCK
+    assert stats['samples_lost'] == 3 * BLOCK
+    assert stats['samples_accounted'] == 120 * BLOCK
+    sim = {'state': 'finished', 'samples_published': str(120 * BLOCK)}
+
+    def analyser(busy_s: float) -> dict:      # the key-values the node publishes
+        kv = stream_status_values(
+            stats, {}, source='vibration', n_by_source={}, n_no_verdict={},
+            last_source_error='', n_diagnoses=0, n_malformed=0, last_analysis_s=0.0,
+            busy_s=busy_s, gaps_per_topic={}, last_event='', last_error='')
+        return {k: str(v) for k, v in kv.items()}
+
+    assert analyzer_drained(sim, analyser(0.0))
+    assert not analyzer_drained(sim, analyser(1.5)), 'a window still in analysis'
+    assert not analyzer_drained({**sim, 'samples_published': str(121 * BLOCK)}, analyser(0.0))
+    # an analyser without the count (older build): judged on what it received, as before
+    old = {k: v for k, v in analyser(0.0).items() if k != 'samples_accounted'}
+    assert not analyzer_drained(sim, old)

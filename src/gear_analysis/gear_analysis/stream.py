@@ -80,6 +80,9 @@ class TopicBuffer:
     restarts: int = 0
     samples_received: int = 0
     samples_discarded: int = 0
+    #: samples of the stream before the first block this buffer got (published before the
+    #: reader joined, or replaced in its keep-last queue before it took them)
+    samples_before_first: int = 0
 
     @property
     def n_samples(self) -> int:
@@ -94,6 +97,8 @@ class TopicBuffer:
     def push(self, first: int, stamp_s: float, fs_hz: float, values: np.ndarray) -> str:
         """Append a block (``values``: samples x columns); returns '' or the discontinuity seen."""
         n = int(values.shape[0])
+        if self.end < 0 and self.samples_received == 0:
+            self.samples_before_first = max(0, int(first))
         self.samples_received += n
         event = ''
         if self.end >= 0 and first != self.end:
@@ -426,6 +431,11 @@ class LiveWindows:
         bufs = self.buffers.values()
         return {
             'samples_received': min(b.samples_received for b in bufs),
+            # received or known lost (a gap, or before the first block): what the lossy reader
+            # has accounted for of the stream; a drain waits for this, not for the received
+            # samples, which stay short of the published ones for ever after a loss
+            'samples_accounted': min(b.samples_received + b.samples_lost
+                                     + b.samples_before_first for b in bufs),
             'gaps': max(b.gaps for b in bufs),
             'samples_lost': max(b.samples_lost for b in bufs),
             'restarts': max(b.restarts for b in bufs),

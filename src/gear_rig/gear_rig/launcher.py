@@ -721,15 +721,29 @@ def _cmd_run(args, signals: StopSignals) -> int:
     return signals.status or status
 
 
-def _analyzer_idle(monitor: RigMonitor) -> bool:
-    """The analyser has consumed every sample the simulator published."""
-    sim = monitor.status_of(SIM_NODE)
-    ana = monitor.status_of(ANALYZER_NODE)
+def analyzer_drained(sim: dict, ana: dict) -> bool:
+    """Whether the analyser has taken all the simulator published and has nothing in hand.
+
+    ``sim``, ``ana``: the key-values of the simulator's and the analyser's ``stream`` statuses.
+    The analyser is a lossy reader by design (:mod:`gear_rig.contract.qos`): a block its
+    keep-last queue replaced before it took it is never received, only known lost (a gap in the
+    sample index, or samples before its first block). So the count compared with the
+    simulator's ``samples_published`` is ``samples_accounted`` (received + known lost);
+    ``samples_received`` alone stays short for ever after one loss (2026-12-16: a rig under
+    load whose analyser lost blocks while busy with its first verdict, and a drain that
+    waited until the test's 500 s guard). An analyser of before ``samples_accounted`` is
+    judged on ``samples_received``.
+    """
     try:
-        return (int(ana.get('samples_received', -1)) >= int(sim.get('samples_published', 0))
-                and ana.get('worker_idle') == 'true')
+        done = int(ana.get('samples_accounted', ana.get('samples_received', -1)))
+        return done >= int(sim.get('samples_published', 0)) and ana.get('worker_idle') == 'true'
     except ValueError:
         return False
+
+
+def _analyzer_idle(monitor: RigMonitor) -> bool:
+    """The analyser has accounted for every sample the simulator published (and is idle)."""
+    return analyzer_drained(monitor.status_of(SIM_NODE), monitor.status_of(ANALYZER_NODE))
 
 
 def build_parser() -> argparse.ArgumentParser:

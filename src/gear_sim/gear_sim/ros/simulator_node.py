@@ -27,6 +27,11 @@ from gear_sim.ros.parameters import parameter_changes
 from rclpy.node import Node
 
 
+#: of the stop's budget, the part kept for the readers' acknowledgements [s]; the rest is the
+#: block in flight's to finish its publishes
+STOP_ACK_RESERVE_S = 2.0
+
+
 class SimulatorNode(Node):
     """The ``gear_simulator`` node; see the module docstring. Call :meth:`configure` next."""
 
@@ -35,6 +40,8 @@ class SimulatorNode(Node):
         self._step_lock = threading.Lock()   # the stepper: worker vs parameter/service callbacks
         self._wake = threading.Event()
         self._stop = threading.Event()
+        #: set when the stop's time for the block in flight is up: its publishes give up
+        self._abandon = threading.Event()
         self.pacer = Pacer()
         self.ledger = PublishLedger()
         self.stepper = None
@@ -178,17 +185,29 @@ class SimulatorNode(Node):
         return self._clock_offset_s + (self.stepper.time_s if self.stepper else 0.0)
 
     def stop(self, timeout_s: float = 10.0) -> None:
-        """Stop after the current block; wait (up to ``timeout_s``) until every reader has it."""
+        """Stop after the current block; wait (``timeout_s`` in all) until every reader has it.
+
+        The block in flight goes out whole: a publish refused by a full keep-all history (the
+        recorder still draining, real_time_factor 0) is retried, as while running, for up to
+        ``timeout_s`` less :data:`STOP_ACK_RESERVE_S`; only then is it given up and counted
+        (``unpublished at stop``). Before, the stop gave up at once, and a recorder behind at
+        the stop lost the block's last ``/clock`` tick (10-min soak, 2026-12-16).
+        """
         from rclpy.duration import Duration
 
+        t_end = time.monotonic() + timeout_s
         self._stop.set()
         self._wake.set()
         if self.stepper is None:
             return
-        self._worker.join(timeout_s)
+        self.get_logger().info('stopping: no new block; finishing the one in flight')
+        self._worker.join(max(0.0, timeout_s - STOP_ACK_RESERVE_S))
+        if self._worker.is_alive():
+            self._abandon.set()
+            self._worker.join(1.0)
         pubs = {pub.topic_name: pub for pub in self._stream_pubs()}
         for topic in unacknowledged(pubs, lambda t, s: pubs[t].wait_for_all_acked(
-                Duration(seconds=s)), timeout_s):
+                Duration(seconds=s)), max(0.0, t_end - time.monotonic())):
             self.get_logger().warning(f'{topic}: not every reader acknowledged the last samples')
         self.get_logger().info(self.ledger.summary())
 
@@ -198,7 +217,7 @@ class SimulatorNode(Node):
 
     def _publish(self, pub, msg) -> bool:
         return self.ledger.publish(pub.topic_name, lambda: pub.publish(msg),
-                                   stopping=self._stop.is_set, wait=self._stop.wait)
+                                   stopping=self._abandon.is_set, wait=self._abandon.wait)
 
     def _run(self) -> None:
         # An unexpected error halts the stream with the reason on /diagnostics; ~/reset resumes.
