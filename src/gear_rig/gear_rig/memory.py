@@ -86,35 +86,42 @@ def mallinfo() -> dict:
             'mmapped': m.hblkhd, 'releasable_top': m.keepcost}
 
 
-def proc_status(pid: str = 'self') -> dict:
-    """``RssAnon``, ``RssFile``, ``RssShmem`` [bytes] and ``Threads`` of ``/proc/PID/status``."""
+def _proc_fields(path: str, parse) -> dict:
+    """``{key: parse(value)}`` of a ``key: value`` file of /proc, skipping what ``parse`` refuses.
+
+    ``parse`` returns the value or None (the line is left out); an unreadable file gives {}.
+    """
     out = {}
     try:
-        with open(f'/proc/{pid}/status') as fh:
+        with open(path) as fh:
             for line in fh:
                 key, _, value = line.partition(':')
-                if key in ('RssAnon', 'RssFile', 'RssShmem', 'VmRSS'):
-                    out[key] = int(value.split()[0]) * 1024
-                elif key == 'Threads':
-                    out[key] = int(value)
+                parsed = parse(key, value.split())
+                if parsed is not None:
+                    out[key] = parsed
     except OSError:
         pass
     return out
+
+
+def _kib_field(key: str, parts: list) -> int | None:
+    """``N kB`` as bytes."""
+    return int(parts[0]) * 1024 if len(parts) == 2 and parts[1] == 'kB' else None
+
+
+def proc_status(pid: str = 'self') -> dict:
+    """RssAnon, RssFile, RssShmem, VmRSS [bytes] and Threads of ``/proc/PID/status``."""
+    def parse(key, parts):
+        if key in ('RssAnon', 'RssFile', 'RssShmem', 'VmRSS'):
+            return _kib_field(key, parts)
+        return int(parts[0]) if key == 'Threads' else None
+
+    return _proc_fields(f'/proc/{pid}/status', parse)
 
 
 def smaps_rollup(pid: str = 'self') -> dict:
     """The byte counts of ``/proc/PID/smaps_rollup`` (Rss, Pss_Anon, Pss_File, ...)."""
-    out = {}
-    try:
-        with open(f'/proc/{pid}/smaps_rollup') as fh:
-            for line in fh:
-                key, _, value = line.partition(':')
-                parts = value.split()
-                if len(parts) == 2 and parts[1] == 'kB':
-                    out[key] = int(parts[0]) * 1024
-    except OSError:
-        pass
-    return out
+    return _proc_fields(f'/proc/{pid}/smaps_rollup', _kib_field)
 
 
 def heap_mappings(pid: str = 'self') -> dict:
