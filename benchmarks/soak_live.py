@@ -226,7 +226,8 @@ class Monitor:
                 if st.name == 'gear_simulator: stream' and kv.get('state') == 'running':
                     self.rtf.append(float(kv['real_time_factor_achieved']))
 
-        self.node.create_subscription(Clock, channels.CLOCK_TOPIC, on_clock, qos.event_qos(10))
+        self.node.create_subscription(Clock, channels.CLOCK_TOPIC, on_clock,
+                                      qos.monitor_clock_qos())
         self.node.create_subscription(Diagnosis, channels.DIAGNOSIS_TOPIC, on_diagnosis,
                                       qos.event_qos())
         self.node.create_subscription(DiagnosticArray, channels.DIAGNOSTICS_TOPIC, on_status,

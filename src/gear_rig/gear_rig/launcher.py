@@ -417,7 +417,7 @@ class RigMonitor:
         from rosgraph_msgs.msg import Clock
 
         from gear_rig.contract import channels
-        from gear_rig.contract.qos import event_qos
+        from gear_rig.contract.qos import event_qos, monitor_clock_qos
 
         self.node = node
         self.namespace = namespace.strip('/')
@@ -427,7 +427,7 @@ class RigMonitor:
         self.print_diagnoses = print_diagnoses
         ns = '/' + self.namespace
         node.create_subscription(Clock, channels.resolve(channels.CLOCK, ns), self._on_clock,
-                                 event_qos(10))
+                                 monitor_clock_qos())
         node.create_subscription(Diagnosis, channels.resolve(channels.DIAGNOSIS, ns),
                                  self._on_diagnosis, event_qos())
         node.create_subscription(DiagnosticArray, channels.DIAGNOSTICS_TOPIC,

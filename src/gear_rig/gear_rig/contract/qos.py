@@ -18,9 +18,10 @@ The flow-control policy of the live rig (docs: "Flow control") rests on them:
   the windows it had no time for are counted as skipped, never queued.
 * The ground truth is latched (:func:`latched_qos`): TRANSIENT_LOCAL, so a late joiner gets the
   operating point and fault labels (the last :data:`LATCHED_DEPTH`, see there why not 1).
-  Events (/clock for a monitor, /diagnostics, the diagnosis) are RELIABLE keep-last
-  (:func:`event_qos`); the simulator publishes /clock with :func:`block_qos` so that a recorder
-  gets every tick.
+  Events (/diagnostics, the diagnosis) are RELIABLE keep-last (:func:`event_qos`); the
+  simulator publishes /clock with :func:`block_qos` so that a recorder gets every tick, and a
+  monitor reads /clock BEST_EFFORT (:func:`monitor_clock_qos`: a reliable monitor stalled the
+  stream, see there).
 * Services answer every call (:func:`service_qos`): the request and response queues are
   KEEP_ALL, so a burst of requests is queued, not overwritten (rclpy's default keeps 10).
 
@@ -48,8 +49,10 @@ ANALYZER_DEPTH = 200
 #: reader (measured: 2 of 4 missing in a bag at real_time_factor 0). A late joiner gets these
 #: few, in order, each with the stamp it holds from.
 LATCHED_DEPTH = 10
-#: depth of event topics (/diagnostics, diagnosis, a monitor's /clock) [messages]
+#: depth of event topics (/diagnostics, diagnosis) [messages]
 EVENT_DEPTH = 50
+#: depth of a monitor's best-effort /clock reader [messages]
+MONITOR_CLOCK_DEPTH = 10
 
 
 def block_qos(depth: int = BLOCK_DEPTH) -> 'QoSProfile':
@@ -92,11 +95,30 @@ def latched_qos() -> 'QoSProfile':
 
 
 def event_qos(depth: int = EVENT_DEPTH) -> 'QoSProfile':
-    """/diagnostics, the diagnosis, a monitor's /clock: RELIABLE, VOLATILE, keep-last ``depth``."""
+    """/diagnostics and the diagnosis: RELIABLE, VOLATILE, keep-last ``depth``."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def monitor_clock_qos(depth: int = MONITOR_CLOCK_DEPTH) -> 'QoSProfile':
+    """A monitor's ``/clock`` reader: BEST_EFFORT, VOLATILE, keep-last ``depth``.
+
+    The ``/clock`` writer is a lossless (KEEP_ALL) writer for the recorder; every *reliable*
+    reader of it takes part in its flow control. With the ``gear-rig run`` monitor reading
+    ``/clock`` RELIABLE keep-last 10, the stream at real_time_factor 0 stalled for good in 3 runs
+    of 3 (2026-12-16, after 1.3-3.5 min: the simulator blocked in the ``/clock`` publish,
+    Fast DDS ``StatefulWriter::try_remove_change`` waiting for an acknowledgement, the
+    recorder idle with everything published recorded); best effort, as rclpy's own
+    ``TimeSource`` reads ``/clock``, ran 6.7 min without a stall and the 10-min soak after it.
+    A monitor needs the newest tick, not every tick.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
 
 
