@@ -51,8 +51,11 @@ PAIRS = ((28, 28), (25, 31), (21, 37))
 LABEL_WEIGHTS = {'healthy': 0.25, 'index_error': 0.35, 'runout': 0.25, 'index_error+runout': 0.15}
 WINDOW = 10
 #: bumped when the vibration features or the simulated model change (cached runs of an older
-#: version are redone); 4: the run-out mesh phase of the dynamic model (issue 9)
-FEATURES_VERSION = 4
+#: version are redone); 4: the run-out mesh phase of the dynamic model (issue 9); 5: the
+#: mesh-wide AM/PM tests on every accelerometer channel (``vibration.mesh_modulation``); 6:
+#: without the tooth-wise orders the other shaft shares (``vibration.tooth_orders``); 7: the
+#: mesh-wide weights from the scatter pooled over the orders
+FEATURES_VERSION = 7
 
 
 def _index_fault(rng, z: int) -> dict:
@@ -225,6 +228,9 @@ def tune_lte(tune: list[dict]) -> ClassifierThresholds:
     return best[1]
 
 
+#: ``index_gain_fraction`` values tried by :func:`_tune_lte_at` (``inf``: the test off)
+GAIN_FRACTIONS = np.concatenate(([math.inf], np.geomspace(1.5, 0.4, 12)))
+
 #: floor factors tried by :func:`tune_lte` (ascending: a tie goes to the later, larger one)
 FLOOR_FACTORS = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0)
 
@@ -249,36 +255,57 @@ def _tune_lte_at(tune: list[dict], floor_factor: float) -> tuple[float, Classifi
     healthy_idx = max(f.index_um for f, lab in zip(feats, labels) if lab == 'healthy')
     healthy_ro = max(f.runout_um for f, lab in zip(feats, labels) if lab == 'healthy')
     healthy_tooth = max(f.tooth_step_um for f, lab in zip(feats, labels) if lab == 'healthy')
-    best = None
-    for ratio in np.geomspace(1e-3, 0.5, 28):
-        for frac in np.linspace(0.05, 0.9, 18):
-            for tooth in healthy_tooth * np.array([1.2, 1.5, 2.0, 3.0]):
-                th = ClassifierThresholds(th0.staircase_gain, th0.staircase_gain_exponent,
-                                          floor_factor, float(ratio), max(0.5, 1.2 * healthy_idx),
-                                          max(0.5, 1.2 * healthy_ro), float(frac), 'tmp',
-                                          tooth_um=float(tooth))
-                acc = np.mean([classify(f, th).fault == lab for f, lab in zip(feats, labels)])
-                if best is None or acc > best[0] + 1e-12:
-                    best = (acc, th)
+    # the grid, vectorised: index decision per (ratio, gain fraction, tooth), run-out per frac
+    sr = np.array([f.staircase_ratio for f in feats])
+    iu = np.array([f.index_um for f in feats])
+    ts = np.array([f.tooth_step_um for f in feats])
+    kappa = np.array([th0.gain(f.mesh_um) for f in feats])
+    ru = np.array([f.runout_um for f in feats])
+    once = np.array([f.once_per_turn_um for f in feats])
+    fr = np.divide(ru, once, out=np.zeros_like(ru), where=once > 0)
+    truth_i = np.array(['index_error' in lab for lab in labels])
+    truth_r = np.array(['runout' in lab for lab in labels])
+    index_um, runout_um = max(0.5, 1.2 * healthy_idx), max(0.5, 1.2 * healthy_ro)
+    ratios = np.geomspace(1e-3, 0.5, 28)
+    fracs = np.linspace(0.05, 0.9, 18)
+    teeth = healthy_tooth * np.array([1.2, 1.5, 2.0, 3.0])
+    stair = np.maximum(sr / ratios[:, None, None, None],
+                       sr / (GAIN_FRACTIONS[None, :, None, None] * kappa))       # (r, g, 1, n)
+    idx_score = np.maximum(np.minimum(stair, iu / index_um), ts / teeth[None, None, :, None])
+    ro_score = np.minimum(ru / runout_um, fr / fracs[:, None])                   # (f, n)
+    ok_i = (idx_score >= 1.0) == truth_i                                           # (r, g, t, n)
+    ok_r = (ro_score >= 1.0) == truth_r                                            # (f, n)
+    acc = np.einsum('rgtn,fn->rftg', ok_i.astype(float), ok_r.astype(float)) / len(labels)
+    # the first grid point of the best accuracy (order ratio, frac, tooth, gain fraction), as
+    # the loops of the earlier scalar search had it
+    i_r, i_f, i_t, i_g = np.unravel_index(int(np.argmax(acc > acc.max() - 1e-12)), acc.shape)
+    best = (float(acc[i_r, i_f, i_t, i_g]), ClassifierThresholds(
+        th0.staircase_gain, th0.staircase_gain_exponent, floor_factor, float(ratios[i_r]),
+        index_um, runout_um, float(fracs[i_f]), 'tmp', tooth_um=float(teeth[i_t]),
+        index_gain_fraction=float(GAIN_FRACTIONS[i_g])))
     th = best[1]
     return float(best[0]), ClassifierThresholds(
         staircase_gain=round(th.staircase_gain, 4),
         staircase_gain_exponent=round(th.staircase_gain_exponent, 4), floor_factor=floor_factor,
         index_ratio=round(th.index_ratio, 4), index_um=round(th.index_um, 3),
         runout_um=round(th.runout_um, 3), runout_fraction=round(th.runout_fraction, 3),
-        source='tuned', tooth_um=round(th.tooth_um, 3))
+        source='tuned', tooth_um=round(th.tooth_um, 3),
+        index_gain_fraction=round(th.index_gain_fraction, 3))
 
 
 def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
     """Tune the vibration constants on the tuning half: best accuracy, no healthy target flagged.
 
-    ``index_snr`` is fixed at 8 (a sideband sum 8 standard errors out of the asynchronous
-    scatter); ``index_modulation`` (strong sidebands: index), ``index_pm_high_z`` (tooth-wise PM:
-    index), ``order1_snr`` (once-per-turn AM/PM detected) and ``runout_am_pm_ratio`` (its AM/PM
-    split: run-out above, index below) on a grid, each detection threshold from just above the
-    largest healthy value of the tuning half; the old sideband-1 run-out term and the plain
-    ``pm1_snr`` term are off (the order-1 terms replace them). On a tie the first grid point
-    wins. Documented in docs/analysis.md (Calibration).
+    The mesh-wide rule (issue 9): ``order1_log10p`` and ``tooth_log10p`` are false-alarm
+    levels, ``-log10 p``; each grid starts at :data:`FALSE_ALARM_LOG10P` (p = 1e-4 per target)
+    or 1.05 x the largest healthy value of the tuning half, whichever is higher, so the
+    theoretical false-alarm rate holds where the statistic follows its null distribution and
+    the measured one where its tail is heavier. ``index_snr`` is fixed at 8 (a sideband sum 8
+    standard errors out of the asynchronous scatter); ``index_modulation`` (strong sidebands:
+    index) and ``runout_am_pm_amplitude`` (the AM/PM split of a detected order-1 modulation:
+    run-out above, index below) on a grid. The older ``order1_snr``, ``pm_high_z`` and
+    sideband-1 run-out terms are off (the mesh-wide terms replace them). On a tie the first
+    grid point wins. Documented in docs/analysis.md (Calibration).
     """
     rows = [(_feat(r['vibration'][t]), lab) for r in tune if 'vibration' in r
             for t, lab in r['truth'].items()]
@@ -291,34 +318,38 @@ def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
 
     def arr(name):
         return np.array([getattr(f, name) for f in feats], dtype=float)
-    mod, sb_snr, hz = arr('modulation_ratio'), arr('sideband_snr'), arr('pm_high_z')
-    am, pm = arr('am1_snr'), arr('pm1_snr')
-    o1 = np.hypot(am, pm)
-    am_pm = am / np.maximum(pm, 1e-300)
-    o1_floor = max(math.hypot(f.am1_snr, f.pm1_snr) for f in healthy)
-    z_floor = max(3.0, max(f.pm_high_z for f in healthy))
-    o1_grid = o1_floor * np.geomspace(1.05, 4.0, 25)[:, None, None]
-    ratio_grid = np.geomspace(0.05, 3.0, 30)[None, :, None]
+    mod, sb_snr = arr('modulation_ratio'), arr('sideband_snr')
+    o1, tooth, ratio = arr('order1_log10p'), arr('tooth_log10p'), arr('am_pm_amplitude')
+    o1_floor = max(FALSE_ALARM_LOG10P, 1.05 * max(f.order1_log10p for f in healthy))
+    t_floor = max(FALSE_ALARM_LOG10P, 1.05 * max(f.tooth_log10p for f in healthy))
+    o1_grid = o1_floor * np.geomspace(1.0, 3.0, 12)
+    t_grid = t_floor * np.geomspace(1.0, 3.0, 12)
+    ratio_grid = np.geomspace(0.05, 5.0, 40)
     best = None
-    for z_thr in z_floor * np.geomspace(1.05, 4.0, 8):
-        for mod_thr in np.geomspace(0.01, 0.3, 25):
-            sb = np.minimum(mod / mod_thr, sb_snr / snr_thr)
-            tooth = hz / z_thr
-            det = o1[None, None, :] / o1_grid
-            idx = np.maximum(np.maximum(sb, tooth)[None, None, :],
-                             np.minimum(det, ratio_grid / np.maximum(am_pm, 1e-300)))
-            ro = np.minimum(np.minimum(det, am_pm[None, None, :] / ratio_grid),
-                            np.minimum(mod_thr / np.maximum(mod, 1e-300),
-                                       z_thr / np.maximum(hz, 1e-300))[None, None, :])
-            acc = np.mean(((idx >= 1) == truth_i) & ((ro >= 1) == truth_r), axis=2)
-            i, j = np.unravel_index(int(np.argmax(acc)), acc.shape)
-            if best is None or acc[i, j] > best[0] + 1e-12:
-                best = (float(acc[i, j]), float(mod_thr), float(z_thr),
-                        float(o1_grid[i, 0, 0]), float(ratio_grid[0, j, 0]))
+    for mod_thr in np.geomspace(0.01, 0.3, 25):
+        sb = np.minimum(mod / mod_thr, sb_snr / snr_thr)                       # (n,)
+        strong = mod / mod_thr
+        det = o1[None, :] / o1_grid[:, None]                                   # (o, n)
+        tw = tooth[None, :] / t_grid[:, None]                                  # (t, n)
+        rr = ratio[None, :] / ratio_grid[:, None]                              # (q, n)
+        o, t, q = det[:, None, None, :], tw[None, :, None, :], rr[None, None, :, :]
+        idx = np.maximum(np.maximum(sb, t), np.minimum(o, 1.0 / np.maximum(q, 1e-300)))
+        ro = np.minimum(np.minimum(o, q), np.minimum(1.0 / np.maximum(strong, 1e-300),
+                                                     1.0 / np.maximum(t, 1e-300)))
+        acc = np.mean(((idx >= 1) == truth_i) & ((ro >= 1) == truth_r), axis=-1)   # (o, t, q)
+        i, j, k = np.unravel_index(int(np.argmax(acc)), acc.shape)
+        if best is None or acc[i, j, k] > best[0] + 1e-12:
+            best = (float(acc[i, j, k]), float(mod_thr), float(o1_grid[i]), float(t_grid[j]),
+                    float(ratio_grid[k]))
     return vb.VibrationThresholds(
         index_modulation=round(best[1], 5), index_snr=snr_thr, runout_sideband_1=math.inf,
-        source='tuned', index_pm_snr=math.inf, index_pm_high_z=round(best[2], 3),
-        order1_snr=round(best[3], 3), runout_am_pm_ratio=round(best[4], 4))
+        source='tuned', index_pm_snr=math.inf, index_pm_high_z=math.inf,
+        order1_log10p=round(best[2], 3), tooth_log10p=round(best[3], 3),
+        runout_am_pm_amplitude=round(best[4], 4))
+
+
+#: false-alarm probability per target and test of the mesh-wide terms, as ``-log10 p``
+FALSE_ALARM_LOG10P = 4.0
 
 
 def _feat(f: dict) -> vb.VibrationFeatures:

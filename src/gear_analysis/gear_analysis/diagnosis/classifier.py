@@ -7,14 +7,19 @@ their once-per-turn signatures cannot be told apart: the verdict says ``target =
 Rule (features from :func:`gear_analysis.diagnosis.features.lte_features`, constants from
 :mod:`gear_analysis.diagnosis.thresholds`)::
 
-    index_score  = max(min(staircase_ratio / index_ratio, index_um / index_um_threshold),
-                       tooth_step_um / tooth_um)
+    staircase    = max(staircase_ratio / index_ratio,
+                       staircase_ratio / (index_gain_fraction kappa(mesh_um)))
+    index_score  = max(min(staircase, index_um / index_um_threshold), tooth_step_um / tooth_um)
     runout_score = min(runout_um / runout_um_threshold,
                        (runout_um / once_per_turn_um) / runout_fraction)
 
 A score >= 1 means detected. Physics: index error is discrete per tooth, so its once-per-turn
 displacement is a staircase whose sidebands ``Z +- 1`` are tied to its order-1 line (both tests
 must pass: the staircase must be a large enough part of the once-per-turn line, and large in um).
+"Large enough" is either a fixed ``index_ratio`` or a fraction ``index_gain_fraction`` of the
+gain ``kappa(mesh_um)`` that a pure index error shows at that mesh deflection: the staircase of
+a lightly loaded mesh is smeared less by load sharing, and its sidebands are relatively smaller
+(``kappa`` about 0.3 at 1 um of mesh deflection, against ~1 at 5 um).
 A local pitch defect (one or a few displaced teeth) is broadband: its tooth sequence (the
 record averaged over each tooth pitch) deviates from a smooth once-per-turn sinusoid by the
 displaced teeth, which ``tooth_step_um`` measures. Run-out is a smooth once-per-turn
@@ -23,6 +28,7 @@ both in um and as a fraction of the line.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from gear_analysis.diagnosis.features import LteFeatures
@@ -71,8 +77,11 @@ def fault_label(index_error: bool, runout: bool) -> str:
 
 def classify(features: LteFeatures, thresholds: ClassifierThresholds = CALIBRATED) -> Verdict:
     """Apply the decision rule of the module docstring."""
-    index_score = max(min(features.staircase_ratio / thresholds.index_ratio,
-                          features.index_um / thresholds.index_um),
+    staircase = features.staircase_ratio / thresholds.index_ratio
+    if math.isfinite(thresholds.index_gain_fraction):
+        staircase = max(staircase, features.staircase_ratio / (
+            thresholds.index_gain_fraction * thresholds.gain(features.mesh_um)))
+    index_score = max(min(staircase, features.index_um / thresholds.index_um),
                       features.tooth_step_um / thresholds.tooth_um)
     once = features.once_per_turn_um
     fraction = features.runout_um / once if once > 0 else 0.0

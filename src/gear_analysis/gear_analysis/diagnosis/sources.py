@@ -28,7 +28,7 @@ from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds
 from gear_analysis.dsp.order_tracking import angle_from_counts, angle_from_tach
 from gear_analysis.dsp.tsa import check_angle, tsa
 from gear_analysis.errors import AnalysisError, InsufficientDataError, MissingTopicError
-from gear_rig.contract.channels import ACCELEROMETERS_TOPIC
+from gear_rig.contract.channels import ACCELEROMETER_CHANNELS, ACCELEROMETERS_TOPIC
 from gear_rig.contract.truth import NominalGearing
 
 SOURCES = ('vibration', 'lte', 'auto')
@@ -132,18 +132,26 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
     breaks = np.flatnonzero(np.diff(index[sel_all]) != 1) + 1
     edges = np.concatenate(([0], breaks, [sel_all.size]))
     segments = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+    # every accelerometer channel sees the mesh: the mesh-wide AM/PM tests use them all
+    every = [i for i, c in enumerate(names) if c in ALL_ACCELEROMETERS]
     for target, gear, wanted in targets:
-        cols = [names.index(c) for c in wanted if c in names]
-        if not cols:
+        own_cols = [names.index(c) for c in wanted if c in names]
+        if not own_cols:
             raise MissingTopicError(f'no accelerometer of {target} (wanted {", ".join(wanted)})')
+        cols = own_cols + [i for i in every if i not in own_cols]
+        own = list(range(len(own_cols)))
         sel = sel_all
         phi = angles[gear][0][sel]
         x = acc[np.ix_(sel, cols)]
         if not np.all(np.isfinite(x)):
             raise AnalysisError('the accelerometers have non-finite samples in the window.')
         if signals.accelerometer_clip_flags is not None:
-            mask = sum(1 << c for c in cols)
-            hit = np.flatnonzero(np.asarray(signals.accelerometer_clip_flags)[sel] & mask)
+            flags = np.asarray(signals.accelerometer_clip_flags)[sel]
+            # another bearing's channel that clipped is left out of the mesh-wide tests
+            cols = own_cols + [c for c in cols[len(own_cols):] if not np.any(flags & (1 << c))]
+            x = acc[np.ix_(sel, cols)]
+            mask = sum(1 << c for c in own_cols)
+            hit = np.flatnonzero(flags & mask)
             if hit.size:
                 raise AnalysisError(
                     f'{ACCELEROMETERS_TOPIC} clipped (beyond the measurement range) at '
@@ -161,7 +169,9 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
                   n_revolutions=n_rev)
         angle_names.append(angles[gear][2])
         z = z1 if gear == 1 else z2
-        feats, demod = vb.vibration_features(res, n_teeth=z)
+        feats, demod = vb.vibration_features(
+            res, n_teeth=z, own_channels=own,
+            other_teeth=None if geometry.is_one_to_one else (z2 if gear == 1 else z1))
         verdict = vb.classify_vibration(feats, thresholds)
         fd = feats.as_dict()
         gears.append(GearDiagnosis(
@@ -171,7 +181,7 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
             runout_detected=verdict.runout_detected, runout_score=verdict.runout_score,
             feature_names=tuple(fd), feature_values=tuple(float(v) for v in fd.values())))
         if keep_products:
-            strongest = int(np.argmax(np.var(res.average, axis=0)))
+            strongest = int(np.argmax(np.var(res.average[:, own], axis=0)))
             prod_tsa[target] = dataclasses.replace(
                 res, average=res.average[:, strongest],
                 revolutions=res.revolutions[..., strongest])
@@ -204,6 +214,9 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
 
 #: a 1:1 pair shares every order: its verdict uses the input shaft's accelerometer
 SHAFT_ALL = vb.SHAFT_ACCELEROMETERS[1]
+#: the accelerometer channels of the rig (all four bearings, x and y): the mesh-wide tests
+#: (:func:`gear_analysis.diagnosis.vibration.mesh_modulation`) use every one recorded
+ALL_ACCELEROMETERS = tuple(c for c in ACCELEROMETER_CHANNELS if c != 'clipped')
 
 
 def _foreign(x, phi_other, *, fs, settings, segments, z_self: int, z_other: int) -> np.ndarray:

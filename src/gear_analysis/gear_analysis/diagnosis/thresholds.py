@@ -35,6 +35,12 @@ class ClassifierThresholds:
     tooth_um : float
         ``tooth_step_um`` at which a second index score reaches 1 [um] (a local pitch defect;
         infinite: not used).
+    index_gain_fraction : float
+        Fraction of the expected staircase gain ``kappa(mesh_um)`` at which ``staircase_ratio``
+        also reaches 1 [1] (infinite: not used). A pure index error has ``staircase_ratio``
+        about ``kappa(mesh_um)``, which falls with the load (a light mesh smears the staircase
+        over the contact ratio less, ``kappa`` ~ 0.3 at ``mesh_um`` = 1): a fixed
+        ``index_ratio`` tuned over 10-150 N m misses the light-load index errors.
     """
 
     staircase_gain: float
@@ -46,6 +52,7 @@ class ClassifierThresholds:
     runout_fraction: float
     source: str
     tooth_um: float = float('inf')
+    index_gain_fraction: float = float('inf')
 
     def gain(self, mesh_um: float) -> float:
         """``kappa(mesh_um)``, kept within [0.02, 1] [1]."""

@@ -128,6 +128,16 @@ class VibrationThresholds:
     runout_am_pm_ratio : float
         ``am1_snr / pm1_snr`` that splits a detected order-1 modulation: above, run-out (AM from
         the centre-distance and pressure-angle swing), below, an index error (pure PM) [1].
+    order1_log10p : float
+        ``order1_log10p`` (the false-alarm probability of the mesh-wide order-1 AM/PM test, as
+        ``-log10 p``) at which an order-1 modulation counts as detected [1]; finite: the
+        mesh-wide terms replace the ``order1_snr`` ones (4: p = 1e-4 per target).
+    tooth_log10p : float
+        ``tooth_log10p`` at which the tooth-wise (orders 2..B) mesh modulation counts as an index
+        error and vetoes run-out [1] (infinite: not used).
+    runout_am_pm_amplitude : float
+        ``am_pm_amplitude`` that splits a detected mesh-wide order-1 modulation: above, run-out;
+        below, an index error [1].
     """
 
     index_modulation: float
@@ -138,23 +148,28 @@ class VibrationThresholds:
     index_pm_high_z: float = math.inf
     order1_snr: float = math.inf
     runout_am_pm_ratio: float = 1.0
+    order1_log10p: float = math.inf
+    tooth_log10p: float = math.inf
+    runout_am_pm_amplitude: float = 1.0
 
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
-#: 10-150 N m), with the run-out mesh phase of the issue-9 model (FEATURES_VERSION 4):
-#: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
-#: --holdout-cases 120 --tune``, tuned on a seeded half of set A (119 runs, 197 targets; 80.7 %
-#: there). Held-out half 157/201 (78.1 %), set B 159/200 (79.5 %), no healthy target flagged;
-#: short of the 95 % goal, mostly run-out below the detection level over 10 revolutions
-#: (docs/analysis.md). ``order1_snr`` came out at 1.05 x the largest healthy
-#: ``hypot(am1_snr, pm1_snr)`` (4.16), ``index_pm_high_z`` at 1.05 x the largest healthy
-#: ``pm_high_z`` (17.26); the old sideband-1 run-out term and the plain ``pm1_snr`` index
-#: term are off (the order-1 terms replace them).
+#: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
+#: (FEATURES_VERSION 7): ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
+#: --holdout-seed 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A (119 runs,
+#: 197 targets; 81.2 % there). Held-out half 159/201 (79.1 %), set B 163/200 (81.5 %), no
+#: healthy target flagged; short of the 95 % goal, mostly run-out below the detection level
+#: over 10 revolutions (docs/analysis.md). ``order1_log10p`` is the false-alarm level p = 1e-4
+#: per target (the largest healthy value of the tuning half: 2.6), ``tooth_log10p`` 1.05 x
+#: the largest healthy value of the tuning half (4.29; p = 1e-4 would be 4); the
+#: ``order1_snr``, ``pm_high_z`` and sideband-1 run-out terms are off (the mesh-wide terms
+#: replace them).
 VIBRATION_CALIBRATED = VibrationThresholds(
     index_modulation=0.08379, index_snr=8.0, runout_sideband_1=math.inf,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 119 '
-            'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=18.123,
-    order1_snr=4.369, runout_am_pm_ratio=0.1166)
+            'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=math.inf,
+    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.509,
+    runout_am_pm_amplitude=0.5969)
 
 
 @dataclass(frozen=True)
@@ -195,6 +210,21 @@ class VibrationFeatures:
         with ``order`` = 2..B): ``(sum |PM_k|^2 / var_k - d) / sqrt(d)`` over the ``d`` terms
         (orders x channels) [1], about N(0, 1) for noise alone; a local pitch defect (one tooth
         displaced: every order alike) raises it.
+    pm1_log10p, am1_log10p : float
+        Mesh-wide order-1 PM and AM tests (:func:`mesh_modulation`, every accelerometer
+        channel and mesh harmonic, the PM scaled with the harmonic number): ``-log10`` of the
+        false-alarm probability of the estimate against its per-revolution scatter,
+        ``F(2, 2R - 2)`` for noise [1].
+    order1_log10p : float
+        The two combined (Fisher's method) [1].
+    tooth_log10p : float
+        The same test for the PM and AM of the orders ``2..B``, all combined (Fisher) [1]: a
+        local pitch defect or eq. 3 with several harmonics.
+    am_pm_amplitude : float
+        ``|A_1| / |P_1|``: the mesh-wide order-1 AM [1] over the order-1 PM of mesh harmonic 1
+        [rad] [1].
+    n_channels : int
+        Accelerometer channels in the mesh-wide tests [1].
     """
 
     carrier_rms_m_s2: float
@@ -211,6 +241,12 @@ class VibrationFeatures:
     pm1_snr: float = 0.0
     am1_xy_diff_snr: float = 0.0
     pm_high_z: float = 0.0
+    pm1_log10p: float = 0.0
+    am1_log10p: float = 0.0
+    order1_log10p: float = 0.0
+    tooth_log10p: float = 0.0
+    am_pm_amplitude: float = 0.0
+    n_channels: int = 0
 
     def as_dict(self) -> dict:
         """Feature name -> value."""
@@ -257,11 +293,22 @@ def n_mesh_harmonics(n_teeth: int, n_per_rev: int, max_harmonics: int = 6,
     return min(max_harmonics, m)
 
 
-def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6
+def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
+                       own_channels=None, other_teeth: int | None = None
                        ) -> tuple[VibrationFeatures, DemodResult]:
-    """Features of one shaft's accelerometer TSA (``res.revolutions`` (R, N, channels))."""
-    revs = res.revolutions if res.revolutions.ndim == 3 else res.revolutions[..., None]
-    n = revs.shape[1]
+    """Features of one shaft's accelerometer TSA (``res.revolutions`` (R, N, channels)).
+
+    ``own_channels`` (indices, default all) are the channels of the accelerometer on the gear's
+    own bearing: the sideband, ``order1_modulation`` and demodulation features use those; the
+    mesh-wide tests (:func:`mesh_modulation`) use every channel (each sees the mesh).
+    ``other_teeth``: teeth of the gear on the other shaft of an unequal pair (see
+    :func:`tooth_orders`).
+    """
+    every = res.revolutions if res.revolutions.ndim == 3 else res.revolutions[..., None]
+    n = every.shape[1]
+    coef_all = np.fft.rfft(every, axis=1) * (2.0 / n)
+    own = np.arange(every.shape[2]) if own_channels is None else np.asarray(own_channels)
+    revs = every[..., own]
     z = int(n_teeth)
     half = int(math.ceil(z / 2.0)) - 1
     m_max = n_mesh_harmonics(z, n, max_harmonics)
@@ -286,7 +333,7 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6
     demod = demodulate(avg, n_teeth=z, harmonic=int(harmonics[m_i]), half_width_orders=half)
     pm = demod.pm_spectrum().amplitude
     am = demod.am_spectrum().amplitude
-    coef = np.fft.rfft(revs, axis=1) * (2.0 / n)
+    coef = coef_all[..., own]
     am1, am1_var, pm1, pm1_var = order1_modulation(revs, z, harmonics, coefficients=coef)
     # tooth-wise PM (orders 2..B): sum of |PM_k|^2 / var over orders and channels, as a z-score
     # against its noise-only expectation (each term ~ Exp(1): mean d, variance d for d terms)
@@ -307,8 +354,126 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6
         am1_snr=float(math.sqrt(np.sum(np.abs(am1) ** 2 / am1_var))),
         pm1_snr=float(math.sqrt(np.sum(np.abs(pm1) ** 2 / pm1_var))),
         am1_xy_diff_snr=float(math.sqrt(np.sum(np.square(diff)))) if diff else 0.0,
-        pm_high_z=float(pm_high_z))
+        pm_high_z=float(pm_high_z),
+        **mesh_wide_features(coef_all, z, harmonics,
+                             tooth_orders(z, revs.shape[0], other_teeth)))
     return feats, demod
+
+
+def f2_log10_sf(t, nu: float):
+    """``-log10`` of the survival function of ``F(2, nu)`` at ``t`` [1].
+
+    Exact: the survival function of ``F(2, nu)`` is ``(1 + 2 t / nu)^(-nu / 2)``.
+    """
+    return 0.5 * nu * np.log10(1.0 + 2.0 * np.maximum(np.asarray(t, dtype=float), 0.0) / nu)
+
+
+def fisher_log10p(log10p) -> float:
+    """``-log10`` of Fisher's combined p-value of independent tests given as ``-log10 p`` [1].
+
+    ``X = -2 sum ln p_i`` is chi-square with ``2 n`` degrees of freedom for ``n`` tests; for even
+    degrees of freedom its survival function is ``exp(-X/2) sum_{j<n} (X/2)^j / j!`` (closed
+    form, evaluated in logs).
+    """
+    lp = np.asarray(log10p, dtype=float).ravel()
+    if lp.size == 0:
+        return 0.0
+    half = math.log(10.0) * float(np.sum(lp))              # X / 2
+    if half <= 0.0:
+        return 0.0
+    j = np.arange(lp.size)
+    terms = j * math.log(half) - np.cumsum(np.log(np.maximum(j, 1)))
+    top = float(np.max(terms))
+    log_sf = -half + top + math.log(float(np.sum(np.exp(terms - top))))
+    return max(0.0, -log_sf / math.log(10.0))
+
+
+def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, orders: np.ndarray
+                    ) -> dict:
+    """Mesh-wide PM and AM at shaft orders ``orders``, tested against their own scatter.
+
+    ``coef`` ``(R, orders, channels)``: the order coefficients of every revolution (``rfft``
+    scaled ``2 / n``). Per mesh harmonic ``h`` and channel ``c``, with ``c0`` the mean carrier
+    ``c_{hZ}``, each revolution gives ``u = c_{hZ+k} / c0`` and ``l = conj(c_{hZ-k} / c0)``,
+    hence a PM ``(u - l) / i`` and an AM ``u + l`` (:func:`order1_modulation`). The physics
+    (issue 9): a mesh-phase modulation (run-out, index error) is one function of the shaft
+    angle for the whole mesh, so the PM of harmonic ``h`` is ``h`` times the PM of harmonic 1 in
+    every channel; the AM is taken common to all. Each is combined over harmonics and channels
+    with inverse-variance weights (per bin: its revolution scatter), *per revolution*, so
+    that the combined estimate's variance is estimated from the scatter of its own ``R``
+    values, whatever the correlation between channels and harmonics (noise and asynchronous
+    content are common to channels that see the same housing). For Gaussian scatter,
+    ``T = |mean|^2 / (s^2 / R)`` is ``F(2, 2R - 2)`` under "no modulation", exactly; its
+    survival function gives the false-alarm probability, the same at every speed, torque,
+    noise level and window.
+
+    Returns
+    -------
+    dict
+        ``pm``, ``am``: complex mean PM of harmonic 1 [rad] and AM [1] per order;
+        ``t_pm``, ``t_am``: the ``T`` statistics [1]; ``nu``: ``2R - 2``.
+    """
+    n_rev = coef.shape[0]
+    z = int(n_teeth)
+    k = np.asarray(orders)[:, None]
+    base = harmonics * z
+    c0 = coef[:, base, :].mean(axis=0)                                 # (M, C)
+    u = coef[:, base[None, :] + k, :] / c0                             # (R, K, M, C)
+    lo = np.conj(coef[:, base[None, :] - k, :] / c0)
+    out = {'nu': 2.0 * n_rev - 2.0}
+    for name, x, scale in (('pm', (u - lo) / 1j, harmonics[:, None].astype(float)),
+                           ('am', u + lo, np.ones((harmonics.size, 1)))):
+        mean = x.mean(axis=0)
+        # weights from the scatter pooled over the orders of each harmonic and channel: weights
+        # from each bin's own few-revolution scatter would favour the bins whose noise happens
+        # to be small, which fattens the tail of T beyond F(2, 2R - 2)
+        var = np.mean(np.sum(np.abs(x - mean) ** 2, axis=0), axis=0) / max(1, n_rev - 1)
+        w = scale ** 2 / np.maximum(var, 1e-300)                          # (M, C)
+        per_rev = np.sum(w * x / scale, axis=(2, 3)) / np.sum(w)          # (R, K)
+        m = per_rev.mean(axis=0)
+        s2 = np.sum(np.abs(per_rev - m) ** 2, axis=0) / max(1, n_rev - 1)
+        out[name] = m
+        out['t_' + name] = np.abs(m) ** 2 / np.maximum(s2 / n_rev, 1e-300)
+    return out
+
+
+def tooth_orders(n_teeth: int, n_revolutions: int, other_teeth: int | None = None
+                 ) -> np.ndarray:
+    """Modulation orders ``2..B`` of the tooth-wise test, less those the other shaft shares.
+
+    On an unequal pair, order ``j`` of the other shaft lies at order ``j Z / Z_other`` of this
+    one; where that is within ``0.5 / R`` of an integer order ``k`` it turns by less than half a
+    cycle over the ``R`` revolutions averaged, so the other gear's own modulation (its mesh
+    sidebands) is nearly synchronous here and would read as this gear's: such ``k`` are left
+    out.
+    """
+    z = int(n_teeth)
+    half = int(math.ceil(z / 2.0)) - 1
+    k = np.arange(2, half + 1)
+    if other_teeth is None or int(other_teeth) == z or k.size == 0:
+        return k
+    step = z / float(other_teeth)
+    near = np.abs(k - np.round(k / step) * step)
+    return k[near >= 0.5 / max(1, int(n_revolutions))]
+
+
+def mesh_wide_features(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray,
+                       orders: np.ndarray | None = None) -> dict:
+    """The mesh-wide features of :class:`VibrationFeatures` from every channel's coefficients.
+
+    ``orders``: the tooth-wise orders (default ``2..B``, :func:`tooth_orders`).
+    """
+    z = int(n_teeth)
+    if orders is None:
+        orders = tooth_orders(z, coef.shape[0])
+    mm = mesh_modulation(coef, z, harmonics, np.concatenate(([1], np.asarray(orders, int))))
+    lp_pm = f2_log10_sf(mm['t_pm'], mm['nu'])
+    lp_am = f2_log10_sf(mm['t_am'], mm['nu'])
+    return dict(pm1_log10p=float(lp_pm[0]), am1_log10p=float(lp_am[0]),
+                order1_log10p=fisher_log10p([lp_pm[0], lp_am[0]]),
+                tooth_log10p=fisher_log10p(np.concatenate((lp_pm[1:], lp_am[1:]))),
+                am_pm_amplitude=float(abs(mm['am'][0]) / max(abs(mm['pm'][0]), 1e-300)),
+                n_channels=int(coef.shape[2]))
 
 
 def order1_modulation(revs: np.ndarray, n_teeth: int, harmonics: np.ndarray, order: int = 1,
@@ -399,6 +564,8 @@ def classify_vibration(f: VibrationFeatures,
                       f.pm1_snr / th.index_pm_snr, f.pm_high_z / th.index_pm_high_z)
     runout_score = min(f.sideband_1_ratio / th.runout_sideband_1, significance,
                        th.index_modulation / max(f.modulation_ratio, 1e-300))
+    if math.isfinite(th.order1_log10p):
+        return _classify_mesh_wide(f, th, index_score)
     if math.isfinite(th.order1_snr):
         order1 = math.hypot(f.am1_snr, f.pm1_snr) / th.order1_snr
         am_pm = f.am1_snr / max(f.pm1_snr, 1e-300)
@@ -410,4 +577,16 @@ def classify_vibration(f: VibrationFeatures,
             order1, am_pm / th.runout_am_pm_ratio,
             th.index_modulation / max(f.modulation_ratio, 1e-300),
             th.index_pm_high_z / max(f.pm_high_z, 1e-300)))
+    return Verdict(index_error_score=float(index_score), runout_score=float(runout_score))
+
+
+def _classify_mesh_wide(f: VibrationFeatures, th: VibrationThresholds, index_score: float
+                        ) -> Verdict:
+    """The mesh-wide terms (issue 9, module docstring); ``index_score`` has the sideband term."""
+    order1 = f.order1_log10p / th.order1_log10p
+    tooth = f.tooth_log10p / th.tooth_log10p
+    ratio = f.am_pm_amplitude / th.runout_am_pm_amplitude
+    strong = f.modulation_ratio / th.index_modulation
+    index_score = max(index_score, tooth, min(order1, 1.0 / max(ratio, 1e-300)))
+    runout_score = min(order1, ratio, 1.0 / max(strong, 1e-300), 1.0 / max(tooth, 1e-300))
     return Verdict(index_error_score=float(index_score), runout_score=float(runout_score))
