@@ -85,6 +85,26 @@ def test_rule_scores_and_labels():
     assert fault_label(False, False) == FAULT_HEALTHY
 
 
+def test_kappa_relative_staircase_test():
+    # classifier docstring: staircase = max(ratio / index_ratio, ratio / (f kappa(mesh_um))),
+    # kappa = 0.3 mesh_um^0.7 here: a light mesh (1 um) whose staircase ratio (0.25) is below
+    # a fixed index_ratio of 0.4 but above 0.8 of its expected kappa (0.24) is an index error
+    # with the test on, healthy with it off (the shipped constants: off, tuned so)
+    f = LteFeatures(once_per_turn_um=6.0, low_order_um=6.0, mesh_um=1.0, sideband_um=0.1,
+                    sideband_floor_um=0.0, staircase_ratio=0.25, index_um=6.0, runout_um=0.2)
+    off = ClassifierThresholds(0.3, 0.7, 1.0, 0.4, 0.5, 0.5, 0.45, 'test')
+    on = ClassifierThresholds(0.3, 0.7, 1.0, 0.4, 0.5, 0.5, 0.45, 'test',
+                              index_gain_fraction=0.8)
+    assert classify(f, off).fault == FAULT_HEALTHY
+    v = classify(f, on)
+    assert v.fault == FAULT_INDEX_ERROR
+    assert v.index_error_score == pytest.approx(0.25 / (0.8 * 0.3))
+    # a heavy mesh (kappa clipped at 1): the fixed ratio decides
+    heavy = LteFeatures(**{**f.as_dict(), 'mesh_um': 20.0})
+    assert classify(heavy, on).index_error_score == pytest.approx(0.25 / 0.4)
+    assert np.isinf(CALIBRATED.index_gain_fraction)
+
+
 @pytest.fixture(scope='module')
 def simulate():
     pytest.importorskip('gear_sim.dynamics.stepper',

@@ -180,6 +180,126 @@ def test_order1_modulation_recovers_am_and_pm_of_every_harmonic():
     assert feats.pm1_snr == pytest.approx(p / np.sqrt(expect_var) * math.sqrt(2), rel=0.3)
 
 
+def test_f2_survival_and_fisher_combination_match_scipy():
+    # independent references: scipy.stats.f and scipy.stats.chi2 (Fisher: -2 sum ln p ~ chi2(2n))
+    from scipy import stats
+    for t, nu in ((0.5, 18.0), (16.0, 18.0), (40.0, 8.0), (3.0, 58.0)):
+        assert vb.f2_log10_sf(t, nu) == pytest.approx(-np.log10(stats.f.sf(t, 2, nu)), rel=1e-9)
+    for lp in ([1.0], [2.0, 0.5], [0.1] * 12, [3.0, 4.0, 0.2, 0.01]):
+        x = 2 * math.log(10) * sum(lp)
+        assert vb.fisher_log10p(lp) == pytest.approx(
+            -stats.chi2.logsf(x, 2 * len(lp)) / math.log(10), rel=1e-9)
+    assert vb.fisher_log10p([]) == 0.0
+
+
+def _mesh_record(rng, *, z, n, n_rev, harmonics, amps, p=0.0, pp=0.0, a=0.0, pa=0.0,
+                 common=0.0, own=0.0, n_ch=4):
+    """Revolutions (R, n, C) of mesh harmonics with a once-per-turn PM and AM.
+
+    PM ``h p cos(phi + pp)`` at harmonic ``h``, AM ``a cos(phi + pa)``, a different carrier
+    gain and phase per channel, noise partly common to all channels (``common``) and partly
+    the channel's own (``own``).
+    """
+    phi = 2 * np.pi * np.arange(n) / n
+    gains = np.linspace(0.5, 1.5, n_ch)
+    phases = np.linspace(0.0, 2.5, n_ch)
+    clean = np.stack([(1 + a * np.cos(phi + pa)) * g * sum(
+        A * np.cos(m * z * phi + c0 * m + m * p * np.cos(phi + pp))
+        for A, m in zip(amps, harmonics)) for g, c0 in zip(gains, phases)], axis=-1)
+    shared = common * rng.standard_normal((n_rev, n, 1))
+    return clean[None] + shared + own * rng.standard_normal((n_rev, n, n_ch))
+
+
+def test_mesh_modulation_false_alarms_follow_f_2_2r_minus_2_with_correlated_channels():
+    # noise that is mostly common to the channels (as asynchronous housing content is) makes the
+    # channels' estimates correlated; the test statistic uses the scatter of the combined
+    # per-revolution estimate, so it stays F(2, 2R - 2) (exact for Gaussian scatter). Reference:
+    # scipy.stats.f; 400 seeded records, the rate at p = 0.05 within 3 binomial standard
+    # deviations (0.033).
+    from scipy import stats
+    rng = np.random.default_rng(21)
+    z, n, n_rev = 13, 256, 6
+    harmonics = np.arange(1, 4)
+    amps = np.array([1.0, 0.5, 0.3])
+    orders = np.arange(1, 6)
+    crit = stats.f.isf(0.05, 2, 2 * n_rev - 2)
+    hits_pm = hits_am = 0
+    for _ in range(400):
+        revs = _mesh_record(rng, z=z, n=n, n_rev=n_rev, harmonics=harmonics, amps=amps,
+                            common=0.05, own=0.02)
+        coef = np.fft.rfft(revs, axis=1) * (2.0 / n)
+        mm = vb.mesh_modulation(coef, z, harmonics, orders)
+        assert mm['nu'] == 2 * n_rev - 2
+        hits_pm += int(mm['t_pm'][0] > crit)
+        hits_am += int(mm['t_am'][0] > crit)
+    assert abs(hits_pm / 400 - 0.05) < 0.033
+    assert abs(hits_am / 400 - 0.05) < 0.033
+
+
+def test_mesh_modulation_recovers_a_pm_that_scales_with_the_harmonic_and_the_am():
+    # run-out's mesh phase: PM h p at harmonic h, the same in every channel; the AM a common to
+    # all. Small-modulation identities (order1_modulation's docstring), neglected terms O(p^2):
+    # the estimates within 4 standard errors of the truth (standard error from the scatter).
+    rng = np.random.default_rng(12)
+    z, n, n_rev = 13, 512, 20
+    harmonics = np.arange(1, 5)
+    amps = np.array([1.0, 0.6, 0.3, 0.2])
+    p, pp, a, pa = 2e-3, -1.1, 3e-3, 0.7
+    revs = _mesh_record(rng, z=z, n=n, n_rev=n_rev, harmonics=harmonics, amps=amps, p=p,
+                        pp=pp, a=a, pa=pa, common=0.01, own=0.02)
+    coef = np.fft.rfft(revs, axis=1) * (2.0 / n)
+    mm = vb.mesh_modulation(coef, z, harmonics, np.arange(1, 4))
+    se_pm = abs(mm['pm'][0]) / math.sqrt(mm['t_pm'][0])
+    se_am = abs(mm['am'][0]) / math.sqrt(mm['t_am'][0])
+    assert abs(mm['pm'][0] - p * np.exp(1j * pp)) < 4 * se_pm
+    assert abs(mm['am'][0] - a * np.exp(1j * pa)) < 4 * se_am
+    assert se_pm < 0.1 * p                       # well out of the noise: a real check
+    # orders 2, 3 carry nothing: their statistics are noise-sized (F(2, 38): p > 1e-3)
+    assert np.all(vb.f2_log10_sf(mm['t_pm'][1:], mm['nu']) < 3.0)
+    # the features: order 1 detected far beyond p = 1e-4, no tooth-wise content
+    res = type('R', (), {'revolutions': revs})()
+    feats, _ = vb.vibration_features(res, n_teeth=z, max_harmonics=4)
+    assert feats.order1_log10p > 10 and feats.tooth_log10p < 4.0
+    assert feats.am_pm_amplitude == pytest.approx(a / p, rel=0.2)
+    assert feats.n_channels == 4
+
+
+def test_tooth_orders_leave_out_the_orders_the_other_shaft_nearly_shares():
+    # 25/31, gear 2 averaged over 8 revolutions: order 4 of shaft 1 lies at 4 x 31/25 = 4.96 of
+    # shaft 2, 0.04 < 0.5 / 8 from order 5: left out; 8 x 1.24 = 9.92 is 0.08 from 10: kept
+    assert list(vb.tooth_orders(31, 8, 25)) == [k for k in range(2, 16) if k != 5]
+    # gear 1 over 10 revolutions: shaft-2 order 5 at 5 x 25/31 = 4.03 of shaft 1
+    assert list(vb.tooth_orders(25, 10, 31)) == [k for k in range(2, 13) if k != 4]
+    # a 1:1 pair (or no other gear): every order 2..B
+    assert list(vb.tooth_orders(28, 10, 28)) == list(range(2, 14))
+    assert list(vb.tooth_orders(28, 10)) == list(range(2, 14))
+
+
+def test_rule_mesh_wide_terms():
+    # module docstring: order1 = order1_log10p / order1_log10p_thr; split by am_pm_amplitude;
+    # tooth-wise modulation and strong sidebands are index errors and veto run-out
+    th = vb.VibrationThresholds(index_modulation=0.08, index_snr=8.0, runout_sideband_1=math.inf,
+                                source='test', order1_log10p=4.0, tooth_log10p=4.5,
+                                runout_am_pm_amplitude=0.6)
+    quiet = dict(sideband_snr=3.0, modulation_ratio=0.02, sideband_1_ratio=0.02)
+    assert vb.classify_vibration(_features(**quiet, order1_log10p=3.0, am_pm_amplitude=2.0),
+                                 th).fault == 'healthy'
+    v = vb.classify_vibration(_features(**quiet, order1_log10p=8.0, am_pm_amplitude=0.9), th)
+    assert v.fault == 'runout'
+    assert v.runout_score == pytest.approx(min(2.0, 0.9 / 0.6, 0.08 / 0.02))
+    v = vb.classify_vibration(_features(**quiet, order1_log10p=8.0, am_pm_amplitude=0.3), th)
+    assert v.fault == 'index_error' and v.index_error_score == pytest.approx(2.0)
+    v = vb.classify_vibration(_features(**quiet, order1_log10p=8.0, am_pm_amplitude=0.9,
+                                        tooth_log10p=9.0), th)
+    assert v.fault == 'index_error' and v.index_error_score == pytest.approx(2.0)
+    v = vb.classify_vibration(_features(order1_log10p=8.0, am_pm_amplitude=0.9,
+                                        sideband_snr=20.0, modulation_ratio=0.16), th)
+    assert v.fault == 'index_error' and not v.runout_detected
+    # the shipped constants use these terms, at the false-alarm level p = 1e-4
+    assert vb.VIBRATION_CALIBRATED.order1_log10p == 4.0
+    assert math.isinf(vb.VIBRATION_CALIBRATED.order1_snr)
+
+
 def test_tooth_wise_pm_z_score_is_standard_on_noise_and_large_for_one_displaced_tooth():
     # one tooth of 13 late by delta: the mesh phase steps by 2 pi m delta / p_b during that
     # tooth's pitch; every order 1..Z/2 of the PM gets about the same share (a rectangle of
@@ -255,14 +375,15 @@ def test_healthy_and_runout_from_the_measured_rig():
     # run-out is a smooth once-per-turn error: seen in the LTE of the measured encoders. In the
     # vibration it is a once-per-turn PM of every mesh harmonic (0.5 h Z e / r_b) with the AM of
     # the centre-distance swing, but at 1200 rpm and 40 N m the housing response carries little
-    # of it: hypot(am1_snr, pm1_snr) = 3.2 over 10 revolutions (measured; 3.7 over 40), below
-    # the rule's order-1 detection level (order1_snr = 4.37, just above the healthy maximum),
-    # so the vibration says healthy and the sources disagree (docs/analysis.md)
+    # of it: the mesh-wide order-1 test over all 8 channels and 10 revolutions gives
+    # order1_log10p = 1.05 (measured), far below the false-alarm level 4 (p = 1e-4), so the
+    # vibration says healthy and the sources disagree (docs/analysis.md)
     assert v['lte'] == {'pair': 'runout'}
     assert v['vibration'] == {'pair': 'healthy'}
     assert res.agree is False
-    # at 2900 rpm the order-1 modulation is well out of the noise (hypot 18.7) and carries AM
-    # (am1_snr / pm1_snr = 0.29 > runout_am_pm_ratio = 0.117) with no tooth-wise PM: run-out
+    # at 2900 rpm the order-1 modulation is well out of the noise (order1_log10p = 19.9) and
+    # carries AM (am_pm_amplitude = 0.95 > runout_am_pm_amplitude = 0.60) with no tooth-wise
+    # modulation (tooth_log10p = 0.0): run-out
     signals, geometry = _simulate(28, 28, 2900.0, 40.0, {'gear_2.runout_eccentricity_m': 12e-6})
     v, res = _verdicts(signals, geometry)
     assert v == {'vibration': {'pair': 'runout'}, 'lte': {'pair': 'runout'}}
@@ -286,7 +407,8 @@ def test_clipped_vibration_gives_no_verdict_but_the_lte_still_does():
         sources.diagnose(clipped, geometry, source='vibration')
     res = sources.diagnose(clipped, geometry, source='auto')
     assert list(res.by_source) == ['lte'] and 'clipped' in res.errors['vibration']
-    flags[signals.n_samples // 2] = 1 << 5     # a channel the verdict does not use
+    flags[signals.n_samples // 2] = 1 << 5     # another bearing's channel: left out of the
+    # mesh-wide tests, the verdict stands
     ok = sources.diagnose(clipped, geometry, source='vibration').by_source['vibration']
     assert ok.gears[0].fault == 'healthy'
 
