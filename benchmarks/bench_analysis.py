@@ -9,9 +9,11 @@ warm-up call (Numba JIT). Goal: at least 50x real time.
 Then the vibration diagnosis (:func:`gear_analysis.diagnosis.sources.analyze_vibration`:
 tachometer order tracking, TSA of the eight housing accelerometers, synchronous power of the GMF
 bands, Hilbert AM/PM, the rule) on the same 10-revolution window, eight accelerometer channels
-(the synthetic force through eight different gains, plus independent noise; the verdict of a
-1:1 pair uses the biaxial accelerometer on bearing 1b1) and the once-per-revolution pulse
-times. Goal: at least 50x real time. Run::
+(the synthetic force through eight different gains, plus independent noise; the sideband
+features of a 1:1 pair use the biaxial accelerometer on bearing 1b1, the mesh-wide AM/PM tests
+all eight channels) and the once-per-revolution pulse times. Goal: at least 50x real time.
+Wall times on a shared machine swing with its load: the CPU time of the process
+(``time.process_time``) is printed beside them. Run::
 
     PYTHONPATH=src/gear_analysis .venv/bin/python benchmarks/bench_analysis.py
 """
@@ -90,21 +92,27 @@ def main() -> int:
     t0 = time.perf_counter()
     d = analyze_vibration(vib, geometry, settings=settings)
     first_s = time.perf_counter() - t0
-    wall = []
+    wall, cpu = [], []
     for _ in range(20):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         d = analyze_vibration(vib, geometry, settings=settings)
         wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     signal_s = d.window.revolutions / SHAFT_HZ
     best, median = min(wall), float(np.median(wall))
+    cpu_median = float(np.median(cpu))
+    feats = dict(zip(d.gears[0].feature_names, d.gears[0].feature_values))
     print(f'\nvibration source: {d.window.revolutions:g} revolutions = {signal_s:.3f} s of '
-          f'signal; {len(names)} accelerometer channels recorded, the verdict uses '
-          f'{", ".join(SHAFT_ACCELEROMETERS[1])} + the input tachometer; verdict '
+          f'signal; {len(names)} accelerometer channels recorded: sideband features from '
+          f'{", ".join(SHAFT_ACCELEROMETERS[1])}, mesh-wide AM/PM tests from '
+          f'{int(feats["n_channels"])} channels, + the input tachometer; verdict '
           f'{d.gears[0].fault}')
     print(f'first call: {first_s * 1e3:.1f} ms; analyze_vibration(): median {median * 1e3:.2f} '
-          f'ms, best {best * 1e3:.2f} ms over 20 calls')
+          f'ms, best {best * 1e3:.2f} ms over 20 calls; CPU time median {cpu_median * 1e3:.2f} '
+          f'ms')
     print(f'vibration throughput: {signal_s / median:.1f}x real time (median), '
-          f'{signal_s / best:.1f}x (best); goal 50x')
+          f'{signal_s / best:.1f}x (best), {signal_s / cpu_median:.1f}x per CPU second '
+          f'(median); goal 50x')
     print(f'vibration source / LTE analyze() of this run, median wall time: '
           f'{median / lte_median:.2f}')
     return 0

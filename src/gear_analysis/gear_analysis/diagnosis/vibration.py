@@ -7,9 +7,10 @@ Chain (what a condition-monitoring system does with a tachometer and housing acc
 1. **Order tracking** from the once-per-revolution tachometer of each shaft
    (:func:`gear_analysis.dsp.order_tracking.angle_from_tach`), or from the measured encoders
    when no tachometer was recorded.
-2. **TSA per shaft** (:func:`gear_analysis.dsp.tsa.tsa`) of the accelerometers on that shaft's
-   bearings (``1b1``, ``1b2`` for gear 1; ``2b1``, ``2b2`` for gear 2; all four for a 1:1 pair,
-   whose gears share every order), ``n_per_rev`` samples per revolution.
+2. **TSA per shaft** (:func:`gear_analysis.dsp.tsa.tsa`) of every accelerometer channel (all
+   see the mesh), ``n_per_rev`` samples per revolution; the sideband features use the biaxial
+   accelerometer on the gear's own bearing (:data:`SHAFT_ACCELEROMETERS`), the mesh-wide
+   AM/PM tests all channels.
 3. **GMF harmonic bands**: for every mesh harmonic ``m = 1..M`` the orders ``m Z +- B``
    (``B = ceil(Z/2) - 1``), and per order ``k`` the *synchronous power* of the revolutions'
    order coefficients ``c_{r,k}`` (``r`` = revolution, ``R`` revolutions)::
@@ -22,6 +23,30 @@ Chain (what a condition-monitoring system does with a tachometer and housing acc
 4. **Hilbert AM/PM** of the harmonic with the largest carrier
    (:func:`gear_analysis.dsp.demod.demodulate`, carrier slope removed exactly): order-1 AM and
    PM amplitudes and the tooth-wise (orders 2..B) share of the PM, reported as features.
+
+Shipped rule: the mesh-wide tests (issue 9)
+-------------------------------------------
+:func:`mesh_modulation` combines the order-``k`` PM of every mesh harmonic and channel into one
+estimate of the mesh's phase modulation (the PM of harmonic ``h`` is ``h`` times that of
+harmonic 1: a mesh-phase modulation, run-out or index error, is one function of the shaft
+angle) and the AM likewise, per revolution, and tests the mean against the scatter of those
+``R`` values: ``F(2, 2R - 2)`` for noise, a false-alarm probability the same at every speed,
+torque, noise level and window, whatever the correlation of the channels. With the features
+``order1_log10p`` (order-1 AM and PM, Fisher), ``tooth_log10p`` (orders 2..B) and
+``am_pm_amplitude = |A_1| / |P_1|``::
+
+    order1       = order1_log10p / order1_log10p_thr      (4: p = 1e-4 per target)
+    tooth        = tooth_log10p / tooth_log10p_thr
+    split        = am_pm_amplitude / runout_am_pm_amplitude
+    index_score  = max(min(modulation_ratio / index_modulation, sideband_snr / index_snr),
+                       tooth, min(order1, 1 / split))
+    runout_score = min(order1, split, index_modulation / modulation_ratio, 1 / tooth)
+
+Run-out: a detected once-per-turn modulation of the whole mesh with the AM of the
+centre-distance swing, no tooth-wise modulation, no strong sidebands; an eq. 3 index error's
+order-1 PM is the same mesh PM with little AM; tooth-wise content (a local pitch defect, eq. 3
+with 2-3 harmonics) is an index error. The older terms below stay as features (and as the rule
+when ``order1_log10p`` is infinite).
 
 Features (per gear; per pair for 1:1), from the synchronous powers summed over the channels and
 harmonics: ``carrier = sum S_{mZ}``, ``sideband_1 = sum S_{mZ+-1}``,
