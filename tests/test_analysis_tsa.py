@@ -128,6 +128,23 @@ def test_spline_kernel_matches_scipy_natural_spline():
     np.testing.assert_allclose(out, ref, atol=1e-12)
 
 
+def test_filtfilt_kernel_matches_scipy_sosfiltfilt():
+    # independent reference: scipy.signal.sosfiltfilt (odd padding, default length); the kernel
+    # does the same operations in the same order, channels in the inner loop
+    from scipy import signal as sps
+    from gear_analysis.dsp.tsa import _filtfilt
+    rng = np.random.default_rng(3)
+    for order, cutoff in ((8, 6800.0), (4, 1200.0)):
+        sos = sps.butter(order, cutoff, output='sos', fs=FS_HZ)
+        for shape in ((5000, 8), (5000,), (3000, 2, 3)):
+            x = rng.standard_normal(shape)
+            np.testing.assert_allclose(_filtfilt(sos, x), sps.sosfiltfilt(sos, x, axis=0),
+                                       rtol=0, atol=1e-12)
+    # a record no longer than the padding: scipy's own error
+    with pytest.raises(ValueError):
+        _filtfilt(sps.butter(8, 6800.0, output='sos', fs=FS_HZ), np.ones(20))
+
+
 def test_regular_residual_difference_split():
     n = 64
     theta = 2 * np.pi * np.arange(n) / n

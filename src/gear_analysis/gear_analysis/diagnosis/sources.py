@@ -142,21 +142,22 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
         own = list(range(len(own_cols)))
         sel = sel_all
         phi = angles[gear][0][sel]
-        x = acc[np.ix_(sel, cols)]
-        if not np.all(np.isfinite(x)):
-            raise AnalysisError('the accelerometers have non-finite samples in the window.')
         if signals.accelerometer_clip_flags is not None:
             flags = np.asarray(signals.accelerometer_clip_flags)[sel]
-            # another bearing's channel that clipped is left out of the mesh-wide tests
-            cols = own_cols + [c for c in cols[len(own_cols):] if not np.any(flags & (1 << c))]
-            x = acc[np.ix_(sel, cols)]
-            mask = sum(1 << c for c in own_cols)
-            hit = np.flatnonzero(flags & mask)
+            hit = np.flatnonzero(flags & sum(1 << c for c in own_cols))
             if hit.size:
                 raise AnalysisError(
                     f'{ACCELEROMETERS_TOPIC} clipped (beyond the measurement range) at '
                     f'{hit.size} samples of the window from stream index '
                     f'{int(index[sel[hit[0]]])} on: no verdict from clipped vibration')
+            # another bearing's channel that clipped is left out of the mesh-wide tests
+            cols = own_cols + [c for c in cols[len(own_cols):] if not np.any(flags & (1 << c))]
+        if sel.size and int(sel[-1]) - int(sel[0]) + 1 == sel.size:     # one stretch: slice
+            x = acc[int(sel[0]):int(sel[-1]) + 1][:, cols]
+        else:
+            x = acc[np.ix_(sel, cols)]
+        if not np.all(np.isfinite(x)):
+            raise AnalysisError('the accelerometers have non-finite samples in the window.')
         n_rev = w if gear == 1 else max(2, int(w * z1 / z2))
         if not geometry.is_one_to_one:
             # The other shaft's synchronous content (all but the orders both shafts share) is

@@ -1,7 +1,10 @@
-"""Private Numba kernels: a natural cubic spline on a uniform grid (unit spacing).
+"""Private Numba kernels: a natural cubic spline (unit spacing) and a zero-phase biquad cascade.
+
+The cascade is the TSA's anti-alias filter.
 
 Pure functions over float64 C-contiguous arrays that the caller allocates (``tsa.py`` validates
-and allocates); ``tests/test_analysis_tsa.py`` compares them with ``scipy.interpolate``.
+and allocates); ``tests/test_analysis_tsa.py`` compares them with ``scipy.interpolate`` and
+``scipy.signal.sosfiltfilt``.
 """
 from __future__ import annotations
 
@@ -58,3 +61,59 @@ def spline_eval(y, m, pos, out):
         b = (t * t * t - t) / 6.0
         for c in range(nc):
             out[k, c] = u * y[i, c] + t * y[i + 1, c] + a * m[i, c] + b * m[i + 1, c]
+
+
+@njit(cache=True)
+def sos_filtfilt(sos, zi, x, edge, out):
+    """Zero-phase cascade of biquads over the columns of ``x`` (n, c), as ``sosfiltfilt``.
+
+    The same steps as :func:`scipy.signal.sosfiltfilt` with ``padtype='odd'``: odd extension by
+    ``edge`` samples at both ends, a forward pass from the steady state ``zi x[0]`` (``zi`` of
+    :func:`scipy.signal.sosfilt_zi`, shape (sections, 2)), a backward pass from ``zi y[-1]``,
+    each section in transposed direct form II. The channels are the inner loop (one sample of
+    every channel per step), where scipy filters one strided channel at a time.
+    """
+    n, nc = x.shape
+    ns = sos.shape[0]
+    m = n + 2 * edge
+    buf = np.empty((m, nc))
+    for i in range(edge):
+        for c in range(nc):
+            buf[i, c] = 2.0 * x[0, c] - x[edge - i, c]
+            buf[edge + n + i, c] = 2.0 * x[n - 1, c] - x[n - 2 - i, c]
+    for i in range(n):
+        for c in range(nc):
+            buf[edge + i, c] = x[i, c]
+    z0 = np.empty((ns, nc))
+    z1 = np.empty((ns, nc))
+    for s in range(ns):
+        for c in range(nc):
+            z0[s, c] = zi[s, 0] * buf[0, c]
+            z1[s, c] = zi[s, 1] * buf[0, c]
+    for i in range(m):
+        for s in range(ns):
+            b0, b1, b2 = sos[s, 0], sos[s, 1], sos[s, 2]
+            a1, a2 = sos[s, 4], sos[s, 5]
+            for c in range(nc):
+                v = buf[i, c]
+                y = b0 * v + z0[s, c]
+                z0[s, c] = b1 * v - a1 * y + z1[s, c]
+                z1[s, c] = b2 * v - a2 * y
+                buf[i, c] = y
+    for s in range(ns):
+        for c in range(nc):
+            z0[s, c] = zi[s, 0] * buf[m - 1, c]
+            z1[s, c] = zi[s, 1] * buf[m - 1, c]
+    for i in range(m - 1, -1, -1):
+        for s in range(ns):
+            b0, b1, b2 = sos[s, 0], sos[s, 1], sos[s, 2]
+            a1, a2 = sos[s, 4], sos[s, 5]
+            for c in range(nc):
+                v = buf[i, c]
+                y = b0 * v + z0[s, c]
+                z0[s, c] = b1 * v - a1 * y + z1[s, c]
+                z1[s, c] = b2 * v - a2 * y
+                buf[i, c] = y
+    for i in range(n):
+        for c in range(nc):
+            out[i, c] = buf[edge + i, c]

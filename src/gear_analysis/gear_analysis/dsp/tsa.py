@@ -173,7 +173,7 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
         if cutoff_hz < 0.45 * fs:
             # Round the cut-off down onto a 1 % grid so the design can be cached across calls.
             cutoff_hz = float(np.exp(np.floor(np.log(cutoff_hz) * 100.0) / 100.0))
-            xs = sps.sosfiltfilt(_lowpass_sos(filter_order, cutoff_hz, float(fs)), xs, axis=0)
+            xs = _filtfilt(_lowpass_sos(filter_order, cutoff_hz, float(fs)), xs)
             # The zero-phase filter's start-up and run-out transients (about 2e-4 of a unit
             # sine at the edges) decay within ~10 periods of the cut-off: no revolution may use
             # samples that close to a segment edge.
@@ -211,6 +211,39 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
 @functools.lru_cache(maxsize=64)
 def _lowpass_sos(order: int, cutoff_hz: float, fs: float) -> np.ndarray:
     return sps.butter(order, cutoff_hz, btype='low', output='sos', fs=fs)
+
+
+def _filtfilt(sos: np.ndarray, xs: np.ndarray) -> np.ndarray:
+    """``scipy.signal.sosfiltfilt(sos, xs, axis=0)``, every channel at once in a Numba kernel.
+
+    Odd padding of scipy's default length; :func:`gear_analysis.dsp._kernels.sos_filtfilt` does
+    the same operations in the same order (equal to scipy's to the last bit in the tests).
+    """
+    n_sections = sos.shape[0]
+    ntaps = 2 * n_sections + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
+    edge = 3 * ntaps
+    if xs.shape[0] <= edge:
+        return sps.sosfiltfilt(sos, xs, axis=0)        # scipy's own error for a short record
+    y = np.ascontiguousarray(xs.reshape(xs.shape[0], -1), dtype=np.float64)
+    out = np.empty_like(y)
+    _kernels.sos_filtfilt(np.ascontiguousarray(sos, dtype=np.float64), _sos_zi(sos), y, edge,
+                          out)
+    return out.reshape(xs.shape)
+
+
+def _sos_zi(sos: np.ndarray) -> np.ndarray:
+    key = sos.tobytes()
+    zi = _ZI_CACHE.get(key)
+    if zi is None:
+        zi = np.ascontiguousarray(sps.sosfilt_zi(sos), dtype=np.float64)
+        if len(_ZI_CACHE) >= 64:
+            _ZI_CACHE.clear()
+        _ZI_CACHE[key] = zi
+    return zi
+
+
+#: steady-state initial conditions per filter design (the designs are cached, so few)
+_ZI_CACHE: dict = {}
 
 
 def _spline_resample(xs: np.ndarray, sample_pos: np.ndarray) -> np.ndarray:
