@@ -153,9 +153,11 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
             # another bearing's channel that clipped is left out of the mesh-wide tests
             cols = own_cols + [c for c in cols[len(own_cols):] if not np.any(flags & (1 << c))]
         if sel.size and int(sel[-1]) - int(sel[0]) + 1 == sel.size:     # one stretch: slice
-            x = acc[int(sel[0]):int(sel[-1]) + 1][:, cols]
+            rows = acc[int(sel[0]):int(sel[-1]) + 1]
+            # every column in order (gear 1, a 1:1 pair): a view, else one C-ordered copy
+            x = rows if cols == list(range(acc.shape[1])) else np.ascontiguousarray(rows[:, cols])
         else:
-            x = acc[np.ix_(sel, cols)]
+            x = np.ascontiguousarray(acc[np.ix_(sel, cols)])
         if not np.all(np.isfinite(x)):
             raise AnalysisError('the accelerometers have non-finite samples in the window.')
         n_rev = w if gear == 1 else max(2, int(w * z1 / z2))
