@@ -169,7 +169,7 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
                              segments=segments, z_self=z1 if gear == 1 else z2,
                              z_other=z2 if gear == 1 else z1)
         res = tsa(x, phi, fs=fs, n_per_rev=settings.n_per_rev, segments=segments,
-                  n_revolutions=n_rev)
+                  n_revolutions=n_rev, check_finite=False)     # x checked above
         angle_names.append(angles[gear][2])
         z = z1 if gear == 1 else z2
         feats, demod = vb.vibration_features(
@@ -228,7 +228,8 @@ def _foreign(x, phi_other, *, fs, settings, segments, z_self: int, z_other: int)
     Order ``k`` of the other shaft is an integer order of this one when ``k`` is a multiple of
     ``z_other / gcd(z_self, z_other)`` (the mesh orders among them); those stay in the signal.
     """
-    res = tsa(x, phi_other, fs=fs, n_per_rev=settings.n_per_rev, segments=segments)
+    res = tsa(x, phi_other, fs=fs, n_per_rev=settings.n_per_rev, segments=segments,
+              check_finite=False)                              # x checked by the caller
     spec = np.fft.rfft(res.average, axis=0)
     spec[0] = 0.0
     spec[::z_other // math.gcd(z_self, z_other)] = 0.0

@@ -278,14 +278,17 @@ class VibrationFeatures:
         return asdict(self)
 
 
-def synchronous_power(revolutions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def synchronous_power(revolutions: np.ndarray, coefficients: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Unbiased synchronous power per order and its standard error [unit^2].
 
     ``revolutions`` is ``(R, n_per_rev[, channels])``; coefficients are scaled so that a
     synchronous cosine of amplitude ``a`` at order ``k`` gives ``S_k = a^2``. With ``A_k`` the
     revolution-to-revolution variance of the coefficient (the asynchronous power), the mean
     coefficient is ``c_k`` plus complex Gaussian scatter of variance ``A_k / R``, so ``S_k``
-    scatters by ``sqrt((A_k / R)^2 + 2 S_k A_k / R)``.
+    scatters by ``sqrt((A_k / R)^2 + 2 S_k A_k / R)``. ``coefficients`` (optional), the
+    ``rfft`` of ``revolutions`` along the revolution scaled ``2 / n`` (same shape rules), saves
+    recomputing it.
 
     Returns
     -------
@@ -297,7 +300,10 @@ def synchronous_power(revolutions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n_rev, n = r.shape[0], r.shape[1]
     if n_rev < 2:
         raise AnalysisError('the synchronous power needs at least two revolutions.')
-    c = np.fft.rfft(r, axis=1) * (2.0 / n)
+    if coefficients is None:
+        c = np.fft.rfft(r, axis=1) * (2.0 / n)
+    else:
+        c = coefficients if coefficients.ndim == 3 else coefficients[..., None]
     mean = c.mean(axis=0)
     total = np.mean(np.abs(c) ** 2, axis=0)
     power = (n_rev * np.abs(mean) ** 2 - total) / (n_rev - 1)
@@ -334,10 +340,11 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
     coef_all = np.fft.rfft(every, axis=1) * (2.0 / n)
     own = np.arange(every.shape[2]) if own_channels is None else np.asarray(own_channels)
     revs = every[..., own]
+    coef = coef_all[..., own]
     z = int(n_teeth)
     half = int(math.ceil(z / 2.0)) - 1
     m_max = n_mesh_harmonics(z, n, max_harmonics)
-    s, se = synchronous_power(revs)                        # (orders, channels)
+    s, se = synchronous_power(revs, coefficients=coef)     # (orders, channels)
     harmonics = np.arange(1, m_max + 1)
     car = s[harmonics * z].sum()
     side1 = np.concatenate((harmonics * z + 1, harmonics * z - 1))
@@ -358,7 +365,6 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
     demod = demodulate(avg, n_teeth=z, harmonic=int(harmonics[m_i]), half_width_orders=half)
     pm = demod.pm_spectrum().amplitude
     am = demod.am_spectrum().amplitude
-    coef = coef_all[..., own]
     am1, am1_var, pm1, pm1_var = order1_modulation(revs, z, harmonics, coefficients=coef)
     # tooth-wise PM (orders 2..B): sum of |PM_k|^2 / var over orders and channels, as a z-score
     # against its noise-only expectation (each term ~ Exp(1): mean d, variance d for d terms)

@@ -13,23 +13,31 @@ from numba import njit
 
 
 @njit(cache=True)
-def spline_moments(y, m, inv_diag):
-    """Second derivatives ``m`` (n, c) of the natural cubic splines through the columns of ``y``.
+def spline_pivots(inv_diag):
+    """Reciprocal pivots of the natural spline's tridiagonal system, into ``inv_diag`` (n,).
 
-    Knots at x = 0, 1, 2, ...: the tridiagonal system
-    ``m[i-1] + 4 m[i] + m[i+1] = 6 (y[i+1] - 2 y[i] + y[i-1])``, ``m[0] = m[n-1] = 0``, solved by
-    the Thomas algorithm. The pivots do not depend on the data, so their reciprocals
-    (``inv_diag``, length n, scratch) are formed once and every channel's sweep only multiplies.
+    ``inv_diag[1] = 1/4``, ``inv_diag[i] = 1 / (4 - inv_diag[i-1])``: each depends on ``i``
+    alone (not on the length of the system), so one long array serves every shorter one.
+    ``inv_diag[0]`` is not used.
     """
+    n = inv_diag.shape[0]
+    if n < 2:
+        return
+    inv_diag[0] = 0.0
+    inv_diag[1] = 0.25
+    for i in range(2, n):
+        inv_diag[i] = 1.0 / (4.0 - inv_diag[i - 1])
+
+
+@njit(cache=True)
+def spline_solve(y, m, inv_diag):
+    """:func:`spline_moments` with the pivots ``inv_diag`` (length >= n) already formed."""
     n, nc = y.shape
     for c in range(nc):
         m[0, c] = 0.0
         m[n - 1, c] = 0.0
     if n < 3:
         return
-    inv_diag[1] = 0.25
-    for i in range(2, n - 1):
-        inv_diag[i] = 1.0 / (4.0 - inv_diag[i - 1])
     for c in range(nc):
         m[1, c] = 6.0 * (y[2, c] - 2.0 * y[1, c] + y[0, c])
     for i in range(2, n - 1):
@@ -42,6 +50,21 @@ def spline_moments(y, m, inv_diag):
         d = inv_diag[i]
         for c in range(nc):
             m[i, c] = (m[i, c] - m[i + 1, c]) * d
+
+
+@njit(cache=True)
+def spline_moments(y, m, inv_diag):
+    """Second derivatives ``m`` (n, c) of the natural cubic splines through the columns of ``y``.
+
+    Knots at x = 0, 1, 2, ...: the tridiagonal system
+    ``m[i-1] + 4 m[i] + m[i+1] = 6 (y[i+1] - 2 y[i] + y[i-1])``, ``m[0] = m[n-1] = 0``, solved by
+    the Thomas algorithm. The pivots do not depend on the data, so their reciprocals
+    (``inv_diag``, length n, scratch: :func:`spline_pivots`) are formed once and every
+    channel's sweep only multiplies (:func:`spline_solve`).
+    """
+    if y.shape[0] >= 3:
+        spline_pivots(inv_diag[:y.shape[0] - 1])
+    spline_solve(y, m, inv_diag)
 
 
 @njit(cache=True)
@@ -64,8 +87,11 @@ def spline_eval(y, m, pos, out):
 
 
 @njit(cache=True)
-def sos_filtfilt(sos, zi, x, edge, out):
+def sos_filtfilt(sos, zi, x, edge, buf):
     """Zero-phase cascade of biquads over the columns of ``x`` (n, c), as ``sosfiltfilt``.
+
+    The result is ``buf[edge:edge + n]`` of the work array ``buf`` (n + 2 edge, c) that the
+    caller allocates (no copy out).
 
     The same steps as :func:`scipy.signal.sosfiltfilt` with ``padtype='odd'``: odd extension by
     ``edge`` samples at both ends, a forward pass from the steady state ``zi x[0]`` (``zi`` of
@@ -76,7 +102,6 @@ def sos_filtfilt(sos, zi, x, edge, out):
     n, nc = x.shape
     ns = sos.shape[0]
     m = n + 2 * edge
-    buf = np.empty((m, nc))
     for i in range(edge):
         for c in range(nc):
             buf[i, c] = 2.0 * x[0, c] - x[edge - i, c]
@@ -114,6 +139,3 @@ def sos_filtfilt(sos, zi, x, edge, out):
                 z0[s, c] = b1 * v - a1 * y + z1[s, c]
                 z1[s, c] = b2 * v - a2 * y
                 buf[i, c] = y
-    for i in range(n):
-        for c in range(nc):
-            out[i, c] = buf[edge + i, c]

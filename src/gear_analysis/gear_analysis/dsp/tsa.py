@@ -114,7 +114,7 @@ def check_angle(angle_rad: np.ndarray, name: str = 'angle') -> int:
 
 def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
         n_revolutions: int | None = None, antialias_fraction: float = 0.8,
-        filter_order: int = 8) -> TsaResult:
+        filter_order: int = 8, check_finite: bool = True) -> TsaResult:
     """Time-synchronous average by computed order tracking (see the module docstring).
 
     Parameters
@@ -136,6 +136,9 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
         Anti-alias cut-off as a fraction of the angular Nyquist order ``n_per_rev / 2``.
     filter_order : int
         Butterworth order of the anti-alias low-pass (applied forward and backward).
+    check_finite : bool
+        Check that every sample of ``x`` is finite (raise :class:`NonFiniteSampleError`);
+        False only where the caller has checked ``x`` already.
 
     Returns
     -------
@@ -149,7 +152,7 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
         raise AnalysisError('fs must be positive.')
     if n_per_rev < 16 or n_per_rev % 2:
         raise AnalysisError('n_per_rev must be an even integer >= 16.')
-    if not np.all(np.isfinite(x)):
+    if check_finite and not np.all(np.isfinite(x)):
         flat = np.isfinite(x).reshape(x.shape[0], -1).all(axis=1)
         raise NonFiniteSampleError(f'signal has a non-finite sample at index '
                                    f'{int(np.flatnonzero(~flat)[0])}')
@@ -225,10 +228,10 @@ def _filtfilt(sos: np.ndarray, xs: np.ndarray) -> np.ndarray:
     if xs.shape[0] <= edge:
         return sps.sosfiltfilt(sos, xs, axis=0)        # scipy's own error for a short record
     y = np.ascontiguousarray(xs.reshape(xs.shape[0], -1), dtype=np.float64)
-    out = np.empty_like(y)
+    buf = np.empty((y.shape[0] + 2 * edge, y.shape[1]))
     _kernels.sos_filtfilt(np.ascontiguousarray(sos, dtype=np.float64), _sos_zi(sos), y, edge,
-                          out)
-    return out.reshape(xs.shape)
+                          buf)
+    return buf[edge:edge + y.shape[0]].reshape(xs.shape)     # a C-contiguous view
 
 
 def _sos_zi(sos: np.ndarray) -> np.ndarray:
@@ -250,11 +253,29 @@ def _spline_resample(xs: np.ndarray, sample_pos: np.ndarray) -> np.ndarray:
     """Natural cubic spline through every channel of ``xs`` (unit spacing), at ``sample_pos``."""
     y = np.ascontiguousarray(xs.reshape(xs.shape[0], -1), dtype=np.float64)
     m = np.empty_like(y)
-    inv_diag = np.empty(y.shape[0])
     out = np.empty((sample_pos.size, y.shape[1]))
-    _kernels.spline_moments(y, m, inv_diag)
+    _kernels.spline_solve(y, m, _spline_pivots(y.shape[0]))
     _kernels.spline_eval(y, m, np.ascontiguousarray(sample_pos, dtype=np.float64), out)
     return out.reshape((sample_pos.size,) + xs.shape[1:])
+
+
+def _spline_pivots(n: int) -> np.ndarray:
+    """The spline's reciprocal pivots for a system of ``n`` knots (or more), formed once.
+
+    :func:`gear_analysis.dsp._kernels.spline_pivots`: each pivot depends on its index alone, so
+    the cached array only grows (the same values, bit for bit, as forming them per call).
+    """
+    global _PIVOTS
+    pivots = _PIVOTS
+    if pivots.size < n:
+        pivots = np.empty(max(n, 2 * pivots.size))
+        _kernels.spline_pivots(pivots)
+        _PIVOTS = pivots                   # filled before it is shared (threads)
+    return pivots
+
+
+#: reciprocal pivots of the natural spline (:func:`_spline_pivots`)
+_PIVOTS = np.empty(0)
 
 
 def _block_means(v: np.ndarray, block: int) -> np.ndarray:
