@@ -122,13 +122,13 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
     angle_names = []
     shafts = (1,) if geometry.is_one_to_one else (1, 2)
     angles = {g: _shaft_angle(signals, g, t) for g in shafts}
-    valid = np.logical_and.reduce([angles[g][1] for g in shafts])
+    valid = angles[1][1] if len(shafts) == 1 else angles[1][1] & angles[2][1]
     sel_all = np.flatnonzero(valid)
     if sel_all.size < 4:
         raise InsufficientDataError(w, 0, 'no samples inside the tachometer pulses')
     # only the trailing revolutions the window needs (plus margin for the TSA filter)
-    phi1 = angles[1][0]
-    sel_all = sel_all[phi1[sel_all] >= phi1[sel_all[-1]] - (w + 1.5) * 2.0 * np.pi]
+    phi1 = angles[1][0][_rows(sel_all)]
+    sel_all = sel_all[phi1 >= phi1[-1] - (w + 1.5) * 2.0 * np.pi]
     breaks = np.flatnonzero(np.diff(index[sel_all]) != 1) + 1
     edges = np.concatenate(([0], breaks, [sel_all.size]))
     segments = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
@@ -141,9 +141,10 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
         cols = own_cols + [i for i in every if i not in own_cols]
         own = list(range(len(own_cols)))
         sel = sel_all
-        phi = angles[gear][0][sel]
+        rows_sel = _rows(sel)                 # a slice where the window is one stretch
+        phi = angles[gear][0][rows_sel]
         if signals.accelerometer_clip_flags is not None:
-            flags = np.asarray(signals.accelerometer_clip_flags)[sel]
+            flags = np.asarray(signals.accelerometer_clip_flags)[rows_sel]
             hit = np.flatnonzero(flags & sum(1 << c for c in own_cols))
             if hit.size:
                 raise AnalysisError(
@@ -152,8 +153,8 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
                     f'{int(index[sel[hit[0]]])} on: no verdict from clipped vibration')
             # another bearing's channel that clipped is left out of the mesh-wide tests
             cols = own_cols + [c for c in cols[len(own_cols):] if not np.any(flags & (1 << c))]
-        if sel.size and int(sel[-1]) - int(sel[0]) + 1 == sel.size:     # one stretch: slice
-            rows = acc[int(sel[0]):int(sel[-1]) + 1]
+        if isinstance(rows_sel, slice):                                  # one stretch: slice
+            rows = acc[rows_sel]
             # every column in order (gear 1, a 1:1 pair): a view, else one C-ordered copy
             x = rows if cols == list(range(acc.shape[1])) else np.ascontiguousarray(rows[:, cols])
         else:
@@ -165,7 +166,7 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
             # The other shaft's synchronous content (all but the orders both shafts share) is
             # not synchronous here and a short window leaves ~1/R of it: subtract it first.
             other = 2 if gear == 1 else 1
-            x = x - _foreign(x, angles[other][0][sel], fs=fs, settings=settings,
+            x = x - _foreign(x, angles[other][0][rows_sel], fs=fs, settings=settings,
                              segments=segments, z_self=z1 if gear == 1 else z2,
                              z_other=z2 if gear == 1 else z1)
         res = tsa(x, phi, fs=fs, n_per_rev=settings.n_per_rev, segments=segments,
@@ -213,6 +214,16 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
         d = dataclasses.replace(d, products=VibrationProducts(prod_tsa, prod_demod, prod_ch,
                                                               prod_z))
     return d
+
+
+def _rows(sel: np.ndarray):
+    """``sel`` (ascending sample numbers) as a slice when it is one unbroken stretch, else itself.
+
+    Indexing with the slice gives the same values as with ``sel``, without a copy.
+    """
+    if sel.size and int(sel[-1]) - int(sel[0]) + 1 == sel.size:
+        return slice(int(sel[0]), int(sel[-1]) + 1)
+    return sel
 
 
 #: a 1:1 pair shares every order: its verdict uses the input shaft's accelerometer

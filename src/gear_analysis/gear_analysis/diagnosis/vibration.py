@@ -115,7 +115,7 @@ source resolves). Constants: :data:`VIBRATION_CALIBRATED`, tuned by
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -274,8 +274,8 @@ class VibrationFeatures:
     n_channels: int = 0
 
     def as_dict(self) -> dict:
-        """Feature name -> value."""
-        return asdict(self)
+        """Feature name -> value (the fields in order; flat numbers, so no deep copy)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def synchronous_power(revolutions: np.ndarray, coefficients: np.ndarray | None = None
