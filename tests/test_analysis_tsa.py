@@ -179,3 +179,31 @@ def test_tsa_without_jit_matches_the_jitted_kernels():
     assert float(out) == pytest.approx(float(np.sum(r.average * np.cos(28 * r.angle_rad))),
                                        rel=1e-12)
     assert float(out) == pytest.approx(512.0, rel=1e-6)     # sum cos^2 over 1024 samples
+
+
+def test_cached_spline_pivots_give_the_per_call_spline_bit_for_bit():
+    # The TSA forms the spline's pivots once (they depend on the index alone) and reuses a
+    # longer array for shorter records; reference: the kernel forming them per call. The
+    # pivots converge to 2 - sqrt(3) (the root of p = 1 / (4 - p)).
+    from gear_analysis.dsp.tsa import _spline_pivots, _spline_resample
+    rng = np.random.default_rng(11)
+    _spline_pivots(5000)                                 # the cache is now longer than needed
+    for n in (3, 4, 17, 1200):
+        y = rng.standard_normal((n, 3))
+        pos = np.sort(rng.uniform(0, n - 1, 300))
+        m, inv_diag, ref = np.empty((n, 3)), np.empty(n), np.empty((300, 3))
+        _kernels.spline_moments(y, m, inv_diag)
+        _kernels.spline_eval(y, m, pos, ref)
+        assert np.array_equal(_spline_resample(y, pos), ref)
+    assert _spline_pivots(100)[99] == pytest.approx(2.0 - np.sqrt(3.0), rel=1e-15)
+
+
+def test_tsa_check_finite_off_gives_the_same_result():
+    # check_finite=False only skips the scan (callers that checked the window): same result
+    shaft_hz = 20.0
+    t = np.arange(int(FS_HZ * 6 / shaft_hz)) / FS_HZ
+    theta = 2 * np.pi * shaft_hz * t + 0.1
+    x = np.column_stack([np.cos(28 * theta), np.sin(3 * theta)])
+    a = tsa(x, theta, fs=FS_HZ, n_per_rev=512)
+    b = tsa(x, theta, fs=FS_HZ, n_per_rev=512, check_finite=False)
+    assert np.array_equal(a.revolutions, b.revolutions)

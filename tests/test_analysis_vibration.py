@@ -28,6 +28,20 @@ ROOT = Path(__file__).resolve().parents[1]
 FS = 75000.0
 
 
+def test_synchronous_power_from_given_coefficients_is_the_same():
+    # vibration_features passes the rfft it already has: the same numbers, bit for bit
+    rng = np.random.default_rng(5)
+    revs = rng.standard_normal((10, 256, 8))
+    coef = np.fft.rfft(revs, axis=1) * (2.0 / 256)
+    for cols in ([0, 1], [3], list(range(8))):
+        p0, s0 = vb.synchronous_power(revs[..., cols])
+        p1, s1 = vb.synchronous_power(revs[..., cols], coefficients=coef[..., cols])
+        assert np.array_equal(p0, p1) and np.array_equal(s0, s1)
+    p0, s0 = vb.synchronous_power(revs[..., 2])
+    p1, s1 = vb.synchronous_power(revs[..., 2], coefficients=coef[..., 2])
+    assert np.array_equal(p0, p1) and np.array_equal(s0, s1)
+
+
 def test_synchronous_power_expectation_and_standard_error():
     rng = np.random.default_rng(3)
     n_rev, n = 40, 256
