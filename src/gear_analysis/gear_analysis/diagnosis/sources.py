@@ -28,7 +28,7 @@ from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds
 from gear_analysis.dsp.order_tracking import angle_from_counts, angle_from_tach
 from gear_analysis.dsp.tsa import check_angle, tsa
 from gear_analysis.errors import AnalysisError, InsufficientDataError, MissingTopicError
-from gear_rig.contract.channels import ACCELEROMETERS_TOPIC
+from gear_rig.contract.channels import ACCELEROMETER_CHANNELS, ACCELEROMETERS_TOPIC
 from gear_rig.contract.truth import NominalGearing
 
 SOURCES = ('vibration', 'lte', 'auto')
@@ -122,46 +122,60 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
     angle_names = []
     shafts = (1,) if geometry.is_one_to_one else (1, 2)
     angles = {g: _shaft_angle(signals, g, t) for g in shafts}
-    valid = np.logical_and.reduce([angles[g][1] for g in shafts])
+    valid = angles[1][1] if len(shafts) == 1 else angles[1][1] & angles[2][1]
     sel_all = np.flatnonzero(valid)
     if sel_all.size < 4:
         raise InsufficientDataError(w, 0, 'no samples inside the tachometer pulses')
     # only the trailing revolutions the window needs (plus margin for the TSA filter)
-    phi1 = angles[1][0]
-    sel_all = sel_all[phi1[sel_all] >= phi1[sel_all[-1]] - (w + 1.5) * 2.0 * np.pi]
+    phi1 = angles[1][0][_rows(sel_all)]
+    sel_all = sel_all[phi1 >= phi1[-1] - (w + 1.5) * 2.0 * np.pi]
     breaks = np.flatnonzero(np.diff(index[sel_all]) != 1) + 1
     edges = np.concatenate(([0], breaks, [sel_all.size]))
     segments = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+    # every accelerometer channel sees the mesh: the mesh-wide AM/PM tests use them all
+    every = [i for i, c in enumerate(names) if c in ALL_ACCELEROMETERS]
     for target, gear, wanted in targets:
-        cols = [names.index(c) for c in wanted if c in names]
-        if not cols:
+        own_cols = [names.index(c) for c in wanted if c in names]
+        if not own_cols:
             raise MissingTopicError(f'no accelerometer of {target} (wanted {", ".join(wanted)})')
+        cols = own_cols + [i for i in every if i not in own_cols]
+        own = list(range(len(own_cols)))
         sel = sel_all
-        phi = angles[gear][0][sel]
-        x = acc[np.ix_(sel, cols)]
-        if not np.all(np.isfinite(x)):
-            raise AnalysisError('the accelerometers have non-finite samples in the window.')
+        rows_sel = _rows(sel)                 # a slice where the window is one stretch
+        phi = angles[gear][0][rows_sel]
         if signals.accelerometer_clip_flags is not None:
-            mask = sum(1 << c for c in cols)
-            hit = np.flatnonzero(np.asarray(signals.accelerometer_clip_flags)[sel] & mask)
+            flags = np.asarray(signals.accelerometer_clip_flags)[rows_sel]
+            hit = np.flatnonzero(flags & sum(1 << c for c in own_cols))
             if hit.size:
                 raise AnalysisError(
                     f'{ACCELEROMETERS_TOPIC} clipped (beyond the measurement range) at '
                     f'{hit.size} samples of the window from stream index '
                     f'{int(index[sel[hit[0]]])} on: no verdict from clipped vibration')
+            # another bearing's channel that clipped is left out of the mesh-wide tests
+            cols = own_cols + [c for c in cols[len(own_cols):] if not np.any(flags & (1 << c))]
+        if isinstance(rows_sel, slice):                                  # one stretch: slice
+            rows = acc[rows_sel]
+            # every column in order (gear 1, a 1:1 pair): a view, else one C-ordered copy
+            x = rows if cols == list(range(acc.shape[1])) else np.ascontiguousarray(rows[:, cols])
+        else:
+            x = np.ascontiguousarray(acc[np.ix_(sel, cols)])
+        if not np.all(np.isfinite(x)):
+            raise AnalysisError('the accelerometers have non-finite samples in the window.')
         n_rev = w if gear == 1 else max(2, int(w * z1 / z2))
         if not geometry.is_one_to_one:
             # The other shaft's synchronous content (all but the orders both shafts share) is
             # not synchronous here and a short window leaves ~1/R of it: subtract it first.
             other = 2 if gear == 1 else 1
-            x = x - _foreign(x, angles[other][0][sel], fs=fs, settings=settings,
+            x = x - _foreign(x, angles[other][0][rows_sel], fs=fs, settings=settings,
                              segments=segments, z_self=z1 if gear == 1 else z2,
                              z_other=z2 if gear == 1 else z1)
         res = tsa(x, phi, fs=fs, n_per_rev=settings.n_per_rev, segments=segments,
-                  n_revolutions=n_rev)
+                  n_revolutions=n_rev, check_finite=False)     # x checked above
         angle_names.append(angles[gear][2])
         z = z1 if gear == 1 else z2
-        feats, demod = vb.vibration_features(res, n_teeth=z)
+        feats, demod = vb.vibration_features(
+            res, n_teeth=z, own_channels=own,
+            other_teeth=None if geometry.is_one_to_one else (z2 if gear == 1 else z1))
         verdict = vb.classify_vibration(feats, thresholds)
         fd = feats.as_dict()
         gears.append(GearDiagnosis(
@@ -171,7 +185,7 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
             runout_detected=verdict.runout_detected, runout_score=verdict.runout_score,
             feature_names=tuple(fd), feature_values=tuple(float(v) for v in fd.values())))
         if keep_products:
-            strongest = int(np.argmax(np.var(res.average, axis=0)))
+            strongest = int(np.argmax(np.var(res.average[:, own], axis=0)))
             prod_tsa[target] = dataclasses.replace(
                 res, average=res.average[:, strongest],
                 revolutions=res.revolutions[..., strongest])
@@ -202,8 +216,21 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
     return d
 
 
+def _rows(sel: np.ndarray):
+    """``sel`` (ascending sample numbers) as a slice when it is one unbroken stretch, else itself.
+
+    Indexing with the slice gives the same values as with ``sel``, without a copy.
+    """
+    if sel.size and int(sel[-1]) - int(sel[0]) + 1 == sel.size:
+        return slice(int(sel[0]), int(sel[-1]) + 1)
+    return sel
+
+
 #: a 1:1 pair shares every order: its verdict uses the input shaft's accelerometer
 SHAFT_ALL = vb.SHAFT_ACCELEROMETERS[1]
+#: the accelerometer channels of the rig (all four bearings, x and y): the mesh-wide tests
+#: (:func:`gear_analysis.diagnosis.vibration.mesh_modulation`) use every one recorded
+ALL_ACCELEROMETERS = tuple(c for c in ACCELEROMETER_CHANNELS if c != 'clipped')
 
 
 def _foreign(x, phi_other, *, fs, settings, segments, z_self: int, z_other: int) -> np.ndarray:
@@ -212,7 +239,8 @@ def _foreign(x, phi_other, *, fs, settings, segments, z_self: int, z_other: int)
     Order ``k`` of the other shaft is an integer order of this one when ``k`` is a multiple of
     ``z_other / gcd(z_self, z_other)`` (the mesh orders among them); those stay in the signal.
     """
-    res = tsa(x, phi_other, fs=fs, n_per_rev=settings.n_per_rev, segments=segments)
+    res = tsa(x, phi_other, fs=fs, n_per_rev=settings.n_per_rev, segments=segments,
+              check_finite=False)                              # x checked by the caller
     spec = np.fft.rfft(res.average, axis=0)
     spec[0] = 0.0
     spec[::z_other // math.gcd(z_self, z_other)] = 0.0
