@@ -35,7 +35,7 @@ import yaml
 
 SIM_NODE_NAME = 'gear_simulator'
 #: values of simulation.integrator (gear_sim.dynamics.integrator.INTEGRATORS)
-INTEGRATORS = ('ode3', 'verlet')
+INTEGRATORS = ('ode3', 'verlet', 'verlet_mm')
 
 
 class _Yaml12Loader(yaml.SafeLoader):
@@ -287,7 +287,8 @@ class SimulationParams:
 
     output_sample_rate_hz: float = spec(1e3, 1e6, 'Hz', 'output sample rate (paper: 75 kHz)')
     integrator: str = spec(0, 0, '-', 'time integrator, one of: ode3 (Bogacki-Shampine, three '
-                                      'right-hand sides per step), verlet (one)')
+                                      'right-hand sides per step), verlet (one), verlet_mm '
+                                      '(one, modified mass: fourth-order phase)')
     substeps_per_sample: int = spec(1, 256, '1', 'integration steps per output sample')
     mesh_damping_ratio: float = spec(0.0, 0.5, '1',
                                      'viscous damping ratio of each tooth contact, on its '

@@ -57,10 +57,10 @@ def n_outputs(n_slots: int) -> int:
 
 
 #: integrators of ``simulation.integrator`` (index = the kernels' method code)
-INTEGRATORS = ('ode3', 'verlet')
-M_ODE3, M_VERLET = range(2)
+INTEGRATORS = ('ode3', 'verlet', 'verlet_mm')
+M_ODE3, M_VERLET, M_VERLET_MM = range(3)
 #: right-hand-side evaluations per step
-EVALUATIONS_PER_STEP = {'ode3': 3, 'verlet': 1}
+EVALUATIONS_PER_STEP = {'ode3': 3, 'verlet': 1, 'verlet_mm': 1}
 
 # Divergence codes returned by _advance in status[0].
 ST_OK, ST_NONFINITE, ST_DISPLACEMENT, ST_TWIST, ST_VELOCITY = range(5)
@@ -442,16 +442,13 @@ def _step_ode3(t, h, u, km, prof, work):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _step_verlet(t, h, u, km, prof, dsolve, work):
+def _verlet_kick_drift(h, u, k1, y):
+    """Per-dof phase 1 of both Verlet steps: kick and drift with ``a_n`` (``k1``).
+
+    ``u`` becomes ``(q_n+1, v_n+1/2)``; ``y`` the point of the evaluation: ``q_n+1`` with the
+    predictor ``v_n + h a_n`` for the velocity-dependent forces.
+    """
     nd = md.N_DOF
-    gear_f = work[W_GEAR, :6]
-    slots = work[W_SLOTS, :]
-    bear_f = work[W_BEAR, :8]
-    k1 = work[W_K1, :2 * nd]
-    s = work[W_K2, :nd]
-    y = work[W_Y, :2 * nd]
-    aux = work[W_AUX, :A_BALL + 2 * int(km.par[md.P_NB])]
-    # kick and drift with a_n (k1), predictor v_n + h a_n for the velocity-dependent forces
     for i in range(nd):
         a = k1[nd + i]
         vh = u[nd + i] + 0.5 * h * a
@@ -459,6 +456,11 @@ def _step_verlet(t, h, u, km, prof, dsolve, work):
         u[nd + i] = vh
         u[i] += h * vh
         y[i] = u[i]
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _verlet_evaluate(t, y, k1, km, prof, work, aux):
+    """Phase 2 of both Verlet steps: the one RHS at ``(t, y)`` without ``C v`` into ``k1``."""
     # forces at the new positions without the constant viscous damping: k1 = (., M^-1 F)
     count = aux[A_CNT] + 1.0
     refresh = count >= CAGE_REFRESH_STEPS
@@ -466,11 +468,31 @@ def _step_verlet(t, h, u, km, prof, dsolve, work):
         count = 0.0
     aux[A_CNT] = count
     mode = CAGE_CHAIN + (CAGE_DIRECT - CAGE_CHAIN) * int(refresh)
-    _deriv(t + h, y, k1, km, prof, gear_f, slots, bear_f, aux, mode, False)
-    # implicit damping: v_new = G (v_half + h/2 M^-1 F), prescribed row: its speed
+    _deriv(t, y, k1, km, prof, work[W_GEAR, :6], work[W_SLOTS, :], work[W_BEAR, :8], aux, mode,
+           False)
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _verlet_rhs_vector(h, u, k1, y, s, modified):
+    """Per-dof phase 3: the vector the step rows multiply.
+
+    ``s = v_n+1/2 + h/2 M^-1 F`` (the prescribed row: its speed); for ``verlet_mm``
+    (``modified``) followed by ``v_n+1/2`` (columns 19-37 of
+    :func:`gear_sim.dynamics.model.modified_mass_solve`).
+    """
+    nd = md.N_DOF
     for i in range(nd):
         s[i] = u[nd + i] + 0.5 * h * k1[nd + i]
     s[md.PRESCRIBED_DOF] = y[nd + md.PRESCRIBED_DOF]
+    if modified:
+        for i in range(nd):
+            s[nd + i] = u[nd + i]
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _verlet_rows(h, u, k1, s, dsolve):
+    """Phase 4 (sparse rows): ``v_n+1 = G s`` and the kick it makes, ``a_n+1``, into ``k1``."""
+    nd = md.N_DOF
     row_start = dsolve.row_start
     col = dsolve.col
     val = dsolve.val
@@ -482,6 +504,12 @@ def _step_verlet(t, h, u, km, prof, dsolve, work):
         k1[nd + i] = 2.0 / h * (acc - u[nd + i])
         k1[i] = acc
         u[nd + i] = acc
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _verlet_finish(u, y, km, bear_f):
+    """Per-dof phase 5: the prescribed angle, the housing dampers of the recorded forces."""
+    nd = md.N_DOF
     u[md.PRESCRIBED_DOF] = y[md.PRESCRIBED_DOF]
     # housing dampers on the final velocities, for the recorded bearing forces
     ch = km.par[md.P_CH]
@@ -492,13 +520,34 @@ def _step_verlet(t, h, u, km, prof, dsolve, work):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
+def _step_verlet(t, h, u, km, prof, dsolve, work, modified):
+    """One Verlet (``modified`` false) or modified-mass Verlet step: phases 1-5.
+
+    Per-dof updates (:func:`_verlet_kick_drift`, :func:`_verlet_rhs_vector`,
+    :func:`_verlet_finish`) around the one RHS (:func:`_verlet_evaluate`) and one sparse
+    product (:func:`_verlet_rows`); the two methods differ only in the rows (``dsolve``) and
+    in the ``v_n+1/2`` half of the vector they multiply.
+    """
+    nd = md.N_DOF
+    k1 = work[W_K1, :2 * nd]
+    s = work[W_K2, :2 * nd]
+    y = work[W_Y, :2 * nd]
+    aux = work[W_AUX, :A_BALL + 2 * int(km.par[md.P_NB])]
+    _verlet_kick_drift(h, u, k1, y)
+    _verlet_evaluate(t + h, y, k1, km, prof, work, aux)
+    _verlet_rhs_vector(h, u, k1, y, s, modified)
+    _verlet_rows(h, u, k1, s, dsolve)
+    _verlet_finish(u, y, km, work[W_BEAR, :8])
+
+
+@njit(cache=True, inline='always', error_model='numpy')
 def step(method, t, h, u, km, prof, dsolve, work):
     """Advance state ``u`` in place by one step ``h`` [s] from time ``t`` [s].
 
     Parameters
     ----------
     method : int
-        ``M_ODE3`` or ``M_VERLET`` (index into :data:`INTEGRATORS`).
+        ``M_ODE3``, ``M_VERLET`` or ``M_VERLET_MM`` (index into :data:`INTEGRATORS`).
     t, h : float
         Time of ``u`` and step [s].
     u : ndarray, shape (38,)
@@ -508,14 +557,17 @@ def step(method, t, h, u, km, prof, dsolve, work):
     prof : OperatingProfile
         Prescribed speed and load torque.
     dsolve : DampingSolve
-        ``model.damping_solve(h)`` (sparse rows; read by ``verlet`` only).
+        ``model.damping_solve(h)`` (sparse rows; read by the Verlet methods only, built for
+        the model's own integrator).
     work : ndarray, shape :func:`work_shape`
         Prepared by :func:`begin` at the first state; afterwards ``work[W_K1]`` holds du/dt and
         the rows ``W_GEAR``, ``W_SLOTS``, ``W_BEAR`` the forces of the new state (what
         :func:`_record` reads).
     """
     if method == M_VERLET:
-        _step_verlet(t, h, u, km, prof, dsolve, work)
+        _step_verlet(t, h, u, km, prof, dsolve, work, False)
+    elif method == M_VERLET_MM:
+        _step_verlet(t, h, u, km, prof, dsolve, work, True)
     else:
         _step_ode3(t, h, u, km, prof, work)
 
@@ -697,12 +749,55 @@ def advance(model: md.SimModel, state: np.ndarray, first_sample: int, n_samples:
         work = np.zeros(shape)
     start = u.copy()
     _advance(u, int(first_sample), fs, n_sub, n, method, model.kernel, prof,
-             model.damping_solve(h), enc, te, bear, mesh, status, work, resume)
+             model.damping_solve(h, integrator), enc, te, bear, mesh, status, work, resume)
     code, row, idx = (int(v) for v in status)
     return AdvanceResult(state=u if code == ST_OK else start, encoders=enc,
                          transmission_error=te, bearing_forces=bear, mesh_forces=mesh,
                          status=code, failed_row=row, failed_index=idx,
                          work=work if code == ST_OK else None)
+
+
+#: mesh phases over one pitch at which :func:`force_stiffness` averages the Jacobian
+STIFFNESS_PHASES = 4
+
+
+def force_stiffness(model: md.SimModel, t_s: float, u: np.ndarray, profile: md.OperatingProfile,
+                    *, n_phases: int = STIFFNESS_PHASES) -> np.ndarray:
+    """``K = -dF/dq`` (19, 19) [SI] of every force at state ``u``, averaged over mesh phases.
+
+    Central differences (1e-9 m, 1e-8 rad) of ``M du/dt`` over the 18 free dofs at the
+    velocities of ``u``, at ``n_phases`` rigid rotations of both shafts by fractions of one
+    pitch (the profile's steady input speed sets the time of each, so the prescribed dof
+    follows), symmetrised; the prescribed row and column are zero. The stiffness of the
+    ``verlet_mm`` modified mass (:func:`gear_sim.dynamics.model.modified_mass_solve`): the
+    mesh stiffness varies over a pitch, and its mean is what the mesh modes see.
+    """
+    z1, z2 = model.geo[G_Z1], model.geo[G_Z2]
+    pitch = 2.0 * math.pi / z1
+    speed = float(profile.speed_start_rad_s)
+    m = model.par[md.P_MASS:md.P_MASS + md.N_DOF]
+    free = [j for j in range(md.N_DOF) if j != md.PRESCRIBED_DOF]
+    k = np.zeros((md.N_DOF, md.N_DOF))
+    for p in range(int(n_phases)):
+        phi = pitch * p / n_phases
+        base = np.array(u, dtype=np.float64)
+        for i in md.SHAFT_1_ANGLES:
+            base[i] += phi
+        for i in md.SHAFT_2_ANGLES:
+            base[i] -= z1 / z2 * phi
+        t = float(t_s) + (phi / speed if speed != 0.0 else 0.0)
+        for j in free:
+            d = 1e-8 if j in md.ANGLE_DOFS else 1e-9
+            up = base.copy()
+            up[j] += d
+            um = base.copy()
+            um[j] -= d
+            fp = rhs(model, t, up, profile)[md.N_DOF:] * m
+            fm = rhs(model, t, um, profile)[md.N_DOF:] * m
+            k[:, j] -= (fp - fm) / (2.0 * d * n_phases)
+    k[md.PRESCRIBED_DOF, :] = 0.0
+    k[:, md.PRESCRIBED_DOF] = 0.0
+    return 0.5 * (k + k.T)
 
 
 def rhs(model: md.SimModel, t_s: float, u: np.ndarray,

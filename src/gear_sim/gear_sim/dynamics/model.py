@@ -213,17 +213,46 @@ class SimModel:
     n_slots: int
     sign: int
     tables: MeshTables
+    integrator: str = 'ode3'
     _solves: dict = field(default_factory=dict, repr=False, compare=False)
+    _stiffness: dict = field(default_factory=dict, repr=False, compare=False)
 
-    def damping_solve(self, step_s: float) -> DampingSolve:
-        """``(M + h/2 C)^-1 D`` of the implicit linear damping, step ``h`` (cached per step).
+    def damping_solve(self, step_s: float, integrator: str | None = None) -> DampingSolve:
+        """The step matrix of an integrator (default: the model's own), step ``h`` (cached).
 
-        See :func:`damping_solve`.
+        ``verlet`` (and ``ode3``, which does not read it): ``(M + h/2 C)^-1 D`` of the implicit
+        linear damping (:func:`damping_solve`); ``verlet_mm``: the modified-mass matrix of
+        :func:`modified_mass_solve` with :attr:`step_stiffness`.
         """
-        key = float(step_s)
+        name = self.integrator if integrator is None else integrator
+        key = (float(step_s), name == 'verlet_mm')
         if key not in self._solves:
-            self._solves[key] = damping_solve(self.par, key)
+            if name == 'verlet_mm':
+                self._solves[key] = modified_mass_solve(self.par, key[0], self.step_stiffness)
+            else:
+                self._solves[key] = damping_solve(self.par, key[0])
         return self._solves[key]
+
+    @property
+    def step_stiffness(self) -> np.ndarray:
+        """Stiffness K (19, 19) [SI] of the ``verlet_mm`` mass ``M + h^2/12 K`` (zeros unset)."""
+        return self._stiffness.get('k', np.zeros((N_DOF, N_DOF)))
+
+    @property
+    def has_step_stiffness(self) -> bool:
+        """Whether :meth:`set_step_stiffness` gave this model its ``verlet_mm`` stiffness."""
+        return 'k' in self._stiffness
+
+    def set_step_stiffness(self, k: np.ndarray) -> None:
+        """Set the stiffness of the ``verlet_mm`` modified mass (drops the cached matrices).
+
+        ``k`` (19, 19) [SI] is symmetrised; the prescribed dof's row and column are ignored.
+        """
+        k = np.array(k, dtype=np.float64)
+        if k.shape != (N_DOF, N_DOF) or not np.all(np.isfinite(k)):
+            raise ValueError(f'the step stiffness must be ({N_DOF}, {N_DOF}) finite values')
+        self._stiffness['k'] = 0.5 * (k + k.T)
+        self._solves.clear()
 
 
 def _kernel_field(name: str) -> property:
@@ -271,8 +300,8 @@ class DampingSolve(NamedTuple):
     val: np.ndarray
 
     def dense(self) -> np.ndarray:
-        """``G`` as a dense (19, 19) array."""
-        g = np.zeros((N_DOF, N_DOF))
+        """The rows as a dense array: (19, 19), or (19, 38) for the modified-mass rows."""
+        g = np.zeros((N_DOF, N_DOF if self.col.max() < N_DOF else 2 * N_DOF))
         for i in range(N_DOF):
             sl = slice(self.row_start[i], self.row_start[i + 1])
             g[i, self.col[sl]] = self.val[sl]
@@ -300,6 +329,43 @@ def damping_solve(par: np.ndarray, step_s: float) -> DampingSolve:
     start = np.searchsorted(rows, np.arange(N_DOF + 1)).astype(np.int64)
     return DampingSolve(row_start=start, col=cols.astype(np.int64),
                         val=np.ascontiguousarray(g[rows, cols]))
+
+
+def modified_mass_solve(par: np.ndarray, step_s: float, stiffness: np.ndarray) -> DampingSolve:
+    """Rows ``[G D, G h^2/12 K]`` (19 x 38, CSR) of the modified-mass Verlet step.
+
+    ``verlet_mm`` replaces the mass M of the Verlet step by ``M' = M + h^2/12 K``: the step
+    solves ``(M' + h/2 C) v_new = M' v_half + h/2 F`` (``F``: every force but ``-C v``), i.e.
+    ``v_new = G (D s + h^2/12 K v_half)`` with ``G = (M' + h/2 C)^-1``, ``s = v_half +
+    h/2 M^-1 F`` and ``D = diag(M)``: one product of these rows with ``(s, v_half)``. For a
+    linear system ``M a = -K q`` this is Verlet on ``M' a = -K q``, whose discrete frequency
+    obeys ``2 - 2 cos(w~ h) = (w h)^2 / (1 + (w h)^2 / 12)``: it matches the exact
+    ``2 - 2 cos(w h)`` to ``O((w h)^6)``, so the phase (period) error is of fourth order
+    instead of Verlet's ``(w h)^2 / 24`` (the idea of Numerov's method, ``h^2/12`` times the
+    second difference, applied through the mass). The static equilibrium is untouched
+    (``F = 0``), ``K = 0`` gives back :func:`damping_solve`, and the stability limit of the
+    modes K describes rises from ``w h = 2`` to ``sqrt(6)``. ``K`` need only approximate the
+    force's stiffness (a mismatch leaves part of Verlet's phase error): the stepper uses the
+    Jacobian at the static equilibrium. The prescribed dof's row is ``v_new = s``.
+    """
+    h = float(step_s)
+    m = par[P_MASS:P_MASS + N_DOF]
+    k = np.array(stiffness, dtype=np.float64)
+    k[PRESCRIBED_DOF, :] = 0.0
+    k[:, PRESCRIBED_DOF] = 0.0
+    a = np.diag(m) + (h * h / 12.0) * k + 0.5 * h * damping_matrix(par)
+    a[PRESCRIBED_DOF, :] = 0.0
+    a[PRESCRIBED_DOF, PRESCRIBED_DOF] = 1.0
+    d = m.copy()
+    d[PRESCRIBED_DOF] = 1.0
+    g = np.linalg.inv(a)
+    rows = np.hstack([g * d[None, :], (h * h / 12.0) * (g @ k)])
+    rows[PRESCRIBED_DOF, :] = 0.0
+    rows[PRESCRIBED_DOF, PRESCRIBED_DOF] = 1.0
+    r, c = np.nonzero(rows)
+    start = np.searchsorted(r, np.arange(N_DOF + 1)).astype(np.int64)
+    return DampingSolve(row_start=start, col=c.astype(np.int64),
+                        val=np.ascontiguousarray(rows[r, c]))
 
 
 def _f64(a) -> np.ndarray:
@@ -396,4 +462,5 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
                                              tables.back_normal_angle_rad]),
                                    nan=0.0, posinf=0.0, neginf=0.0)),
         e1=_f64(np.stack([e1l, e1r])), e2=_f64(np.stack([e2l, e2r])))
-    return SimModel(kernel=kernel, n_slots=n_slots, sign=sign, tables=tables)
+    return SimModel(kernel=kernel, n_slots=n_slots, sign=sign, tables=tables,
+                    integrator=cfg.simulation.integrator)

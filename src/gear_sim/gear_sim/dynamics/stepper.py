@@ -373,6 +373,10 @@ class RigStepper:
         model = self.model
         u0 = rigid_rotation_state(model, 0.0, speed)
         self._u = static_equilibrium(model, self._prof, 0.0, u0)
+        if self.integrator == 'verlet_mm' and not model.has_step_stiffness:
+            # the modified mass of verlet_mm: the force's stiffness at the first equilibrium
+            # (kept for later operating points: it need only approximate theirs)
+            model.set_step_stiffness(it.force_stiffness(model, 0.0, self._u, self._prof))
         self._measure.reset()
         self._gt_first_sample = 0
 
