@@ -39,7 +39,7 @@ REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config' / 'table1_rig.yaml'
 FS = 75000.0
 #: (integrator, sub-steps per sample) settings compared
-SETTINGS = (('ode3', 1), ('verlet', 1), ('verlet', 2))
+SETTINGS = (('ode3', 1), ('verlet', 1), ('verlet_mm', 1), ('verlet', 2))
 REFERENCE = ('ode3', 8)
 FAULTS = {
     'healthy': (),

@@ -223,3 +223,33 @@ def test_numba_is_imported_without_coverage_unless_coverage_is_loaded():
     assert out['plain'] == ['1', '0', '0', 'True']
     # imported first: Numba's import is untouched and sees it
     assert out['pre'] == ['0', '1', '1', 'True']
+
+
+_START_IMPORTS = r"""
+import sys
+from gear_sim.dynamics.stepper import RigStepper
+from gear_sim.params import load_config
+st = RigStepper(load_config(sys.argv[1]))
+st.advance(1)
+print(int('gear_sim.mesh.quasistatic' in sys.modules))
+"""
+
+
+def test_a_warm_start_does_not_import_the_quasistatic_solver(tmp_path):
+    """Checking the rig file and loading cached tables leave the solver out (a warm start).
+
+    The window constant validity.py holds is the solver's own.
+    """
+    from gear_sim import validity
+    from gear_sim.mesh import quasistatic
+
+    assert validity.MAX_GAP_PER_MODULE == quasistatic.MAX_GAP_PER_MODULE
+    env = dict(os.environ, GEAR_SIM_CACHE_DIR=str(tmp_path))
+    env['PYTHONPATH'] = os.pathsep.join(str(REPO / 'src' / p) for p in ('gear_rig', 'gear_sim'))
+    cfg = str(REPO / 'config' / 'table1_rig.yaml')
+    runs = [subprocess.run([sys.executable, '-c', _START_IMPORTS, cfg], env=env,
+                           capture_output=True, text=True, timeout=600) for _ in range(2)]
+    for proc in runs:
+        assert proc.returncode == 0, proc.stderr[-2000:]
+    # the first start builds the tables (the solver), the second reads them from the cache
+    assert [p.stdout.split()[-1] for p in runs] == ['1', '0']

@@ -1,4 +1,4 @@
-"""Both integrators (ODE3, Verlet): convergence, eigenvalues, no-JIT run, divergence.
+"""The integrators (ODE3, Verlet, verlet_mm): convergence, eigenvalues, no-JIT run, divergence.
 
 Also the implicit damping solve, the per-lane step and the kernel boundary.
 """
@@ -27,19 +27,23 @@ def _gmf_amplitudes(x, n_rev, z):
     return np.array([a[m * z * n_rev] for m in (1, 2, 3)])
 
 
-def _converged_against_reference(torque, integrator, substeps, fault=()):
-    """Mean LTE and GMF 1-3 of LTE and 1b1 LOA force: a method vs ODE3 with 8 sub-steps."""
+def _converged_against_reference(torque, integrator, substeps, fault=(), speed=SPEED):
+    """Mean LTE and GMF 1-3 of LTE and 1b1 LOA force: a method vs ODE3 with 8 sub-steps.
+
+    One revolution analysed after half a revolution from the static start.
+    """
     results = []
     tables = None
+    rev = int(round(REV * SPEED / speed))
     for integ, sub in ((integrator, substeps), ('ode3', 8)):
         cfg = config(f'operating.output_torque_n_m={torque}',
-                     f'operating.input_speed_rad_s={-SPEED}',
+                     f'operating.input_speed_rad_s={-speed}',
                      f'simulation.integrator={integ}', f'simulation.substeps_per_sample={sub}',
                      *fault)
         st = RigStepper(cfg, mesh_tables=tables)
         tables = st.mesh_tables
-        st.advance(REV // 2)
-        blk = st.advance(REV)
+        st.advance(max(rev // 2, 2250))
+        blk = st.advance(rev)
         lte = blk.signals[channels.TRANSMISSION_ERROR_TOPIC].data[:, 0]
         bear = blk.signals[channels.BEARING_FORCES_TOPIC]
         f1b1 = bear.data[:, bear.channel_names.index('1b1_loa')]
@@ -56,13 +60,34 @@ INDEX_FAULT = ('faults.gear_1.index_error_amplitudes_m=[7e-6]',
 
 
 @pytest.mark.parametrize('torque, integrator, substeps', [
-    (100.0, 'ode3', 1), (100.0, 'verlet', 1), (20.0, 'verlet', 2)])
+    (100.0, 'ode3', 1), (100.0, 'verlet', 1), (20.0, 'verlet', 2), (100.0, 'verlet_mm', 1),
+    (20.0, 'verlet_mm', 1)])
 def test_step_converged_against_ode3_with_eight_substeps(torque, integrator, substeps):
     (m0, l0, f0), (m1, l1, f1) = _converged_against_reference(torque, integrator, substeps,
                                                              INDEX_FAULT)
     assert abs(m0 / m1 - 1.0) < 0.01
     np.testing.assert_allclose(l0, l1, rtol=0.05)
     np.testing.assert_allclose(f0, f1, rtol=0.05)
+
+
+def test_modified_mass_removes_verlets_phase_error_at_the_mesh_mode():
+    """10 N m, 3000 rpm: GMF 3 (4.2 kHz) sits below the 4.8 kHz mesh mode (omega h = 0.40).
+
+    Verlet's phase error (omega h)^2 / 24 = 0.7 % moves that mode's discrete frequency up and
+    the GMF 3 amplitude of the LTE down by 6-7 % (measured: benchmarks/bench_dynamics.py
+    grid); the modified mass (fourth-order phase) brings it within 1 %, as ODE3 with 8
+    sub-steps.
+    """
+    speed = 3000.0 * 2.0 * math.pi / 60.0
+    (_, l_v, _), (_, l_ref, _) = _converged_against_reference(10.0, 'verlet', 1, INDEX_FAULT,
+                                                              speed)
+    (m_mm, l_mm, f_mm), (m_ref, l_ref2, f_ref) = _converged_against_reference(
+        10.0, 'verlet_mm', 1, INDEX_FAULT, speed)
+    np.testing.assert_array_equal(l_ref, l_ref2)          # the same reference run
+    assert l_v[2] / l_ref[2] - 1.0 < -0.05                # Verlet: the miss it had
+    assert abs(m_mm / m_ref - 1.0) < 0.01
+    np.testing.assert_allclose(l_mm, l_ref, rtol=0.01)
+    np.testing.assert_allclose(f_mm, f_ref, rtol=0.01)
 
 
 def _tangent_stiffness(cfg, st):
@@ -105,7 +130,7 @@ def _tangent_stiffness(cfg, st):
     return k + k_mesh * np.outer(g, g)
 
 
-@pytest.mark.parametrize('integrator, substeps', [('ode3', 4), ('verlet', 1)])
+@pytest.mark.parametrize('integrator, substeps', [('ode3', 4), ('verlet', 1), ('verlet_mm', 1)])
 @pytest.mark.parametrize('mode_pick', ['lowest', 'mesh', 'high'])
 def test_free_vibration_matches_linearised_eigenvalues(mode_pick, integrator, substeps):
     cfg = config('operating.output_torque_n_m=100', 'operating.input_speed_rad_s=0.0',
@@ -140,6 +165,18 @@ def test_free_vibration_matches_linearised_eigenvalues(mode_pick, integrator, su
         # (Hughes 1987, sec. 9.1): 2.5 % above the eigenvalue for the 'high' mode, well
         # resolved by the 2e-3 tolerance below
         f_expected = 2.0 * math.asin(0.5 * w * h) / h / (2 * np.pi)
+    elif integrator == 'verlet_mm':
+        # Verlet with the accelerations (I - B) M^-1 F, B = h^2/12 M^-1 K_step
+        # (model.modified_mass_solve): a mode oscillates at 2 - 2 cos(omega~ h) = lambda, the
+        # eigenvalue of h^2 (I - B) M^-1 K nearest (omega h)^2, K this test's analytic tangent.
+        # With K_step = K it is (omega h)^2 (1 - (omega h)^2 / 12) (fourth-order phase); the
+        # stepper's K_step is the mean over a pitch, so where the rectangular mesh stiffness
+        # switches between 1 and 2 pairs the correction is only partly right (mesh mode:
+        # 0.4 % below the eigenvalue, against Verlet's 1.1 % above)
+        b = st.model.damping_solve(h).dense()[md.N_DOF:][np.ix_(free, free)]
+        lam = np.linalg.eigvals(h * h * (np.eye(len(free)) - b) @ (k / m[:, None])).real
+        lam = lam[np.argmin(np.abs(lam - (w * h) ** 2))]
+        f_expected = math.acos(1.0 - 0.5 * lam) / h / (2 * np.pi)
     else:
         f_expected = freq[pick]
     n_per = 75000.0 / freq[pick]
@@ -163,6 +200,7 @@ def test_free_vibration_matches_linearised_eigenvalues(mode_pick, integrator, su
     ratio = np.max(np.abs(eta[-win:])) / np.max(np.abs(eta[:win]))
     z = 1j * w * h
     steps = (n - win) * substeps
+    # (verlet_mm: Verlet with a constant symmetric mass, |amplification| = 1 as well)
     predicted = abs(1 + z + z ** 2 / 2 + z ** 3 / 6) ** steps if integrator == 'ode3' else 1.0
     assert predicted - 0.03 < ratio < min(predicted + 0.03, 1.005), (ratio, predicted)
 
@@ -181,7 +219,7 @@ print(json.dumps({t: s.data.tolist() for t, s in blk.signals.items()}))
 """
 
 
-@pytest.mark.parametrize('integrator', ['ode3', 'verlet'])
+@pytest.mark.parametrize('integrator', ['ode3', 'verlet', 'verlet_mm'])
 def test_short_run_without_jit_matches_compiled(integrator):
     env = dict(os.environ, NUMBA_DISABLE_JIT='1')
     env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src' / 'gear_sim'),
@@ -201,10 +239,11 @@ def test_short_run_without_jit_matches_compiled(integrator):
                                    atol=1e-7 * np.max(np.abs(ref)) + 1e-12, err_msg=topic)
 
 
-@pytest.mark.parametrize('integrator', ['ode3', 'verlet'])
+@pytest.mark.parametrize('integrator', ['ode3', 'verlet', 'verlet_mm'])
 def test_divergence_raises_with_time_and_quantity_and_returns_nothing(integrator):
     # a 320 kHz bearing-node mode with one step per 75 kHz sample (omega h = 27): both explicit
-    # methods are unstable (ODE3 beyond |z| = 1.73, Verlet beyond omega h = 2)
+    # methods are unstable (ODE3 beyond |z| = 1.73, Verlet beyond omega h = 2, verlet_mm
+    # beyond sqrt(12))
     cfg = config('dynamics.shaft_bending_stiffness_n_per_m=1e12',
                  'operating.output_torque_n_m=100', f'simulation.integrator={integrator}')
     st = RigStepper(cfg)
@@ -241,7 +280,39 @@ def test_damping_solve_inverts_the_linear_damping_of_eq_1():
     assert np.count_nonzero(g) < 0.2 * g.size
 
 
-@pytest.mark.parametrize('integrator', ['verlet', 'ode3'])
+def test_modified_mass_rows_are_verlets_and_h2_over_12_m_inv_k():
+    """verlet_mm's rows: Verlet's G (0-18), then B = h^2/12 M^-1 K of the step stiffness."""
+    from gear_sim.dynamics import integrator as it
+
+    cfg = config('operating.output_torque_n_m=60', 'simulation.integrator=verlet_mm')
+    st = RigStepper(cfg)
+    model = st.model
+    assert model.has_step_stiffness
+    h = 1.0 / 75000.0
+    rows = model.damping_solve(h).dense()
+    assert rows.shape == (2 * md.N_DOF, md.N_DOF)
+    np.testing.assert_array_equal(rows[:md.N_DOF], md.damping_solve(model.par, h).dense())
+    k = model.step_stiffness
+    np.testing.assert_array_equal(k, k.T)
+    assert not k[md.PRESCRIBED_DOF].any() and not k[:, md.PRESCRIBED_DOF].any()
+    m = md.mass_diagonal(cfg)
+    np.testing.assert_allclose(rows[md.N_DOF:], h * h / 12.0 * k / m[:, None], rtol=1e-15,
+                               atol=0)
+    # the stiffness is the force's: the shaft springs of eq. 1 appear in it as they are
+    # (torsion of the output coupling: nothing else acts between theta_2b2 and theta_out)
+    _, _, k_lin = md.linear_matrices(cfg)
+    assert k[md.TH_OUT, md.TH_2B2] == pytest.approx(k_lin[md.TH_OUT, md.TH_2B2], rel=1e-6)
+    assert k[md.TH_OUT, md.TH_OUT] == pytest.approx(k_lin[md.TH_OUT, md.TH_OUT], rel=1e-6)
+    # the other integrators' model keeps Verlet's 19 rows; verlet_mm without a stiffness is
+    # refused rather than silently plain Verlet
+    plain = RigStepper(config('operating.output_torque_n_m=60')).model
+    assert plain.damping_solve(h).row_start.size == md.N_DOF + 1
+    with pytest.raises(ValueError, match='stiffness'):
+        plain.damping_solve(h, 'verlet_mm')
+    assert it.force_stiffness(model, 0.0, st.state, st.profile).shape == (md.N_DOF, md.N_DOF)
+
+
+@pytest.mark.parametrize('integrator', ['verlet', 'ode3', 'verlet_mm'])
 def test_advance_with_the_returned_work_continues_exactly(integrator):
     """advance(work=) from the last call's scratch gives the bits of one long call.
 
@@ -251,7 +322,8 @@ def test_advance_with_the_returned_work_continues_exactly(integrator):
     """
     from gear_sim.dynamics import integrator as it
 
-    cfg = config('operating.output_torque_n_m=30', 'faults.gear_1.runout_eccentricity_m=5e-6')
+    cfg = config('operating.output_torque_n_m=30', 'faults.gear_1.runout_eccentricity_m=5e-6',
+                 f'simulation.integrator={integrator}')
     st = RigStepper(cfg)
     kw = dict(sample_rate_hz=75000.0, substeps=2, integrator=integrator)
     whole = it.advance(st.model, st.state, 0, 750, st.profile, **kw)
@@ -269,12 +341,13 @@ def test_advance_with_the_returned_work_continues_exactly(integrator):
         it.advance(st.model, u, first, 10, st.profile, work=np.zeros((2, 3)), **kw)
 
 
-@pytest.mark.parametrize('integrator', ['ode3', 'verlet'])
+@pytest.mark.parametrize('integrator', ['ode3', 'verlet', 'verlet_mm'])
 def test_lane_step_reproduces_advance(integrator):
     """Begin + step over caller-allocated arrays is the integrator advance() runs."""
     from gear_sim.dynamics import integrator as it
 
-    cfg = config('operating.output_torque_n_m=50', 'faults.gear_1.runout_eccentricity_m=5e-6')
+    cfg = config('operating.output_torque_n_m=50', 'faults.gear_1.runout_eccentricity_m=5e-6',
+                 f'simulation.integrator={integrator}')
     st = RigStepper(cfg)
     model, prof, u0 = st.model, st.profile, st.state
     res = it.advance(model, u0, 0, 40, prof, sample_rate_hz=75000.0, substeps=1,
@@ -314,3 +387,4 @@ def test_advance_validates_its_inputs():
         it.advance(st.model, st.state, 0, 10, tuple(st.profile), **kw)
     with pytest.raises(ConfigError, match='simulation.integrator'):
         config('simulation.integrator=rk4')
+

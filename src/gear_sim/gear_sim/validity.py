@@ -36,6 +36,10 @@ E_STEEL_PA = 206e9
 #: Output samples per mesh cycle needed so that the 2nd mesh harmonic (the one the diagnosis
 #: demodulates) lies below the Nyquist frequency with margin [1].
 MIN_SAMPLES_PER_MESH_CYCLE = 6.0
+#: The mesh model's contact-search window in modules: the value of
+#: ``gear_sim.mesh.quasistatic.MAX_GAP_PER_MODULE`` (equal by test), held here so that checking a
+#: rig file does not import the quasi-static solver (about 45 ms of a simulator's start).
+MAX_GAP_PER_MODULE = 0.1
 #: Bytes one quasi-static position costs per contact-window column, all arrays of the kernel
 #: outputs and the post-processing together (counted from quasistatic._run and
 #: solve_quasistatic: 6 (n, 2, W) float/int arrays plus about 8 (n, W) derived ones) [B];
@@ -197,8 +201,6 @@ def check_load(cfg: RigConfig, torque_n_m: float, pg=None, *, key: str =
     ``MAX_GAP_PER_MODULE * module + 2 backlash`` (they cannot close under the loads it is meant
     for); a load that deflects the teeth further would close contacts the model does not see.
     """
-    from gear_sim.mesh.quasistatic import MAX_GAP_PER_MODULE
-
     gp = cfg.gears
     if pg is None:
         pg = check_gears(gp)

@@ -473,20 +473,27 @@ def _verlet_evaluate(t, y, k1, km, prof, work, aux):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _verlet_rhs_vector(h, u, k1, y, s, modified):
-    """Per-dof phase 3: the vector the step rows multiply.
+def _verlet_rhs_vector(h, u, k1, y, s, dsolve, modified):
+    """Phase 3: the vector the step rows multiply, ``s = v_n+1/2 + h/2 M^-1 F``.
 
-    ``s = v_n+1/2 + h/2 M^-1 F`` (the prescribed row: its speed); for ``verlet_mm``
-    (``modified``) followed by ``v_n+1/2`` (columns 19-37 of
-    :func:`gear_sim.dynamics.model.modified_mass_solve`).
+    The prescribed row holds its speed. For ``verlet_mm`` (``modified``) the accelerations
+    are first corrected to ``(I - B) M^-1 F`` with the sparse rows 19-37 of
+    :func:`gear_sim.dynamics.model.modified_mass_solve` (a short sparse product per dof).
     """
     nd = md.N_DOF
-    for i in range(nd):
-        s[i] = u[nd + i] + 0.5 * h * k1[nd + i]
-    s[md.PRESCRIBED_DOF] = y[nd + md.PRESCRIBED_DOF]
     if modified:
+        row_start = dsolve.row_start
+        col = dsolve.col
+        val = dsolve.val
         for i in range(nd):
-            s[nd + i] = u[nd + i]
+            corr = 0.0
+            for k in range(row_start[nd + i], row_start[nd + i + 1]):
+                corr += val[k] * k1[nd + col[k]]
+            s[i] = u[nd + i] + 0.5 * h * (k1[nd + i] - corr)
+    else:
+        for i in range(nd):
+            s[i] = u[nd + i] + 0.5 * h * k1[nd + i]
+    s[md.PRESCRIBED_DOF] = y[nd + md.PRESCRIBED_DOF]
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -525,17 +532,17 @@ def _step_verlet(t, h, u, km, prof, dsolve, work, modified):
 
     Per-dof updates (:func:`_verlet_kick_drift`, :func:`_verlet_rhs_vector`,
     :func:`_verlet_finish`) around the one RHS (:func:`_verlet_evaluate`) and one sparse
-    product (:func:`_verlet_rows`); the two methods differ only in the rows (``dsolve``) and
-    in the ``v_n+1/2`` half of the vector they multiply.
+    product (:func:`_verlet_rows`); the two methods differ only in the correction of the
+    accelerations in phase 3 (``verlet_mm``: the rows 19-37 of ``dsolve``).
     """
     nd = md.N_DOF
     k1 = work[W_K1, :2 * nd]
-    s = work[W_K2, :2 * nd]
+    s = work[W_K2, :nd]
     y = work[W_Y, :2 * nd]
     aux = work[W_AUX, :A_BALL + 2 * int(km.par[md.P_NB])]
     _verlet_kick_drift(h, u, k1, y)
     _verlet_evaluate(t + h, y, k1, km, prof, work, aux)
-    _verlet_rhs_vector(h, u, k1, y, s, modified)
+    _verlet_rhs_vector(h, u, k1, y, s, dsolve, modified)
     _verlet_rows(h, u, k1, s, dsolve)
     _verlet_finish(u, y, km, work[W_BEAR, :8])
 
@@ -759,6 +766,8 @@ def advance(model: md.SimModel, state: np.ndarray, first_sample: int, n_samples:
 
 #: mesh phases over one pitch at which :func:`force_stiffness` averages the Jacobian
 STIFFNESS_PHASES = 4
+#: relative size below which :func:`force_stiffness` drops an entry as rounding
+STIFFNESS_NOISE = 1e-6
 
 
 def force_stiffness(model: md.SimModel, t_s: float, u: np.ndarray, profile: md.OperatingProfile,
@@ -768,7 +777,8 @@ def force_stiffness(model: md.SimModel, t_s: float, u: np.ndarray, profile: md.O
     Central differences (1e-9 m, 1e-8 rad) of ``M du/dt`` over the 18 free dofs at the
     velocities of ``u``, at ``n_phases`` rigid rotations of both shafts by fractions of one
     pitch (the profile's steady input speed sets the time of each, so the prescribed dof
-    follows), symmetrised; the prescribed row and column are zero. The stiffness of the
+    follows), symmetrised, entries under :data:`STIFFNESS_NOISE` dropped; the prescribed row
+    and column are zero. The stiffness of the
     ``verlet_mm`` modified mass (:func:`gear_sim.dynamics.model.modified_mass_solve`): the
     mesh stiffness varies over a pitch, and its mean is what the mesh modes see.
     """
@@ -797,7 +807,12 @@ def force_stiffness(model: md.SimModel, t_s: float, u: np.ndarray, profile: md.O
             k[:, j] -= (fp - fm) / (2.0 * d * n_phases)
     k[md.PRESCRIBED_DOF, :] = 0.0
     k[:, md.PRESCRIBED_DOF] = 0.0
-    return 0.5 * (k + k.T)
+    k = 0.5 * (k + k.T)
+    # entries below STIFFNESS_NOISE of the geometric mean of their diagonal are the
+    # differences' rounding (exact zeros of dofs nothing couples), not stiffness
+    d = np.sqrt(np.abs(np.diag(k)))
+    k[np.abs(k) <= STIFFNESS_NOISE * np.outer(d, d)] = 0.0
+    return k
 
 
 def rhs(model: md.SimModel, t_s: float, u: np.ndarray,

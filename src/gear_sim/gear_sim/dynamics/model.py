@@ -228,6 +228,10 @@ class SimModel:
         key = (float(step_s), name == 'verlet_mm')
         if key not in self._solves:
             if name == 'verlet_mm':
+                if not self.has_step_stiffness:
+                    raise ValueError('verlet_mm needs the step stiffness of the model '
+                                     '(SimModel.set_step_stiffness; RigStepper sets it for a '
+                                     'rig with simulation.integrator: verlet_mm)')
                 self._solves[key] = modified_mass_solve(self.par, key[0], self.step_stiffness)
             else:
                 self._solves[key] = damping_solve(self.par, key[0])
@@ -300,9 +304,10 @@ class DampingSolve(NamedTuple):
     val: np.ndarray
 
     def dense(self) -> np.ndarray:
-        """The rows as a dense array: (19, 19), or (19, 38) for the modified-mass rows."""
-        g = np.zeros((N_DOF, N_DOF if self.col.max() < N_DOF else 2 * N_DOF))
-        for i in range(N_DOF):
+        """The rows as a dense array: (19, 19), or (38, 19) with the modified-mass rows."""
+        n = self.row_start.size - 1
+        g = np.zeros((n, N_DOF))
+        for i in range(n):
             sl = slice(self.row_start[i], self.row_start[i + 1])
             g[i, self.col[sl]] = self.val[sl]
         return g
@@ -332,40 +337,36 @@ def damping_solve(par: np.ndarray, step_s: float) -> DampingSolve:
 
 
 def modified_mass_solve(par: np.ndarray, step_s: float, stiffness: np.ndarray) -> DampingSolve:
-    """Rows ``[G D, G h^2/12 K]`` (19 x 38, CSR) of the modified-mass Verlet step.
+    """The rows of a modified-mass Verlet step: ``G`` of :func:`damping_solve`, then ``B``.
 
-    ``verlet_mm`` replaces the mass M of the Verlet step by ``M' = M + h^2/12 K``: the step
-    solves ``(M' + h/2 C) v_new = M' v_half + h/2 F`` (``F``: every force but ``-C v``), i.e.
-    ``v_new = G (D s + h^2/12 K v_half)`` with ``G = (M' + h/2 C)^-1``, ``s = v_half +
-    h/2 M^-1 F`` and ``D = diag(M)``: one product of these rows with ``(s, v_half)``. For a
-    linear system ``M a = -K q`` this is Verlet on ``M' a = -K q``, whose discrete frequency
-    obeys ``2 - 2 cos(w~ h) = (w h)^2 / (1 + (w h)^2 / 12)``: it matches the exact
-    ``2 - 2 cos(w h)`` to ``O((w h)^6)``, so the phase (period) error is of fourth order
-    instead of Verlet's ``(w h)^2 / 24`` (the idea of Numerov's method, ``h^2/12`` times the
-    second difference, applied through the mass). The static equilibrium is untouched
-    (``F = 0``), ``K = 0`` gives back :func:`damping_solve`, and the stability limit of the
-    modes K describes rises from ``w h = 2`` to ``sqrt(6)``. ``K`` need only approximate the
-    force's stiffness (a mismatch leaves part of Verlet's phase error): the stepper uses the
-    Jacobian at the static equilibrium. The prescribed dof's row is ``v_new = s``.
+    CSR over 38 rows: rows 0-18 are Verlet's ``G = (M + h/2 C)^-1 D`` (the same values),
+    rows 19-37 the correction ``B = h^2/12 M^-1 K`` (prescribed row and column zero). The
+    ``verlet_mm`` step is Verlet's with every force but ``-C v`` replaced by
+    ``(I - B) M^-1 F`` (its accelerations), the first-order expansion of ``(M + h^2/12 K)^-1 F``:
+    Verlet with the modified mass ``M + h^2/12 K``. For a linear system ``M a = -K q`` the
+    discrete frequency of a mode then obeys ``2 - 2 cos(w~ h) = (w h)^2 (1 - (w h)^2 / 12)``,
+    which matches the exact ``2 - 2 cos(w h)`` to ``O((w h)^6)``: the phase (period) error is
+    of fourth order instead of Verlet's ``(w h)^2 / 24`` (the idea of Numerov's method,
+    ``h^2/12`` times the second difference of the acceleration, here through the mass). The
+    static equilibrium is untouched (``F = 0``), ``K = 0`` gives back Verlet, and a mode of K
+    stays stable up to ``w h = sqrt(12)`` (Verlet: 2). ``K`` need only approximate the force's
+    stiffness (a mismatch leaves part of Verlet's phase error): the stepper uses the Jacobian
+    at the static equilibrium (:func:`gear_sim.dynamics.integrator.force_stiffness`). ``B``
+    is as sparse as ``K`` (the springs, the mesh and the bearings: 80 of 361 entries for
+    Table 1), so the correction costs one short sparse product per step.
     """
     h = float(step_s)
     m = par[P_MASS:P_MASS + N_DOF]
     k = np.array(stiffness, dtype=np.float64)
     k[PRESCRIBED_DOF, :] = 0.0
     k[:, PRESCRIBED_DOF] = 0.0
-    a = np.diag(m) + (h * h / 12.0) * k + 0.5 * h * damping_matrix(par)
-    a[PRESCRIBED_DOF, :] = 0.0
-    a[PRESCRIBED_DOF, PRESCRIBED_DOF] = 1.0
-    d = m.copy()
-    d[PRESCRIBED_DOF] = 1.0
-    g = np.linalg.inv(a)
-    rows = np.hstack([g * d[None, :], (h * h / 12.0) * (g @ k)])
-    rows[PRESCRIBED_DOF, :] = 0.0
-    rows[PRESCRIBED_DOF, PRESCRIBED_DOF] = 1.0
-    r, c = np.nonzero(rows)
-    start = np.searchsorted(r, np.arange(N_DOF + 1)).astype(np.int64)
-    return DampingSolve(row_start=start, col=c.astype(np.int64),
-                        val=np.ascontiguousarray(rows[r, c]))
+    g = damping_solve(par, h)
+    b = (h * h / 12.0) * k / m[:, None]
+    r, c = np.nonzero(b)
+    start = np.concatenate([g.row_start[:-1], g.col.size
+                            + np.searchsorted(r, np.arange(N_DOF + 1))]).astype(np.int64)
+    return DampingSolve(row_start=start, col=np.concatenate([g.col, c]).astype(np.int64),
+                        val=np.ascontiguousarray(np.concatenate([g.val, b[r, c]])))
 
 
 def _f64(a) -> np.ndarray:
