@@ -1,4 +1,4 @@
-"""Right-hand side of eq. 1 and its two fixed-step integrators (ODE3, Verlet), in Numba.
+"""Right-hand side of eq. 1 and its fixed-step integrators (ODE3, Verlet, verlet_mm), in Numba.
 
 Layers (stumpy's): private ``@njit`` kernels over caller-allocated float64 arrays
 (:func:`_forces`, :func:`_deriv`, the per-lane steps :func:`step` / :func:`begin`, the block
@@ -31,6 +31,16 @@ Integrators (``simulation.integrator``):
   ``v_n + h a_n`` (the modified velocity Verlet of Groot & Warren, J. Chem. Phys. 107 (1997)
   4423, with lambda = 1); the lagged ``v_n+1/2`` (lambda = 1/2) costs a first-order error in
   that damping.
+* ``verlet_mm``: the same step with the modified mass ``M + h^2/12 K`` (the accelerations
+  ``(I - B) M^-1 F``, ``B = h^2/12 M^-1 K``; :func:`gear_sim.dynamics.model.modified_mass_solve`,
+  ``K`` from :func:`force_stiffness`): fourth-order phase, one evaluation per step. Verlet's
+  period error ``(omega h)^2 / 24`` on the 4.8 kHz mesh mode is what made it miss GMF 3 at
+  10 N m / 3000 rpm (docs/dynamics.md).
+
+Each Verlet step is five phases, each a small inline function callable per lane: per-dof kick
+and drift (:func:`_verlet_kick_drift`), the one RHS (:func:`_verlet_evaluate`), the per-dof
+vector with ``verlet_mm``'s sparse correction (:func:`_verlet_rhs_vector`), the sparse damping
+rows (:func:`_verlet_rows`), per-dof finish (:func:`_verlet_finish`).
 """
 from __future__ import annotations
 
