@@ -213,17 +213,50 @@ class SimModel:
     n_slots: int
     sign: int
     tables: MeshTables
+    integrator: str = 'ode3'
     _solves: dict = field(default_factory=dict, repr=False, compare=False)
+    _stiffness: dict = field(default_factory=dict, repr=False, compare=False)
 
-    def damping_solve(self, step_s: float) -> DampingSolve:
-        """``(M + h/2 C)^-1 D`` of the implicit linear damping, step ``h`` (cached per step).
+    def damping_solve(self, step_s: float, integrator: str | None = None) -> DampingSolve:
+        """The step matrix of an integrator (default: the model's own), step ``h`` (cached).
 
-        See :func:`damping_solve`.
+        ``verlet`` (and ``ode3``, which does not read it): ``(M + h/2 C)^-1 D`` of the implicit
+        linear damping (:func:`damping_solve`); ``verlet_mm``: the modified-mass matrix of
+        :func:`modified_mass_solve` with :attr:`step_stiffness`.
         """
-        key = float(step_s)
+        name = self.integrator if integrator is None else integrator
+        key = (float(step_s), name == 'verlet_mm')
         if key not in self._solves:
-            self._solves[key] = damping_solve(self.par, key)
+            if name == 'verlet_mm':
+                if not self.has_step_stiffness:
+                    raise ValueError('verlet_mm needs the step stiffness of the model '
+                                     '(SimModel.set_step_stiffness; RigStepper sets it for a '
+                                     'rig with simulation.integrator: verlet_mm)')
+                self._solves[key] = modified_mass_solve(self.par, key[0], self.step_stiffness)
+            else:
+                self._solves[key] = damping_solve(self.par, key[0])
         return self._solves[key]
+
+    @property
+    def step_stiffness(self) -> np.ndarray:
+        """Stiffness K (19, 19) [SI] of the ``verlet_mm`` mass ``M + h^2/12 K`` (zeros unset)."""
+        return self._stiffness.get('k', np.zeros((N_DOF, N_DOF)))
+
+    @property
+    def has_step_stiffness(self) -> bool:
+        """Whether :meth:`set_step_stiffness` gave this model its ``verlet_mm`` stiffness."""
+        return 'k' in self._stiffness
+
+    def set_step_stiffness(self, k: np.ndarray) -> None:
+        """Set the stiffness of the ``verlet_mm`` modified mass (drops the cached matrices).
+
+        ``k`` (19, 19) [SI] is symmetrised; the prescribed dof's row and column are ignored.
+        """
+        k = np.array(k, dtype=np.float64)
+        if k.shape != (N_DOF, N_DOF) or not np.all(np.isfinite(k)):
+            raise ValueError(f'the step stiffness must be ({N_DOF}, {N_DOF}) finite values')
+        self._stiffness['k'] = 0.5 * (k + k.T)
+        self._solves.clear()
 
 
 def _kernel_field(name: str) -> property:
@@ -271,9 +304,10 @@ class DampingSolve(NamedTuple):
     val: np.ndarray
 
     def dense(self) -> np.ndarray:
-        """``G`` as a dense (19, 19) array."""
-        g = np.zeros((N_DOF, N_DOF))
-        for i in range(N_DOF):
+        """The rows as a dense array: (19, 19), or (38, 19) with the modified-mass rows."""
+        n = self.row_start.size - 1
+        g = np.zeros((n, N_DOF))
+        for i in range(n):
             sl = slice(self.row_start[i], self.row_start[i + 1])
             g[i, self.col[sl]] = self.val[sl]
         return g
@@ -300,6 +334,39 @@ def damping_solve(par: np.ndarray, step_s: float) -> DampingSolve:
     start = np.searchsorted(rows, np.arange(N_DOF + 1)).astype(np.int64)
     return DampingSolve(row_start=start, col=cols.astype(np.int64),
                         val=np.ascontiguousarray(g[rows, cols]))
+
+
+def modified_mass_solve(par: np.ndarray, step_s: float, stiffness: np.ndarray) -> DampingSolve:
+    """The rows of a modified-mass Verlet step: ``G`` of :func:`damping_solve`, then ``B``.
+
+    CSR over 38 rows: rows 0-18 are Verlet's ``G = (M + h/2 C)^-1 D`` (the same values),
+    rows 19-37 the correction ``B = h^2/12 M^-1 K`` (prescribed row and column zero). The
+    ``verlet_mm`` step is Verlet's with every force but ``-C v`` replaced by
+    ``(I - B) M^-1 F`` (its accelerations), the first-order expansion of ``(M + h^2/12 K)^-1 F``:
+    Verlet with the modified mass ``M + h^2/12 K``. For a linear system ``M a = -K q`` the
+    discrete frequency of a mode then obeys ``2 - 2 cos(w~ h) = (w h)^2 (1 - (w h)^2 / 12)``,
+    which matches the exact ``2 - 2 cos(w h)`` to ``O((w h)^6)``: the phase (period) error is
+    of fourth order instead of Verlet's ``(w h)^2 / 24`` (the idea of Numerov's method,
+    ``h^2/12`` times the second difference of the acceleration, here through the mass). The
+    static equilibrium is untouched (``F = 0``), ``K = 0`` gives back Verlet, and a mode of K
+    stays stable up to ``w h = sqrt(12)`` (Verlet: 2). ``K`` need only approximate the force's
+    stiffness (a mismatch leaves part of Verlet's phase error): the stepper uses the Jacobian
+    at the static equilibrium (:func:`gear_sim.dynamics.integrator.force_stiffness`). ``B``
+    is as sparse as ``K`` (the springs, the mesh and the bearings: 80 of 361 entries for
+    Table 1), so the correction costs one short sparse product per step.
+    """
+    h = float(step_s)
+    m = par[P_MASS:P_MASS + N_DOF]
+    k = np.array(stiffness, dtype=np.float64)
+    k[PRESCRIBED_DOF, :] = 0.0
+    k[:, PRESCRIBED_DOF] = 0.0
+    g = damping_solve(par, h)
+    b = (h * h / 12.0) * k / m[:, None]
+    r, c = np.nonzero(b)
+    start = np.concatenate([g.row_start[:-1], g.col.size
+                            + np.searchsorted(r, np.arange(N_DOF + 1))]).astype(np.int64)
+    return DampingSolve(row_start=start, col=np.concatenate([g.col, c]).astype(np.int64),
+                        val=np.ascontiguousarray(np.concatenate([g.val, b[r, c]])))
 
 
 def _f64(a) -> np.ndarray:
@@ -396,4 +463,5 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
                                              tables.back_normal_angle_rad]),
                                    nan=0.0, posinf=0.0, neginf=0.0)),
         e1=_f64(np.stack([e1l, e1r])), e2=_f64(np.stack([e2l, e2r])))
-    return SimModel(kernel=kernel, n_slots=n_slots, sign=sign, tables=tables)
+    return SimModel(kernel=kernel, n_slots=n_slots, sign=sign, tables=tables,
+                    integrator=cfg.simulation.integrator)
