@@ -161,6 +161,11 @@ def stream_status(state: str, state_message: str, *, rtf: float, pacer: Pacer,
     return level, message, kv
 
 
+#: of the simulator's stop budget, the part kept for the readers' acknowledgements [s]; the rest
+#: is the block in flight's to finish its publishes (a refused one is retried as while running).
+#: Before, the stop gave up at once and a recorder still draining at real_time_factor 0 lost the
+#: block's last ``/clock`` tick (10-min soak, 2026-12-16; ``tests/test_live_stop.py``).
+STOP_ACK_RESERVE_S = 2.0
 #: the shortest wait given to each publisher at the stop, even once the shared budget is spent [s]
 MIN_ACK_WAIT_S = 0.5
 

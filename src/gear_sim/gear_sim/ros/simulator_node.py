@@ -20,16 +20,12 @@ import time
 from gear_rig import node_support as ns
 from gear_rig.contract import channels, qos
 from gear_sim.params import SIM_NODE_NAME
-from gear_sim.ros.pacing import Pacer, PublishLedger, stream_status, unacknowledged
+from gear_sim.ros.pacing import (STOP_ACK_RESERVE_S, Pacer, PublishLedger, stream_status,
+                                 unacknowledged)
 from gear_sim.ros.parameters import SIMULATOR_PARAMETERS, live_rig_parameters, matched
 from gear_sim.ros.parameters import parameter_changes
 
 from rclpy.node import Node
-
-
-#: of the stop's budget, the part kept for the readers' acknowledgements [s]; the rest is the
-#: block in flight's to finish its publishes
-STOP_ACK_RESERVE_S = 2.0
 
 
 class SimulatorNode(Node):
@@ -185,13 +181,10 @@ class SimulatorNode(Node):
         return self._clock_offset_s + (self.stepper.time_s if self.stepper else 0.0)
 
     def stop(self, timeout_s: float = 10.0) -> None:
-        """Stop after the current block; wait (``timeout_s`` in all) until every reader has it.
+        """Stop after the block in flight, published whole; wait (``timeout_s`` in all) for acks.
 
-        The block in flight goes out whole: a publish refused by a full keep-all history (the
-        recorder still draining, real_time_factor 0) is retried, as while running, for up to
-        ``timeout_s`` less :data:`STOP_ACK_RESERVE_S`; only then is it given up and counted
-        (``unpublished at stop``). Before, the stop gave up at once, and a recorder behind at
-        the stop lost the block's last ``/clock`` tick (10-min soak, 2026-12-16).
+        Its refused publishes are retried for ``timeout_s`` less
+        :data:`gear_sim.ros.pacing.STOP_ACK_RESERVE_S`, then given up and counted.
         """
         from rclpy.duration import Duration
 
