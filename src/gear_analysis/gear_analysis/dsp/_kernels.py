@@ -86,6 +86,20 @@ def spline_eval(y, m, pos, out):
             out[k, c] = u * y[i, c] + t * y[i + 1, c] + a * m[i, c] + b * m[i + 1, c]
 
 
+@njit(cache=True, inline='always')
+def _sos_sample(sos, buf, i, z0, z1):
+    """Row ``i`` of ``buf`` through every biquad (transposed direct form II), in place."""
+    for s in range(sos.shape[0]):
+        b0, b1, b2 = sos[s, 0], sos[s, 1], sos[s, 2]
+        a1, a2 = sos[s, 4], sos[s, 5]
+        for c in range(buf.shape[1]):
+            v = buf[i, c]
+            y = b0 * v + z0[s, c]
+            z0[s, c] = b1 * v - a1 * y + z1[s, c]
+            z1[s, c] = b2 * v - a2 * y
+            buf[i, c] = y
+
+
 @njit(cache=True)
 def sos_filtfilt(sos, zi, x, edge, buf):
     """Zero-phase cascade of biquads over the columns of ``x`` (n, c), as ``sosfiltfilt``.
@@ -116,26 +130,10 @@ def sos_filtfilt(sos, zi, x, edge, buf):
             z0[s, c] = zi[s, 0] * buf[0, c]
             z1[s, c] = zi[s, 1] * buf[0, c]
     for i in range(m):
-        for s in range(ns):
-            b0, b1, b2 = sos[s, 0], sos[s, 1], sos[s, 2]
-            a1, a2 = sos[s, 4], sos[s, 5]
-            for c in range(nc):
-                v = buf[i, c]
-                y = b0 * v + z0[s, c]
-                z0[s, c] = b1 * v - a1 * y + z1[s, c]
-                z1[s, c] = b2 * v - a2 * y
-                buf[i, c] = y
+        _sos_sample(sos, buf, i, z0, z1)
     for s in range(ns):
         for c in range(nc):
             z0[s, c] = zi[s, 0] * buf[m - 1, c]
             z1[s, c] = zi[s, 1] * buf[m - 1, c]
     for i in range(m - 1, -1, -1):
-        for s in range(ns):
-            b0, b1, b2 = sos[s, 0], sos[s, 1], sos[s, 2]
-            a1, a2 = sos[s, 4], sos[s, 5]
-            for c in range(nc):
-                v = buf[i, c]
-                y = b0 * v + z0[s, c]
-                z0[s, c] = b1 * v - a1 * y + z1[s, c]
-                z1[s, c] = b2 * v - a2 * y
-                buf[i, c] = y
+        _sos_sample(sos, buf, i, z0, z1)
