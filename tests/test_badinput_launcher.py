@@ -349,6 +349,50 @@ print('status', node_support.run_node(factory, [], prog='swallow_test'), 'swallo
 """
 
 
+_SIGNAL_IN_FINALISER = r"""
+import os, signal, sys, threading, time
+from gear_rig import node_support
+
+finalised = []
+
+
+class Slow:
+    def __del__(self):      # as llvmlite's ObjectRef.__del__ during a cold-cache build
+        finalised.append(1)
+        time.sleep(1.0)     # the signal (at 0.2 s) lands in here: KeyboardInterrupt, unraisable
+
+
+def factory():
+    threading.Timer(0.2, os.kill, args=(os.getpid(), signal.SIGTERM)).start()
+    Slow()
+    t_end = time.monotonic() + 120.0
+    while time.monotonic() < t_end:
+        time.sleep(0.05)
+    print('never interrupted')
+    sys.exit(3)
+
+
+print('status', node_support.run_node(factory, [], prog='finaliser_test'), 'finalised',
+      len(finalised))
+"""
+
+
+def test_a_start_up_signal_inside_a_finaliser_is_one_line_and_sent_again(ros_env):
+    """A start-up interrupt raised inside a ``__del__`` is one log line, not a traceback.
+
+    Suite at 6ade90a with cold caches under load: SIGTERM during the simulator's model build
+    landed in llvmlite's ``ObjectRef.__del__``; Python printed it as "Exception ignored in ...
+    Traceback" into the node's log (the resend then stopped the build).
+    """
+    res = subprocess.run([sys.executable, '-c', _SIGNAL_IN_FINALISER], env=rig_env(ros_env),
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, (res.stdout, res.stderr)
+    assert res.stdout.split() == ['status', '0', 'finalised', '1'], (res.stdout, res.stderr)
+    assert 'Traceback' not in res.stderr, res.stderr
+    assert ('finaliser_test: the start-up interrupt was raised inside Slow.__del__ and lost '
+            'there; sending it again in 2 s') in res.stderr, res.stderr
+
+
 def test_a_start_up_signal_lost_in_a_callback_is_sent_again(ros_env):
     """A start-up interrupt swallowed once still aborts the construction.
 

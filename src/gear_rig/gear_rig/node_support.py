@@ -272,8 +272,22 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
             timer.start()
             raise KeyboardInterrupt
 
+    previous_hook = sys.unraisablehook
+
+    def on_unraisable(unraisable) -> None:
+        # the start-up interrupt raised inside a finaliser or a ctypes callback (llvmlite's
+        # ObjectRef.__del__, its object-cache hook): Python would print it as a traceback; it
+        # is expected, lost there, and sent again (one line instead)
+        if constructing[0] and isinstance(unraisable.exc_value, KeyboardInterrupt):
+            where = getattr(unraisable.object, '__qualname__', None) or type(unraisable.object)
+            print(f'{prog}: the start-up interrupt was raised inside {where} and lost there; '
+                  f'sending it again in {RESIGNAL_S:g} s', file=sys.stderr, flush=True)
+            return
+        previous_hook(unraisable)
+
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    sys.unraisablehook = on_unraisable
     node = None
     status = 0
     try:
@@ -309,6 +323,7 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
             probe.close()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        sys.unraisablehook = previous_hook
     return status
 
 
