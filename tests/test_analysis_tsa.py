@@ -145,6 +145,41 @@ def test_filtfilt_kernel_matches_scipy_sosfiltfilt():
         _filtfilt(sps.butter(8, 6800.0, output='sos', fs=FS_HZ), np.ones(20))
 
 
+def test_non_finite_samples_are_found_where_the_filter_runs_and_where_it_does_not():
+    # The filter kernel checks the samples as it copies them in (analyze_vibration relies on
+    # it): a NaN or an inf anywhere in x raises, with the index of the first bad sample, in a
+    # filtered stretch, in a stretch too fast to need the filter (cut-off above 0.45 fs) and in
+    # a stretch too short to be tracked.
+    from scipy import signal as sps
+    from gear_analysis.dsp.tsa import _filtfilt
+    sos = sps.butter(8, 6800.0, output='sos', fs=FS_HZ)
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal((4000, 3))
+    assert _filtfilt(sos, x) is not None
+    for bad in (np.nan, np.inf, -np.inf):
+        y = x.copy()
+        y[1234, 2] = bad
+        assert _filtfilt(sos, y) is None
+    # no longer than the padding (scipy's own path): checked too
+    assert _filtfilt(sos, np.where(np.arange(20)[:, None] == 3, np.nan, x[:20])) is None
+    for shaft_hz in (1000.0 / 60.0, 250.0):          # filtered; unfiltered (cut-off > 0.45 fs)
+        n = int(FS_HZ * 6 / shaft_hz)
+        theta = 2 * np.pi * shaft_hz * np.arange(n) / FS_HZ
+        sig = np.cos(28 * theta)[:, None] * np.ones(2)
+        for where in (n // 2, n - 2, 2):
+            y = sig.copy()
+            y[where, 1] = np.nan
+            y[where + 1, 0] = np.inf
+            with pytest.raises(NonFiniteSampleError, match=f'index {where}$'):
+                tsa(y, theta, fs=FS_HZ)
+            # in a stretch of 2 samples (too short to be tracked): still checked
+            with pytest.raises(NonFiniteSampleError, match=f'index {where}$'):
+                tsa(y, theta, fs=FS_HZ,
+                    segments=[(0, where), (where, where + 2), (where + 2, n)])
+        res = tsa(sig, theta, fs=FS_HZ, check_finite=False)
+        assert np.all(np.isfinite(res.average))
+
+
 def test_regular_residual_difference_split():
     n = 64
     theta = 2 * np.pi * np.arange(n) / n

@@ -84,6 +84,43 @@ def test_angle_from_tachometer_on_a_speed_ramp():
     assert np.all(np.isnan(est[~valid]))
 
 
+def test_window_angles_on_the_trailing_stretch_equal_the_whole_record_bit_for_bit():
+    # analyze_vibration forms the tachometer angles only on the trailing stretch the window
+    # needs (doubled until it reaches back far enough): the angles and the samples the window
+    # uses must be those of the whole record, to the bit. Reference: _shaft_angle on every
+    # sample, then the same trailing selection. A speed ramp (the slowest turn sets the first
+    # guess), a missing input pulse, the output pulses ending before the record, a record that
+    # starts at a sample index other than 0 and a window longer than the first guess.
+    n = int(FS * 3.0)
+    t = np.arange(n) / FS
+    phi1 = 2 * np.pi * (20 * t + 2 * t ** 2)               # 20 -> 32 rev/s
+    k1 = np.arange(0, int(phi1[-1] / (2 * np.pi)) + 1)
+    p1 = (-20 + np.sqrt(400 + 8 * k1)) / 4
+    keep = k1 != k1[-5]                                    # one pulse lost
+    k2 = np.arange(0, int(phi1[-1] / (2 * np.pi) * 25 / 31) - 3)   # stops 3 turns early
+    p2 = (-20 + np.sqrt(400 + 8 * k2 * 31 / 25)) / 4
+    sig = RigSignals(fs_hz=FS, sample_index=np.arange(n) + 12345, theta_1_rad=phi1,
+                     theta_2_rad=-phi1 * 25 / 31, start_time_s=0.0,
+                     tach={'input': (p1[keep], k1[keep]), 'output': (p2, k2)},
+                     output_torque_n_m=10.0, input_speed_rad_s=2 * np.pi * 20)
+    index = np.asarray(sig.sample_index, dtype=np.int64)
+    for shafts in ((1,), (1, 2)):
+        tt = sig.start_time_s + (index - index[0]) / sig.fs_hz
+        full = {g: sources._shaft_angle(sig, g, tt) for g in shafts}
+        valid = full[1][1] if len(shafts) == 1 else full[1][1] & full[2][1]
+        for revs in (5, 40):
+            span = (revs + 1.5) * 2 * np.pi
+            sel = np.flatnonzero(valid)
+            sel = sel[full[1][0][sel] >= full[1][0][sel][-1] - span]
+            got, got_sel = sources._window_angles(sig, shafts, index, span)
+            got_sel = got_sel[got[1][0][got_sel] >= got[1][0][got_sel][-1] - span]
+            np.testing.assert_array_equal(got_sel, sel)
+            for g in shafts:
+                assert np.array_equal(got[g][0][sel], full[g][0][sel])     # the same bits
+                assert got[g][2] == full[g][2]
+            assert sel.size < n or revs == 40
+
+
 def test_angle_from_counts_smooths_quantised_slow_encoder():
     q = 2 * np.pi / 4000
     t = np.arange(20000) / FS

@@ -27,7 +27,8 @@ from gear_analysis.diagnosis.pipeline import (AnalysisSettings, Diagnosis, GearD
 from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds
 from gear_analysis.dsp.order_tracking import angle_from_counts, angle_from_tach
 from gear_analysis.dsp.tsa import check_angle, tsa
-from gear_analysis.errors import AnalysisError, InsufficientDataError, MissingTopicError
+from gear_analysis.errors import (AnalysisError, InsufficientDataError, MissingTopicError,
+                                  NonFiniteSampleError)
 from gear_rig.contract.channels import ACCELEROMETER_CHANNELS, ACCELEROMETERS_TOPIC
 from gear_rig.contract.truth import NominalGearing
 
@@ -110,7 +111,6 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
                             f'{signals.n_samples}.')
     fs = signals.fs_hz
     index = np.asarray(signals.sample_index, dtype=np.int64)
-    t = signals.start_time_s + (index - index[0]) / fs
     z1, z2 = geometry.n_teeth_1, geometry.n_teeth_2
     w = settings.window_revolutions
     names = list(signals.accelerometer_names)
@@ -121,14 +121,13 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
     window = None
     angle_names = []
     shafts = (1,) if geometry.is_one_to_one else (1, 2)
-    angles = {g: _shaft_angle(signals, g, t) for g in shafts}
-    valid = angles[1][1] if len(shafts) == 1 else angles[1][1] & angles[2][1]
-    sel_all = np.flatnonzero(valid)
+    # only the trailing revolutions the window needs (plus margin for the TSA filter)
+    span_rad = (w + 1.5) * 2.0 * np.pi
+    angles, sel_all = _window_angles(signals, shafts, index, span_rad)
     if sel_all.size < 4:
         raise InsufficientDataError(w, 0, 'no samples inside the tachometer pulses')
-    # only the trailing revolutions the window needs (plus margin for the TSA filter)
     phi1 = angles[1][0][_rows(sel_all)]
-    sel_all = sel_all[phi1 >= phi1[-1] - (w + 1.5) * 2.0 * np.pi]
+    sel_all = sel_all[phi1 >= phi1[-1] - span_rad]
     breaks = np.flatnonzero(np.diff(index[sel_all]) != 1) + 1
     edges = np.concatenate(([0], breaks, [sel_all.size]))
     segments = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
@@ -159,18 +158,21 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
             x = rows if cols == list(range(acc.shape[1])) else np.ascontiguousarray(rows[:, cols])
         else:
             x = np.ascontiguousarray(acc[np.ix_(sel, cols)])
-        if not np.all(np.isfinite(x)):
-            raise AnalysisError('the accelerometers have non-finite samples in the window.')
         n_rev = w if gear == 1 else max(2, int(w * z1 / z2))
-        if not geometry.is_one_to_one:
-            # The other shaft's synchronous content (all but the orders both shafts share) is
-            # not synchronous here and a short window leaves ~1/R of it: subtract it first.
-            other = 2 if gear == 1 else 1
-            x = x - _foreign(x, angles[other][0][rows_sel], fs=fs, settings=settings,
-                             segments=segments, z_self=z1 if gear == 1 else z2,
-                             z_other=z2 if gear == 1 else z1)
-        res = tsa(x, phi, fs=fs, n_per_rev=settings.n_per_rev, segments=segments,
-                  n_revolutions=n_rev, check_finite=False)     # x checked above
+        # The first TSA of x checks its samples (its filter kernel, as it reads them).
+        try:
+            if not geometry.is_one_to_one:
+                # The other shaft's synchronous content (all but the orders both shafts share)
+                # is not synchronous here and a short window leaves ~1/R of it: subtract it.
+                other = 2 if gear == 1 else 1
+                x = x - _foreign(x, angles[other][0][rows_sel], fs=fs, settings=settings,
+                                 segments=segments, z_self=z1 if gear == 1 else z2,
+                                 z_other=z2 if gear == 1 else z1)
+            res = tsa(x, phi, fs=fs, n_per_rev=settings.n_per_rev, segments=segments,
+                      n_revolutions=n_rev, check_finite=geometry.is_one_to_one)
+        except NonFiniteSampleError as exc:
+            raise AnalysisError(f'the accelerometers have non-finite samples in the window '
+                                f'({exc}).') from exc
         angle_names.append(angles[gear][2])
         z = z1 if gear == 1 else z2
         feats, demod = vb.vibration_features(
@@ -216,6 +218,52 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
     return d
 
 
+def _window_angles(signals: RigSignals, shafts: tuple, index: np.ndarray, span_rad: float):
+    """Shaft angles (:func:`_shaft_angle` per shaft) and the samples valid on every shaft.
+
+    Only the last ``span_rad`` of the input shaft's angle is used: where every shaft has a
+    tachometer (the angle of a sample depends on its own time alone), the angles are formed on
+    a trailing stretch of the record just long enough to reach that far back (doubled until it
+    does), the samples before it left NaN and invalid. The angles and the valid samples at and
+    after the first one the window can use are the same, bit for bit, as over the whole record.
+    """
+    n = index.size
+    fs = signals.fs_hz
+
+    def angles_from(lo: int):
+        t = signals.start_time_s + (index[lo:] - index[0]) / fs
+        out = {g: _shaft_angle(signals, g, t) for g in shafts}
+        valid = out[1][1] if len(shafts) == 1 else out[1][1] & out[2][1]
+        return out, lo + np.flatnonzero(valid)
+
+    tachs = [signals.tach.get('input' if g == 1 else 'output') for g in shafts]
+    if (n < 4096 or not all(tp is not None and len(tp[0]) >= 2 for tp in tachs)
+            or not np.all(np.diff(np.asarray(tachs[0][1], dtype=float)) > 0)):
+        return angles_from(0)
+    times, k = (np.asarray(v, dtype=float) for v in tachs[0])
+    with np.errstate(divide='ignore', invalid='ignore'):
+        slowest_s = float(np.max(np.diff(times) / np.diff(k)))      # longest turn [s]
+    if not (math.isfinite(slowest_s) and slowest_s > 0.0):
+        return angles_from(0)
+    lo = max(0, n - int(math.ceil((span_rad / (2.0 * np.pi) + 1.0) * slowest_s * fs)))
+    while True:
+        angles, sel = angles_from(lo)
+        if lo == 0:
+            return angles, sel
+        if sel.size >= 2:
+            phi1 = angles[1][0][sel - lo]
+            if phi1[0] < phi1[-1] - span_rad:        # the window starts inside the stretch
+                full = {}
+                for g, (a, v, name) in angles.items():
+                    fa = np.full(n, np.nan)
+                    fa[lo:] = a
+                    fv = np.zeros(n, dtype=bool)
+                    fv[lo:] = v
+                    full[g] = (fa, fv, name)
+                return full, sel
+        lo = max(0, n - 2 * (n - lo))
+
+
 def _rows(sel: np.ndarray):
     """``sel`` (ascending sample numbers) as a slice when it is one unbroken stretch, else itself.
 
@@ -239,8 +287,7 @@ def _foreign(x, phi_other, *, fs, settings, segments, z_self: int, z_other: int)
     Order ``k`` of the other shaft is an integer order of this one when ``k`` is a multiple of
     ``z_other / gcd(z_self, z_other)`` (the mesh orders among them); those stay in the signal.
     """
-    res = tsa(x, phi_other, fs=fs, n_per_rev=settings.n_per_rev, segments=segments,
-              check_finite=False)                              # x checked by the caller
+    res = tsa(x, phi_other, fs=fs, n_per_rev=settings.n_per_rev, segments=segments)
     spec = np.fft.rfft(res.average, axis=0)
     spec[0] = 0.0
     spec[::z_other // math.gcd(z_self, z_other)] = 0.0

@@ -105,7 +105,9 @@ def sos_filtfilt(sos, zi, x, edge, buf):
     """Zero-phase cascade of biquads over the columns of ``x`` (n, c), as ``sosfiltfilt``.
 
     The result is ``buf[edge:edge + n]`` of the work array ``buf`` (n + 2 edge, c) that the
-    caller allocates (no copy out).
+    caller allocates (no copy out). Returns True when every sample of ``x`` is finite (checked
+    while ``x`` is copied in, so the caller need not scan it once more); False: ``buf`` is not
+    meaningful.
 
     The same steps as :func:`scipy.signal.sosfiltfilt` with ``padtype='odd'``: odd extension by
     ``edge`` samples at both ends, a forward pass from the steady state ``zi x[0]`` (``zi`` of
@@ -120,9 +122,15 @@ def sos_filtfilt(sos, zi, x, edge, buf):
         for c in range(nc):
             buf[i, c] = 2.0 * x[0, c] - x[edge - i, c]
             buf[edge + n + i, c] = 2.0 * x[n - 1, c] - x[n - 2 - i, c]
+    finite = True
     for i in range(n):
         for c in range(nc):
-            buf[edge + i, c] = x[i, c]
+            v = x[i, c]
+            if not v - v == 0.0:           # NaN for a NaN or an infinite sample
+                finite = False
+            buf[edge + i, c] = v
+    if not finite:
+        return False
     z0 = np.empty((ns, nc))
     z1 = np.empty((ns, nc))
     for s in range(ns):
@@ -137,3 +145,4 @@ def sos_filtfilt(sos, zi, x, edge, buf):
             z1[s, c] = zi[s, 1] * buf[m - 1, c]
     for i in range(m - 1, -1, -1):
         _sos_sample(sos, buf, i, z0, z1)
+    return True

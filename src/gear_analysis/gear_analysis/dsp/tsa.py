@@ -152,15 +152,20 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
         raise AnalysisError('fs must be positive.')
     if n_per_rev < 16 or n_per_rev % 2:
         raise AnalysisError('n_per_rev must be an even integer >= 16.')
-    if check_finite and not np.all(np.isfinite(x)):
-        flat = np.isfinite(x).reshape(x.shape[0], -1).all(axis=1)
-        raise NonFiniteSampleError(f'signal has a non-finite sample at index '
-                                   f'{int(np.flatnonzero(~flat)[0])}')
     segments = [(0, x.shape[0])] if segments is None else list(segments)
     direction = check_angle(angle_rad, 'encoder angle')
     phi_all = direction * angle_rad
 
     revs, rev_index, rev_time_s = [], [], []
+    if check_finite:
+        # Where the anti-alias filter runs, its kernel checks the samples as it copies them in
+        # (one pass over the signal less); the samples of no stretch are checked here.
+        covered = np.zeros(x.shape[0], dtype=bool)
+        for start, stop in segments:
+            if stop - start >= 4:
+                covered[start:stop] = True
+        if not covered.all() and not np.all(np.isfinite(x[~covered])):
+            _raise_non_finite(x)
     for start, stop in segments:
         if stop - start < 4:
             continue
@@ -177,10 +182,14 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
             # Round the cut-off down onto a 1 % grid so the design can be cached across calls.
             cutoff_hz = float(np.exp(np.floor(np.log(cutoff_hz) * 100.0) / 100.0))
             xs = _filtfilt(_lowpass_sos(filter_order, cutoff_hz, float(fs)), xs)
+            if xs is None:                     # the kernel met a non-finite sample
+                _raise_non_finite(x)
             # The zero-phase filter's start-up and run-out transients (about 2e-4 of a unit
             # sine at the edges) decay within ~10 periods of the cut-off: no revolution may use
             # samples that close to a segment edge.
             guard = min(phi.size // 2 - 1, int(np.ceil(10.0 * fs / cutoff_hz)))
+        elif check_finite and not np.all(np.isfinite(xs)):
+            _raise_non_finite(x)
         k0 = int(np.ceil(phi[guard] / TWO_PI))
         k1 = int(np.floor(phi[-1 - guard] / TWO_PI))
         if k1 <= k0:
@@ -216,21 +225,31 @@ def _lowpass_sos(order: int, cutoff_hz: float, fs: float) -> np.ndarray:
     return sps.butter(order, cutoff_hz, btype='low', output='sos', fs=fs)
 
 
-def _filtfilt(sos: np.ndarray, xs: np.ndarray) -> np.ndarray:
+def _raise_non_finite(x: np.ndarray):
+    flat = np.isfinite(x).reshape(x.shape[0], -1).all(axis=1)
+    raise NonFiniteSampleError(f'signal has a non-finite sample at index '
+                               f'{int(np.flatnonzero(~flat)[0])}')
+
+
+def _filtfilt(sos: np.ndarray, xs: np.ndarray) -> np.ndarray | None:
     """``scipy.signal.sosfiltfilt(sos, xs, axis=0)``, every channel at once in a Numba kernel.
 
     Odd padding of scipy's default length; :func:`gear_analysis.dsp._kernels.sos_filtfilt` does
     the same operations in the same order (equal to scipy's to the last bit in the tests).
+    None when ``xs`` has a non-finite sample (found by the kernel as it copies ``xs`` in).
     """
     n_sections = sos.shape[0]
     ntaps = 2 * n_sections + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
     edge = 3 * ntaps
     if xs.shape[0] <= edge:
+        if not np.all(np.isfinite(xs)):
+            return None
         return sps.sosfiltfilt(sos, xs, axis=0)        # scipy's own error for a short record
     y = np.ascontiguousarray(xs.reshape(xs.shape[0], -1), dtype=np.float64)
     buf = np.empty((y.shape[0] + 2 * edge, y.shape[1]))
-    _kernels.sos_filtfilt(np.ascontiguousarray(sos, dtype=np.float64), _sos_zi(sos), y, edge,
-                          buf)
+    if not _kernels.sos_filtfilt(np.ascontiguousarray(sos, dtype=np.float64), _sos_zi(sos), y,
+                                 edge, buf):
+        return None
     return buf[edge:edge + y.shape[0]].reshape(xs.shape)     # a C-contiguous view
 
 
