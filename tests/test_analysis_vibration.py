@@ -119,6 +119,15 @@ def test_window_angles_on_the_trailing_stretch_equal_the_whole_record_bit_for_bi
                 assert np.array_equal(got[g][0][sel], full[g][0][sel])     # the same bits
                 assert got[g][2] == full[g][2]
             assert sel.size < n or revs == 40
+    # pulses without revolution numbers (0, 1, 2, ...): the same
+    sig = RigSignals(fs_hz=FS, sample_index=np.arange(n), theta_1_rad=phi1,
+                     theta_2_rad=-phi1 * 25 / 31, tach={'input': (p1, None)},
+                     output_torque_n_m=10.0, input_speed_rad_s=2 * np.pi * 20)
+    index = np.asarray(sig.sample_index, dtype=np.int64)
+    full, _ = sources._window_angles(sig, (1,), index, np.inf)       # reaches back to 0
+    got, got_sel = sources._window_angles(sig, (1,), index, 6.5 * 2 * np.pi)
+    assert got_sel.size < n // 2
+    assert np.array_equal(got[1][0][got_sel], full[1][0][got_sel])
 
 
 def test_angle_from_counts_smooths_quantised_slow_encoder():

@@ -237,10 +237,14 @@ def _window_angles(signals: RigSignals, shafts: tuple, index: np.ndarray, span_r
         return out, lo + np.flatnonzero(valid)
 
     tachs = [signals.tach.get('input' if g == 1 else 'output') for g in shafts]
-    if (n < 4096 or not all(tp is not None and len(tp[0]) >= 2 for tp in tachs)
-            or not np.all(np.diff(np.asarray(tachs[0][1], dtype=float)) > 0)):
+    if (n < 4096 or not math.isfinite(span_rad)
+            or not all(tp is not None and len(tp[0]) >= 2 for tp in tachs)):
         return angles_from(0)
-    times, k = (np.asarray(v, dtype=float) for v in tachs[0])
+    times = np.asarray(tachs[0][0], dtype=float)
+    k = (np.arange(times.size, dtype=float) if tachs[0][1] is None
+         else np.asarray(tachs[0][1], dtype=float))
+    if k.shape != times.shape or not np.all(np.diff(k) > 0):
+        return angles_from(0)                  # angle_from_tach's own checks and errors
     with np.errstate(divide='ignore', invalid='ignore'):
         slowest_s = float(np.max(np.diff(times) / np.diff(k)))      # longest turn [s]
     if not (math.isfinite(slowest_s) and slowest_s > 0.0):
