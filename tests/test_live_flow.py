@@ -87,3 +87,20 @@ def test_profiles_name_the_stream_topics_of_the_namespace():
     assert gt + hb + '</data_writer>' in xml
     assert '<data_reader profile_name="/rig2/gear_rig/ground_truth">' not in xml
     assert xml.count('<data_reader ') == xml.count('<data_writer ') - 2
+
+
+def test_profiles_files_of_ended_processes_are_removed_and_live_ones_kept(tmp_path):
+    """A node killed by SIGKILL leaves its profiles file; the next node start removes it."""
+    import subprocess
+
+    from gear_rig.node_support import PROFILES_PREFIX, remove_stale_profiles
+
+    ended = subprocess.Popen([sys.executable, '-c', 'pass'])
+    ended.wait()                       # its pid is free now (not reused within this test)
+    stale = tmp_path / f'{PROFILES_PREFIX}{ended.pid}_abc.xml'
+    live = tmp_path / f'{PROFILES_PREFIX}{os.getpid()}_def.xml'
+    other = tmp_path / f'{PROFILES_PREFIX}old.xml'          # no pid in the name: not ours to judge
+    for path in (stale, live, other):
+        path.write_text('<dds/>')
+    assert remove_stale_profiles(tmp_path) == [stale]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([live.name, other.name])

@@ -130,10 +130,13 @@ def test_two_namespaced_rigs_in_one_domain_do_not_cross(ros_processes, ros_env, 
     env = rig_env(ros_env)
     duration = 2.0
     bag_a, bag_b = tmp_path / 'bag_a', tmp_path / 'bag_b'
+    tmp_a = tmp_path / 'tmp_a'      # rig A's temporary folder: empty again after a clean run
+    tmp_a.mkdir()
     rig_a = ros_processes.start(
         [sys.executable, '-m', 'gear_rig.launcher', 'run', REPO / 'config/scenarios/healthy.yaml',
          '--namespace', 'rig_a', '--duration', duration, '--real-time-factor', 0, '--record',
-         bag_a, '--log-dir', tmp_path / 'logs_a', '--quiet'], timeout_s=600, env=env)
+         bag_a, '--log-dir', tmp_path / 'logs_a', '--quiet'], timeout_s=600,
+        env={**env, 'TMPDIR': str(tmp_a)})
     specs = runpy.run_path(str(LAUNCH_FILE))['node_specs'](
         {'config': 'config/scenarios/index_error_gear1.yaml', 'real_time_factor': '0',
          'duration_s': str(duration), 'record': str(bag_b)})
@@ -164,5 +167,8 @@ def test_two_namespaced_rigs_in_one_domain_do_not_cross(ros_processes, ros_env, 
         assert procs[name].returncode == 0, err
     out, err = rig_a.communicate(timeout=600)
     assert rig_a.returncode == 0, out + err
+    # gear-rig's work folder (the nodes' parameter file) and each node's Fast DDS profiles file
+    # are removed when the logs are elsewhere and the nodes end normally
+    assert sorted(p.name for p in tmp_a.iterdir()) == [], sorted(tmp_a.iterdir())
     _check_rig_bag(read_bag_messages(bag_a), 'rig_a', 'healthy', duration)
     _check_rig_bag(read_bag_messages(bag_b), 'rig_b', 'index_error', duration)

@@ -33,6 +33,7 @@ import os
 import re
 import signal
 import subprocess
+import shutil
 import sys
 import tempfile
 import threading
@@ -717,6 +718,8 @@ def _cmd_run(args, signals: StopSignals) -> int:
                 print(f'gear-rig: {summary[-1]}', flush=True)
         node.destroy_node()
         rclpy.try_shutdown()
+        if log_dir != workdir:      # only the nodes' parameter file is left in it
+            shutil.rmtree(workdir, ignore_errors=True)
     # interrupted: 130 (SIGINT) / 143 (SIGTERM), whatever the children answered to it
     return signals.status or status
 

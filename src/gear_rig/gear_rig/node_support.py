@@ -209,6 +209,39 @@ def middleware_profiles_xml(namespace: str, samples: int = STREAM_QUEUE_SAMPLES,
             + '\n'.join(entries) + '\n</profiles></dds>\n')
 
 
+#: Name prefix of the per-process Fast DDS profiles files, followed by ``<pid>_``
+PROFILES_PREFIX = 'gear_rig_fastdds_'
+
+
+def remove_stale_profiles(folder: Path) -> list[Path]:
+    """Delete the profiles files of node processes that no longer exist; returns them.
+
+    A node removes its own file when it ends; one killed (SIGKILL) cannot, and its file would
+    stay in the temporary folder for good. The owner is the pid in the name; a file whose pid
+    is alive (or not ours to signal) is kept.
+    """
+    import os
+
+    removed = []
+    for path in folder.glob(f'{PROFILES_PREFIX}*_*.xml'):
+        pid_text = path.name[len(PROFILES_PREFIX):].split('_', 1)[0]
+        if not pid_text.isdigit():
+            continue
+        try:
+            os.kill(int(pid_text), 0)
+            continue                        # alive
+        except PermissionError:
+            continue                        # alive, another user's
+        except (ProcessLookupError, OverflowError):
+            pass
+        try:
+            path.unlink()
+            removed.append(path)
+        except OSError:
+            pass                            # gone already, or not ours
+    return removed
+
+
 def bound_middleware_queues(argv: list[str]) -> str:
     """Point Fast DDS at :func:`middleware_profiles_xml` for this process (before rclpy.init).
 
@@ -220,7 +253,8 @@ def bound_middleware_queues(argv: list[str]) -> str:
 
     if os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE'):
         return ''
-    fd, path = tempfile.mkstemp(prefix='gear_rig_fastdds_', suffix='.xml')
+    remove_stale_profiles(Path(tempfile.gettempdir()))
+    fd, path = tempfile.mkstemp(prefix=f'{PROFILES_PREFIX}{os.getpid()}_', suffix='.xml')
     with os.fdopen(fd, 'w') as fh:
         fh.write(middleware_profiles_xml(namespace_from_args(argv)))
     os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = path

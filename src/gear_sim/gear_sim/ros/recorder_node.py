@@ -237,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     # which would lose the messages already received but not yet written.
     from gear_rig.node_support import bound_middleware_queues
 
-    bound_middleware_queues(['recorder'] + argv)   # bounded KEEP_ALL histories (see there)
+    profiles = bound_middleware_queues(['recorder'] + argv)   # bounded KEEP_ALL histories
     rclpy.init(args=['recorder'] + argv, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -268,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
                     print(warning, file=sys.stderr)
             recorder.destroy_node()
         rclpy.try_shutdown()
+        if profiles:
+            Path(profiles).unlink(missing_ok=True)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
