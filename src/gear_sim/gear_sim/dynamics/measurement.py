@@ -113,23 +113,34 @@ def butterworth_gain(f_hz, order: int, cutoff_hz: float, sample_rate_hz: float) 
 
 
 @njit(cache=True)
-def _accelerometer_chain(x, cols, hb, ha, hz, sos, zs, noise, z, rng_m_s2, step, y, flags):
+def _accelerometer_chain(x, cols, hb, ha, hz, sos, zs, noise, gen, z, rng_m_s2, step, y,
+                         flags):
     """Housing biquad -> anti-alias SOS -> + noise -> clip -> ADC, per channel, in place.
 
-    ``hz`` (2, c) and ``zs`` (n_sec, 2, c) are the filter states (updated); ``z`` (n, c) the unit
-    normal draws (read only when noise > 0); ``y`` (n, c) the output; ``flags`` (n,) the clip
-    bit masks. Returns whether every filtered value was finite.
+    ``hz`` (2, c) and ``zs`` (n_sec, 2, c) are the filter states (updated); ``gen`` the noise
+    generator (a ``numpy.random.Generator``, drawn from only when noise > 0) and ``z`` (n, c)
+    the scratch its unit normals are drawn into first, sample by sample and channel by channel:
+    the very stream ``gen.standard_normal((n, c))`` gives, in one tight loop (Numba's
+    ``Generator`` runs NumPy's ziggurat on the same bit generator, whose state moves on as
+    NumPy's would). ``y`` (n, c) or (n, c + 1) is the output, the extra column (when there)
+    the clip bit masks, which also go to ``flags`` (n,). Returns whether every filtered value
+    was finite.
 
     Stage by stage over all channels of a sample (channel loop innermost, states in local
     channel vectors): the channels' recurrences are independent, so each stage's update of the
     eight channels is free of dependencies on each other and pipelines (or vectorises), where a
-    channel-by-channel walk through the sections waits on every section's latency in turn. The
-    arithmetic of each channel is the same expressions in the same order as a direct
-    transposed-form-II cascade, so the results do not depend on this arrangement.
+    channel-by-channel walk through the sections waits on every section's latency in turn
+    (measured: 0.059 against 0.051 us per sample). The arithmetic of each channel is the same
+    expressions in the same order as a direct transposed-form-II cascade, so the results do not
+    depend on this arrangement.
     """
     finite = True
     n_sec = sos.shape[0]
     nc = cols.shape[0]
+    if noise > 0.0:
+        for i in range(x.shape[0]):
+            for c in range(nc):
+                z[i, c] = gen.standard_normal()
     v = np.empty(nc)
     h0 = hz[0].copy()
     h1 = hz[1].copy()
@@ -141,6 +152,7 @@ def _accelerometer_chain(x, cols, hb, ha, hz, sos, zs, noise, z, rng_m_s2, step,
             s1[s, c] = zs[s, 1, c]
     b0, b1, b2 = hb[0], hb[1], hb[2]
     a1, a2 = ha[1], ha[2]
+    flag_column = y.shape[1] > nc
     for i in range(x.shape[0]):
         for c in range(nc):
             xi = x[i, cols[c]]
@@ -179,7 +191,7 @@ def _accelerometer_chain(x, cols, hb, ha, hz, sos, zs, noise, z, rng_m_s2, step,
                     vc -= step
             y[i, c] = vc
         flags[i] = mask
-        if y.shape[1] > nc:        # the clipped column, when the caller made one
+        if flag_column:            # the clipped column, when the caller made one
             y[i, nc] = mask
     for c in range(nc):
         hz[0, c] = h0[c]
@@ -218,6 +230,10 @@ class AccelerometerChain:
         self.sos = butterworth_lowpass_sos(sensors.anti_alias_order, self.anti_alias_cutoff_hz,
                                            sample_rate_hz)
         self.adc_step_m_s2 = 2.0 * sensors.accelerometer_range_m_s2 / 2.0 ** sensors.adc_bits
+        #: noise RMS and measurement range [m/s^2]
+        self.noise_m_s2 = float(sensors.accelerometer_noise_m_s2)
+        self.range_m_s2 = float(sensors.accelerometer_range_m_s2)
+        self._z = np.empty((0, self.n_channels))
         self.reset()
 
     def reset(self) -> None:
@@ -238,13 +254,16 @@ class AccelerometerChain:
         cols = np.asarray(columns, dtype=np.int64)
         acc = np.empty((x.shape[0], self.n_channels + (1 if with_flag_column else 0)))
         flags = np.empty(x.shape[0], dtype=np.int64)
-        noise = float(self.sensors.accelerometer_noise_m_s2)
-        z = (self._rng.standard_normal((x.shape[0], self.n_channels)) if noise > 0.0
-             else acc)
         self.finite = bool(_accelerometer_chain(
-            x, cols, self.hb, self.ha, self._hz, self.sos, self._zs, noise, z,
-            float(self.sensors.accelerometer_range_m_s2), self.adc_step_m_s2, acc, flags))
+            x, cols, self.hb, self.ha, self._hz, self.sos, self._zs, self.noise_m_s2, self._rng,
+            self.normals(x.shape[0]), self.range_m_s2, self.adc_step_m_s2, acc, flags))
         return acc, flags
+
+    def normals(self, n: int) -> np.ndarray:
+        """The scratch (n, channels) the kernel draws a block's unit normals into (kept)."""
+        if self._z.shape[0] < n:
+            self._z = np.empty((n, self.n_channels))
+        return self._z[:n]
 
 
 # ------------------------------------------------------------------------------------ encoders
@@ -346,68 +365,115 @@ class Tachometers:
 
     def reset(self) -> None:
         """Forget the previous sample and restart the pulse counts."""
-        self._last: dict[str, float] = {}
+        #: the previous block's last exact angle per shaft [rad], valid where _has_last
+        self._last_rad = np.zeros(len(TACH_SHAFTS))
+        self._has_last = np.zeros(len(TACH_SHAFTS), dtype=np.bool_)
         self._count = {shaft: 0 for shaft, _ in TACH_SHAFTS}
+
+    @property
+    def _last(self) -> dict[str, float]:
+        """``{shaft: last exact angle [rad]}`` of the shafts that have seen a block."""
+        return {shaft: float(self._last_rad[k]) for k, (shaft, _) in enumerate(TACH_SHAFTS)
+                if self._has_last[k]}
+
+    def buffers(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Fresh ``(times (shafts, n), counts (shafts,))`` for one block's pulses."""
+        return np.empty((len(TACH_SHAFTS), n)), np.zeros(len(TACH_SHAFTS), dtype=np.int64)
 
     def process(self, theta_exact: np.ndarray, first_sample_index: int) -> tuple[TachBlock, ...]:
         """Pulses of a block of exact angles (n, >= 2) from stream ``first_sample_index`` on."""
+        theta = np.ascontiguousarray(theta_exact, dtype=np.float64)
+        times, counts = self.buffers(theta.shape[0])
+        _tach_pulses(theta, _TACH_COLUMNS, self._last_rad, self._has_last, self.mark_rad,
+                     float(first_sample_index), self.sample_rate_hz, self.resolution_s, times,
+                     counts)
+        return self.blocks(times, counts, int(first_sample_index), theta.shape[0])
+
+    def blocks(self, times: np.ndarray, counts: np.ndarray, first_sample_index: int,
+               n: int) -> tuple[TachBlock, ...]:
+        """The TachBlocks of one block from the kernel's pulse times and counts."""
         fs = self.sample_rate_hz
-        t0 = first_sample_index / fs
         out = []
-        for shaft, col in TACH_SHAFTS:
-            theta = np.ascontiguousarray(theta_exact[:, col], dtype=np.float64)
-            prev = self._last.get(shaft)
-            has_prev = prev is not None
-            direction = 1.0 if theta[-1] >= (prev if has_prev else theta[0]) else -1.0
-            buf = np.empty(theta.size)
-            n_pulses = _tach_crossings(theta, float(prev) if has_prev else 0.0, has_prev,
-                                       direction, self.mark_rad,
-                                       float(first_sample_index - (1 if has_prev else 0)), fs,
-                                       buf)
-            times = buf[:n_pulses]
-            if self.resolution_s > 0.0 and times.size:
-                times = np.round(times / self.resolution_s) * self.resolution_s
+        for k, (shaft, _) in enumerate(TACH_SHAFTS):
+            m = int(counts[k])
             out.append(TachBlock(shaft=shaft, first_pulse_index=self._count[shaft],
-                                 interval_start_s=t0,
-                                 interval_end_s=(first_sample_index + theta.size) / fs,
-                                 timer_resolution_s=self.resolution_s, pulse_times_s=times))
-            self._count[shaft] += int(times.size)
-            self._last[shaft] = float(theta[-1])
+                                 interval_start_s=first_sample_index / fs,
+                                 interval_end_s=(first_sample_index + n) / fs,
+                                 timer_resolution_s=self.resolution_s,
+                                 pulse_times_s=times[k, :m]))
+            self._count[shaft] += m
         return tuple(out)
 
 
-@njit(cache=True)
-def _tach_crossings(theta, prev, has_prev, direction, mark_rad, i0, fs, out):
-    """Mark-crossing times [s] of one block of exact angles into ``out``; returns the count.
+_TACH_COLUMNS = np.array([col for _, col in TACH_SHAFTS], dtype=np.int64)
 
-    The angle sequence is ``prev`` (when ``has_prev``: the previous block's last sample, stream
-    index ``i0``) followed by ``theta``. A pulse is a sample step where the count of revolutions
-    completed past the mark, ``floor((direction theta - mark) / 2 pi)``, increases; its time is
-    the linear interpolation of the crossing between the two samples.
+
+@njit(cache=True)
+def _tach_pulses(theta, cols, last, has_last, mark_rad, first, fs, resolution, out, counts):
+    """Mark-crossing times [s] of one block of exact angles, every tachometer shaft.
+
+    Shaft ``k`` watches column ``cols[k]`` of ``theta``; its angle sequence is ``last[k]`` (when
+    ``has_last[k]``: the previous block's last sample, stream index ``first - 1``) followed by
+    the block. A pulse is a sample step where the count of revolutions completed past the mark,
+    ``floor((direction theta - mark) / 2 pi)``, increases (``direction``: the sign of the
+    block's net rotation); its time is the linear interpolation of the crossing between the two
+    samples, rounded to the counter period ``resolution`` (half to even, as ``numpy.round``)
+    when that is positive. Times go to ``out[k, :counts[k]]``; ``last`` and ``has_last`` move
+    on to the block's last sample.
     """
     two_pi = 2.0 * math.pi
-    n = 0
-    if has_prev:
-        a_prev = prev
-        j0 = 0
-    else:
-        a_prev = theta[0]
-        j0 = 1
-    rev_prev = math.floor((direction * a_prev - mark_rad) / two_pi)
-    for k in range(j0, theta.shape[0]):
-        th = theta[k]
-        rev = math.floor((direction * th - mark_rad) / two_pi)
-        if rev > rev_prev:
-            target = two_pi * rev + mark_rad
-            a = direction * a_prev
-            b = direction * th
-            frac = (target - a) / (b - a) if b != a else 0.0
-            j = k if has_prev else k - 1
-            out[n] = (i0 + j + frac) / fs
-            n += 1
-        rev_prev = rev
-        a_prev = th
-    return n
+    n = theta.shape[0]
+    for k in range(cols.shape[0]):
+        col = cols[k]
+        has_prev = has_last[k]
+        if has_prev:
+            a_prev = last[k]
+            j0 = 0
+            i0 = first - 1.0
+        else:
+            a_prev = theta[0, col]
+            j0 = 1
+            i0 = first
+        direction = 1.0 if theta[n - 1, col] >= a_prev else -1.0
+        cnt = 0
+        rev_prev = math.floor((direction * a_prev - mark_rad) / two_pi)
+        for j in range(j0, n):
+            th = theta[j, col]
+            rev = math.floor((direction * th - mark_rad) / two_pi)
+            if rev > rev_prev:
+                target = two_pi * rev + mark_rad
+                a = direction * a_prev
+                b = direction * th
+                frac = (target - a) / (b - a) if b != a else 0.0
+                t = (i0 + (j if has_prev else j - 1) + frac) / fs
+                if resolution > 0.0:
+                    t = np.rint(t / resolution) * resolution
+                out[k, cnt] = t
+                cnt += 1
+            rev_prev = rev
+            a_prev = th
+        counts[k] = cnt
+        last[k] = theta[n - 1, col]
+        has_last[k] = True
+
+
+@njit(cache=True)
+def _chain_kernel(force, force_cols, hb, ha, hz, sos, zs, noise, gen, z, rng_m_s2, step, acc,
+                  flags, theta, grad, line_rad, ecc_rad, ecc_phase, count_rad, enc, tach_cols,
+                  tach_last, tach_has_last, mark_rad, first, fs, resolution, tach_out,
+                  tach_counts):
+    """One block through the whole chain in one call: accelerometers, encoders, tachometers.
+
+    The three kernels above in turn (:func:`_accelerometer_chain`, :func:`_encoder_kernel`
+    reading, :func:`_tach_pulses`), so the results are theirs; returns the accelerometer
+    chain's finiteness.
+    """
+    finite = _accelerometer_chain(force, force_cols, hb, ha, hz, sos, zs, noise, gen, z,
+                                  rng_m_s2, step, acc, flags)
+    _encoder_kernel(theta, grad, line_rad, ecc_rad, ecc_phase, count_rad, enc)
+    _tach_pulses(theta, tach_cols, tach_last, tach_has_last, mark_rad, first, fs, resolution,
+                 tach_out, tach_counts)
+    return finite
 
 
 # ------------------------------------------------------------------------------------ the chain
@@ -485,17 +551,30 @@ class MeasurementChain:
         first_sample_index : int
             Stream index of the block's first sample [1].
         """
-        acc, _ = self.accelerometers.process(bearing_forces_n, with_flag_column=True)
-        measured_enc = self.encoders.measure(encoders_rad)
-        tach = self.tachometers.process(encoders_rad, int(first_sample_index))
+        a, e, t = self.accelerometers, self.encoders, self.tachometers
+        force = np.ascontiguousarray(bearing_forces_n, dtype=np.float64)
+        theta = np.ascontiguousarray(encoders_rad, dtype=np.float64)
+        n = force.shape[0]
+        acc = np.empty((n, a.n_channels + 1))
+        flags = np.empty(n, dtype=np.int64)
+        measured_enc = np.empty_like(theta)
+        times, counts = t.buffers(theta.shape[0])
+        first = int(first_sample_index)
+        a.finite = bool(_chain_kernel(
+            force, FORCE_XY_COLUMNS, a.hb, a.ha, a._hz, a.sos, a._zs, a.noise_m_s2, a._rng,
+            a.normals(n), a.range_m_s2, a.adc_step_m_s2, acc, flags, theta,
+            e.graduation_error_rad, e.line_rad, e.eccentricity_rad, e.eccentricity_phase_rad,
+            e.count_rad, measured_enc, _TACH_COLUMNS, t._last_rad, t._has_last, t.mark_rad,
+            float(first), t.sample_rate_hz, t.resolution_s, times, counts))
+        tach = t.blocks(times, counts, first, theta.shape[0])
         data = {
             channels.ENCODERS_TOPIC: measured_enc,
-            channels.TRUTH_ENCODERS_TOPIC: encoders_rad,
+            channels.TRUTH_ENCODERS_TOPIC: theta,
             channels.TRANSMISSION_ERROR_TOPIC: transmission_error,
-            channels.BEARING_FORCES_TOPIC: bearing_forces_n,
+            channels.BEARING_FORCES_TOPIC: force,
             channels.MESH_FORCES_TOPIC: mesh_forces,
             channels.ACCELEROMETERS_TOPIC: acc,
         }
         signals = {topic: (names, units, np.ascontiguousarray(data[topic]))
                    for topic, (names, units) in self.topics.items()}
-        return MeasuredBlock(signals=signals, tach=tach, finite=self.accelerometers.finite)
+        return MeasuredBlock(signals=signals, tach=tach, finite=a.finite)
