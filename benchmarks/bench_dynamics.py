@@ -266,11 +266,13 @@ def numba_floor(repeats: int = 3) -> float:
     """Best time [s] of a fresh process that imports Numba and calls one cached kernel."""
     import tempfile
 
+    env = dict(os.environ)
+    env.pop('PYTHONDONTWRITEBYTECODE', None)
     with tempfile.TemporaryDirectory() as folder:
         Path(folder, 'numba_floor_kernel.py').write_text(_FLOOR_KERNEL)
         code = _FLOOR.format(folder=folder)
-        subprocess.run([sys.executable, '-c', code], check=True, capture_output=True)
-        return min(float(subprocess.run([sys.executable, '-c', code], check=True,
+        subprocess.run([sys.executable, '-c', code], check=True, capture_output=True, env=env)
+        return min(float(subprocess.run([sys.executable, '-c', code], check=True, env=env,
                                         capture_output=True, text=True).stdout)
                    for _ in range(repeats))
 
@@ -282,6 +284,9 @@ def warm_start(repeats: int = 5, pre: str = '') -> tuple[float, float, float, fl
     first sample, else 0. ``pre`` is a statement run first (timed with the imports).
     """
     env = dict(os.environ)
+    # a warm start has the bytecode cache too: with PYTHONDONTWRITEBYTECODE set (as in some
+    # shells here) every project module would be compiled from source in every process
+    env.pop('PYTHONDONTWRITEBYTECODE', None)
     env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src' / 'gear_rig'),
                                          str(REPO / 'src' / 'gear_sim'),
                                          env.get('PYTHONPATH', '')])
