@@ -231,3 +231,57 @@ def test_stepper_topics_measured_and_truth():
         got = tb[shaft].pulse_times_s
         assert got.size == expect.size >= 4
         assert np.max(np.abs(got - expect)) * FS < 1.0
+
+
+def test_accelerometer_noise_is_numpys_normal_stream_of_the_seed():
+    # The kernel draws the noise itself from the chain's numpy Generator (Numba's port of
+    # NumPy's ziggurat on the same bit generator). Reference: numpy's own
+    # default_rng([seed, 1]).standard_normal((n, 8)) per block. With no force the filters give
+    # exactly 0, so each output is the ADC of noise * z: the same float64 operations here.
+    s = sensors('sensors.accelerometer_noise_m_s2=0.3', 'sensors.adc_bits=24')
+    chain = AccelerometerChain(s, FS, seed=12)
+    ref = np.random.default_rng([12, 1])
+    step = chain.adc_step_m_s2
+    for n in (750, 1, 333):
+        acc, flags = chain.process(np.zeros((n, 12)))
+        expect = step * np.floor(0.3 * ref.standard_normal((n, 8)) / step + 0.5)
+        np.testing.assert_array_equal(acc, expect)
+        assert not flags.any()
+    # and the generator moved on exactly as numpy's did (the stream continues seamlessly)
+    assert chain._rng.bit_generator.state == ref.bit_generator.state
+
+
+def test_fused_chain_equals_its_three_parts():
+    # MeasurementChain.apply runs accelerometers, encoders and tachometers in one kernel call;
+    # the reference is the three parts' own calls on a twin chain (same seed), block by
+    # block: every measured value, pulse time and state must be identical.
+    from gear_sim.dynamics.measurement import MeasurementChain
+
+    s = sensors('sensors.accelerometer_range_m_s2=400.0', 'sensors.adc_bits=16',
+                'sensors.tachometer_timer_resolution_s=1e-7')
+    fused = MeasurementChain(s, FS, seed=4, n_slots=3)
+    parts = MeasurementChain(s, FS, seed=4, n_slots=3)
+    rng = np.random.default_rng(5)
+    first = 0
+    for n in (1000, 7, 2500, 1):
+        t = (first + np.arange(n)) / FS
+        theta = np.column_stack([-2 * np.pi * 200.0 * t, 2 * np.pi * 100.0 * t + 0.1,
+                                 2 * np.pi * 100.0 * t]) + 1e-4 * rng.standard_normal((n, 3))
+        force = 500.0 * rng.standard_normal((n, 12))
+        te, mesh = rng.standard_normal((n, 2)), rng.standard_normal((n, 8))
+        got = fused.apply(theta, te, force, mesh, first)
+        acc, _ = parts.accelerometers.process(force, with_flag_column=True)
+        enc = parts.encoders.measure(theta)
+        tach = parts.tachometers.process(theta, first)
+        np.testing.assert_array_equal(got.signals[channels.ACCELEROMETERS_TOPIC][2], acc)
+        np.testing.assert_array_equal(got.signals[channels.ENCODERS_TOPIC][2], enc)
+        assert np.any(acc[:, -1] > 0)                       # some samples clipped
+        for a, b in zip(got.tach, tach):
+            assert (a.shaft, a.first_pulse_index, a.interval_start_s, a.interval_end_s) == (
+                b.shaft, b.first_pulse_index, b.interval_start_s, b.interval_end_s)
+            np.testing.assert_array_equal(a.pulse_times_s, b.pulse_times_s)
+        first += n
+    st_f, st_p = fused.state(), parts.state()
+    assert st_f['noise'] == st_p['noise'] and st_f['tach_count'] == st_p['tach_count']
+    assert st_f['tach_last'] == st_p['tach_last'] and st_f['tach_count']['input'] >= 4
+    np.testing.assert_array_equal(st_f['anti_alias_filter'], st_p['anti_alias_filter'])
