@@ -346,27 +346,34 @@ def test_advance_with_the_returned_work_continues_exactly(integrator):
 
 @pytest.mark.parametrize('integrator', ['ode3', 'verlet', 'verlet_mm'])
 def test_lane_step_reproduces_advance(integrator):
-    """Begin + step over caller-allocated arrays is the integrator advance() runs."""
+    """Begin + step over caller-allocated arrays is the integrator advance() runs.
+
+    The per-lane functions (``integrator.begin`` and the integrator's branch of
+    ``integrator.step``) run where they are used, in the lane kernel
+    (``batched._advance_lanes``, one lane: ``begin`` at the block's start, then one step per
+    sample), and must give the state ``advance`` gives (``begin`` and ``step`` inlined in
+    ``integrator._advance``). Through the lane kernel rather than by calling ``begin`` and
+    ``step`` from Python: that compiled both once more on a cold Numba cache (319 s of the
+    suite's 1728 s, docs/measurements.md), while the lane kernel is compiled for the data-set
+    lanes anyway, with the argument types of ``test_datasets_lanes``.
+    """
     from gear_sim.dynamics import integrator as it
+    from gear_sim.dynamics.batched import BatchedStepper
 
     cfg = config('operating.output_torque_n_m=50', 'faults.gear_1.runout_eccentricity_m=5e-6',
                  f'simulation.integrator={integrator}')
-    st = RigStepper(cfg)
+    assert cfg.simulation.output_sample_rate_hz == 75000.0
+    assert cfg.simulation.substeps_per_sample == 1
+    batch = BatchedStepper([cfg])
+    st = batch.steppers[0]
     model, prof, u0 = st.model, st.profile, st.state
     res = it.advance(model, u0, 0, 40, prof, sample_rate_hz=75000.0, substeps=1,
                      integrator=integrator)
-    u = u0.copy()
-    work = np.zeros(it.work_shape(model.n_slots, cfg.bearings.n_balls))
-    h = 1.0 / 75000.0
-    dsolve = model.damping_solve(h)
-    code = it.integrator_code(integrator)
-    it.begin(0.0, u, model.kernel, prof, work)
-    for k in range(40):
-        it.step(code, k / 75000.0, h, u, model.kernel, prof, dsolve, work)
-    th, w, _ = it.input_kinematics(40 / 75000.0, prof)
-    u[md.PRESCRIBED_DOF] = th
-    u[md.N_DOF + md.PRESCRIBED_DOF] = w
-    np.testing.assert_allclose(u, res.state, rtol=1e-13, atol=1e-18)
+    (block,) = batch.advance(40)
+    assert block.first_sample_index == 0 and block.n_samples == 40
+    assert batch._method == it.integrator_code(integrator)
+    np.testing.assert_allclose(st.state, res.state, rtol=1e-13, atol=1e-18)
+    assert not np.array_equal(st.state, u0)
 
 
 def test_advance_validates_its_inputs():
