@@ -11,8 +11,9 @@ its results equal the single-run kernel's (bit for bit on the same machine; the 
 
 Compile time: ``begin``, the ODE3 step and the Verlet step (``verlet`` and ``verlet_mm`` share
 it, ``modified`` a run-time flag) are each compiled as their own function
-(:func:`_lane_begin`, :func:`_lane_step_ode3`, :func:`_lane_step_verlet`) that the lane kernel
-calls, instead of being inlined into it. Each inlines one copy of the right-hand side; the one
+(:func:`~gear_sim.dynamics.integrator.begin_separate`, ``step_ode3_separate``,
+``step_verlet_separate``, shared with the single-run kernel) that the lane kernel calls,
+instead of being inlined into it. Each inlines one copy of the right-hand side; the one
 function with four copies (begin and the three branches of ``it.step``, all inlined) took 243
 CPU seconds to compile cold, the four functions together 129 (docs/measurements.md). A call
 boundary does not change floating-point results (no fast-math). The lanes share
@@ -63,24 +64,6 @@ def _lane_damping(ds, lane, row_start, col, val):
 
 
 @njit(cache=True, error_model='numpy', _nrt=False)
-def _lane_begin(t, u, km, prof, work):
-    """:func:`gear_sim.dynamics.integrator.begin` of one lane, compiled on its own."""
-    it.begin(t, u, km, prof, work)
-
-
-@njit(cache=True, error_model='numpy', _nrt=False)
-def _lane_step_ode3(t, h, u, km, prof, work):
-    """The ODE3 branch of :func:`gear_sim.dynamics.integrator.step`, compiled on its own."""
-    it._step_ode3(t, h, u, km, prof, work)
-
-
-@njit(cache=True, error_model='numpy', _nrt=False)
-def _lane_step_verlet(t, h, u, km, prof, dsolve, work, modified):
-    """The Verlet branches of ``integrator.step`` (``modified``: verlet_mm), on its own."""
-    it._step_verlet(t, h, u, km, prof, dsolve, work, modified)
-
-
-@njit(cache=True, error_model='numpy', _nrt=False)
 def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, e1, e2, prof,
                    ds, ds_start, ds_col, ds_val, enc, te, bear, mesh, status, work, active,
                    restart, finish):
@@ -88,7 +71,7 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
 
     The per-sample structure of ``integrator._advance`` with the lane loop innermost around
     each step (the branch of :func:`gear_sim.dynamics.integrator.step` for ``method``, called
-    as :func:`_lane_step_ode3` or :func:`_lane_step_verlet`). Shapes (``L`` lanes):
+    as ``it.step_ode3_separate`` or ``it.step_verlet_separate``). Shapes (``L`` lanes):
     ``u (L, 38)``; ``km`` the KernelModel of lane 0 (its tables are shared); per lane
     ``par (L, N_PAR)``, ``geo (L, N_GEO)``, ``e1 (L, 2, Z1)``, ``e2 (L, 2, Z2)``,
     ``prof (L, 9)`` (OperatingProfile fields), the damping solves ``ds_start (L, 20)``,
@@ -107,7 +90,7 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
     for lane in range(n_lanes):
         status[lane, 0] = it.ST_OK
         if active[lane] and restart[lane]:
-            _lane_begin(first_sample / fs, u[lane], _lane_model(km, lane, par, geo, e1, e2),
+            it.begin_separate(first_sample / fs, u[lane], _lane_model(km, lane, par, geo, e1, e2),
                         _lane_profile(prof, lane), work[lane])
     for r in range(n_samples):
         sample = first_sample + r
@@ -130,10 +113,10 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
                 if not active[lane]:
                     continue
                 if method == it.M_ODE3:
-                    _lane_step_ode3(t, h, u[lane], _lane_model(km, lane, par, geo, e1, e2),
+                    it.step_ode3_separate(t, h, u[lane], _lane_model(km, lane, par, geo, e1, e2),
                                     _lane_profile(prof, lane), work[lane])
                 else:
-                    _lane_step_verlet(t, h, u[lane], _lane_model(km, lane, par, geo, e1, e2),
+                    it.step_verlet_separate(t, h, u[lane], _lane_model(km, lane, par, geo, e1, e2),
                                       _lane_profile(prof, lane),
                                       _lane_damping(ds, lane, ds_start, ds_col, ds_val),
                                       work[lane], method == it.M_VERLET_MM)

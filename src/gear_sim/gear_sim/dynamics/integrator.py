@@ -590,6 +590,31 @@ def step(method, t, h, u, km, prof, dsolve, work):
         _step_ode3(t, h, u, km, prof, work)
 
 
+# Each of these inlines one copy of the right-hand side and is compiled on its own; the
+# single-run kernel and the lane kernel call them (a call boundary does not change the
+# floating-point results: no fast-math). Inlined into the callers instead (begin and the
+# three branches of ``step``), the one function with four copies of the RHS took about 240
+# CPU seconds to compile cold, the separate functions about 130 together, shared by both
+# kernels (docs/measurements.md, suitetime5 and the lead's fifth-session section).
+
+@njit(cache=True, error_model='numpy', _nrt=False)
+def begin_separate(t, u, km, prof, work):
+    """:func:`begin`, compiled on its own."""
+    begin(t, u, km, prof, work)
+
+
+@njit(cache=True, error_model='numpy', _nrt=False)
+def step_ode3_separate(t, h, u, km, prof, work):
+    """The ODE3 branch of :func:`step`, compiled on its own."""
+    _step_ode3(t, h, u, km, prof, work)
+
+
+@njit(cache=True, error_model='numpy', _nrt=False)
+def step_verlet_separate(t, h, u, km, prof, dsolve, work, modified):
+    """The Verlet branches of :func:`step` (``modified``: verlet_mm), compiled on their own."""
+    _step_verlet(t, h, u, km, prof, dsolve, work, modified)
+
+
 @njit(cache=True, inline='always', error_model='numpy')
 def record(u, km, work, enc, te, bear, mesh, r):
     """Row ``r`` of the output arrays from state ``u`` and the force rows of ``work``.
@@ -625,8 +650,10 @@ def _advance(u, first_sample, fs, n_sub, n_samples, method, km, prof, dsolve, en
     """
     h = 1.0 / (fs * n_sub)
     status[0] = ST_OK
+    verlet = method == M_VERLET or method == M_VERLET_MM
+    modified = method == M_VERLET_MM
     if not resume:
-        begin(first_sample / fs, u, km, prof, work)
+        begin_separate(first_sample / fs, u, km, prof, work)
     for r in range(n_samples):
         sample = first_sample + r
         if _check(u, status, r) != ST_OK:
@@ -638,8 +665,12 @@ def _advance(u, first_sample, fs, n_sub, n_samples, method, km, prof, dsolve, en
             status[1] = r
             status[2] = -1 - bad
             return
-        for j in range(n_sub):
-            step(method, (sample + j / n_sub) / fs, h, u, km, prof, dsolve, work)
+        for j in range(n_sub):          # the branches of step(), called
+            if verlet:
+                step_verlet_separate((sample + j / n_sub) / fs, h, u, km, prof, dsolve, work,
+                                     modified)
+            else:
+                step_ode3_separate((sample + j / n_sub) / fs, h, u, km, prof, work)
     t_end = (first_sample + n_samples) / fs
     if _check(u, status, n_samples) != ST_OK:
         return
