@@ -32,8 +32,8 @@ import math
 import os
 import re
 import signal
-import subprocess
 import shutil
+import subprocess
 import sys
 import tempfile
 import threading

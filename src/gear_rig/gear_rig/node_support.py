@@ -220,8 +220,6 @@ def remove_stale_profiles(folder: Path) -> list[Path]:
     stay in the temporary folder for good. The owner is the pid in the name; a file whose pid
     is alive (or not ours to signal) is kept.
     """
-    import os
-
     removed = []
     for path in folder.glob(f'{PROFILES_PREFIX}*_*.xml'):
         pid_text = path.name[len(PROFILES_PREFIX):].split('_', 1)[0]
