@@ -3,24 +3,16 @@
 The kernel :func:`_advance_lanes` is the per-sample structure of
 :func:`gear_sim.dynamics.integrator._advance` (check and record every output sample, then the
 sub-steps) with a loop over the lanes as the innermost loop around each call of the
-integrator's per-lane functions (:func:`gear_sim.dynamics.integrator.begin` and the step that
-:func:`gear_sim.dynamics.integrator.step` dispatches to for the lanes' ``simulation.integrator``:
-ODE3 or Verlet): every lane performs the very operations of a single run in the same order, so
-its results equal the single-run kernel's (bit for bit on the same machine; the tests require
-1e-12 relative, the final states equal).
-
-Compile time: ``begin``, the ODE3 step and the Verlet step (``verlet`` and ``verlet_mm`` share
-it, ``modified`` a run-time flag) are each compiled as their own function
-(:func:`~gear_sim.dynamics.integrator.begin_separate`, ``step_ode3_separate``,
-``step_verlet_separate``, shared with the single-run kernel) that the lane kernel calls,
-instead of being inlined into it. Each inlines one copy of the right-hand side; the one
-function with four copies (begin and the three branches of ``it.step``, all inlined) took 243
-CPU seconds to compile cold, the four functions together 129 (docs/measurements.md). A call
-boundary does not change floating-point results (no fast-math). The lanes share
-the mesh tables (same gears, torque grid and direction of rotation) and the simulation
-settings; everything else (stiffnesses, dampings, masses, run-out, index errors, operating
-profile, state) is per lane. A lane that diverges stops there with its own status; the others
-go on.
+integrator's per-lane functions (:func:`gear_sim.dynamics.integrator.begin_separate` and
+:func:`gear_sim.dynamics.integrator.step`, for the lanes' ``simulation.integrator``): every lane
+performs the very operations of a single run in the same order, so its results equal the
+single-run kernel's (bit for bit on the same machine; the tests require 1e-12 relative, the
+final states equal). Those functions call the separately compiled steps the single-run kernel
+calls too, so the right-hand side is not compiled again here (see the comment above
+``integrator.begin_separate``). The lanes share the mesh tables (same gears, torque grid and
+direction of rotation) and the simulation settings; everything else (stiffnesses, dampings,
+masses, run-out, index errors, operating profile, state) is per lane. A lane that diverges
+stops there with its own status; the others go on.
 
 :class:`BatchedStepper` is the streaming API: one :class:`~gear_sim.dynamics.stepper.RigStepper`
 per lane keeps each lane's operating point, equilibrium start, measured sensor chain
@@ -70,8 +62,7 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
     """Advance ``L`` lanes by ``n_samples`` output samples (see the module doc).
 
     The per-sample structure of ``integrator._advance`` with the lane loop innermost around
-    each step (the branch of :func:`gear_sim.dynamics.integrator.step` for ``method``, called
-    as ``it.step_ode3_separate`` or ``it.step_verlet_separate``). Shapes (``L`` lanes):
+    each step (:func:`gear_sim.dynamics.integrator.step`). Shapes (``L`` lanes):
     ``u (L, 38)``; ``km`` the KernelModel of lane 0 (its tables are shared); per lane
     ``par (L, N_PAR)``, ``geo (L, N_GEO)``, ``e1 (L, 2, Z1)``, ``e2 (L, 2, Z2)``,
     ``prof (L, 9)`` (OperatingProfile fields), the damping solves ``ds_start (L, 20)``,
@@ -90,8 +81,9 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
     for lane in range(n_lanes):
         status[lane, 0] = it.ST_OK
         if active[lane] and restart[lane]:
-            it.begin_separate(first_sample / fs, u[lane], _lane_model(km, lane, par, geo, e1, e2),
-                        _lane_profile(prof, lane), work[lane])
+            it.begin_separate(first_sample / fs, u[lane],
+                              _lane_model(km, lane, par, geo, e1, e2), _lane_profile(prof, lane),
+                              work[lane])
     for r in range(n_samples):
         sample = first_sample + r
         for lane in range(n_lanes):
@@ -110,16 +102,10 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
         for j in range(n_sub):
             t = (sample + j / n_sub) / fs
             for lane in range(n_lanes):
-                if not active[lane]:
-                    continue
-                if method == it.M_ODE3:
-                    it.step_ode3_separate(t, h, u[lane], _lane_model(km, lane, par, geo, e1, e2),
-                                    _lane_profile(prof, lane), work[lane])
-                else:
-                    it.step_verlet_separate(t, h, u[lane], _lane_model(km, lane, par, geo, e1, e2),
-                                      _lane_profile(prof, lane),
-                                      _lane_damping(ds, lane, ds_start, ds_col, ds_val),
-                                      work[lane], method == it.M_VERLET_MM)
+                if active[lane]:
+                    it.step(method, t, h, u[lane], _lane_model(km, lane, par, geo, e1, e2),
+                            _lane_profile(prof, lane),
+                            _lane_damping(ds, lane, ds_start, ds_col, ds_val), work[lane])
     t_end = (first_sample + n_samples) / fs
     for lane in range(n_lanes):
         if not active[lane]:

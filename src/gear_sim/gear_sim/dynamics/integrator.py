@@ -558,6 +558,32 @@ def _step_verlet(t, h, u, km, prof, dsolve, work, modified):
     _verlet_finish(u, y, km, work[W_BEAR, :8])
 
 
+# Each of these inlines one copy of the right-hand side and is compiled on its own; the
+# single-run kernel and the lane kernel call them (through begin_separate and step). A call
+# boundary does not change the floating-point results (no fast-math). Inlined into the
+# callers instead (begin and the three branches of step), the one function with four copies
+# of the RHS took about 240 CPU seconds to compile cold, the separate functions about 130
+# together, shared by both kernels (docs/measurements.md, suitetime5 and the lead's
+# fifth-session section).
+
+@njit(cache=True, error_model='numpy', _nrt=False)
+def begin_separate(t, u, km, prof, work):
+    """:func:`begin`, compiled on its own."""
+    begin(t, u, km, prof, work)
+
+
+@njit(cache=True, error_model='numpy', _nrt=False)
+def step_ode3_separate(t, h, u, km, prof, work):
+    """The ODE3 branch of :func:`step`, compiled on its own."""
+    _step_ode3(t, h, u, km, prof, work)
+
+
+@njit(cache=True, error_model='numpy', _nrt=False)
+def step_verlet_separate(t, h, u, km, prof, dsolve, work, modified):
+    """The Verlet branches of :func:`step` (``modified``: verlet_mm), compiled on their own."""
+    _step_verlet(t, h, u, km, prof, dsolve, work, modified)
+
+
 @njit(cache=True, inline='always', error_model='numpy')
 def step(method, t, h, u, km, prof, dsolve, work):
     """Advance state ``u`` in place by one step ``h`` [s] from time ``t`` [s].
@@ -582,37 +608,10 @@ def step(method, t, h, u, km, prof, dsolve, work):
         the rows ``W_GEAR``, ``W_SLOTS``, ``W_BEAR`` the forces of the new state (what
         :func:`_record` reads).
     """
-    if method == M_VERLET:
-        _step_verlet(t, h, u, km, prof, dsolve, work, False)
-    elif method == M_VERLET_MM:
-        _step_verlet(t, h, u, km, prof, dsolve, work, True)
+    if method == M_ODE3:
+        step_ode3_separate(t, h, u, km, prof, work)
     else:
-        _step_ode3(t, h, u, km, prof, work)
-
-
-# Each of these inlines one copy of the right-hand side and is compiled on its own; the
-# single-run kernel and the lane kernel call them (a call boundary does not change the
-# floating-point results: no fast-math). Inlined into the callers instead (begin and the
-# three branches of ``step``), the one function with four copies of the RHS took about 240
-# CPU seconds to compile cold, the separate functions about 130 together, shared by both
-# kernels (docs/measurements.md, suitetime5 and the lead's fifth-session section).
-
-@njit(cache=True, error_model='numpy', _nrt=False)
-def begin_separate(t, u, km, prof, work):
-    """:func:`begin`, compiled on its own."""
-    begin(t, u, km, prof, work)
-
-
-@njit(cache=True, error_model='numpy', _nrt=False)
-def step_ode3_separate(t, h, u, km, prof, work):
-    """The ODE3 branch of :func:`step`, compiled on its own."""
-    _step_ode3(t, h, u, km, prof, work)
-
-
-@njit(cache=True, error_model='numpy', _nrt=False)
-def step_verlet_separate(t, h, u, km, prof, dsolve, work, modified):
-    """The Verlet branches of :func:`step` (``modified``: verlet_mm), compiled on their own."""
-    _step_verlet(t, h, u, km, prof, dsolve, work, modified)
+        step_verlet_separate(t, h, u, km, prof, dsolve, work, method == M_VERLET_MM)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -650,8 +649,6 @@ def _advance(u, first_sample, fs, n_sub, n_samples, method, km, prof, dsolve, en
     """
     h = 1.0 / (fs * n_sub)
     status[0] = ST_OK
-    verlet = method == M_VERLET or method == M_VERLET_MM
-    modified = method == M_VERLET_MM
     if not resume:
         begin_separate(first_sample / fs, u, km, prof, work)
     for r in range(n_samples):
@@ -665,12 +662,8 @@ def _advance(u, first_sample, fs, n_sub, n_samples, method, km, prof, dsolve, en
             status[1] = r
             status[2] = -1 - bad
             return
-        for j in range(n_sub):          # the branches of step(), called
-            if verlet:
-                step_verlet_separate((sample + j / n_sub) / fs, h, u, km, prof, dsolve, work,
-                                     modified)
-            else:
-                step_ode3_separate((sample + j / n_sub) / fs, h, u, km, prof, work)
+        for j in range(n_sub):
+            step(method, (sample + j / n_sub) / fs, h, u, km, prof, dsolve, work)
     t_end = (first_sample + n_samples) / fs
     if _check(u, status, n_samples) != ST_OK:
         return
