@@ -511,15 +511,33 @@ def top_order(rec: dict) -> tuple:
     return k, m, k - m * z, k * rec['shaft_hz']
 
 
+def fault_um(case: dict, target: str) -> str:
+    """The target's fault amplitudes [um], as text.
+
+    ``e``: run-out eccentricity; ``i``: index amplitude (the first eq. 3 harmonic, or the
+    largest tooth of a table).
+    """
+    out = []
+    for g in target_gears(case, target):
+        f = case['faults'][g]
+        if 'index_error_amplitudes_m' in f:
+            out.append(f'i {f["index_error_amplitudes_m"][0] * 1e6:.1f}')
+        if 'index_error_left_table_m' in f:
+            out.append(f'i {max(abs(x) for x in f["index_error_left_table_m"]) * 1e6:.1f}')
+        if 'runout_eccentricity_m' in f:
+            out.append(f'e {f["runout_eccentricity_m"] * 1e6:.1f}')
+    return ', '.join(out)
+
+
 def print_misses(name, rows, p_fa):
     """The rule's misses of faulty targets with their deflections."""
     print(f"\n{name}: the rule's misses of faulty targets (P_D at P_FA {p_fa:g}); d: "
           f'clairvoyant / no carriers / rule bands / with run scatter; d and the healthy twin h '
           f'at m Z +- 1 (all m in the passband / m <= M); channels: the two largest per-channel '
           f'd; d^2 share in shaft orders 1-3 / mesh orders m Z +-3 / other; the largest order')
-    print('| case | pair | target | truth | rule | kind | rpm | N m | noise | d | d run-out '
+    print('| case | pair | target | truth | rule | kind | um | rpm | N m | noise | d | d run-out '
           'twin | d, h at m Z +- 1 | P_D | channels (d) | d^2 share | top order |')
-    print('|---' * 16 + '|')
+    print('|---' * 17 + '|')
     for r in rows:
         if r['label'] == 'healthy' or r['verdict'] == r['label']:
             continue
@@ -538,7 +556,8 @@ def print_misses(name, rows, p_fa):
         k, m, j, hz = top_order(t)
         rpm = abs(c['speed_rad_s']) * 60 / 2 / math.pi
         print(f'| {c["seed_set"]}/{c["id"]} | {c["z1"]}/{c["z2"]} | {r["target"]} | '
-              f'{r["label"]} | {r["verdict"]} | {kinds} | {rpm:.0f} | {c["torque_n_m"]:.0f} | '
+              f'{r["label"]} | {r["verdict"]} | {kinds} | {fault_um(c, r["target"])} | '
+              f'{rpm:.0f} | {c["torque_n_m"]:.0f} | '
               f'{c["accelerometer_noise_m_s2"]:g} | {ds} | {dr} | {pm} | '
               f'{bound_p(r, p_fa):.3f} | {chs} | {grp} | {k} = {m} Z {j:+d}, {hz:.0f} Hz '
               f'(M = {t["m_max"]}) |')
@@ -551,8 +570,9 @@ def print_runout_detail(name, rows):
           f'one carrying most of d^2, in Hz; "above M": its mesh harmonic is above the rule\'s '
           f"M; d/h: the signature against the healthy twin's own content at m Z +- 1)")
     print('| rule verdict | n | d | d at m Z +- 1, all m | same, m <= M | top order Hz | top '
-          'order above M | d/h at m Z +- 1, all m | d/h, m <= M |')
-    print('|---|---|---|---|---|---|---|---|---|')
+          'order above M | d/h at m Z +- 1, all m | d/h, m <= M | e [um] | rpm | N m | noise '
+          '0.05 / 0.5 / 2 | pairs 28/28, 25/31, 21/37 |')
+    print('|---' * 14 + '|')
     for verdict in ('runout', 'healthy', 'index_error'):
         sub = [r for r in ro if r['verdict'] == verdict]
         if not sub:
@@ -568,7 +588,19 @@ def print_runout_detail(name, rows):
               f'{med(lambda x: x["full"]["d_pm1_rule"]):.1f} | '
               f'{np.median([hz for *_, hz in tops]):.0f} | {above} of {len(sub)} | '
               f'{med(lambda x: x["full"]["d_pm1"] / max(x["h_pm1"], 1e-300)):.2f} | '
-              f'{med(lambda x: x["full"]["d_pm1_rule"] / max(x["h_pm1_rule"], 1e-300)):.2f} |')
+              f'{med(lambda x: x["full"]["d_pm1_rule"] / max(x["h_pm1_rule"], 1e-300)):.2f} | '
+              f'{np.median([_ecc_um(r) for r in sub]):.1f} | '
+              f'{np.median([abs(r["case"]["speed_rad_s"]) * 30 / math.pi for r in sub]):.0f} | '
+              f'{np.median([r["torque"] for r in sub]):.0f} | '
+              + ' / '.join(str(sum(1 for r in sub if r['noise'] == n)) for n in (0.05, 0.5, 2.0))
+              + ' | ' + ', '.join(str(sum(1 for r in sub if r['case']['z1'] == z))
+                                  for z in (28, 25, 21)) + ' |')
+
+
+def _ecc_um(row) -> float:
+    """Run-out eccentricity of a run-out target [um]."""
+    return max(row['case']['faults'][g].get('runout_eccentricity_m', 0.0)
+               for g in target_gears(row['case'], row['target'])) * 1e6
 
 
 def print_checks(bounds):
@@ -596,6 +628,62 @@ def print_checks(bounds):
           f'{lo:.2f}-{hi:.2f} (chi2_{K_CHECK} / {K_CHECK}: {ref_lo:.2f}-{ref_hi:.2f})')
 
 
+def _probe_case(rpm: float, window: int, faults: dict) -> dict:
+    """A 28/28 Table 1 case at 60 N m without accelerometer noise (for :func:`diagnose`)."""
+    return {'id': 0, 'seed_set': 0, 'z1': 28, 'z2': 28, 'label': 'x', 'torque_n_m': 60.0,
+            'speed_rad_s': rpm * 2 * math.pi / 60.0, 'accelerometer_noise_m_s2': 0.0,
+            'seed': 12345, 'faults': {'gear_1': faults, 'gear_2': {}}, 'kinds': {},
+            'window': window}
+
+
+def diagnose() -> None:
+    """Two probes behind the bound's reading (printed; about a minute).
+
+    1. The healthy rig's own revolution-to-revolution scatter (no sensor noise), 28/28 at
+       60 N m, 10 revolutions: per-revolution RMS deviation from the TSA, the orders of the
+       residual (resolution 1/10 order) and the scatter of the mean per order against the TSA
+       noise variance of 0.05 m/s^2.
+    2. d against the run-out amplitude (28/28, 3000 rpm, 3 revolutions, noise 0.5 m/s^2):
+       linear in the amplitude if d per um is constant.
+    """
+    for rpm in (3000.0, 900.0):
+        st = AnalysisSettings(window_revolutions=10)
+        sig, geo = mvd.simulate(_probe_case(rpm, 10, {}))
+        chain = TsaChain(sig, geo, st)
+        res = chain.signal_tsa('pair', full=True)
+        dev = res.revolutions - res.average[None]
+        rev_rms = np.sqrt(np.mean(dev ** 2, axis=(1, 2)))
+        x = dev[:, :, 1].reshape(-1)                      # channel 1b1_y, revolutions in turn
+        spec = np.abs(np.fft.rfft(x * np.hanning(x.size)))
+        top = np.argsort(spec)[::-1][:6] / 10.0
+        revs = np.fft.rfft(res.revolutions, axis=1)
+        scatter = np.var(revs, axis=0, ddof=1) / revs.shape[0]
+        v, band = whitening(noise_spectra(chain, 'pair', 0.05, K_COV, seed=[9, 9]))
+        k = np.arange(v.size)
+        dist = np.abs(((k + 14) % 28) - 14)
+        ratio = np.mean(scatter / v[:, None], axis=1)
+        groups = {'carriers': (dist == 0) & (k > 0), 'm Z +- 1': dist == 1,
+                  'm Z +- 2..3': (dist >= 2) & (dist <= 3), 'other': dist > 3}
+        print(f'healthy 28/28, 60 N m, {rpm:.0f} rpm, no sensor noise: per-revolution RMS '
+              f'deviation from the TSA {np.min(rev_rms):.2f}-{np.max(rev_rms):.2f} m/s^2 (TSA '
+              f'RMS {np.sqrt(np.mean(res.average ** 2)):.2f}); residual orders '
+              f'{", ".join(f"{o:.1f} ({o * rpm / 60:.0f} Hz)" for o in top)}')
+        print('   scatter of the mean / TSA noise variance at 0.05 m/s^2, median per order: '
+              + ', '.join(f'{g} {np.median(ratio[m & band]):.3g}' for g, m in groups.items()))
+    st = AnalysisSettings(window_revolutions=3)
+    sig, geo = mvd.simulate(_probe_case(3000.0, 3, {}))
+    chain = TsaChain(sig, geo, st)
+    h = chain.signal_tsa('pair')
+    v, band = whitening(noise_spectra(chain, 'pair', 0.5, K_COV, seed=[3, 4]))
+    for a in (1e-9, 1e-8, 3e-8, 1e-7, 1e-6, 2e-6, 4e-6, 8e-6):
+        s2, g2 = mvd.simulate(_probe_case(3000.0, 3, {'runout_eccentricity_m': a,
+                                                      'runout_angle_rad': 0.7}))
+        delta = np.fft.rfft(TsaChain(s2, g2, st).signal_tsa('pair') - h, axis=0)
+        d = math.sqrt(float(np.sum(deflection(delta, v, band))))
+        print(f'run-out {a * 1e6:g} um (28/28, 3000 rpm, 3 rev, 0.5 m/s^2): d = {d:.4g}, '
+              f'd per um {d / (a * 1e6):.4g}')
+
+
 def main(argv=None) -> int:
     """Compute (or reuse) the deflections and print the bound."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
@@ -608,7 +696,12 @@ def main(argv=None) -> int:
     p.add_argument('--rule-cache', default=None,
                    help="the dataset script's cache (default CACHE/rule)")
     p.add_argument('--limit', type=int, default=None, help='first N cases of each part only')
+    p.add_argument('--diagnose', action='store_true',
+                   help='print the scatter and linearity probes instead (see diagnose())')
     args = p.parse_args(argv)
+    if args.diagnose:
+        diagnose()
+        return 0
     cache = Path(args.cache)
     (cache / 'bound').mkdir(parents=True, exist_ok=True)
     rule_cache = args.rule_cache or str(cache / 'rule')
