@@ -6,13 +6,16 @@ Prints, in one run:
    as the command does) and the bare single-run kernel, real-time factor (simulated s / wall s);
 2. the lane-batched kernel's aggregate real-time factor for lane widths x process counts
    (each process one :class:`~gear_sim.dynamics.batched.BatchedStepper`, started together),
-   and its ratio to the baseline;
+   its ratio to the baseline, and the CPU of a lane-sample over that of a single-run sample
+   measured right after in the same processes (the machine's speed changes by up to 2x within
+   minutes, so only figures of the same moment compare);
 3. bag size per simulated second for the topic presets, float32 and zstd, and the CPU cost of
    writing a CM bag in one case (the stepper alone vs with the bag, medians);
 4. a whole ``gear-sim sweep`` of ``--cases`` cases (CM preset, float32, zstd) on a local Dask
-   cluster: aggregate real-time factor including the cluster's start, where its wall time went
-   and the workers' CPU time per simulated second; again with ``--long-sweep`` seconds per
-   case, where the fixed costs are amortised.
+   cluster: aggregate real-time factor including the cluster's start, where its wall time went,
+   the workers' CPU time per simulated second (and that of the threads that ran the tasks),
+   and the same task run in this process alone just before and after the sweep; again with
+   ``--long-sweep`` seconds per case, where the fixed costs are amortised.
 
 Usage: ``PYTHONPATH=src/gear_rig:src/gear_sim:src/gear_analysis python
 benchmarks/bench_datasets.py [--seconds S] [--widths 1,2,4,8] [--processes 1,2] [--cases 16]
@@ -80,11 +83,20 @@ def baseline(seconds: float, tmp: Path) -> dict:
 
 
 def _lane_worker(args):
+    """One process: ``width`` lanes for ``seconds``, then one single run as long, in turn.
+
+    Returns the wall and CPU time of the lanes and the CPU time of the single run
+    (``RigStepper.advance``, kernel and sensor chain as in the lanes) measured in the same
+    process right after, so that the two compare at the same moment of the machine.
+    """
     width, seconds, barrier = args
     from gear_sim.dynamics.batched import BatchedStepper
+    from gear_sim.dynamics.stepper import RigStepper
 
     b = BatchedStepper([_cfg(i) for i in range(width)])
     b.advance(10)                          # JIT warm
+    single = RigStepper(_cfg(0), mesh_tables=b.steppers[0].mesh_tables)
+    single.advance(10)
     n = int(seconds * FS)
     barrier.wait()
     w0, c0 = time.perf_counter(), time.process_time()
@@ -93,11 +105,20 @@ def _lane_worker(args):
         k = min(750, n - done)
         b.advance(k)
         done += k
-    return time.perf_counter() - w0, time.process_time() - c0
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    c0 = time.process_time()
+    done = 0
+    while done < n:
+        done += single.advance(min(750, n - done)).n_samples
+    return wall, cpu, time.process_time() - c0
 
 
-def lanes(width: int, procs: int, seconds: float) -> tuple[float, float]:
-    """Aggregate real-time factor (wall, CPU) of ``procs`` processes x ``width`` lanes."""
+def lanes(width: int, procs: int, seconds: float) -> tuple[float, float, float]:
+    """Aggregate real-time factor (wall, CPU) of ``procs`` processes x ``width`` lanes.
+
+    The third value is the CPU time of a lane-sample over that of a single-run sample in the
+    same processes (:func:`_lane_worker`): 1.0 when a lane costs what a single run costs.
+    """
     ctx = mp.get_context('spawn')
     with ctx.Manager() as mgr:
         barrier = mgr.Barrier(procs)
@@ -105,8 +126,9 @@ def lanes(width: int, procs: int, seconds: float) -> tuple[float, float]:
             res = pool.map(_lane_worker, [(width, seconds, barrier)] * procs)
     wall = max(r[0] for r in res)
     cpu = sum(r[1] for r in res)
+    single = sum(r[2] for r in res)
     total = procs * width * seconds
-    return total / wall, total / cpu * procs
+    return total / wall, total / cpu * procs, cpu / (width * single)
 
 
 def bag_sizes(seconds: float, tmp: Path) -> list[tuple[str, float, float]]:
@@ -190,22 +212,28 @@ def writing_cost(seconds: float, reps: int, tmp: Path) -> dict[str, tuple[float,
     return {k: (statistics.median(v), min(v)) for k, v in runs.items()}
 
 
-def sweep(n_cases: int, seconds: float, width: int, workers: int, tmp: Path,
-          timings: dict) -> float:
-    """Aggregate real-time factor of a whole sweep (cluster start included)."""
-    from gear_sim.sweep.runner import run_sweep
+def _sweep_spec(n_cases: int, seconds: float, width: int, tmp: Path):
+    """The benchmark's sweep: a grid of run-out x index-error cases, CM float32 zstd bags."""
     from gear_sim.sweep.spec import load_spec
 
     amps = [0.0, 3e-6, 6e-6, 9e-6]
     n_ecc = max(1, n_cases // len(amps))
     ecc = [1e-6 * k for k in range(n_ecc)]
-    spec = tmp / 'sweep.yaml'
+    spec = tmp / f'sweep_{n_cases}_{seconds}_{width}.yaml'
     spec.write_text(
         f'base: {CONFIG}\nduration_s: {seconds}\nseed: 1\nlane_width: {width}\n'
         f'grid:\n  faults.gear_1.runout_eccentricity_m: {ecc}\n'
         f'  faults.gear_2.index_error_amplitudes_m: {[[a] if a else [] for a in amps]}\n'
         'bag: {topics: cm, float32: true, compression: zstd}\n')
-    s = load_spec(spec)
+    return load_spec(spec)
+
+
+def sweep(n_cases: int, seconds: float, width: int, workers: int, tmp: Path,
+          timings: dict) -> float:
+    """Aggregate real-time factor of a whole sweep (cluster start included)."""
+    from gear_sim.sweep.runner import run_sweep
+
+    s = _sweep_spec(n_cases, seconds, width, tmp)
     w0 = time.perf_counter()
     rc = run_sweep(s, str(tmp / f'sweep_{n_cases}_{seconds}'), workers=workers, progress=False,
                    timings=timings)
@@ -213,6 +241,29 @@ def sweep(n_cases: int, seconds: float, width: int, workers: int, tmp: Path,
     if rc != 0:
         print(f'  sweep exit status {rc}', file=sys.stderr)
     return len(s.cases) * seconds / wall
+
+
+def task_reference(n_cases: int, seconds: float, width: int, tmp: Path) -> float:
+    """CPU s per simulated s of the sweep's first task run in this process alone (no Dask).
+
+    The very function a worker runs (``gear_sim.sweep.runner.run_task``: the lanes' kernel,
+    sensor chains and bags), for up to 2 simulated s per case, warm: the sweep's workers'
+    CPU per simulated s over this, measured just before and after the sweep, is what the sweep
+    pays beyond the task itself (Dask, two processes at once on a shared machine).
+    """
+    from gear_sim.sweep.runner import BAG_DIR, plan_tasks, run_task
+
+    s = _sweep_spec(n_cases, seconds, width, tmp)
+    task = plan_tasks(s.cases, width)[0]
+    out = Path(tempfile.mkdtemp(prefix='ref_', dir=tmp))
+    (out / BAG_DIR).mkdir()
+    run_task(task, str(out), 0.02, s.bag)                 # Numba code and tables loaded
+    secs = min(seconds, 2.0)
+    c0 = time.process_time()
+    run_task(task, str(out), secs, s.bag)
+    cpu = time.process_time() - c0
+    shutil.rmtree(out, ignore_errors=True)
+    return cpu / (len(task) * secs)
 
 
 def main() -> int:
@@ -238,14 +289,17 @@ def main() -> int:
               f'the bare kernel {b["kernel_rtf"]:.1f}x (CPU {b["kernel_cpu_rtf"]:.1f}x); '
               f'bag {b["full_mb_per_s"]:.1f} MB/s')
         print('2. lane-batched kernel, aggregate real-time factor (goal >= 100x on 2 cores)')
-        print(f'   {"lanes":>5} {"procs":>5} {"wall":>8} {"CPU":>8} {"/ simulate":>11}')
+        print('   (lane / single: CPU per lane-sample over CPU per sample of a single run '
+              'measured right after in the same processes)')
+        print(f'   {"lanes":>5} {"procs":>5} {"wall":>8} {"CPU":>8} {"/ simulate":>11} '
+              f'{"lane / single":>14}')
         best = (0.0, 0, 0)
         for procs in (int(x) for x in args.processes.split(',')):
             for width in (int(x) for x in args.widths.split(',')):
-                rtf, cpu = lanes(width, procs, args.seconds)
+                rtf, cpu, per_lane = lanes(width, procs, args.seconds)
                 best = max(best, (rtf, width, procs))
                 print(f'   {width:>5} {procs:>5} {rtf:>7.1f}x {cpu:>7.1f}x '
-                      f'{rtf / b["simulate_rtf"]:>10.2f}x')
+                      f'{rtf / b["simulate_rtf"]:>10.2f}x {per_lane:>13.2f}')
         print(f'   best: {best[0]:.1f}x with {best[1]} lanes x {best[2]} processes')
         print('3. bag size per simulated second (goal <= 6 MB/s for the CM preset)')
         print(f'   (CPU s per simulated s: simulating and writing; the bare kernel takes '
@@ -263,8 +317,11 @@ def main() -> int:
             print(f'     {name:<24} {med:.3f} / {low:.3f}{extra}')
         for secs in sorted({args.sweep_seconds, *args.long_sweep}):
             tm: dict = {}
+            ref0 = task_reference(args.cases, secs, args.sweep_width, tmp)
             rtf = sweep(args.cases, secs, args.sweep_width, 2, tmp, tm)
+            ref1 = task_reference(args.cases, secs, args.sweep_width, tmp)
             sim = args.cases * secs
+            per_s = tm['worker_cpu_s'] / sim
             print(f'4. sweep of {args.cases} cases x {secs:g} s, CM float32 zstd, '
                   f'lane width {args.sweep_width}, 2 workers: {rtf:.1f}x aggregate real time '
                   f'(cluster start included; goal >= 40x), {rtf / b["simulate_rtf"]:.2f}x the '
@@ -272,8 +329,12 @@ def main() -> int:
             print(f'   wall: cluster start {tm["cluster_start_s"]:.1f} s, cases '
                   f'{tm["tasks_s"]:.1f} s, close {tm["close_s"]:.1f} s, total '
                   f'{tm["total_s"]:.1f} s; worker CPU {tm["worker_cpu_s"]:.2f} s = '
-                  f'{tm["worker_cpu_s"] / sim:.3f} CPU s per simulated s (2 cores at that '
-                  f'cost: {2 * sim / tm["worker_cpu_s"]:.1f}x)')
+                  f'{per_s:.3f} CPU s per simulated s (2 cores at that '
+                  f'cost: {2 * sim / tm["worker_cpu_s"]:.1f}x), of which the task threads '
+                  f'{tm["task_thread_cpu_s"] / sim:.3f}')
+            print(f'   the same task in this process alone (run_task, no Dask), just before / '
+                  f'after: {ref0:.3f} / {ref1:.3f} CPU s per simulated s; the workers '
+                  f'{per_s / (0.5 * (ref0 + ref1)):.2f}x that')
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

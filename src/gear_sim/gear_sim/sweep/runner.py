@@ -58,14 +58,16 @@ def run_task(cases: list, output: str, duration_s: float, options) -> list[dict]
     """Simulate the cases of one task into their bags (runs on a worker).
 
     Returns one result per case: ``case_id``, ``status``, ``error``, ``wall_s`` (of the task,
-    shared by its lanes), ``n_messages``, ``bag_bytes``, ``sim_s``, and ``cpu_s`` (the task's
-    CPU time in its worker process [s], on the first case only, so that the sum over the cases
-    is the sweep's).
+    shared by its lanes), ``n_messages``, ``bag_bytes``, ``sim_s``, ``cpu_s`` (the task's CPU
+    time in its worker process [s], all its threads: the Dask worker's own included) and
+    ``thread_cpu_s`` (the CPU time of the thread that ran the task [s]); both on the first case
+    only, so that the sums over the cases are the sweep's.
     """
     from gear_sim.io.simulate_bag import simulate_to_bag
 
     wall0 = time.monotonic()
     cpu0 = time.process_time()
+    thr0 = time.thread_time()
     bag_dir = Path(output) / BAG_DIR
     results = []
     for c in cases:            # a bag left at the final path by an interrupted run is redone
@@ -103,6 +105,7 @@ def run_task(cases: list, output: str, duration_s: float, options) -> list[dict]
     for i, r in enumerate(results):
         r['wall_s'] = wall
         r['cpu_s'] = time.process_time() - cpu0 if i == 0 else 0.0
+        r['thread_cpu_s'] = time.thread_time() - thr0 if i == 0 else 0.0
     return results
 
 
@@ -164,6 +167,16 @@ def _bag_complete(output: Path, row: dict) -> bool:
 FORKSERVER_PRELOAD = ('distributed', 'numpy', 'gear_sim.sweep.preload')
 
 
+#: Dask settings of the local workers (measured in docs/datasets.md, "Where a sweep's CPU goes"):
+#: no ``MALLOC_TRIM_THRESHOLD_=65536`` in their environment (Dask's default sets it: glibc then
+#: gives every freed block above 64 KiB back to the system and maps the large buffers of every
+#: block afresh, +7 % CPU per simulated s), and no statistical profiler (a thread that samples
+#: the task's stack every 10 ms for the dashboard, which a local sweep does not start:
+#: 0.01 CPU s per simulated s)
+LOCAL_WORKER_CONFIG = {'distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_': None,
+                       'distributed.worker.profile.enabled': False}
+
+
 def _start_method() -> str:
     """``forkserver`` where the platform has it (workers start with the modules imported)."""
     import multiprocessing
@@ -179,7 +192,8 @@ def _local_cluster(workers: int):
     for the first local cluster of the process, and its children) and the driver alone handles
     it, cancelling the tasks and closing the cluster, so no worker prints a traceback.
 
-    The workers start by ``forkserver`` (:func:`_start_method`): the server imports
+    The workers get :data:`LOCAL_WORKER_CONFIG`. They start by ``forkserver``
+    (:func:`_start_method`): the server imports
     :data:`FORKSERVER_PRELOAD` once and every worker is a fork of it, so a worker starts
     without importing Dask, NumPy, Numba, rosbags and the simulator again, and closes at once
     (measured in docs/datasets.md, "Where a sweep's time goes").
@@ -195,7 +209,8 @@ def _local_cluster(workers: int):
     main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        with dask.config.set({'distributed.worker.multiprocessing-method': method}):
+        with dask.config.set({'distributed.worker.multiprocessing-method': method,
+                              **LOCAL_WORKER_CONFIG}):
             if method == 'forkserver':
                 # distributed sets its own preload list once; ours replaces it (no effect
                 # once the server runs)
@@ -234,8 +249,9 @@ def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str 
     timings : dict, optional
         Filled with where the wall time went [s]: ``cluster_start_s`` (cluster and client up),
         ``tasks_s`` (first submit to last result), ``close_s`` (client and cluster closed),
-        ``total_s`` (the whole call), and ``worker_cpu_s`` (CPU time of the tasks in the
-        workers, summed).
+        ``total_s`` (the whole call), ``worker_cpu_s`` (CPU time of the worker processes while
+        they ran the tasks, summed) and ``task_thread_cpu_s`` (CPU time of the threads that ran
+        the tasks, summed: the difference is the Dask worker's own threads).
     """
     from distributed import Client, as_completed
     from tqdm import tqdm
@@ -289,7 +305,8 @@ def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str 
     cluster = client = None
     interrupted = False
     tm = timings if timings is not None else {}
-    tm.update(cluster_start_s=0.0, tasks_s=0.0, close_s=0.0, worker_cpu_s=0.0)
+    tm.update(cluster_start_s=0.0, tasks_s=0.0, close_s=0.0, worker_cpu_s=0.0,
+              task_thread_cpu_s=0.0)
     try:
         if scheduler:
             client = Client(scheduler)
@@ -311,6 +328,7 @@ def run_sweep(spec: SweepSpec, output: str, *, workers: int = 2, scheduler: str 
                            for c in members[fut.key]]
             for r in results:
                 tm['worker_cpu_s'] += r.get('cpu_s') or 0.0
+                tm['task_thread_cpu_s'] += r.get('thread_cpu_s') or 0.0
                 row = rows[r['case_id']]
                 for k in ('status', 'error', 'wall_s', 'n_messages', 'bag_bytes'):
                     row[k] = r[k]
