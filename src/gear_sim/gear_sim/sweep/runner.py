@@ -196,7 +196,7 @@ def _local_cluster(workers: int):
     (:func:`_start_method`): the server imports
     :data:`FORKSERVER_PRELOAD` once and every worker is a fork of it, so a worker starts
     without importing Dask, NumPy, Numba, rosbags and the simulator again, and closes at once
-    (measured in docs/datasets.md, "Where a sweep's time goes").
+    (measured in docs/datasets.md, "Behaviour", "Workers").
     """
     import signal
     import threading
