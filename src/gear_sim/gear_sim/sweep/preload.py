@@ -5,7 +5,7 @@ where the platform has it. The forkserver imports this module once; every worker
 then starts with NumPy, SciPy, Numba, rosbags and the simulator's modules already imported
 (a spawned worker imports them afresh: about 1 CPU s each on this machine), and with the
 machine code of :data:`WORKER_KERNELS` already loaded from Numba's on-disk cache
-(:func:`load_cached`): a worker loading it itself spent 0.5-0.7 CPU s at its first case
+(:func:`load_cached`): a worker loading it itself spent 0.3-0.7 CPU s at its first case
 (docs/datasets.md, "Where a sweep's CPU goes"). Nothing is compiled here: a kernel whose
 cache is missing or stale is left to the worker's first call, as without this module.
 """
