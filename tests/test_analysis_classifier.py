@@ -213,3 +213,56 @@ def test_a_window_across_a_torque_step_is_refused_a_steady_one_is_not():
             # Steady: the revolutions differ only by the resampling of the model's abrupt
             # contact changes (1e-3 um), far below the 2 um limit.
             assert g.fault == FAULT_HEALTHY and g.features()['lte_drift_um'] < 0.01
+
+
+def test_revolution_means_scattered_by_a_response_not_locked_to_the_shafts_are_not_a_step():
+    # Near the mesh resonance gear_sim's LTE is not periodic with the shafts (set A case 216:
+    # 28/28, 2491 rpm, 104 N m, the mesh force down to 66 N of 2500): the revolution means
+    # scatter by 1-2 um at a steady operating point. Modelled here by non-synchronous lines
+    # (orders 0.31-2.21, 1.5 um each along the line of action, seeded phases): the spread
+    # exceeds the 2 um limit, but no step or ramp stands out of the scatter, so the window is
+    # analysed (the TSA averages such content out: healthy). The same window across a 20 -> 100
+    # N m step (the mean LTE moves 18 um) is refused.
+    from gear_analysis.errors import NonStationaryError
+    from gear_analysis.synthetic import quasi_static_signals
+
+    fs, shaft_hz = 75_000.0, 1000.0 / 60.0
+    t = np.arange(int(fs * 10.6 / shaft_hz)) / fs
+    phi = 2 * np.pi * shaft_hz * t
+    rng = np.random.default_rng(9)
+    orders = np.array([0.31, 0.58, 0.77, 1.43, 2.21])
+    phases = rng.uniform(-np.pi, np.pi, orders.size)
+    extra = 1.5e-6 / GEOMETRY.base_radius_m(1) * np.sum(
+        np.cos(np.outer(phi, orders) + phases), axis=1)
+    for load, raises in ((20.0, False), (np.interp(t, [0.25, 0.31], [20.0, 100.0]), True)):
+        s = quasi_static_signals(phi, torque_n_m=load)
+        sig = RigSignals(fs_hz=fs, sample_index=np.arange(t.size), theta_1_rad=phi + extra,
+                         theta_2_rad=-s['theta_2_rad'], vibration=s['force_n'])
+        if raises:
+            with pytest.raises(NonStationaryError, match='operating-point change'):
+                analyze(sig, GEOMETRY)
+        else:
+            (g,) = analyze(sig, GEOMETRY).gears
+            f = g.features()
+            assert f['lte_drift_um'] > 2.0 and f['lte_scatter_um'] > 0.5, f
+            assert g.fault == FAULT_HEALTHY, f
+
+
+def test_change_point_statistic_of_the_revolution_means():
+    # lte_mean_move: a t statistic (best step or line over the residual scatter). Seeded white
+    # scatter reaches MOVE_Z in about 2 % of 8-revolution windows (binomial standard error 0.2 %
+    # for 4000 draws); a 2.5 um step at a random revolution amid 0.3 um of scatter in >= 95 %;
+    # a step or a ramp without scatter is as far out as rounding allows.
+    from gear_analysis.diagnosis.pipeline import MOVE_Z, lte_mean_move
+
+    rng = np.random.default_rng(2026)
+    null = [lte_mean_move(rng.normal(size=8)) for _ in range(4000)]
+    assert np.mean([z >= MOVE_Z for z, _ in null]) < 0.03
+    hits = []
+    for _ in range(400):
+        j = int(rng.integers(1, 8))
+        m = np.r_[np.zeros(j), np.full(8 - j, 2.5)] + rng.normal(scale=0.3, size=8)
+        hits.append(lte_mean_move(m)[0] >= MOVE_Z)
+    assert np.mean(hits) >= 0.95
+    assert lte_mean_move(np.r_[np.zeros(4), np.ones(6)])[0] > 1e6
+    assert lte_mean_move(np.linspace(0.0, 3.0, 10))[0] > 1e6

@@ -53,10 +53,15 @@ class AnalysisSettings:
         Mesh sidebands removed from the residual to form the difference signal [1].
     max_lte_drift_um : float or None
         Largest allowed spread of the revolution means of the LTE across the window, along the
-        line of action [um]; beyond it the window spans an operating-point change (a torque
-        step moves the mean LTE, and a step inside the window leaks into order 1, about 1/20 of
-        it) and :class:`NonStationaryError` is raised. None: no check. Steady gear_sim runs
-        show 0.04 um; a 20 % torque change 1.4 um at 10 N m, 8 um at 100 N m.
+        line of action [um]; beyond it, when the spread is a systematic move (a step or ramp
+        :data:`MOVE_Z` standard errors out of their revolution-to-revolution scatter,
+        :func:`lte_mean_move`), the window spans an operating-point change (a torque step moves
+        the mean LTE, and a step inside the window leaks into order 1, about 1/20 of it) and
+        :class:`NonStationaryError` is raised. None: no check. Steady gear_sim runs show 0.04
+        um; a 20 % torque change 1.4 um at 10 N m, 8 um at 100 N m. A steady response that is
+        not locked to the shafts (near the mesh resonance, where the mesh force nearly leaves
+        contact) scatters the revolution means by 1-2 um without moving them: that spread is
+        reported (``lte_drift_um``, ``lte_scatter_um``), not refused.
     """
 
     window_revolutions: int = 8
@@ -371,19 +376,24 @@ def analyze(signals: RigSignals, geometry: NominalGearing, *,
             products_lte[target] = res_g
         # Stationarity, on the LTE this gear's TSA averages (the other shaft's content already
         # removed for an unequal pair, else it would vary from one revolution to the next).
-        drift_um = float(np.ptp(products_lte[target].revolutions.mean(axis=1))) * rb1 * 1e6
-        if settings.max_lte_drift_um is not None and drift_um > settings.max_lte_drift_um:
+        means_um = products_lte[target].revolutions.mean(axis=1) * rb1 * 1e6
+        drift_um = float(np.ptp(means_um))
+        z_move, scatter_um = lte_mean_move(means_um)
+        if (settings.max_lte_drift_um is not None and drift_um > settings.max_lte_drift_um
+                and z_move >= MOVE_Z):
             raise NonStationaryError(
                 f'the window spans an operating-point change: the mean LTE moves by '
                 f'{drift_um:.3g} um along the line of action between its revolutions (limit '
-                f'{settings.max_lte_drift_um:g} um); analyse a window of steady operation')
+                f'{settings.max_lte_drift_um:g} um; a step or ramp {z_move:.3g} standard '
+                f'errors out of their scatter of {scatter_um:.3g} um); analyse a window of '
+                f'steady operation')
         z = z1 if gear == 1 else z2
         feats = lte_features(rec, n_teeth=z, base_radius_1_m=rb1,
                              staircase_gain=thresholds.gain,
                              floor_factor=thresholds.floor_factor)
         verdict = classify(feats, thresholds)
-        names = list(feats.as_dict().keys()) + ['lte_drift_um']
-        values = list(feats.as_dict().values()) + [drift_um]
+        names = list(feats.as_dict().keys()) + ['lte_drift_um', 'lte_scatter_um']
+        values = list(feats.as_dict().values()) + [drift_um, scatter_um]
         gears.append(GearDiagnosis(
             target=target, per_pair=target == 'pair', fault=verdict.fault,
             index_error_detected=verdict.index_error_detected,
@@ -427,6 +437,62 @@ def analyze(signals: RigSignals, geometry: NominalGearing, *,
                      gears=tuple(gears), metrics=metrics_dict,
                      metrics_source=signals.vibration_name if have_vib else '',
                      thresholds_source=thresholds.source, products=products)
+
+
+#: t statistic that the move of the revolution means must reach to count as an operating-point
+#: change (:func:`lte_mean_move`): white scatter reaches it in 2 % of 8-revolution windows and
+#: 0.9 % of 10-revolution ones (4000 seeded draws each), a 2.5 um step amid 0.3 um of scatter
+#: in 99 %
+MOVE_Z = 5.0
+
+
+def lte_mean_move(means_um) -> tuple[float, float]:
+    """How systematic the spread of a window's revolution means is: ``(t, scatter_um)``.
+
+    A torque step or ramp moves the mean LTE: the revolution means before and after differ. A
+    steady response that is not locked to the shafts (random for the average) scatters them
+    from one revolution to the next. ``t`` is the larger of two change-point t statistics: the
+    best single step (the two-level least-squares fit over every split ``j``: the step over
+    ``s sqrt(1/j + 1/(N - j))``, ``s`` the residual standard deviation with ``N - 2`` degrees
+    of freedom) and the least-squares line (its slope over its standard error).
+
+    Parameters
+    ----------
+    means_um : array_like, shape (N,)
+        Revolution means of the LTE along the line of action [um], in time order.
+
+    Returns
+    -------
+    t : float
+        The move in standard errors [1] (infinite when ``N < 4``: too few revolutions for a
+        scatter estimate, every spread counts as a move; or without any scatter).
+    scatter_um : float
+        ``s`` of the best step fit [um] (0 when ``N < 4``).
+    """
+    m = np.asarray(means_um, dtype=float)
+    n = m.size
+    if n < 4:
+        return math.inf, 0.0
+    m = m - m.mean()
+    j = np.arange(1, n)
+    csum, csq = np.cumsum(m), np.cumsum(m * m)
+    before = csum[:-1] / j
+    after = (csum[-1] - csum[:-1]) / (n - j)
+    rss = np.maximum(csq[-1] - j * before ** 2 - (n - j) * after ** 2, 0.0)
+    k_best = int(np.argmax(np.abs(after - before) / np.sqrt(
+        np.maximum(rss, 1e-300) * (1.0 / j + 1.0 / (n - j)))))
+    scatter = math.sqrt(float(rss[k_best]) / (n - 2))
+    k = np.arange(n) - (n - 1) / 2.0
+    sxx = float(np.sum(k * k))
+    slope = float(np.sum(k * m)) / sxx
+    resid = float(np.sum((m - slope * k) ** 2))
+    if scatter <= 0.0 or resid <= 0.0:
+        return math.inf, scatter
+    jb = j[k_best]
+    t_step = abs(float(after[k_best] - before[k_best])) / (
+        scatter * math.sqrt(1.0 / jb + 1.0 / (n - jb)))
+    t_trend = abs(slope) / math.sqrt(resid / (n - 2) / sxx)
+    return max(t_step, t_trend), scatter
 
 
 def _foreign_part(record: np.ndarray, *, z_self: int, z_other: int) -> np.ndarray:
