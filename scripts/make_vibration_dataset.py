@@ -215,28 +215,51 @@ def lte_verdicts(r: dict, th: ClassifierThresholds = CALIBRATED) -> dict:
 def tune_lte(tune: list[dict]) -> ClassifierThresholds:
     """The LTE rule's constants, by the steps of ``make_classifier_dataset.calibrate``.
 
-    Per target with its own tooth count; ``tooth_um`` and the ratio/fraction by grid search, for
-    every ``floor_factor`` of :data:`FLOOR_FACTORS` (the multiple of the sideband floor taken off
-    the sidebands); the best tuning accuracy wins, ties go to the largest floor factor (the one
-    least likely to read encoder noise as a staircase).
+    Per target with its own tooth count; ``tooth_um``, ``index_ratio``, ``index_gain_fraction``
+    and ``runout_fraction`` by grid search, for every ``floor_factor`` of
+    :data:`FLOOR_FACTORS` (the multiple of the sideband floor taken off the sidebands). The best
+    tuning accuracy wins; among the settings that reach it (the tuning half cannot tell them
+    apart by accuracy), the one of the largest classification margin (:func:`margin_key`:
+    max-min, as a support-vector machine chooses its boundary), so that the tuning targets'
+    scores lie as far from the threshold 1 as the grid allows.
     """
     best = None
     for floor_factor in FLOOR_FACTORS:
-        acc, th = _tune_lte_at(tune, floor_factor)
-        if best is None or acc >= best[0] - 1e-12:
-            best = (max(acc, best[0]) if best else acc, th)
-    return best[1]
+        acc, key, th = _tune_lte_at(tune, floor_factor)
+        if best is None or acc > best[0] + 1e-12 or (abs(acc - best[0]) <= 1e-12
+                                                     and key > best[1]):
+            best = (acc, key, th)
+    return best[2]
+
+
+def margin_key(margins: np.ndarray) -> tuple:
+    """Leximin key of a setting's decision margins (larger is better).
+
+    ``margins`` are ``|ln score|`` of the correctly made decisions (index and run-out of every
+    tuning target; a score >= 1 means detected, so ``|ln score|`` is the factor by which the
+    thresholds behind it would have to move to flip it, in log units, the same for every
+    constant). The key compares the smallest margin first, then the next smallest, and so on
+    (the hard margin of a support-vector machine, with its ties broken by the next-closest
+    targets); both sequences are cut to the shorter one, rounded to 1e-9 so that rounding noise
+    does not decide.
+    """
+    return tuple(np.round(np.sort(margins)[:MARGIN_TERMS], 9))
+
+
+#: margins compared by :func:`margin_key` (the closest targets; beyond these, equal)
+MARGIN_TERMS = 64
 
 
 #: ``index_gain_fraction`` values tried by :func:`_tune_lte_at` (``inf``: the test off)
-GAIN_FRACTIONS = np.concatenate(([math.inf], np.geomspace(1.5, 0.4, 12)))
+GAIN_FRACTIONS = np.concatenate(([math.inf], np.geomspace(1.5, 0.4, 23)))
 
 #: floor factors tried by :func:`tune_lte` (ascending: a tie goes to the later, larger one)
 FLOOR_FACTORS = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0)
 
 
-def _tune_lte_at(tune: list[dict], floor_factor: float) -> tuple[float, ClassifierThresholds]:
-    """Tuning accuracy and constants of the LTE rule at one ``floor_factor``."""
+def _tune_lte_at(tune: list[dict], floor_factor: float) -> tuple[float, tuple,
+                                                                  ClassifierThresholds]:
+    """Tuning accuracy, margin key (:func:`margin_key`) and constants at one ``floor_factor``."""
     raw = ClassifierThresholds(1.0, 0.0, floor_factor, 1.0, 1.0, 1.0, 0.5, 'raw')
     rows = [(r, t, lab) for r in tune for t, lab in r['truth'].items()
             if r.get('lte', {}).get(t) is not None]
@@ -266,9 +289,9 @@ def _tune_lte_at(tune: list[dict], floor_factor: float) -> tuple[float, Classifi
     truth_i = np.array(['index_error' in lab for lab in labels])
     truth_r = np.array(['runout' in lab for lab in labels])
     index_um, runout_um = max(0.5, 1.2 * healthy_idx), max(0.5, 1.2 * healthy_ro)
-    ratios = np.geomspace(1e-3, 0.5, 28)
-    fracs = np.linspace(0.05, 0.9, 18)
-    teeth = healthy_tooth * np.array([1.2, 1.5, 2.0, 3.0])
+    ratios = np.geomspace(1e-3, 0.5, 55)
+    fracs = np.linspace(0.05, 0.9, 35)
+    teeth = healthy_tooth * np.geomspace(1.2, 3.0, 9)
     stair = np.maximum(sr / ratios[:, None, None, None],
                        sr / (GAIN_FRACTIONS[None, :, None, None] * kappa))       # (r, g, 1, n)
     idx_score = np.maximum(np.minimum(stair, iu / index_um), ts / teeth[None, None, :, None])
@@ -276,15 +299,23 @@ def _tune_lte_at(tune: list[dict], floor_factor: float) -> tuple[float, Classifi
     ok_i = (idx_score >= 1.0) == truth_i                                           # (r, g, t, n)
     ok_r = (ro_score >= 1.0) == truth_r                                            # (f, n)
     acc = np.einsum('rgtn,fn->rftg', ok_i.astype(float), ok_r.astype(float)) / len(labels)
-    # the first grid point of the best accuracy (order ratio, frac, tooth, gain fraction), as
-    # the loops of the earlier scalar search had it
-    i_r, i_f, i_t, i_g = np.unravel_index(int(np.argmax(acc > acc.max() - 1e-12)), acc.shape)
+    # of the grid points of the best accuracy, the one of the largest margin (margin_key)
+    with np.errstate(divide='ignore'):
+        m_i = np.abs(np.log(idx_score))                                           # (r, g, t, n)
+        m_r = np.abs(np.log(ro_score))                                            # (f, n)
+    key, pick = None, None
+    for i_r, i_f, i_t, i_g in zip(*np.nonzero(acc > acc.max() - 1e-12)):
+        k = margin_key(np.concatenate((m_i[i_r, i_g, i_t][ok_i[i_r, i_g, i_t]],
+                                       m_r[i_f][ok_r[i_f]])))
+        if key is None or k > key:
+            key, pick = k, (i_r, i_f, i_t, i_g)
+    i_r, i_f, i_t, i_g = pick
     best = (float(acc[i_r, i_f, i_t, i_g]), ClassifierThresholds(
         th0.staircase_gain, th0.staircase_gain_exponent, floor_factor, float(ratios[i_r]),
         index_um, runout_um, float(fracs[i_f]), 'tmp', tooth_um=float(teeth[i_t]),
         index_gain_fraction=float(GAIN_FRACTIONS[i_g])))
     th = best[1]
-    return float(best[0]), ClassifierThresholds(
+    return float(best[0]), key, ClassifierThresholds(
         staircase_gain=round(th.staircase_gain, 4),
         staircase_gain_exponent=round(th.staircase_gain_exponent, 4), floor_factor=floor_factor,
         index_ratio=round(th.index_ratio, 4), index_um=round(th.index_um, 3),

@@ -63,13 +63,16 @@ class ClassifierThresholds:
 #: Recalibrated for the measured encoders (LTE from the two quadrature encoders, not the model's
 #: exact LTE) on gear_sim runs over three pairs (28/28, 25/31, 21/37), 600-3000 rpm, 10-150 N m,
 #: eq. 3 with 1-3 harmonics, local pitch defects (per-tooth tables), run-out, combined faults,
-#: with the run-out mesh phase of the issue-9 dynamic model (dataset FEATURES_VERSION 4):
+#: with the run-out mesh phase of the issue-9 dynamic model (dataset FEATURES_VERSION 7):
 #: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
 #: --holdout-cases 120 --tune`` (10-revolution window), tuned on a seeded half of set A (197
-#: targets, 191/197 there; ``floor_factor`` 0.75 won the grid). Held-out half: 189/201 targets
-#: correct (94.0 %, one target without a verdict); set B: 190/200 (95.0 %); no healthy target
-#: flagged in either. The constants before (tuned on the model without the run-out mesh
-#: phase): held-out 95.0 %, set B 98.0 % on that model.
+#: targets, 191/197 there; ``floor_factor`` 0.75 won the grid). Of the many grid points of the
+#: best tuning accuracy, the one of the largest classification margin (leximin of ``|ln
+#: score|`` over the tuning targets' correct decisions, ``make_vibration_dataset.margin_key``):
+#: it keeps ``index_gain_fraction`` off and moves ``runout_fraction`` 0.45 -> 0.475 and
+#: ``tooth_um`` 0.688 -> 0.771. Held-out half: 190/201 targets correct (94.5 %); set B: 189/200
+#: (94.5 %); no healthy target flagged in either. (The constants before, first grid point of a
+#: tie: 190/201 and 190/200 once the stationarity check stopped refusing a steady window.)
 CALIBRATED = ClassifierThresholds(
     staircase_gain=0.3002,
     staircase_gain_exponent=0.7362,
@@ -77,9 +80,9 @@ CALIBRATED = ClassifierThresholds(
     index_ratio=0.3972,
     index_um=0.5,
     runout_um=0.5,
-    runout_fraction=0.45,
-    tooth_um=0.688,
+    runout_fraction=0.475,
+    tooth_um=0.771,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 197 '
-            'targets of gear_sim runs with measured encoders (issue-9 model); held-out 94.0 %, '
-            'set B 95.0 %'),
+            'targets of gear_sim runs with measured encoders (issue-9 model), max-margin tie '
+            'break; held-out 94.5 %, set B 94.5 %'),
 )
