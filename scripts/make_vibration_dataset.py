@@ -212,7 +212,7 @@ def lte_verdicts(r: dict, th: ClassifierThresholds = CALIBRATED) -> dict:
     return out
 
 
-def tune_lte(tune: list[dict]) -> ClassifierThresholds:
+def tune_lte(tune: list[dict], gain_fractions=None) -> ClassifierThresholds:
     """The LTE rule's constants, by the steps of ``make_classifier_dataset.calibrate``.
 
     Per target with its own tooth count; ``tooth_um``, ``index_ratio``, ``index_gain_fraction``
@@ -221,11 +221,13 @@ def tune_lte(tune: list[dict]) -> ClassifierThresholds:
     tuning accuracy wins; among the settings that reach it (the tuning half cannot tell them
     apart by accuracy), the one of the largest classification margin (:func:`margin_key`:
     max-min, as a support-vector machine chooses its boundary), so that the tuning targets'
-    scores lie as far from the threshold 1 as the grid allows.
+    scores lie as far from the threshold 1 as the grid allows. ``gain_fractions``: the
+    ``index_gain_fraction`` grid (default :data:`GAIN_FRACTIONS`).
     """
+    grid = GAIN_FRACTIONS if gain_fractions is None else np.asarray(gain_fractions, dtype=float)
     best = None
     for floor_factor in FLOOR_FACTORS:
-        acc, key, th = _tune_lte_at(tune, floor_factor)
+        acc, key, th = _tune_lte_at(tune, floor_factor, grid)
         if best is None or acc > best[0] + 1e-12 or (abs(acc - best[0]) <= 1e-12
                                                      and key > best[1]):
             best = (acc, key, th)
@@ -257,8 +259,8 @@ GAIN_FRACTIONS = np.concatenate(([math.inf], np.geomspace(1.5, 0.4, 23)))
 FLOOR_FACTORS = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0)
 
 
-def _tune_lte_at(tune: list[dict], floor_factor: float) -> tuple[float, tuple,
-                                                                  ClassifierThresholds]:
+def _tune_lte_at(tune: list[dict], floor_factor: float,
+                 gain_fractions: np.ndarray) -> tuple[float, tuple, ClassifierThresholds]:
     """Tuning accuracy, margin key (:func:`margin_key`) and constants at one ``floor_factor``."""
     raw = ClassifierThresholds(1.0, 0.0, floor_factor, 1.0, 1.0, 1.0, 0.5, 'raw')
     rows = [(r, t, lab) for r in tune for t, lab in r['truth'].items()
@@ -293,7 +295,7 @@ def _tune_lte_at(tune: list[dict], floor_factor: float) -> tuple[float, tuple,
     fracs = np.linspace(0.05, 0.9, 35)
     teeth = healthy_tooth * np.geomspace(1.2, 3.0, 9)
     stair = np.maximum(sr / ratios[:, None, None, None],
-                       sr / (GAIN_FRACTIONS[None, :, None, None] * kappa))       # (r, g, 1, n)
+                       sr / (gain_fractions[None, :, None, None] * kappa))       # (r, g, 1, n)
     idx_score = np.maximum(np.minimum(stair, iu / index_um), ts / teeth[None, None, :, None])
     ro_score = np.minimum(ru / runout_um, fr / fracs[:, None])                   # (f, n)
     ok_i = (idx_score >= 1.0) == truth_i                                           # (r, g, t, n)
@@ -313,7 +315,7 @@ def _tune_lte_at(tune: list[dict], floor_factor: float) -> tuple[float, tuple,
     best = (float(acc[i_r, i_f, i_t, i_g]), ClassifierThresholds(
         th0.staircase_gain, th0.staircase_gain_exponent, floor_factor, float(ratios[i_r]),
         index_um, runout_um, float(fracs[i_f]), 'tmp', tooth_um=float(teeth[i_t]),
-        index_gain_fraction=float(GAIN_FRACTIONS[i_g])))
+        index_gain_fraction=float(gain_fractions[i_g])))
     th = best[1]
     return float(best[0]), key, ClassifierThresholds(
         staircase_gain=round(th.staircase_gain, 4),
@@ -322,6 +324,33 @@ def _tune_lte_at(tune: list[dict], floor_factor: float) -> tuple[float, tuple,
         runout_um=round(th.runout_um, 3), runout_fraction=round(th.runout_fraction, 3),
         source='tuned', tooth_um=round(th.tooth_um, 3),
         index_gain_fraction=round(th.index_gain_fraction, 3))
+
+
+def cv_lte(tune: list[dict], *, folds: int = 5, repeats: int = 3, seed: int = 1) -> dict:
+    """Seeded k-fold cross-validation of :func:`tune_lte` *within* the tuning half.
+
+    For each structural variant of the rule (the ``index_gain_fraction`` test in the grid, or
+    off), the tuner runs on ``folds - 1`` folds and its constants are scored on the fold left
+    out; the same folds for every variant (``repeats`` seeded permutations). Returns
+    ``{variant: (correct, targets)}``: a check on the margin choice that never looks at the
+    held-out half or set B.
+    """
+    variants = {'index_gain_fraction in the grid': GAIN_FRACTIONS,
+                'index_gain_fraction off': np.array([math.inf])}
+    out = {}
+    for name, grid in variants.items():
+        rng = np.random.default_rng(seed)
+        correct = total = 0
+        for _ in range(repeats):
+            perm = rng.permutation(len(tune))
+            for k in range(folds):
+                left = set(perm[k::folds].tolist())
+                th = tune_lte([tune[i] for i in range(len(tune)) if i not in left], grid)
+                m, _ = confusion([tune[i] for i in sorted(left)], lambda r: lte_verdicts(r, th))
+                correct += int(np.trace(m[:, :4]))
+                total += int(m.sum())
+        out[name] = (correct, total)
+    return out
 
 
 def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
@@ -429,6 +458,9 @@ def main(argv=None) -> int:
     p.add_argument('--cache', default='/tmp/gear_vibration_dataset')
     p.add_argument('--tune', action='store_true', help='tune the vibration constants on half A')
     p.add_argument('--show-misses', action='store_true')
+    p.add_argument('--cv', action='store_true',
+                   help='5-fold cross-validation (3 seeded repeats) of the LTE tuner within the '
+                        'tuning half, with and without the index_gain_fraction test')
     p.add_argument('--window', type=int, default=WINDOW,
                    help='revolutions analysed per run (default %(default)s); use another --cache')
     args = p.parse_args(argv)
@@ -465,6 +497,10 @@ def main(argv=None) -> int:
     print('\nvibration thresholds:', th)
     th_lte = tune_lte(tune) if args.tune else CALIBRATED
     print('\nLTE thresholds:', th_lte)
+    if args.cv:
+        for name, (correct, total) in cv_lte(tune).items():
+            print(f'LTE tuner, 5-fold x 3 cross-validation within the tuning half, {name}: '
+                  f'{correct}/{total} ({100.0 * correct / total:.1f} %)')
     parts = [('tuning half of set A', tune), ('held-out half of set A', hold)]
     if set_b:
         parts.append((f'set B (seed {args.holdout_seed})', set_b))
