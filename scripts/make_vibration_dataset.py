@@ -248,6 +248,24 @@ def margin_key(margins: np.ndarray) -> tuple:
     return tuple(np.round(np.sort(margins)[:MARGIN_TERMS], 9))
 
 
+def max_margin_point(acc, idx_score, ok_i, ro_score, ok_r) -> tuple[tuple, tuple]:
+    """``(margin key, (i_r, i_f, i_t, i_g))`` of the largest-margin point of the best accuracy.
+
+    ``acc`` has shape ``(r, f, t, g)``; ``idx_score`` and ``ok_i`` (index score, decision
+    correct) ``(r, g, t, n)``; ``ro_score`` and ``ok_r`` ``(f, n)``, for ``n`` targets.
+    """
+    with np.errstate(divide='ignore'):
+        m_i = np.abs(np.log(idx_score))
+        m_r = np.abs(np.log(ro_score))
+    key, pick = None, None
+    for i_r, i_f, i_t, i_g in zip(*np.nonzero(acc > acc.max() - 1e-12)):
+        k = margin_key(np.concatenate((m_i[i_r, i_g, i_t][ok_i[i_r, i_g, i_t]],
+                                       m_r[i_f][ok_r[i_f]])))
+        if key is None or k > key:
+            key, pick = k, (int(i_r), int(i_f), int(i_t), int(i_g))
+    return key, pick
+
+
 #: margins compared by :func:`margin_key` (the closest targets; beyond these, equal)
 MARGIN_TERMS = 64
 
@@ -301,17 +319,7 @@ def _tune_lte_at(tune: list[dict], floor_factor: float,
     ok_i = (idx_score >= 1.0) == truth_i                                           # (r, g, t, n)
     ok_r = (ro_score >= 1.0) == truth_r                                            # (f, n)
     acc = np.einsum('rgtn,fn->rftg', ok_i.astype(float), ok_r.astype(float)) / len(labels)
-    # of the grid points of the best accuracy, the one of the largest margin (margin_key)
-    with np.errstate(divide='ignore'):
-        m_i = np.abs(np.log(idx_score))                                           # (r, g, t, n)
-        m_r = np.abs(np.log(ro_score))                                            # (f, n)
-    key, pick = None, None
-    for i_r, i_f, i_t, i_g in zip(*np.nonzero(acc > acc.max() - 1e-12)):
-        k = margin_key(np.concatenate((m_i[i_r, i_g, i_t][ok_i[i_r, i_g, i_t]],
-                                       m_r[i_f][ok_r[i_f]])))
-        if key is None or k > key:
-            key, pick = k, (i_r, i_f, i_t, i_g)
-    i_r, i_f, i_t, i_g = pick
+    key, (i_r, i_f, i_t, i_g) = max_margin_point(acc, idx_score, ok_i, ro_score, ok_r)
     best = (float(acc[i_r, i_f, i_t, i_g]), ClassifierThresholds(
         th0.staircase_gain, th0.staircase_gain_exponent, floor_factor, float(ratios[i_r]),
         index_um, runout_um, float(fracs[i_f]), 'tmp', tooth_um=float(teeth[i_t]),

@@ -267,3 +267,36 @@ def test_change_point_statistic_of_the_revolution_means():
     assert np.mean(hits) >= 0.95
     assert lte_mean_move(np.r_[np.zeros(4), np.ones(6)])[0] > 1e6
     assert lte_mean_move(np.linspace(0.0, 3.0, 10))[0] > 1e6
+
+
+def test_tuner_tie_break_is_the_largest_margin_threshold(monkeypatch):
+    # scripts/make_vibration_dataset.py: of the grid points of the best tuning accuracy, the one
+    # whose correct decisions lie farthest (in |ln score|) from the threshold 1. For a single
+    # threshold on a ratio feature that is the geometric mean of the closest targets on either
+    # side: here sqrt(0.2 x 0.8) = 0.4, to within half a grid step; the first grid point of the
+    # tie (the earlier rule) would be the first above 0.2. One index target (0.05) is missed by
+    # every threshold of the best accuracy and does not move the choice.
+    import importlib.util
+    from pathlib import Path
+
+    scripts = Path(__file__).resolve().parents[1] / 'scripts'
+    monkeypatch.syspath_prepend(str(scripts))
+    spec = importlib.util.spec_from_file_location('make_vibration_dataset',
+                                                  scripts / 'make_vibration_dataset.py')
+    mvd = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mvd)
+    x = np.array([0.1, 0.2, 0.8, 1.6, 0.05])
+    truth = np.array([False, False, True, True, True])
+    ratios = np.geomspace(0.01, 10.0, 61)
+    idx_score = (x[None, :] / ratios[:, None])[:, None, None, :]          # (r, g, t, n)
+    ok_i = (idx_score >= 1.0) == truth
+    ro_score = np.full((1, x.size), 0.1)                                   # (f, n): no run-out
+    ok_r = ro_score < 1.0
+    acc = np.einsum('rgtn,fn->rftg', ok_i.astype(float), ok_r.astype(float)) / x.size
+    assert acc.max() == pytest.approx(0.8)
+    key, (i_r, i_f, i_t, i_g) = mvd.max_margin_point(acc, idx_score, ok_i, ro_score, ok_r)
+    step = np.log(ratios[1] / ratios[0])
+    assert abs(np.log(ratios[i_r] / 0.4)) <= step / 2 + 1e-12
+    assert key[0] == pytest.approx(min(np.log(0.8 / ratios[i_r]), np.log(ratios[i_r] / 0.2)))
+    first = int(np.argmax(acc[:, 0, 0, 0] > acc.max() - 1e-12))
+    assert ratios[first] < 0.25
