@@ -144,7 +144,10 @@ def run_case(args) -> dict:
     path = Path(cache) / f'set{case["seed_set"]}_case_{case["id"]:04d}.json'
     if path.exists():
         cached = json.loads(path.read_text())
-        if all(cached.get(k) == v for k, v in case.items()):
+        # a run whose analysis raised is redone (the analysis may have changed since: a steady
+        # window that the stationarity check of an older version refused, for one)
+        if (all(cached.get(k) == v for k, v in case.items())
+                and 'lte_error' not in cached and 'vibration_error' not in cached):
             return cached
     t0 = time.perf_counter()
     try:
