@@ -136,8 +136,8 @@ def simulate():
 
 _LOW_TORQUE_INDEX = pytest.mark.xfail(strict=True, reason=(
     'issue 9: the LTE constants re-tuned on the measured-encoder set of the issue-9 model put '
-    'index_ratio at 0.3972 (of the best tuning accuracy, 0.3972-0.4456 on the grid, the point of '
-    'the largest margin); this exact-LTE 7 um case '
+    'index_ratio at 0.3972 (of the grid points of the best tuning accuracy, 0.3972-0.5, the one '
+    'of the largest margin); this exact-LTE 7 um case '
     'at 10 N m has staircase_ratio 0.341 (the earlier constants, 0.3155, passed it)'))
 
 

@@ -441,7 +441,7 @@ def analyze(signals: RigSignals, geometry: NominalGearing, *,
 
 #: t statistic that the move of the revolution means must reach to count as an operating-point
 #: change (:func:`lte_mean_move`): white scatter reaches it in 2 % of 8-revolution windows and
-#: 0.9 % of 10-revolution ones (4000 seeded draws each), a 2.5 um step amid 0.3 um of scatter
+#: 1.0 % of 10-revolution ones (4000 seeded draws each), a 2.5 um step amid 0.3 um of scatter
 #: in 99 %
 MOVE_Z = 5.0
 
