@@ -245,7 +245,7 @@ def margin_key(margins: np.ndarray) -> tuple:
     thresholds behind it would have to move to flip it, in log units, the same for every
     constant). The key compares the smallest margin first, then the next smallest, and so on
     (the hard margin of a support-vector machine, with its ties broken by the next-closest
-    targets); both sequences are cut to the shorter one, rounded to 1e-9 so that rounding noise
+    decisions), over the :data:`MARGIN_TERMS` smallest, rounded to 1e-9 so that rounding noise
     does not decide.
     """
     return tuple(np.round(np.sort(margins)[:MARGIN_TERMS], 9))
