@@ -39,7 +39,8 @@ sys.path[:0] = [str(ROOT / 'src' / p) for p in ('gear_analysis', 'gear_sim', 'ge
 
 from gear_analysis.diagnosis.classifier import FAULTS, classify, fault_label  # noqa: E402
 from gear_analysis.diagnosis.features import lte_features  # noqa: E402
-from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals  # noqa: E402
+from gear_analysis.diagnosis.pipeline import (AnalysisSettings, RigSignals,  # noqa: E402
+                                              nominal_mesh_force_n)
 from gear_analysis.io.blocks import rig_signals_from_block  # noqa: E402
 from dataset_cases import add_runout, load_case_config, log_uniform  # noqa: E402
 from gear_analysis.diagnosis import sources  # noqa: E402
@@ -203,7 +204,8 @@ def _lte_feats(r: dict, target: str, th: ClassifierThresholds):
     g = NominalGearing(r['z1'], r['z2'], 3.175e-3, 0.3490658503988659)
     return lte_features(np.asarray(rec['record']), n_teeth=rec['n_teeth'],
                         base_radius_1_m=g.base_radius_m(1), staircase_gain=th.gain,
-                        floor_factor=th.floor_factor)
+                        floor_factor=th.floor_factor,
+                        mesh_force_n=nominal_mesh_force_n(r['torque_n_m'], g))
 
 
 def lte_verdicts(r: dict, th: ClassifierThresholds = CALIBRATED) -> dict:
@@ -215,7 +217,8 @@ def lte_verdicts(r: dict, th: ClassifierThresholds = CALIBRATED) -> dict:
     return out
 
 
-def tune_lte(tune: list[dict], gain_fractions=None) -> ClassifierThresholds:
+def tune_lte(tune: list[dict], gain_fractions=None, index_rule: str = 'load'
+             ) -> ClassifierThresholds:
     """The LTE rule's constants, by the steps of ``make_classifier_dataset.calibrate``.
 
     Per target with its own tooth count; ``tooth_um``, ``index_ratio``, ``index_gain_fraction``
@@ -226,11 +229,18 @@ def tune_lte(tune: list[dict], gain_fractions=None) -> ClassifierThresholds:
     max-min, as a support-vector machine chooses its boundary), so that the tuning targets'
     scores lie as far from the threshold 1 as the grid allows. ``gain_fractions``: the
     ``index_gain_fraction`` grid (default :data:`GAIN_FRACTIONS`).
+
+    ``index_rule``: ``'load'`` (default) puts ``index_load_fraction`` on the grid in place of
+    ``index_ratio``: the staircase threshold of each target is that fraction of the
+    quasi-static staircase gain at its nominal mesh force (``load_kappa``, fitted by
+    ``scripts/staircase_load_gain.py``); ``index_ratio``, then only the fallback for a window
+    of unknown torque, is the best fixed ratio at the chosen point (largest margin among the
+    best). ``'fixed'``: the one fixed ``index_ratio`` for every load (the rule before).
     """
     grid = GAIN_FRACTIONS if gain_fractions is None else np.asarray(gain_fractions, dtype=float)
     best = None
     for floor_factor in FLOOR_FACTORS:
-        acc, key, th = _tune_lte_at(tune, floor_factor, grid)
+        acc, key, th = _tune_lte_at(tune, floor_factor, grid, index_rule)
         if best is None or acc > best[0] + 1e-12 or (abs(acc - best[0]) <= 1e-12
                                                      and key > best[1]):
             best = (acc, key, th)
@@ -280,9 +290,15 @@ GAIN_FRACTIONS = np.concatenate(([math.inf], np.geomspace(1.5, 0.4, 23)))
 FLOOR_FACTORS = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0)
 
 
-def _tune_lte_at(tune: list[dict], floor_factor: float,
-                 gain_fractions: np.ndarray) -> tuple[float, tuple, ClassifierThresholds]:
+#: ``index_load_fraction`` values tried by :func:`_tune_lte_at` (the ``'load'`` rule)
+LOAD_FRACTIONS = np.geomspace(0.2, 2.0, 55)
+
+
+def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarray,
+                 index_rule: str = 'load') -> tuple[float, tuple, ClassifierThresholds]:
     """Tuning accuracy, margin key (:func:`margin_key`) and constants at one ``floor_factor``."""
+    if index_rule not in ('load', 'fixed'):
+        raise ValueError(f"index_rule must be 'load' or 'fixed', not {index_rule!r}")
     raw = ClassifierThresholds(1.0, 0.0, floor_factor, 1.0, 1.0, 1.0, 0.5, 'raw')
     rows = [(r, t, lab) for r in tune for t, lab in r['truth'].items()
             if r.get('lte', {}).get(t) is not None]
@@ -306,6 +322,7 @@ def _tune_lte_at(tune: list[dict], floor_factor: float,
     iu = np.array([f.index_um for f in feats])
     ts = np.array([f.tooth_step_um for f in feats])
     kappa = np.array([th0.gain(f.mesh_um) for f in feats])
+    load_kappa = np.array([th0.load_kappa(f.mesh_force_n) for f in feats])
     ru = np.array([f.runout_um for f in feats])
     once = np.array([f.once_per_turn_um for f in feats])
     fr = np.divide(ru, once, out=np.zeros_like(ru), where=once > 0)
@@ -315,7 +332,11 @@ def _tune_lte_at(tune: list[dict], floor_factor: float,
     ratios = np.geomspace(1e-3, 0.5, 55)
     fracs = np.linspace(0.05, 0.9, 35)
     teeth = healthy_tooth * np.geomspace(1.2, 3.0, 9)
-    stair = np.maximum(sr / ratios[:, None, None, None],
+    # staircase threshold per grid point and target: a fixed ratio, or a fraction of the
+    # quasi-static gain at the target's mesh force
+    thr = (ratios[:, None] * np.ones_like(sr) if index_rule == 'fixed'
+           else LOAD_FRACTIONS[:, None] * load_kappa)                            # (r, n)
+    stair = np.maximum(sr / thr[:, None, None, :],
                        sr / (gain_fractions[None, :, None, None] * kappa))       # (r, g, 1, n)
     idx_score = np.maximum(np.minimum(stair, iu / index_um), ts / teeth[None, None, :, None])
     ro_score = np.minimum(ru / runout_um, fr / fracs[:, None])                   # (f, n)
@@ -323,10 +344,24 @@ def _tune_lte_at(tune: list[dict], floor_factor: float,
     ok_r = (ro_score >= 1.0) == truth_r                                            # (f, n)
     acc = np.einsum('rgtn,fn->rftg', ok_i.astype(float), ok_r.astype(float)) / len(labels)
     key, (i_r, i_f, i_t, i_g) = max_margin_point(acc, idx_score, ok_i, ro_score, ok_r)
+    if index_rule == 'fixed':
+        index_ratio, load_fraction = float(ratios[i_r]), math.inf
+    else:
+        # the fallback for a window of unknown torque: the best fixed ratio with the rest of
+        # the chosen point held, the largest margin among the best
+        load_fraction = float(LOAD_FRACTIONS[i_r])
+        st = np.maximum(sr / ratios[:, None], sr / (gain_fractions[i_g] * kappa))      # (q, n)
+        s_fix = np.maximum(np.minimum(st, iu / index_um), ts / teeth[i_t])
+        ok_fix = (s_fix >= 1.0) == truth_i
+        a_fix = (ok_fix & ok_r[i_f]).mean(axis=1)
+        _, (i_q, _, _, _) = max_margin_point(a_fix[:, None, None, None], s_fix[:, None, None],
+                                             ok_fix[:, None, None], ro_score[i_f:i_f + 1],
+                                             ok_r[i_f:i_f + 1])
+        index_ratio = float(ratios[i_q])
     best = (float(acc[i_r, i_f, i_t, i_g]), ClassifierThresholds(
-        th0.staircase_gain, th0.staircase_gain_exponent, floor_factor, float(ratios[i_r]),
+        th0.staircase_gain, th0.staircase_gain_exponent, floor_factor, index_ratio,
         index_um, runout_um, float(fracs[i_f]), 'tmp', tooth_um=float(teeth[i_t]),
-        index_gain_fraction=float(gain_fractions[i_g])))
+        index_gain_fraction=float(gain_fractions[i_g]), index_load_fraction=load_fraction))
     th = best[1]
     return float(best[0]), key, ClassifierThresholds(
         staircase_gain=round(th.staircase_gain, 4),
@@ -334,29 +369,33 @@ def _tune_lte_at(tune: list[dict], floor_factor: float,
         index_ratio=round(th.index_ratio, 4), index_um=round(th.index_um, 3),
         runout_um=round(th.runout_um, 3), runout_fraction=round(th.runout_fraction, 3),
         source='tuned', tooth_um=round(th.tooth_um, 3),
-        index_gain_fraction=round(th.index_gain_fraction, 3))
+        index_gain_fraction=round(th.index_gain_fraction, 3),
+        index_load_fraction=round(th.index_load_fraction, 4))
 
 
 def cv_lte(tune: list[dict], *, folds: int = 5, repeats: int = 3, seed: int = 1) -> dict:
     """Seeded k-fold cross-validation of :func:`tune_lte` *within* the tuning half.
 
-    For each structural variant of the rule (the ``index_gain_fraction`` test in the grid, or
-    off), the tuner runs on ``folds - 1`` folds and its constants are scored on the fold left
-    out; the same folds for every variant (``repeats`` seeded permutations). Returns
-    ``{variant: (correct, targets)}``: a check on the margin choice that never looks at the
-    held-out half or set B.
+    For each structural variant of the rule (the load-following or the fixed index threshold;
+    the ``index_gain_fraction`` test in the grid, or off), the tuner runs on ``folds - 1``
+    folds and its constants are scored on the fold left out; the same folds for every variant
+    (``repeats`` seeded permutations). Returns ``{variant: (correct, targets)}``: a check on
+    the margin choice that never looks at the held-out half or set B.
     """
-    variants = {'index_gain_fraction in the grid': GAIN_FRACTIONS,
-                'index_gain_fraction off': np.array([math.inf])}
+    off = np.array([math.inf])
+    variants = {'load-following index threshold, index_gain_fraction off': (off, 'load'),
+                'fixed index_ratio, index_gain_fraction off': (off, 'fixed'),
+                'fixed index_ratio, index_gain_fraction in the grid': (GAIN_FRACTIONS, 'fixed')}
     out = {}
-    for name, grid in variants.items():
+    for name, (grid, rule) in variants.items():
         rng = np.random.default_rng(seed)
         correct = total = 0
         for _ in range(repeats):
             perm = rng.permutation(len(tune))
             for k in range(folds):
                 left = set(perm[k::folds].tolist())
-                th = tune_lte([tune[i] for i in range(len(tune)) if i not in left], grid)
+                th = tune_lte([tune[i] for i in range(len(tune)) if i not in left], grid,
+                              rule)
                 m, _ = confusion([tune[i] for i in sorted(left)], lambda r: lte_verdicts(r, th))
                 correct += int(np.trace(m[:, :4]))
                 total += int(m.sum())
@@ -472,6 +511,9 @@ def main(argv=None) -> int:
     p.add_argument('--cv', action='store_true',
                    help='5-fold cross-validation (3 seeded repeats) of the LTE tuner within the '
                         'tuning half, with and without the index_gain_fraction test')
+    p.add_argument('--index-rule', choices=('load', 'fixed'), default='load',
+                   help="the LTE tuner's index threshold: a fraction of the quasi-static "
+                        "staircase gain at the nominal mesh force (default) or one fixed ratio")
     p.add_argument('--window', type=int, default=WINDOW,
                    help='revolutions analysed per run (default %(default)s); use another --cache')
     args = p.parse_args(argv)
@@ -506,7 +548,7 @@ def main(argv=None) -> int:
         f'scripts/make_vibration_dataset.py --cases {args.cases} --seed {args.seed}: tuned on '
         f'{len(tune)} gear_sim runs (half of set A)') if args.tune else th.source)
     print('\nvibration thresholds:', th)
-    th_lte = tune_lte(tune) if args.tune else CALIBRATED
+    th_lte = tune_lte(tune, index_rule=args.index_rule) if args.tune else CALIBRATED
     print('\nLTE thresholds:', th_lte)
     if args.cv:
         for name, (correct, total) in cv_lte(tune).items():

@@ -105,6 +105,96 @@ def test_kappa_relative_staircase_test():
     assert np.isinf(CALIBRATED.index_gain_fraction)
 
 
+def test_index_threshold_follows_the_mesh_force():
+    # thresholds.index_threshold: index_load_fraction * load_kappa(F) with load_kappa(F) =
+    # a (F / 1 kN)^b, F clamped to [load_min_n, load_max_n], kappa at most 1; here a = 0.5,
+    # b = 0.5: F = 250 N gives 0.25, 4000 N gives 1. A staircase ratio of 0.3 is an index error
+    # on a light mesh (threshold 0.8 x 0.25 = 0.2) and not on a heavy one (0.8), nor with the
+    # torque unknown (the fixed index_ratio 0.4 then) or the test off.
+    th = ClassifierThresholds(0.3, 0.7, 1.0, 0.4, 0.5, 0.5, 0.45, 'test',
+                              index_load_fraction=0.8, load_gain=0.5, load_gain_exponent=0.5,
+                              load_min_n=200.0, load_max_n=4000.0)
+    assert th.load_kappa(250.0) == pytest.approx(0.25)
+    assert th.load_kappa(4000.0) == pytest.approx(1.0)
+    assert th.load_kappa(16000.0) == pytest.approx(1.0)                 # clamped, not 2
+    assert th.load_kappa(50.0) == pytest.approx(0.5 * np.sqrt(0.2))     # clamped at 200 N
+    assert th.index_threshold(float('nan')) == 0.4
+    f = LteFeatures(once_per_turn_um=6.0, low_order_um=6.0, mesh_um=1.0, sideband_um=0.1,
+                    sideband_floor_um=0.0, staircase_ratio=0.3, index_um=6.0, runout_um=0.2,
+                    mesh_force_n=250.0)
+    v = classify(f, th)
+    assert v.fault == FAULT_INDEX_ERROR
+    assert v.index_error_score == pytest.approx(0.3 / (0.8 * 0.25))
+    heavy = LteFeatures(**{**f.as_dict(), 'mesh_force_n': 4000.0})
+    assert classify(heavy, th).fault == FAULT_HEALTHY
+    assert classify(heavy, th).index_error_score == pytest.approx(0.3 / 0.8)
+    unknown = LteFeatures(**{**f.as_dict(), 'mesh_force_n': float('nan')})
+    assert classify(unknown, th).index_error_score == pytest.approx(0.3 / 0.4)
+    off = ClassifierThresholds(0.3, 0.7, 1.0, 0.4, 0.5, 0.5, 0.45, 'test')
+    assert classify(f, off).index_error_score == pytest.approx(0.3 / 0.4)
+    # the shipped rule follows the load
+    assert np.isfinite(CALIBRATED.index_load_fraction)
+    assert CALIBRATED.index_threshold(300.0) < CALIBRATED.index_threshold(3000.0)
+
+
+def _script(monkeypatch, name: str):
+    import importlib.util
+    from pathlib import Path
+
+    scripts = Path(__file__).resolve().parents[1] / 'scripts'
+    monkeypatch.syspath_prepend(str(scripts))
+    spec = importlib.util.spec_from_file_location(name, scripts / f'{name}.py')
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize('z1, z2, gear, torque_n_m', [(25, 31, 'gear_2', 15.0),
+                                                      (25, 31, 'gear_2', 110.0),
+                                                      (21, 37, 'gear_1', 30.0),
+                                                      (28, 28, 'gear_1', 80.0)])
+def test_quasistatic_index_staircase_follows_the_shipped_load_gain(monkeypatch, z1, z2, gear,
+                                                                   torque_n_m):
+    # The physics behind the load-following index threshold: load sharing smears the staircase
+    # of an eq. 3 index error less the lighter the mesh, so its noise-free staircase_ratio in
+    # the quasi-static model (a 2 um error, hunting period, TSA on the faulted gear's shaft)
+    # is CALIBRATED.load_kappa at the nominal mesh force T / r_b2, on every pair. The fit
+    # (scripts/staircase_load_gain.py, 160 solves) leaves at most 2.1 % on such 2 um cases
+    # (21 % on a 12 um error at 10 N m on 21/37, where contact is lost); 5 % here. Between 15
+    # and 110 N m the ratio rises by about 1.6 x, so a constant would fail.
+    pytest.importorskip('gear_sim.mesh.quasistatic', reason='the simulator is not available')
+    slg = _script(monkeypatch, 'staircase_load_gain')
+    cfg = slg.index_case_config(z1, z2, torque_n_m, gear, 2.0)
+    ratio, force_n = slg.quasistatic_staircase(cfg, torque_n_m, gear)
+    rb2 = NominalGearing(z1, z2, cfg.gears.module_m, cfg.gears.pressure_angle_rad).base_radius_m(2)
+    assert force_n == pytest.approx(torque_n_m / rb2, rel=1e-9)
+    assert ratio == pytest.approx(CALIBRATED.load_kappa(force_n), rel=0.05)
+
+
+def test_analysis_passes_the_nominal_mesh_force_to_the_rule():
+    # pipeline.analyze: the window's nominal output torque over gear 2's base radius is the
+    # mesh force of the load-following threshold; a window of unknown torque has NaN there and
+    # the fixed index_ratio decides (the synthetic model of test_unequal_pair_...).
+    from gear_analysis.synthetic import SyntheticPair, quasi_static_signals
+
+    fs, shaft_hz = 75_000.0, 1000.0 / 60.0
+    t = np.arange(int(fs * 10 / shaft_hz)) / fs
+    phi = 2 * np.pi * shaft_hz * t
+    s = quasi_static_signals(phi, torque_n_m=20.0, pair=SyntheticPair(), runout_m=6e-6)
+    geometry = NominalGearing(28, 28, 3.175e-3, 0.3490658503988659)
+    for torque, expected in ((20.0, 20.0 / geometry.base_radius_m(2)), (float('nan'), None)):
+        sig = RigSignals(fs_hz=fs, sample_index=np.arange(t.size), theta_1_rad=phi,
+                         theta_2_rad=-s['theta_2_rad'], vibration=s['force_n'],
+                         output_torque_n_m=torque)
+        (g,) = analyze(sig, geometry, settings=AnalysisSettings(window_revolutions=8)).gears
+        force = g.features()['mesh_force_n']
+        if expected is None:
+            assert np.isnan(force)
+        else:
+            assert force == pytest.approx(expected, rel=1e-12)
+            assert force == pytest.approx(478.8, rel=1e-3)     # 20 N m / 41.77 mm
+
+
 @pytest.fixture(scope='module')
 def simulate():
     pytest.importorskip('gear_sim.dynamics.stepper',
@@ -134,20 +224,13 @@ def simulate():
     return run
 
 
-_LOW_TORQUE_INDEX = pytest.mark.xfail(strict=True, reason=(
-    'issue 9: the LTE constants re-tuned on the measured-encoder set of the issue-9 model put '
-    'index_ratio at 0.3972 (of the grid points of the best tuning accuracy, 0.3972-0.5, the one '
-    'of the largest margin); this exact-LTE 7 um case '
-    'at 10 N m has staircase_ratio 0.341 (the earlier constants, 0.3155, passed it)'))
-
-
 @pytest.mark.parametrize('torque_n_m', [10.0, 100.0])
 @pytest.mark.parametrize('scenario, expected', [('healthy', FAULT_HEALTHY),
                                                 ('index_error_gear1', FAULT_INDEX_ERROR),
                                                 ('runout_gear1', FAULT_RUNOUT)])
-def test_simulated_cases(simulate, scenario, expected, torque_n_m, request):
-    if scenario == 'index_error_gear1' and torque_n_m == 10.0:
-        request.applymarker(_LOW_TORQUE_INDEX)
+def test_simulated_cases(simulate, scenario, expected, torque_n_m):
+    # (the exact-LTE 7 um index error at 10 N m, staircase_ratio ~0.34, failed the fixed
+    # index_ratio 0.3972 and passes the load-following threshold, ~0.33 at 239 N)
     d = analyze(simulate(scenario, torque_n_m), GEOMETRY,
                 settings=AnalysisSettings(window_revolutions=8), thresholds=CALIBRATED)
     (g,) = d.gears

@@ -77,7 +77,7 @@ def fault_label(index_error: bool, runout: bool) -> str:
 
 def classify(features: LteFeatures, thresholds: ClassifierThresholds = CALIBRATED) -> Verdict:
     """Apply the decision rule of the module docstring."""
-    staircase = features.staircase_ratio / thresholds.index_ratio
+    staircase = features.staircase_ratio / thresholds.index_threshold(features.mesh_force_n)
     if math.isfinite(thresholds.index_gain_fraction):
         staircase = max(staircase, features.staircase_ratio / (
             thresholds.index_gain_fraction * thresholds.gain(features.mesh_um)))

@@ -83,6 +83,11 @@ class LteFeatures:
         [um]: the record averaged over each of the ``Z`` tooth pitches gives one value per
         tooth; run-out (smooth, order 1) leaves nothing, a local pitch defect leaves the
         displaced teeth.
+    mesh_force_n : float
+        Nominal mesh force along the line of action, ``|T_out| / r_b2`` [N], from the nominal
+        operating point (NaN when the window's torque is not known): the load that sets the
+        expected staircase gain of an index error (``thresholds.ClassifierThresholds.
+        load_gain``).
     """
 
     once_per_turn_um: float
@@ -94,6 +99,7 @@ class LteFeatures:
     index_um: float
     runout_um: float
     tooth_step_um: float = 0.0
+    mesh_force_n: float = float('nan')
 
     def as_dict(self) -> dict:
         """Feature name -> value."""
@@ -109,7 +115,8 @@ def staircase_ratios(n_teeth: int, order: int = 1) -> tuple[float, float]:
 
 def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
                  staircase_gain=1.0,
-                 floor_factor: float = 2.0) -> LteFeatures:
+                 floor_factor: float = 2.0,
+                 mesh_force_n: float = float('nan')) -> LteFeatures:
     """Features of a one-revolution TSA of the LTE (eq. 5, gear-1 radians, direction of rotation).
 
     Parameters
@@ -125,6 +132,9 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
         a function of ``mesh_um`` returning it (the smearing grows with the mesh deflection).
     floor_factor : float
         Multiple of the sideband noise floor subtracted before the staircase estimate [1].
+    mesh_force_n : float
+        Nominal mesh force along the line of action [N] (NaN: not known), passed through to
+        the features for the classifier's load-following index threshold.
     """
     spec = order_spectrum(lte_record_rad)
     c = spec.coefficient
@@ -175,7 +185,7 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
         staircase_ratio=float(staircase_ratio),
         index_um=float(index_amp) * scale_um,
         runout_um=float(runout) * scale_um,
-        tooth_step_um=float(tooth_step) * scale_um)
+        tooth_step_um=float(tooth_step) * scale_um, mesh_force_n=float(mesh_force_n))
 
 
 def _tooth_sequence(record: np.ndarray, z: int) -> tuple[float, np.ndarray]:

@@ -390,7 +390,9 @@ def analyze(signals: RigSignals, geometry: NominalGearing, *,
         z = z1 if gear == 1 else z2
         feats = lte_features(rec, n_teeth=z, base_radius_1_m=rb1,
                              staircase_gain=thresholds.gain,
-                             floor_factor=thresholds.floor_factor)
+                             floor_factor=thresholds.floor_factor,
+                             mesh_force_n=nominal_mesh_force_n(signals.output_torque_n_m,
+                                                               geometry))
         verdict = classify(feats, thresholds)
         names = list(feats.as_dict().keys()) + ['lte_drift_um', 'lte_scatter_um']
         values = list(feats.as_dict().values()) + [drift_um, scatter_um]
@@ -444,6 +446,14 @@ def analyze(signals: RigSignals, geometry: NominalGearing, *,
 #: 1.0 % of 10-revolution ones (4000 seeded draws each), a 2.5 um step amid 0.3 um of scatter
 #: in 99 %
 MOVE_Z = 5.0
+
+
+def nominal_mesh_force_n(output_torque_n_m: float, geometry: NominalGearing) -> float:
+    """Nominal mesh force along the line of action, ``|T_out| / r_b2`` [N] (NaN if unknown)."""
+    torque = float(output_torque_n_m)
+    if not math.isfinite(torque):
+        return float('nan')
+    return abs(torque) / geometry.base_radius_m(2)
 
 
 def lte_mean_move(means_um) -> tuple[float, float]:

@@ -5,6 +5,7 @@ these on its tuning part, and prints the held-out confusion matrix); paste its o
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -41,6 +42,19 @@ class ClassifierThresholds:
         about ``kappa(mesh_um)``, which falls with the load (a light mesh smears the staircase
         over the contact ratio less, ``kappa`` ~ 0.3 at ``mesh_um`` = 1): a fixed
         ``index_ratio`` tuned over 10-150 N m misses the light-load index errors.
+    index_load_fraction : float
+        Fraction of the load-following gain ``load_kappa(mesh_force_n)`` at which
+        ``staircase_ratio`` reaches 1 [1]; it replaces the fixed ``index_ratio`` whenever the
+        window's nominal mesh force is known (infinite: not used, ``index_ratio`` always).
+    load_gain : float
+        ``a`` of ``load_kappa(F) = a (F / 1 kN)^b``: the staircase gain of a pure eq. 3 index
+        error in the quasi-static model, noise-free, against the nominal mesh force ``F =
+        |T_out| / r_b2`` along the line of action [1] (``scripts/staircase_load_gain.py``).
+    load_gain_exponent : float
+        ``b`` of ``load_kappa`` [1].
+    load_min_n, load_max_n : float
+        Mesh-force range of that fit [N]; a force outside it is taken at the nearer end (the
+        fit is not extrapolated).
     """
 
     staircase_gain: float
@@ -53,11 +67,32 @@ class ClassifierThresholds:
     source: str
     tooth_um: float = float('inf')
     index_gain_fraction: float = float('inf')
+    index_load_fraction: float = float('inf')
+    load_gain: float = 0.4909
+    load_gain_exponent: float = 0.2322
+    load_min_n: float = 181.0
+    load_max_n: float = 3591.0
 
     def gain(self, mesh_um: float) -> float:
         """``kappa(mesh_um)``, kept within [0.02, 1] [1]."""
         kappa = self.staircase_gain * max(mesh_um, 1e-6) ** self.staircase_gain_exponent
         return min(1.0, max(0.02, kappa))
+
+    def load_kappa(self, mesh_force_n: float) -> float:
+        """``load_kappa(F)`` [1], ``F`` [N] clamped to ``[load_min_n, load_max_n]``."""
+        force = min(self.load_max_n, max(self.load_min_n, float(mesh_force_n)))
+        return min(1.0, self.load_gain * (force / 1e3) ** self.load_gain_exponent)
+
+    def index_threshold(self, mesh_force_n: float) -> float:
+        """``staircase_ratio`` at which the index score's staircase term reaches 1 [1].
+
+        ``index_load_fraction * load_kappa(F)`` when that test is on and the mesh force is
+        known (finite, > 0), else the fixed ``index_ratio``.
+        """
+        if (math.isfinite(self.index_load_fraction) and math.isfinite(mesh_force_n)
+                and mesh_force_n > 0):
+            return self.index_load_fraction * self.load_kappa(mesh_force_n)
+        return self.index_ratio
 
 
 #: Recalibrated for the measured encoders (LTE from the two quadrature encoders, not the model's
@@ -66,23 +101,32 @@ class ClassifierThresholds:
 #: with the run-out mesh phase of the issue-9 dynamic model (dataset FEATURES_VERSION 7):
 #: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
 #: --holdout-cases 120 --tune`` (10-revolution window), tuned on a seeded half of set A (197
-#: targets, 191/197 there; ``floor_factor`` 0.75 won the grid). Of the many grid points of the
-#: best tuning accuracy, the one of the largest classification margin (leximin of ``|ln
-#: score|`` over the tuning targets' correct decisions, ``make_vibration_dataset.margin_key``):
-#: it keeps ``index_gain_fraction`` off and moves ``runout_fraction`` 0.45 -> 0.475 and
-#: ``tooth_um`` 0.688 -> 0.771. Held-out half: 190/201 targets correct (94.5 %); set B: 189/200
-#: (94.5 %); no healthy target flagged in either. (The constants before, first grid point of a
-#: tie: 190/201 and 190/200 once the stationarity check stopped refusing a steady window.)
+#: targets, 191/197 there; ``floor_factor`` 0.5 won the grid). The index test's staircase
+#: threshold follows the load: ``index_load_fraction`` of the quasi-static staircase gain at
+#: the window's nominal mesh force (``load_gain``, ``load_gain_exponent``: the power-law fit of
+#: ``scripts/staircase_load_gain.py``, 160 noise-free solves of the three pairs, 181-3591 N);
+#: ``index_ratio`` is only the fallback for a window of unknown torque. Of the many grid points
+#: of the best tuning accuracy, the one of the largest classification margin (leximin of ``|ln
+#: score|`` over the tuning targets' correct decisions, ``make_vibration_dataset.margin_key``).
+#: Held-out half: 190/201 targets correct (94.5 %); set B: 191/200 (95.5 %); no healthy target
+#: flagged in either. (The fixed ``index_ratio`` 0.3972 for every load before: 190/201 and
+#: 189/200; seeded 5-fold x 3 cross-validation within the tuning half, load-following 565/591
+#: against fixed 562/591.)
 CALIBRATED = ClassifierThresholds(
-    staircase_gain=0.3002,
-    staircase_gain_exponent=0.7362,
-    floor_factor=0.75,
-    index_ratio=0.3972,
+    staircase_gain=0.3237,
+    staircase_gain_exponent=0.7366,
+    floor_factor=0.5,
+    index_ratio=0.4456,
     index_um=0.5,
     runout_um=0.5,
     runout_fraction=0.475,
     tooth_um=0.771,
+    index_load_fraction=0.9283,
+    load_gain=0.4909,
+    load_gain_exponent=0.2322,
+    load_min_n=181.0,
+    load_max_n=3591.0,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 197 '
-            'targets of gear_sim runs with measured encoders (issue-9 model), max-margin tie '
-            'break; held-out 94.5 %, set B 94.5 %'),
+            'targets of gear_sim runs with measured encoders (issue-9 model), load-following '
+            'index threshold, max-margin tie break; held-out 94.5 %, set B 95.5 %'),
 )
