@@ -159,9 +159,10 @@ def test_quasistatic_index_staircase_follows_the_shipped_load_gain(monkeypatch, 
     # of an eq. 3 index error less the lighter the mesh, so its noise-free staircase_ratio in
     # the quasi-static model (a 2 um error, hunting period, TSA on the faulted gear's shaft)
     # is CALIBRATED.load_kappa at the nominal mesh force T / r_b2, on every pair. The fit
-    # (scripts/staircase_load_gain.py, 160 solves) leaves at most 2.1 % on such 2 um cases
-    # (21 % on a 12 um error at 10 N m on 21/37, where contact is lost); 5 % here. Between 15
-    # and 110 N m the ratio rises by about 1.6 x, so a constant would fail.
+    # (scripts/staircase_load_gain.py, 160 solves) leaves at most 8.3 % on the 2 um errors
+    # (28/28 at 15 N m; 21 % on a 12 um error at 10 N m on 21/37, where contact is lost) and
+    # under 2 % at these four; 5 % here. Between 15 and 110 N m the ratio rises 1.6 x, so a
+    # constant would fail.
     pytest.importorskip('gear_sim.mesh.quasistatic', reason='the simulator is not available')
     slg = _script(monkeypatch, 'staircase_load_gain')
     cfg = slg.index_case_config(z1, z2, torque_n_m, gear, 2.0)

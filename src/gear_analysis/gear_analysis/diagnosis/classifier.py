@@ -7,8 +7,9 @@ their once-per-turn signatures cannot be told apart: the verdict says ``target =
 Rule (features from :func:`gear_analysis.diagnosis.features.lte_features`, constants from
 :mod:`gear_analysis.diagnosis.thresholds`)::
 
-    staircase    = max(staircase_ratio / index_ratio,
+    staircase    = max(staircase_ratio / index_threshold(mesh_force_n),
                        staircase_ratio / (index_gain_fraction kappa(mesh_um)))
+    index_threshold(F) = index_load_fraction load_kappa(F)   (index_ratio if F is unknown)
     index_score  = max(min(staircase, index_um / index_um_threshold), tooth_step_um / tooth_um)
     runout_score = min(runout_um / runout_um_threshold,
                        (runout_um / once_per_turn_um) / runout_fraction)
@@ -16,10 +17,12 @@ Rule (features from :func:`gear_analysis.diagnosis.features.lte_features`, const
 A score >= 1 means detected. Physics: index error is discrete per tooth, so its once-per-turn
 displacement is a staircase whose sidebands ``Z +- 1`` are tied to its order-1 line (both tests
 must pass: the staircase must be a large enough part of the once-per-turn line, and large in um).
-"Large enough" is either a fixed ``index_ratio`` or a fraction ``index_gain_fraction`` of the
-gain ``kappa(mesh_um)`` that a pure index error shows at that mesh deflection: the staircase of
-a lightly loaded mesh is smeared less by load sharing, and its sidebands are relatively smaller
-(``kappa`` about 0.3 at 1 um of mesh deflection, against ~1 at 5 um).
+"Large enough" follows the load: a fraction ``index_load_fraction`` of the staircase gain
+``load_kappa(F)`` that a pure eq. 3 index error shows in the quasi-static model at the window's
+nominal mesh force ``F = |T_out| / r_b2`` (0.27-0.37 at 10 N m, 0.61-0.67 at 150 N m on the
+labelled sets' pairs: the shared-contact zone over which load sharing smears each step grows
+with the load); a fixed ``index_ratio`` when the torque is not known. (A fraction
+``index_gain_fraction`` of the fitted ``kappa(mesh_um)`` is a further, optional test; off.)
 A local pitch defect (one or a few displaced teeth) is broadband: its tooth sequence (the
 record averaged over each tooth pitch) deviates from a smooth once-per-turn sinusoid by the
 displaced teeth, which ``tooth_step_um`` measures. Run-out is a smooth once-per-turn
