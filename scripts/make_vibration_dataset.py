@@ -510,7 +510,8 @@ def main(argv=None) -> int:
     p.add_argument('--show-misses', action='store_true')
     p.add_argument('--cv', action='store_true',
                    help='5-fold cross-validation (3 seeded repeats) of the LTE tuner within the '
-                        'tuning half, with and without the index_gain_fraction test')
+                        'tuning half: the load-following and the fixed index threshold, the '
+                        'latter with and without the index_gain_fraction test')
     p.add_argument('--index-rule', choices=('load', 'fixed'), default='load',
                    help="the LTE tuner's index threshold: a fraction of the quasi-static "
                         "staircase gain at the nominal mesh force (default) or one fixed ratio")
