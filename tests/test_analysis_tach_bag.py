@@ -64,7 +64,11 @@ def _write(path: Path, offsets, *, resend_at: int | None = None, close: bool = T
     if close:
         writer.close()
     else:
+        # what a killed writer leaves: the bytes written so far, no summary or footer (the OS
+        # closes a killed process's file; closing it here keeps the test free of a
+        # ResourceWarning for the abandoned handle)
         writer.storage.bio.flush()
+        writer.storage.bio.close()
     return expected
 
 
