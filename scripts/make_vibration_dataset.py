@@ -352,6 +352,24 @@ def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
 FALSE_ALARM_LOG10P = 4.0
 
 
+def _vibration_variant(mesh_harmonics, scatter_keep) -> str:
+    """Set the mesh-wide test variant; returns its name for the cache ('' if shipped).
+
+    The variant is set in the module constants of ``vibration`` (inherited by the worker
+    processes).
+    """
+    parts = []
+    if mesh_harmonics is not None:
+        m = None if str(mesh_harmonics) == 'all' else int(mesh_harmonics)
+        if m != vb.MESH_WIDE_HARMONICS:
+            vb.MESH_WIDE_HARMONICS = m
+            parts.append(f'harmonics={mesh_harmonics}')
+    if scatter_keep is not None and scatter_keep != vb.SCATTER_KEEP:
+        vb.SCATTER_KEEP = float(scatter_keep)
+        parts.append(f'scatter_keep={scatter_keep:g}')
+    return ','.join(parts)
+
+
 def _feat(f: dict) -> vb.VibrationFeatures:
     return vb.VibrationFeatures(**{x.name: f[x.name] for x in
                                    dataclasses.fields(vb.VibrationFeatures)})
@@ -400,7 +418,14 @@ def main(argv=None) -> int:
     p.add_argument('--show-misses', action='store_true')
     p.add_argument('--window', type=int, default=WINDOW,
                    help='revolutions analysed per run (default %(default)s); use another --cache')
+    p.add_argument('--mesh-harmonics', default=None,
+                   help='mesh harmonics of the mesh-wide vibration tests: a number or "all" '
+                        '(default: vibration.MESH_WIDE_HARMONICS)')
+    p.add_argument('--scatter-keep', type=float, default=None,
+                   help='share of the quietest revolution-periodogram bins the mesh-wide tests '
+                        'take their scatter from (default: vibration.SCATTER_KEEP)')
     args = p.parse_args(argv)
+    variant = _vibration_variant(args.mesh_harmonics, args.scatter_keep)
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
     cases = make_cases(args.cases, args.seed)
@@ -409,6 +434,9 @@ def main(argv=None) -> int:
     if args.window != WINDOW:
         for c in cases:                # same cases, analysed over a longer window
             c['window'] = args.window
+    if variant:
+        for c in cases:                # a feature variant: its own cache entries
+            c['vibration_variant'] = variant
     work = sorted([(c, str(cache)) for c in cases], key=lambda w: (w[0]['z1'], w[0]['id']))
     t0 = time.perf_counter()
     if args.jobs > 1:

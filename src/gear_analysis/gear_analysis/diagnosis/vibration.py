@@ -48,6 +48,12 @@ order-1 PM is the same mesh PM with little AM; tooth-wise content (a local pitch
 with 2-3 harmonics) is an index error. The older terms below stay as features (and as the rule
 when ``order1_log10p`` is infinite).
 
+Variants of the mesh-wide tests, measured and not shipped (docs/analysis.md, Calibration):
+every mesh harmonic of the TSA's passband (:data:`MESH_WIDE_HARMONICS` ``None``; shipped 6),
+and a revolution scatter from the quietest bins of the per-revolution periodogram, robust to
+the bearings' ball-pass lines (:data:`SCATTER_KEEP` < 1, :func:`trimmed_scatter`, exact null
+:func:`trimmed_log10_sf`; shipped 1, the sample variance).
+
 Features (per gear; per pair for 1:1), from the synchronous powers summed over the channels and
 harmonics: ``carrier = sum S_{mZ}``, ``sideband_1 = sum S_{mZ+-1}``,
 ``sideband_high = sum_{k=2..B} S_{mZ+-k}``::
@@ -127,6 +133,20 @@ from gear_analysis.errors import AnalysisError
 #: accelerometer channels used for each shaft: the biaxial accelerometer on the bearing next to
 #: the gear on the drive side (1b1, 2b1), as a CM system would mount one per shaft
 SHAFT_ACCELEROMETERS = {1: ('1b1_x', '1b1_y'), 2: ('2b1_x', '2b1_y')}
+
+
+#: mesh harmonics of the mesh-wide tests (``None``: every one of the TSA's anti-alias passband,
+#: :func:`n_mesh_harmonics`). Shipped: 6, as the sideband features; every harmonic of the
+#: passband finds more run-outs but also flags a healthy target of the held-out half
+#: (docs/analysis.md, Calibration)
+MESH_WIDE_HARMONICS: int | None = 6
+#: share of the revolution periodogram's bins (the quietest) the mesh-wide tests take their
+#: scatter from (:func:`trimmed_scatter`; 1: the sample variance, shipped)
+SCATTER_KEEP = 1.0
+#: the same for the inverse-variance weights of the harmonics and channels
+WEIGHT_KEEP = 1.0
+#: marks "the module constant" for the arguments above
+_DEFAULT = object()
 
 
 @dataclass(frozen=True)
@@ -282,7 +302,8 @@ def synchronous_power(revolutions: np.ndarray, coefficients: np.ndarray | None =
                       ) -> tuple[np.ndarray, np.ndarray]:
     """Unbiased synchronous power per order and its standard error [unit^2].
 
-    ``revolutions`` is ``(R, n_per_rev[, channels])``; coefficients are scaled so that a
+    ``revolutions`` is ``(R, n_per_rev[, channels])`` (unused where ``coefficients`` are
+    given); coefficients are scaled so that a
     synchronous cosine of amplitude ``a`` at order ``k`` gives ``S_k = a^2``. With ``A_k`` the
     revolution-to-revolution variance of the coefficient (the asynchronous power), the mean
     coefficient is ``c_k`` plus complex Gaussian scatter of variance ``A_k / R``, so ``S_k``
@@ -294,16 +315,16 @@ def synchronous_power(revolutions: np.ndarray, coefficients: np.ndarray | None =
     -------
     power, standard_error : ndarray, shape (n_per_rev // 2 + 1, channels)
     """
-    r = np.asarray(revolutions, dtype=float)
-    if r.ndim == 2:
-        r = r[..., None]
-    n_rev, n = r.shape[0], r.shape[1]
-    if n_rev < 2:
-        raise AnalysisError('the synchronous power needs at least two revolutions.')
     if coefficients is None:
-        c = np.fft.rfft(r, axis=1) * (2.0 / n)
+        r = np.asarray(revolutions, dtype=float)
+        if r.ndim == 2:
+            r = r[..., None]
+        c = np.fft.rfft(r, axis=1) * (2.0 / r.shape[1])
     else:
         c = coefficients if coefficients.ndim == 3 else coefficients[..., None]
+    n_rev = c.shape[0]
+    if n_rev < 2:
+        raise AnalysisError('the synchronous power needs at least two revolutions.')
     mean = c.mean(axis=0)
     total = np.mean(np.abs(c) ** 2, axis=0)
     power = (n_rev * np.abs(mean) ** 2 - total) / (n_rev - 1)
@@ -312,39 +333,69 @@ def synchronous_power(revolutions: np.ndarray, coefficients: np.ndarray | None =
     return power, np.sqrt(a * a + 2.0 * np.maximum(power, 0.0) * a)
 
 
-def n_mesh_harmonics(n_teeth: int, n_per_rev: int, max_harmonics: int = 6,
+def n_mesh_harmonics(n_teeth: int, n_per_rev: int, max_harmonics: int | None = 6,
                      antialias_fraction: float = 0.8) -> int:
-    """Mesh harmonics whose whole band lies below the TSA's anti-alias cut-off [1]."""
+    """Mesh harmonics whose whole band lies below the TSA's anti-alias cut-off [1].
+
+    At most ``max_harmonics`` (``None``: all of them).
+    """
     half = int(math.ceil(n_teeth / 2.0)) - 1
     top = antialias_fraction * 0.5 * n_per_rev
     m = int((top - half) // n_teeth)
     if m < 1:
         raise AnalysisError(f'n_per_rev = {n_per_rev} is too small for the mesh band of '
                             f'{n_teeth} teeth.')
-    return min(max_harmonics, m)
+    return m if max_harmonics is None else min(int(max_harmonics), m)
 
 
 def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
-                       own_channels=None, other_teeth: int | None = None
-                       ) -> tuple[VibrationFeatures, DemodResult]:
+                       own_channels=None, other_teeth: int | None = None,
+                       mesh_wide_harmonics=_DEFAULT, scatter_keep=_DEFAULT,
+                       weight_keep=_DEFAULT) -> tuple[VibrationFeatures, DemodResult]:
     """Features of one shaft's accelerometer TSA (``res.revolutions`` (R, N, channels)).
 
     ``own_channels`` (indices, default all) are the channels of the accelerometer on the gear's
-    own bearing: the sideband, ``order1_modulation`` and demodulation features use those; the
-    mesh-wide tests (:func:`mesh_modulation`) use every channel (each sees the mesh).
-    ``other_teeth``: teeth of the gear on the other shaft of an unequal pair (see
-    :func:`tooth_orders`).
+    own bearing: the sideband, ``order1_modulation`` and demodulation features use those and the
+    first ``max_harmonics`` mesh harmonics; the mesh-wide tests (:func:`mesh_modulation`) use
+    every channel (each sees the mesh) and ``mesh_wide_harmonics`` harmonics (``None``: every one
+    whose band lies in the TSA's anti-alias passband, :func:`n_mesh_harmonics`), with the
+    revolution scatter kept to ``scatter_keep`` of its quietest periodogram bins
+    (:func:`trimmed_scatter`; ``weight_keep`` likewise for the weights of the harmonics and
+    channels). ``other_teeth``: teeth of the gear on the other shaft of an
+    unequal pair (see :func:`tooth_orders`).
     """
     every = res.revolutions if res.revolutions.ndim == 3 else res.revolutions[..., None]
     n = every.shape[1]
     coef_all = np.fft.rfft(every, axis=1) * (2.0 / n)
-    own = np.arange(every.shape[2]) if own_channels is None else np.asarray(own_channels)
-    revs = every[..., own]
+    return features_from_coefficients(
+        coef_all, n, n_teeth=n_teeth, max_harmonics=max_harmonics, own_channels=own_channels,
+        other_teeth=other_teeth, mesh_wide_harmonics=mesh_wide_harmonics,
+        scatter_keep=scatter_keep, weight_keep=weight_keep)
+
+
+def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth: int,
+                               max_harmonics: int = 6, own_channels=None,
+                               other_teeth: int | None = None,
+                               mesh_wide_harmonics=_DEFAULT, scatter_keep=_DEFAULT,
+                               weight_keep=_DEFAULT
+                               ) -> tuple[VibrationFeatures, DemodResult]:
+    """:func:`vibration_features` from the revolutions' order coefficients.
+
+    ``coef_all`` ``(R, n_per_rev // 2 + 1, channels)``: ``rfft`` of every revolution scaled
+    ``2 / n_per_rev``. Arguments left out take the module constants
+    (:data:`MESH_WIDE_HARMONICS`, :data:`SCATTER_KEEP`, :data:`WEIGHT_KEEP`).
+    """
+    if mesh_wide_harmonics is _DEFAULT:
+        mesh_wide_harmonics = MESH_WIDE_HARMONICS
+    scatter_keep = SCATTER_KEEP if scatter_keep is _DEFAULT else float(scatter_keep)
+    weight_keep = WEIGHT_KEEP if weight_keep is _DEFAULT else float(weight_keep)
+    n = int(n_per_rev)
+    own = np.arange(coef_all.shape[2]) if own_channels is None else np.asarray(own_channels)
     coef = coef_all[..., own]
     z = int(n_teeth)
     half = int(math.ceil(z / 2.0)) - 1
     m_max = n_mesh_harmonics(z, n, max_harmonics)
-    s, se = synchronous_power(revs, coefficients=coef)     # (orders, channels)
+    s, se = synchronous_power(None, coefficients=coef)     # (orders, channels)
     harmonics = np.arange(1, m_max + 1)
     car = s[harmonics * z].sum()
     side1 = np.concatenate((harmonics * z + 1, harmonics * z - 1))
@@ -361,11 +412,11 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
     # Demodulate the strongest harmonic of the strongest channel.
     per = s[harmonics * z]                                # (m, channels)
     m_i, ch = np.unravel_index(int(np.argmax(per)), per.shape)
-    avg = revs.mean(axis=0)[:, ch]
+    avg = np.fft.irfft(coef[:, :, ch].mean(axis=0) * (0.5 * n), n)
     demod = demodulate(avg, n_teeth=z, harmonic=int(harmonics[m_i]), half_width_orders=half)
     pm = demod.pm_spectrum().amplitude
     am = demod.am_spectrum().amplitude
-    am1, am1_var, pm1, pm1_var = order1_modulation(revs, z, harmonics, coefficients=coef)
+    am1, am1_var, pm1, pm1_var = order1_modulation(None, z, harmonics, coefficients=coef)
     # tooth-wise PM (orders 2..B): sum of |PM_k|^2 / var over orders and channels, as a z-score
     # against its noise-only expectation (each term ~ Exp(1): mean d, variance d for d terms)
     terms = _pm_terms(coef, z, harmonics, np.arange(2, half + 1))
@@ -373,6 +424,8 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
     pm_high_z = (float(np.sum(terms)) - d_terms) / math.sqrt(d_terms) if d_terms else 0.0
     diff = [abs(am1[i] - am1[i + 1]) / math.sqrt(am1_var[i] + am1_var[i + 1])
             for i in range(0, am1.size - 1, 2)]
+    wide = np.arange(1, n_mesh_harmonics(z, n, mesh_wide_harmonics) + 1)
+    n_rev = coef.shape[0]
     feats = VibrationFeatures(
         carrier_rms_m_s2=float(math.sqrt(car)),
         modulation_ratio=float(math.sqrt((sb1 + high) / car)),
@@ -381,13 +434,13 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
         sideband_snr=float(snr),
         am_order1=float(am[1]), pm_order1_rad=float(pm[1]),
         pm_tooth_wise_rad=float(np.sqrt(np.sum(pm[2:half + 1] ** 2))),
-        demod_harmonic=int(harmonics[m_i]), n_revolutions=int(revs.shape[0]),
+        demod_harmonic=int(harmonics[m_i]), n_revolutions=int(n_rev),
         am1_snr=float(math.sqrt(np.sum(np.abs(am1) ** 2 / am1_var))),
         pm1_snr=float(math.sqrt(np.sum(np.abs(pm1) ** 2 / pm1_var))),
         am1_xy_diff_snr=float(math.sqrt(np.sum(np.square(diff)))) if diff else 0.0,
         pm_high_z=float(pm_high_z),
-        **mesh_wide_features(coef_all, z, harmonics,
-                             tooth_orders(z, revs.shape[0], other_teeth)))
+        **mesh_wide_features(coef_all, z, wide, tooth_orders(z, n_rev, other_teeth),
+                             scatter_keep=scatter_keep, weight_keep=weight_keep))
     return feats, demod
 
 
@@ -419,8 +472,57 @@ def fisher_log10p(log10p) -> float:
     return max(0.0, -log_sf / math.log(10.0))
 
 
-def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, orders: np.ndarray
-                    ) -> dict:
+def scatter_weights(n_revolutions: int, keep: float = 1.0) -> np.ndarray:
+    """Weights ``a_j`` of the trimmed revolution scatter (:func:`trimmed_scatter`) [1].
+
+    With ``n = R - 1`` periodogram bins of which the ``L = max(1, round(keep n))`` smallest are
+    kept, their sum over ``sigma^2`` is ``sum_j a_j E_j`` with ``E_j`` independent ``Exp(1)``
+    and ``a_j = (L - j + 1) / (n - j + 1)``, ``j = 1..L`` (Renyi's representation of the order
+    statistics of exponentials).
+    """
+    n = max(1, int(n_revolutions) - 1)
+    keep_n = max(1, min(n, int(round(float(keep) * n))))
+    j = np.arange(1, keep_n + 1)
+    return (keep_n - j + 1.0) / (n - j + 1.0)
+
+
+def trimmed_scatter(per_rev: np.ndarray, keep: float = 1.0) -> np.ndarray:
+    """Variance of one revolution's value, robust to non-synchronous lines [unit^2].
+
+    ``per_rev`` ``(R, ...)``: one complex value per revolution (axis 0). Its periodogram over
+    the revolutions, ``|P_j|^2 / R`` with ``P = fft(per_rev)``, ``j = 1..R-1``, holds the
+    scatter about the mean (Parseval: the bins sum to ``sum_r |x_r - mean|^2``); a line that is
+    not locked to the shaft (the bearings' ball pass modulating the mesh, at ``m Z - 3.6``)
+    concentrates in the bin of its fractional order, ``j = R frac(f)``, and adds little to the
+    mean (nothing where ``R frac(f)`` is an integer). Only the quietest ``L`` bins
+    (:func:`scatter_weights`) are summed and scaled to an unbiased variance for Gaussian white
+    scatter, ``sum / sum_j a_j``; ``keep = 1`` is the sample variance.
+    """
+    x = np.asarray(per_rev)
+    n_rev = x.shape[0]
+    a = scatter_weights(n_rev, keep)
+    if a.size == x.shape[0] - 1:
+        m = x.mean(axis=0)
+        return np.sum(np.abs(x - m) ** 2, axis=0) / max(1, n_rev - 1)
+    bins = np.abs(np.fft.fft(x, axis=0)[1:]) ** 2 / n_rev
+    return np.sum(np.sort(bins, axis=0)[:a.size], axis=0) / float(np.sum(a))
+
+
+def trimmed_log10_sf(t, weights: np.ndarray):
+    """``-log10 P(T > t)`` of ``T = |mean|^2 / (var / R)`` with the trimmed scatter [1].
+
+    Under "no modulation" (Gaussian white scatter over the revolutions) ``R |mean|^2 / sigma^2``
+    is ``Exp(1)`` and independent of the periodogram bins, so with :func:`scatter_weights`
+    ``a_j`` (sum ``A``) ``P(T > t) = prod_j 1 / (1 + t a_j / A)``, exactly. All weights 1 (no
+    trimming) give ``F(2, 2R - 2)`` (:func:`f2_log10_sf`).
+    """
+    a = np.asarray(weights, dtype=float)
+    tt = np.maximum(np.asarray(t, dtype=float), 0.0)[..., None]
+    return np.sum(np.log10(1.0 + tt * a / float(np.sum(a))), axis=-1)
+
+
+def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, orders: np.ndarray,
+                    scatter_keep: float = 1.0, weight_keep: float = 1.0) -> dict:
     """Mesh-wide PM and AM at shaft orders ``orders``, tested against their own scatter.
 
     ``coef`` ``(R, orders, channels)``: the order coefficients of every revolution (``rfft``
@@ -438,11 +540,17 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
     survival function gives the false-alarm probability, the same at every speed, torque,
     noise level and window.
 
+    ``scatter_keep`` < 1: the scatter from the quietest bins of the revolution periodogram
+    (:func:`trimmed_scatter`), so that the bearings' ball-pass lines, which average out of the
+    mean, do not inflate it; ``T``'s survival function is then :func:`trimmed_log10_sf`.
+    ``weight_keep`` < 1: the inverse-variance weights from such a trimmed scatter too.
+
     Returns
     -------
     dict
         ``pm``, ``am``: complex mean PM of harmonic 1 [rad] and AM [1] per order;
-        ``t_pm``, ``t_am``: the ``T`` statistics [1]; ``nu``: ``2R - 2``.
+        ``t_pm``, ``t_am``: the ``T`` statistics [1]; ``nu``: ``2R - 2``; ``log10p_pm``,
+        ``log10p_am``: ``-log10`` of their false-alarm probabilities [1].
     """
     n_rev = coef.shape[0]
     z = int(n_teeth)
@@ -458,13 +566,20 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
         # weights from the scatter pooled over the orders of each harmonic and channel: weights
         # from each bin's own few-revolution scatter would favour the bins whose noise happens
         # to be small, which fattens the tail of T beyond F(2, 2R - 2)
-        var = np.mean(np.sum(np.abs(x - mean) ** 2, axis=0), axis=0) / max(1, n_rev - 1)
+        # (from the same trimmed scatter as the test: the ball-pass lines would otherwise weigh
+        # down the harmonics near the housing resonance, where they and the run-out both peak)
+        if weight_keep >= 1.0:
+            var = np.mean(np.sum(np.abs(x - mean) ** 2, axis=0), axis=0) / max(1, n_rev - 1)
+        else:
+            var = np.mean(trimmed_scatter(x, weight_keep), axis=0)
         w = scale ** 2 / np.maximum(var, 1e-300)                          # (M, C)
         per_rev = np.sum(w * x / scale, axis=(2, 3)) / np.sum(w)          # (R, K)
         m = per_rev.mean(axis=0)
-        s2 = np.sum(np.abs(per_rev - m) ** 2, axis=0) / max(1, n_rev - 1)
+        s2 = trimmed_scatter(per_rev, scatter_keep)
         out[name] = m
         out['t_' + name] = np.abs(m) ** 2 / np.maximum(s2 / n_rev, 1e-300)
+        out['log10p_' + name] = trimmed_log10_sf(out['t_' + name],
+                                                 scatter_weights(n_rev, scatter_keep))
     return out
 
 
@@ -489,17 +604,19 @@ def tooth_orders(n_teeth: int, n_revolutions: int, other_teeth: int | None = Non
 
 
 def mesh_wide_features(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray,
-                       orders: np.ndarray | None = None) -> dict:
+                       orders: np.ndarray | None = None, scatter_keep: float = 1.0,
+                       weight_keep: float = 1.0) -> dict:
     """The mesh-wide features of :class:`VibrationFeatures` from every channel's coefficients.
 
-    ``orders``: the tooth-wise orders (default ``2..B``, :func:`tooth_orders`).
+    ``orders``: the tooth-wise orders (default ``2..B``, :func:`tooth_orders`);
+    ``scatter_keep``: see :func:`mesh_modulation`.
     """
     z = int(n_teeth)
     if orders is None:
         orders = tooth_orders(z, coef.shape[0])
-    mm = mesh_modulation(coef, z, harmonics, np.concatenate(([1], np.asarray(orders, int))))
-    lp_pm = f2_log10_sf(mm['t_pm'], mm['nu'])
-    lp_am = f2_log10_sf(mm['t_am'], mm['nu'])
+    mm = mesh_modulation(coef, z, harmonics, np.concatenate(([1], np.asarray(orders, int))),
+                         scatter_keep=scatter_keep, weight_keep=weight_keep)
+    lp_pm, lp_am = mm['log10p_pm'], mm['log10p_am']
     return dict(pm1_log10p=float(lp_pm[0]), am1_log10p=float(lp_am[0]),
                 order1_log10p=fisher_log10p([lp_pm[0], lp_am[0]]),
                 tooth_log10p=fisher_log10p(np.concatenate((lp_pm[1:], lp_am[1:]))),
@@ -530,15 +647,15 @@ def order1_modulation(revs: np.ndarray, n_teeth: int, harmonics: np.ndarray, ord
     am, am_var, pm, pm_var : ndarray, shape (channels,)
         Complex order-1 AM [1] and PM [rad] and their variances.
     """
-    r = revs if revs.ndim == 3 else revs[..., None]
-    n_rev, n = r.shape[0], r.shape[1]
     z = int(n_teeth)
     k = int(order)
     idx = np.concatenate([harmonics * z, harmonics * z + k, harmonics * z - k])
     if coefficients is None:
-        c = np.fft.rfft(r, axis=1)[:, idx, :] * (2.0 / n)     # (R, 3M, channels)
+        r = revs if revs.ndim == 3 else revs[..., None]
+        c = np.fft.rfft(r, axis=1)[:, idx, :] * (2.0 / r.shape[1])     # (R, 3M, channels)
     else:
         c = coefficients[:, idx, :]
+    n_rev = c.shape[0]
     mean = c.mean(axis=0)
     var = np.sum(np.abs(c - mean) ** 2, axis=0) / max(1, n_rev - 1) / n_rev
     m = harmonics.size
