@@ -17,12 +17,16 @@ DEMO_DIR := demo_output
 help:
 	@echo 'make demo    set up, then run the demo (see README.md)'
 	@echo 'make test    set up, lint (ruff), then the tests (pytest tests/)'
-	@echo 'make setup   create/update .venv: pinned wheels, gear_msgs, gear_sim, gear_analysis'
+	@echo 'make setup   create/update .venv: pinned wheels, gear_msgs, gear_sim, gear_analysis, AOT kernels'
 	@echo 'make lint    set up, then ruff check $(LINT_PATHS)'
 	@echo 'make bench   set up, then run every benchmarks/bench_*.py'
 
+# setup ends with the stepper's kernels compiled ahead of time (docs/setup.md, "Ahead-of-time
+# kernels": a warm start without importing Numba); with a current build a one-line no-op. Without
+# a C compiler it fails with one line and the simulator keeps using the Numba JIT kernels.
 setup:
 	@GEAR_VENV="$(abspath $(VENV))" scripts/setup.sh
+	@$(VENV)/bin/gear-sim build-kernels || echo 'setup: WARNING: no ahead-of-time kernels (see the line above); the simulator uses the Numba JIT kernels'
 
 lint: setup
 	$(RUFF) check $(LINT_PATHS)

@@ -13,8 +13,11 @@ Prints, in one run on this machine:
    criterion is printed beside it, not instead of it: each harmonic's error relative to
    ``max(its own amplitude, FLOOR_FRACTION x the largest GMF 1-3 amplitude of that signal)``,
    for harmonics far below the others, whose relative error is ill-posed;
-3. the warm start: a fresh process with the Numba and mesh-table caches on disk, from the first
-   import to the first sample of a ``RigStepper``;
+3. the warm start: a fresh process with the caches on disk (mesh tables, Numba, the
+   ahead-of-time kernels of ``gear-sim build-kernels``), from the first import to the first
+   sample of a ``RigStepper``, for both kernel paths in the same run: the ahead-of-time build
+   (no Numba import; built first when missing, and that build timed) and the JIT kernels
+   (``GEAR_SIM_AOT=0``); and the floor of any Numba program here;
 4. optionally (``--jobs N``) the aggregate real-time factor of N parameter sets on all cores.
 
 Usage: ``PYTHONPATH=src/gear_rig:src/gear_sim python benchmarks/bench_dynamics.py
@@ -239,7 +242,8 @@ t2 = time.perf_counter()
 st.advance(1)
 t3 = time.perf_counter()
 import sys
-print(f'{{t1 - t0:.4f}} {{t2 - t1:.4f}} {{t3 - t2:.4f}} {{int("scipy.linalg" in sys.modules)}}')
+print(f'{{t1 - t0:.4f}} {{t2 - t1:.4f}} {{t3 - t2:.4f}} {{int("scipy.linalg" in sys.modules)}} '
+      f'{{int("numba" in sys.modules)}} {{int(st.kernels.name == "aot")}}')
 """
 
 
@@ -277,13 +281,16 @@ def numba_floor(repeats: int = 3) -> float:
                    for _ in range(repeats))
 
 
-def warm_start(repeats: int = 5, pre: str = '') -> tuple[float, float, float, float]:
-    """Best (imports, stepper construction, first sample, scipy.linalg loaded) of fresh processes.
+def warm_start(repeats: int = 5, pre: str = '', aot: bool = True) -> tuple[float, ...]:
+    """Best (imports, construction, first sample, scipy.linalg, numba, on aot) of fresh processes.
 
-    Times in seconds; the last entry is 1 when the process had imported ``scipy.linalg`` by the
-    first sample, else 0. ``pre`` is a statement run first (timed with the imports).
+    Times in seconds; the flags are 1 when the process had imported ``scipy.linalg`` /
+    ``numba`` by the first sample, and when its stepper ran on the ahead-of-time kernels.
+    ``pre`` is a statement run first (timed with the imports); ``aot`` false sets
+    ``GEAR_SIM_AOT=0`` (the JIT kernels).
     """
     env = dict(os.environ)
+    env['GEAR_SIM_AOT'] = '1' if aot else '0'
     # a warm start has the bytecode cache too: with PYTHONDONTWRITEBYTECODE set (as in some
     # shells here) every project module would be compiled from source in every process
     env.pop('PYTHONDONTWRITEBYTECODE', None)
@@ -298,6 +305,27 @@ def warm_start(repeats: int = 5, pre: str = '') -> tuple[float, float, float, fl
                              capture_output=True, text=True).stdout.split()
         runs.append(tuple(float(v) for v in out))
     return min(runs, key=sum)
+
+
+def _ensure_build() -> str:
+    """Build the ahead-of-time kernels in a child process when there is no current build."""
+    from gear_sim.dynamics import _aot
+
+    path = _aot.module_path()
+    if path.is_file():
+        return f'ahead-of-time kernels: {path} (built before)'
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src' / 'gear_rig'),
+                                         str(REPO / 'src' / 'gear_sim'),
+                                         env.get('PYTHONPATH', '')])
+    t0, c0 = time.perf_counter(), os.times()
+    res = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'build-kernels'],
+                         env=env, capture_output=True, text=True, check=False)
+    c1 = os.times()
+    cpu = c1.children_user + c1.children_system - c0.children_user - c0.children_system
+    return (f'ahead-of-time kernels built now: {time.perf_counter() - t0:.1f} s wall, '
+            f'{cpu:.1f} s CPU (with the JIT compiles or cache loads of what it wraps): '
+            f'{(res.stdout + res.stderr).strip()} {_load()}')
 
 
 def _batch_job(args):
@@ -353,13 +381,21 @@ def main() -> None:
                   f'{chain:.3f} us (CPU) = {kern + chain:.3f} us, speed vs ode3 x1 '
                   f'{base / (kern + chain):.2f} (goal >= {GOAL_RATIO:.2f} for the default); '
                   f'the kernel alone would run {1e6 / (FS * kern):.1f}x real time {_load()}')
-    imp, build, first, linalg = warm_start()
-    print(f'warm start (fresh process, Numba and mesh-table caches on disk), best of 5: imports '
-          f'{imp:.3f} s, RigStepper (tables from disk, equilibrium, kernel loads) {build:.3f} s, '
-          f'first sample {first:.3f} s, total {imp + build + first:.3f} s (goal < 0.5 s); '
-          f'scipy.linalg imported: {"yes" if linalg else "no"} {_load()}')
-    imp, build, first, _ = warm_start(pre='import coverage')
-    print("  the same with `import coverage` first (what Numba's import did before "
+    print(_ensure_build())
+    imp, build, first, linalg, numba, aot = warm_start()
+    print(f'warm start on the ahead-of-time kernels (fresh process, mesh tables and '
+          f'gear-sim build-kernels on disk), best of 5: imports {imp:.3f} s, RigStepper (tables, '
+          f'equilibrium) {build:.3f} s, first sample {first:.3f} s, total '
+          f'{imp + build + first:.3f} s (goal < 0.5 s); ran on the build: '
+          f'{"yes" if aot else "NO"}, numba imported: {"yes" if numba else "no"}, scipy.linalg '
+          f'imported: {"yes" if linalg else "no"} {_load()}')
+    imp, build, first, linalg, numba, _ = warm_start(aot=False)
+    print(f'warm start on the JIT kernels (GEAR_SIM_AOT=0, Numba and mesh-table caches on disk), '
+          f'best of 5: imports {imp:.3f} s, RigStepper (tables from disk, equilibrium, kernel '
+          f'loads) {build:.3f} s, first sample {first:.3f} s, total {imp + build + first:.3f} s '
+          f'(goal < 0.5 s); scipy.linalg imported: {"yes" if linalg else "no"} {_load()}')
+    imp, build, first, *_ = warm_start(pre='import coverage', aot=False)
+    print("  the JIT start with `import coverage` first (what Numba's import did before "
           f'_jit_cache hid it): imports {imp:.3f} s, total {imp + build + first:.3f} s {_load()}')
     print(f'  a plain Numba program here (fresh process: import numba, load one cached '
           f'kernel, which also imports scipy.linalg for its BLAS probe): {numba_floor():.3f} s '

@@ -156,7 +156,10 @@ def test_numba_cache_recompiles_when_an_inlined_kernel_in_another_file_changes(t
 
 _BLAS_PROBE = """
 import sys
-import gear_sim.dynamics                      # loads scipy's cython_blas alone
+import gear_sim.dynamics
+from gear_sim.dynamics import _jit_cache
+assert 'numba' not in sys.modules             # the kernels are lazy: nothing imported yet
+_jit_cache.load_numba()                       # loads scipy's cython_blas alone, then Numba
 assert 'scipy.linalg.cython_blas' in sys.modules and 'scipy.linalg' not in sys.modules
 import numpy as np
 from numba import njit
@@ -195,6 +198,7 @@ if pre:
     import coverage                           # a measurement tool loaded before the simulator
 import gear_sim.dynamics  # noqa: F401
 from gear_sim.dynamics import _jit_cache
+_jit_cache.load_numba()                       # what the first kernel call runs
 from numba.misc import coverage_support
 print(int(_jit_cache.NUMBA_WITHOUT_COVERAGE), int(coverage_support.coverage_available),
       int('coverage' in sys.modules))

@@ -6,6 +6,8 @@ subparser whose ``func(args) -> int`` runs it:
 * ``gear-sim quasistatic``: quasi-static mesh sweep (``gear_sim.cli.quasistatic``)
 * ``gear-sim simulate``: dynamic run straight to an MCAP bag (``gear_sim.cli.simulate``)
 * ``gear-sim sweep``: labelled data sets on Dask (``gear_sim.cli.sweep``)
+* ``gear-sim build-kernels``: the stepper's kernels compiled ahead of time
+  (``gear_sim.cli.build_kernels``)
 
 Exit statuses (every failure prints exactly one line on stderr, ``gear-sim COMMAND: ...``):
 
@@ -31,7 +33,8 @@ from gear_sim.cli.errors import EXIT_INPUT, EXIT_INTERNAL, EXIT_MODEL, EXIT_OUTP
 from gear_sim.cli.errors import ModelError, Terminated
 from gear_sim.params import ConfigError
 
-SUBCOMMAND_MODULES = ('gear_sim.cli.quasistatic', 'gear_sim.cli.simulate', 'gear_sim.cli.sweep')
+SUBCOMMAND_MODULES = ('gear_sim.cli.quasistatic', 'gear_sim.cli.simulate', 'gear_sim.cli.sweep',
+                      'gear_sim.cli.build_kernels')
 
 
 def _on_sigterm(signum, frame):   # noqa: ARG001 - signal handler signature

@@ -1,33 +1,51 @@
-"""Numba on-disk cache keyed on the source of the whole kernel package, so it cannot go stale.
+"""Numba, imported late, and its on-disk cache keyed on the source of the whole kernel package.
 
-Numba stamps a cached kernel with its own source file only, but the integrator's kernels inline
-kernels of ``mesh_forces.py``, ``bearings.py`` and read constants of ``model.py``: edit one of
-those and the stale machine code of the old version would load. The locators here replace that
-stamp, for the files of a registered package directory, by the sha256 of every ``.py`` file in
-that directory (content, not modification times: a ``git checkout`` of the same text keeps the
-cache). Any edit in the package recompiles its cached kernels once; nothing needs deleting by
-hand.
+**Lazy kernels.** Every kernel module of gear_sim decorates with :func:`njit` of this module, not
+Numba's: the decorator only records the function and its options (a :class:`LazyKernel`), so
+importing the simulator does not import Numba (0.6-0.9 s of a warm start here). The first call
+of any lazy kernel from Python runs :func:`load_numba`: it imports Numba, registers the cache
+locators below, makes the real ``numba.njit(**options)(func)`` dispatcher of every recorded
+kernel in definition order and rebinds it wherever a lazy kernel is bound in a loaded module's
+globals (so jitted code that calls another kernel sees the dispatcher, as with a plain
+``@numba.njit``), then makes the call. Kernels decorated later get the dispatcher at once. The
+functions are the very ones Numba would have seen at import, so the cache stays valid. Where
+the ahead-of-time kernels of :mod:`gear_sim.dynamics._aot` exist, the stepper calls those and
+Numba is never imported at all.
 
-Registered from ``gear_sim/dynamics/__init__.py`` (which runs before any kernel module is
-decorated). The three locators mirror Numba's own order: ``NUMBA_CACHE_DIR`` if set, the
-in-tree ``__pycache__`` if writable, else the user-wide cache directory. The kernels must only
-inline kernels of their own package directory (true for ``gear_sim.dynamics``).
+**Cache key.** Numba stamps a cached kernel with its own source file only, but the integrator's
+kernels inline kernels of ``mesh_forces.py``, ``bearings.py`` and read constants of
+``model.py``: edit one of those and the stale machine code of the old version would load. The
+locators here replace that stamp, for the files of a registered package directory, by the
+sha256 of every ``.py`` file in that directory (content, not modification times: a ``git
+checkout`` of the same text keeps the cache). Any edit in the package recompiles its cached
+kernels once; nothing needs deleting by hand.
+
+Directories are registered from ``gear_sim/dynamics/__init__.py`` and ``gear_sim/mesh/__init__.py``
+(before any kernel module is decorated). The three locators mirror Numba's own order:
+``NUMBA_CACHE_DIR`` if set, the in-tree ``__pycache__`` if writable, else the user-wide cache
+directory. The kernels must only inline kernels of their own package directory (true for
+``gear_sim.dynamics``).
 
 :func:`load_cython_blas_alone` takes scipy.linalg out of the warm start: loading the first cached
 kernel of a process makes Numba import ``numba.np.arraymath``, whose import-time BLAS probe runs
 ``import scipy.linalg.cython_blas`` and with it the whole ``scipy.linalg`` package (0.2-0.3 s
 here). The probe only needs the extension module itself. Numba is imported without the
 ``coverage`` package when no coverage measurement runs (:func:`_import_numba_without_coverage`).
+Both run in :func:`load_numba`, right before Numba's import.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.machinery
 import importlib.util
 import os
 import sys
+import threading
 from pathlib import Path
 
+#: whether :func:`load_numba` imported Numba with ``coverage`` hidden (None: not imported yet)
+NUMBA_WITHOUT_COVERAGE: bool | None = None
 
 
 def _import_numba_without_coverage() -> bool:
@@ -52,9 +70,123 @@ def _import_numba_without_coverage() -> bool:
     return True
 
 
-NUMBA_WITHOUT_COVERAGE = _import_numba_without_coverage()
+# -- lazy kernels -------------------------------------------------------------------------------
 
-from numba.core import caching, event  # noqa: E402
+_LOCK = threading.RLock()
+#: every lazy kernel, in definition order
+_PENDING: list[LazyKernel] = []
+#: the numba module once :func:`load_numba` ran
+_NUMBA: list = []
+
+
+class LazyKernel:
+    """A kernel function and its ``njit`` options; the Numba dispatcher made on first use.
+
+    Calling it (or reading any dispatcher attribute: ``signatures``, ``stats``, ...) runs
+    :func:`load_numba` and forwards to the dispatcher. After :func:`load_numba` no module
+    global still holds it, so the wrapper only remains where a caller kept a reference.
+    """
+
+    def __init__(self, func, options: dict) -> None:
+        self.py_func = func
+        self.options = dict(options)
+        self.dispatcher = None
+        functools.update_wrapper(self, func)
+
+    def __call__(self, *args, **kwargs):
+        if self.dispatcher is None:
+            load_numba()
+        return self.dispatcher(*args, **kwargs)
+
+    def __getattr__(self, name):
+        if name.startswith('__') or name in ('py_func', 'options', 'dispatcher'):
+            raise AttributeError(name)
+        if self.dispatcher is None:
+            load_numba()
+        return getattr(self.dispatcher, name)
+
+    def __repr__(self) -> str:
+        state = 'dispatcher' if self.dispatcher is not None else 'not compiled yet'
+        return f'<lazy kernel {self.py_func.__module__}.{self.py_func.__qualname__} ({state})>'
+
+
+def njit(*args, **options):
+    """Drop-in for ``numba.njit`` (``@njit`` or ``@njit(**options)``) that defers Numba's import.
+
+    Before :func:`load_numba` it returns a :class:`LazyKernel`; afterwards the dispatcher itself.
+    """
+    if args and callable(args[0]) and not options:
+        return njit(**options)(args[0])
+
+    def decorate(func):
+        with _LOCK:
+            if _NUMBA:
+                return _NUMBA[0].njit(**options)(func)
+            kernel = LazyKernel(func, options)
+            _PENDING.append(kernel)
+            return kernel
+
+    return decorate
+
+
+def literal_unroll(container):
+    """Stand-in for ``numba.literal_unroll``, rebound to it by :func:`load_numba`.
+
+    Only meaningful inside a kernel; in plain Python it is the identity.
+    """
+    return container
+
+
+_UNROLL_STAND_IN = literal_unroll
+
+
+def numba_loaded() -> bool:
+    """Whether :func:`load_numba` has run in this process."""
+    return bool(_NUMBA)
+
+
+def load_numba():
+    """Import Numba and turn every lazy kernel into its dispatcher (once per process).
+
+    Loads scipy's ``cython_blas`` alone and imports Numba without ``coverage`` (see the module
+    docstring), registers the cache locators of :func:`register`'s directories and the compile
+    guard of :func:`no_compiles`, makes the dispatchers in definition order and rebinds them
+    (and ``numba.literal_unroll`` for :func:`literal_unroll`) in the globals of every loaded
+    module. Returns the ``numba`` module.
+    """
+    global NUMBA_WITHOUT_COVERAGE
+    with _LOCK:
+        if _NUMBA:
+            return _NUMBA[0]
+        load_cython_blas_alone()
+        NUMBA_WITHOUT_COVERAGE = _import_numba_without_coverage()
+        import numba
+        from numba.core import typing
+
+        _install_locators()
+        _install_compile_guard()
+
+        @typing.typeof.typeof_impl.register(LazyKernel)
+        def _typeof_lazy(val, c):          # a reference kept outside module globals
+            return typing.typeof.typeof_impl(val.dispatcher, c)
+
+        for kernel in _PENDING:
+            kernel.dispatcher = numba.njit(**kernel.options)(kernel.py_func)
+        stand_in = _UNROLL_STAND_IN        # (the loop rebinds that global too)
+        for module in list(sys.modules.values()):
+            space = getattr(module, '__dict__', None)
+            if not isinstance(space, dict):
+                continue
+            for name, value in list(space.items()):
+                if type(value) is LazyKernel and value.dispatcher is not None:
+                    space[name] = value.dispatcher
+                elif value is stand_in:
+                    space[name] = numba.literal_unroll
+        _NUMBA.append(numba)
+        return numba
+
+
+# -- cache locators -----------------------------------------------------------------------------
 
 _DIRS: set[str] = set()
 _STAMPS: dict[str, str] = {}
@@ -62,6 +194,7 @@ _STAMPS: dict[str, str] = {}
 
 def package_stamp(directory: str) -> str:
     """sha256 of the names and contents of the ``.py`` files of ``directory`` (memoised)."""
+    directory = os.path.abspath(os.fspath(directory))
     if directory not in _STAMPS:
         h = hashlib.sha256()
         for path in sorted(Path(directory).glob('*.py')):
@@ -71,41 +204,49 @@ def package_stamp(directory: str) -> str:
     return _STAMPS[directory]
 
 
-class _PackageStamp:
-    """Mixin: package-wide source stamp, only for files of a registered directory."""
-
-    def get_source_stamp(self):
-        return package_stamp(os.path.dirname(os.path.abspath(self._py_file)))
-
-    @classmethod
-    def from_function(cls, py_func, py_file):
-        if os.path.dirname(os.path.abspath(py_file)) not in _DIRS:
-            return None
-        return super().from_function(py_func, py_file)
+_LOCATORS: list = []
 
 
-class PackageUserProvidedLocator(_PackageStamp, caching.UserProvidedCacheLocator):
-    """``NUMBA_CACHE_DIR`` with the package stamp."""
+def _install_locators() -> None:
+    """Put the package-stamp locators first in Numba's list (classes made once, lazily)."""
+    from numba.core import caching
 
+    if not _LOCATORS:
+        class _PackageStamp:
+            """Mixin: package-wide source stamp, only for files of a registered directory."""
 
-class PackageInTreeLocator(_PackageStamp, caching.InTreeCacheLocator):
-    """In-tree ``__pycache__`` with the package stamp."""
+            def get_source_stamp(self):
+                return package_stamp(os.path.dirname(os.path.abspath(self._py_file)))
 
+            @classmethod
+            def from_function(cls, py_func, py_file):
+                if os.path.dirname(os.path.abspath(py_file)) not in _DIRS:
+                    return None
+                return super().from_function(py_func, py_file)
 
-class PackageUserWideLocator(_PackageStamp, caching.UserWideCacheLocator):
-    """User-wide cache directory with the package stamp."""
+        class PackageUserProvidedLocator(_PackageStamp, caching.UserProvidedCacheLocator):
+            """``NUMBA_CACHE_DIR`` with the package stamp."""
 
+        class PackageInTreeLocator(_PackageStamp, caching.InTreeCacheLocator):
+            """In-tree ``__pycache__`` with the package stamp."""
 
-_LOCATORS = (PackageUserProvidedLocator, PackageInTreeLocator, PackageUserWideLocator)
+        class PackageUserWideLocator(_PackageStamp, caching.UserWideCacheLocator):
+            """User-wide cache directory with the package stamp."""
 
-
-def register(directory: str | os.PathLike) -> None:
-    """Key the cached kernels of the modules in ``directory`` on the whole directory."""
-    _DIRS.add(os.path.abspath(os.fspath(directory)))
+        _LOCATORS.extend((PackageUserProvidedLocator, PackageInTreeLocator,
+                          PackageUserWideLocator))
     classes = caching.CacheImpl._locator_classes
     for loc in reversed(_LOCATORS):
         if loc not in classes:
             classes.insert(0, loc)
+
+
+def register(directory: str | os.PathLike) -> None:
+    """Key the cached kernels of the modules in ``directory`` on the whole directory."""
+    with _LOCK:
+        _DIRS.add(os.path.abspath(os.fspath(directory)))
+        if _NUMBA:
+            _install_locators()
 
 
 _CYTHON_BLAS = 'scipy.linalg.cython_blas'
@@ -163,33 +304,59 @@ class ColdCache(RuntimeError):
     """A Numba compile was about to start where :func:`no_compiles` forbids it."""
 
 
-class _RefuseCompiles(event.Listener):
-    """``numba:compile`` listener that refuses a compile started by one thread."""
+#: thread id -> depth of :func:`no_compiles` contexts active in that thread
+_REFUSING: dict[int, int] = {}
+_GUARD: list = []
 
-    def __init__(self, thread_id: int) -> None:
-        self.thread_id = thread_id
 
-    def on_start(self, ev) -> None:
-        import threading
+def _install_compile_guard() -> None:
+    """Register (once) the ``numba:compile`` listener that enforces :func:`no_compiles`."""
+    if _GUARD:
+        return
+    from numba.core import event
 
-        if threading.get_ident() == self.thread_id:
-            disp = (ev.data or {}).get('dispatcher')
-            name = getattr(getattr(disp, 'py_func', None), '__qualname__', repr(disp))
-            raise ColdCache(f'{name} is not in the Numba cache')
+    class _RefuseCompiles(event.Listener):
+        """``numba:compile`` listener that refuses a compile started under no_compiles."""
 
-    def on_end(self, ev) -> None:
-        pass
+        def on_start(self, ev) -> None:
+            if _REFUSING.get(threading.get_ident()):
+                disp = (ev.data or {}).get('dispatcher')
+                name = getattr(getattr(disp, 'py_func', None), '__qualname__', repr(disp))
+                raise ColdCache(f'{name} is not in the Numba cache')
+
+        def on_end(self, ev) -> None:
+            pass
+
+    listener = _RefuseCompiles()
+    event.register('numba:compile', listener)
+    _GUARD.append(listener)
+
+
+class _NoCompiles:
+    def __enter__(self):
+        if 'numba' in sys.modules:      # imported by other code: kernels of its own may compile
+            with _LOCK:
+                _install_compile_guard()
+        tid = threading.get_ident()
+        _REFUSING[tid] = _REFUSING.get(tid, 0) + 1
+        return self
+
+    def __exit__(self, *exc) -> None:
+        tid = threading.get_ident()
+        _REFUSING[tid] -= 1
+        if not _REFUSING[tid]:
+            del _REFUSING[tid]
 
 
 def no_compiles():
     """Context: a Numba compile started by this thread raises :class:`ColdCache` instead.
 
     Loading from the on-disk cache is allowed (it emits no ``numba:compile`` event). Uses
-    Numba's event API (``numba.core.event``).
+    Numba's event API (``numba.core.event``), through one listener that :func:`load_numba`
+    registers: entering the context does not import Numba (a stepper on the ahead-of-time
+    kernels never needs it).
     """
-    import threading
-
-    return event.install_listener('numba:compile', _RefuseCompiles(threading.get_ident()))
+    return _NoCompiles()
 
 
 def build_compiled_elsewhere(build, child_argv: list[str], log=None, *,

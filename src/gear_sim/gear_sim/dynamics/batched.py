@@ -28,8 +28,8 @@ channel and the tachometer pulses equal the single run's, and so does the chain'
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from gear_sim.dynamics._jit_cache import njit
 from gear_sim.dynamics import integrator as it
 from gear_sim.dynamics import model as md
 from gear_sim.dynamics.stepper import RigStepper, SimulationDiverged, table_torques

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
 
+from gear_sim.dynamics._jit_cache import njit
 from gear_sim.params import BearingParams
 
 

@@ -49,8 +49,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import literal_unroll, njit
 
+from gear_sim.dynamics._jit_cache import literal_unroll, njit
 from gear_sim.dynamics import model as md
 from gear_sim.dynamics.bearings import _bearing_forces4, _rotate_small
 from gear_sim.dynamics.mesh_forces import (G_COSW, G_NSLOT, G_RB1, G_RB2, G_SINW, G_Z1, G_Z2,
@@ -729,7 +729,8 @@ def integrator_code(name: str) -> int:
 
 def advance(model: md.SimModel, state: np.ndarray, first_sample: int, n_samples: int,
             profile: md.OperatingProfile, *, sample_rate_hz: float, substeps: int,
-            integrator: str, work: np.ndarray | None = None) -> AdvanceResult:
+            integrator: str, work: np.ndarray | None = None,
+            kernels=None) -> AdvanceResult:
     """Integrate ``n_samples`` output samples of the 19-dof model from ``state``.
 
     Parameters
@@ -755,6 +756,9 @@ def advance(model: md.SimModel, state: np.ndarray, first_sample: int, n_samples:
         profile, rate, sub-steps and integrator: the integration continues exactly (blocks join
         bit-identically for every integrator). Not modified. Without it the step starts afresh
         from ``state`` (:func:`begin`).
+    kernels : optional
+        Entry points of :mod:`gear_sim.dynamics._aot` (its ``AotKernels`` or ``JIT``) that run
+        the block kernel; default: :func:`_advance` itself (JIT).
 
     Raises
     ------
@@ -790,8 +794,9 @@ def advance(model: md.SimModel, state: np.ndarray, first_sample: int, n_samples:
     else:
         work = np.zeros(shape)
     start = u.copy()
-    _advance(u, int(first_sample), fs, n_sub, n, method, model.kernel, prof,
-             model.damping_solve(h, integrator), enc, te, bear, mesh, status, work, resume)
+    block = _advance if kernels is None else kernels.advance
+    block(u, int(first_sample), fs, n_sub, n, method, model.kernel, prof,
+          model.damping_solve(h, integrator), enc, te, bear, mesh, status, work, resume)
     code, row, idx = (int(v) for v in status)
     return AdvanceResult(state=u if code == ST_OK else start, encoders=enc,
                          transmission_error=te, bearing_forces=bear, mesh_forces=mesh,
@@ -806,7 +811,7 @@ STIFFNESS_NOISE = 1e-6
 
 
 def force_stiffness(model: md.SimModel, t_s: float, u: np.ndarray, profile: md.OperatingProfile,
-                    *, n_phases: int = STIFFNESS_PHASES) -> np.ndarray:
+                    *, n_phases: int = STIFFNESS_PHASES, kernels=None) -> np.ndarray:
     """``K = -dF/dq`` (19, 19) [SI] of every force at state ``u``, averaged over mesh phases.
 
     Central differences (1e-9 m, 1e-8 rad) of ``M du/dt`` over the 18 free dofs at the
@@ -815,7 +820,8 @@ def force_stiffness(model: md.SimModel, t_s: float, u: np.ndarray, profile: md.O
     follows), symmetrised, entries under :data:`STIFFNESS_NOISE` dropped; the prescribed row
     and column are zero. The stiffness of the
     ``verlet_mm`` modified mass (:func:`gear_sim.dynamics.model.modified_mass_solve`): the
-    mesh stiffness varies over a pitch, and its mean is what the mesh modes see.
+    mesh stiffness varies over a pitch, and its mean is what the mesh modes see. ``kernels``:
+    as for :func:`rhs`.
     """
     z1, z2 = model.geo[G_Z1], model.geo[G_Z2]
     pitch = 2.0 * math.pi / z1
@@ -837,8 +843,8 @@ def force_stiffness(model: md.SimModel, t_s: float, u: np.ndarray, profile: md.O
             up[j] += d
             um = base.copy()
             um[j] -= d
-            fp = rhs(model, t, up, profile)[md.N_DOF:] * m
-            fm = rhs(model, t, um, profile)[md.N_DOF:] * m
+            fp = rhs(model, t, up, profile, kernels=kernels)[md.N_DOF:] * m
+            fm = rhs(model, t, um, profile, kernels=kernels)[md.N_DOF:] * m
             k[:, j] -= (fp - fm) / (2.0 * d * n_phases)
     k[md.PRESCRIBED_DOF, :] = 0.0
     k[:, md.PRESCRIBED_DOF] = 0.0
@@ -850,12 +856,16 @@ def force_stiffness(model: md.SimModel, t_s: float, u: np.ndarray, profile: md.O
     return k
 
 
-def rhs(model: md.SimModel, t_s: float, u: np.ndarray,
-        profile: md.OperatingProfile) -> np.ndarray:
-    """Python-callable du/dt (for scipy solvers and tests); ``u`` is not modified."""
+def rhs(model: md.SimModel, t_s: float, u: np.ndarray, profile: md.OperatingProfile, *,
+        kernels=None) -> np.ndarray:
+    """Python-callable du/dt (for scipy solvers and tests); ``u`` is not modified.
+
+    ``kernels``: entry points of :mod:`gear_sim.dynamics._aot` to run it on (default: the JIT
+    :func:`_rhs`).
+    """
     uu = np.array(u, dtype=np.float64)
     du = np.empty_like(uu)
-    _rhs(float(t_s), uu, du, model.kernel, profile)
+    (_rhs if kernels is None else kernels.rhs)(float(t_s), uu, du, model.kernel, profile)
     return du
 
 

@@ -48,8 +48,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from gear_sim.dynamics._jit_cache import njit
 from gear_rig.contract import channels
 from gear_sim.dynamics.sensors import housing_biquad
 from gear_sim.params import ConfigError, SensorParams
@@ -510,10 +510,14 @@ class MeasurementChain:
         ``simulation.seed``: noise, graduation and eccentricity draws.
     n_slots : int
         Mesh-force slots per flank side (names of the mesh-force topic).
+    kernels : optional
+        Entry points of :mod:`gear_sim.dynamics._aot` whose ``chain`` runs the block (default:
+        the JIT :func:`_chain_kernel`).
     """
 
     def __init__(self, sensors: SensorParams, sample_rate_hz: float, seed: int,
-                 n_slots: int) -> None:
+                 n_slots: int, *, kernels=None) -> None:
+        self.kernels = kernels
         self.topics = channels.topic_channels(n_slots)
         self.accelerometers = AccelerometerChain(sensors, sample_rate_hz, seed)
         self.encoders = Encoders(sensors, seed, len(channels.ENCODER_CHANNELS))
@@ -560,7 +564,8 @@ class MeasurementChain:
         measured_enc = np.empty_like(theta)
         times, counts = t.buffers(theta.shape[0])
         first = int(first_sample_index)
-        a.finite = bool(_chain_kernel(
+        chain = _chain_kernel if self.kernels is None else self.kernels.chain
+        a.finite = bool(chain(
             force, FORCE_XY_COLUMNS, a.hb, a.ha, a._hz, a.sos, a._zs, a.noise_m_s2, a._rng,
             a.normals(n), a.range_m_s2, a.adc_step_m_s2, acc, flags, theta,
             e.graduation_error_rad, e.line_rad, e.eccentricity_rad, e.eccentricity_phase_rad,

@@ -78,7 +78,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from gear_sim.dynamics._jit_cache import njit
 
 # Indices into the geometry vector ``geo`` of :func:`_mesh_forces`.
 G_RB1, G_RB2, G_A, G_ALW, G_THP, G_Z1, G_Z2, G_COSA0 = range(8)

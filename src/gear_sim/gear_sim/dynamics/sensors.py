@@ -16,8 +16,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from gear_sim.dynamics._jit_cache import njit
 from gear_sim.params import ConfigError, SensorParams
 
 

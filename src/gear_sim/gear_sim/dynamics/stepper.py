@@ -20,6 +20,7 @@ import numpy as np
 import yaml
 
 from gear_rig.contract import channels
+from gear_sim.dynamics import _aot
 from gear_sim.dynamics import integrator as it
 from gear_sim.dynamics import model as md
 from gear_sim.mesh.tables import MeshTables
@@ -144,23 +145,26 @@ def rigid_rotation_state(model: md.SimModel, theta_in: float, speed: float) -> n
 
 
 def static_equilibrium(model: md.SimModel, prof: md.OperatingProfile, t_s: float,
-                       u0: np.ndarray) -> np.ndarray:
+                       u0: np.ndarray, *, kernels=None) -> np.ndarray:
     """Quasi-static equilibrium of the free dofs at time ``t_s`` with the velocities of ``u0``.
 
     Damped Newton solve (:func:`_newton`) of ``f(q) = 0`` for the 18 free dofs, starting from
     ``u0`` moved by an estimate of the load deflections. At light loads, where the Hertzian
     contacts barely close and the Jacobian is nearly singular, the solution is continued down
-    from 30 N m.
+    from 30 N m. ``kernels``: the entry points of :mod:`gear_sim.dynamics._aot` to evaluate
+    on (default: the JIT kernels).
     """
-    torque = it.load_torque(t_s, prof)
+    k = _aot.JIT if kernels is None else kernels
+    torque = k.load_torque(t_s, prof)
     try:
-        return _static_solve(model, prof, t_s, u0, guess=True)
+        return _static_solve(model, prof, t_s, u0, guess=True, kernels=k)
     except SimulationDiverged:
         if not 0.0 < torque < 30.0:
             raise
     u = u0
     for i, tq in enumerate(np.geomspace(30.0, torque, 12)):
-        u = _static_solve(model, prof.with_torque(tq), t_s, u0 if i == 0 else u, guess=i == 0)
+        u = _static_solve(model, prof.with_torque(tq), t_s, u0 if i == 0 else u, guess=i == 0,
+                          kernels=k)
     return u
 
 
@@ -203,12 +207,9 @@ def _newton(residual, x0: np.ndarray, *, tol: float = 1e-9, max_iter: int = 60,
 
 
 def _static_solve(model: md.SimModel, prof: md.OperatingProfile, t_s: float, u0: np.ndarray, *,
-                  guess: bool) -> np.ndarray:
-
-    from gear_sim.dynamics.bearings import _bearing_force
-
+                  guess: bool, kernels) -> np.ndarray:
     cfg_s = model.par[md.P_S]
-    torque = it.load_torque(t_s, prof)
+    torque = kernels.load_torque(t_s, prof)
     free = np.array([i for i in range(md.N_DOF) if i != md.PRESCRIBED_DOF])
     scale = np.array([1e-5 if i in md.ANGLE_DOFS else 1e-6 for i in free])
     u = u0.copy()
@@ -222,7 +223,7 @@ def _static_solve(model: md.SimModel, prof: md.OperatingProfile, t_s: float, u0:
         lo, hi = clr, clr + 1e-3
         for _ in range(200):        # bisection on the bearing deflection carrying F/2
             mid = 0.5 * (lo + hi)
-            fx, fy = _bearing_force(mid, 0.0, 0.0, 0.0, 1.0, 0.0, kh, clr, nb, 0.0,
+            fx, fy = kernels.bearing_force(mid, 0.0, 0.0, 0.0, 1.0, 0.0, kh, clr, nb, 0.0,
                                     model.par[md.P_COSS], model.par[md.P_SINS])
             if -fx < 0.5 * force:
                 lo = mid
@@ -252,7 +253,7 @@ def _static_solve(model: md.SimModel, prof: md.OperatingProfile, t_s: float, u0:
     def residual(x: np.ndarray) -> np.ndarray:
         uu = u.copy()
         uu[free] = u[free] + x * scale
-        it._rhs(t_s, uu, du, km, prof)
+        kernels.rhs(t_s, uu, du, km, prof)
         return du[md.N_DOF + free] * model.par[md.P_MASS + free] * scale * 1e6
 
     # The Hertz and mesh contacts make the residual only piecewise smooth: a forward-difference
@@ -279,11 +280,18 @@ class RigStepper:
         Tables to use instead of building them from ``cfg`` (tests, parameter studies).
     index_errors : tuple of 4 arrays, optional
         ``(gear1_left, gear1_right, gear2_left, gear2_right)`` [m] instead of those of ``cfg``.
+    kernels : optional
+        The entry points every kernel call from here goes to: ``_aot.JIT`` (Numba) or an
+        ``_aot.AotKernels`` (ahead-of-time build); default :func:`gear_sim.dynamics._aot.kernels`,
+        the build for the current source when ``gear-sim build-kernels`` made one, else JIT.
+        Both give the same blocks bit for bit.
     """
 
     def __init__(self, cfg: RigConfig, *, mesh_tables: MeshTables | None = None,
-                 index_errors: tuple | None = None) -> None:
+                 index_errors: tuple | None = None, kernels=None) -> None:
         self.cfg = cfg
+        #: the kernels' entry points (``kernels.name``: ``'aot'`` or ``'jit'``)
+        self.kernels = _aot.kernels() if kernels is None else kernels
         self.sample_rate_hz = float(cfg.simulation.output_sample_rate_hz)
         self.substeps = int(cfg.simulation.substeps_per_sample)
         self.integrator = cfg.simulation.integrator
@@ -297,7 +305,7 @@ class RigStepper:
         self._topics = channels.topic_channels(self.n_slots)
         # measured sensor chain (gear_sim.dynamics.measurement): exact outputs -> measured + truth
         self._measure = MeasurementChain(cfg.sensors, self.sample_rate_hz, cfg.simulation.seed,
-                                         self.n_slots)
+                                         self.n_slots, kernels=self.kernels)
         self.scenario = ''
         self.reset()
 
@@ -372,11 +380,12 @@ class RigStepper:
         self._sample = 0
         model = self.model
         u0 = rigid_rotation_state(model, 0.0, speed)
-        self._u = static_equilibrium(model, self._prof, 0.0, u0)
+        self._u = static_equilibrium(model, self._prof, 0.0, u0, kernels=self.kernels)
         if self.integrator == 'verlet_mm' and not model.has_step_stiffness:
             # the modified mass of verlet_mm: the force's stiffness at the first equilibrium
             # (kept for later operating points: it need only approximate theirs)
-            model.set_step_stiffness(it.force_stiffness(model, 0.0, self._u, self._prof))
+            model.set_step_stiffness(it.force_stiffness(model, 0.0, self._u, self._prof,
+                                                        kernels=self.kernels))
         self._measure.reset()
         self._gt_first_sample = 0
 
@@ -417,8 +426,8 @@ class RigStepper:
             raise ValueError('reversing the input speed mid-run is not supported; reset() and '
                              'set the new speed before advancing')
         t = self.time_s
-        th, w, _ = it.input_kinematics(t, self._prof)
-        tq = it.load_torque(t, self._prof)
+        th, w, _ = self.kernels.input_kinematics(t, self._prof)
+        tq = self.kernels.load_torque(t, self._prof)
         dur = self.cfg.simulation.ramp_duration_s
         # --- hook of the operating profiles (datasets, issue 10): a per-change ramp duration
         if ramp_duration_s is not None:
@@ -446,7 +455,7 @@ class RigStepper:
             raise ValueError('n_samples must be at least 1.')
         res = it.advance(self.model, self._u, self._sample, n, self._prof,
                          sample_rate_hz=self.sample_rate_hz, substeps=self.substeps,
-                         integrator=self.integrator)
+                         integrator=self.integrator, kernels=self.kernels)
         if not res.ok:
             self._raise(res.status, res.failed_row, res.failed_index)
         first = self._sample

@@ -44,8 +44,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from gear_sim.dynamics._jit_cache import njit
 from gear_sim.mesh.geometry import GearGeometry
 
 # Sainsot, Velex & Duverger (2004), table 1: rows L*, M*, P*, Q*; columns A..F of

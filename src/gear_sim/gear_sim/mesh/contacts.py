@@ -29,8 +29,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from gear_sim.dynamics._jit_cache import njit
 from gear_sim.mesh.compliance import _hertz_constant, _tooth_compliance
 from gear_sim.mesh.geometry import GearGeometry
 

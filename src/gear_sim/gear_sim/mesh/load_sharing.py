@@ -22,8 +22,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from gear_sim.dynamics._jit_cache import njit
 from gear_sim.mesh.compliance import _force_from_overlap
 
 

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from numba import njit
 
+from gear_sim.dynamics._jit_cache import njit
 from gear_sim.mesh.compliance import hertz_log_coefficient, tooth_compliance_table
 from gear_sim.mesh.contacts import _contact_compliance, _pair_contact, gear_vector
 from gear_sim.faults import tooth_index_errors

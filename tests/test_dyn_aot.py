@@ -1,0 +1,216 @@
+"""Lazy kernels and the ahead-of-time build (``gear_sim.dynamics._jit_cache``, ``_aot``).
+
+Sources of truth: the JIT kernels themselves. The ahead-of-time module wraps the very kernels the
+JIT path runs (the same compiled code, linked into an extension module), so every block must be
+equal bit for bit (``np.array_equal``, no tolerance), with faults, noise, an operating-point
+ramp and both integrators of interest; and a fresh process on a build must never import Numba.
+The build (``numba.pycc`` and the C compiler) takes about 10-20 s of CPU when the Numba cache of
+the wrapped kernels is warm (minutes when cold), hence ``slow``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from gear_sim.dynamics import _aot, _jit_cache
+from gear_sim.dynamics.stepper import RigStepper, table_torques
+from gear_sim.mesh.table_cache import cached_mesh_tables
+from gear_sim.params import load_config
+from test_dyn_reference import REPO
+
+SRC = os.pathsep.join(str(REPO / 'src' / p) for p in ('gear_rig', 'gear_sim'))
+RIG = REPO / 'config' / 'scenarios' / 'index_error_gear1.yaml'
+#: faults on both gears (index error of the scenario, run-out on gear 2) and sensor noise
+FAULTS = ('faults.gear_2.runout_eccentricity_m=1.5e-5', 'faults.gear_2.runout_angle_rad=0.7',
+          'sensors.accelerometer_noise_m_s2=0.3', 'operating.output_torque_n_m=60')
+
+
+def _env(**extra) -> dict:
+    env = dict(os.environ, PYTHONPATH=SRC)
+    env.pop('PYTHONDONTWRITEBYTECODE', None)
+    env.update(extra)
+    return env
+
+
+def _run(code: str, env: dict, timeout: float = 600) -> str:
+    proc = subprocess.run([sys.executable, '-c', textwrap.dedent(code)], env=env,
+                          capture_output=True, text=True, timeout=timeout, check=False)
+    assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]
+    return proc.stdout
+
+
+_LAZY = """
+import sys
+sys.path.insert(0, sys.argv[1])
+import gear_sim.dynamics.stepper, gear_sim.dynamics.batched, gear_sim.mesh.quasistatic
+from gear_sim.dynamics import _jit_cache
+with _jit_cache.no_compiles():
+    pass
+print('numba' in sys.modules)
+import lazy_kernels as lk
+kept = lk.outer                            # a reference outside module globals
+print(type(lk.inner).__name__, lk.outer(1.0), lk.unrolled(2.0))
+print('numba' in sys.modules, type(lk.inner).__name__, lk.alias is lk.inner, kept(2.0),
+      len(kept.signatures), type(gear_sim.dynamics.integrator._advance).__name__)
+import numba
+@_jit_cache.njit
+def late(x):
+    return lk.inner(x) - 1.0
+print(type(late).__name__, late(1.0), _jit_cache.NUMBA_WITHOUT_COVERAGE)
+"""
+_LAZY_MODULE = """
+from gear_sim.dynamics._jit_cache import literal_unroll, njit
+
+@njit
+def inner(x):
+    return x + 1.0
+
+alias = inner
+
+@njit(error_model='numpy')
+def outer(x):
+    return 2.0 * alias(x)
+
+_TERMS = (1.0, 2, 3.0)
+
+@njit
+def unrolled(x):
+    s = 0.0
+    for t in literal_unroll(_TERMS):
+        s += t * x
+    return s
+"""
+
+
+def test_kernels_are_lazy_until_the_first_call(tmp_path):
+    """Import without Numba; the first call makes every dispatcher and rebinds the globals."""
+    (tmp_path / 'lazy_kernels.py').write_text(_LAZY_MODULE)
+    code = _LAZY.replace('sys.argv[1]', repr(str(tmp_path)))
+    out = _run(code, _env()).split('\n')
+    assert out[0] == 'False'                           # imports and no_compiles: no Numba
+    assert out[1] == 'LazyKernel 4.0 12.0'             # 2 (1 + 1); (1 + 2 + 3) 2
+    # after the call: Numba imported, every lazy kernel of every module is a dispatcher (the
+    # alias too), a kept reference forwards to it
+    assert out[2] == 'True CPUDispatcher True 6.0 1 CPUDispatcher'
+    assert out[3] == 'CPUDispatcher 1.0 True'           # decorated later: a dispatcher at once
+
+
+def _blocks(stepper: RigStepper, n: int = 400) -> list:
+    out = [stepper.advance(n)]
+    stepper.set_operating_point(output_torque_n_m=90.0)
+    out.append(stepper.advance(n))
+    out.append(stepper.advance(n))
+    return out
+
+
+def _assert_equal_blocks(a: list, b: list) -> None:
+    for x, y in zip(a, b, strict=True):
+        assert x.signals.keys() == y.signals.keys()
+        for topic in x.signals:
+            assert np.array_equal(x.signals[topic].data, y.signals[topic].data), topic
+        for tx, ty in zip(x.tach, y.tach, strict=True):
+            assert tx.first_pulse_index == ty.first_pulse_index
+            assert np.array_equal(tx.pulse_times_s, ty.pulse_times_s)
+
+
+def test_key_and_switch(monkeypatch, tmp_path):
+    """Any source change gives a new key (so no stale build loads); GEAR_SIM_AOT=0 turns it off."""
+    key = _aot.build_key()
+    assert len(key) == 20
+    assert _aot.module_path(tmp_path).name.startswith(f'_gear_sim_kernels_{key}')
+    folder = str(_aot.SOURCE_DIRS[0])
+    monkeypatch.setitem(_jit_cache._STAMPS, folder, '0' * 64)
+    assert _aot.build_key() != key
+    monkeypatch.undo()
+    assert _aot.build_key() == key
+    assert _aot.load(tmp_path) is None and _aot.kernels(tmp_path) is _aot.JIT
+    fields = _aot.key_fields()
+    assert fields['numba'] and fields['numba'][0].isdigit()
+    assert fields['abi'] == __import__('sysconfig').get_config_var('EXT_SUFFIX')
+    monkeypatch.setenv(_aot.ENV_SWITCH, '0')
+    assert not _aot.enabled() and _aot.kernels() is _aot.JIT
+
+
+def test_build_without_a_compiler_fails_with_one_line(tmp_path):
+    out = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'build-kernels',
+                          '--directory', str(tmp_path)],
+                         env=_env(CC=str(tmp_path / 'no-such-cc')), capture_output=True,
+                         text=True, timeout=600, check=False)
+    assert out.returncode == 1, out.stdout + out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('gear-sim build-kernels: cannot build: no '
+                                                   'working C compiler'), out.stderr
+    assert 'keeps using the Numba JIT kernels' in lines[0]
+    assert not list(tmp_path.glob('_gear_sim_kernels_*'))
+
+
+@pytest.fixture(scope='module')
+def built(tmp_path_factory):
+    """A build in a temporary cache directory, with the mesh tables of the rigs below."""
+    root = tmp_path_factory.mktemp('aot_cache')
+    proc = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'build-kernels',
+                           '--directory', str(root / 'kernels'), '--no-check'],
+                          env=_env(), capture_output=True, text=True, timeout=1800, check=False)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert f'key {_aot.build_key()}' in proc.stdout
+    module = _aot.load(root / 'kernels')
+    assert module is not None
+    cfg = load_config(RIG, list(FAULTS))
+    cached_mesh_tables(cfg, table_torques(cfg), directory=root)
+    return root, module
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('integrator', ['ode3', 'verlet_mm'])
+def test_aot_blocks_equal_the_jit_blocks_bit_for_bit(built, integrator):
+    _, module = built
+    cfg = load_config(RIG, [*FAULTS, f'simulation.integrator={integrator}'])
+    aot = RigStepper(cfg, kernels=_aot.AotKernels(module))
+    jit = RigStepper(cfg, kernels=_aot.JIT)
+    assert aot.kernels.name == 'aot' and jit.kernels.name == 'jit'
+    assert np.array_equal(aot.state, jit.state)       # the equilibrium (rhs, bearing, torque)
+    assert np.array_equal(aot.model.step_stiffness, jit.model.step_stiffness)
+    _assert_equal_blocks(_blocks(aot), _blocks(jit))
+    assert np.array_equal(aot.state, jit.state)
+    # noise was on: the chains drew the same normals and left their generators alike
+    assert aot.measurement.state()['noise'] == jit.measurement.state()['noise']
+
+
+_FRESH = """
+import json, sys, time
+t0 = time.perf_counter()
+from gear_sim.dynamics.stepper import RigStepper
+from gear_sim.params import load_config
+st = RigStepper(load_config({rig!r}, {overrides!r}))
+block = st.advance(750)
+t1 = time.perf_counter()
+import numpy as np
+np.savez({out!r}, **{{t: s.data for t, s in block.signals.items()}})
+print(json.dumps({{'numba': 'numba' in sys.modules, 'kernels': st.kernels.name,
+                  'seconds': t1 - t0}}))
+"""
+
+
+@pytest.mark.slow
+def test_a_fresh_process_on_a_build_runs_without_numba(built, tmp_path):
+    root, _ = built
+    out = tmp_path / 'block.npz'
+    code = _FRESH.format(rig=str(RIG), overrides=list(FAULTS), out=str(out))
+    fresh = json.loads(_run(code, _env(GEAR_SIM_CACHE_DIR=str(root))).strip().splitlines()[-1])
+    assert fresh['kernels'] == 'aot' and fresh['numba'] is False
+    print(f"fresh process on the build: first 750-sample block {fresh['seconds']:.3f} s after "
+          'its start')
+    jit = RigStepper(load_config(RIG, list(FAULTS)), kernels=_aot.JIT).advance(750)
+    with np.load(out) as z:
+        for topic, sig in jit.signals.items():
+            assert np.array_equal(z[topic], sig.data), topic
+    # the same process with the build switched off runs on Numba
+    off = json.loads(_run(code, _env(GEAR_SIM_CACHE_DIR=str(root), GEAR_SIM_AOT='0'))
+                     .strip().splitlines()[-1])
+    assert off['kernels'] == 'jit' and off['numba'] is True
