@@ -25,7 +25,8 @@ directory, so any edit of a kernel, or of this module, gives a new key); the hos
 Directory: ``$GEAR_SIM_CACHE_DIR/kernels`` if set, else ``$XDG_CACHE_HOME/gear_sim/kernels``
 (default ``~/.cache/gear_sim/kernels``), next to the mesh tables of
 :mod:`gear_sim.mesh.table_cache`. A build is written under a temporary name and renamed into
-place (safe with several processes); ``GEAR_SIM_AOT=0`` turns the ahead-of-time kernels off.
+place (safe with several processes); ``GEAR_SIM_AOT=0`` turns the ahead-of-time kernels off (and
+so does ``NUMBA_DISABLE_JIT=1``).
 Who builds: ``gear-sim build-kernels`` (``make setup`` runs it); it needs a C compiler.
 """
 from __future__ import annotations
@@ -106,12 +107,21 @@ def host_cpu() -> str:
     return hashlib.sha256(''.join(lines).encode()).hexdigest()[:16]
 
 
+_HOST: list[dict] = []
+
+
 def key_fields() -> dict:
-    """Everything a build depends on (see the module docstring)."""
+    """Everything a build depends on (see the module docstring).
+
+    The package stamps are memoised by :func:`gear_sim.dynamics._jit_cache.package_stamp`, the
+    versions, ABI and CPU here (read once per process).
+    """
+    if not _HOST:
+        _HOST.append({'numba': numba_version(), 'numpy': np.__version__,
+                      'abi': sysconfig.get_config_var('EXT_SUFFIX') or '', 'cpu': host_cpu(),
+                      'format': FORMAT})
     return {'stamps': {d.name: _jit_cache.package_stamp(str(d)) for d in SOURCE_DIRS},
-            'numba': numba_version(), 'numpy': np.__version__,
-            'abi': sysconfig.get_config_var('EXT_SUFFIX') or '', 'cpu': host_cpu(),
-            'format': FORMAT}
+            **_HOST[0]}
 
 
 def build_key() -> str:
@@ -133,7 +143,13 @@ _LOADED: dict[str, object] = {}
 
 
 def enabled() -> bool:
-    """Whether ``GEAR_SIM_AOT`` allows the ahead-of-time kernels (anything but ``0``)."""
+    """Whether the ahead-of-time kernels may be used.
+
+    ``GEAR_SIM_AOT`` anything but ``0``, and ``NUMBA_DISABLE_JIT`` unset or ``0`` (whoever turns
+    Numba off wants the kernels as plain Python, e.g. tests/test_dyn_integrator.py).
+    """
+    if os.environ.get('NUMBA_DISABLE_JIT', '0').strip() not in ('', '0'):
+        return False
     return os.environ.get(ENV_SWITCH, '1').strip() != '0'
 
 

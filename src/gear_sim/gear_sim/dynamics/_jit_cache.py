@@ -87,9 +87,11 @@ class LazyKernel:
     global still holds it, so the wrapper only remains where a caller kept a reference.
     """
 
-    def __init__(self, func, options: dict) -> None:
+    def __init__(self, func, options: dict, signatures: tuple = ()) -> None:
         self.py_func = func
         self.options = dict(options)
+        #: ``numba.njit``'s positional arguments (eager signatures), if any
+        self.eager = tuple(signatures)
         self.dispatcher = None
         functools.update_wrapper(self, func)
 
@@ -99,7 +101,7 @@ class LazyKernel:
         return self.dispatcher(*args, **kwargs)
 
     def __getattr__(self, name):
-        if name.startswith('__') or name in ('py_func', 'options', 'dispatcher'):
+        if name.startswith('__') or name in ('py_func', 'options', 'eager', 'dispatcher'):
             raise AttributeError(name)
         if self.dispatcher is None:
             load_numba()
@@ -111,18 +113,19 @@ class LazyKernel:
 
 
 def njit(*args, **options):
-    """Drop-in for ``numba.njit`` (``@njit`` or ``@njit(**options)``) that defers Numba's import.
+    """Drop-in for ``numba.njit`` (``@njit``, ``@njit(**options)``) that defers Numba's import.
 
     Before :func:`load_numba` it returns a :class:`LazyKernel`; afterwards the dispatcher itself.
+    Positional arguments (signatures) are passed on to ``numba.njit`` as they are.
     """
-    if args and callable(args[0]) and not options:
-        return njit(**options)(args[0])
+    if len(args) == 1 and callable(args[0]) and not options:
+        return njit()(args[0])
 
     def decorate(func):
         with _LOCK:
             if _NUMBA:
-                return _NUMBA[0].njit(**options)(func)
-            kernel = LazyKernel(func, options)
+                return _NUMBA[0].njit(*args, **options)(func)
+            kernel = LazyKernel(func, options, args)
             _PENDING.append(kernel)
             return kernel
 
@@ -171,7 +174,7 @@ def load_numba():
             return typing.typeof.typeof_impl(val.dispatcher, c)
 
         for kernel in _PENDING:
-            kernel.dispatcher = numba.njit(**kernel.options)(kernel.py_func)
+            kernel.dispatcher = numba.njit(*kernel.eager, **kernel.options)(kernel.py_func)
         stand_in = _UNROLL_STAND_IN        # (the loop rebinds that global too)
         for module in list(sys.modules.values()):
             space = getattr(module, '__dict__', None)

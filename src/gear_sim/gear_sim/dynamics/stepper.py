@@ -8,7 +8,10 @@ equilibrium with tooth 1 of both gears at the pitch point, and then
 Operating-point changes take effect between blocks as smooth ramps
 (``simulation.ramp_duration_s``, a C1 cubic), the stiffness tables being interpolated in torque,
 without a restart. A state that turns non-finite or leaves physical bounds raises
-:class:`SimulationDiverged`; nothing non-finite is ever returned.
+:class:`SimulationDiverged`; nothing non-finite is ever returned. Every kernel call goes to
+``RigStepper.kernels``: the ahead-of-time build of :mod:`gear_sim.dynamics._aot` when there is
+one for the current source (a start without importing Numba), else the Numba JIT kernels; both
+give the same blocks bit for bit.
 """
 from __future__ import annotations
 
