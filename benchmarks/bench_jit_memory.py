@@ -73,6 +73,8 @@ def main() -> int:
                                                                                '')]))
     if args.cold:
         env['NUMBA_CACHE_DIR'] = tempfile.mkdtemp(prefix='gear_numba_cold_')
+    # the JIT kernels' memory: an ahead-of-time build (gear-sim build-kernels) would bypass them
+    env['GEAR_SIM_AOT'] = '0'
     print(f'load average {os.getloadavg()[0]:.2f}; NUMBA_CACHE_DIR '
           f'{env.get("NUMBA_CACHE_DIR", "(not set: in-tree __pycache__)")}', flush=True)
     res = subprocess.run([sys.executable, __file__, '--measure', '--mode', args.mode],

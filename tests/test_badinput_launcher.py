@@ -272,6 +272,7 @@ def test_signal_during_run_start_up_stops_everything(sig, moment, ros_processes,
         # signal surely arrives inside that build (the node used to ignore it until the build
         # ended, and gear-rig then escalated to SIGKILL)
         env['NUMBA_CACHE_DIR'] = str(tmp_path / 'numba_cache')
+        env['GEAR_SIM_AOT'] = '0'        # no ahead-of-time kernels: those start in no time
     proc = ros_processes.start(
         [sys.executable, '-m', 'gear_rig.launcher', 'run', CONFIG, '--duration', '5',
          '--record', bag, '--log-dir', logs, '--quiet'], timeout_s=300, env=env)

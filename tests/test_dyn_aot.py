@@ -158,7 +158,13 @@ def built(tmp_path_factory):
                            '--directory', str(root / 'kernels'), '--no-check'],
                           env=_env(), capture_output=True, text=True, timeout=1800, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert f'key {_aot.build_key()}' in proc.stdout
+    assert f'key {_aot.build_key()}' in proc.stdout and ': built in ' in proc.stdout
+    # written under a temporary name and renamed: nothing else is left in the folder
+    assert [p.name for p in (root / 'kernels').iterdir()] == [_aot.module_path(root).name]
+    again = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'build-kernels',
+                            '--directory', str(root / 'kernels')], env=_env(),
+                           capture_output=True, text=True, timeout=600, check=False)
+    assert again.returncode == 0 and ': up to date: ' in again.stdout, again.stdout + again.stderr
     module = _aot.load(root / 'kernels')
     assert module is not None
     cfg = load_config(RIG, list(FAULTS))

@@ -91,8 +91,12 @@ def test_a_child_that_does_not_fill_the_cache_falls_back_too(kernel_module):
 
 
 @pytest.mark.slow
-def test_the_rig_child_compiles_everything_the_simulator_node_loads():
-    """After :func:`warm_rig_argv`'s process, the node's start-up needs no compile at all."""
+def test_the_rig_child_compiles_everything_the_simulator_node_loads(monkeypatch):
+    """After :func:`warm_rig_argv`'s process, the node's start-up needs no compile at all.
+
+    On the JIT kernels (``GEAR_SIM_AOT=0``, here and in the child): with an ahead-of-time build
+    the node compiles nothing anyway.
+    """
     import subprocess
 
     from gear_sim.dynamics._jit_cache import warm_rig_argv
@@ -100,12 +104,14 @@ def test_the_rig_child_compiles_everything_the_simulator_node_loads():
     from gear_sim.params import load_config
     from test_dyn_reference import REPO
 
+    monkeypatch.setenv('GEAR_SIM_AOT', '0')
     path = REPO / 'config/scenarios/index_error_gear1.yaml'
     res = subprocess.run(warm_rig_argv(path, ['operating.output_torque_n_m=40']),
                          capture_output=True, text=True, check=False, timeout=1800)
     assert res.returncode == 0, res.stderr
     with no_compiles():           # what SimulatorNode.configure runs, then a live change
         stepper = RigStepper(load_config(path, ['operating.output_torque_n_m=40']))
+        assert stepper.kernels.name == 'jit'
         stepper.advance(16)
         stepper.reset()
         stepper.set_operating_point(output_torque_n_m=40.0)
