@@ -4,8 +4,8 @@ Sources of truth: the JIT kernels themselves. The ahead-of-time module wraps the
 JIT path runs (the same compiled code, linked into an extension module), so every block must be
 equal bit for bit (``np.array_equal``, no tolerance), with faults, noise, an operating-point
 ramp and both integrators of interest; and a fresh process on a build must never import Numba.
-The build (``numba.pycc`` and the C compiler) takes about 10-20 s of CPU when the Numba cache of
-the wrapped kernels is warm (minutes when cold), hence ``slow``.
+The build (``numba.pycc`` and the C compiler) takes about 7 CPU s (15 s wall at load 4.4) when the
+Numba cache of the wrapped kernels is warm (minutes when cold), hence ``slow``.
 """
 from __future__ import annotations
 

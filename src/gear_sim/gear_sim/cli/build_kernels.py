@@ -13,7 +13,8 @@ verlet_mm equal bit for bit; a build that differs is removed) and prints one lin
 and with what key.
 ``make setup`` runs it. Needs a C compiler; without one it fails with one line (exit 1) and the
 simulator keeps using the Numba JIT kernels. A cold build also compiles (and caches) the JIT
-kernels it wraps: a few minutes of CPU; a warm one takes about 10 s.
+kernels it wraps: a few minutes of CPU (137-182 CPU s measured); a warm one about 7 CPU s
+(15.6 s wall at load 4.4).
 """
 from __future__ import annotations
 
