@@ -70,8 +70,6 @@ class SimulatorNode(Node):
                  'compiled in a child process on the first start after an install)')
         t0 = time.perf_counter()
         stepper, how = build_streaming_stepper(self.cfg, path, self._overrides, log.info)
-        if stepper.kernels.name == 'aot':      # gear-sim build-kernels: Numba not imported
-            how = 'ahead-of-time build'
         log.info(f'model ready in {time.perf_counter() - t0:.1f} s, kernels {how} '
                  f'({stepper.sample_rate_hz:g} Hz, {stepper.n_slots} mesh slots)')
         stepper.scenario = p('scenario').value or path.stem

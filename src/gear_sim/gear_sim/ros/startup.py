@@ -32,8 +32,9 @@ def build_streaming_stepper(cfg, config_path: Path, overrides: Sequence[str] = (
     Returns
     -------
     (stepper, how) : tuple
-        The stepper, reset after a first block, and where its kernels came from: ``'cache'``,
-        ``'child'`` or ``'in process'``.
+        The stepper, reset after a first block, and where its kernels came from: ``'ahead-of-time
+        build'`` (:mod:`gear_sim.dynamics._aot`), else ``'cache'``, ``'child'`` or
+        ``'in process'``.
 
     Raises
     ------
@@ -63,4 +64,8 @@ def build_streaming_stepper(cfg, config_path: Path, overrides: Sequence[str] = (
         stepper.reset()
         return stepper
 
-    return build_compiled_elsewhere(build, warm_rig_argv(config_path, list(overrides)), log)
+    stepper, how = build_compiled_elsewhere(build, warm_rig_argv(config_path, list(overrides)),
+                                            log)
+    if stepper.kernels.name == 'aot':      # gear-sim build-kernels: Numba not even imported
+        how = 'ahead-of-time build'
+    return stepper, how
