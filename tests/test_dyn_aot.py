@@ -101,6 +101,26 @@ def test_kernels_are_lazy_until_the_first_call(tmp_path):
     assert out[3] == 'CPUDispatcher 1.0 True'           # decorated later: a dispatcher at once
 
 
+def test_kernels_are_dispatchers_at_once_when_numba_was_imported_first(tmp_path):
+    """Nothing to save then, and other code's kernels may call ours: no lazy kernel is made."""
+    (tmp_path / 'lazy_kernels.py').write_text(_LAZY_MODULE)
+    code = f"""
+import sys
+sys.path.insert(0, {str(tmp_path)!r})
+import numba
+import lazy_kernels as lk
+from gear_sim.dynamics import _jit_cache
+
+@numba.njit
+def theirs(x):
+    return lk.outer(x) + 1.0
+
+print(type(lk.inner).__name__, lk.alias is lk.inner, _jit_cache.numba_loaded(), theirs(1.0),
+      lk.unrolled(1.0))
+"""
+    assert _run(code, _env()).split() == ['CPUDispatcher', 'True', 'True', '5.0', '6.0']
+
+
 def _blocks(stepper: RigStepper, n: int = 400) -> list:
     out = [stepper.advance(n)]
     stepper.set_operating_point(output_torque_n_m=90.0)

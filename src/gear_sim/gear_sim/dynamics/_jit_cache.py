@@ -115,16 +115,18 @@ class LazyKernel:
 def njit(*args, **options):
     """Drop-in for ``numba.njit`` (``@njit``, ``@njit(**options)``) that defers Numba's import.
 
-    Before :func:`load_numba` it returns a :class:`LazyKernel`; afterwards the dispatcher itself.
-    Positional arguments (signatures) are passed on to ``numba.njit`` as they are.
+    Before :func:`load_numba` it returns a :class:`LazyKernel`; afterwards, or when other code
+    has imported Numba already (nothing to save then, and that code's own kernels may call this
+    one), the dispatcher itself. Positional arguments (signatures) are passed on to
+    ``numba.njit`` as they are.
     """
     if len(args) == 1 and callable(args[0]) and not options:
         return njit()(args[0])
 
     def decorate(func):
         with _LOCK:
-            if _NUMBA:
-                return _NUMBA[0].njit(*args, **options)(func)
+            if _NUMBA or 'numba' in sys.modules:
+                return load_numba().njit(*args, **options)(func)
             kernel = LazyKernel(func, options, args)
             _PENDING.append(kernel)
             return kernel
