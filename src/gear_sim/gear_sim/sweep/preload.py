@@ -3,7 +3,8 @@
 :func:`gear_sim.sweep.runner._local_cluster` starts the local Dask workers by ``forkserver``
 where the platform has it. The forkserver imports this module once; every worker forked from it
 then starts with NumPy, SciPy, Numba, rosbags and the simulator's modules already imported
-(a spawned worker imports them afresh: about 1 CPU s each on this machine), and with the
+(a spawned worker imports them afresh: about 1 CPU s each on this machine; the lazy kernels'
+dispatchers are made here, :func:`gear_sim.dynamics._jit_cache.load_numba`), and with the
 machine code of :data:`WORKER_KERNELS` already loaded from Numba's on-disk cache
 (:func:`load_cached`): a worker loading it itself spent 0.3-0.7 CPU s at its first case
 (docs/datasets.md, "Where a sweep's CPU goes"). Nothing is compiled here: a kernel whose
@@ -19,6 +20,7 @@ import gear_sim.io.simulate_bag  # noqa: F401
 import gear_sim.mesh.table_cache  # noqa: F401
 import gear_sim.sweep.runner  # noqa: F401
 from gear_rig.contract.typestore import rig_typestore
+from gear_sim.dynamics import _jit_cache
 
 #: the compiled functions a sweep worker calls from Python, ``(module, name)``: the initial
 #: equilibrium's right-hand side, load torque and bearing force (``stepper.static_equilibrium``),
@@ -80,4 +82,7 @@ def load_worker_kernels() -> int:
 
 
 rig_typestore()       # the typestore with the rig's message types (cached per process)
+# the kernels are decorated lazily (Numba is imported at the first kernel call): import Numba and
+# make the dispatchers here, so that the workers fork with them (the lane kernel needs Numba)
+_jit_cache.load_numba()
 load_worker_kernels()
