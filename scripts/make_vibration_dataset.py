@@ -139,15 +139,28 @@ def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
     return signals, geometry
 
 
+def split_halves(set_a: list[dict], n_cases: int, seed: int) -> tuple[list[dict], list[dict]]:
+    """The tuning and held-out halves of set A (``n_cases`` cases of seed ``seed``), by case id.
+
+    The ids are drawn over all the cases of the set, so a case the simulator cannot do leaves
+    its own half one shorter and moves no other case to the other half (the split once
+    permuted the cases that ran, and one case that became simulable reshuffled both halves).
+    """
+    tune_ids = set(np.random.default_rng(seed + 1).permutation(n_cases)[: n_cases // 2].tolist())
+    return ([r for r in set_a if r['id'] in tune_ids],
+            [r for r in set_a if r['id'] not in tune_ids])
+
+
 def run_case(args) -> dict:
     """Simulate and analyse one case (cached as JSON)."""
     case, cache = args
     path = Path(cache) / f'set{case["seed_set"]}_case_{case["id"]:04d}.json'
     if path.exists():
         cached = json.loads(path.read_text())
-        # a run whose analysis raised is redone (the analysis may have changed since: a steady
-        # window that the stationarity check of an older version refused, for one)
-        if (all(cached.get(k) == v for k, v in case.items())
+        # a run whose simulation or analysis raised is redone (either may have changed since:
+        # a steady window that the stationarity check of an older version refused, an initial
+        # equilibrium an older stepper did not find)
+        if (all(cached.get(k) == v for k, v in case.items()) and 'sim_error' not in cached
                 and 'lte_error' not in cached and 'vibration_error' not in cached):
             return cached
     t0 = time.perf_counter()
@@ -569,9 +582,7 @@ def main(argv=None) -> int:
     results = [r for r in results if 'sim_error' not in r]
     set_a = sorted([r for r in results if r['seed_set'] == args.seed], key=lambda r: r['id'])
     set_b = [r for r in results if r['seed_set'] == args.holdout_seed]
-    split = np.random.default_rng(args.seed + 1).permutation(len(set_a))
-    tune = [set_a[i] for i in sorted(split[: len(set_a) // 2])]
-    hold = [set_a[i] for i in sorted(split[len(set_a) // 2:])]
+    tune, hold = split_halves(set_a, args.cases, args.seed)
     th = tune_vibration(tune) if args.tune else vb.VIBRATION_CALIBRATED
     th = dataclasses.replace(th, source=(
         f'scripts/make_vibration_dataset.py --cases {args.cases} --seed {args.seed}: tuned on '

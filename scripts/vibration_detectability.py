@@ -373,15 +373,14 @@ def run_case(args) -> dict:
 def halves(seed: int, n_cases: int, holdout_seed: int, holdout_cases: int, rule_cache: str):
     """The held-out half of set A and set B: the rule's cached results.
 
-    Split as ``make_vibration_dataset.main`` splits them (simulation failures left out first).
+    Split as ``make_vibration_dataset.main`` splits them (``split_halves``, by case id).
     """
     cases = mvd.make_cases(n_cases, seed) + mvd.make_cases(holdout_cases, holdout_seed)
     res = [mvd.run_case((c, rule_cache)) for c in cases]
     res = [r for r in res if 'sim_error' not in r]
     set_a = sorted([r for r in res if r['seed_set'] == seed], key=lambda r: r['id'])
     set_b = [r for r in res if r['seed_set'] == holdout_seed]
-    split = np.random.default_rng(seed + 1).permutation(len(set_a))
-    hold = [set_a[i] for i in sorted(split[len(set_a) // 2:])]
+    _, hold = mvd.split_halves(set_a, n_cases, seed)
     return hold, set_b
 
 

@@ -223,3 +223,42 @@ def test_housing_accelerometer_matches_scipy_and_resonance():
     n2 = HousingAccelerometers(noisy, fs, 8, seed=4).process(np.zeros((20000, 8)))
     np.testing.assert_array_equal(n1, n2)
     assert np.std(n1) == pytest.approx(0.5, rel=0.02)     # 160000 draws: 0.2 % standard error
+
+
+def test_static_equilibrium_with_a_large_index_error_and_run_out_is_found():
+    # A case of the issue-9 labelled set (set 20261216, case 161) that stopped the stepper at
+    # start-up: 21/37 teeth, 35 N m, 827 rpm, an eq. 3 index error of 14 + 4.2 + 5.6 um and 6.1
+    # um of run-out on gear 1. From the guess at the fault-free mesh overlap the damped Newton
+    # stalled at 350 N of residual (a contact kink); a start moved along the line of action by
+    # 5 or 20 um converges, and every such start gives the same equilibrium.
+    from gear_sim.dynamics import _aot
+    from gear_sim.dynamics import integrator as it
+    from gear_sim.dynamics import stepper as stp
+    from gear_sim.dynamics.stepper import SimulationDiverged
+
+    cfg = config('gears.n_teeth_1=21', 'gears.n_teeth_2=37',
+                 'operating.output_torque_n_m=35.02295852966057',
+                 'operating.input_speed_rad_s=86.6558256098161',
+                 'faults.gear_1.index_error_amplitudes_m=[1.3968533801647416e-05, '
+                 '4.152079244991173e-06, 5.632791007015019e-06]',
+                 'faults.gear_1.index_error_reference_tooth=14',
+                 'faults.gear_1.index_error_phase_rad=1.5887059952774223',
+                 'faults.gear_1.runout_eccentricity_m=6.139243124817248e-06',
+                 'faults.gear_1.runout_angle_rad=0.11286651974412142')
+    st = RigStepper(cfg)                         # raised SimulationDiverged before the retry
+    model, prof = st.model, st._prof
+    u0 = stp.rigid_rotation_state(model, 0.0, cfg.operating.input_speed_rad_s)
+    with pytest.raises(SimulationDiverged, match='initial equilibrium'):
+        stp._static_solve(model, prof, 0.0, u0, guess=True, kernels=_aot.JIT)
+    sols = [stp._static_solve(model, prof, 0.0, u0, guess=True, kernels=_aot.JIT,
+                              overlap_shift_m=s) for s in stp.OVERLAP_RETRY_M]
+    for u in sols[1:]:
+        np.testing.assert_allclose(u[:md.N_DOF], sols[0][:md.N_DOF], rtol=0, atol=1e-12)
+    # an equilibrium: the free dofs' inertia forces are below the solver's 1e-3 N
+    du = np.empty(md.N_STATE)
+    it._rhs(0.0, sols[0], du, model.kernel, prof)
+    free = [i for i in range(md.N_DOF) if i != md.PRESCRIBED_DOF]
+    forces = du[md.N_DOF + np.array(free)] * model.par[md.P_MASS + np.array(free)]
+    assert np.max(np.abs(forces)) < 1e-3
+    blk = st.advance(750)                        # and it runs
+    assert np.all(np.isfinite(blk.signals[channels.TRANSMISSION_ERROR_TOPIC].data))

@@ -108,13 +108,15 @@ class ClassifierThresholds:
 #: ``index_ratio`` is only the fallback for a window of unknown torque. Of the many grid points
 #: of the best tuning accuracy, the one of the largest classification margin (leximin of ``|ln
 #: score|`` over the tuning targets' correct decisions, ``make_vibration_dataset.margin_key``).
-#: Held-out half: 190/201 targets correct (94.5 %); set B: 191/200 (95.5 %); no healthy target
-#: flagged in either. (The fixed ``index_ratio`` 0.3972 for every load before: 190/201 and
-#: 189/200; seeded 5-fold x 3 cross-validation within the tuning half, load-following 565/591
-#: against fixed 562/591.)
+#: Halves by case id over all 240 cases (``make_vibration_dataset.split_halves``; case 161,
+#: whose initial equilibrium the stepper now finds, is in): tuning half 197/203, held-out half
+#: 186/197 targets correct (94.4 %); set B: 191/200 (95.5 %); no healthy target flagged in
+#: either. (On the earlier split without case 161: 190/201 and 191/200; the fixed
+#: ``index_ratio`` 0.3972 for every load before: 190/201 and 189/200; seeded 5-fold x 3
+#: cross-validation within that tuning half, load-following 565/591 against fixed 562/591.)
 CALIBRATED = ClassifierThresholds(
-    staircase_gain=0.3237,
-    staircase_gain_exponent=0.7366,
+    staircase_gain=0.3194,
+    staircase_gain_exponent=0.7572,
     floor_factor=0.5,
     index_ratio=0.4456,
     index_um=0.5,
@@ -126,7 +128,7 @@ CALIBRATED = ClassifierThresholds(
     load_gain_exponent=0.2322,
     load_min_n=181.0,
     load_max_n=3591.0,
-    source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 197 '
+    source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 203 '
             'targets of gear_sim runs with measured encoders (issue-9 model), load-following '
-            'index threshold, max-margin tie break; held-out 94.5 %, set B 95.5 %'),
+            'index threshold, max-margin tie break; held-out 94.4 %, set B 95.5 %'),
 )

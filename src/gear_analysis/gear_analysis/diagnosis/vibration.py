@@ -201,8 +201,9 @@ class VibrationThresholds:
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
 #: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
 #: (FEATURES_VERSION 7): ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
-#: --holdout-seed 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A (119 runs,
-#: 197 targets; 81.2 % there). Held-out half 159/201 (79.1 %), set B 163/200 (81.5 %), no
+#: --holdout-seed 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A by case id
+#: (120 runs, 203 targets; 80.8 % there; the same constants as on the earlier split without
+#: case 161, 197 targets). Held-out half 156/197 (79.2 %), set B 163/200 (81.5 %), no
 #: healthy target flagged; short of the 95 % goal, mostly run-out below the detection level
 #: over 10 revolutions (docs/analysis.md). ``order1_log10p`` is the false-alarm level p = 1e-4
 #: per target (the largest healthy value of the tuning half: 2.6), ``tooth_log10p`` 1.05 x
@@ -211,7 +212,7 @@ class VibrationThresholds:
 #: replace them).
 VIBRATION_CALIBRATED = VibrationThresholds(
     index_modulation=0.08379, index_snr=8.0, runout_sideband_1=math.inf,
-    source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 119 '
+    source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 120 '
             'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=math.inf,
     order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.509,
     runout_am_pm_amplitude=0.5969)

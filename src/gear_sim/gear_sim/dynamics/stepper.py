@@ -152,23 +152,38 @@ def static_equilibrium(model: md.SimModel, prof: md.OperatingProfile, t_s: float
     """Quasi-static equilibrium of the free dofs at time ``t_s`` with the velocities of ``u0``.
 
     Damped Newton solve (:func:`_newton`) of ``f(q) = 0`` for the 18 free dofs, starting from
-    ``u0`` moved by an estimate of the load deflections. At light loads, where the Hertzian
-    contacts barely close and the Jacobian is nearly singular, the solution is continued down
-    from 30 N m. ``kernels``: the entry points of :mod:`gear_sim.dynamics._aot` to evaluate
-    on (default: the JIT kernels).
+    ``u0`` moved by an estimate of the load deflections. The estimate puts the mesh at the
+    nominal overlap of a fault-free mesh; an index error or a run-out moves the contact by up
+    to its amplitude, and from such a start Newton can stall on a contact kink (seen: 21/37,
+    35 N m, 14 um eq. 3 index error with 6 um run-out, residual 350 N). Then the start is moved
+    along the line of action by :data:`OVERLAP_RETRY_M` in turn; every start that converges
+    gives the same equilibrium (to 2e-16 m there). At light loads, where the Hertzian contacts
+    barely close and the Jacobian is nearly singular, the solution is then continued down from
+    30 N m. ``kernels``: the entry points of :mod:`gear_sim.dynamics._aot` to evaluate on
+    (default: the JIT kernels).
     """
     k = _aot.JIT if kernels is None else kernels
     torque = k.load_torque(t_s, prof)
-    try:
-        return _static_solve(model, prof, t_s, u0, guess=True, kernels=k)
-    except SimulationDiverged:
-        if not 0.0 < torque < 30.0:
-            raise
+    failure = None
+    for shift in (0.0, *OVERLAP_RETRY_M) if torque > 0.0 else (0.0,):
+        try:
+            return _static_solve(model, prof, t_s, u0, guess=True, kernels=k,
+                                 overlap_shift_m=shift)
+        except SimulationDiverged as exc:
+            failure = failure or exc
+    if not 0.0 < torque < 30.0:
+        raise failure
     u = u0
     for i, tq in enumerate(np.geomspace(30.0, torque, 12)):
         u = _static_solve(model, prof.with_torque(tq), t_s, u0 if i == 0 else u, guess=i == 0,
                           kernels=k)
     return u
+
+
+#: shifts of the first guess's mesh overlap along the line of action [m] tried in turn when
+#: the nominal guess does not converge (:func:`static_equilibrium`): about the fault
+#: amplitudes the rig files allow (micrometres to tens of micrometres)
+OVERLAP_RETRY_M = (5e-6, -5e-6, 20e-6, -20e-6)
 
 
 def _newton(residual, x0: np.ndarray, *, tol: float = 1e-9, max_iter: int = 60,
@@ -210,7 +225,7 @@ def _newton(residual, x0: np.ndarray, *, tol: float = 1e-9, max_iter: int = 60,
 
 
 def _static_solve(model: md.SimModel, prof: md.OperatingProfile, t_s: float, u0: np.ndarray, *,
-                  guess: bool, kernels) -> np.ndarray:
+                  guess: bool, kernels, overlap_shift_m: float = 0.0) -> np.ndarray:
     cfg_s = model.par[md.P_S]
     torque = kernels.load_torque(t_s, prof)
     free = np.array([i for i in range(md.N_DOF) if i != md.PRESCRIBED_DOF])
@@ -243,7 +258,7 @@ def _static_solve(model: md.SimModel, prof: md.OperatingProfile, t_s: float, u0:
         u[md.TH_1R1] = u[md.TH_1B1] - cfg_s * t1 / kt
         u[md.TH_1B2] = u[md.TH_1R1]
         k_mesh = float(np.max(model.k_tab[0, -1])) if model.k_tab.size else 1e8
-        overlap = force / max(k_mesh, 1e6)
+        overlap = force / max(k_mesh, 1e6) + overlap_shift_m
         trans = (u[md.X_1R1] - u[md.X_2R1]) * tx + (u[md.Y_1R1] - u[md.Y_2R1]) * ty
         u[md.TH_2R1] = (cfg_s * (overlap - trans) - rb1 * u[md.TH_1R1]) / rb2
         u[md.TH_2B1] = u[md.TH_2R1]
