@@ -157,6 +157,20 @@ def test_key_and_switch(monkeypatch, tmp_path):
     assert not _aot.enabled() and _aot.kernels() is _aot.JIT
 
 
+def test_a_build_loaded_from_one_directory_is_not_the_answer_for_another(monkeypatch, tmp_path):
+    """``load(directory)`` answers for that directory only (CI at e755815: ``make setup`` had built
+    into the user cache, the stepper had loaded it, and ``load(empty folder)`` returned it)."""
+    other = tmp_path / 'other'
+    other.mkdir()
+    elsewhere = _aot.module_path(other)
+    elsewhere.write_bytes(b'')                   # the file exists there; its module is loaded
+    monkeypatch.setitem(_aot._LOADED, str(elsewhere.resolve()), object())
+    empty = tmp_path / 'empty'
+    empty.mkdir()
+    assert _aot.load(empty) is None
+    assert _aot.load(other) is _aot._LOADED[str(elsewhere.resolve())]
+
+
 def test_build_without_a_compiler_fails_with_one_line(tmp_path):
     out = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'build-kernels',
                           '--directory', str(tmp_path)],

@@ -139,6 +139,8 @@ def module_path(directory: str | os.PathLike | None = None, key: str | None = No
 
 # -- loading ------------------------------------------------------------------------------------
 
+#: modules loaded in this process, by their file (a build of the same key in another
+#: directory is another module: asking one directory never answers with another's build)
 _LOADED: dict[str, object] = {}
 
 
@@ -162,17 +164,17 @@ def load(directory: str | os.PathLike | None = None):
         return None
     path = module_path(directory)
     name = path.name.split('.', 1)[0]
-    if name in _LOADED:
-        return _LOADED[name]
     if not path.is_file():
         return None
+    if str(path.resolve()) in _LOADED:
+        return _LOADED[str(path.resolve())]
     try:
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
     except (ImportError, OSError):
         return None
-    _LOADED[name] = module
+    _LOADED[str(path.resolve())] = module
     return module
 
 
@@ -375,7 +377,7 @@ def build(directory: str | os.PathLike | None = None) -> Path:
         os.replace(built, target)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    _LOADED.pop(name, None)
+    _LOADED.pop(str(Path(target).resolve()), None)
     return target
 
 
