@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -165,9 +166,65 @@ def test_build_without_a_compiler_fails_with_one_line(tmp_path):
     assert out.returncode == 1, out.stdout + out.stderr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('gear-sim build-kernels: cannot build: no '
-                                                   'working C compiler'), out.stderr
+                                                   'working C and C++ compiler'), out.stderr
     assert 'keeps using the Numba JIT kernels' in lines[0]
     assert not list(tmp_path.glob('_gear_sim_kernels_*'))
+
+
+_TINY = """
+import sys
+from numba.pycc import CC
+from gear_sim.dynamics import _aot
+
+cc = CC('tiny_aot_module')
+cc.output_dir = sys.argv[1]
+cc.verbose = False
+
+
+@cc.export('twice', 'f8(f8)')
+def twice(x):
+    return 2.0 * x
+
+
+try:
+    _aot.compile_module(cc)
+except _aot.BuildError as exc:
+    print('BuildError:', str(exc).splitlines()[0])
+else:
+    sys.path.insert(0, sys.argv[1])
+    import tiny_aot_module
+    print('built', tiny_aot_module.twice(2.5))
+"""
+
+#: gcc without Python's include directories, as where Python's headers (python3-dev) are missing
+_NO_HEADERS_CC = """#!/bin/bash
+args=()
+for a in "$@"; do [[ $a == -I*include/python3* ]] || args+=("$a"); done
+exec gcc "${args[@]}"
+"""
+
+
+@pytest.mark.skipif(shutil.which('gcc') is None, reason='needs gcc')
+def test_a_toolchain_failure_is_a_build_error_of_one_line(tmp_path):
+    """The compiler probe passes, the module's C part fails: BuildError (build-kernels: exit 1).
+
+    numba.pycc raises setuptools' ``CompileError`` there, which the command used to report as
+    an internal error. The same snippet with gcc itself builds a module that computes.
+    """
+    script = tmp_path / 'cc-without-python-headers'
+    script.write_text(_NO_HEADERS_CC)
+    script.chmod(0o755)
+    out = []
+    for cc, folder in (('gcc', 'good'), (str(script), 'bad')):
+        (tmp_path / folder).mkdir()
+        proc = subprocess.run([sys.executable, '-c', _TINY, str(tmp_path / folder)],
+                              env=_env(CC=cc), capture_output=True, text=True, timeout=600,
+                              check=False)
+        assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]
+        out.append(proc.stdout.strip().splitlines()[-1])
+    assert out[0] == 'built 5.0'
+    assert out[1].startswith('BuildError: the C compiler or linker failed on the module '
+                             '(CompileError: '), out[1]
 
 
 @pytest.fixture(scope='module')

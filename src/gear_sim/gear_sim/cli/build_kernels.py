@@ -11,10 +11,10 @@ says so, in well under a second); checks a new build against the JIT kernels on 
 (``config/table1_rig.yaml`` of the checkout, or ``--check``: the first blocks of ODE3 and
 verlet_mm equal bit for bit; a build that differs is removed) and prints one line saying where
 and with what key.
-``make setup`` runs it. Needs a C compiler; without one it fails with one line (exit 1) and the
-simulator keeps using the Numba JIT kernels. A cold build also compiles (and caches) the JIT
-kernels it wraps: a few minutes of CPU (137-182 CPU s measured); a warm one about 7 CPU s
-(15.6 s wall at load 4.4).
+``make setup`` runs it. Needs a C and C++ compiler and Python's headers; without them it fails
+with one line (exit 1) and the simulator keeps using the Numba JIT kernels. A cold build also
+compiles (and caches) the JIT kernels it wraps: a few minutes of CPU (137-182 CPU s measured);
+a warm one about 7 CPU s (15.6 s wall at load 4.4).
 """
 from __future__ import annotations
 

@@ -330,10 +330,34 @@ def compiler_problem() -> str | None:
     from numba.pycc import platform
 
     if not platform.external_compiler_works():
-        cc = sysconfig.get_config_var('CC') or 'cc'
-        return (f"no working C compiler ({cc.split()[0]!r} from Python's build configuration, "
-                'or $CC): install one, e.g. apt-get install gcc')
+        cc = os.environ.get('CC') or sysconfig.get_config_var('CC') or 'cc'
+        # numba.pycc's probe compiles a .c and a .cxx file with it: gcc alone (no cc1plus)
+        # fails the second
+        return (f"no working C and C++ compiler ({cc.split()[0]!r}, from $CC or Python's build "
+                "configuration, must compile numba.pycc's .c and .cxx probes): install them, "
+                'e.g. apt-get install gcc g++')
     return None
+
+
+def compile_module(cc) -> None:
+    """``cc.compile()`` of a ``numba.pycc.CC``; a failure of the C toolchain as BuildError.
+
+    The compiler probe of :func:`compiler_problem` compiles a trivial file only: the module's
+    C part also needs Python's headers (``Python.h``, e.g. apt-get install python3-dev) and
+    the linker, whose errors setuptools raises as ``CompileError`` / ``LinkError``.
+    """
+    from setuptools.errors import CCompilerError, ExecError
+
+    try:
+        cc.compile()
+    except (CCompilerError, ExecError) as exc:
+        include = sysconfig.get_paths().get('include', '')
+        headers = os.path.join(include, 'Python.h')
+        hint = ('' if os.path.isfile(headers) else
+                f"; Python's headers are missing ({headers}: install them, e.g. apt-get "
+                'install python3-dev)')
+        raise BuildError(f'the C compiler or linker failed on the module ({type(exc).__name__}: '
+                         f'{exc}){hint}') from exc
 
 
 def build(directory: str | os.PathLike | None = None) -> Path:
@@ -345,7 +369,7 @@ def build(directory: str | os.PathLike | None = None) -> Path:
     Raises
     ------
     BuildError
-        When no C compiler works here.
+        When no C compiler works here, or the C toolchain fails on the module.
     """
     problem = compiler_problem()
     if problem:
@@ -365,7 +389,7 @@ def build(directory: str | os.PathLike | None = None) -> Path:
         cc.verbose = False
         for entry, func, sig in _exports():
             cc.export(entry, sig)(func)
-        cc.compile()
+        compile_module(cc)
         built = Path(tmp) / Path(cc.output_file).name
         if not built.is_file():
             found = sorted(Path(tmp).glob(f'{name}*'))
