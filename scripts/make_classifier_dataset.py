@@ -39,7 +39,8 @@ sys.path[:0] = [str(ROOT / 'src' / p) for p in ('gear_analysis', 'gear_sim', 'ge
 
 from gear_analysis.diagnosis.classifier import FAULTS, classify, fault_label  # noqa: E402
 from gear_analysis.diagnosis.features import lte_features  # noqa: E402
-from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals, analyze  # noqa: E402
+from gear_analysis.diagnosis.pipeline import (AnalysisSettings, RigSignals, analyze,  # noqa: E402
+                                              nominal_mesh_force_n)
 from gear_analysis.io.blocks import rig_signals_from_block  # noqa: E402
 from dataset_cases import add_runout, load_case_config, log_uniform  # noqa: E402
 from gear_rig.contract import channels  # noqa: E402
@@ -172,10 +173,16 @@ def run_case(args) -> dict:
 
 
 def features_of(result: dict, th: ClassifierThresholds):
-    """LTE features of a cached case under the constants ``th``."""
+    """LTE features of a cached case under the constants ``th``.
+
+    With the case's nominal mesh force, as :func:`gear_analysis.diagnosis.pipeline.analyze`
+    gives them (the load-following index threshold of ``CALIBRATED`` needs it: without it the
+    fixed ``index_ratio`` fallback would be evaluated instead).
+    """
     return lte_features(np.asarray(result['lte_tsa_rad']), n_teeth=28,
                         base_radius_1_m=GEOMETRY.base_radius_m(1), staircase_gain=th.gain,
-                        floor_factor=th.floor_factor)
+                        floor_factor=th.floor_factor,
+                        mesh_force_n=nominal_mesh_force_n(result['torque_n_m'], GEOMETRY))
 
 
 def calibrate(tune: list[dict], source: str) -> ClassifierThresholds:

@@ -149,6 +149,27 @@ def _script(monkeypatch, name: str):
     return mod
 
 
+def test_classifier_dataset_script_scores_the_load_following_rule(monkeypatch):
+    # scripts/make_classifier_dataset.py (--evaluate-only scores CALIBRATED) recomputes the LTE
+    # features from each case's cached TSA record: they must carry the case's nominal mesh force
+    # T / r_b2, as pipeline.analyze gives them, else CALIBRATED's index test silently falls back
+    # to the fixed index_ratio. A record with a once-per-turn line and a staircase (an eq. 3
+    # index error's tooth-wise steps) at 40 N m on the 28/28 pair.
+    mcd = _script(monkeypatch, 'make_classifier_dataset')
+    n = 28 * 64
+    phase = 2 * np.pi * np.arange(n) / n
+    stairs = np.repeat(np.sin(2 * np.pi * np.arange(28) / 28), 64)
+    record = (3e-6 * np.cos(phase) + 2e-6 * stairs) / mcd.GEOMETRY.base_radius_m(1)
+    f = mcd.features_of({'lte_tsa_rad': record.tolist(), 'torque_n_m': 40.0}, CALIBRATED)
+    force = 40.0 / mcd.GEOMETRY.base_radius_m(2)
+    assert f.mesh_force_n == pytest.approx(force, rel=1e-12)
+    v = classify(f, CALIBRATED)
+    assert CALIBRATED.index_threshold(force) != pytest.approx(CALIBRATED.index_ratio, rel=0.01)
+    expected = max(min(f.staircase_ratio / CALIBRATED.index_threshold(force),
+                       f.index_um / CALIBRATED.index_um), f.tooth_step_um / CALIBRATED.tooth_um)
+    assert v.index_error_score == pytest.approx(expected, rel=1e-12)
+
+
 @pytest.mark.parametrize('z1, z2, gear, torque_n_m', [(25, 31, 'gear_2', 15.0),
                                                       (25, 31, 'gear_2', 110.0),
                                                       (21, 37, 'gear_1', 30.0),
