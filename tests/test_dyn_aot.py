@@ -204,6 +204,7 @@ exec gcc "${args[@]}"
 """
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which('gcc') is None, reason='needs gcc')
 def test_a_toolchain_failure_is_a_build_error_of_one_line(tmp_path):
     """The compiler probe passes, the module's C part fails: BuildError (build-kernels: exit 1).
@@ -225,6 +226,25 @@ def test_a_toolchain_failure_is_a_build_error_of_one_line(tmp_path):
     assert out[0] == 'built 5.0'
     assert out[1].startswith('BuildError: the C compiler or linker failed on the module '
                              '(CompileError: '), out[1]
+
+
+@pytest.mark.slow
+def test_a_build_is_checked_before_it_is_put_in_place(tmp_path):
+    """A build whose check does not pass (here: its rig file is refused) is never installed.
+
+    Were the module renamed into place first, a check that raised, crashed or was interrupted
+    would leave an unchecked build that every later run takes as up to date.
+    """
+    rig = tmp_path / 'bad_rig.yaml'
+    rig.write_text((REPO / 'config' / 'table1_rig.yaml').read_text()
+                   .replace('n_balls: 9', 'n_balls: -9'))
+    folder = tmp_path / 'kernels'
+    proc = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'build-kernels',
+                           '--directory', str(folder), '--check', str(rig)], env=_env(),
+                          capture_output=True, text=True, timeout=1800, check=False)
+    assert proc.returncode == 2, proc.stdout + proc.stderr       # the check's ConfigError
+    assert 'bearings.n_balls = -9' in proc.stderr
+    assert sorted(p.name for p in folder.iterdir()) == []        # nothing installed, no debris
 
 
 @pytest.fixture(scope='module')

@@ -9,8 +9,9 @@ NumPy, Python and CPU (its key) into the kernel cache (``$GEAR_SIM_CACHE_DIR/ker
 ``~/.cache/gear_sim/kernels``), unless a build with that key is there already (then it only
 says so, in well under a second); checks a new build against the JIT kernels on a rig
 (``config/table1_rig.yaml`` of the checkout, or ``--check``: the first blocks of ODE3 and
-verlet_mm equal bit for bit; a build that differs is removed) and prints one line saying where
-and with what key.
+verlet_mm equal bit for bit) before it is put in place (a build that differs, or whose check
+cannot run, is not installed; an existing one that fails ``--check`` is removed) and prints one
+line saying where and with what key.
 ``make setup`` runs it. Needs a C and C++ compiler and Python's headers; without them it fails
 with one line (exit 1) and the simulator keeps using the Numba JIT kernels. A cold build also
 compiles (and caches) the JIT kernels it wraps: a few minutes of CPU (137-182 CPU s measured);
@@ -58,28 +59,31 @@ def run(args: argparse.Namespace) -> int:
     what = (f"key {key}: dynamics source {fields['stamps']['dynamics'][:12]}, numba "
             f"{fields['numba']}, numpy {fields['numpy']}, {fields['abi']}, cpu {fields['cpu']}")
     t0 = time.perf_counter()
-    if path.is_file() and not args.force:
+    # a new build is checked (on the checkout's rig when there is one) before it is put in
+    # place; an existing one only with --check
+    up_to_date = path.is_file() and not args.force
+    rig = Path(args.check) if args.check else None
+    if rig is None and not up_to_date and not args.no_check and DEFAULT_RIG.is_file():
+        rig = DEFAULT_RIG
+    if args.no_check:
+        rig = None
+    checked = f'; equal to the JIT kernels on {rig.name} (ode3, verlet_mm)' if rig else ''
+    if up_to_date:
         done = 'up to date'
+        if rig is not None:
+            try:
+                _aot.check(rig, args.directory)
+            except _aot.BuildError as exc:
+                path.unlink(missing_ok=True)
+                raise RuntimeError(f'the build failed its check and was removed: {exc}'
+                                   ) from None
     else:
         try:
-            _aot.build(args.directory)
+            _aot.build(args.directory, check_rig=rig)
         except _aot.BuildError as exc:
             print(f'gear-sim build-kernels: cannot build: {exc}; the simulator keeps using the '
                   'Numba JIT kernels', file=sys.stderr)
             return EXIT_OUTPUT
         done = f'built in {time.perf_counter() - t0:.1f} s'
-    # a new build is checked (on the checkout's rig when there is one); an existing one only
-    # with --check
-    rig = Path(args.check) if args.check else None
-    if rig is None and done != 'up to date' and not args.no_check and DEFAULT_RIG.is_file():
-        rig = DEFAULT_RIG
-    checked = ''
-    if rig is not None and not args.no_check:
-        try:
-            _aot.check(rig, args.directory)
-        except _aot.BuildError as exc:
-            path.unlink(missing_ok=True)
-            raise RuntimeError(f'the build failed its check and was removed: {exc}') from None
-        checked = f'; equal to the JIT kernels on {rig.name} (ode3, verlet_mm)'
     print(f'gear-sim build-kernels: {done}: {path} ({what}){checked}')
     return 0

@@ -167,12 +167,18 @@ def load(directory: str | os.PathLike | None = None):
     if not path.is_file():
         return None
     try:
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+        module = _import(path)
     except (ImportError, OSError):
         return None
     _LOADED[name] = module
+    return module
+
+
+def _import(path: Path):
+    """Import the extension module at ``path`` (its name: the file name up to the first dot)."""
+    spec = importlib.util.spec_from_file_location(path.name.split('.', 1)[0], path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
     return module
 
 
@@ -360,16 +366,21 @@ def compile_module(cc) -> None:
                          f'{exc}){hint}') from exc
 
 
-def build(directory: str | os.PathLike | None = None) -> Path:
+def build(directory: str | os.PathLike | None = None,
+          check_rig: str | os.PathLike | None = None) -> Path:
     """Compile the module for the current key into ``directory`` (default: the cache).
 
     Imports Numba (the wrapped kernels are compiled, or loaded from Numba's cache, on the way)
-    and writes the module under a temporary name, then renames it into place.
+    and writes the module under a temporary name; with ``check_rig`` (a rig file) it runs
+    :func:`check` on the module there; then renames it into place. So a build that fails its
+    check, or whose check raised, crashed or was interrupted, is never where :func:`load`
+    finds it.
 
     Raises
     ------
     BuildError
-        When no C compiler works here, or the C toolchain fails on the module.
+        When no C compiler works here, the C toolchain fails on the module, or the module
+        differs from the JIT kernels on ``check_rig``.
     """
     problem = compiler_problem()
     if problem:
@@ -396,6 +407,8 @@ def build(directory: str | os.PathLike | None = None) -> Path:
             if not found:
                 raise BuildError(f'numba.pycc wrote no module into {tmp}')
             built = found[0]
+        if check_rig is not None:
+            check(check_rig, module=_import(built))
         os.replace(built, target)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -403,15 +416,18 @@ def build(directory: str | os.PathLike | None = None) -> Path:
     return target
 
 
-def check(path: str | os.PathLike, directory=None, n_samples: int = 64) -> None:
+def check(path: str | os.PathLike, directory=None, n_samples: int = 64, *,
+          module=None) -> None:
     """Run a rig's first blocks on the build and on the JIT kernels; BuildError if they differ.
 
     ``path``: a rig file. Both integrators of interest (``ode3``, ``verlet_mm``) are run.
+    ``module``: the imported build to check (default: the current key's in ``directory``).
     """
     from gear_sim.dynamics.stepper import RigStepper
     from gear_sim.params import load_config
 
-    module = load(directory)
+    if module is None:
+        module = load(directory)
     if module is None:
         raise BuildError('the build cannot be loaded back')
     for integrator in ('ode3', 'verlet_mm'):
