@@ -171,6 +171,19 @@ def test_build_without_a_compiler_fails_with_one_line(tmp_path):
     assert not list(tmp_path.glob('_gear_sim_kernels_*'))
 
 
+def test_build_with_numba_disabled_fails_with_one_line(tmp_path):
+    # NUMBA_DISABLE_JIT makes the kernels plain Python, which numba.pycc cannot compile: the
+    # command said 'GEAR_SIM_AOT=0 is set' and then 'internal error: TypingError' (exit 4)
+    out = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'build-kernels',
+                          '--directory', str(tmp_path)], env=_env(NUMBA_DISABLE_JIT='1'),
+                         capture_output=True, text=True, timeout=600, check=False)
+    assert out.returncode == 1, out.stdout + out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('gear-sim build-kernels: cannot build: '
+                                                   'NUMBA_DISABLE_JIT is set'), out.stderr
+    assert not list(tmp_path.iterdir())
+
+
 _TINY = """
 import sys
 from numba.pycc import CC

@@ -13,7 +13,8 @@ verlet_mm equal bit for bit) before it is put in place (a build that differs, or
 cannot run, is not installed; an existing one that fails ``--check`` is removed) and prints one
 line saying where and with what key.
 ``make setup`` runs it. Needs a C and C++ compiler and Python's headers; without them it fails
-with one line (exit 1) and the simulator keeps using the Numba JIT kernels. A cold build also
+with one line (exit 1) and the simulator keeps using the Numba JIT kernels; so it does with
+``NUMBA_DISABLE_JIT`` set (the kernels are plain Python then). A cold build also
 compiles (and caches) the JIT kernels it wraps: a few minutes of CPU (137-182 CPU s measured);
 a warm one about 7 CPU s (15.6 s wall at load 4.4).
 """
@@ -46,10 +47,17 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Build (or find) the module, check it, print one line; returns the exit status."""
+    import os
     import sys
 
     from gear_sim.dynamics import _aot
 
+    if os.environ.get('NUMBA_DISABLE_JIT', '0').strip() not in ('', '0'):
+        # numba.njit gives plain Python functions then, which numba.pycc cannot compile
+        print('gear-sim build-kernels: cannot build: NUMBA_DISABLE_JIT is set (the kernels are '
+              'plain Python then); unset it to build. The simulator keeps using the kernels '
+              'as plain Python while it is set', file=sys.stderr)
+        return EXIT_OUTPUT
     if not _aot.enabled():
         print(f'gear-sim build-kernels: note: {_aot.ENV_SWITCH}=0 is set, so the simulator '
               'will not load what this builds', file=sys.stderr)
