@@ -169,12 +169,18 @@ def load(directory: str | os.PathLike | None = None):
     if str(path.resolve()) in _LOADED:
         return _LOADED[str(path.resolve())]
     try:
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+        module = _import(path)
     except (ImportError, OSError):
         return None
     _LOADED[str(path.resolve())] = module
+    return module
+
+
+def _import(path: Path):
+    """Import the extension module at ``path`` (its name: the file name up to the first dot)."""
+    spec = importlib.util.spec_from_file_location(path.name.split('.', 1)[0], path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
     return module
 
 
@@ -332,22 +338,51 @@ def compiler_problem() -> str | None:
     from numba.pycc import platform
 
     if not platform.external_compiler_works():
-        cc = sysconfig.get_config_var('CC') or 'cc'
-        return (f"no working C compiler ({cc.split()[0]!r} from Python's build configuration, "
-                'or $CC): install one, e.g. apt-get install gcc')
+        cc = os.environ.get('CC') or sysconfig.get_config_var('CC') or 'cc'
+        # numba.pycc's probe compiles a .c and a .cxx file with it: gcc alone (no cc1plus)
+        # fails the second
+        return (f"no working C and C++ compiler ({cc.split()[0]!r}, from $CC or Python's build "
+                "configuration, must compile numba.pycc's .c and .cxx probes): install them, "
+                'e.g. apt-get install gcc g++')
     return None
 
 
-def build(directory: str | os.PathLike | None = None) -> Path:
+def compile_module(cc) -> None:
+    """``cc.compile()`` of a ``numba.pycc.CC``; a failure of the C toolchain as BuildError.
+
+    The compiler probe of :func:`compiler_problem` compiles a trivial file only: the module's
+    C part also needs Python's headers (``Python.h``, e.g. apt-get install python3-dev) and
+    the linker, whose errors setuptools raises as ``CompileError`` / ``LinkError``.
+    """
+    from setuptools.errors import CCompilerError, ExecError
+
+    try:
+        cc.compile()
+    except (CCompilerError, ExecError) as exc:
+        include = sysconfig.get_paths().get('include', '')
+        headers = os.path.join(include, 'Python.h')
+        hint = ('' if os.path.isfile(headers) else
+                f"; Python's headers are missing ({headers}: install them, e.g. apt-get "
+                'install python3-dev)')
+        raise BuildError(f'the C compiler or linker failed on the module ({type(exc).__name__}: '
+                         f'{exc}){hint}') from exc
+
+
+def build(directory: str | os.PathLike | None = None,
+          check_rig: str | os.PathLike | None = None) -> Path:
     """Compile the module for the current key into ``directory`` (default: the cache).
 
     Imports Numba (the wrapped kernels are compiled, or loaded from Numba's cache, on the way)
-    and writes the module under a temporary name, then renames it into place.
+    and writes the module under a temporary name; with ``check_rig`` (a rig file) it runs
+    :func:`check` on the module there; then renames it into place. So a build that fails its
+    check, or whose check raised, crashed or was interrupted, is never where :func:`load`
+    finds it.
 
     Raises
     ------
     BuildError
-        When no C compiler works here.
+        When no C compiler works here, the C toolchain fails on the module, or the module
+        differs from the JIT kernels on ``check_rig``.
     """
     problem = compiler_problem()
     if problem:
@@ -367,13 +402,15 @@ def build(directory: str | os.PathLike | None = None) -> Path:
         cc.verbose = False
         for entry, func, sig in _exports():
             cc.export(entry, sig)(func)
-        cc.compile()
+        compile_module(cc)
         built = Path(tmp) / Path(cc.output_file).name
         if not built.is_file():
             found = sorted(Path(tmp).glob(f'{name}*'))
             if not found:
                 raise BuildError(f'numba.pycc wrote no module into {tmp}')
             built = found[0]
+        if check_rig is not None:
+            check(check_rig, module=_import(built))
         os.replace(built, target)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -381,15 +418,18 @@ def build(directory: str | os.PathLike | None = None) -> Path:
     return target
 
 
-def check(path: str | os.PathLike, directory=None, n_samples: int = 64) -> None:
+def check(path: str | os.PathLike, directory=None, n_samples: int = 64, *,
+          module=None) -> None:
     """Run a rig's first blocks on the build and on the JIT kernels; BuildError if they differ.
 
     ``path``: a rig file. Both integrators of interest (``ode3``, ``verlet_mm``) are run.
+    ``module``: the imported build to check (default: the current key's in ``directory``).
     """
     from gear_sim.dynamics.stepper import RigStepper
     from gear_sim.params import load_config
 
-    module = load(directory)
+    if module is None:
+        module = load(directory)
     if module is None:
         raise BuildError('the build cannot be loaded back')
     for integrator in ('ode3', 'verlet_mm'):
