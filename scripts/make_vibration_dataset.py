@@ -118,8 +118,10 @@ def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
     """Run the measured rig for one case; signals as the bag reader builds them."""
     from gear_sim.dynamics.stepper import RigStepper
 
-    cfg = load_case_config(case, first=(f'gears.n_teeth_1={case["z1"]}',
-                                        f'gears.n_teeth_2={case["z2"]}'))
+    first = [f'gears.n_teeth_1={case["z1"]}', f'gears.n_teeth_2={case["z2"]}']
+    if 'substeps' in case:             # integration steps per output sample (see --substeps)
+        first.append(f'simulation.substeps_per_sample={int(case["substeps"])}')
+    cfg = load_case_config(case, first=tuple(first))
     key = (case['z1'], case['z2'])
     if key not in _TABLES:
         # The mesh tables depend on the gears only; one fixed torque grid per pair, so that a
@@ -554,6 +556,12 @@ def main(argv=None) -> int:
     p.add_argument('--scatter-keep', type=float, default=None,
                    help='share of the quietest revolution-periodogram bins the mesh-wide tests '
                         'take their scatter from (default: vibration.SCATTER_KEEP)')
+    p.add_argument('--substeps', type=int, default=1,
+                   help="integration steps per output sample of the simulated runs (default "
+                        "%(default)s, the rig file's): the fixed-step integrator folds the mesh "
+                        "force's harmonics near the step rate onto modulation order "
+                        "(substeps fs / f_shaft) mod Z (docs/analysis.md, Calibration); 4 "
+                        "shrinks that 4-10x; runs of another value have their own cache entries")
     args = p.parse_args(argv)
     variant = _vibration_variant(args.mesh_harmonics, args.scatter_keep)
     cache = Path(args.cache)
@@ -567,6 +575,9 @@ def main(argv=None) -> int:
     if variant:
         for c in cases:                # a feature variant: its own cache entries
             c['vibration_variant'] = variant
+    if args.substeps != 1:
+        for c in cases:                # the same cases, integrated with a finer step
+            c['substeps'] = args.substeps
     work = sorted([(c, str(cache)) for c in cases], key=lambda w: (w[0]['z1'], w[0]['id']))
     t0 = time.perf_counter()
     if args.jobs > 1:
