@@ -561,7 +561,7 @@ def main(argv=None) -> int:
                         "%(default)s, the rig file's): the fixed-step integrator folds the mesh "
                         "force's harmonics near the step rate onto modulation order "
                         "(substeps fs / f_shaft) mod Z (docs/analysis.md, Calibration); 4 "
-                        "shrinks that 4-10x; runs of another value have their own cache entries")
+                        "shrinks that 2-24x; runs of another value have their own cache entries")
     args = p.parse_args(argv)
     variant = _vibration_variant(args.mesh_harmonics, args.scatter_keep)
     cache = Path(args.cache)

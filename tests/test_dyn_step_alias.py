@@ -74,7 +74,7 @@ def _order1_log10p(mvd, monkeypatch, fold_order: float, substeps: int) -> float:
 
 def test_case_182_is_the_fold_of_the_101st_mesh_harmonic():
     # fs / f_1 = 2121.983 = 21 x 101 + 0.983: the fold sits 0.017 orders from order 1, i.e. it
-    # turns by 6 deg per revolution (a 10-revolution window keeps 98.6 % of it)
+    # turns by 6 deg per revolution (a 10-revolution mean keeps 95.5 % of it)
     f1 = CASE['speed_rad_s'] / (2.0 * math.pi)
     assert (FS_HZ / f1) % 21 == pytest.approx(0.983, abs=5e-4)
 
