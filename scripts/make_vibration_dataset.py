@@ -27,6 +27,7 @@ import argparse
 import dataclasses
 import json
 import math
+import multiprocessing as mp
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -581,7 +582,10 @@ def main(argv=None) -> int:
     work = sorted([(c, str(cache)) for c in cases], key=lambda w: (w[0]['z1'], w[0]['id']))
     t0 = time.perf_counter()
     if args.jobs > 1:
-        with ProcessPoolExecutor(min(2, args.jobs)) as pool:
+        # fork: a feature variant (``_vibration_variant``) sets module constants in this process,
+        # which a spawned or forkserver worker would not see (its cache entries would then
+        # carry the variant's name with the shipped rule's features)
+        with ProcessPoolExecutor(min(2, args.jobs), mp_context=mp.get_context('fork')) as pool:
             results = list(pool.map(run_case, work, chunksize=8))
     else:
         results = [run_case(w) for w in work]

@@ -159,8 +159,11 @@ def test_key_and_switch(monkeypatch, tmp_path):
 
 
 def test_a_build_loaded_from_one_directory_is_not_the_answer_for_another(monkeypatch, tmp_path):
-    """``load(directory)`` answers for that directory only (CI at e755815: ``make setup`` had built
-    into the user cache, the stepper had loaded it, and ``load(empty folder)`` returned it)."""
+    """``load(directory)`` answers for that directory only.
+
+    CI at e755815: ``make setup`` had built into the user cache, the stepper had loaded it, and
+    ``load(empty folder)`` returned it.
+    """
     other = tmp_path / 'other'
     other.mkdir()
     elsewhere = _aot.module_path(other)
@@ -310,6 +313,24 @@ def test_aot_blocks_equal_the_jit_blocks_bit_for_bit(built, integrator):
     assert np.array_equal(aot.state, jit.state)
     # noise was on: the chains drew the same normals and left their generators alike
     assert aot.measurement.state()['noise'] == jit.measurement.state()['noise']
+
+
+@pytest.mark.slow
+def test_aot_entry_points_refuse_arrays_of_another_type(built):
+    # review6 measured what the raw entry points do with them: an int64 array read as float64
+    # (7.4e-323), a 2-D array as 0.0, a list crashes the process; the stepper's wrapper refuses
+    _, module = built
+    cfg = load_config(RIG, list(FAULTS))
+    st = RigStepper(cfg, kernels=_aot.AotKernels(module))
+    u = st.state.copy()
+    du = np.empty_like(u)
+    st.kernels.rhs(0.0, u, du, st.model.kernel, st._prof)            # the right types: runs
+    with pytest.raises(TypeError, match='u must be a C-contiguous float64 array, got int64'):
+        st.kernels.rhs(0.0, u.astype(np.int64), du, st.model.kernel, st._prof)
+    with pytest.raises(TypeError, match='du must be .* got list'):
+        st.kernels.rhs(0.0, u, list(du), st.model.kernel, st._prof)
+    with pytest.raises(TypeError, match='non-C-ordered'):
+        st.kernels.rhs(0.0, np.repeat(u, 2)[::2], du, st.model.kernel, st._prof)
 
 
 _FRESH = """

@@ -163,16 +163,16 @@ def load(directory: str | os.PathLike | None = None):
     if not enabled():
         return None
     path = module_path(directory)
-    name = path.name.split('.', 1)[0]
     if not path.is_file():
         return None
-    if str(path.resolve()) in _LOADED:
-        return _LOADED[str(path.resolve())]
+    where = str(path.resolve())
+    if where in _LOADED:
+        return _LOADED[where]
     try:
         module = _import(path)
     except (ImportError, OSError):
         return None
-    _LOADED[str(path.resolve())] = module
+    _LOADED[where] = module
     return module
 
 
@@ -224,6 +224,21 @@ class JitKernels:
 JIT = JitKernels()
 
 
+def _require(dtype, **arrays) -> None:
+    """TypeError unless every array is a C-contiguous ndarray of ``dtype``.
+
+    The ahead-of-time entry points read their arguments' memory as the types they were built
+    for, without the JIT dispatcher's type check: an int64 array would be read as float64
+    (values like 7e-323), another layout as garbage, a list would crash the process.
+    """
+    for name, a in arrays.items():
+        if not (isinstance(a, np.ndarray) and a.dtype == dtype and a.flags.c_contiguous):
+            got = f'{a.dtype} {"C" if a.flags.c_contiguous else "non-C"}-ordered array' \
+                if isinstance(a, np.ndarray) else type(a).__name__
+            raise TypeError(f'ahead-of-time kernels: {name} must be a C-contiguous '
+                            f'{np.dtype(dtype)} array, got {got}')
+
+
 class AotKernels:
     """The same entry points on a built module (named tuples passed as their fields)."""
 
@@ -235,11 +250,15 @@ class AotKernels:
     def advance(self, u, first, fs, n_sub, n, method, km, prof, ds, enc, te, bear, mesh, status,
                 work, resume):
         """``integrator._advance``."""
+        _require(np.float64, u=u, enc=enc, te=te, bear=bear, mesh=mesh, work=work,
+                 **{f'km[{i}]': a for i, a in enumerate(km)})
+        _require(np.int64, status=status)
         self.module.advance(u, first, fs, n_sub, n, method, *km, *prof, *ds, enc, te, bear,
                             mesh, status, work, resume)
 
     def rhs(self, t, u, du, km, prof):
         """``integrator._rhs``."""
+        _require(np.float64, u=u, du=du)
         self.module.rhs(t, u, du, *km, *prof)
 
     def load_torque(self, t, prof):

@@ -95,15 +95,19 @@ class LazyKernel:
         self.dispatcher = None
         functools.update_wrapper(self, func)
 
+    # ``_NUMBA``, not ``self.dispatcher``, says whether :func:`load_numba` has finished: while
+    # one thread runs it, this kernel may have its dispatcher and another kernel, whose global
+    # this one's compile would type, not yet; a second thread waits for the lock instead
+
     def __call__(self, *args, **kwargs):
-        if self.dispatcher is None:
+        if not _NUMBA:
             load_numba()
         return self.dispatcher(*args, **kwargs)
 
     def __getattr__(self, name):
         if name.startswith('__') or name in ('py_func', 'options', 'eager', 'dispatcher'):
             raise AttributeError(name)
-        if self.dispatcher is None:
+        if not _NUMBA:
             load_numba()
         return getattr(self.dispatcher, name)
 
