@@ -297,20 +297,31 @@ def test_simulated_unequal_pair_index_error_on_gear_2(simulate):
     assert g2.fault == FAULT_INDEX_ERROR, g2.features()
 
 
-def test_a_window_across_a_torque_step_is_refused_a_steady_one_is_not():
-    from gear_analysis.errors import NonStationaryError
+_STEADY_FS_HZ, _STEADY_SHAFT_HZ = 75_000.0, 1000.0 / 60.0
+#: time [s] and input angle [rad] of a 10.6-revolution window at 1000 rpm, 75 kHz
+_STEADY_T = np.arange(int(_STEADY_FS_HZ * 10.6 / _STEADY_SHAFT_HZ)) / _STEADY_FS_HZ
+_STEADY_PHI = 2 * np.pi * _STEADY_SHAFT_HZ * _STEADY_T
+
+
+def _quasi_static_window(load, theta_1_extra_rad=0.0) -> RigSignals:
+    """Quasi-static signals of that window at ``load`` [N m] (a constant or one per sample)."""
     from gear_analysis.synthetic import quasi_static_signals
 
-    fs, shaft_hz = 75_000.0, 1000.0 / 60.0
-    t = np.arange(int(fs * 10.6 / shaft_hz)) / fs
-    phi = 2 * np.pi * shaft_hz * t
+    s = quasi_static_signals(_STEADY_PHI, torque_n_m=load)
+    return RigSignals(fs_hz=_STEADY_FS_HZ, sample_index=np.arange(_STEADY_T.size),
+                      theta_1_rad=_STEADY_PHI + theta_1_extra_rad,
+                      theta_2_rad=-s['theta_2_rad'], vibration=s['force_n'])
+
+
+def test_a_window_across_a_torque_step_is_refused_a_steady_one_is_not():
+    from gear_analysis.errors import NonStationaryError
+
+    t = _STEADY_T
     # 20 -> 40 N m over one revolution in the middle of the window (quasi-static: the mean LTE
     # follows the deflection, 2.7 um more along the line of action).
     torque = np.interp(t, [0.25, 0.31], [20.0, 40.0])
     for load, raises in ((torque, True), (20.0, False)):
-        s = quasi_static_signals(phi, torque_n_m=load)
-        sig = RigSignals(fs_hz=fs, sample_index=np.arange(t.size), theta_1_rad=phi,
-                         theta_2_rad=-s['theta_2_rad'], vibration=s['force_n'])
+        sig = _quasi_static_window(load)
         if raises:
             with pytest.raises(NonStationaryError, match='operating-point change'):
                 analyze(sig, GEOMETRY)
@@ -330,20 +341,15 @@ def test_revolution_means_scattered_by_a_response_not_locked_to_the_shafts_are_n
     # analysed (the TSA averages such content out: healthy). The same window across a 20 -> 100
     # N m step (the mean LTE moves 18 um) is refused.
     from gear_analysis.errors import NonStationaryError
-    from gear_analysis.synthetic import quasi_static_signals
 
-    fs, shaft_hz = 75_000.0, 1000.0 / 60.0
-    t = np.arange(int(fs * 10.6 / shaft_hz)) / fs
-    phi = 2 * np.pi * shaft_hz * t
+    t, phi = _STEADY_T, _STEADY_PHI
     rng = np.random.default_rng(9)
     orders = np.array([0.31, 0.58, 0.77, 1.43, 2.21])
     phases = rng.uniform(-np.pi, np.pi, orders.size)
     extra = 1.5e-6 / GEOMETRY.base_radius_m(1) * np.sum(
         np.cos(np.outer(phi, orders) + phases), axis=1)
     for load, raises in ((20.0, False), (np.interp(t, [0.25, 0.31], [20.0, 100.0]), True)):
-        s = quasi_static_signals(phi, torque_n_m=load)
-        sig = RigSignals(fs_hz=fs, sample_index=np.arange(t.size), theta_1_rad=phi + extra,
-                         theta_2_rad=-s['theta_2_rad'], vibration=s['force_n'])
+        sig = _quasi_static_window(load, extra)
         if raises:
             with pytest.raises(NonStationaryError, match='operating-point change'):
                 analyze(sig, GEOMETRY)
