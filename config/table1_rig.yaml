@@ -67,6 +67,8 @@ gear_simulator:
       integrator: ode3                          # the paper's solver; verlet: one RHS per step (docs/dynamics.md)
       substeps_per_sample: 1                    # converged: see docs/dynamics.md, "Integration"
       mesh_damping_ratio: 0.05
+      mesh_damping_ramp_m: 0.0                  # the damping's rise at contact onset (docs/dynamics.md, "Mesh damping")
+      mesh_table_refinement: 8                  # C1 reading of the mesh tables (docs/dynamics.md, "Mesh tables between their nodes")
       ramp_duration_s: 0.05
       block_size_samples: 750                   # 10 ms blocks
       seed: 1

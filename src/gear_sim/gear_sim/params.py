@@ -293,6 +293,13 @@ class SimulationParams:
     mesh_damping_ratio: float = spec(0.0, 0.5, '1',
                                      'viscous damping ratio of each tooth contact, on its '
                                      'stiffness and the torsional equivalent mass')
+    mesh_damping_ramp_m: float = spec(0.0, 1e-4, 'm',
+                                      'overlap over which the damping of a tooth contact rises '
+                                      'from 0 (cubic step; 0: the damping jumps in at contact '
+                                      'onset)')
+    mesh_table_refinement: int = spec(1, 64, '1',
+                                      'the mesh tables are read on a grid this many times finer '
+                                      '(C1 monotone cubic between their nodes; 1: linear)')
     ramp_duration_s: float = spec(1e-4, 10.0, 's',
                                   'duration of the smooth ramp of a torque or speed change')
     block_size_samples: int = spec(1, 100000, '1', 'samples per published/recorded block')

@@ -93,7 +93,10 @@ G_COSW, G_SINW = range(23, 25)    # cos, sin of the operating pressure angle
 # correction (:func:`pack_contact_path`): the end set by gear 1's tip circle [rad] and
 # 1 / (that end - the end set by gear 2's tip circle) [1/rad]
 G_END1_DRIVE, G_ISPAN_DRIVE, G_END1_BACK, G_ISPAN_BACK = range(25, 29)
-N_GEO = 29
+# contact-damping ramp: the overlap over which the damping of a contact rises from 0 to its
+# full value [m]; 0: no ramp (Kelvin-Voigt: the damping force jumps in at contact onset)
+G_DRAMP = 29
+N_GEO = 30
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -152,6 +155,7 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
     n_roll = int(geo[G_NROLL])
     m_e = geo[G_ME]
     zeta = geo[G_ZETA]
+    dramp = geo[G_DRAMP]
 
     # geometric centres (eq. 4) and their velocities
     ex1 = 0.0
@@ -349,7 +353,13 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
             else:
                 k = k_tab[side, 0, ir] + (k_tab[side, 0, ir + 1] - k_tab[side, 0, ir]) * wr
             rate = a_rate - (g1 - g0) * (slope_scale + slope_psi * p_n)
-            force = k * overlap + 2.0 * zeta * math.sqrt(k * m_e) * rate
+            c = 2.0 * zeta * math.sqrt(k * m_e)
+            # damping ramp (module doc): a cubic step of the overlap, so that the contact
+            # force is continuous (and smooth) at contact onset
+            if overlap < dramp:
+                xd = overlap / dramp
+                c *= xd * xd * (3.0 - 2.0 * xd)
+            force = k * overlap + c * rate
             if force <= 0.0:
                 continue
             # tabulated counter-clockwise for a counter-clockwise drive, on either flank side:

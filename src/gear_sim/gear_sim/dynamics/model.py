@@ -33,7 +33,7 @@ from typing import NamedTuple
 import numpy as np
 
 from gear_sim.dynamics import mesh_forces as mf
-from gear_sim.mesh.tables import MeshTables
+from gear_sim.mesh.tables import MeshTables, refine_tables
 from gear_sim.params import RigConfig
 
 N_DOF = 19
@@ -419,6 +419,8 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
     par[P_S] = sign
     par[P_MASS:P_MASS + N_DOF] = mass_diagonal(cfg)
 
+    shipped_tables = tables
+    tables = refine_tables(tables, cfg.simulation.mesh_table_refinement)
     rb1, rb2 = tables.base_radius_1_m, tables.base_radius_2_m
     i1 = i2 = d.gear_inertia_kg_m2
     n_slots = mf.n_contact_slots(tables.pair_roll_rad, tables.pitch_angle_1_rad)
@@ -440,6 +442,7 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
     geo[mf.G_TE2] = f2.runout_angle_rad
     geo[mf.G_ME] = i1 * i2 / (i1 * rb2 ** 2 + i2 * rb1 ** 2)
     geo[mf.G_ZETA] = zeta
+    geo[mf.G_DRAMP] = cfg.simulation.mesh_damping_ramp_m
     geo[mf.G_S] = sign
     geo[mf.G_NSLOT] = n_slots
     geo[mf.G_PSI0] = tables.pair_roll_rad[0]
@@ -463,5 +466,5 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
                                              tables.back_normal_angle_rad]),
                                    nan=0.0, posinf=0.0, neginf=0.0)),
         e1=_f64(np.stack([e1l, e1r])), e2=_f64(np.stack([e2l, e2r])))
-    return SimModel(kernel=kernel, n_slots=n_slots, sign=sign, tables=tables,
+    return SimModel(kernel=kernel, n_slots=n_slots, sign=sign, tables=shipped_tables,
                     integrator=cfg.simulation.integrator)

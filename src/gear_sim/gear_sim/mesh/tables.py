@@ -48,7 +48,7 @@ As produced by ``build_mesh_tables`` (details in docs/mesh.md):
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -121,3 +121,78 @@ class MeshTables:
                      'back_normal_angle_rad'):
             if getattr(self, name).shape != (n_r,):
                 raise ValueError(f'{name} must have shape {(n_r,)}.')
+
+
+def _pchip_refine(y: np.ndarray, factor: int) -> np.ndarray:
+    """``y`` on a uniform grid, at ``factor`` times its resolution, by monotone cubic Hermite.
+
+    Fritsch & Carlson, SIAM J. Numer. Anal. 17 (1980) 238-246 (the slopes of
+    ``scipy.interpolate.PchipInterpolator`` on a uniform grid: the harmonic mean of the
+    neighbouring secants, 0 at a local extremum, three-point one-sided at the ends): C1, and no
+    overshoot, so a stiffness stays >= 0 and a gap keeps its sign. Returns ``(n - 1) factor + 1``
+    values; every ``factor``-th one is ``y`` itself.
+    """
+    n = y.shape[-1]
+    delta = np.diff(y, axis=-1)                                  # secants x h
+    d = np.zeros_like(y)
+    if n > 2:
+        a, b = delta[..., :-1], delta[..., 1:]
+        same = a * b > 0.0
+        with np.errstate(divide='ignore', invalid='ignore'):
+            d[..., 1:-1] = np.where(same, 2.0 * a * b / np.where(same, a + b, 1.0), 0.0)
+        for end, (d0, d1) in ((0, (delta[..., 0], delta[..., 1])),
+                              (-1, (delta[..., -1], delta[..., -2]))):
+            s = 0.5 * (3.0 * d0 - d1)
+            s = np.where(np.sign(s) != np.sign(d0), 0.0, s)
+            s = np.where((np.sign(d0) != np.sign(d1)) & (np.abs(s) > np.abs(3.0 * d0)),
+                         3.0 * d0, s)
+            d[..., end] = s
+    else:
+        d[...] = delta[..., :1]
+    w = np.arange(factor) / factor
+    w2, w3 = w * w, w * w * w
+    h00, h10, h01, h11 = 2 * w3 - 3 * w2 + 1, w3 - 2 * w2 + w, 3 * w2 - 2 * w3, w3 - w2
+    y0, y1, d0, d1 = (v[..., None] for v in (y[..., :-1], y[..., 1:], d[..., :-1], d[..., 1:]))
+    fine = (h00 * y0 + h10 * d0 + h01 * y1 + h11 * d1).reshape(y.shape[:-1] + (-1,))
+    return np.concatenate([fine, y[..., -1:]], axis=-1)
+
+
+def refine_tables(tables: MeshTables, factor: int) -> MeshTables:
+    """The tables on a grid ``factor`` times finer, by C1 monotone cubic interpolation.
+
+    Why (docs/dynamics.md, "Mesh tables between their nodes"): the kernels read the tables by
+    linear interpolation, so the gap rate (and the damping force on it) jumps at every node and
+    the stiffness kinks there; with about 85 nodes per mesh pitch those jumps put the mesh force's
+    content near mesh harmonic 85-100, which the fixed integration step folds onto low
+    modulation orders. The C1 interpolant (:func:`_pchip_refine`, Fritsch & Carlson) sampled
+    ``factor`` times finer and read linearly has ``factor`` times smaller jumps at the same cost
+    per call. Stiffness rows and the finite run of each gap are refined (a gap stays inf where
+    the profiles cannot touch); the normal angles keep their piecewise-linear function. ``factor``
+    1 returns ``tables`` itself.
+    """
+    if factor == 1:
+        return tables
+    roll = np.asarray(tables.pair_roll_rad, dtype=float)
+    n = roll.shape[0]
+    fine_roll = roll[0] + np.arange((n - 1) * factor + 1) * ((roll[-1] - roll[0]) / (n - 1)
+                                                             / factor)
+    fine_roll[::factor] = roll
+    out = {'pair_roll_rad': fine_roll}
+    for side in ('drive', 'back'):
+        gap = np.asarray(getattr(tables, f'{side}_gap_m'), dtype=float)
+        fine_gap = np.full(fine_roll.shape, np.inf)
+        idx = np.flatnonzero(np.isfinite(gap))
+        if idx.size:
+            i0, i1 = int(idx[0]), int(idx[-1])
+            if idx.size != i1 - i0 + 1:
+                raise ValueError(f'{side}_gap_m must be finite on one run of nodes.')
+            if i1 > i0:
+                fine_gap[i0 * factor:i1 * factor + 1] = _pchip_refine(gap[i0:i1 + 1], factor)
+            else:
+                fine_gap[i0 * factor] = gap[i0]
+        out[f'{side}_gap_m'] = fine_gap
+        out[f'{side}_stiffness_n_per_m'] = _pchip_refine(
+            np.asarray(getattr(tables, f'{side}_stiffness_n_per_m'), dtype=float), factor)
+        ang = np.asarray(getattr(tables, f'{side}_normal_angle_rad'), dtype=float)
+        out[f'{side}_normal_angle_rad'] = np.interp(fine_roll, roll, ang)
+    return replace(tables, **out)
