@@ -56,8 +56,9 @@ WINDOW = 10
 #: version are redone); 4: the run-out mesh phase of the dynamic model (issue 9); 5: the
 #: mesh-wide AM/PM tests on every accelerometer channel (``vibration.mesh_modulation``); 6:
 #: without the tooth-wise orders the other shaft shares (``vibration.tooth_orders``); 7: the
-#: mesh-wide weights from the scatter pooled over the orders
-FEATURES_VERSION = 7
+#: mesh-wide weights from the scatter pooled over the orders; 8: the mesh tables read on a C1
+#: grid 8x finer (``simulation.mesh_table_refinement``, issue 9's step fold)
+FEATURES_VERSION = 8
 
 
 def _index_fault(rng, z: int) -> dict:

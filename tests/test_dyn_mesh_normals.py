@@ -25,7 +25,9 @@ BASE = REPO / 'config' / 'table1_rig.yaml'
 
 def _tilt(speed: float, side: int) -> tuple[float, float]:
     """(tilt of the dynamic force from the side's line of action, tabulated angle) [rad]."""
-    cfg = load_config(BASE, [f'operating.input_speed_rad_s={speed}'])
+    # the tables' own grid (no refinement): the contact is isolated on its nodes
+    cfg = load_config(BASE, [f'operating.input_speed_rad_s={speed}',
+                             'simulation.mesh_table_refinement=1'])
     tab = build_mesh_tables(cfg, [10.0])
     s = md.speed_sign(speed)
     z = cfg.gears.n_teeth_1

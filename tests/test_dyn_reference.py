@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from gear_sim.dynamics import model as md
-from gear_sim.mesh.tables import MeshTables
+from gear_sim.mesh.tables import MeshTables, refine_tables
 from gear_sim.params import load_config
 
 REPO = Path(__file__).resolve().parents[1]
@@ -215,7 +215,12 @@ def reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque):
             kk = stiffness(k_tab, psi)
             slope = (gap_tab[i + 1] - gap_tab[i]) / (roll[i + 1] - roll[i])
             rate = (cd1 - cd2) @ t + sigma * (rb1 * w1 + rb2 * w2) - slope * psi_dot
-            force = kk * ov + 2 * zeta * math.sqrt(kk * _me(cfg, tables)) * rate
+            damping = 2 * zeta * math.sqrt(kk * _me(cfg, tables))
+            ramp = cfg.simulation.mesh_damping_ramp_m
+            if ov < ramp:                 # the damping ramp at contact onset: a cubic step
+                x = ov / ramp
+                damping *= x * x * (3.0 - 2.0 * x)
+            force = kk * ov + damping * rate
             if force <= 0.0:
                 continue
             ang = sign * float(np.interp(psi, roll, ang_tab))  # CCW table, mirrored
@@ -250,6 +255,10 @@ def reference_rhs(cfg, tables, errors, sign, t, u, theta_in, speed_in, acc_in, t
         f[b] += fx
         f[b + 1] += fy
     zeta = cfg.simulation.mesh_damping_ratio
+    # the kernels read the tables on the grid refine_tables makes (its C1 interpolation is
+    # checked against scipy's in test_dyn_mesh_tables_refine.py); this reference reads that grid
+    # linearly as eq. 2 does
+    tables = refine_tables(tables, cfg.simulation.mesh_table_refinement)
     g1, g2 = reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque)
     f[3:6] += g1
     f[12:15] += g2
@@ -289,7 +298,8 @@ CASES = {
                         'faults.gear_1.runout_eccentricity_m=7e-6',
                         'faults.gear_1.runout_angle_rad=4.712',
                         'faults.gear_2.runout_eccentricity_m=4e-6',
-                        'faults.gear_2.runout_angle_rad=1.0'),
+                        'faults.gear_2.runout_angle_rad=1.0',
+                        'simulation.mesh_damping_ramp_m=3e-6'),
                        dict(gap_rounding_m=4e-6, normal_angle_rad=0.02, k_slope=1e-3,
                             torques=(1.0, 10.0, 100.0, 1000.0)), True),
 }
@@ -330,10 +340,13 @@ def test_numba_rhs_matches_numpy_reference(case, back_contact):
         du = it.rhs(model, t, u, prof)
         du_ref, scale = reference_rhs(cfg, tables, errors, sign, t, u, theta_in, speed, 0.0,
                                       torque)
-        # agreement to 1e-12 of the size of the terms summed for each derivative
+        # agreement to 5e-12 of the size of the terms summed for each derivative: a contact
+        # within rounding of a table node reads the gap rate of either interval (piecewise
+        # constant), and the two computations of its mesh progress round differently; on the
+        # 8x refined grid that reaches 1.8e-12 (trial 0; 1e-13 on the tables' own grid)
         err = np.abs(du - du_ref) / np.maximum(scale, 1e-300)
         worst = int(np.argmax(err))
-        assert err[worst] <= 1e-12, (worst, du[worst], du_ref[worst], err[worst])
+        assert err[worst] <= 5e-12, (worst, du[worst], du_ref[worst], err[worst])
         slots, _ = it.mesh_and_bearing_forces(model, t, u, prof)
         side = slice(model.n_slots, 2 * model.n_slots) if back_contact else slice(0,
                                                                                  model.n_slots)

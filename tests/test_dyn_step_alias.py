@@ -17,6 +17,14 @@ and its two consequences: a speed change of 0.02 % that moves the fold half an o
 removes the order-1 content, and four steps per sample (the fold at ``4 fs``, where the mesh
 force has less content) shrink it. Healthy rig, no sensor noise, every mesh harmonic of the
 TSA passband in the mesh-wide tests (the variant that flagged case 182).
+
+What carries the mesh force's content near the step rate (docs/measurements.md, fold8): the
+linear reading of the mesh tables (about 85 nodes per mesh pitch: the gap rate, hence the
+damping force, jumps at every node and the stiffness kinks there) and the contact damping's
+jump at contact onset (Kelvin-Voigt). The rig file reads the tables on a C1 grid 8x finer
+(``simulation.mesh_table_refinement``), which brings the model closer to the quasi-static
+solver at 8x resolution and shrinks this fold by a quarter; the optional damping ramp
+(``simulation.mesh_damping_ramp_m``) shrinks it 5.7x with it here.
 """
 from __future__ import annotations
 
@@ -54,22 +62,44 @@ def mvd():
         sys.path.remove(str(SCRIPTS))
 
 
-def _order1_log10p(mvd, monkeypatch, fold_order: float, substeps: int) -> float:
-    """Gear 1's ``order1_log10p`` [1] at the speed where ``fs / f_1 mod 21 = fold_order``.
+def _order1(mvd, monkeypatch, fold_order: float, substeps: int,
+            overrides: tuple = ()) -> tuple[float, float]:
+    """Gear 1's ``order1_log10p`` [1] and order-1 PM [rad] at ``fs / f_1 mod 21 = fold_order``.
 
     The 101st mesh harmonic lies near ``fs`` (2120-2122 rpm); ``substeps``: integration steps
-    per output sample.
+    per output sample; ``overrides``: rig-file ``key=value`` settings added to the case's. The
+    PM is the magnitude of the complex mean PM of harmonic 1 at order 1 that
+    ``vibration.mesh_modulation`` returns (recorded on its way out).
     """
-    monkeypatch.setattr(vb, 'MESH_WIDE_HARMONICS', None)
-    case = copy.deepcopy(CASE)
-    case['speed_rad_s'] = 2.0 * math.pi * FS_HZ / (21 * 101 + fold_order)
-    if substeps != 1:
-        case['substeps'] = substeps
-    signals, geometry = mvd.simulate(case)
-    d = sources.analyze_vibration(signals, geometry,
-                                  settings=AnalysisSettings(window_revolutions=mvd.WINDOW))
+    with monkeypatch.context() as mp:         # undone on return: the next call starts afresh
+        mp.setattr(vb, 'MESH_WIDE_HARMONICS', None)
+        calls = []
+        modulation = vb.mesh_modulation
+
+        def recording(coef, n_teeth, harmonics, orders, *args, **kwargs):
+            out = modulation(coef, n_teeth, harmonics, orders, *args, **kwargs)
+            calls.append((int(n_teeth), list(orders), out))
+            return out
+
+        mp.setattr(vb, 'mesh_modulation', recording)
+        load = mvd.load_case_config
+        mp.setattr(mvd, 'load_case_config',
+                   lambda c, first=(): load(c, first=tuple(first) + tuple(overrides)))
+        case = copy.deepcopy(CASE)
+        case['speed_rad_s'] = 2.0 * math.pi * FS_HZ / (21 * 101 + fold_order)
+        if substeps != 1:
+            case['substeps'] = substeps
+        signals, geometry = mvd.simulate(case)
+        d = sources.analyze_vibration(signals, geometry,
+                                      settings=AnalysisSettings(window_revolutions=mvd.WINDOW))
     g1 = next(g for g in d.gears if g.target == 'gear_1')
-    return dict(zip(g1.feature_names, g1.feature_values))['order1_log10p']
+    pm = [abs(out['pm'][orders.index(1)]) for z, orders, out in calls if z == 21 and 1 in orders]
+    assert len(pm) == 1
+    return dict(zip(g1.feature_names, g1.feature_values))['order1_log10p'], pm[0]
+
+
+def _order1_log10p(mvd, monkeypatch, fold_order: float, substeps: int) -> float:
+    return _order1(mvd, monkeypatch, fold_order, substeps)[0]
 
 
 def test_case_182_is_the_fold_of_the_101st_mesh_harmonic():
@@ -93,3 +123,17 @@ def test_four_steps_per_sample_remove_the_fold_from_order_1(mvd, monkeypatch):
     # (4 fs / f_1) mod 21 = 4.0 (and much weaker), the output sampling's own fold (order 1) holds
     # only the mesh force's physical content near fs, which is small
     assert _order1_log10p(mvd, monkeypatch, 1.0, 4) < 2.0
+
+
+def test_c1_tables_and_the_damping_ramp_shrink_the_fold(mvd, monkeypatch):
+    # the fold on order 1 (S = 1). Measured (docs/measurements.md, fold8): PM 1.909 mrad with
+    # the tables read linearly on their own grid (main's model before fold8), 1.476 mrad on the
+    # rig file's C1 grid 8x finer, 0.336 mrad with a 4 um damping ramp beside it. The mesh-wide
+    # PM of a noise-free run is deterministic; the bounds sit halfway (in ratio) between the
+    # measured values: the C1 grid removes a fifth and more, with the ramp three quarters and more
+    linear = _order1(mvd, monkeypatch, 1.0, 1, ('simulation.mesh_table_refinement=1',))[1]
+    c1 = _order1(mvd, monkeypatch, 1.0, 1)[1]
+    ramp = _order1(mvd, monkeypatch, 1.0, 1, ('simulation.mesh_damping_ramp_m=4e-6',))[1]
+    assert linear > 1.5e-3, linear
+    assert c1 < 0.88 * linear, (c1, linear)
+    assert ramp < 0.4 * linear, (ramp, linear)

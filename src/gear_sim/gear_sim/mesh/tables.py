@@ -174,9 +174,8 @@ def refine_tables(tables: MeshTables, factor: int) -> MeshTables:
         return tables
     roll = np.asarray(tables.pair_roll_rad, dtype=float)
     n = roll.shape[0]
-    fine_roll = roll[0] + np.arange((n - 1) * factor + 1) * ((roll[-1] - roll[0]) / (n - 1)
-                                                             / factor)
-    fine_roll[::factor] = roll
+    # the grid the kernels assume: first angle + i x step (the coarse grid's nodes to rounding)
+    fine_roll = roll[0] + np.arange((n - 1) * factor + 1) * ((roll[1] - roll[0]) / factor)
     out = {'pair_roll_rad': fine_roll}
     for side in ('drive', 'back'):
         gap = np.asarray(getattr(tables, f'{side}_gap_m'), dtype=float)
