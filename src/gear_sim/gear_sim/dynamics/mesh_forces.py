@@ -66,9 +66,18 @@ alpha_0`` along its normal, towards the mate, and its right flank away). Force o
 
 ``m_e = I_1 I_2 / (I_1 r_b2^2 + I_2 r_b1^2)`` is the torsional equivalent mass of the pair: a
 damping ratio ``zeta`` per contact, acting only in contact (a common mesh-damping model, e.g.
-Kahraman & Singh, J. Sound Vib. 142 (1990)). The force acts on gear 2 along ``t`` tilted by the
-tabulated normal angle (tip-rounding contacts), on gear 1 opposite; torques use the involute arms
-``r_b`` about the geometric centres plus the moment of the run-out offset about the shaft axis.
+Kahraman & Singh, J. Sound Vib. 142 (1990)). Optional damping ramp (``geo[G_DRAMP] = d`` > 0,
+``simulation.mesh_damping_ramp_m``): ``c`` times ``3 x^2 - 2 x^3``, ``x = overlap / d``, for
+``overlap < d``, so that the force is continuous and smooth at contact onset instead of jumping
+by ``c dot(overlap)`` (damping proportional to the penetration near onset: Hunt & Crossley,
+J. Appl. Mech. 42 (1975) 440-445; the saturating cubic step as in the ``IMPACT`` contact of
+multibody codes); one comparison per contact when ``d = 0``. The tables are read linearly on
+their grid, which ``model.build_model`` makes C1 and finer (``gear_sim.mesh.tables.
+refine_tables``; docs/dynamics.md, "Mesh tables between their nodes").
+
+The force acts on gear 2 along ``t`` tilted by the tabulated normal angle (tip-rounding
+contacts), on gear 1 opposite; torques use the involute arms ``r_b`` about the geometric
+centres plus the moment of the run-out offset about the shaft axis.
 
 Slots: pair ``n`` is reported in slot ``n mod n_slots`` (``drive_j``, ``back_j``), so a slot
 follows one pair through the mesh and is reused ``n_slots`` pitches later.
