@@ -56,8 +56,9 @@ WINDOW = 10
 #: version are redone); 4: the run-out mesh phase of the dynamic model (issue 9); 5: the
 #: mesh-wide AM/PM tests on every accelerometer channel (``vibration.mesh_modulation``); 6:
 #: without the tooth-wise orders the other shaft shares (``vibration.tooth_orders``); 7: the
-#: mesh-wide weights from the scatter pooled over the orders
-FEATURES_VERSION = 7
+#: mesh-wide weights from the scatter pooled over the orders; 8: the per-harmonic order-1 tests
+#: over the whole passband (``vibration.harmonic_order1_log10p``, ``order1_harmonic_log10p``)
+FEATURES_VERSION = 8
 
 
 def _index_fault(rng, z: int) -> dict:
@@ -419,7 +420,7 @@ def cv_lte(tune: list[dict], *, folds: int = 5, repeats: int = 3, seed: int = 1)
     return out
 
 
-def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
+def tune_vibration(tune: list[dict], order1_test: str = 'coherent') -> vb.VibrationThresholds:
     """Tune the vibration constants on the tuning half: best accuracy, no healthy target flagged.
 
     The mesh-wide rule (issue 9): ``order1_log10p`` and ``tooth_log10p`` are false-alarm
@@ -432,7 +433,13 @@ def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
     run-out above, index below) on a grid. The older ``order1_snr``, ``pm_high_z`` and
     sideband-1 run-out terms are off (the mesh-wide terms replace them). On a tie the first
     grid point wins. Documented in docs/analysis.md (Calibration).
+
+    ``order1_test``: ``'harmonics'`` detects the order-1 modulation with
+    ``order1_harmonic_log10p`` (the coherent test and one test per passband harmonic,
+    Bonferroni; ``order1_per_harmonic`` set; measured, not shipped), ``'coherent'`` (default)
+    with ``order1_log10p`` alone (the shipped rule).
     """
+    o1_name = 'order1_harmonic_log10p' if order1_test == 'harmonics' else 'order1_log10p'
     rows = [(_feat(r['vibration'][t]), lab) for r in tune if 'vibration' in r
             for t, lab in r['truth'].items()]
     snr_thr = 8.0
@@ -445,8 +452,8 @@ def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
     def arr(name):
         return np.array([getattr(f, name) for f in feats], dtype=float)
     mod, sb_snr = arr('modulation_ratio'), arr('sideband_snr')
-    o1, tooth, ratio = arr('order1_log10p'), arr('tooth_log10p'), arr('am_pm_amplitude')
-    o1_floor = max(FALSE_ALARM_LOG10P, 1.05 * max(f.order1_log10p for f in healthy))
+    o1, tooth, ratio = arr(o1_name), arr('tooth_log10p'), arr('am_pm_amplitude')
+    o1_floor = max(FALSE_ALARM_LOG10P, 1.05 * max(getattr(f, o1_name) for f in healthy))
     t_floor = max(FALSE_ALARM_LOG10P, 1.05 * max(f.tooth_log10p for f in healthy))
     o1_grid = o1_floor * np.geomspace(1.0, 3.0, 12)
     t_grid = t_floor * np.geomspace(1.0, 3.0, 12)
@@ -471,7 +478,8 @@ def tune_vibration(tune: list[dict]) -> vb.VibrationThresholds:
         index_modulation=round(best[1], 5), index_snr=snr_thr, runout_sideband_1=math.inf,
         source='tuned', index_pm_snr=math.inf, index_pm_high_z=math.inf,
         order1_log10p=round(best[2], 3), tooth_log10p=round(best[3], 3),
-        runout_am_pm_amplitude=round(best[4], 4))
+        runout_am_pm_amplitude=round(best[4], 4),
+        order1_per_harmonic=order1_test == 'harmonics')
 
 
 #: false-alarm probability per target and test of the mesh-wide terms, as ``-log10 p``
@@ -557,6 +565,10 @@ def main(argv=None) -> int:
     p.add_argument('--scatter-keep', type=float, default=None,
                    help='share of the quietest revolution-periodogram bins the mesh-wide tests '
                         'take their scatter from (default: vibration.SCATTER_KEEP)')
+    p.add_argument('--order1-test', choices=('harmonics', 'coherent'), default='coherent',
+                   help="the vibration tuner's order-1 detection: the coherent mesh-wide test "
+                        "alone (default, shipped), or it and one test per passband harmonic, "
+                        "Bonferroni (order1_harmonic_log10p; measured, not shipped)")
     p.add_argument('--substeps', type=int, default=1,
                    help="integration steps per output sample of the simulated runs (default "
                         "%(default)s, the rig file's): the fixed-step integrator folds the mesh "
@@ -598,7 +610,7 @@ def main(argv=None) -> int:
     set_a = sorted([r for r in results if r['seed_set'] == args.seed], key=lambda r: r['id'])
     set_b = [r for r in results if r['seed_set'] == args.holdout_seed]
     tune, hold = split_halves(set_a, args.cases, args.seed)
-    th = tune_vibration(tune) if args.tune else vb.VIBRATION_CALIBRATED
+    th = tune_vibration(tune, args.order1_test) if args.tune else vb.VIBRATION_CALIBRATED
     th = dataclasses.replace(th, source=(
         f'scripts/make_vibration_dataset.py --cases {args.cases} --seed {args.seed}: tuned on '
         f'{len(tune)} gear_sim runs (half of set A)') if args.tune else th.source)

@@ -183,6 +183,10 @@ class VibrationThresholds:
     runout_am_pm_amplitude : float
         ``am_pm_amplitude`` that splits a detected mesh-wide order-1 modulation: above, run-out;
         below, an index error [1].
+    order1_per_harmonic : bool
+        True: the order-1 detection reads ``order1_harmonic_log10p`` (the coherent test and one
+        test per mesh harmonic of the TSA's passband, Bonferroni) instead of ``order1_log10p``;
+        ``order1_log10p`` (the threshold) applies to it.
     """
 
     index_modulation: float
@@ -196,6 +200,7 @@ class VibrationThresholds:
     order1_log10p: float = math.inf
     tooth_log10p: float = math.inf
     runout_am_pm_amplitude: float = 1.0
+    order1_per_harmonic: bool = False
 
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
@@ -271,6 +276,12 @@ class VibrationFeatures:
         [rad] [1].
     n_channels : int
         Accelerometer channels in the mesh-wide tests [1].
+    order1_harmonic_log10p : float
+        Order-1 detection over every mesh harmonic of the TSA's passband without assuming a
+        common phase (:func:`harmonic_order1_log10p`): the largest of ``order1_log10p`` and the
+        per-harmonic order-1 AM/PM tests, Bonferroni-corrected for their number [1].
+    order1_best_harmonic : int
+        The harmonic of the largest per-harmonic test [1].
     """
 
     carrier_rms_m_s2: float
@@ -293,6 +304,8 @@ class VibrationFeatures:
     tooth_log10p: float = 0.0
     am_pm_amplitude: float = 0.0
     n_channels: int = 0
+    order1_harmonic_log10p: float = 0.0
+    order1_best_harmonic: int = 0
 
     def as_dict(self) -> dict:
         """Feature name -> value (the fields in order; flat numbers, so no deep copy)."""
@@ -427,6 +440,11 @@ def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth:
             for i in range(0, am1.size - 1, 2)]
     wide = np.arange(1, n_mesh_harmonics(z, n, mesh_wide_harmonics) + 1)
     n_rev = coef.shape[0]
+    mesh_wide = mesh_wide_features(coef_all, z, wide, tooth_orders(z, n_rev, other_teeth),
+                                   scatter_keep=scatter_keep, weight_keep=weight_keep)
+    per_h = harmonic_order1_log10p(coef_all, z, np.arange(1, n_mesh_harmonics(z, n, None) + 1))
+    o1_h = max(0.0, max(mesh_wide['order1_log10p'], float(np.max(per_h)))
+               - math.log10(per_h.size + 1))
     feats = VibrationFeatures(
         carrier_rms_m_s2=float(math.sqrt(car)),
         modulation_ratio=float(math.sqrt((sb1 + high) / car)),
@@ -439,10 +457,52 @@ def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth:
         am1_snr=float(math.sqrt(np.sum(np.abs(am1) ** 2 / am1_var))),
         pm1_snr=float(math.sqrt(np.sum(np.abs(pm1) ** 2 / pm1_var))),
         am1_xy_diff_snr=float(math.sqrt(np.sum(np.square(diff)))) if diff else 0.0,
-        pm_high_z=float(pm_high_z),
-        **mesh_wide_features(coef_all, z, wide, tooth_orders(z, n_rev, other_teeth),
-                             scatter_keep=scatter_keep, weight_keep=weight_keep))
+        pm_high_z=float(pm_high_z), order1_harmonic_log10p=float(o1_h),
+        order1_best_harmonic=int(np.argmax(per_h)) + 1, **mesh_wide)
     return feats, demod
+
+
+def harmonic_order1_log10p(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray) -> np.ndarray:
+    """Order-1 AM/PM test of each mesh harmonic on its own, as ``-log10 p`` [1].
+
+    :func:`mesh_modulation` restricted to one harmonic ``h`` at a time: per revolution, the
+    order-1 PM ``(u - l) / i`` and AM ``u + l`` (``u = c_{hZ+1} / c0``, ``l = conj(c_{hZ-1} /
+    c0)``) of every channel, combined over the channels with inverse-variance weights (each
+    channel's revolution scatter), and the mean tested against the scatter of its own ``R``
+    values (``F(2, 2R - 2)`` for Gaussian scatter, whatever the correlation of the channels;
+    the weights from the scatter pooled over the band's orders ``1..B`` and over PM and AM);
+    PM and AM by Fisher's method (for white scatter ``u`` and ``l`` are independent with equal
+    variance, so the two are uncorrelated). Unlike the coherent test, no common phase of the
+    harmonics is assumed: the dynamic response turns and scales the run-out's sidebands
+    differently at every harmonic (the coherent estimate's harmonics disagree far beyond their
+    scatter on the labelled set's run-outs), and its signature sits at whichever harmonic lies
+    near a housing resonance.
+
+    ``coef`` ``(R, orders, channels)``: order coefficients of every revolution. Returns shape
+    ``(harmonics,)``.
+    """
+    n_rev = coef.shape[0]
+    z = int(n_teeth)
+    base = np.asarray(harmonics) * z
+    k = np.arange(1, int(math.ceil(z / 2.0)))[:, None]                 # orders 1..B
+    c0 = coef[:, base, :].mean(axis=0)                                  # (H, C)
+    u = coef[:, base[None, :] + k, :] / c0                              # (R, B, H, C)
+    lo = np.conj(coef[:, base[None, :] - k, :] / c0)
+    pm, am = (u - lo) / 1j, u + lo
+    # channel weights from the scatter pooled over the band's orders and over PM and AM: a
+    # weight from order 1's own few-revolution scatter would favour the channels whose noise
+    # happens to be small there and fatten the tail of T beyond F(2, 2R - 2)
+    var = sum(np.mean(np.sum(np.abs(x - x.mean(axis=0)) ** 2, axis=0), axis=0) for x in (pm, am))
+    w = 1.0 / np.maximum(var, 1e-300)                                   # (H, C)
+    out = np.zeros((2, base.size))
+    for i, x in enumerate((pm[:, 0], am[:, 0])):
+        per_rev = np.sum(w * x, axis=2) / np.sum(w, axis=1)              # (R, H)
+        m = per_rev.mean(axis=0)
+        s2 = np.sum(np.abs(per_rev - m) ** 2, axis=0) / max(1, n_rev - 1)
+        out[i] = f2_log10_sf(np.abs(m) ** 2 / np.maximum(s2 / n_rev, 1e-300), 2.0 * n_rev - 2.0)
+    # Fisher of two tests: -log10 p = y - log10(1 + y ln 10), y = sum of the two -log10 p
+    y = out.sum(axis=0)
+    return np.maximum(0.0, y - np.log10(1.0 + y * math.log(10.0)))
 
 
 def f2_log10_sf(t, nu: float):
@@ -732,7 +792,8 @@ def classify_vibration(f: VibrationFeatures,
 def _classify_mesh_wide(f: VibrationFeatures, th: VibrationThresholds, index_score: float
                         ) -> Verdict:
     """The mesh-wide terms (issue 9, module docstring); ``index_score`` has the sideband term."""
-    order1 = f.order1_log10p / th.order1_log10p
+    order1 = (f.order1_harmonic_log10p if th.order1_per_harmonic else f.order1_log10p
+              ) / th.order1_log10p
     tooth = f.tooth_log10p / th.tooth_log10p
     ratio = f.am_pm_amplitude / th.runout_am_pm_amplitude
     strong = f.modulation_ratio / th.index_modulation

@@ -1,0 +1,109 @@
+"""Vibration: the per-harmonic order-1 tests (``vibration.harmonic_order1_log10p``, issue 9).
+
+References: ``F(2, 2R - 2)`` as the exact null of ``|mean|^2 / (s^2 / R)`` for Gaussian scatter
+(checked by seeded Monte Carlo within binomial tolerances); Fisher's method for two independent
+tests; Bonferroni's inequality; the small-modulation identities of
+``vibration.order1_modulation`` for the synthetic records.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gear_analysis.diagnosis import vibration as vb
+
+
+def test_per_harmonic_tests_keep_their_false_alarm_rate_with_correlated_channels():
+    # No synchronous sideband: the rate at which a harmonic's -log10 p exceeds 1.3 / 2 must be
+    # p = 0.05 / 0.01, within 4 binomial standard deviations over 9000 seeded values (3000
+    # records x 3 harmonics; 0.0092 and 0.0042). The noise is mostly common to the 8 channels
+    # (correlation 0.64) and their levels differ by 10x, as the housing's channels do; the
+    # channel weights come from the scatter pooled over the band's orders (weights from order
+    # 1's own 10 revolutions gave 6.5 % and 1.4 % at 7 teeth).
+    rng = np.random.default_rng(11)
+    z, n_rev, n_ch, n_h = 13, 10, 8, 3
+    n_orders = n_h * z + 8
+    scale = np.geomspace(1.0, 10.0, n_ch)
+    levels = {1.3: 0, 2.0: 0}
+    total = 0
+    for _ in range(3000):
+        common = rng.standard_normal((n_rev, n_orders, 1)) + 1j * rng.standard_normal(
+            (n_rev, n_orders, 1))
+        own = rng.standard_normal((n_rev, n_orders, n_ch)) + 1j * rng.standard_normal(
+            (n_rev, n_orders, n_ch))
+        coef = 0.01 * scale * (0.8 * common + 0.6 * own)
+        coef[:, np.arange(1, n_h + 1) * z, :] += (1.0 + 0.5j) * np.linspace(1.0, 2.0, n_ch)
+        lp = vb.harmonic_order1_log10p(coef, z, np.arange(1, n_h + 1))
+        assert lp.shape == (n_h,) and np.all(lp >= 0.0)
+        for level in levels:
+            levels[level] += int(np.sum(lp > level))
+        total += lp.size
+    for level, hits in levels.items():
+        p = 10.0 ** -level
+        assert abs(hits / total - p) < 4.0 * math.sqrt(p * (1.0 - p) / total), (level, hits)
+
+
+def _revolutions(rng, *, z, n, n_rev, amps, p, turns, noise):
+    """(R, n, 1) revolutions: mesh harmonic ``h`` with a once-per-turn PM ``h p cos(phi + t_h)``.
+
+    ``turns[h - 1]`` = ``t_h``: the phase by which the response turns harmonic ``h``'s sideband
+    pair (a run-out seen through a dynamic response that differs from harmonic to harmonic).
+    """
+    phi = 2 * np.pi * np.arange(n) / n
+    out = []
+    for r in range(n_rev):
+        ph = phi + 2 * np.pi * r
+        x = sum(a * np.cos(m * z * ph + m * p * np.cos(ph + turns[m - 1]))
+                for m, a in enumerate(amps, start=1) if a)
+        out.append(x + noise * rng.standard_normal(n))
+    return np.array(out)[..., None]
+
+
+def test_per_harmonic_test_finds_an_order_1_pm_whose_phase_turns_between_harmonics():
+    # 13 teeth, 512 points per revolution: 15 harmonics in the passband. The carrier is 30x
+    # stronger at harmonics 9-11 (a housing resonance) than at 1-6; a 1.5 mrad order-1 PM whose
+    # phase turns by 0, 2.1, 4.2 rad at harmonics 9, 10, 11. The coherent mesh-wide test of the
+    # first 6 harmonics does not see it; the per-harmonic tests do (harmonic 10, the strongest
+    # carrier), at a Bonferroni-corrected -log10 p far above 4 (p = 1e-4); without the PM they
+    # stay below 4.
+    z, n, n_rev = 13, 512, 10
+    amps = [0.03] * 6 + [0.0, 0.0, 0.3, 1.0, 0.3]
+    turns = [0.0] * 8 + [0.0, 2.1, 4.2]
+    for p, seed in ((1.5e-3, 8), (0.0, 9)):
+        revs = _revolutions(np.random.default_rng(seed), z=z, n=n, n_rev=n_rev, amps=amps,
+                            p=p, turns=turns, noise=0.02)
+        coef = np.fft.rfft(revs, axis=1) * (2.0 / n)
+        f, _ = vb.features_from_coefficients(coef, n, n_teeth=z)
+        per_h = vb.harmonic_order1_log10p(coef, z, np.arange(1, 16))
+        # Bonferroni over the coherent test and the 15 per-harmonic ones
+        assert f.order1_harmonic_log10p == pytest.approx(
+            max(0.0, max(f.order1_log10p, per_h.max()) - math.log10(16)), abs=1e-12)
+        assert f.order1_best_harmonic == int(np.argmax(per_h)) + 1
+        if p:
+            assert f.order1_log10p < 4.0 < 8.0 < f.order1_harmonic_log10p
+            assert f.order1_best_harmonic == 10
+        else:
+            assert f.order1_harmonic_log10p < 4.0
+
+
+def test_rule_reads_the_per_harmonic_test_only_when_told():
+    # module docstring: order1 = (order1_harmonic_log10p if order1_per_harmonic else
+    # order1_log10p) / order1_log10p_thr, then the run-out split by am_pm_amplitude
+    quiet = dict(carrier_rms_m_s2=1.0, modulation_ratio=0.01, sideband_1_ratio=0.01,
+                 tooth_wise_ratio=1.0, sideband_snr=1.0, am_order1=0.0, pm_order1_rad=0.0,
+                 pm_tooth_wise_rad=0.0, demod_harmonic=1, n_revolutions=10,
+                 order1_log10p=1.0, order1_harmonic_log10p=9.0, am_pm_amplitude=2.0,
+                 tooth_log10p=0.5)
+    f = vb.VibrationFeatures(**quiet)
+    coherent = vb.VibrationThresholds(index_modulation=0.08, index_snr=8.0,
+                                      runout_sideband_1=math.inf, source='test',
+                                      order1_log10p=4.0, tooth_log10p=4.5,
+                                      runout_am_pm_amplitude=0.6)
+    assert vb.classify_vibration(f, coherent).fault == 'healthy'
+    per_h = vb.VibrationThresholds(**{**coherent.__dict__, 'order1_per_harmonic': True})
+    v = vb.classify_vibration(f, per_h)
+    assert v.fault == 'runout' and v.runout_score == pytest.approx(min(9.0 / 4.0, 2.0 / 0.6))
+    # shipped: the coherent test (the per-harmonic one flags healthy targets: docs/analysis.md)
+    assert vb.VIBRATION_CALIBRATED.order1_per_harmonic is False
