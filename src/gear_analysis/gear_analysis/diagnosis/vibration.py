@@ -486,16 +486,21 @@ def harmonic_order1_log10p(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray
     base = np.asarray(harmonics) * z
     k = np.arange(1, int(math.ceil(z / 2.0)))[:, None]                 # orders 1..B
     c0 = coef[:, base, :].mean(axis=0)                                  # (H, C)
-    u = coef[:, base[None, :] + k, :] / c0                              # (R, B, H, C)
-    lo = np.conj(coef[:, base[None, :] - k, :] / c0)
+    u = coef[:, base + 1, :] / c0                                       # (R, H, C)
+    lo = np.conj(coef[:, base - 1, :] / c0)
     pm, am = (u - lo) / 1j, u + lo
     # channel weights from the scatter pooled over the band's orders and over PM and AM: a
     # weight from order 1's own few-revolution scatter would favour the channels whose noise
-    # happens to be small there and fatten the tail of T beyond F(2, 2R - 2)
-    var = sum(np.mean(np.sum(np.abs(x - x.mean(axis=0)) ** 2, axis=0), axis=0) for x in (pm, am))
+    # happens to be small there and fatten the tail of T beyond F(2, 2R - 2). The PM's and the
+    # AM's scatter add up to 2 (var u + var l), so the band's coefficient scatter gives it.
+    top = int(base[-1] + k[-1, 0]) + 1
+    head = coef[:, :top, :]
+    v_all = np.sum(np.abs(head - head.mean(axis=0)) ** 2, axis=0)      # (orders, C)
+    band = np.concatenate((base[None, :] + k, base[None, :] - k))       # (2B, H)
+    var = 4.0 * np.mean(v_all[band], axis=0) / np.maximum(np.abs(c0) ** 2, 1e-300)
     w = 1.0 / np.maximum(var, 1e-300)                                   # (H, C)
     out = np.zeros((2, base.size))
-    for i, x in enumerate((pm[:, 0], am[:, 0])):
+    for i, x in enumerate((pm, am)):
         per_rev = np.sum(w * x, axis=2) / np.sum(w, axis=1)              # (R, H)
         m = per_rev.mean(axis=0)
         s2 = np.sum(np.abs(per_rev - m) ** 2, axis=0) / max(1, n_rev - 1)
