@@ -52,7 +52,11 @@ Variants of the mesh-wide tests, measured and not shipped (docs/analysis.md, Cal
 every mesh harmonic of the TSA's passband (:data:`MESH_WIDE_HARMONICS` ``None``; shipped 6),
 and a revolution scatter from the quietest bins of the per-revolution periodogram, robust to
 the bearings' ball-pass lines (:data:`SCATTER_KEEP` < 1, :func:`trimmed_scatter`, exact null
-:func:`trimmed_log10_sf`; shipped 1, the sample variance).
+:func:`trimmed_log10_sf`; shipped 1, the sample variance), and one order-1 test per passband
+harmonic without a common phase, Bonferroni with the coherent one
+(:func:`harmonic_order1_log10p`, feature ``order1_harmonic_log10p``, used where
+``VibrationThresholds.order1_per_harmonic``; shipped off: it flags a healthy target of the
+held-out half, the integrator's step fold near order 1).
 
 Features (per gear; per pair for 1:1), from the synchronous powers summed over the channels and
 harmonics: ``carrier = sum S_{mZ}``, ``sideband_1 = sum S_{mZ+-1}``,
@@ -205,7 +209,8 @@ class VibrationThresholds:
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
 #: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
-#: (FEATURES_VERSION 7): ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
+#: (FEATURES_VERSION 7; re-tuned on 8 to the same constants and verdicts):
+#: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
 #: --holdout-seed 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A by case id
 #: (120 runs, 203 targets; 80.8 % there; the same constants as on the earlier split without
 #: case 161, 197 targets). Held-out half 156/197 (79.2 %), set B 163/200 (81.5 %), no
