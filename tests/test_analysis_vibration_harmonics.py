@@ -107,3 +107,43 @@ def test_rule_reads_the_per_harmonic_test_only_when_told():
     assert v.fault == 'runout' and v.runout_score == pytest.approx(min(9.0 / 4.0, 2.0 / 0.6))
     # shipped: the coherent test (the per-harmonic one flags healthy targets: docs/analysis.md)
     assert vb.VIBRATION_CALIBRATED.order1_per_harmonic is False
+
+
+def test_tuner_detects_order_1_with_the_chosen_test(monkeypatch):
+    # scripts/make_vibration_dataset.tune_vibration: the order-1 threshold starts at the higher of
+    # 4 (p = 1e-4) and 1.05 x the tuning half's largest healthy value *of the feature the test
+    # reads*. Ten healthy targets (per-harmonic values up to 4.4, coherent ones up to 2) and ten
+    # run-outs that only the per-harmonic test sees (per-harmonic 7-9, coherent 1-2, AM/PM
+    # amplitude 3): with the per-harmonic test the threshold is 1.05 x 4.4 = 4.62 and every
+    # target is right; with the coherent one (the shipped rule) the run-outs read healthy.
+    import importlib.util
+    from pathlib import Path
+
+    scripts = Path(__file__).resolve().parents[1] / 'scripts'
+    monkeypatch.syspath_prepend(str(scripts))
+    spec = importlib.util.spec_from_file_location('make_vibration_dataset',
+                                                  scripts / 'make_vibration_dataset.py')
+    mvd = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mvd)
+    base = dict(carrier_rms_m_s2=1.0, modulation_ratio=0.005, sideband_1_ratio=0.005,
+                tooth_wise_ratio=1.0, sideband_snr=1.0, am_order1=0.0, pm_order1_rad=0.0,
+                pm_tooth_wise_rad=0.0, demod_harmonic=1, n_revolutions=10, tooth_log10p=0.5,
+                am_pm_amplitude=3.0)
+    rows = []
+    for i in range(10):
+        healthy = vb.VibrationFeatures(**base, order1_log10p=0.2 * (i + 1),
+                                       order1_harmonic_log10p=0.44 * (i + 1))
+        runout = vb.VibrationFeatures(**base, order1_log10p=1.0 + 0.1 * i,
+                                      order1_harmonic_log10p=7.0 + 0.2 * i)
+        for k, (f, lab) in enumerate(((healthy, 'healthy'), (runout, 'runout'))):
+            rows.append({'vibration': {'gear_1': f.as_dict()}, 'truth': {'gear_1': lab},
+                         'id': 2 * i + k})
+    per_h = mvd.tune_vibration(rows, 'harmonics')
+    assert per_h.order1_per_harmonic is True
+    assert per_h.order1_log10p == pytest.approx(1.05 * 4.4, abs=1e-3)
+    assert [vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), per_h).fault
+            for r in rows] == [r['truth']['gear_1'] for r in rows]
+    coherent = mvd.tune_vibration(rows)
+    assert coherent.order1_per_harmonic is False and coherent.order1_log10p == 4.0
+    assert {vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), coherent).fault
+            for r in rows} == {'healthy'}
