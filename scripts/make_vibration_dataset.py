@@ -57,8 +57,9 @@ WINDOW = 10
 #: mesh-wide AM/PM tests on every accelerometer channel (``vibration.mesh_modulation``); 6:
 #: without the tooth-wise orders the other shaft shares (``vibration.tooth_orders``); 7: the
 #: mesh-wide weights from the scatter pooled over the orders; 8: the per-harmonic order-1 tests
-#: over the whole passband (``vibration.harmonic_order1_log10p``, ``order1_harmonic_log10p``)
-FEATURES_VERSION = 8
+#: over the whole passband (``vibration.harmonic_order1_log10p``, ``order1_harmonic_log10p``);
+#: 9: ``am_pm_amplitude`` weighted by order 1's own scatter
+FEATURES_VERSION = 9
 
 
 def _index_fault(rng, z: int) -> dict:

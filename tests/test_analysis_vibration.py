@@ -442,7 +442,7 @@ def test_healthy_and_runout_from_the_measured_rig():
     assert v['vibration'] == {'pair': 'healthy'}
     assert res.agree is False
     # at 2900 rpm the order-1 modulation is well out of the noise (order1_log10p = 19.9) and
-    # carries AM (am_pm_amplitude = 0.95 > runout_am_pm_amplitude = 0.60) with no tooth-wise
+    # carries AM (am_pm_amplitude = 0.81 > runout_am_pm_amplitude = 0.67) with no tooth-wise
     # modulation (tooth_log10p = 0.0): run-out
     signals, geometry = _simulate(28, 28, 2900.0, 40.0, {'gear_2.runout_eccentricity_m': 12e-6})
     v, res = _verdicts(signals, geometry)

@@ -1,4 +1,7 @@
-"""Vibration: the per-harmonic order-1 tests (``vibration.harmonic_order1_log10p``, issue 9).
+"""Vibration: the per-harmonic order-1 tests and the weights of the order-1 AM/PM split.
+
+Issue 9: ``vibration.harmonic_order1_log10p`` and the features ``order1_harmonic_log10p`` and
+``am_pm_amplitude``.
 
 References: ``F(2, 2R - 2)`` as the exact null of ``|mean|^2 / (s^2 / R)`` for Gaussian scatter
 (checked by seeded Monte Carlo within binomial tolerances); Fisher's method for two independent
@@ -147,3 +150,27 @@ def test_tuner_detects_order_1_with_the_chosen_test(monkeypatch):
     assert coherent.order1_per_harmonic is False and coherent.order1_log10p == 4.0
     assert {vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), coherent).fault
             for r in rows} == {'healthy'}
+
+
+def test_am_pm_split_is_weighted_by_the_order_1_scatter():
+    # Two mesh harmonics (13 teeth, 512 points, 10 revolutions), carriers 1 and 0.05, with an
+    # order-1 AM of 4e-3 and PM of 2e-3 rad (h x 2e-3 at harmonic h): |A_1| / |P_1| = 2. An
+    # asynchronous line at order Z - 3 of harmonic 1 (0.3 x its carrier, a new phase every
+    # revolution, as the ball-pass lines are to the shaft) inflates that harmonic's scatter at
+    # order 3 only. Weighted by the scatter pooled over the orders 1..6 (the tests' weights) the
+    # estimate leans on the weak harmonic 2 and lands anywhere from 0.4 to 3.1 over these
+    # seeds (measured); weighted by order 1's own scatter it is within 8 % of 2 on every seed.
+    z, n, n_rev = 13, 512, 10
+    phi = 2 * np.pi * np.arange(n) / n
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        revs = []
+        for r in range(n_rev):
+            ph = phi + 2 * np.pi * r
+            x = sum(c * (1 + 4e-3 * np.cos(ph)) * np.cos(m * z * ph + m * 2e-3 * np.cos(ph))
+                    for m, c in ((1, 1.0), (2, 0.05)))
+            x = x + 0.3 * np.cos((z - 3) * ph + rng.uniform(0.0, 2.0 * np.pi))
+            revs.append(x + 0.003 * rng.standard_normal(n))
+        coef = np.fft.rfft(np.array(revs)[..., None], axis=1) * (2.0 / n)
+        mw = vb.mesh_wide_features(coef, z, np.arange(1, 3), np.arange(2, 7))
+        assert mw['am_pm_amplitude'] == pytest.approx(2.0, rel=0.08), seed

@@ -209,23 +209,22 @@ class VibrationThresholds:
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
 #: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
-#: (FEATURES_VERSION 7; re-tuned on 8 to the same constants and verdicts):
+#: (FEATURES_VERSION 9: ``am_pm_amplitude`` weighted by order 1's own scatter):
 #: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
 #: --holdout-seed 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A by case id
-#: (120 runs, 203 targets; 80.8 % there; the same constants as on the earlier split without
-#: case 161, 197 targets). Held-out half 156/197 (79.2 %), set B 163/200 (81.5 %), no
-#: healthy target flagged; short of the 95 % goal, mostly run-out below the detection level
-#: over 10 revolutions (docs/analysis.md). ``order1_log10p`` is the false-alarm level p = 1e-4
-#: per target (the largest healthy value of the tuning half: 2.6), ``tooth_log10p`` 1.05 x
-#: the largest healthy value of the tuning half (4.29; p = 1e-4 would be 4); the
-#: ``order1_snr``, ``pm_high_z`` and sideband-1 run-out terms are off (the mesh-wide terms
-#: replace them).
+#: (120 runs, 203 targets; 81.8 % there). Held-out half 157/197 (79.7 %), set B 166/200
+#: (83.0 %), no healthy target flagged; short of the 95 % goal, mostly run-out below the
+#: detection level over 10 revolutions (docs/analysis.md). ``order1_log10p`` is the
+#: false-alarm level p = 1e-4 per target (the largest healthy value of the tuning half: 1.84),
+#: ``tooth_log10p`` 1.05 x the largest healthy value of the tuning half (4.29; p = 1e-4 would
+#: be 4); the ``order1_snr``, ``pm_high_z`` and sideband-1 run-out terms are off (the
+#: mesh-wide terms replace them).
 VIBRATION_CALIBRATED = VibrationThresholds(
     index_modulation=0.08379, index_snr=8.0, runout_sideband_1=math.inf,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 120 '
             'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=math.inf,
     order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.509,
-    runout_am_pm_amplitude=0.5969)
+    runout_am_pm_amplitude=0.6717)
 
 
 @dataclass(frozen=True)
@@ -278,7 +277,7 @@ class VibrationFeatures:
         local pitch defect or eq. 3 with several harmonics.
     am_pm_amplitude : float
         ``|A_1| / |P_1|``: the mesh-wide order-1 AM [1] over the order-1 PM of mesh harmonic 1
-        [rad] [1].
+        [rad] [1], the harmonics and channels weighted by order 1's own revolution scatter.
     n_channels : int
         Accelerometer channels in the mesh-wide tests [1].
     order1_harmonic_log10p : float
@@ -688,10 +687,18 @@ def mesh_wide_features(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray,
     mm = mesh_modulation(coef, z, harmonics, np.concatenate(([1], np.asarray(orders, int))),
                          scatter_keep=scatter_keep, weight_keep=weight_keep)
     lp_pm, lp_am = mm['log10p_pm'], mm['log10p_am']
+    # The AM/PM split is an estimate, not a test: its harmonics and channels are weighted by
+    # order 1's own scatter. The tests' weights, pooled over the tooth-wise orders (which keeps
+    # their null exact), follow the asynchronous content there instead (the lines at
+    # m Z +- 3.6, identified as the bearings' ball pass, made the order-3 scatter of a run-out's
+    # strongest harmonic 131x its order-1 scatter) and move the weight to the harmonics whose
+    # order-1 estimate is noisiest.
+    one = mm if len(orders) == 0 else mesh_modulation(coef, z, harmonics, np.array([1]),
+                                                      weight_keep=weight_keep)
     return dict(pm1_log10p=float(lp_pm[0]), am1_log10p=float(lp_am[0]),
                 order1_log10p=fisher_log10p([lp_pm[0], lp_am[0]]),
                 tooth_log10p=fisher_log10p(np.concatenate((lp_pm[1:], lp_am[1:]))),
-                am_pm_amplitude=float(abs(mm['am'][0]) / max(abs(mm['pm'][0]), 1e-300)),
+                am_pm_amplitude=float(abs(one['am'][0]) / max(abs(one['pm'][0]), 1e-300)),
                 n_channels=int(coef.shape[2]))
 
 
