@@ -58,8 +58,9 @@ WINDOW = 10
 #: without the tooth-wise orders the other shaft shares (``vibration.tooth_orders``); 7: the
 #: mesh-wide weights from the scatter pooled over the orders; 8: the per-harmonic order-1 tests
 #: over the whole passband (``vibration.harmonic_order1_log10p``, ``order1_harmonic_log10p``);
-#: 9: ``am_pm_amplitude`` weighted by order 1's own scatter
-FEATURES_VERSION = 9
+#: 9: ``am_pm_amplitude`` weighted by order 1's own scatter; 10: the mesh-wide weights from the
+#: median of the scatter over the orders (``vibration.WEIGHT_POOL``)
+FEATURES_VERSION = 10
 
 
 def _index_fault(rng, z: int) -> dict:
@@ -487,7 +488,7 @@ def tune_vibration(tune: list[dict], order1_test: str = 'coherent') -> vb.Vibrat
 FALSE_ALARM_LOG10P = 4.0
 
 
-def _vibration_variant(mesh_harmonics, scatter_keep) -> str:
+def _vibration_variant(mesh_harmonics, scatter_keep, weight_pool=None) -> str:
     """Set the mesh-wide test variant; returns its name for the cache ('' if shipped).
 
     The variant is set in the module constants of ``vibration`` (inherited by the worker
@@ -502,6 +503,9 @@ def _vibration_variant(mesh_harmonics, scatter_keep) -> str:
     if scatter_keep is not None and scatter_keep != vb.SCATTER_KEEP:
         vb.SCATTER_KEEP = float(scatter_keep)
         parts.append(f'scatter_keep={scatter_keep:g}')
+    if weight_pool is not None and weight_pool != vb.WEIGHT_POOL:
+        vb.WEIGHT_POOL = weight_pool
+        parts.append(f'weight_pool={weight_pool}')
     return ','.join(parts)
 
 
@@ -566,6 +570,9 @@ def main(argv=None) -> int:
     p.add_argument('--scatter-keep', type=float, default=None,
                    help='share of the quietest revolution-periodogram bins the mesh-wide tests '
                         'take their scatter from (default: vibration.SCATTER_KEEP)')
+    p.add_argument('--weight-pool', choices=('median', 'mean'), default=None,
+                   help='how the mesh-wide tests pool the revolution scatter over the orders '
+                        'into their weights (default: vibration.WEIGHT_POOL)')
     p.add_argument('--order1-test', choices=('harmonics', 'coherent'), default='coherent',
                    help="the vibration tuner's order-1 detection: the coherent mesh-wide test "
                         "alone (default, shipped), or it and one test per passband harmonic, "
@@ -577,7 +584,7 @@ def main(argv=None) -> int:
                         "(substeps fs / f_shaft) mod Z (docs/analysis.md, Calibration); 4 "
                         "shrinks that 2-24x; runs of another value have their own cache entries")
     args = p.parse_args(argv)
-    variant = _vibration_variant(args.mesh_harmonics, args.scatter_keep)
+    variant = _vibration_variant(args.mesh_harmonics, args.scatter_keep, args.weight_pool)
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
     cases = make_cases(args.cases, args.seed)

@@ -436,12 +436,12 @@ def test_healthy_and_runout_from_the_measured_rig():
     # vibration it is a once-per-turn PM of every mesh harmonic (0.5 h Z e / r_b) with the AM of
     # the centre-distance swing, but at 1200 rpm and 40 N m the housing response carries little
     # of it: the mesh-wide order-1 test over all 8 channels and 10 revolutions gives
-    # order1_log10p = 1.05 (measured), far below the false-alarm level 4 (p = 1e-4), so the
+    # order1_log10p = 0.96 (measured), far below the false-alarm level 4 (p = 1e-4), so the
     # vibration says healthy and the sources disagree (docs/analysis.md)
     assert v['lte'] == {'pair': 'runout'}
     assert v['vibration'] == {'pair': 'healthy'}
     assert res.agree is False
-    # at 2900 rpm the order-1 modulation is well out of the noise (order1_log10p = 19.9) and
+    # at 2900 rpm the order-1 modulation is well out of the noise (order1_log10p = 16.1) and
     # carries AM (am_pm_amplitude = 0.81 > runout_am_pm_amplitude = 0.67) with no tooth-wise
     # modulation (tooth_log10p = 0.0): run-out
     signals, geometry = _simulate(28, 28, 2900.0, 40.0, {'gear_2.runout_eccentricity_m': 12e-6})

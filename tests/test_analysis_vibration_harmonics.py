@@ -152,14 +152,18 @@ def test_tuner_detects_order_1_with_the_chosen_test(monkeypatch):
             for r in rows} == {'healthy'}
 
 
-def test_am_pm_split_is_weighted_by_the_order_1_scatter():
+def test_an_asynchronous_line_at_one_order_does_not_take_the_weight_off_a_harmonic():
     # Two mesh harmonics (13 teeth, 512 points, 10 revolutions), carriers 1 and 0.05, with an
     # order-1 AM of 4e-3 and PM of 2e-3 rad (h x 2e-3 at harmonic h): |A_1| / |P_1| = 2. An
     # asynchronous line at order Z - 3 of harmonic 1 (0.3 x its carrier, a new phase every
     # revolution, as the ball-pass lines are to the shaft) inflates that harmonic's scatter at
-    # order 3 only. Weighted by the scatter pooled over the orders 1..6 (the tests' weights) the
-    # estimate leans on the weak harmonic 2 and lands anywhere from 0.4 to 3.1 over these
-    # seeds (measured); weighted by order 1's own scatter it is within 8 % of 2 on every seed.
+    # order 3 only. Weighted by the *mean* scatter over the orders 1..6 (the rule before) the
+    # tests and the split lean on the weak harmonic 2: order1_log10p 0.9-2.4, the split anywhere
+    # from 0.4 to 3.1 over these seeds (measured). With the median over the orders (the tests,
+    # WEIGHT_POOL) the order-1 test is far beyond p = 1e-4 (28.6-31.0 measured) and the
+    # tooth-wise one stays below it; weighted by order 1's own scatter (the split) the split is
+    # within 8 % of 2 on every seed.
+    assert vb.WEIGHT_POOL == 'median'
     z, n, n_rev = 13, 512, 10
     phi = 2 * np.pi * np.arange(n) / n
     for seed in range(5):
@@ -174,3 +178,4 @@ def test_am_pm_split_is_weighted_by_the_order_1_scatter():
         coef = np.fft.rfft(np.array(revs)[..., None], axis=1) * (2.0 / n)
         mw = vb.mesh_wide_features(coef, z, np.arange(1, 3), np.arange(2, 7))
         assert mw['am_pm_amplitude'] == pytest.approx(2.0, rel=0.08), seed
+        assert mw['order1_log10p'] > 20.0 and mw['tooth_log10p'] < 4.0, seed

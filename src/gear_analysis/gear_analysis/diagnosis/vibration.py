@@ -149,6 +149,10 @@ MESH_WIDE_HARMONICS: int | None = 6
 SCATTER_KEEP = 1.0
 #: the same for the inverse-variance weights of the harmonics and channels
 WEIGHT_KEEP = 1.0
+#: how the mesh-wide tests pool each harmonic's and channel's revolution scatter over the orders
+#: tested into its weight: ``'median'`` (shipped since vib8, robust to asynchronous lines at a
+#: few orders) or ``'mean'`` (the rule before)
+WEIGHT_POOL = 'median'
 #: marks "the module constant" for the arguments above
 _DEFAULT = object()
 
@@ -209,21 +213,22 @@ class VibrationThresholds:
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
 #: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
-#: (FEATURES_VERSION 9: ``am_pm_amplitude`` weighted by order 1's own scatter):
+#: (FEATURES_VERSION 10: ``am_pm_amplitude`` weighted by order 1's own scatter, the tests'
+#: weights from the median scatter over the orders):
 #: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
 #: --holdout-seed 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A by case id
-#: (120 runs, 203 targets; 81.8 % there). Held-out half 157/197 (79.7 %), set B 166/200
-#: (83.0 %), no healthy target flagged; short of the 95 % goal, mostly run-out below the
+#: (120 runs, 203 targets; 82.3 % there). Held-out half 159/197 (80.7 %), set B 167/200
+#: (83.5 %), no healthy target flagged; short of the 95 % goal, mostly run-out below the
 #: detection level over 10 revolutions (docs/analysis.md). ``order1_log10p`` is the
-#: false-alarm level p = 1e-4 per target (the largest healthy value of the tuning half: 1.84),
-#: ``tooth_log10p`` 1.05 x the largest healthy value of the tuning half (4.29; p = 1e-4 would
-#: be 4); the ``order1_snr``, ``pm_high_z`` and sideband-1 run-out terms are off (the
-#: mesh-wide terms replace them).
+#: false-alarm level p = 1e-4 per target (the largest healthy value of the tuning half: 2.10),
+#: ``tooth_log10p`` 1.05 x the largest healthy value of the tuning half (3.91); the
+#: ``order1_snr``, ``pm_high_z`` and sideband-1 run-out terms are off (the mesh-wide terms
+#: replace them).
 VIBRATION_CALIBRATED = VibrationThresholds(
     index_modulation=0.08379, index_snr=8.0, runout_sideband_1=math.inf,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 120 '
             'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=math.inf,
-    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.509,
+    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.103,
     runout_am_pm_amplitude=0.6717)
 
 
@@ -638,8 +643,13 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
         # to be small, which fattens the tail of T beyond F(2, 2R - 2)
         # (from the same trimmed scatter as the test: the ball-pass lines would otherwise weigh
         # down the harmonics near the housing resonance, where they and the run-out both peak)
+        # (the median over the orders since issue 9's vib8: the asynchronous lines at a few
+        # orders, m Z +- 3.6, inflate the mean of a harmonic's scatter and move the weight to
+        # the harmonics whose estimates are noisiest; WEIGHT_POOL 'mean' is the rule before)
         if weight_keep >= 1.0:
-            var = np.mean(np.sum(np.abs(x - mean) ** 2, axis=0), axis=0) / max(1, n_rev - 1)
+            per_order = np.sum(np.abs(x - mean) ** 2, axis=0) / max(1, n_rev - 1)
+            var = (np.median(per_order, axis=0) if WEIGHT_POOL == 'median'
+                   else np.mean(per_order, axis=0))
         else:
             var = np.mean(trimmed_scatter(x, weight_keep), axis=0)
         w = scale ** 2 / np.maximum(var, 1e-300)                          # (M, C)
