@@ -624,6 +624,8 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
     -------
     dict
         ``pm``, ``am``: complex mean PM of harmonic 1 [rad] and AM [1] per order;
+        ``pm_own``, ``am_own``: the same for the first order with the harmonics and channels
+        weighted by that order's own revolution scatter (an estimate, not a test);
         ``t_pm``, ``t_am``: the ``T`` statistics [1]; ``nu``: ``2R - 2``; ``log10p_pm``,
         ``log10p_am``: ``-log10`` of their false-alarm probabilities [1].
     """
@@ -646,12 +648,15 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
         # (the median over the orders since issue 9's vib8: the asynchronous lines at a few
         # orders, m Z +- 3.6, inflate the mean of a harmonic's scatter and move the weight to
         # the harmonics whose estimates are noisiest; WEIGHT_POOL 'mean' is the rule before)
+        per_order = np.sum(np.abs(x - mean) ** 2, axis=0) / max(1, n_rev - 1)   # (K, M, C)
         if weight_keep >= 1.0:
-            per_order = np.sum(np.abs(x - mean) ** 2, axis=0) / max(1, n_rev - 1)
             var = (np.median(per_order, axis=0) if WEIGHT_POOL == 'median'
                    else np.mean(per_order, axis=0))
         else:
             var = np.mean(trimmed_scatter(x, weight_keep), axis=0)
+        # the first order's mean weighted by its own scatter (an estimate, not a test)
+        w_own = scale ** 2 / np.maximum(per_order[0], 1e-300)
+        out[name + '_own'] = complex(np.sum(w_own * mean[0] / scale) / np.sum(w_own))
         w = scale ** 2 / np.maximum(var, 1e-300)                          # (M, C)
         per_rev = np.sum(w * x / scale, axis=(2, 3)) / np.sum(w)          # (R, K)
         m = per_rev.mean(axis=0)
@@ -703,12 +708,10 @@ def mesh_wide_features(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray,
     # m Z +- 3.6, identified as the bearings' ball pass, made the order-3 scatter of a run-out's
     # strongest harmonic 131x its order-1 scatter) and move the weight to the harmonics whose
     # order-1 estimate is noisiest.
-    one = mm if len(orders) == 0 else mesh_modulation(coef, z, harmonics, np.array([1]),
-                                                      weight_keep=weight_keep)
     return dict(pm1_log10p=float(lp_pm[0]), am1_log10p=float(lp_am[0]),
                 order1_log10p=fisher_log10p([lp_pm[0], lp_am[0]]),
                 tooth_log10p=fisher_log10p(np.concatenate((lp_pm[1:], lp_am[1:]))),
-                am_pm_amplitude=float(abs(one['am'][0]) / max(abs(one['pm'][0]), 1e-300)),
+                am_pm_amplitude=float(abs(mm['am_own']) / max(abs(mm['pm_own']), 1e-300)),
                 n_channels=int(coef.shape[2]))
 
 
