@@ -607,7 +607,8 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
     (issue 9): a mesh-phase modulation (run-out, index error) is one function of the shaft
     angle for the whole mesh, so the PM of harmonic ``h`` is ``h`` times the PM of harmonic 1 in
     every channel; the AM is taken common to all. Each is combined over harmonics and channels
-    with inverse-variance weights (per bin: its revolution scatter), *per revolution*, so
+    with inverse-variance weights (per harmonic and channel: its revolution scatter, pooled
+    over the orders by :data:`WEIGHT_POOL`), *per revolution*, so
     that the combined estimate's variance is estimated from the scatter of its own ``R``
     values, whatever the correlation between channels and harmonics (noise and asynchronous
     content are common to channels that see the same housing). For Gaussian scatter,
