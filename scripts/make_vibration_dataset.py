@@ -213,6 +213,12 @@ def vib_verdicts(r: dict, th: vb.VibrationThresholds) -> dict:
     return out
 
 
+#: the staircase part of the sidebands in the phase the mesh line gives it (``features.
+#: lte_features(coherent=True)``, shipped); ``--incoherent-staircase``: its modulus (the rule
+#: before)
+COHERENT_STAIRCASE = True
+
+
 def _lte_feats(r: dict, target: str, th: ClassifierThresholds):
     rec = r.get('lte', {}).get(target)
     if rec is None:
@@ -221,7 +227,8 @@ def _lte_feats(r: dict, target: str, th: ClassifierThresholds):
     return lte_features(np.asarray(rec['record']), n_teeth=rec['n_teeth'],
                         base_radius_1_m=g.base_radius_m(1), staircase_gain=th.gain,
                         floor_factor=th.floor_factor,
-                        mesh_force_n=nominal_mesh_force_n(r['torque_n_m'], g))
+                        mesh_force_n=nominal_mesh_force_n(r['torque_n_m'], g),
+                        coherent=COHERENT_STAIRCASE)
 
 
 def lte_verdicts(r: dict, th: ClassifierThresholds = CALIBRATED) -> dict:
@@ -399,7 +406,9 @@ def cv_lte(tune: list[dict], *, folds: int = 5, repeats: int = 3, seed: int = 1)
     the margin choice that never looks at the held-out half or set B.
     """
     off = np.array([math.inf])
-    variants = {'load-following index threshold, index_gain_fraction off': (off, 'load'),
+    variants = {'load-following index threshold, index_gain_fraction in the grid (the tuner)':
+                (GAIN_FRACTIONS, 'load'),
+                'load-following index threshold, index_gain_fraction off': (off, 'load'),
                 'fixed index_ratio, index_gain_fraction off': (off, 'fixed'),
                 'fixed index_ratio, index_gain_fraction in the grid': (GAIN_FRACTIONS, 'fixed')}
     out = {}
@@ -544,8 +553,12 @@ def main(argv=None) -> int:
     p.add_argument('--show-misses', action='store_true')
     p.add_argument('--cv', action='store_true',
                    help='5-fold cross-validation (3 seeded repeats) of the LTE tuner within the '
-                        'tuning half: the load-following and the fixed index threshold, the '
-                        'latter with and without the index_gain_fraction test')
+                        'tuning half: the load-following and the fixed index threshold, each '
+                        'with and without the index_gain_fraction test')
+    p.add_argument('--incoherent-staircase', action='store_true',
+                   help="the LTE rule's staircase part of the sidebands by its modulus, whatever "
+                        "its phase (the rule before), instead of in the phase the mesh line "
+                        "gives it")
     p.add_argument('--index-rule', choices=('load', 'fixed'), default='load',
                    help="the LTE tuner's index threshold: a fraction of the quasi-static "
                         "staircase gain at the nominal mesh force (default) or one fixed ratio")
@@ -564,6 +577,8 @@ def main(argv=None) -> int:
                         "(substeps fs / f_shaft) mod Z (docs/analysis.md, Calibration); 4 "
                         "shrinks that 2-24x; runs of another value have their own cache entries")
     args = p.parse_args(argv)
+    global COHERENT_STAIRCASE
+    COHERENT_STAIRCASE = not args.incoherent_staircase
     variant = _vibration_variant(args.mesh_harmonics, args.scatter_keep)
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)

@@ -73,6 +73,61 @@ def test_sharp_staircase_features_and_smooth_error_features():
     assert h.staircase_ratio < 0.1 * naive              # ... but are no staircase (2nd order)
 
 
+def _load_shared_staircase(theta, centre_rad, amp_rad, contact_ratio=1.75):
+    """An eq. 3 index error (one harmonic) as load sharing spreads it [rad].
+
+    Tooth k acts over its whole path of contact (``contact_ratio`` pitches centred on its
+    single-contact zone at ``centre_rad + k pitch``), fully in single contact and with a share
+    falling linearly from 0.6 to 0.4 across each double-contact zone (as a displaced tooth does
+    in the quasi-static model of the 28/28 pair at 50 N m: 1.8-2.8 of 4.7 um).
+    """
+    pitch = 2 * np.pi / Z
+    single = (2.0 - contact_ratio) / 2.0           # half-width of the single-contact zone [pitch]
+    out = np.zeros_like(theta)
+    for k in range(Z):
+        u = np.mod((theta - centre_rad) / pitch - k + Z / 2, Z) - Z / 2
+        a = np.abs(u)
+        w = np.where(a <= single, 1.0, np.where(
+            a <= contact_ratio / 2, 0.6 - 0.2 * (a - single) / (contact_ratio / 2 - single), 0.0))
+        out += amp_rad * np.sin(k * pitch + 0.4) * w
+    return out
+
+
+@pytest.mark.parametrize('centre_pitch', [0.0, 0.37, 0.81])
+def test_staircase_is_taken_in_the_phase_of_the_mesh_line(centre_pitch):
+    # features.py docstring: a tooth's error acts over its whole path of contact, centred on its
+    # single-contact zone, where the healthy mesh ripple (c_Z) peaks; that spread step puts its
+    # lines Z +- 1 opposite to a one-pitch step's, so a staircase has (q_+ + q_-) / 2 =
+    # -|kappa| c_Z / |c_Z| and staircase_ratio is its part along that phase. A 5 um load-shared
+    # staircase and a 1 um ripple peaking mid-single-contact: the ratio is its modulus (about
+    # 0.3 here). The same staircase with the ripple peaking mid-double-contact (its phase turned
+    # by pi): 0, where the modulus (coherent=False, the rule before) still reads the staircase.
+    n = Z * 64
+    theta = 2 * np.pi * np.arange(n) / n
+    rb1 = GEOMETRY.base_radius_m(1)
+    pitch = 2 * np.pi / Z
+    centre = centre_pitch * pitch
+    stair = _load_shared_staircase(theta, centre, 5e-6 / rb1)
+    ripple = (1e-6 / rb1) * np.cos(Z * (theta - centre))
+    kw = dict(n_teeth=Z, base_radius_1_m=rb1, staircase_gain=1.0, floor_factor=0)
+    peak = lte_features(stair + ripple, **kw)
+    modulus = lte_features(stair + ripple, coherent=False, **kw)
+    assert peak.mesh_um == pytest.approx(1.0, rel=1e-2)    # (the sampled staircase's own)
+    assert 0.1 < modulus.staircase_ratio < 1.0
+    # (the windows, sampled 64 points a pitch, are centred to half a sample: 2.8 deg of the
+    # mesh cycle, 1 - cos = 1.2e-3)
+    assert peak.staircase_ratio == pytest.approx(modulus.staircase_ratio, rel=1.5e-3)
+    assert lte_features(stair - ripple, **kw).staircase_ratio == 0.0
+    assert lte_features(stair - ripple, coherent=False, **kw).staircase_ratio == pytest.approx(
+        modulus.staircase_ratio, rel=1e-6)
+    # a quarter pitch off: cos(pi / 2) of it
+    quarter = (1e-6 / rb1) * np.cos(Z * (theta - centre - 0.25 * pitch))
+    assert lte_features(stair + quarter, **kw).staircase_ratio < 0.05 * modulus.staircase_ratio
+    # no mesh line to refer to (the staircase alone): the modulus
+    assert lte_features(stair, **kw).staircase_ratio == pytest.approx(
+        lte_features(stair, coherent=False, **kw).staircase_ratio, rel=1e-12)
+
+
 def test_rule_scores_and_labels():
     th = ClassifierThresholds(0.3, 0.4, 2.0, 0.2, 0.5, 0.5, 0.6, 'test')
     f = LteFeatures(once_per_turn_um=4.0, low_order_um=4.0, mesh_um=1.0, sideband_um=0.1,
@@ -89,7 +144,8 @@ def test_kappa_relative_staircase_test():
     # classifier docstring: staircase = max(ratio / index_ratio, ratio / (f kappa(mesh_um))),
     # kappa = 0.3 mesh_um^0.7 here: a light mesh (1 um) whose staircase ratio (0.25) is below
     # a fixed index_ratio of 0.4 but above 0.8 of its expected kappa (0.24) is an index error
-    # with the test on, healthy with it off (the shipped constants: off, tuned so)
+    # with the test on, healthy with it off (the shipped constants: on since the coherent
+    # staircase_ratio, tuned so; off before)
     f = LteFeatures(once_per_turn_um=6.0, low_order_um=6.0, mesh_um=1.0, sideband_um=0.1,
                     sideband_floor_um=0.0, staircase_ratio=0.25, index_um=6.0, runout_um=0.2)
     off = ClassifierThresholds(0.3, 0.7, 1.0, 0.4, 0.5, 0.5, 0.45, 'test')
@@ -102,7 +158,7 @@ def test_kappa_relative_staircase_test():
     # a heavy mesh (kappa clipped at 1): the fixed ratio decides
     heavy = LteFeatures(**{**f.as_dict(), 'mesh_um': 20.0})
     assert classify(heavy, on).index_error_score == pytest.approx(0.25 / 0.4)
-    assert np.isinf(CALIBRATED.index_gain_fraction)
+    assert np.isfinite(CALIBRATED.index_gain_fraction)
 
 
 def test_index_threshold_follows_the_mesh_force():
@@ -165,8 +221,11 @@ def test_classifier_dataset_script_scores_the_load_following_rule(monkeypatch):
     assert f.mesh_force_n == pytest.approx(force, rel=1e-12)
     v = classify(f, CALIBRATED)
     assert CALIBRATED.index_threshold(force) != pytest.approx(CALIBRATED.index_ratio, rel=0.01)
-    expected = max(min(f.staircase_ratio / CALIBRATED.index_threshold(force),
-                       f.index_um / CALIBRATED.index_um), f.tooth_step_um / CALIBRATED.tooth_um)
+    staircase = max(f.staircase_ratio / CALIBRATED.index_threshold(force),
+                    f.staircase_ratio / (CALIBRATED.index_gain_fraction
+                                         * CALIBRATED.gain(f.mesh_um)))
+    expected = max(min(staircase, f.index_um / CALIBRATED.index_um),
+                   f.tooth_step_um / CALIBRATED.tooth_um)
     assert v.index_error_score == pytest.approx(expected, rel=1e-12)
 
 
@@ -191,6 +250,37 @@ def test_quasistatic_index_staircase_follows_the_shipped_load_gain(monkeypatch, 
     rb2 = NominalGearing(z1, z2, cfg.gears.module_m, cfg.gears.pressure_angle_rad).base_radius_m(2)
     assert force_n == pytest.approx(torque_n_m / rb2, rel=1e-9)
     assert ratio == pytest.approx(CALIBRATED.load_kappa(force_n), rel=0.05)
+
+
+@pytest.mark.parametrize('z1, z2, gear, torque_n_m, direction', [
+    (25, 31, 'gear_2', 15.0, 1), (21, 37, 'gear_1', 110.0, -1), (28, 28, 'gear_1', 50.0, 1)])
+def test_quasistatic_index_staircase_is_in_antiphase_with_the_mesh_line(
+        monkeypatch, z1, z2, gear, torque_n_m, direction):
+    # The physics behind the coherent staircase_ratio (features.py docstring): in the
+    # noise-free quasi-static model a pure eq. 3 index error's (q_+ + q_-) / 2 lies opposite the
+    # first mesh harmonic c_Z of the LTE (the steps and the ripple are both centred on the
+    # single-contact zone). Measured over the three pairs, either gear, both directions, 10-150
+    # N m, 2 and 12 um: within 5.4 deg (docs/measurements.md, lte8); 8 deg here. So the coherent
+    # ratio keeps the staircase whole (cos 8 deg = 0.990).
+    pytest.importorskip('gear_sim.mesh.quasistatic', reason='the simulator is not available')
+    from gear_sim.mesh.quasistatic import solve_quasistatic
+
+    slg = _script(monkeypatch, 'staircase_load_gain')
+    cfg = slg.index_case_config(z1, z2, torque_n_m, gear, 2.0, direction=direction,
+                                phase_rad=-1.1)
+    res = solve_quasistatic(cfg, torque_n_m, positions_per_mesh_cycle=32)
+    z = z1 if gear == 'gear_1' else z2
+    per = z * 32
+    record = res.lte_rad[:res.lte_rad.size // per * per].reshape(-1, per).mean(axis=0)
+    c = order_spectrum(record).coefficient
+    rho_p, rho_m = staircase_ratios(z, 1)
+    q_sym = 0.5 * (c[z + 1] / (rho_p * c[1]) + c[z - 1] / (rho_m * np.conj(c[1])))
+    assert abs(np.degrees(np.angle(-q_sym * np.conj(c[z])))) < 8.0
+    kw = dict(n_teeth=z, base_radius_1_m=res.base_radius_1_m, floor_factor=0.0)
+    coherent = lte_features(record, **kw).staircase_ratio
+    assert coherent == pytest.approx(abs(q_sym), rel=1e-9 + 1 - np.cos(np.radians(8.0)))
+    assert coherent <= abs(q_sym) * (1 + 1e-12)
+    assert coherent > 0.25                     # a staircase of the load_kappa size is there
 
 
 def test_analysis_passes_the_nominal_mesh_force_to_the_rule():

@@ -31,9 +31,22 @@ Both faults displace the mesh once per turn, so both put a line at order 1 of th
   stiffness): such sidebands have the *same* sign relative to ``c_1`` and ``conj(c_1)`` on both
   sides, while a staircase's have opposite signs (``rho_+ < 0 < rho_-``). With
   ``q_+ = c_{Z+1} / (rho_+ c_1)`` and ``q_- = c_{Z-1} / (rho_- conj(c_1))``, a staircase gives
-  ``q_+ = q_- = kappa e^{-iZ psi}``; ``staircase_ratio = |q_+ + q_-| / 2`` keeps it and cancels
-  the modulation part. (On gear_sim data the predicted mesh-phase term is absent from the LTE:
-  subtracting it made run-out look *more* like a staircase, so it is not subtracted.)
+  ``q_+ = q_- = kappa e^{-iZ psi}``; ``|q_+ + q_-| / 2`` keeps it and cancels the modulation
+  part. (On gear_sim data the predicted mesh-phase term is absent from the LTE: subtracting it
+  made run-out look *more* like a staircase, so it is not subtracted.)
+* The staircase's phase is known: the mesh line carries it. Load sharing makes each tooth's
+  step take effect over that tooth's single-contact zone, and the healthy mesh ripple (the
+  first mesh harmonic ``c_Z``) peaks in the same zone (the largest deflection); a step starts
+  half a pitch before the zone's centre, so ``e^{-iZ psi} = -c_Z / |c_Z|``: a staircase has
+  ``q_+ + q_-`` opposite in phase to ``c_Z``. Measured: within 5.4 deg in the noise-free
+  quasi-static model (three pairs, either gear, both directions, 10-150 N m), and on the
+  measured encoders of the labelled sets (600-3000 rpm) within 20 deg for nearly every eq. 3
+  index error, because the sidebands ``Z +- 1`` and the mesh line pass through the same mesh
+  dynamics. ``staircase_ratio`` is therefore *coherent*: the part of ``(q_+ + q_-) / 2`` along
+  ``-c_Z / |c_Z|`` (negative: 0). Noise and mesh dynamics that are no staircase put sidebands at
+  any phase; the coherent part keeps half their power and drops every one that points away
+  (``coherent=False``, or a mesh line that does not stand out of the sideband floor: the
+  modulus, as before).
 
 The index amplitude uses the geometric mean of the two sidebands (``sqrt|c_{Z+1} c_{Z-1}|``),
 less a multiple of the local noise floor (median of ``|c|`` over the other orders near ``Z``), so
@@ -68,8 +81,10 @@ class LteFeatures:
         Median ``|c_k| r_b1`` over ``k = Z +- (2 .. Z/2 - 1)`` (noise and non-synchronous leakage)
         [um].
     staircase_ratio : float
-        ``|q_+ + q_-| / 2`` less ``f floor / (sqrt|rho_+ rho_-| once_per_turn)`` [1]: about
-        ``kappa`` for a pure index error, 0 for a smooth once-per-turn error.
+        The part of ``(q_+ + q_-) / 2`` in the staircase's phase, ``-c_Z / |c_Z|`` (see the
+        module docstring; the modulus without a mesh line to refer to), less ``f floor /
+        (sqrt|rho_+ rho_-| once_per_turn)``, at least 0 [1]: about ``kappa`` for a pure index
+        error, 0 for a smooth once-per-turn error.
     index_um : float
         Index-error amplitude at order 1 explained by the staircase, ``/ kappa`` [um].
     runout_um : float
@@ -113,10 +128,16 @@ def staircase_ratios(n_teeth: int, order: int = 1) -> tuple[float, float]:
     return float(np.sinc((z + order) / z) / base), float(np.sinc((z - order) / z) / base)
 
 
+#: the mesh line ``c_Z`` is the staircase's phase reference only when it stands this many
+#: times out of the sideband floor (below it its phase is noise)
+MESH_REFERENCE_FLOOR_MULTIPLE = 3.0
+
+
 def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
                  staircase_gain=1.0,
                  floor_factor: float = 2.0,
-                 mesh_force_n: float = float('nan')) -> LteFeatures:
+                 mesh_force_n: float = float('nan'),
+                 coherent: bool = True) -> LteFeatures:
     """Features of a one-revolution TSA of the LTE (eq. 5, gear-1 radians, direction of rotation).
 
     Parameters
@@ -135,6 +156,9 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
     mesh_force_n : float
         Nominal mesh force along the line of action [N] (NaN: not known), passed through to
         the features for the classifier's load-following index threshold.
+    coherent : bool
+        Take the staircase part of the sidebands in the phase the mesh line ``c_Z`` gives it
+        (module docstring); False: its modulus, whatever its phase (the rule before).
     """
     spec = order_spectrum(lte_record_rad)
     c = spec.coefficient
@@ -154,10 +178,18 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
     # a modulation of the mesh line (AM, or PM such as the mesh-phase shift of a displacement)
     # puts sidebands of the same sign on both sides, where rho_+ and rho_- have opposite signs,
     # and cancels in the sum.
+    mesh_line = c[z]
+    reference = (coherent and abs(mesh_line) > MESH_REFERENCE_FLOOR_MULTIPLE * floor
+                 and abs(mesh_line) > 1e-9 * once)
     if once > 0:
         q_plus = c_plus / (rho_p * c1)
         q_minus = c_minus / (rho_m * np.conj(c1))
-        symmetric = 0.5 * abs(q_plus + q_minus)
+        if reference:
+            # a staircase's (q_+ + q_-) / 2 is kappa e^{-iZ psi} = -kappa c_Z / |c_Z|
+            symmetric = max(0.0, float(np.real(-0.5 * (q_plus + q_minus)
+                                               * np.conj(mesh_line) / abs(mesh_line))))
+        else:
+            symmetric = 0.5 * abs(q_plus + q_minus)
         staircase_ratio = max(0.0, symmetric - floor_factor * floor / (rho * once))
     else:
         staircase_ratio = 0.0

@@ -100,35 +100,38 @@ class ClassifierThresholds:
 #: eq. 3 with 1-3 harmonics, local pitch defects (per-tooth tables), run-out, combined faults,
 #: with the run-out mesh phase of the issue-9 dynamic model (dataset FEATURES_VERSION 7):
 #: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
-#: --holdout-cases 120 --tune`` (10-revolution window), tuned on a seeded half of set A (197
-#: targets, 191/197 there; ``floor_factor`` 0.5 won the grid). The index test's staircase
-#: threshold follows the load: ``index_load_fraction`` of the quasi-static staircase gain at
-#: the window's nominal mesh force (``load_gain``, ``load_gain_exponent``: the power-law fit of
-#: ``scripts/staircase_load_gain.py``, 160 noise-free solves of the three pairs, 181-3591 N);
-#: ``index_ratio`` is only the fallback for a window of unknown torque. Of the many grid points
-#: of the best tuning accuracy, the one of the largest classification margin (leximin of ``|ln
-#: score|`` over the tuning targets' correct decisions, ``make_vibration_dataset.margin_key``).
-#: Halves by case id over all 240 cases (``make_vibration_dataset.split_halves``; case 161,
-#: whose initial equilibrium the stepper now finds, is in): tuning half 197/203, held-out half
-#: 186/197 targets correct (94.4 %); set B: 191/200 (95.5 %); no healthy target flagged in
-#: either. (On the earlier split without case 161: 190/201 and 191/200; the fixed
-#: ``index_ratio`` 0.3972 for every load before: 190/201 and 189/200; seeded 5-fold x 3
-#: cross-validation within that tuning half, load-following 565/591 against fixed 562/591.)
+#: --holdout-cases 120 --tune`` (10-revolution window), tuned on a seeded half of set A (203
+#: targets by case id, ``make_vibration_dataset.split_halves``; 198/203 there). The staircase
+#: part of the sidebands is taken in the phase the mesh line gives it (coherent
+#: ``staircase_ratio``, ``features.lte_features``). The index test's staircase threshold follows
+#: the load: ``index_load_fraction`` of the quasi-static staircase gain at the window's nominal
+#: mesh force (``load_gain``, ``load_gain_exponent``: the power-law fit of
+#: ``scripts/staircase_load_gain.py``, 160 noise-free solves of the three pairs, 181-3591 N),
+#: or ``index_gain_fraction`` of the fitted ``kappa(mesh_um)``, whichever is lower;
+#: ``index_ratio`` replaces the first only for a window of unknown torque. Of the many grid
+#: points of the best tuning accuracy, the one of the largest classification margin (leximin
+#: of ``|ln score|`` over the tuning targets' correct decisions,
+#: ``make_vibration_dataset.margin_key``). Held-out half 191/197 targets correct (97.0 %); set
+#: B: 196/200 (98.0 %); no healthy target flagged in either. (The staircase by its modulus, the
+#: rule before, same tuner: 197/203, 186/197 (94.4 %) and 191/200 (95.5 %); seeded 5-fold x 10
+#: cross-validation within the tuning half gives both the same, 1937 and 1939 of 2030.)
 CALIBRATED = ClassifierThresholds(
-    staircase_gain=0.3194,
-    staircase_gain_exponent=0.7572,
+    staircase_gain=0.3334,
+    staircase_gain_exponent=0.6006,
     floor_factor=0.5,
-    index_ratio=0.4456,
+    index_ratio=0.5,
     index_um=0.5,
     runout_um=0.5,
-    runout_fraction=0.475,
+    runout_fraction=0.45,
     tooth_um=0.771,
+    index_gain_fraction=0.687,
     index_load_fraction=0.9283,
     load_gain=0.4909,
     load_gain_exponent=0.2322,
     load_min_n=181.0,
     load_max_n=3591.0,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 203 '
-            'targets of gear_sim runs with measured encoders (issue-9 model), load-following '
-            'index threshold, max-margin tie break; held-out 94.4 %, set B 95.5 %'),
+            'targets of gear_sim runs with measured encoders (issue-9 model), coherent '
+            'staircase, load-following index threshold, max-margin tie break; held-out 97.0 %, '
+            'set B 98.0 %'),
 )
