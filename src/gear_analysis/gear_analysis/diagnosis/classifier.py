@@ -21,8 +21,11 @@ must pass: the staircase must be a large enough part of the once-per-turn line, 
 ``load_kappa(F)`` that a pure eq. 3 index error shows in the quasi-static model at the window's
 nominal mesh force ``F = |T_out| / r_b2`` (0.27-0.37 at 10 N m, 0.61-0.67 at 150 N m on the
 labelled sets' pairs: the shared-contact zone over which load sharing smears each step grows
-with the load); a fixed ``index_ratio`` when the torque is not known. (A fraction
-``index_gain_fraction`` of the fitted ``kappa(mesh_um)`` is a further, optional test; off.)
+with the load); a fixed ``index_ratio`` when the torque is not known. A fraction
+``index_gain_fraction`` of the fitted ``kappa(mesh_um)`` is a second staircase threshold (the
+lower of the two decides; on since the coherent ``staircase_ratio``, which takes the sidebands
+in the phase the mesh line gives a staircase: noise and mesh dynamics at another phase no
+longer pass it).
 A local pitch defect (one or a few displaced teeth) is broadband: its tooth sequence (the
 record averaged over each tooth pitch) deviates from a smooth once-per-turn sinusoid by the
 displaced teeth, which ``tooth_step_um`` measures. Run-out is a smooth once-per-turn
