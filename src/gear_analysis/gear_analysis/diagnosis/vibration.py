@@ -52,7 +52,11 @@ Variants of the mesh-wide tests, measured and not shipped (docs/analysis.md, Cal
 every mesh harmonic of the TSA's passband (:data:`MESH_WIDE_HARMONICS` ``None``; shipped 6),
 and a revolution scatter from the quietest bins of the per-revolution periodogram, robust to
 the bearings' ball-pass lines (:data:`SCATTER_KEEP` < 1, :func:`trimmed_scatter`, exact null
-:func:`trimmed_log10_sf`; shipped 1, the sample variance).
+:func:`trimmed_log10_sf`; shipped 1, the sample variance), and one order-1 test per passband
+harmonic without a common phase, Bonferroni with the coherent one
+(:func:`harmonic_order1_log10p`, feature ``order1_harmonic_log10p``, used where
+``VibrationThresholds.order1_per_harmonic``; shipped off: it flags a healthy target of the
+held-out half, the integrator's step fold near order 1).
 
 Features (per gear; per pair for 1:1), from the synchronous powers summed over the channels and
 harmonics: ``carrier = sum S_{mZ}``, ``sideband_1 = sum S_{mZ+-1}``,
@@ -145,6 +149,10 @@ MESH_WIDE_HARMONICS: int | None = 6
 SCATTER_KEEP = 1.0
 #: the same for the inverse-variance weights of the harmonics and channels
 WEIGHT_KEEP = 1.0
+#: how the mesh-wide tests pool each harmonic's and channel's revolution scatter over the orders
+#: tested into its weight: ``'median'`` (shipped since vib8, robust to asynchronous lines at a
+#: few orders) or ``'mean'`` (the rule before)
+WEIGHT_POOL = 'median'
 #: marks "the module constant" for the arguments above
 _DEFAULT = object()
 
@@ -183,6 +191,10 @@ class VibrationThresholds:
     runout_am_pm_amplitude : float
         ``am_pm_amplitude`` that splits a detected mesh-wide order-1 modulation: above, run-out;
         below, an index error [1].
+    order1_per_harmonic : bool
+        True: the order-1 detection reads ``order1_harmonic_log10p`` (the coherent test and one
+        test per mesh harmonic of the TSA's passband, Bonferroni) instead of ``order1_log10p``;
+        ``order1_log10p`` (the threshold) applies to it.
     """
 
     index_modulation: float
@@ -196,26 +208,28 @@ class VibrationThresholds:
     order1_log10p: float = math.inf
     tooth_log10p: float = math.inf
     runout_am_pm_amplitude: float = 1.0
+    order1_per_harmonic: bool = False
 
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
 #: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
-#: (FEATURES_VERSION 7): ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
+#: (FEATURES_VERSION 10: ``am_pm_amplitude`` weighted by order 1's own scatter, the tests'
+#: weights from the median scatter over the orders):
+#: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
 #: --holdout-seed 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A by case id
-#: (120 runs, 203 targets; 80.8 % there; the same constants as on the earlier split without
-#: case 161, 197 targets). Held-out half 156/197 (79.2 %), set B 163/200 (81.5 %), no
-#: healthy target flagged; short of the 95 % goal, mostly run-out below the detection level
-#: over 10 revolutions (docs/analysis.md). ``order1_log10p`` is the false-alarm level p = 1e-4
-#: per target (the largest healthy value of the tuning half: 2.6), ``tooth_log10p`` 1.05 x
-#: the largest healthy value of the tuning half (4.29; p = 1e-4 would be 4); the
+#: (120 runs, 203 targets; 82.3 % there). Held-out half 159/197 (80.7 %), set B 167/200
+#: (83.5 %), no healthy target flagged; short of the 95 % goal, mostly run-out below the
+#: detection level over 10 revolutions (docs/analysis.md). ``order1_log10p`` is the
+#: false-alarm level p = 1e-4 per target (the largest healthy value of the tuning half: 2.10),
+#: ``tooth_log10p`` 1.05 x the largest healthy value of the tuning half (3.91); the
 #: ``order1_snr``, ``pm_high_z`` and sideband-1 run-out terms are off (the mesh-wide terms
 #: replace them).
 VIBRATION_CALIBRATED = VibrationThresholds(
     index_modulation=0.08379, index_snr=8.0, runout_sideband_1=math.inf,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 120 '
             'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=math.inf,
-    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.509,
-    runout_am_pm_amplitude=0.5969)
+    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.103,
+    runout_am_pm_amplitude=0.6717)
 
 
 @dataclass(frozen=True)
@@ -268,9 +282,15 @@ class VibrationFeatures:
         local pitch defect or eq. 3 with several harmonics.
     am_pm_amplitude : float
         ``|A_1| / |P_1|``: the mesh-wide order-1 AM [1] over the order-1 PM of mesh harmonic 1
-        [rad] [1].
+        [rad] [1], the harmonics and channels weighted by order 1's own revolution scatter.
     n_channels : int
         Accelerometer channels in the mesh-wide tests [1].
+    order1_harmonic_log10p : float
+        Order-1 detection over every mesh harmonic of the TSA's passband without assuming a
+        common phase (:func:`harmonic_order1_log10p`): the largest of ``order1_log10p`` and the
+        per-harmonic order-1 AM/PM tests, Bonferroni-corrected for their number [1].
+    order1_best_harmonic : int
+        The harmonic of the largest per-harmonic test [1].
     """
 
     carrier_rms_m_s2: float
@@ -293,6 +313,8 @@ class VibrationFeatures:
     tooth_log10p: float = 0.0
     am_pm_amplitude: float = 0.0
     n_channels: int = 0
+    order1_harmonic_log10p: float = 0.0
+    order1_best_harmonic: int = 0
 
     def as_dict(self) -> dict:
         """Feature name -> value (the fields in order; flat numbers, so no deep copy)."""
@@ -427,6 +449,11 @@ def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth:
             for i in range(0, am1.size - 1, 2)]
     wide = np.arange(1, n_mesh_harmonics(z, n, mesh_wide_harmonics) + 1)
     n_rev = coef.shape[0]
+    mesh_wide = mesh_wide_features(coef_all, z, wide, tooth_orders(z, n_rev, other_teeth),
+                                   scatter_keep=scatter_keep, weight_keep=weight_keep)
+    per_h = harmonic_order1_log10p(coef_all, z, np.arange(1, n_mesh_harmonics(z, n, None) + 1))
+    o1_h = max(0.0, max(mesh_wide['order1_log10p'], float(np.max(per_h)))
+               - math.log10(per_h.size + 1))
     feats = VibrationFeatures(
         carrier_rms_m_s2=float(math.sqrt(car)),
         modulation_ratio=float(math.sqrt((sb1 + high) / car)),
@@ -439,10 +466,57 @@ def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth:
         am1_snr=float(math.sqrt(np.sum(np.abs(am1) ** 2 / am1_var))),
         pm1_snr=float(math.sqrt(np.sum(np.abs(pm1) ** 2 / pm1_var))),
         am1_xy_diff_snr=float(math.sqrt(np.sum(np.square(diff)))) if diff else 0.0,
-        pm_high_z=float(pm_high_z),
-        **mesh_wide_features(coef_all, z, wide, tooth_orders(z, n_rev, other_teeth),
-                             scatter_keep=scatter_keep, weight_keep=weight_keep))
+        pm_high_z=float(pm_high_z), order1_harmonic_log10p=float(o1_h),
+        order1_best_harmonic=int(np.argmax(per_h)) + 1, **mesh_wide)
     return feats, demod
+
+
+def harmonic_order1_log10p(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray) -> np.ndarray:
+    """Order-1 AM/PM test of each mesh harmonic on its own, as ``-log10 p`` [1].
+
+    :func:`mesh_modulation` restricted to one harmonic ``h`` at a time: per revolution, the
+    order-1 PM ``(u - l) / i`` and AM ``u + l`` (``u = c_{hZ+1} / c0``, ``l = conj(c_{hZ-1} /
+    c0)``) of every channel, combined over the channels with inverse-variance weights (each
+    channel's revolution scatter), and the mean tested against the scatter of its own ``R``
+    values (``F(2, 2R - 2)`` for Gaussian scatter, whatever the correlation of the channels;
+    the weights from the scatter pooled over the band's orders ``1..B`` and over PM and AM);
+    PM and AM by Fisher's method (for white scatter ``u`` and ``l`` are independent with equal
+    variance, so the two are uncorrelated). Unlike the coherent test, no common phase of the
+    harmonics is assumed: the dynamic response turns and scales the run-out's sidebands
+    differently at every harmonic (the coherent estimate's harmonics disagree far beyond their
+    scatter on the labelled set's run-outs), and its signature sits at whichever harmonic lies
+    near a housing resonance.
+
+    ``coef`` ``(R, orders, channels)``: order coefficients of every revolution. Returns shape
+    ``(harmonics,)``.
+    """
+    n_rev = coef.shape[0]
+    z = int(n_teeth)
+    base = np.asarray(harmonics) * z
+    k = np.arange(1, int(math.ceil(z / 2.0)))[:, None]                 # orders 1..B
+    c0 = coef[:, base, :].mean(axis=0)                                  # (H, C)
+    u = coef[:, base + 1, :] / c0                                       # (R, H, C)
+    lo = np.conj(coef[:, base - 1, :] / c0)
+    pm, am = (u - lo) / 1j, u + lo
+    # channel weights from the scatter pooled over the band's orders and over PM and AM: a
+    # weight from order 1's own few-revolution scatter would favour the channels whose noise
+    # happens to be small there and fatten the tail of T beyond F(2, 2R - 2). The PM's and the
+    # AM's scatter add up to 2 (var u + var l), so the band's coefficient scatter gives it.
+    top = int(base[-1] + k[-1, 0]) + 1
+    head = coef[:, :top, :]
+    v_all = np.sum(np.abs(head - head.mean(axis=0)) ** 2, axis=0)      # (orders, C)
+    band = np.concatenate((base[None, :] + k, base[None, :] - k))       # (2B, H)
+    var = 4.0 * np.mean(v_all[band], axis=0) / np.maximum(np.abs(c0) ** 2, 1e-300)
+    w = 1.0 / np.maximum(var, 1e-300)                                   # (H, C)
+    out = np.zeros((2, base.size))
+    for i, x in enumerate((pm, am)):
+        per_rev = np.sum(w * x, axis=2) / np.sum(w, axis=1)              # (R, H)
+        m = per_rev.mean(axis=0)
+        s2 = np.sum(np.abs(per_rev - m) ** 2, axis=0) / max(1, n_rev - 1)
+        out[i] = f2_log10_sf(np.abs(m) ** 2 / np.maximum(s2 / n_rev, 1e-300), 2.0 * n_rev - 2.0)
+    # Fisher of two tests: -log10 p = y - log10(1 + y ln 10), y = sum of the two -log10 p
+    y = out.sum(axis=0)
+    return np.maximum(0.0, y - np.log10(1.0 + y * math.log(10.0)))
 
 
 def f2_log10_sf(t, nu: float):
@@ -533,7 +607,8 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
     (issue 9): a mesh-phase modulation (run-out, index error) is one function of the shaft
     angle for the whole mesh, so the PM of harmonic ``h`` is ``h`` times the PM of harmonic 1 in
     every channel; the AM is taken common to all. Each is combined over harmonics and channels
-    with inverse-variance weights (per bin: its revolution scatter), *per revolution*, so
+    with inverse-variance weights (per harmonic and channel: its revolution scatter, pooled
+    over the orders by :data:`WEIGHT_POOL`), *per revolution*, so
     that the combined estimate's variance is estimated from the scatter of its own ``R``
     values, whatever the correlation between channels and harmonics (noise and asynchronous
     content are common to channels that see the same housing). For Gaussian scatter,
@@ -550,6 +625,8 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
     -------
     dict
         ``pm``, ``am``: complex mean PM of harmonic 1 [rad] and AM [1] per order;
+        ``pm_own``, ``am_own``: the same for the first order with the harmonics and channels
+        weighted by that order's own revolution scatter (an estimate, not a test);
         ``t_pm``, ``t_am``: the ``T`` statistics [1]; ``nu``: ``2R - 2``; ``log10p_pm``,
         ``log10p_am``: ``-log10`` of their false-alarm probabilities [1].
     """
@@ -569,10 +646,18 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
         # to be small, which fattens the tail of T beyond F(2, 2R - 2)
         # (from the same trimmed scatter as the test: the ball-pass lines would otherwise weigh
         # down the harmonics near the housing resonance, where they and the run-out both peak)
+        # (the median over the orders since issue 9's vib8: the asynchronous lines at a few
+        # orders, m Z +- 3.6, inflate the mean of a harmonic's scatter and move the weight to
+        # the harmonics whose estimates are noisiest; WEIGHT_POOL 'mean' is the rule before)
+        per_order = np.sum(np.abs(x - mean) ** 2, axis=0) / max(1, n_rev - 1)   # (K, M, C)
         if weight_keep >= 1.0:
-            var = np.mean(np.sum(np.abs(x - mean) ** 2, axis=0), axis=0) / max(1, n_rev - 1)
+            var = (np.median(per_order, axis=0) if WEIGHT_POOL == 'median'
+                   else np.mean(per_order, axis=0))
         else:
             var = np.mean(trimmed_scatter(x, weight_keep), axis=0)
+        # the first order's mean weighted by its own scatter (an estimate, not a test)
+        w_own = scale ** 2 / np.maximum(per_order[0], 1e-300)
+        out[name + '_own'] = complex(np.sum(w_own * mean[0] / scale) / np.sum(w_own))
         w = scale ** 2 / np.maximum(var, 1e-300)                          # (M, C)
         per_rev = np.sum(w * x / scale, axis=(2, 3)) / np.sum(w)          # (R, K)
         m = per_rev.mean(axis=0)
@@ -618,10 +703,16 @@ def mesh_wide_features(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray,
     mm = mesh_modulation(coef, z, harmonics, np.concatenate(([1], np.asarray(orders, int))),
                          scatter_keep=scatter_keep, weight_keep=weight_keep)
     lp_pm, lp_am = mm['log10p_pm'], mm['log10p_am']
+    # The AM/PM split is an estimate, not a test: its harmonics and channels are weighted by
+    # order 1's own scatter. The tests' weights, pooled over the tooth-wise orders (which keeps
+    # their null exact), follow the asynchronous content there instead (the lines at
+    # m Z +- 3.6, identified as the bearings' ball pass, made the order-3 scatter of a run-out's
+    # strongest harmonic 131x its order-1 scatter) and move the weight to the harmonics whose
+    # order-1 estimate is noisiest.
     return dict(pm1_log10p=float(lp_pm[0]), am1_log10p=float(lp_am[0]),
                 order1_log10p=fisher_log10p([lp_pm[0], lp_am[0]]),
                 tooth_log10p=fisher_log10p(np.concatenate((lp_pm[1:], lp_am[1:]))),
-                am_pm_amplitude=float(abs(mm['am'][0]) / max(abs(mm['pm'][0]), 1e-300)),
+                am_pm_amplitude=float(abs(mm['am_own']) / max(abs(mm['pm_own']), 1e-300)),
                 n_channels=int(coef.shape[2]))
 
 
@@ -732,7 +823,8 @@ def classify_vibration(f: VibrationFeatures,
 def _classify_mesh_wide(f: VibrationFeatures, th: VibrationThresholds, index_score: float
                         ) -> Verdict:
     """The mesh-wide terms (issue 9, module docstring); ``index_score`` has the sideband term."""
-    order1 = f.order1_log10p / th.order1_log10p
+    order1 = (f.order1_harmonic_log10p if th.order1_per_harmonic else f.order1_log10p
+              ) / th.order1_log10p
     tooth = f.tooth_log10p / th.tooth_log10p
     ratio = f.am_pm_amplitude / th.runout_am_pm_amplitude
     strong = f.modulation_ratio / th.index_modulation
