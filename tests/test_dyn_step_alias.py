@@ -128,7 +128,8 @@ def test_four_steps_per_sample_remove_the_fold_from_order_1(mvd, monkeypatch):
 def test_c1_tables_and_the_damping_ramp_shrink_the_fold(mvd, monkeypatch):
     # the fold on order 1 (S = 1). Measured (docs/measurements.md, fold8): PM 1.909 mrad with
     # the tables read linearly on their own grid (main's model before fold8), 1.476 mrad on the
-    # rig file's C1 grid 8x finer, 0.336 mrad with a 4 um damping ramp beside it. The mesh-wide
+    # rig file's C1 grid 8x finer, 0.336 mrad with a 4 um damping ramp beside it (1.904 / 1.486 /
+    # 0.329 with vib8's median channel weights). The mesh-wide
     # PM of a noise-free run is deterministic; the bounds sit halfway (in ratio) between the
     # measured values: the C1 grid removes a fifth and more, with the ramp three quarters and more
     linear = _order1(mvd, monkeypatch, 1.0, 1, ('simulation.mesh_table_refinement=1',))[1]
