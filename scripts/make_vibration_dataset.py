@@ -59,8 +59,9 @@ WINDOW = 10
 #: mesh-wide weights from the scatter pooled over the orders; 8: the per-harmonic order-1 tests
 #: over the whole passband (``vibration.harmonic_order1_log10p``, ``order1_harmonic_log10p``);
 #: 9: ``am_pm_amplitude`` weighted by order 1's own scatter; 10: the mesh-wide weights from the
-#: median of the scatter over the orders (``vibration.WEIGHT_POOL``)
-FEATURES_VERSION = 10
+#: median of the scatter over the orders (``vibration.WEIGHT_POOL``); 11: the mesh tables read
+#: on a C1 grid 8x finer (``simulation.mesh_table_refinement``, issue 9's step fold, fold8)
+FEATURES_VERSION = 11
 
 
 def _index_fault(rng, z: int) -> dict:

@@ -66,9 +66,18 @@ alpha_0`` along its normal, towards the mate, and its right flank away). Force o
 
 ``m_e = I_1 I_2 / (I_1 r_b2^2 + I_2 r_b1^2)`` is the torsional equivalent mass of the pair: a
 damping ratio ``zeta`` per contact, acting only in contact (a common mesh-damping model, e.g.
-Kahraman & Singh, J. Sound Vib. 142 (1990)). The force acts on gear 2 along ``t`` tilted by the
-tabulated normal angle (tip-rounding contacts), on gear 1 opposite; torques use the involute arms
-``r_b`` about the geometric centres plus the moment of the run-out offset about the shaft axis.
+Kahraman & Singh, J. Sound Vib. 142 (1990)). Optional damping ramp (``geo[G_DRAMP] = d`` > 0,
+``simulation.mesh_damping_ramp_m``): ``c`` times ``3 x^2 - 2 x^3``, ``x = overlap / d``, for
+``overlap < d``, so that the force is continuous and smooth at contact onset instead of jumping
+by ``c dot(overlap)`` (damping proportional to the penetration near onset: Hunt & Crossley,
+J. Appl. Mech. 42 (1975) 440-445; the saturating cubic step as in the ``IMPACT`` contact of
+multibody codes); one comparison per contact when ``d = 0``. The tables are read linearly on
+their grid, which ``model.build_model`` makes C1 and finer (``gear_sim.mesh.tables.
+refine_tables``; docs/dynamics.md, "Mesh tables between their nodes").
+
+The force acts on gear 2 along ``t`` tilted by the tabulated normal angle (tip-rounding
+contacts), on gear 1 opposite; torques use the involute arms ``r_b`` about the geometric
+centres plus the moment of the run-out offset about the shaft axis.
 
 Slots: pair ``n`` is reported in slot ``n mod n_slots`` (``drive_j``, ``back_j``), so a slot
 follows one pair through the mesh and is reused ``n_slots`` pitches later.
@@ -93,7 +102,10 @@ G_COSW, G_SINW = range(23, 25)    # cos, sin of the operating pressure angle
 # correction (:func:`pack_contact_path`): the end set by gear 1's tip circle [rad] and
 # 1 / (that end - the end set by gear 2's tip circle) [1/rad]
 G_END1_DRIVE, G_ISPAN_DRIVE, G_END1_BACK, G_ISPAN_BACK = range(25, 29)
-N_GEO = 29
+# contact-damping ramp: the overlap over which the damping of a contact rises from 0 to its
+# full value [m]; 0: no ramp (Kelvin-Voigt: the damping force jumps in at contact onset)
+G_DRAMP = 29
+N_GEO = 30
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -152,6 +164,7 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
     n_roll = int(geo[G_NROLL])
     m_e = geo[G_ME]
     zeta = geo[G_ZETA]
+    dramp = geo[G_DRAMP]
 
     # geometric centres (eq. 4) and their velocities
     ex1 = 0.0
@@ -349,7 +362,13 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
             else:
                 k = k_tab[side, 0, ir] + (k_tab[side, 0, ir + 1] - k_tab[side, 0, ir]) * wr
             rate = a_rate - (g1 - g0) * (slope_scale + slope_psi * p_n)
-            force = k * overlap + 2.0 * zeta * math.sqrt(k * m_e) * rate
+            c = 2.0 * zeta * math.sqrt(k * m_e)
+            # damping ramp (module doc): a cubic step of the overlap, so that the contact
+            # force is continuous (and smooth) at contact onset
+            if overlap < dramp:
+                xd = overlap / dramp
+                c *= xd * xd * (3.0 - 2.0 * xd)
+            force = k * overlap + c * rate
             if force <= 0.0:
                 continue
             # tabulated counter-clockwise for a counter-clockwise drive, on either flank side:
