@@ -179,3 +179,40 @@ def test_an_asynchronous_line_at_one_order_does_not_take_the_weight_off_a_harmon
         mw = vb.mesh_wide_features(coef, z, np.arange(1, 3), np.arange(2, 7))
         assert mw['am_pm_amplitude'] == pytest.approx(2.0, rel=0.08), seed
         assert mw['order1_log10p'] > 20.0 and mw['tooth_log10p'] < 4.0, seed
+
+
+def test_a_dead_channel_takes_no_weight_instead_of_making_every_test_nan():
+    # vibration._carriers: an accelerometer channel that reads exactly zero or a constant has
+    # no mesh carrier, c_{mZ} = 0, and its ratios c_{mZ +- k} / c_{mZ} are 0 / 0. Before, that
+    # NaN went through every combined estimate (order1_log10p, tooth_log10p, am_pm_amplitude,
+    # order1_harmonic_log10p), and a clear once-per-turn PM (3 mrad over 10 revolutions:
+    # order1_log10p 7.3 on the live channels, beyond p = 1e-4) read healthy. Now such a channel
+    # takes no weight: the features equal those of the records with it left out (up to
+    # rounding), and the rule sees the PM.
+    z, n, n_rev = 13, 512, 10
+    amps, turns = [1.0, 0.6, 0.3], [0.0, 0.0, 0.0]
+    live = np.concatenate([_revolutions(np.random.default_rng(s), z=z, n=n, n_rev=n_rev,
+                                        amps=amps, p=3e-3, turns=turns, noise=0.02)
+                           for s in (21, 22, 23)], axis=2)                # (R, n, 3)
+    dead = np.zeros_like(live[..., :1])
+    stuck = np.full_like(live[..., :1], 0.25)     # a constant reading: exactly 0 at every order
+    coef = np.fft.rfft(np.concatenate((live, dead, stuck), axis=2), axis=1) * (2.0 / n)
+    assert np.all(coef[:, z * np.arange(1, 4), 3:] == 0.0)
+    ref, _ = vb.features_from_coefficients(coef[..., :3], n, n_teeth=z, own_channels=[0, 1])
+    with np.errstate(all='raise'):            # no 0 / 0 left anywhere on the way
+        f, _ = vb.features_from_coefficients(coef, n, n_teeth=z, own_channels=[0, 1])
+        lone, _ = vb.features_from_coefficients(coef, n, n_teeth=z, own_channels=[0, 3])
+    assert ref.order1_log10p > 5.0 and ref.n_channels == 3 and f.n_channels == 3
+    for name in ('pm1_log10p', 'am1_log10p', 'order1_log10p', 'tooth_log10p',
+                 'am_pm_amplitude', 'order1_harmonic_log10p', 'pm_high_z', 'am1_snr',
+                 'pm1_snr'):
+        assert getattr(f, name) == pytest.approx(getattr(ref, name), rel=1e-9, abs=1e-12), name
+    assert f.order1_best_harmonic == ref.order1_best_harmonic
+    # the gear's own accelerometer with one dead axis: its own-channel features are those of
+    # the live axis alone
+    one, _ = vb.features_from_coefficients(coef[..., :1], n, n_teeth=z)
+    for name in ('am1_snr', 'pm1_snr', 'pm_high_z', 'am_order1', 'pm_order1_rad'):
+        assert getattr(lone, name) == pytest.approx(getattr(one, name), rel=1e-9), name
+    assert np.isfinite(lone.am1_xy_diff_snr)
+    th = vb.VIBRATION_CALIBRATED
+    assert vb.classify_vibration(f, th).fault == vb.classify_vibration(ref, th).fault != 'healthy'

@@ -284,7 +284,8 @@ class VibrationFeatures:
         ``|A_1| / |P_1|``: the mesh-wide order-1 AM [1] over the order-1 PM of mesh harmonic 1
         [rad] [1], the harmonics and channels weighted by order 1's own revolution scatter.
     n_channels : int
-        Accelerometer channels in the mesh-wide tests [1].
+        Accelerometer channels in the mesh-wide tests [1] (those that carry the mesh: a channel
+        that reads zero or a constant takes no weight, :func:`_carriers`).
     order1_harmonic_log10p : float
         Order-1 detection over every mesh harmonic of the TSA's passband without assuming a
         common phase (:func:`harmonic_order1_log10p`): the largest of ``order1_log10p`` and the
@@ -443,6 +444,8 @@ def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth:
     # tooth-wise PM (orders 2..B): sum of |PM_k|^2 / var over orders and channels, as a z-score
     # against its noise-only expectation (each term ~ Exp(1): mean d, variance d for d terms)
     terms = _pm_terms(coef, z, harmonics, np.arange(2, half + 1))
+    if not np.all(np.isfinite(am1_var)):       # the channels that carry the mesh only
+        terms = terms[:, np.isfinite(am1_var)]
     d_terms = terms.size
     pm_high_z = (float(np.sum(terms)) - d_terms) / math.sqrt(d_terms) if d_terms else 0.0
     diff = [abs(am1[i] - am1[i + 1]) / math.sqrt(am1_var[i] + am1_var[i + 1])
@@ -494,7 +497,7 @@ def harmonic_order1_log10p(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray
     z = int(n_teeth)
     base = np.asarray(harmonics) * z
     k = np.arange(1, int(math.ceil(z / 2.0)))[:, None]                 # orders 1..B
-    c0 = coef[:, base, :].mean(axis=0)                                  # (H, C)
+    c0, live = _carriers(coef[:, base, :].mean(axis=0))                 # (H, C)
     u = coef[:, base + 1, :] / c0                                       # (R, H, C)
     lo = np.conj(coef[:, base - 1, :] / c0)
     pm, am = (u - lo) / 1j, u + lo
@@ -507,10 +510,12 @@ def harmonic_order1_log10p(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray
     v_all = np.sum(np.abs(head - head.mean(axis=0)) ** 2, axis=0)      # (orders, C)
     band = np.concatenate((base[None, :] + k, base[None, :] - k))       # (2B, H)
     var = 4.0 * np.mean(v_all[band], axis=0) / np.maximum(np.abs(c0) ** 2, 1e-300)
-    w = 1.0 / np.maximum(var, 1e-300)                                   # (H, C)
+    w = np.where(live, 1.0 / np.maximum(var, 1e-300), 0.0)              # (H, C)
+    w_sum = np.sum(w, axis=1)
+    w_sum = np.where(w_sum > 0, w_sum, 1.0)          # a harmonic no channel carries: 0
     out = np.zeros((2, base.size))
     for i, x in enumerate((pm, am)):
-        per_rev = np.sum(w * x, axis=2) / np.sum(w, axis=1)              # (R, H)
+        per_rev = np.sum(w * x, axis=2) / w_sum                          # (R, H)
         m = per_rev.mean(axis=0)
         s2 = np.sum(np.abs(per_rev - m) ** 2, axis=0) / max(1, n_rev - 1)
         out[i] = f2_log10_sf(np.abs(m) ** 2 / np.maximum(s2 / n_rev, 1e-300), 2.0 * n_rev - 2.0)
@@ -634,7 +639,7 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
     z = int(n_teeth)
     k = np.asarray(orders)[:, None]
     base = harmonics * z
-    c0 = coef[:, base, :].mean(axis=0)                                 # (M, C)
+    c0, live = _carriers(coef[:, base, :].mean(axis=0))                # (M, C)
     u = coef[:, base[None, :] + k, :] / c0                             # (R, K, M, C)
     lo = np.conj(coef[:, base[None, :] - k, :] / c0)
     out = {'nu': 2.0 * n_rev - 2.0}
@@ -656,9 +661,9 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
         else:
             var = np.mean(trimmed_scatter(x, weight_keep), axis=0)
         # the first order's mean weighted by its own scatter (an estimate, not a test)
-        w_own = scale ** 2 / np.maximum(per_order[0], 1e-300)
+        w_own = np.where(live, scale ** 2 / np.maximum(per_order[0], 1e-300), 0.0)
         out[name + '_own'] = complex(np.sum(w_own * mean[0] / scale) / np.sum(w_own))
-        w = scale ** 2 / np.maximum(var, 1e-300)                          # (M, C)
+        w = np.where(live, scale ** 2 / np.maximum(var, 1e-300), 0.0)   # (M, C)
         per_rev = np.sum(w * x / scale, axis=(2, 3)) / np.sum(w)          # (R, K)
         m = per_rev.mean(axis=0)
         s2 = trimmed_scatter(per_rev, scatter_keep)
@@ -713,7 +718,8 @@ def mesh_wide_features(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray,
                 order1_log10p=fisher_log10p([lp_pm[0], lp_am[0]]),
                 tooth_log10p=fisher_log10p(np.concatenate((lp_pm[1:], lp_am[1:]))),
                 am_pm_amplitude=float(abs(mm['am_own']) / max(abs(mm['pm_own']), 1e-300)),
-                n_channels=int(coef.shape[2]))
+                n_channels=int(np.sum(np.any(                 # channels that carry the mesh
+                    np.abs(coef[:, np.asarray(harmonics) * z, :].mean(axis=0)) > 0, axis=0))))
 
 
 def order1_modulation(revs: np.ndarray, n_teeth: int, harmonics: np.ndarray, order: int = 1,
@@ -751,13 +757,17 @@ def order1_modulation(revs: np.ndarray, n_teeth: int, harmonics: np.ndarray, ord
     mean = c.mean(axis=0)
     var = np.sum(np.abs(c - mean) ** 2, axis=0) / max(1, n_rev - 1) / n_rev
     m = harmonics.size
-    c0, u, lo = mean[:m], mean[m:2 * m], mean[2 * m:]
+    c0, live = _carriers(mean[:m])
+    u, lo = mean[m:2 * m], mean[2 * m:]
     v = (var[m:2 * m] + var[2 * m:]) / np.maximum(np.abs(c0) ** 2, 1e-300)
     ru, rl = u / c0, np.conj(lo / c0)
-    w = 1.0 / np.maximum(v, 1e-300)
-    am = np.sum(w * (ru + rl), axis=0) / np.sum(w, axis=0)
-    pm = np.sum(w * (ru - rl) / 1j, axis=0) / np.sum(w, axis=0)
-    var_mean = 1.0 / np.sum(w, axis=0)
+    w = np.where(live, 1.0 / np.maximum(v, 1e-300), 0.0)
+    w_sum = np.sum(w, axis=0)
+    carried = w_sum > 0                        # a channel without any carrier: 0, infinite var
+    w_sum = np.where(carried, w_sum, 1.0)
+    am = np.sum(w * (ru + rl), axis=0) / w_sum
+    pm = np.sum(w * (ru - rl) / 1j, axis=0) / w_sum
+    var_mean = np.where(carried, 1.0 / w_sum, np.inf)
     return am, var_mean, pm, var_mean
 
 
@@ -782,13 +792,27 @@ def _pm_terms(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, orders: np.
         m = c.mean(axis=0)
         return m, np.sum(np.abs(c - m) ** 2, axis=0) / max(1, n_rev - 1) / n_rev
 
-    c0 = c_base.mean(axis=0)[None]                                 # (1, M, C)
+    c0, live = _carriers(c_base.mean(axis=0)[None])                # (1, M, C)
     u, vu = mean_var(c_up)
     lw, vl = mean_var(c_lo)
     v = (vu + vl) / np.maximum(np.abs(c0) ** 2, 1e-300)
-    w = 1.0 / np.maximum(v, 1e-300)
-    pm = np.sum(w * (u / c0 - np.conj(lw / c0)) / 1j, axis=1) / np.sum(w, axis=1)   # (K, C)
-    return np.abs(pm) ** 2 * np.sum(w, axis=1)
+    w = np.where(live, 1.0 / np.maximum(v, 1e-300), 0.0)
+    w_sum = np.sum(w, axis=1)
+    safe = np.where(w_sum > 0, w_sum, 1.0)    # a channel without any carrier: no term
+    pm = np.sum(w * (u / c0 - np.conj(lw / c0)) / 1j, axis=1) / safe   # (K, C)
+    return np.abs(pm) ** 2 * w_sum
+
+
+def _carriers(c0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(c0 with each absent carrier set to 1, mask of the present ones)``.
+
+    A channel that reads exactly zero or a constant (dead, unplugged) has ``c_{mZ} = 0``: its
+    ratios ``c_{mZ +- k} / c_{mZ}`` are ``0 / 0``, which would make every combined estimate NaN
+    and silently read healthy. Such a (harmonic, channel) takes no weight (the others decide,
+    as if the channel were left out).
+    """
+    live = np.abs(c0) > 0
+    return np.where(live, c0, 1.0), live
 
 
 def _snr(power: np.ndarray, standard_error: np.ndarray) -> float:
