@@ -216,3 +216,27 @@ def test_a_dead_channel_takes_no_weight_instead_of_making_every_test_nan():
     assert np.isfinite(lone.am1_xy_diff_snr)
     th = vb.VIBRATION_CALIBRATED
     assert vb.classify_vibration(f, th).fault == vb.classify_vibration(ref, th).fault != 'healthy'
+
+
+def test_the_split_weights_each_harmonic_by_its_own_order_1_scatter():
+    # mesh_wide_features: am_pm_amplitude = |A_1| / |P_1| from mesh_modulation's pm_own and
+    # am_own, the harmonics weighted by order 1's *own* revolution scatter, not by the tests'
+    # scatter pooled over the orders. Two harmonics (13 teeth, carriers 1 and 0.3) with an
+    # order-1 AM of 4e-3 and PM of h x 2e-3 rad (ratio 2), and an asynchronous line at order
+    # Z - 1 (0.01, a new phase every revolution) that sits on harmonic 1's order-1 sideband
+    # only: the pooled (median) weights keep leaning on harmonic 1 and read 0.53-1.95 over these
+    # seeds (measured); order 1's own weights lean on harmonic 2 and read 1.85-2.11.
+    z, n, n_rev = 13, 512, 10
+    phi = 2 * np.pi * np.arange(n) / n
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        revs = []
+        for r in range(n_rev):
+            ph = phi + 2 * np.pi * r
+            x = sum(c * (1 + 4e-3 * np.cos(ph)) * np.cos(m * z * ph + m * 2e-3 * np.cos(ph))
+                    for m, c in ((1, 1.0), (2, 0.3)))
+            x = x + 0.01 * np.cos((z - 1) * ph + rng.uniform(0.0, 2.0 * np.pi))
+            revs.append(x + 0.0015 * rng.standard_normal(n))
+        coef = np.fft.rfft(np.array(revs)[..., None], axis=1) * (2.0 / n)
+        mw = vb.mesh_wide_features(coef, z, np.arange(1, 3), np.arange(2, 7))
+        assert mw['am_pm_amplitude'] == pytest.approx(2.0, rel=0.1), seed
