@@ -128,6 +128,34 @@ def test_staircase_is_taken_in_the_phase_of_the_mesh_line(centre_pitch):
         lte_features(stair, coherent=False, **kw).staircase_ratio, rel=1e-12)
 
 
+@pytest.mark.parametrize('multiple, coherent_used', [(2.5, False), (3.5, True)])
+def test_mesh_line_is_the_phase_reference_only_above_the_floor_multiple(multiple,
+                                                                       coherent_used):
+    # features.lte_features: the mesh line c_Z gives the staircase its phase only when |c_Z| >
+    # MESH_REFERENCE_FLOOR_MULTIPLE (3) x the sideband floor (median |c_k| over Z +- 2..Z/2-1);
+    # below, its phase is noise and the modulus is used. The load-shared 5 um staircase with
+    # a ripple in antiphase to its reference (coherent part 0), and lines of 0.1 um at every
+    # floor order: a ripple 2.5 x the floor leaves the modulus, 3.5 x gives 0.
+    from gear_analysis.diagnosis import features as ft
+    assert ft.MESH_REFERENCE_FLOOR_MULTIPLE == 3.0
+    n = Z * 64
+    theta = 2 * np.pi * np.arange(n) / n
+    rb1 = GEOMETRY.base_radius_m(1)
+    rng = np.random.default_rng(5)
+    floor_rad = 0.1e-6 / rb1
+    near = [Z + k for k in range(2, Z // 2)] + [Z - k for k in range(2, Z // 2)]
+    lines = sum(floor_rad * np.cos(k * theta + rng.uniform(0, 2 * np.pi)) for k in near)
+    stair = _load_shared_staircase(theta, 0.0, 5e-6 / rb1)
+    ripple = multiple * floor_rad * np.cos(Z * theta)
+    kw = dict(n_teeth=Z, base_radius_1_m=rb1, staircase_gain=1.0, floor_factor=0)
+    f = lte_features(stair - ripple + lines, **kw)
+    modulus = lte_features(stair - ripple + lines, coherent=False, **kw).staircase_ratio
+    assert f.sideband_floor_um == pytest.approx(0.1, rel=1e-2)      # (the staircase adds 0.5 %)
+    assert f.mesh_um == pytest.approx(0.1 * multiple, abs=0.01)     # (and 0.004 um its own)
+    assert 0.1 < modulus < 1.0
+    assert f.staircase_ratio == (0.0 if coherent_used else pytest.approx(modulus, rel=1e-12))
+
+
 def test_rule_scores_and_labels():
     th = ClassifierThresholds(0.3, 0.4, 2.0, 0.2, 0.5, 0.5, 0.6, 'test')
     f = LteFeatures(once_per_turn_um=4.0, low_order_um=4.0, mesh_um=1.0, sideband_um=0.1,
