@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / 'src' / p) for p in ('gear_analysis', 'gear_sim', 'gear_rig')]
 
 from gear_analysis.diagnosis.classifier import FAULTS, classify, fault_label  # noqa: E402
-from gear_analysis.diagnosis.features import lte_features  # noqa: E402
+from gear_analysis.diagnosis.features import lte_features, tooth_residuals  # noqa: E402
 from gear_analysis.diagnosis.pipeline import (AnalysisSettings, RigSignals,  # noqa: E402
                                               nominal_mesh_force_n)
 from gear_analysis.io.blocks import rig_signals_from_block  # noqa: E402
@@ -59,8 +59,11 @@ WINDOW = 10
 #: mesh-wide weights from the scatter pooled over the orders; 8: the per-harmonic order-1 tests
 #: over the whole passband (``vibration.harmonic_order1_log10p``, ``order1_harmonic_log10p``);
 #: 9: ``am_pm_amplitude`` weighted by order 1's own scatter; 10: the mesh-wide weights from the
-#: median of the scatter over the orders (``vibration.WEIGHT_POOL``)
-FEATURES_VERSION = 10
+#: median of the scatter over the orders (``vibration.WEIGHT_POOL``); 11: the LTE targets'
+#: per-revolution tooth residuals (``features.tooth_residuals``) kept with their records; 12:
+#: the LTE from the encoders less their aliased quantisation lines
+#: (``pipeline.remove_quantisation_beats``)
+FEATURES_VERSION = 12
 
 
 def _index_fault(rng, z: int) -> dict:
@@ -193,9 +196,11 @@ def run_case(args) -> dict:
     try:
         d = sources.diagnose(signals, geometry, source='lte', settings=settings,
                              keep_products=True).by_source['lte']
-        out['lte'] = {t: {'record': r.average.tolist(),
-                          'n_teeth': case['z1'] if t in ('pair', 'gear_1') else case['z2']}
-                      for t, r in d.products.lte_tsa.items()}
+        out['lte'] = {}
+        for t, r in d.products.lte_tsa.items():
+            z = case['z1'] if t in ('pair', 'gear_1') else case['z2']
+            out['lte'][t] = {'record': r.average.tolist(), 'n_teeth': z,
+                             'tooth_revolutions': tooth_residuals(r.revolutions, z).tolist()}
     except Exception as exc:
         out['lte_error'] = f'{type(exc).__name__}: {exc}'
     path.write_text(json.dumps(out))
@@ -231,7 +236,9 @@ def _lte_feats(r: dict, target: str, th: ClassifierThresholds):
                         base_radius_1_m=g.base_radius_m(1), staircase_gain=th.gain,
                         floor_factor=th.floor_factor,
                         mesh_force_n=nominal_mesh_force_n(r['torque_n_m'], g),
-                        coherent=COHERENT_STAIRCASE)
+                        coherent=COHERENT_STAIRCASE,
+                        tooth_revolutions=rec.get('tooth_revolutions'),
+                        tooth_floor_factor=th.tooth_floor_factor)
 
 
 def lte_verdicts(r: dict, th: ClassifierThresholds = CALIBRATED) -> dict:
@@ -243,8 +250,8 @@ def lte_verdicts(r: dict, th: ClassifierThresholds = CALIBRATED) -> dict:
     return out
 
 
-def tune_lte(tune: list[dict], gain_fractions=None, index_rule: str = 'load'
-             ) -> ClassifierThresholds:
+def tune_lte(tune: list[dict], gain_fractions=None, index_rule: str = 'load',
+             tooth_floor_factors=None) -> ClassifierThresholds:
     """The LTE rule's constants, by the steps of ``make_classifier_dataset.calibrate``.
 
     Per target with its own tooth count; ``tooth_um``, ``index_ratio``, ``index_gain_fraction``
@@ -254,7 +261,9 @@ def tune_lte(tune: list[dict], gain_fractions=None, index_rule: str = 'load'
     apart by accuracy), the one of the largest classification margin (:func:`margin_key`:
     max-min, as a support-vector machine chooses its boundary), so that the tuning targets'
     scores lie as far from the threshold 1 as the grid allows. ``gain_fractions``: the
-    ``index_gain_fraction`` grid (default :data:`GAIN_FRACTIONS`).
+    ``index_gain_fraction`` grid (default :data:`GAIN_FRACTIONS`). The same for every
+    ``tooth_floor_factor`` of ``tooth_floor_factors`` (default :data:`TOOTH_FLOOR_FACTORS`:
+    the standard errors of the revolutions' tooth residuals taken off the tooth step).
 
     ``index_rule``: ``'load'`` (default) puts ``index_load_fraction`` on the grid in place of
     ``index_ratio``: the staircase threshold of each target is that fraction of the
@@ -264,12 +273,15 @@ def tune_lte(tune: list[dict], gain_fractions=None, index_rule: str = 'load'
     best). ``'fixed'``: the one fixed ``index_ratio`` for every load (the rule before).
     """
     grid = GAIN_FRACTIONS if gain_fractions is None else np.asarray(gain_fractions, dtype=float)
+    tooth_factors = TOOTH_FLOOR_FACTORS if tooth_floor_factors is None else tooth_floor_factors
     best = None
-    for floor_factor in FLOOR_FACTORS:
-        acc, key, th = _tune_lte_at(tune, floor_factor, grid, index_rule)
-        if best is None or acc > best[0] + 1e-12 or (abs(acc - best[0]) <= 1e-12
-                                                     and key > best[1]):
-            best = (acc, key, th)
+    for tooth_floor_factor in tooth_factors:
+        for floor_factor in FLOOR_FACTORS:
+            acc, key, th = _tune_lte_at(tune, floor_factor, grid, index_rule,
+                                        tooth_floor_factor)
+            if best is None or acc > best[0] + 1e-12 or (abs(acc - best[0]) <= 1e-12
+                                                         and key > best[1]):
+                best = (acc, key, th)
     return best[2]
 
 
@@ -316,16 +328,23 @@ GAIN_FRACTIONS = np.concatenate(([math.inf], np.geomspace(1.5, 0.4, 23)))
 FLOOR_FACTORS = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0)
 
 
+#: ``tooth_floor_factor`` values tried by :func:`tune_lte` (0: the plain tooth step, shipped;
+#: ``--tooth-floor-factors 0,1,1.5,2,2.5,3`` tries the tooth step less that many standard
+#: errors of its revolution scatter: measured, not shipped, docs/analysis.md Calibration)
+TOOTH_FLOOR_FACTORS = (0.0,)
+
 #: ``index_load_fraction`` values tried by :func:`_tune_lte_at` (the ``'load'`` rule)
 LOAD_FRACTIONS = np.geomspace(0.2, 2.0, 55)
 
 
 def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarray,
-                 index_rule: str = 'load') -> tuple[float, tuple, ClassifierThresholds]:
-    """Tuning accuracy, margin key (:func:`margin_key`) and constants at one ``floor_factor``."""
+                 index_rule: str = 'load', tooth_floor_factor: float = 0.0
+                 ) -> tuple[float, tuple, ClassifierThresholds]:
+    """Accuracy, margin key (:func:`margin_key`) and constants at one pair of floor factors."""
     if index_rule not in ('load', 'fixed'):
         raise ValueError(f"index_rule must be 'load' or 'fixed', not {index_rule!r}")
-    raw = ClassifierThresholds(1.0, 0.0, floor_factor, 1.0, 1.0, 1.0, 0.5, 'raw')
+    raw = ClassifierThresholds(1.0, 0.0, floor_factor, 1.0, 1.0, 1.0, 0.5, 'raw',
+                               tooth_floor_factor=tooth_floor_factor)
     rows = [(r, t, lab) for r in tune for t, lab in r['truth'].items()
             if r.get('lte', {}).get(t) is not None]
     labels = [lab for _, _, lab in rows]
@@ -338,7 +357,7 @@ def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarr
     index_ratio = (math.sqrt(max(no_index) * min(with_index)) if max(no_index) < min(with_index)
                    else float(np.median(no_index + with_index)))
     th0 = ClassifierThresholds(float(math.exp(log_a)), float(b), floor_factor, index_ratio,
-                               0.5, 0.5, 0.5, 'tmp')
+                               0.5, 0.5, 0.5, 'tmp', tooth_floor_factor=tooth_floor_factor)
     feats = [_lte_feats(r, t, th0) for r, t, _ in rows]
     healthy_idx = max(f.index_um for f, lab in zip(feats, labels) if lab == 'healthy')
     healthy_ro = max(f.runout_um for f, lab in zip(feats, labels) if lab == 'healthy')
@@ -387,7 +406,8 @@ def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarr
     best = (float(acc[i_r, i_f, i_t, i_g]), ClassifierThresholds(
         th0.staircase_gain, th0.staircase_gain_exponent, floor_factor, index_ratio,
         index_um, runout_um, float(fracs[i_f]), 'tmp', tooth_um=float(teeth[i_t]),
-        index_gain_fraction=float(gain_fractions[i_g]), index_load_fraction=load_fraction))
+        index_gain_fraction=float(gain_fractions[i_g]), index_load_fraction=load_fraction,
+        tooth_floor_factor=tooth_floor_factor))
     th = best[1]
     return float(best[0]), key, ClassifierThresholds(
         staircase_gain=round(th.staircase_gain, 4),
@@ -396,7 +416,8 @@ def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarr
         runout_um=round(th.runout_um, 3), runout_fraction=round(th.runout_fraction, 3),
         source='tuned', tooth_um=round(th.tooth_um, 3),
         index_gain_fraction=round(th.index_gain_fraction, 3),
-        index_load_fraction=round(th.index_load_fraction, 4))
+        index_load_fraction=round(th.index_load_fraction, 4),
+        tooth_floor_factor=tooth_floor_factor)
 
 
 def cv_lte(tune: list[dict], *, folds: int = 5, repeats: int = 3, seed: int = 1) -> dict:
@@ -596,6 +617,9 @@ def main(argv=None) -> int:
                         "force's harmonics near the step rate onto modulation order "
                         "(substeps fs / f_shaft) mod Z (docs/analysis.md, Calibration); 4 "
                         "shrinks that 2-24x; runs of another value have their own cache entries")
+    p.add_argument('--tooth-floor-factors', default=None,
+                   help="comma-separated tooth_floor_factor values for the LTE tuner's grid "
+                        '(default: TOOTH_FLOOR_FACTORS, 0: the plain tooth step)')
     args = p.parse_args(argv)
     global COHERENT_STAIRCASE
     COHERENT_STAIRCASE = not args.incoherent_staircase
@@ -638,7 +662,10 @@ def main(argv=None) -> int:
         f'scripts/make_vibration_dataset.py --cases {args.cases} --seed {args.seed}: tuned on '
         f'{len(tune)} gear_sim runs (half of set A)') if args.tune else th.source)
     print('\nvibration thresholds:', th)
-    th_lte = tune_lte(tune, index_rule=args.index_rule) if args.tune else CALIBRATED
+    tooth_factors = (None if args.tooth_floor_factors is None
+                     else [float(v) for v in args.tooth_floor_factors.split(',')])
+    th_lte = (tune_lte(tune, index_rule=args.index_rule, tooth_floor_factors=tooth_factors)
+              if args.tune else CALIBRATED)
     print('\nLTE thresholds:', th_lte)
     if args.cv:
         for name, (correct, total) in cv_lte(tune).items():

@@ -97,7 +97,9 @@ class LteFeatures:
         Largest deviation of the tooth sequence from its mean and its once-per-turn sinusoid
         [um]: the record averaged over each of the ``Z`` tooth pitches gives one value per
         tooth; run-out (smooth, order 1) leaves nothing, a local pitch defect leaves the
-        displaced teeth.
+        displaced teeth. With the revolutions' residuals, each tooth's less
+        ``tooth_floor_factor`` standard errors (:func:`tooth_step_excess`): what is not
+        synchronous with the shaft does not count.
     mesh_force_n : float
         Nominal mesh force along the line of action, ``|T_out| / r_b2`` [N], from the nominal
         operating point (NaN when the window's torque is not known): the load that sets the
@@ -137,7 +139,8 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
                  staircase_gain=1.0,
                  floor_factor: float = 2.0,
                  mesh_force_n: float = float('nan'),
-                 coherent: bool = True) -> LteFeatures:
+                 coherent: bool = True, tooth_revolutions=None,
+                 tooth_floor_factor: float = 0.0) -> LteFeatures:
     """Features of a one-revolution TSA of the LTE (eq. 5, gear-1 radians, direction of rotation).
 
     Parameters
@@ -159,6 +162,13 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
     coherent : bool
         Take the staircase part of the sidebands in the phase the mesh line ``c_Z`` gives it
         (module docstring); False: its modulus, whatever its phase (the rule before).
+    tooth_revolutions : array_like, shape (R, Z), optional
+        :func:`tooth_residuals` of the revolutions the TSA averages [rad]: their scatter is
+        the standard error that ``tooth_step_um`` is taken less of.
+    tooth_floor_factor : float
+        Standard errors taken off each tooth's residual before ``tooth_step_um``
+        (:func:`tooth_step_excess`; 0 or no ``tooth_revolutions``: the plain largest
+        residual) [1].
     """
     spec = order_spectrum(lte_record_rad)
     c = spec.coefficient
@@ -205,9 +215,10 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
     root = np.sqrt(c_plus * np.conj(c_minus) / (rho_p * rho_m) + 0j)
     c1_index = root / abs(root) * index_amp if abs(root) > 0 else 0.0 * root
     runout = min(abs(c1 - c1_index), abs(c1 + c1_index))
-    tooth_step, tooth_orders = _tooth_sequence(np.asarray(lte_record_rad, dtype=float), z)
-    if tooth_step > 0:
+    residual, tooth_orders = _tooth_sequence_parts(np.asarray(lte_record_rad, dtype=float), z)
+    if float(np.max(np.abs(residual))) > 0:
         runout = min(runout, max(0.0, once - float(np.mean(tooth_orders[1:3]))))
+    tooth_step = tooth_step_excess(residual, tooth_revolutions, tooth_floor_factor)
     return LteFeatures(
         once_per_turn_um=once * scale_um,
         low_order_um=float(np.sqrt(np.sum(np.abs(c[1:4]) ** 2))) * scale_um,
@@ -220,8 +231,49 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
         tooth_step_um=float(tooth_step) * scale_um, mesh_force_n=float(mesh_force_n))
 
 
-def _tooth_sequence(record: np.ndarray, z: int) -> tuple[float, np.ndarray]:
-    """``(max |tooth mean - mean - order-1 fit|, |c_1..c_3| of the tooth sequence)`` [rad]."""
+def tooth_residuals(records, n_teeth: int) -> np.ndarray:
+    """Per-tooth deviation of each record's tooth sequence from its mean and order-1 sinusoid.
+
+    Parameters
+    ----------
+    records : array_like, shape (N,) or (R, N)
+        One-revolution records (the TSA, or the revolutions it averages) [rad].
+    n_teeth : int
+        Teeth of the gear on that shaft [1].
+
+    Returns
+    -------
+    ndarray, shape (Z,) or (R, Z)
+        ``tooth mean - mean - order-1 fit`` per tooth [rad]. Linear in the record, so the
+        residuals of the revolutions average to the residual of their TSA.
+    """
+    a = np.asarray(records, dtype=float)
+    if a.ndim == 1:
+        return _tooth_sequence_parts(a, int(n_teeth))[0]
+    return np.array([_tooth_sequence_parts(r, int(n_teeth))[0] for r in a])
+
+
+def tooth_step_excess(residual: np.ndarray, revolution_residuals, factor: float) -> float:
+    """``max_k max(0, |r_k| - factor se_k)``: the tooth step less ``factor`` standard errors [rad].
+
+    ``se_k`` is the standard error of tooth ``k``'s residual over the revolutions of the
+    window (their scatter over ``sqrt(R)``). A tooth-wise error is synchronous with its shaft:
+    the same in every revolution, so its standard error is that of the noise. Content that is
+    not synchronous, but near enough to an order of the shaft that a short window does not
+    average it out (the encoder count quantisation beating with the sample rate, a line of the
+    other shaft or of the bearings a few hundredths of an order from an integer one), turns
+    from one revolution to the next, and its scatter is of its own size.
+    """
+    r = np.abs(np.asarray(residual, dtype=float))
+    revs = None if revolution_residuals is None else np.asarray(revolution_residuals, float)
+    if factor <= 0 or revs is None or revs.ndim != 2 or revs.shape[0] < 2:
+        return float(np.max(r))
+    se = revs.std(axis=0, ddof=1) / np.sqrt(revs.shape[0])
+    return float(np.max(np.maximum(0.0, r - factor * se)))
+
+
+def _tooth_sequence_parts(record: np.ndarray, z: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(tooth mean - mean - order-1 fit per tooth, |c_1..c_3| of the tooth sequence)`` [rad]."""
     # Resample the (band-limited) record onto 32 points per tooth pitch so that every pitch
     # averages exactly as many points: unequal windows would leak a smooth error into orders 2+.
     n, per = record.size, 32
@@ -236,7 +288,7 @@ def _tooth_sequence(record: np.ndarray, z: int) -> tuple[float, np.ndarray]:
     c = np.fft.rfft(e) * (2.0 / z)
     k = np.arange(z)
     smooth = np.mean(e) + np.real(c[1] * np.exp(2j * np.pi * k / z))
-    return float(np.max(np.abs(e - smooth))), np.abs(c[1:4])
+    return e - smooth, np.abs(c[1:4])
 
 
 @dataclass(frozen=True)

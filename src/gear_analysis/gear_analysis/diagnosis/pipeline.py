@@ -27,7 +27,7 @@ from gear_analysis.diagnosis.classifier import classify
 from gear_analysis.dsp.demod import DemodResult, demodulate
 from gear_analysis.errors import AnalysisError, InsufficientDataError, NonFiniteSampleError
 from gear_analysis.errors import NonStationaryError
-from gear_analysis.diagnosis.features import demod_features, lte_features
+from gear_analysis.diagnosis.features import demod_features, lte_features, tooth_residuals
 from gear_analysis.dsp.filters import order_band
 from gear_analysis.dsp.tsa import TWO_PI, TsaResult, check_angle, decompose, tsa
 from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds
@@ -62,10 +62,15 @@ class AnalysisSettings:
         not locked to the shafts (near the mesh resonance, where the mesh force nearly leaves
         contact) scatters the revolution means by 1-2 um without moving them: that spread is
         reported (``lte_drift_um``, ``lte_scatter_um``), not refused.
+    remove_quantisation_beats : bool
+        For an LTE from the encoders, fit and subtract the low harmonics of each encoder's
+        count-quantisation sawtooth as the sample rate aliases them
+        (:func:`remove_quantisation_beats`) before the averages.
     """
 
     window_revolutions: int = 8
     n_per_rev: int = 1024
+    remove_quantisation_beats: bool = True
     demod_harmonic: int = 2
     demod_half_width_orders: int | None = None
     n_shaft_harmonics: int = 2
@@ -323,6 +328,7 @@ def analyze(signals: RigSignals, geometry: NominalGearing, *,
     else:
         lte = signals.theta_1_rad - dir1 * dir2 * (z2 / z1) * signals.theta_2_rad
     lte = dir1 * (lte - lte[0])      # in gear 1's direction of rotation; offset is irrelevant
+    from_encoders = signals.lte_rad is None
     w = settings.window_revolutions
     segments = signals.segments()
     phi1 = dir1 * np.asarray(signals.theta_1_rad, dtype=float)
@@ -337,6 +343,13 @@ def analyze(signals: RigSignals, geometry: NominalGearing, *,
     fs = signals.fs_hz
     n_per_rev = settings.n_per_rev
     have_vib = signals.vibration is not None
+    if from_encoders and settings.remove_quantisation_beats:
+        # the count quantisation of either encoder, where its count rate nearly divides the
+        # sample rate, is a slow sawtooth that a short window does not average out
+        lte = lte.copy()
+        lte[idx] = remove_quantisation_beats(
+            lte[idx], (signals.theta_1_rad[idx], signals.theta_2_rad[idx]), fs,
+            local_segments)
     stack = np.column_stack([lte[idx]] + ([np.asarray(signals.vibration, float)[idx]]
                                           if have_vib else []))
     try:
@@ -391,6 +404,10 @@ def analyze(signals: RigSignals, geometry: NominalGearing, *,
         feats = lte_features(rec, n_teeth=z, base_radius_1_m=rb1,
                              staircase_gain=thresholds.gain,
                              floor_factor=thresholds.floor_factor,
+                             tooth_revolutions=(
+                                 tooth_residuals(products_lte[target].revolutions, z)
+                                 if thresholds.tooth_floor_factor > 0 else None),
+                             tooth_floor_factor=thresholds.tooth_floor_factor,
                              mesh_force_n=nominal_mesh_force_n(signals.output_torque_n_m,
                                                                geometry))
         verdict = classify(feats, thresholds)
@@ -503,6 +520,107 @@ def lte_mean_move(means_um) -> tuple[float, float]:
         scatter * math.sqrt(1.0 / jb + 1.0 / (n - jb)))
     t_trend = abs(slope) / math.sqrt(resid / (n - 2) / sxx)
     return max(t_step, t_trend), scatter
+
+
+#: harmonics of each encoder's quantisation sawtooth that :func:`remove_quantisation_beats`
+#: fits (amplitude ``step / (pi m)``: the first three carry 61 % of the sawtooth's RMS)
+QUANTISATION_HARMONICS = 3
+
+
+def quantisation_step_rad(theta_rad) -> float:
+    """The count step of a quantised encoder angle [rad] (NaN when it is not quantised).
+
+    The readings are whole counts, so the sample-to-sample increments take the values
+    ``k step`` (``k`` and ``k + 1`` at a steady speed): the step is the smallest spacing of
+    the distinct increments, or the smallest increment where the angle stands still between
+    counts.
+    """
+    d = np.abs(np.diff(np.asarray(theta_rad, dtype=float)))
+    if d.size < 2:
+        return math.nan
+    scale = float(np.max(d)) if d.size else 0.0
+    if not scale > 0:
+        return math.nan
+    tol = 1e-6 * scale
+    u = np.unique(np.round(d / tol)) * tol
+    gaps = np.diff(u)
+    gaps = gaps[gaps > 100 * tol]
+    cands = list(gaps) + ([float(u[1])] if u.size > 1 and u[0] <= tol else [])
+    if not cands:
+        return math.nan
+    step = float(min(cands))
+    # every increment a whole number of steps, else the angle is not count-wise
+    if np.max(np.abs(d / step - np.round(d / step))) > 0.01:
+        return math.nan
+    return step
+
+
+def quantisation_beats_hz(theta_rad, fs_hz: float, harmonics: int = QUANTISATION_HARMONICS
+                          ) -> tuple[float, np.ndarray]:
+    """``(step, frequencies)``: the aliased harmonics of an encoder's quantisation sawtooth.
+
+    At ``c`` counts per sample, the reading's error ``step (frac(theta / step) - 1/2)`` is a
+    sawtooth of the count phase, which advances ``c`` counts per sample: sampled at ``fs``, its
+    harmonic ``m`` (amplitude ``step / (pi m)``) lies at ``fs dist(m c, integers)`` [Hz]. When
+    ``c`` is near an integer (or a half, a third), that is a few hundred Hz: a line of the
+    LTE that is synchronous with neither shaft.
+    """
+    step = quantisation_step_rad(theta_rad)
+    a = np.asarray(theta_rad, dtype=float)
+    if not math.isfinite(step) or a.size < 2:
+        return step, np.zeros(0)
+    # counts per sample: the least-squares slope of the whole counts (the reading's error is
+    # bounded by a count, so the slope is good to far better than one count over the record;
+    # a harmonic's frequency must be good to a small part of 1 / record length)
+    counts = np.concatenate(([0.0], np.cumsum(np.round(np.abs(np.diff(a)) / step))))
+    i = np.arange(a.size, dtype=float)
+    i -= i.mean()
+    c = float(np.dot(i, counts - counts.mean()) / np.dot(i, i))
+    m = np.arange(1, harmonics + 1)
+    return step, fs_hz * np.abs(m * c - np.round(m * c))
+
+
+def remove_quantisation_beats(lte_rad: np.ndarray, thetas, fs_hz: float, segments=None,
+                              harmonics: int = QUANTISATION_HARMONICS) -> np.ndarray:
+    """The LTE less a least-squares fit of the encoders' aliased quantisation lines [rad].
+
+    For each quantised encoder angle of ``thetas`` (:func:`quantisation_beats_hz`), a sine and
+    a cosine at each of its first ``harmonics`` aliased sawtooth harmonics, fitted over every
+    gap-free segment of ``segments`` (``(start, stop)`` local indices; None: one) with an
+    offset and a slope per segment, and subtracted. Those lines are not synchronous with
+    either shaft, but one that lies within ``1 / N_rev`` of an order of the shaft a gear is
+    averaged on survives its TSA (the sawtooth's first harmonic is ``step / pi``: 1.6 um
+    along the line of action for a 40000-count encoder on a 31 mm base radius). Frequencies
+    within one bin of the record length of 0 are left: over the window they are offsets and
+    slopes, not lines.
+    """
+    x = np.asarray(lte_rad, dtype=float)
+    n = x.size
+    if segments is None:
+        segments = [(0, n)]
+    freqs = []
+    for theta in thetas:
+        for a, b in segments:
+            _, f = quantisation_beats_hz(np.asarray(theta)[a:b], fs_hz, harmonics)
+            freqs.extend(float(v) for v in f)
+            break                           # one rate per encoder: the first segment's
+    duration = n / fs_hz
+    freqs = sorted({round(f, 6) for f in freqs if f * duration > 1.0 and f < 0.5 * fs_hz})
+    if not freqs:
+        return x
+    t = np.arange(n) / fs_hz
+    cols = []
+    for f in freqs:
+        cols += [np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)]
+    for a, b in segments:
+        on = np.zeros(n)
+        on[a:b] = 1.0
+        cols += [on, on * (t - t[a])]
+    basis = np.column_stack(cols)
+    # the normal equations (a few dozen columns against tens of thousands of samples)
+    coef, *_ = np.linalg.lstsq(basis.T @ basis, basis.T @ x, rcond=None)
+    k = 2 * len(freqs)
+    return x - basis[:, :k] @ coef[:k]
 
 
 def _foreign_part(record: np.ndarray, *, z_self: int, z_other: int) -> np.ndarray:

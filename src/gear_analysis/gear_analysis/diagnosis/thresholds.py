@@ -55,6 +55,11 @@ class ClassifierThresholds:
     load_min_n, load_max_n : float
         Mesh-force range of that fit [N]; a force outside it is taken at the nearer end (the
         fit is not extrapolated).
+    tooth_floor_factor : float
+        Standard errors of each tooth's residual over the window's revolutions taken off it
+        before ``tooth_step_um`` (``features.tooth_step_excess``; 0: the plain largest
+        residual) [1]: content that is not synchronous with the shaft, which a short window
+        does not average out, is not a tooth-wise error.
     """
 
     staircase_gain: float
@@ -72,6 +77,7 @@ class ClassifierThresholds:
     load_gain_exponent: float = 0.2322
     load_min_n: float = 181.0
     load_max_n: float = 3591.0
+    tooth_floor_factor: float = 0.0
 
     def gain(self, mesh_um: float) -> float:
         """``kappa(mesh_um)``, kept within [0.02, 1] [1]."""
@@ -98,7 +104,9 @@ class ClassifierThresholds:
 #: Recalibrated for the measured encoders (LTE from the two quadrature encoders, not the model's
 #: exact LTE) on gear_sim runs over three pairs (28/28, 25/31, 21/37), 600-3000 rpm, 10-150 N m,
 #: eq. 3 with 1-3 harmonics, local pitch defects (per-tooth tables), run-out, combined faults,
-#: with the run-out mesh phase of the issue-9 dynamic model (dataset FEATURES_VERSION 7):
+#: with the run-out mesh phase of the issue-9 dynamic model (dataset FEATURES_VERSION 12: the
+#: LTE from the encoders less their aliased count-quantisation lines,
+#: ``pipeline.remove_quantisation_beats``):
 #: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
 #: --holdout-cases 120 --tune`` (10-revolution window), tuned on a seeded half of set A (203
 #: targets by case id, ``make_vibration_dataset.split_halves``; 198/203 there). The staircase
@@ -112,18 +120,20 @@ class ClassifierThresholds:
 #: points of the best tuning accuracy, the one of the largest classification margin (leximin
 #: of ``|ln score|`` over the tuning targets' correct decisions,
 #: ``make_vibration_dataset.margin_key``). Held-out half 191/197 targets correct (97.0 %); set
-#: B: 196/200 (98.0 %); no healthy target flagged in either. (The staircase by its modulus, the
+#: B: 196/200 (98.0 %); no healthy target flagged in either; set C (seed 4242, 120 runs, never
+#: tuned on): 194/200 (97.0 %), 1 healthy target flagged (case 36, a 28/28 pair at its mesh
+#: resonance: docs/analysis.md, Calibration). (The staircase by its modulus, the
 #: rule before, same tuner: 197/203, 186/197 (94.4 %) and 191/200 (95.5 %); seeded 5-fold x 10
 #: cross-validation within the tuning half gives both the same, 1937 and 1939 of 2030.)
 CALIBRATED = ClassifierThresholds(
-    staircase_gain=0.3334,
-    staircase_gain_exponent=0.6006,
+    staircase_gain=0.3311,
+    staircase_gain_exponent=0.6086,
     floor_factor=0.5,
     index_ratio=0.5,
     index_um=0.5,
     runout_um=0.5,
     runout_fraction=0.45,
-    tooth_um=0.771,
+    tooth_um=0.765,
     index_gain_fraction=0.687,
     index_load_fraction=0.9283,
     load_gain=0.4909,
@@ -132,6 +142,6 @@ CALIBRATED = ClassifierThresholds(
     load_max_n=3591.0,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 203 '
             'targets of gear_sim runs with measured encoders (issue-9 model), coherent '
-            'staircase, load-following index threshold, max-margin tie break; held-out 97.0 %, '
-            'set B 98.0 %'),
+            'staircase, load-following index threshold, max-margin tie break, encoder '
+            'quantisation lines removed; held-out 97.0 %, set B 98.0 %, set C 97.0 %'),
 )
