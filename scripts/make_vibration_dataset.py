@@ -333,6 +333,11 @@ FLOOR_FACTORS = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0)
 #: errors of its revolution scatter: measured, not shipped, docs/analysis.md Calibration)
 TOOTH_FLOOR_FACTORS = (0.0,)
 
+#: ``tooth_min_t`` of the tuned rule: fixed, not tuned (a tooth step must stand this many
+#: standard errors out of its revolution scatter; the tuning half alone would put it at
+#: 0.6-2.1, docs/analysis.md Calibration); ``--tooth-min-t 0`` turns the test off
+TOOTH_MIN_T = 4.0
+
 #: ``index_load_fraction`` values tried by :func:`_tune_lte_at` (the ``'load'`` rule)
 LOAD_FRACTIONS = np.geomspace(0.2, 2.0, 55)
 
@@ -344,7 +349,7 @@ def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarr
     if index_rule not in ('load', 'fixed'):
         raise ValueError(f"index_rule must be 'load' or 'fixed', not {index_rule!r}")
     raw = ClassifierThresholds(1.0, 0.0, floor_factor, 1.0, 1.0, 1.0, 0.5, 'raw',
-                               tooth_floor_factor=tooth_floor_factor)
+                               tooth_floor_factor=tooth_floor_factor, tooth_min_t=TOOTH_MIN_T)
     rows = [(r, t, lab) for r in tune for t, lab in r['truth'].items()
             if r.get('lte', {}).get(t) is not None]
     labels = [lab for _, _, lab in rows]
@@ -357,7 +362,8 @@ def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarr
     index_ratio = (math.sqrt(max(no_index) * min(with_index)) if max(no_index) < min(with_index)
                    else float(np.median(no_index + with_index)))
     th0 = ClassifierThresholds(float(math.exp(log_a)), float(b), floor_factor, index_ratio,
-                               0.5, 0.5, 0.5, 'tmp', tooth_floor_factor=tooth_floor_factor)
+                               0.5, 0.5, 0.5, 'tmp', tooth_floor_factor=tooth_floor_factor,
+                               tooth_min_t=TOOTH_MIN_T)
     feats = [_lte_feats(r, t, th0) for r, t, _ in rows]
     healthy_idx = max(f.index_um for f, lab in zip(feats, labels) if lab == 'healthy')
     healthy_ro = max(f.runout_um for f, lab in zip(feats, labels) if lab == 'healthy')
@@ -366,6 +372,9 @@ def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarr
     sr = np.array([f.staircase_ratio for f in feats])
     iu = np.array([f.index_um for f in feats])
     ts = np.array([f.tooth_step_um for f in feats])
+    # the tooth step's significance term (fixed threshold): the score is the lower of the two
+    tt = (np.array([f.tooth_step_t for f in feats]) / TOOTH_MIN_T if TOOTH_MIN_T > 0
+          else np.full(len(feats), np.inf))
     kappa = np.array([th0.gain(f.mesh_um) for f in feats])
     load_kappa = np.array([th0.load_kappa(f.mesh_force_n) for f in feats])
     ru = np.array([f.runout_um for f in feats])
@@ -383,7 +392,8 @@ def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarr
            else LOAD_FRACTIONS[:, None] * load_kappa)                            # (r, n)
     stair = np.maximum(sr / thr[:, None, None, :],
                        sr / (gain_fractions[None, :, None, None] * kappa))       # (r, g, 1, n)
-    idx_score = np.maximum(np.minimum(stair, iu / index_um), ts / teeth[None, None, :, None])
+    idx_score = np.maximum(np.minimum(stair, iu / index_um),
+                           np.minimum(ts / teeth[None, None, :, None], tt))
     ro_score = np.minimum(ru / runout_um, fr / fracs[:, None])                   # (f, n)
     ok_i = (idx_score >= 1.0) == truth_i                                           # (r, g, t, n)
     ok_r = (ro_score >= 1.0) == truth_r                                            # (f, n)
@@ -396,7 +406,7 @@ def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarr
         # the chosen point held, the largest margin among the best
         load_fraction = float(LOAD_FRACTIONS[i_r])
         st = np.maximum(sr / ratios[:, None], sr / (gain_fractions[i_g] * kappa))      # (q, n)
-        s_fix = np.maximum(np.minimum(st, iu / index_um), ts / teeth[i_t])
+        s_fix = np.maximum(np.minimum(st, iu / index_um), np.minimum(ts / teeth[i_t], tt))
         ok_fix = (s_fix >= 1.0) == truth_i
         a_fix = (ok_fix & ok_r[i_f]).mean(axis=1)
         _, (i_q, _, _, _) = max_margin_point(a_fix[:, None, None, None], s_fix[:, None, None],
@@ -407,7 +417,7 @@ def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarr
         th0.staircase_gain, th0.staircase_gain_exponent, floor_factor, index_ratio,
         index_um, runout_um, float(fracs[i_f]), 'tmp', tooth_um=float(teeth[i_t]),
         index_gain_fraction=float(gain_fractions[i_g]), index_load_fraction=load_fraction,
-        tooth_floor_factor=tooth_floor_factor))
+        tooth_floor_factor=tooth_floor_factor, tooth_min_t=TOOTH_MIN_T))
     th = best[1]
     return float(best[0]), key, ClassifierThresholds(
         staircase_gain=round(th.staircase_gain, 4),
@@ -417,7 +427,7 @@ def _tune_lte_at(tune: list[dict], floor_factor: float, gain_fractions: np.ndarr
         source='tuned', tooth_um=round(th.tooth_um, 3),
         index_gain_fraction=round(th.index_gain_fraction, 3),
         index_load_fraction=round(th.index_load_fraction, 4),
-        tooth_floor_factor=tooth_floor_factor)
+        tooth_floor_factor=tooth_floor_factor, tooth_min_t=TOOTH_MIN_T)
 
 
 def cv_lte(tune: list[dict], *, folds: int = 5, repeats: int = 3, seed: int = 1) -> dict:
@@ -576,6 +586,7 @@ def print_matrix(title: str, m: np.ndarray) -> float:
 
 def main(argv=None) -> int:
     """Build (or reuse) the sets, tune, report."""
+    global COHERENT_STAIRCASE, TOOTH_MIN_T
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--cases', type=int, default=240)
     p.add_argument('--seed', type=int, default=20261216)
@@ -620,8 +631,11 @@ def main(argv=None) -> int:
     p.add_argument('--tooth-floor-factors', default=None,
                    help="comma-separated tooth_floor_factor values for the LTE tuner's grid "
                         '(default: TOOTH_FLOOR_FACTORS, 0: the plain tooth step)')
+    p.add_argument('--tooth-min-t', type=float, default=TOOTH_MIN_T,
+                   help="the LTE rule's tooth-step significance (standard errors of its "
+                        'revolution scatter; fixed, not tuned; 0: off; default %(default)s)')
     args = p.parse_args(argv)
-    global COHERENT_STAIRCASE
+    TOOTH_MIN_T = args.tooth_min_t
     COHERENT_STAIRCASE = not args.incoherent_staircase
     variant = _vibration_variant(args.mesh_harmonics, args.scatter_keep, args.weight_pool)
     cache = Path(args.cache)

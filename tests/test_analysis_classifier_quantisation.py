@@ -13,7 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from gear_analysis.diagnosis.features import lte_features, tooth_residuals, tooth_step_excess
+from gear_analysis.diagnosis.classifier import classify
+from gear_analysis.diagnosis.features import (LteFeatures, lte_features, tooth_residuals,
+                                              tooth_step_excess, tooth_step_t)
+from gear_analysis.diagnosis.thresholds import CALIBRATED
 from gear_analysis.diagnosis.pipeline import (quantisation_beats_hz, quantisation_step_rad,
                                               remove_quantisation_beats)
 
@@ -97,6 +100,33 @@ def test_tooth_step_less_its_revolution_scatter():
     assert f.tooth_step_um == pytest.approx(plain * 0.03e6, rel=1e-12)
 
 
+def test_tooth_step_significance_and_its_score_term():
+    z, n = 28, 28 * 32
+    rng = np.random.default_rng(11)
+    pitch = np.repeat(np.eye(z)[5], n // z) * 2e-6
+    revs = pitch + 2e-7 * rng.standard_normal((10, n))
+    res = tooth_residuals(revs, z)
+    avg = res.mean(axis=0)
+    k = int(np.argmax(np.abs(avg)))
+    se = res[:, k].std(ddof=1) / math.sqrt(10)
+    assert tooth_step_t(avg, res) == pytest.approx(abs(avg[k]) / se, rel=1e-12)
+    assert tooth_step_t(avg, res) > 20                     # a steady step: far out
+    assert tooth_step_t(avg, None) == math.inf
+    assert tooth_step_t(avg, np.tile(avg, (4, 1))) == math.inf   # no scatter at all
+    # the score: the lower of the amplitude and the significance terms (CALIBRATED: 4 sigma)
+    f = LteFeatures(once_per_turn_um=0.3, low_order_um=0.7, mesh_um=21.7, sideband_um=0.5,
+                    sideband_floor_um=0.1, staircase_ratio=0.0, index_um=0.3, runout_um=0.0,
+                    tooth_step_um=0.895, mesh_force_n=971.0, tooth_step_t=3.4)
+    assert CALIBRATED.tooth_min_t == 4.0
+    v = classify(f, CALIBRATED)
+    assert v.index_error_score == pytest.approx(3.4 / 4.0, rel=1e-12)
+    assert v.fault == 'healthy'
+    import dataclasses
+    off = dataclasses.replace(CALIBRATED, tooth_min_t=0.0)
+    assert classify(f, off).index_error_score == pytest.approx(0.895 / CALIBRATED.tooth_um)
+    assert classify(f, off).fault == 'index_error'
+
+
 def test_healthy_target_of_set_c_is_no_longer_read_as_a_tooth_step(monkeypatch):
     # set C (seed 4242) case 35: 21/37, gear 2 healthy (gear 1 13 um run-out), 38.7 N m,
     # -1238 rpm. The shaft-1 encoder's quantisation beat (140 Hz = order 11.96 of shaft 2)
@@ -130,3 +160,39 @@ def test_healthy_target_of_set_c_is_no_longer_read_as_a_tooth_step(monkeypatch):
     assert out[False][1] == 'index_error'
     assert out[True][0]['tooth_step_um'] < 0.5                   # 0.41
     assert out[True][1] == 'healthy'
+
+
+def test_set_c_pair_at_its_mesh_resonance_is_healthy(monkeypatch):
+    # set C (seed 4242) case 36: 28/28, healthy, 40.6 N m, +2243 rpm: at the mesh resonance
+    # (mesh line 21.7 um, the mesh force nearly leaves contact) the LTE carries a response not
+    # locked to the shaft around orders 2-3 that 10 revolutions do not average out: a 0.90 um
+    # tooth step (tooth_um 0.765), but only 3.4 standard errors of its revolution scatter
+    pytest.importorskip('gear_sim.dynamics.stepper', reason='the simulator is not available')
+    import dataclasses
+    from pathlib import Path
+
+    from gear_analysis.diagnosis import sources
+    from gear_analysis.diagnosis.pipeline import AnalysisSettings
+
+    scripts = Path(__file__).resolve().parents[1] / 'scripts'
+    monkeypatch.syspath_prepend(str(scripts))
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('mvd_q2', scripts / 'make_vibration_dataset.py')
+    mvd = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mvd)
+    case = mvd.make_cases(120, 4242)[36]
+    assert case['faults'] == {'gear_1': {}, 'gear_2': {}} and case['z1'] == case['z2'] == 28
+    signals, geometry = mvd.simulate(case)
+    settings = AnalysisSettings(window_revolutions=10)
+    out = {}
+    for t_min in (0.0, CALIBRATED.tooth_min_t):
+        th = dataclasses.replace(CALIBRATED, tooth_min_t=t_min)
+        d = sources.diagnose(signals, geometry, source='lte', settings=settings,
+                             thresholds=th).by_source['lte']
+        g = d.gears[0]
+        out[t_min] = dict(zip(g.feature_names, g.feature_values)), g.fault
+    feats, fault = out[CALIBRATED.tooth_min_t]
+    assert feats['tooth_step_um'] > CALIBRATED.tooth_um               # 0.90 um
+    assert feats['tooth_step_t'] < CALIBRATED.tooth_min_t              # 3.4
+    assert fault == 'healthy'
+    assert out[0.0][1] == 'index_error'                                # the flag before

@@ -10,7 +10,9 @@ Rule (features from :func:`gear_analysis.diagnosis.features.lte_features`, const
     staircase    = max(staircase_ratio / index_threshold(mesh_force_n),
                        staircase_ratio / (index_gain_fraction kappa(mesh_um)))
     index_threshold(F) = index_load_fraction load_kappa(F)   (index_ratio if F is unknown)
-    index_score  = max(min(staircase, index_um / index_um_threshold), tooth_step_um / tooth_um)
+    index_score  = max(min(staircase, index_um / index_um_threshold), tooth)
+    tooth        = min(tooth_step_um / tooth_um, tooth_step_t / tooth_min_t)
+                   (the second term only when tooth_min_t > 0)
     runout_score = min(runout_um / runout_um_threshold,
                        (runout_um / once_per_turn_um) / runout_fraction)
 
@@ -87,8 +89,10 @@ def classify(features: LteFeatures, thresholds: ClassifierThresholds = CALIBRATE
     if math.isfinite(thresholds.index_gain_fraction):
         staircase = max(staircase, features.staircase_ratio / (
             thresholds.index_gain_fraction * thresholds.gain(features.mesh_um)))
-    index_score = max(min(staircase, features.index_um / thresholds.index_um),
-                      features.tooth_step_um / thresholds.tooth_um)
+    tooth = features.tooth_step_um / thresholds.tooth_um
+    if thresholds.tooth_min_t > 0:
+        tooth = min(tooth, features.tooth_step_t / thresholds.tooth_min_t)
+    index_score = max(min(staircase, features.index_um / thresholds.index_um), tooth)
     once = features.once_per_turn_um
     fraction = features.runout_um / once if once > 0 else 0.0
     runout_score = min(features.runout_um / thresholds.runout_um,

@@ -105,6 +105,10 @@ class LteFeatures:
         operating point (NaN when the window's torque is not known): the load that sets the
         expected staircase gain of an index error (``thresholds.ClassifierThresholds.
         load_gain``).
+    tooth_step_t : float
+        The largest tooth residual over its standard error across the window's revolutions
+        [1] (:func:`tooth_step_t`; infinite without the revolutions): a tooth-wise error is the
+        same in every revolution, a response not locked to the shaft scatters by its own size.
     """
 
     once_per_turn_um: float
@@ -117,6 +121,7 @@ class LteFeatures:
     runout_um: float
     tooth_step_um: float = 0.0
     mesh_force_n: float = float('nan')
+    tooth_step_t: float = float('inf')
 
     def as_dict(self) -> dict:
         """Feature name -> value."""
@@ -219,6 +224,7 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
     if float(np.max(np.abs(residual))) > 0:
         runout = min(runout, max(0.0, once - float(np.mean(tooth_orders[1:3]))))
     tooth_step = tooth_step_excess(residual, tooth_revolutions, tooth_floor_factor)
+    step_t = tooth_step_t(residual, tooth_revolutions)
     return LteFeatures(
         once_per_turn_um=once * scale_um,
         low_order_um=float(np.sqrt(np.sum(np.abs(c[1:4]) ** 2))) * scale_um,
@@ -228,7 +234,8 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
         staircase_ratio=float(staircase_ratio),
         index_um=float(index_amp) * scale_um,
         runout_um=float(runout) * scale_um,
-        tooth_step_um=float(tooth_step) * scale_um, mesh_force_n=float(mesh_force_n))
+        tooth_step_um=float(tooth_step) * scale_um, mesh_force_n=float(mesh_force_n),
+        tooth_step_t=float(step_t))
 
 
 def tooth_residuals(records, n_teeth: int) -> np.ndarray:
@@ -270,6 +277,21 @@ def tooth_step_excess(residual: np.ndarray, revolution_residuals, factor: float)
         return float(np.max(r))
     se = revs.std(axis=0, ddof=1) / np.sqrt(revs.shape[0])
     return float(np.max(np.maximum(0.0, r - factor * se)))
+
+
+def tooth_step_t(residual: np.ndarray, revolution_residuals) -> float:
+    """``|r_k| / se_k`` at the tooth of the largest residual ``r_k`` [1] (inf: not known).
+
+    ``se_k`` as in :func:`tooth_step_excess`; infinite without two or more revolutions, or
+    where the scatter is exactly 0.
+    """
+    r = np.abs(np.asarray(residual, dtype=float))
+    revs = None if revolution_residuals is None else np.asarray(revolution_residuals, float)
+    if revs is None or revs.ndim != 2 or revs.shape[0] < 2 or r.size == 0:
+        return float('inf')
+    k = int(np.argmax(r))
+    se = float(revs[:, k].std(ddof=1)) / np.sqrt(revs.shape[0])
+    return float(r[k] / se) if se > 0 else float('inf')
 
 
 def _tooth_sequence_parts(record: np.ndarray, z: int) -> tuple[np.ndarray, np.ndarray]:

@@ -406,7 +406,8 @@ def analyze(signals: RigSignals, geometry: NominalGearing, *,
                              floor_factor=thresholds.floor_factor,
                              tooth_revolutions=(
                                  tooth_residuals(products_lte[target].revolutions, z)
-                                 if thresholds.tooth_floor_factor > 0 else None),
+                                 if thresholds.tooth_floor_factor > 0
+                                 or thresholds.tooth_min_t > 0 else None),
                              tooth_floor_factor=thresholds.tooth_floor_factor,
                              mesh_force_n=nominal_mesh_force_n(signals.output_torque_n_m,
                                                                geometry))
