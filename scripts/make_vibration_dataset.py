@@ -129,6 +129,8 @@ def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
     first = [f'gears.n_teeth_1={case["z1"]}', f'gears.n_teeth_2={case["z2"]}']
     if 'substeps' in case:             # integration steps per output sample (see --substeps)
         first.append(f'simulation.substeps_per_sample={int(case["substeps"])}')
+    if 'mesh_table_refinement' in case:    # 1: the linear table reading before the C1 grid
+        first.append(f'simulation.mesh_table_refinement={int(case["mesh_table_refinement"])}')
     cfg = load_case_config(case, first=tuple(first))
     key = (case['z1'], case['z2'])
     if key not in _TABLES:

@@ -182,6 +182,10 @@ def test_set_c_pair_at_its_mesh_resonance_is_healthy(monkeypatch):
     spec.loader.exec_module(mvd)
     case = mvd.make_cases(120, 4242)[36]
     assert case['faults'] == {'gear_1': {}, 'gear_2': {}} and case['z1'] == case['z2'] == 28
+    # on the linear table reading (the model lte9 traced it on): the C1 grid of fold8 puts this
+    # case's tooth step at 0.68 um, under tooth_um, so the default model no longer shows the
+    # mechanism the test is about (a large tooth step that is not synchronous)
+    case['mesh_table_refinement'] = 1
     signals, geometry = mvd.simulate(case)
     settings = AnalysisSettings(window_revolutions=10)
     out = {}

@@ -1,7 +1,9 @@
 """Calibrated constants of the index-error / run-out classifier, with where they came from.
 
-Regenerate with ``scripts/make_classifier_dataset.py`` (it builds the labelled data set, tunes
-these on its tuning part, and prints the held-out confusion matrix); paste its output here.
+Regenerate with ``scripts/make_vibration_dataset.py --tune`` (it builds the labelled data set of
+the measured rig, tunes these on its tuning half, and prints the confusion matrices of the held-out
+half and of set B); paste its output here. ``scripts/make_classifier_dataset.py`` is the earlier
+exact-LTE set.
 """
 from __future__ import annotations
 
@@ -110,9 +112,10 @@ class ClassifierThresholds:
 #: Recalibrated for the measured encoders (LTE from the two quadrature encoders, not the model's
 #: exact LTE) on gear_sim runs over three pairs (28/28, 25/31, 21/37), 600-3000 rpm, 10-150 N m,
 #: eq. 3 with 1-3 harmonics, local pitch defects (per-tooth tables), run-out, combined faults,
-#: with the run-out mesh phase of the issue-9 dynamic model (dataset FEATURES_VERSION 12: the
+#: with the run-out mesh phase of the issue-9 dynamic model (dataset FEATURES_VERSION 13: the
 #: LTE from the encoders less their aliased count-quantisation lines,
-#: ``pipeline.remove_quantisation_beats``):
+#: ``pipeline.remove_quantisation_beats``, on the model's mesh tables read on the C1 grid,
+#: ``simulation.mesh_table_refinement`` 8):
 #: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
 #: --holdout-cases 120 --tune`` (10-revolution window), tuned on a seeded half of set A (203
 #: targets by case id, ``make_vibration_dataset.split_halves``; 198/203 there). The staircase
@@ -125,34 +128,37 @@ class ClassifierThresholds:
 #: ``index_ratio`` replaces the first only for a window of unknown torque. Of the many grid
 #: points of the best tuning accuracy, the one of the largest classification margin (leximin
 #: of ``|ln score|`` over the tuning targets' correct decisions,
-#: ``make_vibration_dataset.margin_key``). Held-out half 191/197 targets correct (97.0 %); set
-#: B: 196/200 (98.0 %); no healthy target flagged in either; set C (seed 4242, 120 runs, never
-#: tuned on): 195/200 (97.5 %), no healthy target flagged. ``tooth_min_t`` = 4 is not tuned:
+#: ``make_vibration_dataset.margin_key``). Held-out half 187/197 targets correct (94.9 %, one short
+#: of the 95 % goal); set B: 195/200 (97.5 %); set C (seed 4242, 120 runs, never tuned on): 195/200
+#: (97.5 %); set D (seed 31337, scored once with these constants): 196/200 (98.0 %); no healthy
+#: target flagged in any. On the linear table reading (before the C1 grid) the same rule, tuned
+#: there: 191/197, 196/200, 195/200. ``tooth_min_t`` = 4 is not tuned:
 #: a fixed significance (a tooth step must stand 4 standard errors out of its revolution
 #: scatter), set after set C's case 36 (a 28/28 pair at its mesh resonance, 3.4) was seen; the
 #: tuning half alone would put it at 0.6-2.1 (+1 target there); without it set C gives 194/200
-#: with case 36 flagged (docs/analysis.md, Calibration). (The staircase by its modulus, the
+#: with case 36 flagged, on the linear table reading (on the C1 grid its tooth step, 0.68 um,
+#: is under tooth_um) (docs/analysis.md, Calibration). (The staircase by its modulus, the
 #: rule before, same tuner: 197/203, 186/197 (94.4 %) and 191/200 (95.5 %); seeded 5-fold x 10
 #: cross-validation within the tuning half gives both the same, 1937 and 1939 of 2030.)
 CALIBRATED = ClassifierThresholds(
-    staircase_gain=0.3311,
-    staircase_gain_exponent=0.6086,
+    staircase_gain=0.3069,
+    staircase_gain_exponent=0.7336,
     floor_factor=0.5,
     index_ratio=0.5,
     index_um=0.5,
     runout_um=0.5,
-    runout_fraction=0.45,
-    tooth_um=0.765,
+    runout_fraction=0.475,
+    tooth_um=0.773,
     tooth_min_t=4.0,
-    index_gain_fraction=0.687,
+    index_gain_fraction=0.54,
     index_load_fraction=0.9283,
     load_gain=0.4909,
     load_gain_exponent=0.2322,
     load_min_n=181.0,
     load_max_n=3591.0,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 203 '
-            'targets of gear_sim runs with measured encoders (issue-9 model), coherent '
-            'staircase, load-following index threshold, max-margin tie break, encoder '
-            'quantisation lines removed, 4-sigma tooth steps; held-out 97.0 %, set B 98.0 %, '
-            'set C 97.5 %'),
+            'targets of gear_sim runs with measured encoders (issue-9 model, mesh tables read '
+            'on the C1 grid), coherent staircase, load-following index threshold, max-margin '
+            'tie break, encoder quantisation lines removed, 4-sigma tooth steps; held-out '
+            '94.9 %, set B 97.5 %'),
 )

@@ -213,22 +213,22 @@ class VibrationThresholds:
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
 #: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
-#: (FEATURES_VERSION 10: ``am_pm_amplitude`` weighted by order 1's own scatter, the tests'
-#: weights from the median scatter over the orders):
-#: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
+#: (FEATURES_VERSION 13: ``am_pm_amplitude`` weighted by order 1's own scatter, the tests'
+#: weights from the median scatter over the orders, the model's mesh tables read on the C1
+#: grid): ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
 #: --holdout-seed 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A by case id
-#: (120 runs, 203 targets; 82.3 % there). Held-out half 159/197 (80.7 %), set B 167/200
-#: (83.5 %), no healthy target flagged; short of the 95 % goal, mostly run-out below the
-#: detection level over 10 revolutions (docs/analysis.md). ``order1_log10p`` is the
-#: false-alarm level p = 1e-4 per target (the largest healthy value of the tuning half: 2.10),
-#: ``tooth_log10p`` 1.05 x the largest healthy value of the tuning half (3.91); the
-#: ``order1_snr``, ``pm_high_z`` and sideband-1 run-out terms are off (the mesh-wide terms
-#: replace them).
+#: (120 runs, 203 targets; 83.3 % there). Held-out half 158/197 (80.2 %), set B 166/200
+#: (83.0 %) with one healthy target flagged (B.85, the other shaft's ball pass near an integer
+#: order); short of the 95 % goal, mostly run-out below the detection level over 10
+#: revolutions and combined faults (docs/analysis.md). ``order1_log10p`` and ``tooth_log10p``
+#: are the false-alarm level p = 1e-4 per target (the largest healthy values of the tuning
+#: half: 2.21 and 3.09); the ``order1_snr``, ``pm_high_z`` and sideband-1 run-out terms are off
+#: (the mesh-wide terms replace them).
 VIBRATION_CALIBRATED = VibrationThresholds(
     index_modulation=0.08379, index_snr=8.0, runout_sideband_1=math.inf,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 120 '
             'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=math.inf,
-    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.103,
+    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.0,
     runout_am_pm_amplitude=0.6717)
 
 
