@@ -5,6 +5,7 @@ The bags are written here with rosbags, from synthetic signals (``gear_analysis.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -111,6 +112,10 @@ def test_diagnose_a_gear_sim_bag(tmp_path, capsys):
     env = {'PYTHONPATH': f'{ROOT / "src" / "gear_sim"}:{ROOT / "src" / "gear_analysis"}:'
                          f'{ROOT / "src" / "gear_rig"}',
            'PATH': '/usr/bin:/bin', 'HOME': str(tmp_path)}
+    # the suite's own kernel and table caches, where it names them: a fresh one makes this run
+    # compile every kernel (minutes on a busy machine) and rebuild the mesh tables
+    env.update({k: os.environ[k] for k in ('NUMBA_CACHE_DIR', 'GEAR_SIM_CACHE_DIR')
+                if k in os.environ})
     proc = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'simulate',
                            str(ROOT / 'config' / 'scenarios' / 'index_error_gear1.yaml'),
                            '--duration', '0.66', '--output', str(bag)],
