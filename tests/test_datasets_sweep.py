@@ -129,19 +129,14 @@ SIGINT_SPEC = f"""
 base: {TABLE1}
 duration_s: 0.25
 seed: 11
-cases:
-  - {{operating.output_torque_n_m: 30.0}}
 grid:
-  faults.gear_1.runout_eccentricity_m: [0.0, 8.0e-6]
-  operating.output_torque_n_m: [20.0, 50.0, 80.0]
-  simulation.substeps_per_sample: [64]
+  faults.gear_1.runout_eccentricity_m: [0.0, 2.0e-6, 4.0e-6, 6.0e-6, 8.0e-6, 1.0e-5]
+  operating.output_torque_n_m: [20.0, 40.0, 60.0, 80.0]
 bag: {{topics: cm, float32: true, compression: zstd}}
 """
-# 7 cases: one quick explicit case, then 6 grid cases at 64 integration steps per sample (about
-# 1 CPU s each here). After the first finished case (when the test sends SIGINT) at least 5 CPU s
-# of work are left, so a test process starved for seconds still interrupts the sweep part-way: the
-# earlier 24 quick cases (0.06 worker CPU s each) once all finished in the 2.6 s before a test
-# process beside two CPU-bound processes delivered its SIGINT (and 12 of them before that, in 3 s).
+# 24 cases: after the first finished case (when the test sends SIGINT) about 23 cases of work are
+# left, seconds even on a fast machine, so a test process starved for a moment still interrupts
+# the sweep part-way (12 cases once finished in the 3 s a loaded machine took to deliver it)
 
 
 def _sweep_cmd(spec, out):
@@ -166,8 +161,13 @@ def test_sigint_then_resume_gives_the_uninterrupted_manifest_and_bags(tmp_path):
     done = subprocess.run(_sweep_cmd(spec, full), env=_env(), capture_output=True, text=True,
                           timeout=900)
     assert done.returncode == 0, done.stderr
+    # the child starts with SIGINT at its default, as from a terminal: a suite started as a
+    # background job of a shell without job control (`cmd &` in a script) inherits SIGINT
+    # ignored, Python then installs no handler and the sweep runs on through the SIGINT (two
+    # fresh-clone runs here failed so, all cases done, return code 0)
     proc = subprocess.Popen(_sweep_cmd(spec, cut), env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     manifest = cut / 'manifest.parquet'
     deadline = time.monotonic() + 600       # a guard against a hung run, not a speed test
     while time.monotonic() < deadline and proc.poll() is None:
