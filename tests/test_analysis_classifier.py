@@ -505,15 +505,7 @@ def test_tuner_tie_break_is_the_largest_margin_threshold(monkeypatch):
     # side: here sqrt(0.2 x 0.8) = 0.4, to within half a grid step; the first grid point of the
     # tie (the earlier rule) would be the first above 0.2. One index target (0.05) is missed by
     # every threshold of the best accuracy and does not move the choice.
-    import importlib.util
-    from pathlib import Path
-
-    scripts = Path(__file__).resolve().parents[1] / 'scripts'
-    monkeypatch.syspath_prepend(str(scripts))
-    spec = importlib.util.spec_from_file_location('make_vibration_dataset',
-                                                  scripts / 'make_vibration_dataset.py')
-    mvd = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mvd)
+    mvd = _script(monkeypatch, 'make_vibration_dataset')
     x = np.array([0.1, 0.2, 0.8, 1.6, 0.05])
     truth = np.array([False, False, True, True, True])
     ratios = np.geomspace(0.01, 10.0, 61)

@@ -127,23 +127,29 @@ def test_tooth_step_significance_and_its_score_term():
     assert classify(f, off).fault == 'index_error'
 
 
+def _dataset_script(monkeypatch):
+    """``scripts/make_vibration_dataset.py`` as a module (its ``make_cases`` and ``simulate``)."""
+    import importlib.util
+    from pathlib import Path
+
+    scripts = Path(__file__).resolve().parents[1] / 'scripts'
+    monkeypatch.syspath_prepend(str(scripts))
+    spec = importlib.util.spec_from_file_location('mvd_q', scripts / 'make_vibration_dataset.py')
+    mvd = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mvd)
+    return mvd
+
+
 def test_healthy_target_of_set_c_is_no_longer_read_as_a_tooth_step(monkeypatch):
     # set C (seed 4242) case 35: 21/37, gear 2 healthy (gear 1 13 um run-out), 38.7 N m,
     # -1238 rpm. The shaft-1 encoder's quantisation beat (140 Hz = order 11.96 of shaft 2)
     # survived gear 2's 5-revolution TSA as a 1.06 um order-12 line and a 0.97 um tooth step
     # (tooth_um 0.771: index_error); exact angles give 0.009 um.
     pytest.importorskip('gear_sim.dynamics.stepper', reason='the simulator is not available')
-    from pathlib import Path
-
     from gear_analysis.diagnosis import sources
     from gear_analysis.diagnosis.pipeline import AnalysisSettings
 
-    scripts = Path(__file__).resolve().parents[1] / 'scripts'
-    monkeypatch.syspath_prepend(str(scripts))
-    import importlib.util
-    spec = importlib.util.spec_from_file_location('mvd_q', scripts / 'make_vibration_dataset.py')
-    mvd = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mvd)
+    mvd = _dataset_script(monkeypatch)
     case = mvd.make_cases(120, 4242)[35]
     assert case['faults'] == {'gear_1': {'runout_eccentricity_m': pytest.approx(13.14e-6,
                                                                                 rel=1e-3),
@@ -169,17 +175,10 @@ def test_set_c_pair_at_its_mesh_resonance_is_healthy(monkeypatch):
     # tooth step (tooth_um 0.765), but only 3.4 standard errors of its revolution scatter
     pytest.importorskip('gear_sim.dynamics.stepper', reason='the simulator is not available')
     import dataclasses
-    from pathlib import Path
-
     from gear_analysis.diagnosis import sources
     from gear_analysis.diagnosis.pipeline import AnalysisSettings
 
-    scripts = Path(__file__).resolve().parents[1] / 'scripts'
-    monkeypatch.syspath_prepend(str(scripts))
-    import importlib.util
-    spec = importlib.util.spec_from_file_location('mvd_q2', scripts / 'make_vibration_dataset.py')
-    mvd = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mvd)
+    mvd = _dataset_script(monkeypatch)
     case = mvd.make_cases(120, 4242)[36]
     assert case['faults'] == {'gear_1': {}, 'gear_2': {}} and case['z1'] == case['z2'] == 28
     # on the linear table reading (the model lte9 traced it on): the C1 grid of fold8 puts this

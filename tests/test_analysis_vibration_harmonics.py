@@ -152,6 +152,25 @@ def test_tuner_detects_order_1_with_the_chosen_test(monkeypatch):
             for r in rows} == {'healthy'}
 
 
+def _am_pm_record(seed, carrier_2, line_below, line_amplitude, noise, z=13, n=512, n_rev=10):
+    """Coefficients ``(n_rev, n // 2 + 1, 1)`` of a seeded 13-tooth record.
+
+    Two mesh harmonics (carriers 1 and ``carrier_2``) with an order-1 AM of 4e-3 and PM of
+    h x 2e-3 rad, an asynchronous line at order ``Z - line_below`` (``line_amplitude``, a new
+    phase every revolution) and white noise of RMS ``noise``.
+    """
+    phi = 2 * np.pi * np.arange(n) / n
+    rng = np.random.default_rng(seed)
+    revs = []
+    for r in range(n_rev):
+        ph = phi + 2 * np.pi * r
+        x = sum(c * (1 + 4e-3 * np.cos(ph)) * np.cos(m * z * ph + m * 2e-3 * np.cos(ph))
+                for m, c in ((1, 1.0), (2, carrier_2)))
+        x = x + line_amplitude * np.cos((z - line_below) * ph + rng.uniform(0.0, 2.0 * np.pi))
+        revs.append(x + noise * rng.standard_normal(n))
+    return np.fft.rfft(np.array(revs)[..., None], axis=1) * (2.0 / n)
+
+
 def test_an_asynchronous_line_at_one_order_does_not_take_the_weight_off_a_harmonic():
     # Two mesh harmonics (13 teeth, 512 points, 10 revolutions), carriers 1 and 0.05, with an
     # order-1 AM of 4e-3 and PM of 2e-3 rad (h x 2e-3 at harmonic h): |A_1| / |P_1| = 2. An
@@ -164,18 +183,9 @@ def test_an_asynchronous_line_at_one_order_does_not_take_the_weight_off_a_harmon
     # tooth-wise one stays below it; weighted by order 1's own scatter (the split) the split is
     # within 8 % of 2 on every seed.
     assert vb.WEIGHT_POOL == 'median'
-    z, n, n_rev = 13, 512, 10
-    phi = 2 * np.pi * np.arange(n) / n
+    z = 13
     for seed in range(5):
-        rng = np.random.default_rng(seed)
-        revs = []
-        for r in range(n_rev):
-            ph = phi + 2 * np.pi * r
-            x = sum(c * (1 + 4e-3 * np.cos(ph)) * np.cos(m * z * ph + m * 2e-3 * np.cos(ph))
-                    for m, c in ((1, 1.0), (2, 0.05)))
-            x = x + 0.3 * np.cos((z - 3) * ph + rng.uniform(0.0, 2.0 * np.pi))
-            revs.append(x + 0.003 * rng.standard_normal(n))
-        coef = np.fft.rfft(np.array(revs)[..., None], axis=1) * (2.0 / n)
+        coef = _am_pm_record(seed, 0.05, 3, 0.3, 0.003)
         mw = vb.mesh_wide_features(coef, z, np.arange(1, 3), np.arange(2, 7))
         assert mw['am_pm_amplitude'] == pytest.approx(2.0, rel=0.08), seed
         assert mw['order1_log10p'] > 20.0 and mw['tooth_log10p'] < 4.0, seed
@@ -226,17 +236,8 @@ def test_the_split_weights_each_harmonic_by_its_own_order_1_scatter():
     # Z - 1 (0.01, a new phase every revolution) that sits on harmonic 1's order-1 sideband
     # only: the pooled (median) weights keep leaning on harmonic 1 and read 0.53-1.95 over these
     # seeds (measured); order 1's own weights lean on harmonic 2 and read 1.85-2.11.
-    z, n, n_rev = 13, 512, 10
-    phi = 2 * np.pi * np.arange(n) / n
+    z = 13
     for seed in range(8):
-        rng = np.random.default_rng(seed)
-        revs = []
-        for r in range(n_rev):
-            ph = phi + 2 * np.pi * r
-            x = sum(c * (1 + 4e-3 * np.cos(ph)) * np.cos(m * z * ph + m * 2e-3 * np.cos(ph))
-                    for m, c in ((1, 1.0), (2, 0.3)))
-            x = x + 0.01 * np.cos((z - 1) * ph + rng.uniform(0.0, 2.0 * np.pi))
-            revs.append(x + 0.0015 * rng.standard_normal(n))
-        coef = np.fft.rfft(np.array(revs)[..., None], axis=1) * (2.0 / n)
+        coef = _am_pm_record(seed, 0.3, 1, 0.01, 0.0015)
         mw = vb.mesh_wide_features(coef, z, np.arange(1, 3), np.arange(2, 7))
         assert mw['am_pm_amplitude'] == pytest.approx(2.0, rel=0.1), seed
