@@ -64,7 +64,7 @@ gear_simulator:
         runout_angle_rad: 0.0
     simulation:                                 # numerical choices of the dynamic model (docs/dynamics.md)
       output_sample_rate_hz: 75000.0            # the paper's 75 kHz
-      integrator: verlet_mm                     # one RHS per step, meets the convergence grid (docs/dynamics.md); ode3: the paper's solver, the reference
+      integrator: ode3                          # the paper's solver; verlet: one RHS per step (docs/dynamics.md)
       substeps_per_sample: 1                    # converged: see docs/dynamics.md, "Integration"
       mesh_damping_ratio: 0.05
       mesh_damping_ramp_m: 0.0                  # the damping's rise at contact onset (docs/dynamics.md, "Mesh damping")

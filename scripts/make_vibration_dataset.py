@@ -63,9 +63,8 @@ WINDOW = 10
 #: per-revolution tooth residuals (``features.tooth_residuals``) kept with their records; 12:
 #: the LTE from the encoders less their aliased quantisation lines
 #: (``pipeline.remove_quantisation_beats``); 13: the mesh tables read on a C1 grid 8x finer
-#: (``simulation.mesh_table_refinement``, issue 9's step fold, fold8), merged with 12; 14: the
-#: rig file's default integrator ``verlet_mm`` (issue 14's default policy) in place of ``ode3``
-FEATURES_VERSION = 14
+#: (``simulation.mesh_table_refinement``, issue 9's step fold, fold8), merged with 12
+FEATURES_VERSION = 13
 
 
 def _index_fault(rng, z: int) -> dict:
