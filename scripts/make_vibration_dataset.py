@@ -39,7 +39,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / 'src' / p) for p in ('gear_analysis', 'gear_sim', 'gear_rig')]
 
 from gear_analysis.diagnosis.classifier import FAULTS, classify, fault_label  # noqa: E402
-from gear_analysis.diagnosis.features import lte_features, tooth_residuals  # noqa: E402
+from gear_analysis.diagnosis.features import (NESTED_GAIN_FLOOR_MULTIPLE,  # noqa: E402
+                                              lte_features, tooth_residuals)
 from gear_analysis.diagnosis.pipeline import (AnalysisSettings, RigSignals,  # noqa: E402
                                               nominal_mesh_force_n)
 from gear_analysis.io.blocks import rig_signals_from_block  # noqa: E402
@@ -229,6 +230,11 @@ def vib_verdicts(r: dict, th: vb.VibrationThresholds) -> dict:
 #: before)
 COHERENT_STAIRCASE = True
 
+#: floor multiple at which orders 2 and 3 measure the staircase gain for the nested run-out
+#: split (``features.lte_features(nested_multiple=...)``, lte10, shipped);
+#: ``--nested-multiple inf``: never (the run-out estimate before)
+NESTED_MULTIPLE = NESTED_GAIN_FLOOR_MULTIPLE
+
 
 def _lte_feats(r: dict, target: str, th: ClassifierThresholds):
     rec = r.get('lte', {}).get(target)
@@ -241,7 +247,8 @@ def _lte_feats(r: dict, target: str, th: ClassifierThresholds):
                         mesh_force_n=nominal_mesh_force_n(r['torque_n_m'], g),
                         coherent=COHERENT_STAIRCASE,
                         tooth_revolutions=rec.get('tooth_revolutions'),
-                        tooth_floor_factor=th.tooth_floor_factor)
+                        tooth_floor_factor=th.tooth_floor_factor,
+                        nested_multiple=NESTED_MULTIPLE)
 
 
 def lte_verdicts(r: dict, th: ClassifierThresholds = CALIBRATED) -> dict:
@@ -589,7 +596,7 @@ def print_matrix(title: str, m: np.ndarray) -> float:
 
 def main(argv=None) -> int:
     """Build (or reuse) the sets, tune, report."""
-    global COHERENT_STAIRCASE, TOOTH_MIN_T
+    global COHERENT_STAIRCASE, TOOTH_MIN_T, NESTED_MULTIPLE
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--cases', type=int, default=240)
     p.add_argument('--seed', type=int, default=20261216)
@@ -637,8 +644,13 @@ def main(argv=None) -> int:
     p.add_argument('--tooth-min-t', type=float, default=TOOTH_MIN_T,
                    help="the LTE rule's tooth-step significance (standard errors of its "
                         'revolution scatter; fixed, not tuned; 0: off; default %(default)s)')
+    p.add_argument('--nested-multiple', type=float, default=NESTED_GAIN_FLOOR_MULTIPLE,
+                   help="the LTE rule's nested run-out split: orders 2 and 3 measure the "
+                        'staircase gain where their line stands this many times out of the '
+                        'sideband floor (default %(default)s; inf: never, the estimate before)')
     args = p.parse_args(argv)
     TOOTH_MIN_T = args.tooth_min_t
+    NESTED_MULTIPLE = args.nested_multiple
     COHERENT_STAIRCASE = not args.incoherent_staircase
     variant = _vibration_variant(args.mesh_harmonics, args.scatter_keep, args.weight_pool)
     cache = Path(args.cache)

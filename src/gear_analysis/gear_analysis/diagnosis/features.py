@@ -48,12 +48,31 @@ Both faults displace the mesh once per turn, so both put a line at order 1 of th
   (``coherent=False``, or a mesh line that does not stand out of the sideband floor: the
   modulus, as before).
 
+* The staircase gain is measured where the index error has harmonics (issue 9, lte10). An
+  eq. 3 error with 2-3 harmonics, or a local pitch defect, is a staircase at orders 2 and 3 too,
+  with sidebands ``Z +- n`` tied to ``c_n`` by the same smearing gain (``rho_+-`` of order
+  ``n``); run-out is order 1 alone. Where ``c_2`` or ``c_3`` stands
+  :data:`NESTED_GAIN_FLOOR_MULTIPLE` times out of the sideband floor, their coherent gains
+  ``k_n = Re((q_n+ + q_n-)/2 conj(-c_Z/|c_Z|))`` (weighted by ``|c_n|^2``) give ``kappa_hat``,
+  and the order-1 line is split *after* the index part is fitted out (nested): the complex
+  ``k_1 = (q_+ + q_-)/2 conj(-c_Z/|c_Z|)`` is ``kappa c_1,index / c_1``, so the index part is
+  ``c_1 k_1 / kappa_hat`` and ``runout_um = |c_1| |1 - k_1 / kappa_hat|``, with no calibrated
+  gain and no tooth-sequence cap. Pure eq. 3 index errors with harmonics: ``k_1 / kappa_hat``
+  within 0.1 of 1 at 600-2000 rpm (tuning half). The limit: a run-out in phase with the index
+  error's order-1 line changes only ``|k_1|``, so the split rests on ``kappa_hat`` being the
+  order-1 gain; near the mesh resonance (above about 2500 rpm on these pairs) the gain varies
+  from ``Z +- 1`` to ``Z +- 3`` (``k_2`` up to 5 x ``k_1``) and the split is that much off. An
+  eq. 3 error of one harmonic has nothing to measure the gain at: its once-per-turn part is a
+  sampled sinusoid like run-out's, and the LTE tells them apart only by the sideband gain the
+  load predicts (below).
+
 The index amplitude uses the geometric mean of the two sidebands (``sqrt|c_{Z+1} c_{Z-1}|``),
 less a multiple of the local noise floor (median of ``|c|`` over the other orders near ``Z``), so
 a single spurious line does not make an index error.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -109,6 +128,11 @@ class LteFeatures:
         The largest tooth residual over its standard error across the window's revolutions
         [1] (:func:`tooth_step_t`; infinite without the revolutions): a tooth-wise error is the
         same in every revolution, a response not locked to the shaft scatters by its own size.
+    measured_gain : float
+        ``kappa_hat``: the staircase gain measured at orders 2 and 3 (module docstring) [1];
+        NaN when neither order stands :data:`NESTED_GAIN_FLOOR_MULTIPLE` times out of the
+        sideband floor (or the mesh line does not), and then ``runout_um`` is the estimate
+        with the calibrated gain.
     """
 
     once_per_turn_um: float
@@ -122,6 +146,7 @@ class LteFeatures:
     tooth_step_um: float = 0.0
     mesh_force_n: float = float('nan')
     tooth_step_t: float = float('inf')
+    measured_gain: float = float('nan')
 
     def as_dict(self) -> dict:
         """Feature name -> value."""
@@ -139,13 +164,55 @@ def staircase_ratios(n_teeth: int, order: int = 1) -> tuple[float, float]:
 #: times out of the sideband floor (below it its phase is noise)
 MESH_REFERENCE_FLOOR_MULTIPLE = 3.0
 
+#: orders 2 and 3 measure the staircase gain (``measured_gain``, the nested run-out split) only
+#: when their line stands this many times out of the sideband floor (fixed, not tuned: 20 and
+#: 30 tie on the tuning half, 10 loses 2 targets there, 50 one; docs/analysis.md, Calibration)
+NESTED_GAIN_FLOOR_MULTIPLE = 30.0
+
+#: orders whose staircase gain stands for order 1's (run-out is order 1 alone)
+NESTED_GAIN_ORDERS = (2, 3)
+
+
+def coherent_gain(c: np.ndarray, n_teeth: int, order: int) -> complex:
+    """``(q_n+ + q_n-)/2`` in the mesh line's frame: ``kappa`` (real) for a staircase [1].
+
+    ``q_n+ = c_{Z+n} / (rho_n+ c_n)``, ``q_n- = c_{Z-n} / (rho_n- conj(c_n))``, turned by
+    ``conj(-c_Z / |c_Z|)`` (module docstring); for a staircase at order ``n`` explaining the
+    part ``x`` of ``c_n`` this is ``kappa x``.
+    """
+    z = int(n_teeth)
+    rho_p, rho_m = staircase_ratios(z, order)
+    frame = -np.conj(c[z]) / abs(c[z])
+    q_plus = c[z + order] / (rho_p * c[order])
+    q_minus = c[z - order] / (rho_m * np.conj(c[order]))
+    # Re((q_+ + q_-) frame / 2) is the coherent staircase_ratio; the complex value keeps the
+    # part in quadrature (q_- enters conjugated, so that a rotation of c_n turns both alike)
+    return complex(0.5 * (q_plus * frame + np.conj(q_minus * frame)))
+
+
+def measured_staircase_gain(c: np.ndarray, n_teeth: int, floor: float,
+                            multiple: float = NESTED_GAIN_FLOOR_MULTIPLE) -> float:
+    """``kappa_hat`` from orders 2 and 3 (NaN where neither stands out, or it is not > 0) [1].
+
+    The real parts of :func:`coherent_gain` at the orders of :data:`NESTED_GAIN_ORDERS` whose
+    line ``|c_n|`` is at least ``multiple`` times ``floor``, weighted by ``|c_n|^2``.
+    """
+    use = [n for n in NESTED_GAIN_ORDERS if abs(c[n]) >= multiple * floor and abs(c[n]) > 0]
+    if not use:
+        return float('nan')
+    w = np.array([abs(c[n]) ** 2 for n in use])
+    k = np.array([coherent_gain(c, n_teeth, n).real for n in use])
+    kappa = float(np.sum(w * k) / np.sum(w))
+    return kappa if kappa > 0 else float('nan')
+
 
 def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
                  staircase_gain=1.0,
                  floor_factor: float = 2.0,
                  mesh_force_n: float = float('nan'),
                  coherent: bool = True, tooth_revolutions=None,
-                 tooth_floor_factor: float = 0.0) -> LteFeatures:
+                 tooth_floor_factor: float = 0.0,
+                 nested_multiple: float = NESTED_GAIN_FLOOR_MULTIPLE) -> LteFeatures:
     """Features of a one-revolution TSA of the LTE (eq. 5, gear-1 radians, direction of rotation).
 
     Parameters
@@ -174,6 +241,9 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
         Standard errors taken off each tooth's residual before ``tooth_step_um``
         (:func:`tooth_step_excess`; 0 or no ``tooth_revolutions``: the plain largest
         residual) [1].
+    nested_multiple : float
+        Floor multiple at which orders 2 and 3 measure the staircase gain for the nested
+        run-out split (module docstring; infinite: never, the estimate before lte10) [1].
     """
     spec = order_spectrum(lte_record_rad)
     c = spec.coefficient
@@ -223,6 +293,12 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
     residual, tooth_orders = _tooth_sequence_parts(np.asarray(lte_record_rad, dtype=float), z)
     if float(np.max(np.abs(residual))) > 0:
         runout = min(runout, max(0.0, once - float(np.mean(tooth_orders[1:3]))))
+    measured = float('nan')
+    if reference and once > 0 and math.isfinite(nested_multiple):
+        measured = measured_staircase_gain(c, z, floor, nested_multiple)
+        if math.isfinite(measured):
+            # nested: the index part c_1 k_1 / kappa_hat fitted out first, run-out the rest
+            runout = once * abs(1.0 - coherent_gain(c, z, 1) / measured)
     tooth_step = tooth_step_excess(residual, tooth_revolutions, tooth_floor_factor)
     step_t = tooth_step_t(residual, tooth_revolutions)
     return LteFeatures(
@@ -235,7 +311,7 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
         index_um=float(index_amp) * scale_um,
         runout_um=float(runout) * scale_um,
         tooth_step_um=float(tooth_step) * scale_um, mesh_force_n=float(mesh_force_n),
-        tooth_step_t=float(step_t))
+        tooth_step_t=float(step_t), measured_gain=measured)
 
 
 def tooth_residuals(records, n_teeth: int) -> np.ndarray:

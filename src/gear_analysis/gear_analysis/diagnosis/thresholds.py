@@ -141,17 +141,17 @@ class ClassifierThresholds:
 #: rule before, same tuner: 197/203, 186/197 (94.4 %) and 191/200 (95.5 %); seeded 5-fold x 10
 #: cross-validation within the tuning half gives both the same, 1937 and 1939 of 2030.)
 CALIBRATED = ClassifierThresholds(
-    staircase_gain=0.3069,
-    staircase_gain_exponent=0.7336,
-    floor_factor=0.5,
-    index_ratio=0.5,
+    staircase_gain=0.296,
+    staircase_gain_exponent=0.7725,
+    floor_factor=0.75,
+    index_ratio=0.4456,
     index_um=0.5,
     runout_um=0.5,
-    runout_fraction=0.475,
+    runout_fraction=0.5,
     tooth_um=0.773,
     tooth_min_t=4.0,
-    index_gain_fraction=0.54,
-    index_load_fraction=0.9283,
+    index_gain_fraction=0.479,
+    index_load_fraction=0.8168,
     load_gain=0.4909,
     load_gain_exponent=0.2322,
     load_min_n=181.0,
@@ -159,6 +159,6 @@ CALIBRATED = ClassifierThresholds(
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 203 '
             'targets of gear_sim runs with measured encoders (issue-9 model, mesh tables read '
             'on the C1 grid), coherent staircase, load-following index threshold, max-margin '
-            'tie break, encoder quantisation lines removed, 4-sigma tooth steps; held-out '
-            '94.9 %, set B 97.5 %'),
+            'tie break, encoder quantisation lines removed, 4-sigma tooth steps, nested '
+            'run-out split on the staircase gain of orders 2-3; held-out 95.9 %, set B 99.0 %'),
 )
