@@ -56,7 +56,7 @@ Both faults displace the mesh once per turn, so both put a line at order 1 of th
   ``k_n = Re((q_n+ + q_n-)/2 conj(-c_Z/|c_Z|))`` (weighted by ``|c_n|^2``) give ``kappa_hat``,
   and the order-1 line is split *after* the index part is fitted out (nested): the complex
   ``k_1 = (q_+ + q_-)/2 conj(-c_Z/|c_Z|)`` is ``kappa c_1,index / c_1``, so the index part is
-  ``c_1 k_1 / kappa_hat`` and ``runout_um = |c_1| |1 - k_1 / kappa_hat|``, with no calibrated
+  ``c_1 k_1 / kappa_hat`` and ``runout_um = |c_1| min(1, |1 - k_1 / kappa_hat|)``, with no calibrated
   gain and no tooth-sequence cap. Pure eq. 3 index errors with harmonics: ``k_1 / kappa_hat``
   within 0.1 of 1 at 600-2000 rpm (tuning half). The limit: a run-out in phase with the index
   error's order-1 line changes only ``|k_1|``, so the split rests on ``kappa_hat`` being the
@@ -172,6 +172,12 @@ NESTED_GAIN_FLOOR_MULTIPLE = 30.0
 #: orders whose staircase gain stands for order 1's (run-out is order 1 alone)
 NESTED_GAIN_ORDERS = (2, 3)
 
+#: ... and only when their line is at least this fraction of the order-1 line: a harmonic of
+#: the index error (0.2-0.6 of its first in the labelled sets), not the mesh's own nonlinear
+#: response to a once-per-turn error (0.17 % of it on the exact LTE of the paper's 7 um case at
+#: 10 N m, noise-free, where 30 x the floor alone let order 2 in at a gain of 1.53 against 0.34)
+NESTED_GAIN_ORDER1_FRACTION = 0.05
+
 
 def coherent_gain(c: np.ndarray, n_teeth: int, order: int) -> complex:
     """``(q_n+ + q_n-)/2`` in the mesh line's frame: ``kappa`` (real) for a staircase [1].
@@ -191,13 +197,16 @@ def coherent_gain(c: np.ndarray, n_teeth: int, order: int) -> complex:
 
 
 def measured_staircase_gain(c: np.ndarray, n_teeth: int, floor: float,
-                            multiple: float = NESTED_GAIN_FLOOR_MULTIPLE) -> float:
+                            multiple: float = NESTED_GAIN_FLOOR_MULTIPLE,
+                            fraction: float = NESTED_GAIN_ORDER1_FRACTION) -> float:
     """``kappa_hat`` from orders 2 and 3 (NaN where neither stands out, or it is not > 0) [1].
 
     The real parts of :func:`coherent_gain` at the orders of :data:`NESTED_GAIN_ORDERS` whose
-    line ``|c_n|`` is at least ``multiple`` times ``floor``, weighted by ``|c_n|^2``.
+    line ``|c_n|`` is at least ``multiple`` times ``floor`` and ``fraction`` times ``|c_1|``,
+    weighted by ``|c_n|^2``.
     """
-    use = [n for n in NESTED_GAIN_ORDERS if abs(c[n]) >= multiple * floor and abs(c[n]) > 0]
+    use = [n for n in NESTED_GAIN_ORDERS if abs(c[n]) >= multiple * floor
+           and abs(c[n]) >= fraction * abs(c[1]) and abs(c[n]) > 0]
     if not use:
         return float('nan')
     w = np.array([abs(c[n]) ** 2 for n in use])
@@ -297,8 +306,10 @@ def lte_features(lte_record_rad, *, n_teeth: int, base_radius_1_m: float,
     if reference and once > 0 and math.isfinite(nested_multiple):
         measured = measured_staircase_gain(c, z, floor, nested_multiple)
         if math.isfinite(measured):
-            # nested: the index part c_1 k_1 / kappa_hat fitted out first, run-out the rest
-            runout = once * abs(1.0 - coherent_gain(c, z, 1) / measured)
+            # nested: the index part c_1 k_1 / kappa_hat fitted out first, run-out the rest,
+            # at most the order-1 line (a gain near 0 from lines that are no staircase, as a
+            # healthy window's non-synchronous content gives, would make it any size)
+            runout = once * min(1.0, abs(1.0 - coherent_gain(c, z, 1) / measured))
     tooth_step = tooth_step_excess(residual, tooth_revolutions, tooth_floor_factor)
     step_t = tooth_step_t(residual, tooth_revolutions)
     return LteFeatures(
