@@ -31,7 +31,7 @@ PITCH = 2 * np.pi / Z
 
 
 def _load_shared_index(amps_um, phases, contact_ratio=1.75):
-    """eq. 3 with harmonics as load sharing spreads it [rad of gear 1].
+    """Eq. 3 with harmonics as load sharing spreads it [rad of gear 1].
 
     Tooth k's error ``sum_n a_n sin(n k p + phi_n)`` acts over its path of contact (fully in
     its single-contact zone, centred at ``k p``, a share falling from 0.6 to 0.4 across each

@@ -56,15 +56,19 @@ Both faults displace the mesh once per turn, so both put a line at order 1 of th
   ``k_n = Re((q_n+ + q_n-)/2 conj(-c_Z/|c_Z|))`` (weighted by ``|c_n|^2``) give ``kappa_hat``,
   and the order-1 line is split *after* the index part is fitted out (nested): the complex
   ``k_1 = (q_+ + q_-)/2 conj(-c_Z/|c_Z|)`` is ``kappa c_1,index / c_1``, so the index part is
-  ``c_1 k_1 / kappa_hat`` and ``runout_um = |c_1| min(1, |1 - k_1 / kappa_hat|)``, with no calibrated
-  gain and no tooth-sequence cap. Pure eq. 3 index errors with harmonics: ``k_1 / kappa_hat``
-  within 0.1 of 1 at 600-2000 rpm (tuning half). The limit: a run-out in phase with the index
-  error's order-1 line changes only ``|k_1|``, so the split rests on ``kappa_hat`` being the
-  order-1 gain; near the mesh resonance (above about 2500 rpm on these pairs) the gain varies
-  from ``Z +- 1`` to ``Z +- 3`` (``k_2`` up to 5 x ``k_1``) and the split is that much off. An
-  eq. 3 error of one harmonic has nothing to measure the gain at: its once-per-turn part is a
-  sampled sinusoid like run-out's, and the LTE tells them apart only by the sideband gain the
-  load predicts (below).
+  ``c_1 k_1 / kappa_hat`` and ``runout_um = |c_1| min(1, |1 - k_1 / kappa_hat|)``, with no
+  calibrated gain and no tooth-sequence cap. On the labelled sets' two halves (ode3, measured
+  encoders), ``|1 - k_1 / kappa_hat|`` of the pure eq. 3 index errors with harmonics below
+  2000 rpm: median 0.15, 23 of 24 at most 0.34; of the combined faults 0.25-1.20. The limits:
+  a run-out in phase with the index error's order-1 line changes only ``|k_1|``, so the split
+  rests on ``kappa_hat`` being the order-1 gain; near the mesh resonance (above about 2200 rpm
+  on these pairs) the gain varies from ``Z +- 1`` to ``Z +- 3`` (``k_2`` up to 5 x ``k_1``)
+  and pure index errors reach 0.48. An eq. 3 error of one harmonic has nothing to measure the
+  gain at: its once-per-turn part is a sampled sinusoid like run-out's, and the LTE tells them
+  apart only by the sideband gain the load predicts (below). The run-out's own modulation of
+  the mesh line (centre distance, mesh phase) is no help on the measured encoders: its
+  sidebands ``Z +- 1`` on the 41 pure run-out targets of the tuning half are 1.2 x the sideband
+  floor (median; 0.004 um per um of eccentricity).
 
 The index amplitude uses the geometric mean of the two sidebands (``sqrt|c_{Z+1} c_{Z-1}|``),
 less a multiple of the local noise floor (median of ``|c|`` over the other orders near ``Z``), so
