@@ -169,8 +169,8 @@ def staircase_ratios(n_teeth: int, order: int = 1) -> tuple[float, float]:
 MESH_REFERENCE_FLOOR_MULTIPLE = 3.0
 
 #: orders 2 and 3 measure the staircase gain (``measured_gain``, the nested run-out split) only
-#: when their line stands this many times out of the sideband floor (fixed, not tuned: 20 and
-#: 30 tie on the tuning half, 10 loses 2 targets there, 50 one; docs/analysis.md, Calibration)
+#: when their line stands this many times out of the sideband floor (fixed, not tuned: 30 and
+#: 40 give the tuning half's best 198/203, 20 and 50 197, 10 196; docs/analysis.md, Calibration)
 NESTED_GAIN_FLOOR_MULTIPLE = 30.0
 
 #: orders whose staircase gain stands for order 1's (run-out is order 1 alone)

@@ -140,6 +140,13 @@ class ClassifierThresholds:
 #: is under tooth_um) (docs/analysis.md, Calibration). (The staircase by its modulus, the
 #: rule before, same tuner: 197/203, 186/197 (94.4 %) and 191/200 (95.5 %); seeded 5-fold x 10
 #: cross-validation within the tuning half gives both the same, 1937 and 1939 of 2030.)
+#: lte10 (this branch): the nested run-out split (``features.measured_gain``: where orders 2-3
+#: of the LTE stand out, the run-out is what is left of the order-1 line after the index part
+#: ``c_1 k_1 / kappa_hat`` is fitted out), the tuner otherwise unchanged, re-tuned on the same
+#: tuning half (ode3, FEATURES_VERSION 13): tuning 198/203, held-out 189/197 (95.9 %), set B
+#: 198/200 (99.0 %), set C 192/200 (96.0 %), set D 194/200 (97.0 %), no healthy target flagged;
+#: CV 589/609. The figures above are of the estimate before (``--nested-multiple inf``), which
+#: the tuner reproduces on the same cache today (197 / 187 / 195 / 195 / 196).
 CALIBRATED = ClassifierThresholds(
     staircase_gain=0.296,
     staircase_gain_exponent=0.7725,
