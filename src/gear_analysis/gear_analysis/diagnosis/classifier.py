@@ -32,7 +32,10 @@ A local pitch defect (one or a few displaced teeth) is broadband: its tooth sequ
 record averaged over each tooth pitch) deviates from a smooth once-per-turn sinusoid by the
 displaced teeth, which ``tooth_step_um`` measures. Run-out is a smooth once-per-turn
 displacement: it is what is left of the order-1 line after the staircase part is taken out,
-both in um and as a fraction of the line.
+both in um and as a fraction of the line; where the index error has harmonics (orders 2-3 stand
+out), the staircase gain is measured there and the index part of the order-1 line fitted out
+first (``features.LteFeatures.measured_gain``, the nested split), else the calibrated gain
+decides how much of the line the staircase explains.
 """
 from __future__ import annotations
 
