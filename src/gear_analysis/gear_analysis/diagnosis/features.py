@@ -59,7 +59,7 @@ Both faults displace the mesh once per turn, so both put a line at order 1 of th
   ``c_1 k_1 / kappa_hat`` and ``runout_um = |c_1| min(1, |1 - k_1 / kappa_hat|)``, with no
   calibrated gain and no tooth-sequence cap. On the labelled sets' two halves (ode3, measured
   encoders), ``|1 - k_1 / kappa_hat|`` of the pure eq. 3 index errors with harmonics below
-  2000 rpm: median 0.15, 23 of 24 at most 0.34; of the combined faults 0.25-1.20. The limits:
+  2000 rpm: median 0.14, 22 of 23 at most 0.34; of the combined faults 0.25-1.20. The limits:
   a run-out in phase with the index error's order-1 line changes only ``|k_1|``, so the split
   rests on ``kappa_hat`` being the order-1 gain; near the mesh resonance (above about 2200 rpm
   on these pairs) the gain varies from ``Z +- 1`` to ``Z +- 3`` (``k_2`` up to 5 x ``k_1``)
