@@ -576,7 +576,9 @@ def quantisation_beats_hz(theta_rad, fs_hz: float, harmonics: int = QUANTISATION
     counts = np.concatenate(([0.0], np.cumsum(np.round(np.abs(np.diff(a)) / step))))
     i = np.arange(a.size, dtype=float)
     i -= i.mean()
-    c = float(np.dot(i, counts - counts.mean()) / np.dot(i, i))
+    # plain sums, not np.dot: a BLAS dot of this length runs on OpenBLAS threads, which on a
+    # busy machine wait milliseconds for each other (8 ms a call at load 2 on 2 cores)
+    c = float(np.sum(i * (counts - counts.mean())) / np.sum(i * i))
     m = np.arange(1, harmonics + 1)
     return step, fs_hz * np.abs(m * c - np.round(m * c))
 
@@ -594,6 +596,10 @@ def remove_quantisation_beats(lte_rad: np.ndarray, thetas, fs_hz: float, segment
     along the line of action for a 40000-count encoder on a 31 mm base radius). Frequencies
     within one bin of the record length of 0 are left: over the window they are offsets and
     slopes, not lines.
+
+    The normal equations are formed without a basis of the record's length
+    (:func:`_beat_normal_equations`): the products of two lines summed over the record in
+    closed form (Dirichlet kernels), the rest as sums over the samples.
     """
     x = np.asarray(lte_rad, dtype=float)
     n = x.size
@@ -609,19 +615,86 @@ def remove_quantisation_beats(lte_rad: np.ndarray, thetas, fs_hz: float, segment
     freqs = sorted({round(f, 6) for f in freqs if f * duration > 1.0 and f < 0.5 * fs_hz})
     if not freqs:
         return x
+    nu = np.asarray(freqs) / fs_hz                        # cycles per sample
+    lines = _phasors(nu, n)                               # cos + i sin of every line
+    gram, rhs = _beat_normal_equations(lines, nu, x, segments, fs_hz)
+    coef, *_ = np.linalg.lstsq(gram, rhs, rcond=None)
+    fit = np.zeros(n)
+    for j in range(nu.size):
+        fit += coef[2 * j] * lines[j].real + coef[2 * j + 1] * lines[j].imag
+    return x - fit
+
+
+def _phasors(nu: np.ndarray, n: int, block: int = 512) -> np.ndarray:
+    """``exp(2 pi i nu_f j)`` for ``j = 0 .. n-1``, shape ``(len(nu), n)`` [1].
+
+    As the product of a block's start phasor and the phasor within the block (two ``exp`` of
+    short arrays instead of ``n``): within 2 ulp of ``exp`` of each sample's own phase, the
+    phase reduced to one cycle (``nu j mod 1``) before it is scaled by ``2 pi``.
+    """
+    nu = np.asarray(nu, dtype=float)[:, None]
+    n_blocks = -(-n // block)
+    start = np.exp(2j * np.pi * np.mod(nu * (block * np.arange(n_blocks)), 1.0))
+    within = np.exp(2j * np.pi * (nu * np.arange(block)))
+    return (start[:, :, None] * within[:, None, :]).reshape(nu.shape[0], -1)[:, :n]
+
+
+def _geometric_sum(nu, first: int, count: int):
+    """``sum_{j=first}^{first+count-1} exp(2 pi i nu j)`` in closed form (Dirichlet kernel) [1].
+
+    ``exp(i pi nu (2 first + count - 1)) sin(pi nu count) / sin(pi nu)``; ``count`` where
+    ``nu`` is an integer.
+    """
+    nu = np.asarray(nu, dtype=float)
+    s = np.sin(np.pi * nu)
+    whole = np.abs(s) < 1e-300
+    ratio = np.where(whole, float(count),
+                     np.sin(np.pi * nu * count) / np.where(whole, 1.0, s))
+    return np.exp(1j * np.pi * np.mod(nu * (2 * first + count - 1), 2.0)) * ratio
+
+
+def _beat_normal_equations(lines: np.ndarray, nu: np.ndarray, x: np.ndarray, segments,
+                           fs_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """Normal equations of :func:`remove_quantisation_beats`' least-squares fit.
+
+    Columns: ``cos``, ``sin`` of each line ``f`` (over the whole record), then per segment
+    ``s`` an offset ``on_s`` and a slope ``on_s (t - t_a)``. Products of two lines in closed
+    form: ``cos_f cos_g = Re(S+ + S-) / 2``, ``sin_f sin_g = Re(S- - S+) / 2``,
+    ``cos_f sin_g = Im(S+ - S-) / 2``, ``sin_f cos_g = Im(S+ + S-) / 2`` with ``S+-`` the
+    record's sums of ``exp(2 pi i (nu_f +- nu_g) j)`` (:func:`_geometric_sum`); the lines
+    against the segments' offsets and slopes and everything against the data as sums over the
+    samples. Returns ``(gram, rhs)``.
+    """
+    n = x.size
+    n_lines = nu.size
+    k = 2 * n_lines + 2 * len(segments)
+    gram = np.zeros((k, k))
+    rhs = np.zeros(k)
+    plus = _geometric_sum(nu[:, None] + nu[None, :], 0, n)
+    minus = _geometric_sum(nu[:, None] - nu[None, :], 0, n)
+    gram[0:2 * n_lines:2, 0:2 * n_lines:2] = 0.5 * (plus + minus).real
+    gram[1:2 * n_lines:2, 1:2 * n_lines:2] = 0.5 * (minus - plus).real
+    gram[0:2 * n_lines:2, 1:2 * n_lines:2] = 0.5 * (plus - minus).imag
+    gram[1:2 * n_lines:2, 0:2 * n_lines:2] = 0.5 * (plus + minus).imag
+    proj = np.einsum('fj,j->f', lines, x)                 # no BLAS: see quantisation_beats_hz
+    rhs[0:2 * n_lines:2], rhs[1:2 * n_lines:2] = proj.real, proj.imag
     t = np.arange(n) / fs_hz
-    cols = []
-    for f in freqs:
-        cols += [np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)]
-    for a, b in segments:
-        on = np.zeros(n)
-        on[a:b] = 1.0
-        cols += [on, on * (t - t[a])]
-    basis = np.column_stack(cols)
-    # the normal equations (a few dozen columns against tens of thousands of samples)
-    coef, *_ = np.linalg.lstsq(basis.T @ basis, basis.T @ x, rcond=None)
-    k = 2 * len(freqs)
-    return x - basis[:, :k] @ coef[:k]
+    for s, (a, b) in enumerate(segments):
+        on, ramp = 2 * n_lines + 2 * s, 2 * n_lines + 2 * s + 1
+        r = t[a:b] - t[a]
+        part = lines[:, a:b]
+        level = part.sum(axis=1)
+        slope = np.einsum('fj,j->f', part, r)
+        gram[0:2 * n_lines:2, on], gram[1:2 * n_lines:2, on] = level.real, level.imag
+        gram[0:2 * n_lines:2, ramp], gram[1:2 * n_lines:2, ramp] = slope.real, slope.imag
+        gram[on, :2 * n_lines] = gram[:2 * n_lines, on]
+        gram[ramp, :2 * n_lines] = gram[:2 * n_lines, ramp]
+        gram[on, on] = float(b - a)
+        gram[on, ramp] = gram[ramp, on] = float(np.sum(r))
+        gram[ramp, ramp] = float(np.sum(r * r))
+        rhs[on] = float(np.sum(x[a:b]))
+        rhs[ramp] = float(np.sum(x[a:b] * r))
+    return gram, rhs
 
 
 def _foreign_part(record: np.ndarray, *, z_self: int, z_other: int) -> np.ndarray:
