@@ -118,27 +118,32 @@ def sos_filtfilt(sos, zi, x, edge, buf):
     n, nc = x.shape
     ns = sos.shape[0]
     m = n + 2 * edge
-    for i in range(edge):
-        for c in range(nc):
-            buf[i, c] = 2.0 * x[0, c] - x[edge - i, c]
-            buf[edge + n + i, c] = 2.0 * x[n - 1, c] - x[n - 2 - i, c]
-    finite = True
-    for i in range(n):
-        for c in range(nc):
-            v = x[i, c]
-            if not v - v == 0.0:           # NaN for a NaN or an infinite sample
-                finite = False
-            buf[edge + i, c] = v
-    if not finite:
-        return False
     z0 = np.empty((ns, nc))
     z1 = np.empty((ns, nc))
-    for s in range(ns):
-        for c in range(nc):
-            z0[s, c] = zi[s, 0] * buf[0, c]
-            z1[s, c] = zi[s, 1] * buf[0, c]
+    # the forward pass reads the odd extension and the samples straight from x (one pass over
+    # the work array less than copying them in first); the same values, in the same order
+    for c in range(nc):
+        first = 2.0 * x[0, c] - x[edge, c]
+        for s in range(ns):
+            z0[s, c] = zi[s, 0] * first
+            z1[s, c] = zi[s, 1] * first
+    finite = True
     for i in range(m):
+        if i < edge:
+            for c in range(nc):
+                buf[i, c] = 2.0 * x[0, c] - x[edge - i, c]
+        elif i < edge + n:
+            for c in range(nc):
+                v = x[i - edge, c]
+                if not v - v == 0.0:       # NaN for a NaN or an infinite sample
+                    finite = False
+                buf[i, c] = v
+        else:
+            for c in range(nc):
+                buf[i, c] = 2.0 * x[n - 1, c] - x[n - 2 - (i - edge - n), c]
         _sos_sample(sos, buf, i, z0, z1)
+    if not finite:
+        return False
     for s in range(ns):
         for c in range(nc):
             z0[s, c] = zi[s, 0] * buf[m - 1, c]
@@ -146,3 +151,73 @@ def sos_filtfilt(sos, zi, x, edge, buf):
     for i in range(m - 1, -1, -1):
         _sos_sample(sos, buf, i, z0, z1)
     return True
+
+
+@njit(cache=True)
+def spline_solve_eval(y, m, inv_diag, pos, out):
+    """:func:`spline_solve` and :func:`spline_eval` in one: ``out`` (k, c) at ``pos`` (ascending).
+
+    Each point is evaluated as soon as the back substitution has made the two moments it needs
+    final (one pass over ``y`` and ``m`` less than solving first); the same operations on the
+    same values as the two kernels, so the same result bit for bit. ``pos`` must be ascending
+    (the TSA's target angles are).
+    """
+    n, nc = y.shape
+    k = pos.shape[0] - 1
+    for c in range(nc):
+        m[0, c] = 0.0
+        m[n - 1, c] = 0.0
+    if n >= 3:
+        for c in range(nc):
+            m[1, c] = 6.0 * (y[2, c] - 2.0 * y[1, c] + y[0, c])
+        for i in range(2, n - 1):
+            w = inv_diag[i - 1]
+            for c in range(nc):
+                m[i, c] = 6.0 * (y[i + 1, c] - 2.0 * y[i, c] + y[i - 1, c]) - w * m[i - 1, c]
+        for c in range(nc):
+            m[n - 2, c] = m[n - 2, c] * inv_diag[n - 2]
+    # interval n - 2 (the last; points beyond the knots use it too): moments n - 2, n - 1
+    k = _eval_down_to(y, m, pos, out, k, n - 2)
+    # back substitution in blocks of rows (still in cache when their points are evaluated)
+    hi = n - 3
+    while hi >= 1:
+        lo = max(1, hi - _EVAL_BLOCK + 1)
+        for i in range(hi, lo - 1, -1):
+            d = inv_diag[i]
+            for c in range(nc):
+                m[i, c] = (m[i, c] - m[i + 1, c]) * d
+        k = _eval_down_to(y, m, pos, out, k, lo)       # interval i needs moments i, i + 1
+        hi = lo - 1
+    if n >= 2:
+        _eval_down_to(y, m, pos, out, k, -1)           # interval 0 (and points before it)
+
+
+#: rows of :func:`spline_solve_eval`'s back substitution between two evaluations
+_EVAL_BLOCK = 256
+
+
+@njit(cache=True)
+def _eval_down_to(y, m, pos, out, k, i):
+    """Evaluate ``pos[k], pos[k-1], ...`` while they lie in interval ``i`` or above.
+
+    The intervals clamped as :func:`spline_eval` clamps them; ``i = -1``: all that are left.
+    Returns the next ``k``.
+    """
+    n, nc = y.shape
+    while k >= 0:
+        p = pos[k]
+        j = int(np.floor(p))
+        if j < 0:
+            j = 0
+        elif j > n - 2:
+            j = n - 2
+        if j < i:
+            break
+        t = p - j
+        u = 1.0 - t
+        a = (u * u * u - u) / 6.0
+        b = (t * t * t - t) / 6.0
+        for c in range(nc):
+            out[k, c] = u * y[j, c] + t * y[j + 1, c] + a * m[j, c] + b * m[j + 1, c]
+        k -= 1
+    return k

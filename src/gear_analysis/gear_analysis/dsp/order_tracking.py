@@ -50,8 +50,20 @@ def angle_from_tach(time_s, pulse_times_s, pulse_index=None) -> tuple[np.ndarray
          else np.asarray(pulse_index, dtype=float))
     valid = (t >= tp[0]) & (t <= tp[-1])
     angle = np.full(t.shape, np.nan)
-    angle[valid] = TWO_PI * np.interp(t[valid], tp, k)
+    inside = _as_slice(valid) if t.ndim == 1 else None
+    if inside is None:
+        angle[valid] = TWO_PI * np.interp(t[valid], tp, k)
+    else:                    # one unbroken stretch (ascending times): slices, not masks
+        angle[inside] = TWO_PI * np.interp(t[inside], tp, k)
     return angle, valid
+
+
+def _as_slice(mask: np.ndarray) -> slice | None:
+    """``mask`` (1-D) as the slice of its True samples when they are one unbroken stretch."""
+    on = np.flatnonzero(mask)
+    if on.size == 0 or int(on[-1]) - int(on[0]) + 1 != on.size:
+        return None
+    return slice(int(on[0]), int(on[-1]) + 1)
 
 
 def angle_from_counts(angle_rad) -> np.ndarray:

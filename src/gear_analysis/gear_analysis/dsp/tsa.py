@@ -22,6 +22,7 @@ N_rev for a steady non-integer order.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,7 +95,22 @@ def check_angle(angle_rad: np.ndarray, name: str = 'angle') -> int:
     ------
     NonFiniteSampleError, NonMonotonicAngleError
     """
-    angle_rad = np.asarray(angle_rad, dtype=float)
+    return _angle_steps(np.asarray(angle_rad, dtype=float), name)[0]
+
+
+def _angle_steps(angle_rad: np.ndarray, name: str) -> tuple[int, np.ndarray]:
+    """:func:`check_angle` and the sample-to-sample steps ``np.diff(angle_rad)`` it formed.
+
+    Fast path: finite end points and every step of the direction's sign imply every sample
+    finite (a non-finite sample inside makes a step NaN or of the wrong sign); the full checks
+    (and their messages) only where that fails.
+    """
+    if angle_rad.size >= 2:
+        step = np.diff(angle_rad)
+        direction = 1 if angle_rad[-1] >= angle_rad[0] else -1
+        if (math.isfinite(angle_rad[0]) and math.isfinite(angle_rad[-1])
+                and (step.min() > 0.0 if direction == 1 else step.max() < 0.0)):
+            return direction, step
     if not np.all(np.isfinite(angle_rad)):
         bad = int(np.flatnonzero(~np.isfinite(angle_rad))[0])
         raise NonFiniteSampleError(f'{name} has a non-finite sample at index {bad}')
@@ -109,7 +125,7 @@ def check_angle(angle_rad: np.ndarray, name: str = 'angle') -> int:
             f'{name} is not strictly monotonic: it goes from {angle_rad[i]:.9g} to '
             f'{angle_rad[i + 1]:.9g} rad at sample {i} (is it wrapped, or the shaft stopped?); '
             f'{bad.size} such steps in total')
-    return direction
+    return direction, step
 
 
 def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
@@ -153,11 +169,11 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
     if n_per_rev < 16 or n_per_rev % 2:
         raise AnalysisError('n_per_rev must be an even integer >= 16.')
     segments = [(0, x.shape[0])] if segments is None else list(segments)
-    direction = check_angle(angle_rad, 'encoder angle')
+    direction, step_all = _angle_steps(angle_rad, 'encoder angle')
     phi_all = direction * angle_rad
 
     revs, rev_index, rev_time_s = [], [], []
-    if check_finite:
+    if check_finite and not _covers(segments, x.shape[0]):
         # Where the anti-alias filter runs, its kernel checks the samples as it copies them in
         # (one pass over the signal less); the samples of no stretch are checked here.
         covered = np.zeros(x.shape[0], dtype=bool)
@@ -173,7 +189,9 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
         xs = x[start:stop]
         # Lowest shaft speed in the stretch, from block averages of the angle rate (robust to
         # encoder noise): the anti-alias cut-off must hold at that speed.
-        speed_rad_s = np.diff(phi) * fs
+        # np.diff(phi) * fs: the steps are formed already (negating is exact)
+        step = step_all[start:stop - 1]
+        speed_rad_s = (step if direction == 1 else -step) * fs
         f_min_hz = float(np.min(_block_means(speed_rad_s, max(1, speed_rad_s.size // 64)))
                          ) / TWO_PI
         cutoff_hz = antialias_fraction * 0.5 * n_per_rev * f_min_hz
@@ -218,6 +236,16 @@ def tsa(x, angle_rad, *, fs: float, n_per_rev: int = 1024, segments=None,
                      angle_rad=TWO_PI * np.arange(n_per_rev) / n_per_rev,
                      revolutions=revolutions, revolution_index=revolution_index,
                      direction=direction, mean_shaft_frequency_hz=float(mean_f))
+
+
+def _covers(segments, n: int) -> bool:
+    """True when the stretches (each of 4 samples or more) tile ``0 .. n`` in order."""
+    pos = 0
+    for start, stop in segments:
+        if start != pos or stop - start < 4:
+            return False
+        pos = stop
+    return pos == n
 
 
 @functools.lru_cache(maxsize=64)
@@ -269,12 +297,16 @@ _ZI_CACHE: dict = {}
 
 
 def _spline_resample(xs: np.ndarray, sample_pos: np.ndarray) -> np.ndarray:
-    """Natural cubic spline through every channel of ``xs`` (unit spacing), at ``sample_pos``."""
+    """Natural cubic spline through every channel of ``xs`` (unit spacing), at ``sample_pos``.
+
+    ``sample_pos`` ascending (the TSA's are): solved and evaluated in one kernel
+    (:func:`gear_analysis.dsp._kernels.spline_solve_eval`).
+    """
     y = np.ascontiguousarray(xs.reshape(xs.shape[0], -1), dtype=np.float64)
     m = np.empty_like(y)
     out = np.empty((sample_pos.size, y.shape[1]))
-    _kernels.spline_solve(y, m, _spline_pivots(y.shape[0]))
-    _kernels.spline_eval(y, m, np.ascontiguousarray(sample_pos, dtype=np.float64), out)
+    _kernels.spline_solve_eval(y, m, _spline_pivots(y.shape[0]),
+                               np.ascontiguousarray(sample_pos, dtype=np.float64), out)
     return out.reshape((sample_pos.size,) + xs.shape[1:])
 
 
