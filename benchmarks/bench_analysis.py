@@ -115,7 +115,62 @@ def main() -> int:
           f'(median); goal 50x')
     print(f'vibration source / LTE analyze() of this run, median wall time: '
           f'{median / lte_median:.2f}')
+    quantisation_fit()
     return 0
+
+
+def _explicit_basis_fit(x, thetas, fs_hz, segments):
+    """The quantisation-beat fit as it was before vibspeed9: a full-length basis (reference)."""
+    from gear_analysis.diagnosis.pipeline import quantisation_beats_hz
+    n = x.size
+    freqs = []
+    for theta in thetas:
+        a, b = segments[0]
+        freqs.extend(float(v) for v in quantisation_beats_hz(np.asarray(theta)[a:b], fs_hz)[1])
+    freqs = sorted({round(f, 6) for f in freqs if f * n / fs_hz > 1.0 and f < 0.5 * fs_hz})
+    t = np.arange(n) / fs_hz
+    cols = []
+    for f in freqs:
+        cols += [np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)]
+    for a, b in segments:
+        on = np.zeros(n)
+        on[a:b] = 1.0
+        cols += [on, on * (t - t[a])]
+    basis = np.column_stack(cols)
+    coef, *_ = np.linalg.lstsq(basis.T @ basis, basis.T @ x, rcond=None)
+    k = 2 * len(freqs)
+    return x - basis[:, :k] @ coef[:k]
+
+
+def quantisation_fit() -> None:
+    """CPU time of ``pipeline.remove_quantisation_beats`` on a 10-revolution LTE window.
+
+    Two x4 encoders of 40000 lines (shaft 1 at 1237.7 rpm: 11.0019 counts per sample, a
+    140 Hz beat; shaft 2 of a 25/31 pair), 75 kHz, one segment; alternated with the
+    explicit-basis fit it replaced (``_explicit_basis_fit``, the same least squares).
+    """
+    from gear_analysis.diagnosis.pipeline import remove_quantisation_beats
+    step = 2 * np.pi / 160_000
+    rpm = 1237.7
+    n = int(FS_HZ * 10 * 60 / rpm)
+    t = np.arange(n) / FS_HZ
+    theta1 = 2 * np.pi * rpm / 60 * t + 0.3 * step
+    theta2 = theta1 * 25 / 31 + 0.7 * step
+    readings = [np.floor(th / step) * step for th in (theta1, theta2)]
+    lte = (readings[0] - theta1) + 20e-6 * np.cos(2 * np.pi * 7 * rpm / 60 * t)
+    args = (lte, readings, FS_HZ, [(0, n)])
+    new, ref = remove_quantisation_beats(*args), _explicit_basis_fit(*args)
+    cpu = {'closed-form normal equations (shipped)': [], 'explicit basis (before)': []}
+    for _ in range(15):
+        for name, f in zip(cpu, (remove_quantisation_beats, _explicit_basis_fit)):
+            c0 = time.process_time()
+            f(*args)
+            cpu[name].append(time.process_time() - c0)
+    print(f'\nLTE quantisation-beat fit (pipeline.remove_quantisation_beats), {n} samples, '
+          f'2 encoders: CPU time median ' + ', '.join(
+              f'{k} {np.median(v) * 1e3:.2f} ms' for k, v in cpu.items())
+          + f'; max |difference| / max |output| '
+            f'{np.max(np.abs(new - ref)) / np.max(np.abs(ref)):.1e}')
 
 
 if __name__ == '__main__':
