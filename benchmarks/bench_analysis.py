@@ -16,6 +16,11 @@ Wall times on a shared machine swing with its load: the CPU time of the process
 (``time.process_time``) is printed beside them. Run::
 
     PYTHONPATH=src/gear_analysis .venv/bin/python benchmarks/bench_analysis.py
+
+``--against TREE [--calls N]``: instead, the vibration call of this tree and of another checkout
+``TREE`` (e.g. ``git worktree add /tmp/main_ref <commit>``), each in its own worker process,
+alternated call by call ``N`` times (default 200); prints the CPU time per call of both and
+their ratio (what a shared machine's drift does to separate runs cancels out).
 """
 from __future__ import annotations
 
@@ -25,8 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path[:0] = [str(Path(__file__).resolve().parents[1] / 'src' / p)
-                for p in ('gear_analysis', 'gear_rig')]
+#: the checkout whose packages are imported: this one, or a worker's (``--worker TREE``)
+ROOT = (Path(sys.argv[sys.argv.index('--worker') + 1]) if '--worker' in sys.argv
+        else Path(__file__).resolve().parents[1])
+sys.path[:0] = [str(ROOT / 'src' / p) for p in ('gear_analysis', 'gear_rig')]
 
 from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals, analyze  # noqa: E402
 from gear_rig.contract.truth import NominalGearing  # noqa
@@ -73,22 +80,7 @@ def main() -> int:
     from gear_analysis.diagnosis.sources import analyze_vibration
     from gear_analysis.diagnosis.vibration import SHAFT_ACCELEROMETERS
 
-    # The pulses bound the usable record (angle interpolated between them) and the TSA's
-    # zero-phase filter keeps clear of the ends: 12.6 turns with pulses 0..12 hold 10 complete.
-    n = int(FS_HZ * (REVOLUTIONS + 2.6) / SHAFT_HZ)
-    phi = 2 * np.pi * SHAFT_HZ * np.arange(n) / FS_HZ + 0.01
-    s = quasi_static_signals(phi, torque_n_m=20.0, modulation=0.05, force_noise_n=5.0,
-                             index_error_1_m=eq3_index_error(28, [7e-6], reference_tooth=10))
-    rng = np.random.default_rng(7)
-    names = tuple(f'{b}_{c}' for b in ('1b1', '1b2', '2b1', '2b2') for c in ('x', 'y'))
-    gains = np.linspace(0.5, 1.5, len(names))
-    acc = s['force_n'][:, None] * gains * 0.01 + 0.05 * rng.standard_normal((n, len(names)))
-    k = np.arange(REVOLUTIONS + 3)
-    pulses = (2 * np.pi * k - 0.01) / (2 * np.pi * SHAFT_HZ)
-    vib = RigSignals(fs_hz=FS_HZ, sample_index=np.arange(n), theta_1_rad=-phi,
-                     theta_2_rad=s['theta_2_rad'], accelerometers=acc, accelerometer_names=names,
-                     tach={'input': (pulses, k)},
-                     output_torque_n_m=20.0, input_speed_rad_s=-2 * np.pi * SHAFT_HZ)
+    vib, names = vibration_window()
     t0 = time.perf_counter()
     d = analyze_vibration(vib, geometry, settings=settings)
     first_s = time.perf_counter() - t0
@@ -116,6 +108,77 @@ def main() -> int:
     print(f'vibration source / LTE analyze() of this run, median wall time: '
           f'{median / lte_median:.2f}')
     quantisation_fit()
+    return 0
+
+
+def vibration_window() -> tuple[RigSignals, tuple]:
+    """The vibration source's benchmark window: 8 accelerometers and the input tachometer."""
+    # The pulses bound the usable record (angle interpolated between them) and the TSA's
+    # zero-phase filter keeps clear of the ends: 12.6 turns with pulses 0..12 hold 10 complete.
+    n = int(FS_HZ * (REVOLUTIONS + 2.6) / SHAFT_HZ)
+    phi = 2 * np.pi * SHAFT_HZ * np.arange(n) / FS_HZ + 0.01
+    s = quasi_static_signals(phi, torque_n_m=20.0, modulation=0.05, force_noise_n=5.0,
+                             index_error_1_m=eq3_index_error(28, [7e-6], reference_tooth=10))
+    rng = np.random.default_rng(7)
+    names = tuple(f'{b}_{c}' for b in ('1b1', '1b2', '2b1', '2b2') for c in ('x', 'y'))
+    gains = np.linspace(0.5, 1.5, len(names))
+    acc = s['force_n'][:, None] * gains * 0.01 + 0.05 * rng.standard_normal((n, len(names)))
+    k = np.arange(REVOLUTIONS + 3)
+    pulses = (2 * np.pi * k - 0.01) / (2 * np.pi * SHAFT_HZ)
+    vib = RigSignals(fs_hz=FS_HZ, sample_index=np.arange(n), theta_1_rad=-phi,
+                     theta_2_rad=s['theta_2_rad'], accelerometers=acc, accelerometer_names=names,
+                     tach={'input': (pulses, k)},
+                     output_torque_n_m=20.0, input_speed_rad_s=-2 * np.pi * SHAFT_HZ)
+    return vib, names
+
+
+GEOMETRY = NominalGearing(28, 28, 3.175e-3, np.deg2rad(20.0))
+
+
+def worker() -> int:
+    """One ``analyze_vibration`` of the window per line on stdin; prints its CPU time [s]."""
+    from gear_analysis.diagnosis.sources import analyze_vibration
+    vib, _ = vibration_window()
+    settings = AnalysisSettings(window_revolutions=REVOLUTIONS)
+    for _ in range(3):                                      # JIT from cache, warm caches
+        analyze_vibration(vib, GEOMETRY, settings=settings)
+    import gear_analysis
+    print('ready', Path(gear_analysis.__file__).parents[2], flush=True)
+    for _ in sys.stdin:
+        c0 = time.process_time()
+        analyze_vibration(vib, GEOMETRY, settings=settings)
+        print(f'{time.process_time() - c0:.9f}', flush=True)
+    return 0
+
+
+def against(other: str, calls: int) -> int:
+    """The vibration call of this tree against that of ``other``, alternated call by call."""
+    import subprocess
+    here = str(Path(__file__).resolve().parents[1])
+    procs = {name: subprocess.Popen([sys.executable, __file__, '--worker', tree],
+                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+             for name, tree in (('other', other), ('this', here))}
+    for name, p in procs.items():
+        ready = p.stdout.readline().split()
+        assert ready[0] == 'ready', ready
+        print(f'{name}: {ready[1]}')                    # where its gear_analysis came from
+    cpu = {name: [] for name in procs}
+    for i in range(calls):
+        for name in (('other', 'this') if i % 2 == 0 else ('this', 'other')):
+            procs[name].stdin.write('go\n')
+            procs[name].stdin.flush()
+            cpu[name].append(float(procs[name].stdout.readline()))
+    for p in procs.values():
+        p.stdin.close()
+        p.wait()
+    o, t = np.array(cpu['other']), np.array(cpu['this'])
+    signal_s = REVOLUTIONS / SHAFT_HZ
+    print(f'{calls} calls of each, alternated: CPU time per call median {other} '
+          f'{np.median(o) * 1e3:.2f} ms ({signal_s / np.median(o):.1f}x per CPU second), this '
+          f'tree {np.median(t) * 1e3:.2f} ms ({signal_s / np.median(t):.1f}x); this tree '
+          f'{np.median(o) / np.median(t):.3f}x faster (ratio of medians; per-pair ratios median '
+          f'{np.median(o / t):.3f}, quartiles {np.quantile(o / t, 0.25):.3f}-'
+          f'{np.quantile(o / t, 0.75):.3f})')
     return 0
 
 
@@ -174,4 +237,10 @@ def quantisation_fit() -> None:
 
 
 if __name__ == '__main__':
+    if '--worker' in sys.argv:
+        sys.exit(worker())
+    if '--against' in sys.argv:
+        sys.exit(against(sys.argv[sys.argv.index('--against') + 1],
+                         int(sys.argv[sys.argv.index('--calls') + 1]) if '--calls' in sys.argv
+                         else 200))
     sys.exit(main())
