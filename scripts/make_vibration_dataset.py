@@ -63,8 +63,9 @@ WINDOW = 10
 #: per-revolution tooth residuals (``features.tooth_residuals``) kept with their records; 12:
 #: the LTE from the encoders less their aliased quantisation lines
 #: (``pipeline.remove_quantisation_beats``); 13: the mesh tables read on a C1 grid 8x finer
-#: (``simulation.mesh_table_refinement``, issue 9's step fold, fold8), merged with 12
-FEATURES_VERSION = 13
+#: (``simulation.mesh_table_refinement``, issue 9's step fold, fold8), merged with 12; (14: the
+#: verlet_mm default, reverted); 15: the aliasing-fold offset ``alias_fold_offset`` (vib9)
+FEATURES_VERSION = 15
 
 
 def _index_fault(rng, z: int) -> dict:
@@ -465,7 +466,8 @@ def cv_lte(tune: list[dict], *, folds: int = 5, repeats: int = 3, seed: int = 1)
     return out
 
 
-def tune_vibration(tune: list[dict], order1_test: str = 'coherent') -> vb.VibrationThresholds:
+def tune_vibration(tune: list[dict], order1_test: str = 'harmonics',
+                   alias_guard: float | None = None) -> vb.VibrationThresholds:
     """Tune the vibration constants on the tuning half: best accuracy, no healthy target flagged.
 
     The mesh-wide rule (issue 9): ``order1_log10p`` and ``tooth_log10p`` are false-alarm
@@ -482,8 +484,13 @@ def tune_vibration(tune: list[dict], order1_test: str = 'coherent') -> vb.Vibrat
     ``order1_test``: ``'harmonics'`` detects the order-1 modulation with
     ``order1_harmonic_log10p`` (the coherent test and one test per passband harmonic,
     Bonferroni; ``order1_per_harmonic`` set; measured, not shipped), ``'coherent'`` (default)
-    with ``order1_log10p`` alone (the shipped rule).
+    with ``order1_log10p`` alone (the rule before vib9).
+
+    ``alias_guard`` (default :data:`ALIAS_GUARD`): the aliasing-fold guard of the rule
+    (``VibrationThresholds.alias_guard``); the guarded targets' order-1 evidence is taken as 0
+    here too, so the order-1 floor is the largest healthy value the rule actually reads.
     """
+    guard = ALIAS_GUARD if alias_guard is None else float(alias_guard)
     o1_name = 'order1_harmonic_log10p' if order1_test == 'harmonics' else 'order1_log10p'
     rows = [(_feat(r['vibration'][t]), lab) for r in tune if 'vibration' in r
             for t, lab in r['truth'].items()]
@@ -497,8 +504,10 @@ def tune_vibration(tune: list[dict], order1_test: str = 'coherent') -> vb.Vibrat
     def arr(name):
         return np.array([getattr(f, name) for f in feats], dtype=float)
     mod, sb_snr = arr('modulation_ratio'), arr('sideband_snr')
+    guarded = np.array([vb.alias_fold_guarded(f, guard) for f in feats], dtype=bool)
     o1, tooth, ratio = arr(o1_name), arr('tooth_log10p'), arr('am_pm_amplitude')
-    o1_floor = max(FALSE_ALARM_LOG10P, 1.05 * max(getattr(f, o1_name) for f in healthy))
+    o1 = np.where(guarded, 0.0, o1)
+    o1_floor = max(FALSE_ALARM_LOG10P, 1.05 * float(np.max(o1[labels == 'healthy'])))
     t_floor = max(FALSE_ALARM_LOG10P, 1.05 * max(f.tooth_log10p for f in healthy))
     o1_grid = o1_floor * np.geomspace(1.0, 3.0, 12)
     t_grid = t_floor * np.geomspace(1.0, 3.0, 12)
@@ -524,11 +533,15 @@ def tune_vibration(tune: list[dict], order1_test: str = 'coherent') -> vb.Vibrat
         source='tuned', index_pm_snr=math.inf, index_pm_high_z=math.inf,
         order1_log10p=round(best[2], 3), tooth_log10p=round(best[3], 3),
         runout_am_pm_amplitude=round(best[4], 4),
-        order1_per_harmonic=order1_test == 'harmonics')
+        order1_per_harmonic=order1_test == 'harmonics', alias_guard=guard)
 
 
 #: false-alarm probability per target and test of the mesh-wide terms, as ``-log10 p``
 FALSE_ALARM_LOG10P = 4.0
+#: the tuner's aliasing-fold guard (``VibrationThresholds.alias_guard``, cycles over the
+#: window; ``--alias-guard``); 0.5: the half cycle that ``vibration.tooth_orders`` leaves out
+#: for the other shaft's orders
+ALIAS_GUARD = 0.5
 
 
 def _vibration_variant(mesh_harmonics, scatter_keep, weight_pool=None) -> str:
@@ -621,10 +634,14 @@ def main(argv=None) -> int:
     p.add_argument('--weight-pool', choices=('median', 'mean'), default=None,
                    help='how the mesh-wide tests pool the revolution scatter over the orders '
                         'into their weights (default: vibration.WEIGHT_POOL)')
-    p.add_argument('--order1-test', choices=('harmonics', 'coherent'), default='coherent',
+    p.add_argument('--order1-test', choices=('harmonics', 'coherent'), default='harmonics',
                    help="the vibration tuner's order-1 detection: the coherent mesh-wide test "
-                        "alone (default, shipped), or it and one test per passband harmonic, "
-                        "Bonferroni (order1_harmonic_log10p; measured, not shipped)")
+                        "and one test per passband harmonic, Bonferroni (order1_harmonic_"
+                        "log10p; default, shipped since vib9), or the coherent test alone")
+    p.add_argument('--alias-guard', type=float, default=ALIAS_GUARD,
+                   help="the vibration rule's aliasing-fold guard: no order-1 evidence where "
+                        "(fs / f_shaft) mod Z lies within this many cycles over the window of "
+                        "order 1 (default %(default)s; 0: off)")
     p.add_argument('--substeps', type=int, default=1,
                    help="integration steps per output sample of the simulated runs (default "
                         "%(default)s, the rig file's): the fixed-step integrator folds the mesh "
@@ -674,7 +691,8 @@ def main(argv=None) -> int:
     set_a = sorted([r for r in results if r['seed_set'] == args.seed], key=lambda r: r['id'])
     set_b = [r for r in results if r['seed_set'] == args.holdout_seed]
     tune, hold = split_halves(set_a, args.cases, args.seed)
-    th = tune_vibration(tune, args.order1_test) if args.tune else vb.VIBRATION_CALIBRATED
+    th = (tune_vibration(tune, args.order1_test, args.alias_guard) if args.tune
+          else vb.VIBRATION_CALIBRATED)
     th = dataclasses.replace(th, source=(
         f'scripts/make_vibration_dataset.py --cases {args.cases} --seed {args.seed}: tuned on '
         f'{len(tune)} gear_sim runs (half of set A)') if args.tune else th.source)

@@ -355,8 +355,9 @@ def test_rule_mesh_wide_terms():
     v = vb.classify_vibration(_features(order1_log10p=8.0, am_pm_amplitude=0.9,
                                         sideband_snr=20.0, modulation_ratio=0.16), th)
     assert v.fault == 'index_error' and not v.runout_detected
-    # the shipped constants use these terms, at the false-alarm level p = 1e-4
-    assert vb.VIBRATION_CALIBRATED.order1_log10p == 4.0
+    # the shipped constants use these terms, at or above the false-alarm level p = 1e-4 (since
+    # vib9 1.05 x the tuning half's largest healthy per-harmonic value, 4.65)
+    assert vb.VIBRATION_CALIBRATED.order1_log10p >= 4.0
     assert math.isinf(vb.VIBRATION_CALIBRATED.order1_snr)
 
 

@@ -108,8 +108,10 @@ def test_rule_reads_the_per_harmonic_test_only_when_told():
     per_h = vb.VibrationThresholds(**{**coherent.__dict__, 'order1_per_harmonic': True})
     v = vb.classify_vibration(f, per_h)
     assert v.fault == 'runout' and v.runout_score == pytest.approx(min(9.0 / 4.0, 2.0 / 0.6))
-    # shipped: the coherent test (the per-harmonic one flags healthy targets: docs/analysis.md)
-    assert vb.VIBRATION_CALIBRATED.order1_per_harmonic is False
+    # shipped since vib9: the per-harmonic tests with the aliasing-fold guard (the healthy
+    # target they flagged, set A case 182, had the fold at order 0.983: docs/analysis.md)
+    assert vb.VIBRATION_CALIBRATED.order1_per_harmonic is True
+    assert vb.VIBRATION_CALIBRATED.alias_guard == 0.5
 
 
 def test_tuner_detects_order_1_with_the_chosen_test(monkeypatch):
@@ -117,8 +119,8 @@ def test_tuner_detects_order_1_with_the_chosen_test(monkeypatch):
     # 4 (p = 1e-4) and 1.05 x the tuning half's largest healthy value *of the feature the test
     # reads*. Ten healthy targets (per-harmonic values up to 4.4, coherent ones up to 2) and ten
     # run-outs that only the per-harmonic test sees (per-harmonic 7-9, coherent 1-2, AM/PM
-    # amplitude 3): with the per-harmonic test the threshold is 1.05 x 4.4 = 4.62 and every
-    # target is right; with the coherent one (the shipped rule) the run-outs read healthy.
+    # amplitude 3): with the per-harmonic test (shipped since vib9) the threshold is 1.05 x 4.4 =
+    # 4.62 and every target is right; with the coherent one the run-outs read healthy.
     import importlib.util
     from pathlib import Path
 
@@ -146,7 +148,8 @@ def test_tuner_detects_order_1_with_the_chosen_test(monkeypatch):
     assert per_h.order1_log10p == pytest.approx(1.05 * 4.4, abs=1e-3)
     assert [vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), per_h).fault
             for r in rows] == [r['truth']['gear_1'] for r in rows]
-    coherent = mvd.tune_vibration(rows)
+    coherent = mvd.tune_vibration(rows, 'coherent')      # the rule before vib9
+    assert mvd.tune_vibration(rows).order1_per_harmonic is True       # the tuner's default
     assert coherent.order1_per_harmonic is False and coherent.order1_log10p == 4.0
     assert {vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), coherent).fault
             for r in rows} == {'healthy'}

@@ -178,6 +178,10 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
         feats, demod = vb.vibration_features(
             res, n_teeth=z, own_channels=own,
             other_teeth=None if geometry.is_one_to_one else (z2 if gear == 1 else z1))
+        # where the DAQ's sampling folds the mesh harmonics near fs (vb.alias_fold_offset)
+        f_shaft = abs(res.mean_shaft_frequency_hz)
+        feats = dataclasses.replace(feats, alias_fold_offset=(
+            vb.alias_fold_offset(fs / f_shaft, z) if f_shaft > 0.0 else math.nan))
         verdict = vb.classify_vibration(feats, thresholds)
         fd = feats.as_dict()
         gears.append(GearDiagnosis(

@@ -195,6 +195,10 @@ class VibrationThresholds:
         True: the order-1 detection reads ``order1_harmonic_log10p`` (the coherent test and one
         test per mesh harmonic of the TSA's passband, Bonferroni) instead of ``order1_log10p``;
         ``order1_log10p`` (the threshold) applies to it.
+    alias_guard : float
+        The aliasing-fold guard, in cycles over the window (0: off): where the fold order
+        lies within ``alias_guard / n_revolutions`` of order 1 (``alias_fold_offset``), the
+        order-1 terms take no evidence (:func:`alias_fold_guarded`) [1].
     """
 
     index_modulation: float
@@ -209,27 +213,31 @@ class VibrationThresholds:
     tooth_log10p: float = math.inf
     runout_am_pm_amplitude: float = 1.0
     order1_per_harmonic: bool = False
+    alias_guard: float = 0.0
 
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
 #: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
-#: (FEATURES_VERSION 13: ``am_pm_amplitude`` weighted by order 1's own scatter, the tests'
-#: weights from the median scatter over the orders, the model's mesh tables read on the C1
-#: grid): ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
+#: (FEATURES_VERSION 15: the model's mesh tables read on the C1 grid, ``ode3``, and the
+#: aliasing-fold offset): ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
 #: --holdout-seed 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A by case id
-#: (120 runs, 203 targets; 83.3 % there). Held-out half 158/197 (80.2 %), set B 166/200
-#: (83.0 %) with one healthy target flagged (B.85, the other shaft's ball pass near an integer
-#: order); short of the 95 % goal, mostly run-out below the detection level over 10
-#: revolutions and combined faults (docs/analysis.md). ``order1_log10p`` and ``tooth_log10p``
-#: are the false-alarm level p = 1e-4 per target (the largest healthy values of the tuning
-#: half: 2.21 and 3.09); the ``order1_snr``, ``pm_high_z`` and sideband-1 run-out terms are off
-#: (the mesh-wide terms replace them).
+#: (120 runs, 203 targets; 86.2 % there). Since vib9 the order-1 detection reads the coherent
+#: test and one test per passband harmonic (``order1_per_harmonic``, Bonferroni; the tuning
+#: half's largest healthy value 4.65, so ``order1_log10p`` = 1.05 x that) and the aliasing-fold
+#: guard is on (``alias_guard`` 0.5: no order-1 evidence where ``(fs / f_shaft) mod Z`` is
+#: within half a cycle over the window of order 1). Held-out half 163/197 (82.7 %), set B
+#: 171/200 (85.5 %) with one healthy target flagged (B.85, the tooth-wise test: a ball-pass
+#: line of the other shaft near an integer order, flagged by the rule before too); short of the
+#: 95 % goal, mostly combined faults (read index) and run-outs below the detection level over
+#: 10 revolutions (docs/analysis.md). ``tooth_log10p`` is the false-alarm level p = 1e-4 per
+#: target (the largest healthy value of the tuning half: 3.09); the ``order1_snr``,
+#: ``pm_high_z`` and sideband-1 run-out terms are off (the mesh-wide terms replace them).
 VIBRATION_CALIBRATED = VibrationThresholds(
     index_modulation=0.08379, index_snr=8.0, runout_sideband_1=math.inf,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 120 '
             'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=math.inf,
-    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.0,
-    runout_am_pm_amplitude=0.6717)
+    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.881, tooth_log10p=4.0,
+    runout_am_pm_amplitude=0.6717, order1_per_harmonic=True, alias_guard=0.5)
 
 
 @dataclass(frozen=True)
@@ -292,6 +300,10 @@ class VibrationFeatures:
         per-harmonic order-1 AM/PM tests, Bonferroni-corrected for their number [1].
     order1_best_harmonic : int
         The harmonic of the largest per-harmonic test [1].
+    alias_fold_offset : float
+        Distance from modulation order 1 of the order ``(fs / f_shaft) mod Z`` onto which the
+        DAQ's sampling (and a fixed-step simulation's step) folds the mesh harmonics near the
+        sample rate (:func:`alias_fold_offset`) [1]; NaN where the sample rate is not known.
     """
 
     carrier_rms_m_s2: float
@@ -316,6 +328,7 @@ class VibrationFeatures:
     n_channels: int = 0
     order1_harmonic_log10p: float = 0.0
     order1_best_harmonic: int = 0
+    alias_fold_offset: float = math.nan
 
     def as_dict(self) -> dict:
         """Feature name -> value (the fields in order; flat numbers, so no deep copy)."""
@@ -849,9 +862,63 @@ def _classify_mesh_wide(f: VibrationFeatures, th: VibrationThresholds, index_sco
     """The mesh-wide terms (issue 9, module docstring); ``index_score`` has the sideband term."""
     order1 = (f.order1_harmonic_log10p if th.order1_per_harmonic else f.order1_log10p
               ) / th.order1_log10p
+    if alias_fold_guarded(f, th.alias_guard):       # the fold reads as a once-per-turn line
+        order1 = 0.0
     tooth = f.tooth_log10p / th.tooth_log10p
     ratio = f.am_pm_amplitude / th.runout_am_pm_amplitude
     strong = f.modulation_ratio / th.index_modulation
     index_score = max(index_score, tooth, min(order1, 1.0 / max(ratio, 1e-300)))
     runout_score = min(order1, ratio, 1.0 / max(strong, 1e-300), 1.0 / max(tooth, 1e-300))
     return Verdict(index_error_score=float(index_score), runout_score=float(runout_score))
+
+
+def alias_fold_order(samples_per_revolution: float, n_teeth: int) -> float:
+    """The modulation order onto which sampling folds the mesh harmonics near the rate [1].
+
+    A mesh harmonic ``N`` at ``N Z f`` (``f`` the shaft rate) near the sample rate ``fs``
+    aliases to ``|fs - N Z f|``, i.e. ``fs / f - N Z`` shaft orders from mesh harmonic 0, hence
+    onto the modulation order ``o = (fs / f) mod Z`` beside *every* mesh harmonic (and ``Z - o``
+    on the other side). In a real DAQ that is the anti-alias filter's residue; in a fixed-step
+    simulation with one step per sample the integrator's fold of the mesh force's harmonics
+    near the step rate (docs/analysis.md, Calibration: ``pmtrace``). Where ``o`` lies within
+    ``1 / (2 R)`` of an integer order, the folded line turns by less than half a cycle over the
+    ``R`` revolutions averaged and reads as synchronous modulation.
+
+    Parameters
+    ----------
+    samples_per_revolution : float
+        ``fs / f_shaft``: samples of the accelerometers per revolution of the target's shaft [1].
+    n_teeth : int
+        Teeth of the target gear [1].
+
+    Returns
+    -------
+    float
+        ``o`` in ``[0, Z)`` [1].
+    """
+    z = int(n_teeth)
+    return float(math.fmod(abs(float(samples_per_revolution)), z))
+
+
+
+def alias_fold_offset(samples_per_revolution: float, n_teeth: int) -> float:
+    """Distance of the aliasing fold (:func:`alias_fold_order`) from modulation order 1 [1].
+
+    ``min(|o - 1|, |o - (Z - 1)|)``: the fold ``o`` and its image ``Z - o`` (order ``Z - 1`` of
+    mesh harmonic ``h`` is order ``-1`` of harmonic ``h + 1``, the same sideband pair).
+    """
+    o = alias_fold_order(samples_per_revolution, n_teeth)
+    return float(min(abs(o - 1.0), abs(o - (int(n_teeth) - 1.0))))
+
+
+def alias_fold_guarded(f: VibrationFeatures, guard: float) -> bool:
+    """Whether the aliasing fold sits on order 1 for the order-1 terms [1].
+
+    True where ``guard > 0`` and ``f.alias_fold_offset`` (:func:`alias_fold_offset`) is below
+    ``guard / f.n_revolutions``: the folded line turns by less than ``guard`` cycles over the
+    window, so the order-1 tests cannot tell it from a once-per-turn modulation. False where
+    the offset is unknown (NaN: no sample rate).
+    """
+    if not guard > 0.0 or not math.isfinite(f.alias_fold_offset):
+        return False
+    return f.alias_fold_offset < guard / max(1, int(f.n_revolutions))
