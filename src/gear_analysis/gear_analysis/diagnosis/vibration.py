@@ -35,12 +35,23 @@ torque, noise level and window, whatever the correlation of the channels. With t
 ``order1_log10p`` (order-1 AM and PM, Fisher), ``tooth_log10p`` (orders 2..B) and
 ``am_pm_amplitude = |A_1| / |P_1|``::
 
-    order1       = order1_log10p / order1_log10p_thr      (4: p = 1e-4 per target)
+    order1       = order1_harmonic_log10p / order1_log10p_thr     (order1_per_harmonic;
+                   order1_log10p where it is off), 0 where alias_fold_guarded
     tooth        = tooth_log10p / tooth_log10p_thr
     split        = am_pm_amplitude / runout_am_pm_amplitude
     index_score  = max(min(modulation_ratio / index_modulation, sideband_snr / index_snr),
                        tooth, min(order1, 1 / split))
     runout_score = min(order1, split, index_modulation / modulation_ratio, 1 / tooth)
+
+Since vib9 the order-1 detection is the coherent test *and* one order-1 AM/PM test per mesh
+harmonic of the TSA's passband without a common phase (Bonferroni,
+:func:`harmonic_order1_log10p`): the dynamic response turns each harmonic's run-out sidebands
+differently and its signature sits at the harmonic nearest a housing resonance. Its one known
+false alarm, a healthy run whose sampling (a fixed-step simulation's step) folds the mesh
+harmonics near the sample rate onto modulation order ``(fs / f_shaft) mod Z`` within half a
+cycle over the window of order 1, is taken out by the aliasing-fold guard
+(:func:`alias_fold_order`, feature ``alias_fold_offset``, ``VibrationThresholds.alias_guard``):
+there the order-1 terms take no evidence.
 
 Run-out: a detected once-per-turn modulation of the whole mesh with the AM of the
 centre-distance swing, no tooth-wise modulation, no strong sidebands; an eq. 3 index error's
@@ -55,8 +66,9 @@ the bearings' ball-pass lines (:data:`SCATTER_KEEP` < 1, :func:`trimmed_scatter`
 :func:`trimmed_log10_sf`; shipped 1, the sample variance), and one order-1 test per passband
 harmonic without a common phase, Bonferroni with the coherent one
 (:func:`harmonic_order1_log10p`, feature ``order1_harmonic_log10p``, used where
-``VibrationThresholds.order1_per_harmonic``; shipped off: it flags a healthy target of the
-held-out half, the integrator's step fold near order 1).
+``VibrationThresholds.order1_per_harmonic``; off until vib9, when it flagged a healthy target
+of the held-out half, the integrator's step fold near order 1; shipped since vib9, with the
+aliasing-fold guard, above).
 
 Features (per gear; per pair for 1:1), from the synchronous powers summed over the channels and
 harmonics: ``carrier = sum S_{mZ}``, ``sideband_1 = sum S_{mZ+-1}``,
