@@ -159,3 +159,42 @@ def test_a_simulated_run_carries_its_fold_offset():
     assert offsets['gear_2'] == pytest.approx(vb.alias_fold_offset(spr1 * 37 / 21, 37),
                                              abs=0.005)
     assert {g.target: g.fault for g in d.gears} == {'gear_1': 'healthy', 'gear_2': 'healthy'}
+
+
+def test_a_simulated_runout_the_coherent_test_misses_is_found_per_harmonic():
+    # gear_sim through the measured chain, set A case 114 of the labelled set (28/28, 1471 rpm,
+    # 23 N m, 0.5 m/s^2 accelerometer noise, 6.7 um run-out of gear 2; the dataset script's
+    # overrides and its fixed torque grid of the mesh tables). Measured in the labelled set:
+    # coherent order1_log10p 2.69 (below the false-alarm level 4: the rule before vib9 read it
+    # healthy), order1_harmonic_log10p 29.8, am_pm_amplitude 3.55, no tooth-wise modulation. The
+    # run is seeded (deterministic); the tolerances cover floating-point differences only.
+    import importlib.util
+    import sys
+
+    scripts = ROOT / 'scripts'
+    sys.path.insert(0, str(scripts))
+    try:
+        spec = importlib.util.spec_from_file_location('make_vibration_dataset',
+                                                      scripts / 'make_vibration_dataset.py')
+        mvd = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mvd)
+    finally:
+        sys.path.remove(str(scripts))
+    case = {'id': 114, 'seed_set': 20261216, 'z1': 28, 'z2': 28, 'label': 'runout',
+            'torque_n_m': 23.006541700289482, 'speed_rad_s': 154.08702495256637,
+            'accelerometer_noise_m_s2': 0.5, 'seed': 1476761157,
+            'faults': {'gear_1': {}, 'gear_2': {'runout_eccentricity_m': 6.706021642287944e-06,
+                                                'runout_angle_rad': 3.4095140344721684}},
+            'kinds': {}}
+    signals, geometry = mvd.simulate(case)
+    d = sources.analyze_vibration(signals, geometry,
+                                  settings=AnalysisSettings(window_revolutions=10))
+    (g,) = d.gears
+    f = g.features()
+    assert f['order1_log10p'] == pytest.approx(2.69, abs=0.05)
+    assert f['order1_harmonic_log10p'] == pytest.approx(29.8, abs=0.5)
+    assert f['tooth_log10p'] < 1.0 and f['alias_fold_offset'] > 1.0
+    assert g.fault == 'runout'                                   # the shipped rule
+    before = dataclasses.replace(vb.VIBRATION_CALIBRATED, order1_log10p=4.0,
+                                 order1_per_harmonic=False, alias_guard=0.0)
+    assert vb.classify_vibration(vb.VibrationFeatures(**f), before).fault == 'healthy'
