@@ -198,3 +198,46 @@ def test_a_simulated_runout_the_coherent_test_misses_is_found_per_harmonic():
     before = dataclasses.replace(vb.VIBRATION_CALIBRATED, order1_log10p=4.0,
                                  order1_per_harmonic=False, alias_guard=0.0)
     assert vb.classify_vibration(vb.VibrationFeatures(**f), before).fault == 'healthy'
+
+
+def test_the_tuner_takes_the_guarded_targets_order_1_evidence_as_zero():
+    # scripts/make_vibration_dataset.tune_vibration: the order-1 floor is 1.05 x the largest
+    # healthy value the rule reads. Ten healthy targets with per-harmonic values 0.4-4.0 and one
+    # more at 13.3 whose fold is 0.017 from order 1 (set A case 182 on the verlet_mm model), and
+    # ten run-outs at 7-8.8: with the guard (default 0.5) the floor is 1.05 x 4.0 = 4.2 and every
+    # target is right; without it 1.05 x 13.3 and the run-outs read healthy.
+    import importlib.util
+    import sys
+
+    scripts = ROOT / 'scripts'
+    sys.path.insert(0, str(scripts))
+    try:
+        spec = importlib.util.spec_from_file_location('make_vibration_dataset',
+                                                      scripts / 'make_vibration_dataset.py')
+        mvd = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mvd)
+    finally:
+        sys.path.remove(str(scripts))
+    base = dict(carrier_rms_m_s2=1.0, modulation_ratio=0.005, sideband_1_ratio=0.005,
+                tooth_wise_ratio=1.0, sideband_snr=1.0, am_order1=0.0, pm_order1_rad=0.0,
+                pm_tooth_wise_rad=0.0, demod_harmonic=1, n_revolutions=10, tooth_log10p=0.5,
+                am_pm_amplitude=3.0, order1_log10p=0.5, alias_fold_offset=3.0)
+    rows = []
+
+    def add(lab, **kw):
+        f = vb.VibrationFeatures(**{**base, **kw})
+        rows.append({'vibration': {'gear_1': f.as_dict()}, 'truth': {'gear_1': lab},
+                     'id': len(rows)})
+    for i in range(10):
+        add('healthy', order1_harmonic_log10p=0.4 * (i + 1))
+        add('runout', order1_harmonic_log10p=7.0 + 0.2 * i)
+    add('healthy', order1_harmonic_log10p=13.3, alias_fold_offset=0.017)
+    guarded = mvd.tune_vibration(rows)
+    assert guarded.alias_guard == mvd.ALIAS_GUARD == 0.5
+    assert guarded.order1_log10p == pytest.approx(1.05 * 4.0, abs=1e-3)
+    assert [vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), guarded).fault
+            for r in rows] == [r['truth']['gear_1'] for r in rows]
+    plain = mvd.tune_vibration(rows, alias_guard=0.0)
+    assert plain.alias_guard == 0.0 and plain.order1_log10p >= 1.05 * 13.3 - 1e-3
+    assert {vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), plain).fault
+            for r in rows} == {'healthy'}
