@@ -892,9 +892,9 @@ def alias_fold_order(samples_per_revolution: float, n_teeth: int) -> float:
     onto the modulation order ``o = (fs / f) mod Z`` beside *every* mesh harmonic (the same line
     is order ``o - Z`` of the next harmonic). In a real DAQ that is the anti-alias filter's
     residue; in a fixed-step simulation with one step per sample the integrator's fold of the
-    mesh force's harmonics near the step rate (docs/analysis.md, Calibration: ``pmtrace``). Where ``o`` lies within
-    ``1 / (2 R)`` of an integer order, the folded line turns by less than half a cycle over the
-    ``R`` revolutions averaged and reads as synchronous modulation.
+    mesh force's harmonics near the step rate (docs/analysis.md, Calibration: ``pmtrace``).
+    Where ``o`` lies within ``1 / (2 R)`` of an integer order, the folded line turns by less
+    than half a cycle over the ``R`` revolutions averaged and reads as synchronous modulation.
 
     Parameters
     ----------
