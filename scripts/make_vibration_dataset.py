@@ -539,9 +539,11 @@ def tune_vibration(tune: list[dict], order1_test: str = 'harmonics',
 #: false-alarm probability per target and test of the mesh-wide terms, as ``-log10 p``
 FALSE_ALARM_LOG10P = 4.0
 #: the tuner's aliasing-fold guard (``VibrationThresholds.alias_guard``, cycles over the
-#: window; ``--alias-guard``); 0.5: the half cycle that ``vibration.tooth_orders`` leaves out
-#: for the other shaft's orders
-ALIAS_GUARD = 0.5
+#: window; ``--alias-guard``): off (0), as shipped; the fold it would guard against is the
+#: simulator's fixed-step artefact, not a rig's (0.5, the half cycle that
+#: ``vibration.tooth_orders`` leaves out for the other shaft's orders, was measured: same figures
+#: on the held-out half and sets B, C, two tuning targets fewer)
+ALIAS_GUARD = 0.0
 
 
 def _vibration_variant(mesh_harmonics, scatter_keep, weight_pool=None) -> str:

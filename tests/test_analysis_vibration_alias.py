@@ -204,8 +204,9 @@ def test_the_tuner_takes_the_guarded_targets_order_1_evidence_as_zero():
     # scripts/make_vibration_dataset.tune_vibration: the order-1 floor is 1.05 x the largest
     # healthy value the rule reads. Ten healthy targets with per-harmonic values 0.4-4.0 and one
     # more at 13.3 whose fold is 0.017 from order 1 (set A case 182 on the verlet_mm model), and
-    # ten run-outs at 7-8.8: with the guard (default 0.5) the floor is 1.05 x 4.0 = 4.2 and every
-    # target is right; without it 1.05 x 13.3 and the run-outs read healthy.
+    # ten run-outs at 7-8.8: with the guard at 0.5 (the tuner's default is 0, off) the floor
+    # is 1.05 x 4.0 = 4.2 and every target is right; without it 1.05 x 13.3 and the run-outs
+    # read healthy.
     import importlib.util
     import sys
 
@@ -232,8 +233,9 @@ def test_the_tuner_takes_the_guarded_targets_order_1_evidence_as_zero():
         add('healthy', order1_harmonic_log10p=0.4 * (i + 1))
         add('runout', order1_harmonic_log10p=7.0 + 0.2 * i)
     add('healthy', order1_harmonic_log10p=13.3, alias_fold_offset=0.017)
-    guarded = mvd.tune_vibration(rows)
-    assert guarded.alias_guard == mvd.ALIAS_GUARD == 0.5
+    assert mvd.ALIAS_GUARD == 0.0
+    guarded = mvd.tune_vibration(rows, alias_guard=0.5)
+    assert guarded.alias_guard == 0.5
     assert guarded.order1_log10p == pytest.approx(1.05 * 4.0, abs=1e-3)
     assert [vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), guarded).fault
             for r in rows] == [r['truth']['gear_1'] for r in rows]

@@ -108,10 +108,10 @@ def test_rule_reads_the_per_harmonic_test_only_when_told():
     per_h = vb.VibrationThresholds(**{**coherent.__dict__, 'order1_per_harmonic': True})
     v = vb.classify_vibration(f, per_h)
     assert v.fault == 'runout' and v.runout_score == pytest.approx(min(9.0 / 4.0, 2.0 / 0.6))
-    # shipped since vib9: the per-harmonic tests with the aliasing-fold guard (the healthy
-    # target they flagged, set A case 182, had the fold at order 0.983: docs/analysis.md)
+    # shipped since vib9: the per-harmonic tests, the aliasing-fold guard off (the fold is the
+    # simulator's step, docs/analysis.md and docs/dynamics.md's default policy)
     assert vb.VIBRATION_CALIBRATED.order1_per_harmonic is True
-    assert vb.VIBRATION_CALIBRATED.alias_guard == 0.5
+    assert vb.VIBRATION_CALIBRATED.alias_guard == 0.0
 
 
 def test_tuner_detects_order_1_with_the_chosen_test(monkeypatch):

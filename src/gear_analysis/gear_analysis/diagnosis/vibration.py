@@ -49,9 +49,11 @@ harmonic of the TSA's passband without a common phase (Bonferroni,
 differently and its signature sits at the harmonic nearest a housing resonance. Its one known
 false alarm, a healthy run whose sampling (a fixed-step simulation's step) folds the mesh
 harmonics near the sample rate onto modulation order ``(fs / f_shaft) mod Z`` within half a
-cycle over the window of order 1, is taken out by the aliasing-fold guard
-(:func:`alias_fold_order`, feature ``alias_fold_offset``, ``VibrationThresholds.alias_guard``):
-there the order-1 terms take no evidence.
+cycle over the window of order 1, is the simulator's: it shrinks at 4 sub-steps (docs/dynamics.md,
+default policy). The aliasing-fold guard (:func:`alias_fold_order`, feature ``alias_fold_offset``,
+``VibrationThresholds.alias_guard``), which would take the order-1 evidence away there, is off in
+the shipped rule: a DAQ's anti-alias filter leaves no such line, and a guard would blind the rule
+to a real run-out at those speeds.
 
 Run-out: a detected once-per-turn modulation of the whole mesh with the AM of the
 centre-distance swing, no tooth-wise modulation, no strong sidebands; an eq. 3 index error's
@@ -235,9 +237,9 @@ class VibrationThresholds:
 #: --holdout-seed 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A by case id
 #: (120 runs, 203 targets; 86.2 % there). Since vib9 the order-1 detection reads the coherent
 #: test and one test per passband harmonic (``order1_per_harmonic``, Bonferroni; the tuning
-#: half's largest healthy value 4.65, so ``order1_log10p`` = 1.05 x that) and the aliasing-fold
-#: guard is on (``alias_guard`` 0.5: no order-1 evidence where ``(fs / f_shaft) mod Z`` is
-#: within half a cycle over the window of order 1). Held-out half 163/197 (82.7 %), set B
+#: half's largest healthy value 4.65, so ``order1_log10p`` = 1.05 x that; the same with and
+#: without the aliasing-fold guard, which is off: ``alias_guard`` 0, the fold is the
+#: simulator's, not a rig's). Held-out half 163/197 (82.7 %), set B
 #: 171/200 (85.5 %) with one healthy target flagged (B.85, the tooth-wise test: a ball-pass
 #: line of the other shaft near an integer order, flagged by the rule before too); short of the
 #: 95 % goal, mostly combined faults (read index) and run-outs below the detection level over
@@ -249,7 +251,7 @@ VIBRATION_CALIBRATED = VibrationThresholds(
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 120 '
             'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=math.inf,
     order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.881, tooth_log10p=4.0,
-    runout_am_pm_amplitude=0.6717, order1_per_harmonic=True, alias_guard=0.5)
+    runout_am_pm_amplitude=0.6717, order1_per_harmonic=True, alias_guard=0.0)
 
 
 @dataclass(frozen=True)
