@@ -172,3 +172,19 @@ def test_two_namespaced_rigs_in_one_domain_do_not_cross(ros_processes, ros_env, 
     assert sorted(p.name for p in tmp_a.iterdir()) == [], sorted(tmp_a.iterdir())
     _check_rig_bag(read_bag_messages(bag_a), 'rig_a', 'healthy', duration)
     _check_rig_bag(read_bag_messages(bag_b), 'rig_b', 'index_error', duration)
+
+
+def test_every_node_starts_with_one_blas_thread_unless_the_caller_chose():
+    # gear_rig.bringup.NODE_ENVIRONMENT: OpenBLAS's spinning worker threads cost the rig's
+    # shared cores (8.0 ms of CPU for one 72,000-sample dot product, 0.015 ms with one thread).
+    from gear_rig.bringup import NODE_ENVIRONMENT, node_environment
+
+    assert NODE_ENVIRONMENT == {'OPENBLAS_NUM_THREADS': '1'}
+    env = node_environment({'PATH': '/bin'})
+    assert env == {'PATH': '/bin', 'OPENBLAS_NUM_THREADS': '1'}
+    assert node_environment({'OPENBLAS_NUM_THREADS': '2'})['OPENBLAS_NUM_THREADS'] == '2'
+    # the launch files set the same variable on each node they start
+    xml = (REPO / 'src/gear_rig/launch/rig.launch.xml').read_text()
+    assert xml.count('<env name="OPENBLAS_NUM_THREADS" value="1"/>') == xml.count('<node ')
+    assert 'additional_env=dict(NODE_ENVIRONMENT)' in (
+        REPO / 'src/gear_rig/launch/rig.launch.py').read_text()

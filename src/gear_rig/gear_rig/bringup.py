@@ -13,6 +13,22 @@ SIM_NODE = 'gear_simulator'
 ANALYZER_NODE = 'gear_analyzer'
 RECORDER_NODE = 'gear_recorder'
 
+#: Environment every node of the rig starts with (where the caller has not set the variable):
+#: one BLAS thread per process. The rig's three processes share the machine's cores, and
+#: OpenBLAS's worker threads spin-wait for work: in a process that had imported
+#: gear_analysis, one ``np.dot`` of two 72,000-sample vectors cost 8.0 ms of CPU, against
+#: 0.015 ms with ``OPENBLAS_NUM_THREADS=1`` (2-core machine, 2026-12-16, vibspeed9). The
+#: variable is read when NumPy loads OpenBLAS, so it must be set before the process starts.
+NODE_ENVIRONMENT = {'OPENBLAS_NUM_THREADS': '1'}
+
+
+def node_environment(environ: dict) -> dict:
+    """``environ`` with :data:`NODE_ENVIRONMENT` added where it does not set a variable."""
+    env = dict(environ)
+    for name, value in NODE_ENVIRONMENT.items():
+        env.setdefault(name, value)
+    return env
+
 
 @dataclass(frozen=True)
 class NodeSpec:

@@ -40,7 +40,7 @@ import threading
 import time
 from pathlib import Path
 
-from gear_rig.bringup import ANALYZER_NODE, RECORDER_NODE, SIM_NODE
+from gear_rig.bringup import ANALYZER_NODE, RECORDER_NODE, SIM_NODE, node_environment
 
 CLI_NODE_PREFIX = 'gear_rig_cli'
 
@@ -609,7 +609,8 @@ def _cmd_run(args, signals: StopSignals) -> int:
             if stop.is_set():
                 raise _StopRequested
             procs.append(ManagedProcess(kinds[spec.name], node_argv(spec, params_file, namespace),
-                                        log_path=log_dir / f'{kinds[spec.name]}.log'))
+                                        log_path=log_dir / f'{kinds[spec.name]}.log',
+                                        env=node_environment(os.environ)))
         recording = bool(args.record)
 
         schedule = sorted(args.at or [])

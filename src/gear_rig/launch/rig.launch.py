@@ -63,12 +63,15 @@ def generate_launch_description():
     from launch.substitutions import LaunchConfiguration
     from launch_ros.actions import Node
 
+    from gear_rig.bringup import NODE_ENVIRONMENT
+
     def nodes(context):
         values = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
         namespace = values['namespace'].strip('/')
         return [Node(package=spec.package, executable=spec.executable, name=spec.name,
                      namespace=namespace or None, parameters=[spec.parameters],
-                     arguments=list(spec.arguments), output='screen')
+                     arguments=list(spec.arguments), output='screen',
+                     additional_env=dict(NODE_ENVIRONMENT))
                 for spec in node_specs(values)]
 
     return LaunchDescription(

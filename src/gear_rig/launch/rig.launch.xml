@@ -11,9 +11,11 @@
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
     <node pkg="gear_analysis" exec="analyzer" name="gear_analyzer" output="screen">
+      <env name="OPENBLAS_NUM_THREADS" value="1"/>  <!-- gear_rig.bringup.NODE_ENVIRONMENT -->
       <param name="window_revolutions" value="$(var window_revolutions)"/>
     </node>
     <node pkg="gear_sim" exec="simulator" name="gear_simulator" output="screen">
+      <env name="OPENBLAS_NUM_THREADS" value="1"/>
       <param name="config_file" value="$(var config)"/>
       <param name="real_time_factor" value="$(var real_time_factor)"/>
       <param name="duration_s" value="$(var duration_s)"/>
