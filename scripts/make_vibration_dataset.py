@@ -47,7 +47,7 @@ from dataset_cases import add_runout, load_case_config, log_uniform  # noqa: E40
 from gear_analysis.diagnosis import sources  # noqa: E402
 from gear_analysis.diagnosis import vibration as vb  # noqa: E402
 from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds  # noqa: E402
-from gear_rig.contract.truth import NominalGearing  # noqa: E402
+from gear_rig.contract.truth import NominalBearings, NominalGearing, bearing_kinematics  # noqa: E402,E501
 
 PAIRS = ((28, 28), (25, 31), (21, 37))
 LABEL_WEIGHTS = {'healthy': 0.25, 'index_error': 0.35, 'runout': 0.25, 'index_error+runout': 0.15}
@@ -64,8 +64,10 @@ WINDOW = 10
 #: the LTE from the encoders less their aliased quantisation lines
 #: (``pipeline.remove_quantisation_beats``); 13: the mesh tables read on a C1 grid 8x finer
 #: (``simulation.mesh_table_refinement``, issue 9's step fold, fold8), merged with 12; (14: the
-#: verlet_mm default, reverted); 15: the aliasing-fold offset ``alias_fold_offset`` (vib9)
-FEATURES_VERSION = 15
+#: verlet_mm default, reverted); 15: the aliasing-fold offset ``alias_fold_offset`` (vib9);
+#: 16: the bearings' ball-pass lines left out of the modulation tests (``NominalGearing.
+#: bearings`` from the case's configuration, ``vibration.bearing_modulation_orders``, bpf9)
+FEATURES_VERSION = 16
 
 
 def _index_fault(rng, z: int) -> dict:
@@ -147,8 +149,11 @@ def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
     # measured encoders, accelerometers (with their clip flags) and tachometers, as from a bag
     signals = rig_signals_from_block(stepper.advance(n), output_torque_n_m=case['torque_n_m'],
                                      input_speed_rad_s=case['speed_rad_s'])
+    # the bearings as the configuration names them (one section for both shafts, as the
+    # GroundTruth's config_yaml gives them to the analyser: truth.gearing_from_config_yaml)
+    kin = bearing_kinematics(dataclasses.asdict(cfg.bearings))
     geometry = NominalGearing(case['z1'], case['z2'], cfg.gears.module_m,
-                              cfg.gears.pressure_angle_rad)
+                              cfg.gears.pressure_angle_rad, NominalBearings(kin, kin))
     return signals, geometry
 
 

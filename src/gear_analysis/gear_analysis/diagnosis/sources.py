@@ -175,9 +175,12 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
                                 f'({exc}).') from exc
         angle_names.append(angles[gear][2])
         z = z1 if gear == 1 else z2
+        z_other = z2 if gear == 1 else z1
+        # the bearings' ball-pass lines, where the configuration names the bearings (issue 9)
+        lines = vb.bearing_line_orders(geometry.bearings, gear, z / z_other)
         feats, demod = vb.vibration_features(
             res, n_teeth=z, own_channels=own,
-            other_teeth=None if geometry.is_one_to_one else (z2 if gear == 1 else z1))
+            other_teeth=None if geometry.is_one_to_one else z_other, bearing_lines=lines)
         # where the DAQ's sampling folds the mesh harmonics near fs (vb.alias_fold_offset)
         f_shaft = abs(res.mean_shaft_frequency_hz)
         feats = dataclasses.replace(feats, alias_fold_offset=(

@@ -170,6 +170,12 @@ WEIGHT_POOL = 'median'
 #: marks "the module constant" for the arguments above
 _DEFAULT = object()
 
+#: Harmonics ``k = 1..K`` of the bearings' outer-race ball pass whose orders (and their
+#: intermodulation with the mesh harmonics) are left out of the modulation tests where the
+#: analysis knows the bearings (:func:`bearing_line_orders`; issue 9, the B.85 trace: the
+#: input shaft's ``2 BPFO``)
+BEARING_HARMONICS = 3
+
 
 @dataclass(frozen=True)
 class VibrationThresholds:
@@ -318,6 +324,14 @@ class VibrationFeatures:
         Distance from modulation order 1 of the order ``(fs / f_shaft) mod Z`` onto which the
         DAQ's sampling (and a fixed-step simulation's step) folds the mesh harmonics near the
         sample rate (:func:`alias_fold_offset`) [1]; NaN where the sample rate is not known.
+    n_bearing_orders : int
+        Tooth-wise orders left out because a bearing line lies within ``0.5 / R`` of them
+        (:func:`bearing_modulation_orders`; beyond those :func:`tooth_orders` leaves out for
+        the other shaft) [1]; 0 without bearing data.
+    bearing_order1 : int
+        1 where a bearing line lies within ``0.5 / R`` of modulation order 1: the order-1 tests
+        (``pm1_log10p``, ``am1_log10p``, ``order1_log10p``, ``order1_harmonic_log10p``) are then
+        not made (0) [1].
     """
 
     carrier_rms_m_s2: float
@@ -343,6 +357,8 @@ class VibrationFeatures:
     order1_harmonic_log10p: float = 0.0
     order1_best_harmonic: int = 0
     alias_fold_offset: float = math.nan
+    n_bearing_orders: int = 0
+    bearing_order1: int = 0
 
     def as_dict(self) -> dict:
         """Feature name -> value (the fields in order; flat numbers, so no deep copy)."""
@@ -402,7 +418,8 @@ def n_mesh_harmonics(n_teeth: int, n_per_rev: int, max_harmonics: int | None = 6
 def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
                        own_channels=None, other_teeth: int | None = None,
                        mesh_wide_harmonics=_DEFAULT, scatter_keep=_DEFAULT,
-                       weight_keep=_DEFAULT) -> tuple[VibrationFeatures, DemodResult]:
+                       weight_keep=_DEFAULT, bearing_lines=None
+                       ) -> tuple[VibrationFeatures, DemodResult]:
     """Features of one shaft's accelerometer TSA (``res.revolutions`` (R, N, channels)).
 
     ``own_channels`` (indices, default all) are the channels of the accelerometer on the gear's
@@ -413,7 +430,9 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
     revolution scatter kept to ``scatter_keep`` of its quietest periodogram bins
     (:func:`trimmed_scatter`; ``weight_keep`` likewise for the weights of the harmonics and
     channels). ``other_teeth``: teeth of the gear on the other shaft of an
-    unequal pair (see :func:`tooth_orders`).
+    unequal pair (see :func:`tooth_orders`). ``bearing_lines``: the bearings' line orders in
+    this shaft's order domain (:func:`bearing_line_orders`; ``None``: no bearing data, as
+    before), left out of the modulation tests (:func:`bearing_modulation_orders`).
     """
     every = res.revolutions if res.revolutions.ndim == 3 else res.revolutions[..., None]
     n = every.shape[1]
@@ -421,14 +440,14 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
     return features_from_coefficients(
         coef_all, n, n_teeth=n_teeth, max_harmonics=max_harmonics, own_channels=own_channels,
         other_teeth=other_teeth, mesh_wide_harmonics=mesh_wide_harmonics,
-        scatter_keep=scatter_keep, weight_keep=weight_keep)
+        scatter_keep=scatter_keep, weight_keep=weight_keep, bearing_lines=bearing_lines)
 
 
 def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth: int,
                                max_harmonics: int = 6, own_channels=None,
                                other_teeth: int | None = None,
                                mesh_wide_harmonics=_DEFAULT, scatter_keep=_DEFAULT,
-                               weight_keep=_DEFAULT
+                               weight_keep=_DEFAULT, bearing_lines=None
                                ) -> tuple[VibrationFeatures, DemodResult]:
     """:func:`vibration_features` from the revolutions' order coefficients.
 
@@ -479,11 +498,18 @@ def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth:
             for i in range(0, am1.size - 1, 2)]
     wide = np.arange(1, n_mesh_harmonics(z, n, mesh_wide_harmonics) + 1)
     n_rev = coef.shape[0]
-    mesh_wide = mesh_wide_features(coef_all, z, wide, tooth_orders(z, n_rev, other_teeth),
+    orders = tooth_orders(z, n_rev, other_teeth)
+    near = bearing_modulation_orders(bearing_lines, z, n_rev, half)
+    kept = orders[~np.isin(orders, near)]
+    mesh_wide = mesh_wide_features(coef_all, z, wide, kept,
                                    scatter_keep=scatter_keep, weight_keep=weight_keep)
     per_h = harmonic_order1_log10p(coef_all, z, np.arange(1, n_mesh_harmonics(z, n, None) + 1))
     o1_h = max(0.0, max(mesh_wide['order1_log10p'], float(np.max(per_h)))
                - math.log10(per_h.size + 1))
+    bearing_order1 = int(1 in near)
+    if bearing_order1:              # a bearing line reads as once-per-turn: no order-1 test
+        mesh_wide.update(pm1_log10p=0.0, am1_log10p=0.0, order1_log10p=0.0)
+        o1_h = 0.0
     feats = VibrationFeatures(
         carrier_rms_m_s2=float(math.sqrt(car)),
         modulation_ratio=float(math.sqrt((sb1 + high) / car)),
@@ -497,7 +523,9 @@ def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth:
         pm1_snr=float(math.sqrt(np.sum(np.abs(pm1) ** 2 / pm1_var))),
         am1_xy_diff_snr=float(math.sqrt(np.sum(np.square(diff)))) if diff else 0.0,
         pm_high_z=float(pm_high_z), order1_harmonic_log10p=float(o1_h),
-        order1_best_harmonic=int(np.argmax(per_h)) + 1, **mesh_wide)
+        order1_best_harmonic=int(np.argmax(per_h)) + 1,
+        n_bearing_orders=int(orders.size - kept.size), bearing_order1=bearing_order1,
+        **mesh_wide)
     return feats, demod
 
 
@@ -719,6 +747,71 @@ def tooth_orders(n_teeth: int, n_revolutions: int, other_teeth: int | None = Non
     step = z / float(other_teeth)
     near = np.abs(k - np.round(k / step) * step)
     return k[near >= 0.5 / max(1, int(n_revolutions))]
+
+
+def bearing_line_orders(bearings, shaft: int, speed_ratio: float = 1.0,
+                        n_harmonics: int = BEARING_HARMONICS) -> np.ndarray:
+    """Orders of the bearings' ball-pass lines in shaft ``shaft``'s order domain [1].
+
+    What the rig's healthy bearings make (``gear_sim.dynamics.bearings``): the inner ring turns
+    with the shaft, the outer ring is fixed and the balls, all alike, sit at the cage angle, so
+    the load zone's stiffness repeats each time a ball passes a point of the outer race, at
+    ``BPFO = Z_b FTF`` orders (``FTF = (1 - d / D_p cos alpha) / 2``), and at its harmonics
+    (the Hertzian contacts with clearance are strongly nonlinear): the varying compliance
+    (Sunnersjo, J. Sound Vib. 58 (1978) 363). Without a defect there is no BPFI (a uniform
+    inner race turning through a load zone fixed in space changes nothing), no BSF (uniform
+    balls) and no line at FTF itself (the pattern of ``Z_b`` equal balls repeats ``Z_b`` times
+    per turn of the cage), so the lines are ``k BPFO``, ``k = 1..n_harmonics``, of both
+    shafts, the other shaft's scaled by its speed over this one's.
+
+    Parameters
+    ----------
+    bearings : gear_rig.contract.truth.NominalBearings or None
+        The shafts' bearings; ``None`` gives no line.
+    shaft : int
+        1 or 2: the shaft whose orders are wanted.
+    speed_ratio : float
+        The other shaft's speed over this one's [1]: ``Z_self / Z_other`` (1 for a 1:1 pair).
+    n_harmonics : int
+        ``K`` [1].
+
+    Returns
+    -------
+    ndarray
+        The line orders [1] (empty without bearings), this shaft's ``K`` first.
+    """
+    if bearings is None or n_harmonics < 1:
+        return np.zeros(0)
+    k = np.arange(1, int(n_harmonics) + 1, dtype=float)
+    other = 2 if shaft == 1 else 1
+    return np.concatenate((k * bearings.of_shaft(shaft).bpfo_order,
+                           k * bearings.of_shaft(other).bpfo_order * float(speed_ratio)))
+
+
+def bearing_modulation_orders(lines, n_teeth: int, n_revolutions: int, max_order: int
+                              ) -> np.ndarray:
+    """Modulation orders ``1..max_order`` within ``0.5 / R`` of a bearing line [1].
+
+    A line at shaft order ``l`` that modulates the mesh makes sidebands at ``m Z +- l`` of every
+    mesh harmonic ``m`` (the lines at ``m Z +- 3.6`` of the labelled set), read at modulation
+    order ``|l|``; the line itself (added, not modulating) sits at ``l - m Z`` from harmonic
+    ``m``: every line is at modulation offset ``|j Z +- l|`` for some integer ``j``. Where that
+    lies within ``0.5 / R`` of an integer order ``k`` it turns by less than half a cycle over the
+    ``R`` revolutions averaged and reads as synchronous at ``k`` (TSA suppresses it by only
+    about ``1 / R``), exactly as the other shaft's orders (:func:`tooth_orders`): such ``k``
+    are returned (sorted, unique).
+    """
+    lines = np.abs(np.asarray([] if lines is None else lines, dtype=float).ravel())
+    if lines.size == 0 or max_order < 1:
+        return np.zeros(0, dtype=int)
+    z = float(int(n_teeth))
+    tol = 0.5 / max(1, int(n_revolutions))
+    j = np.arange(0, int(math.ceil((lines.max() + max_order) / z)) + 2)
+    offsets = np.abs(np.concatenate(((j[:, None] * z - lines[None, :]).ravel(),
+                                     (j[:, None] * z + lines[None, :]).ravel())))
+    k = np.round(offsets)
+    hit = (np.abs(offsets - k) < tol) & (k >= 1) & (k <= max_order)
+    return np.unique(k[hit].astype(int))
 
 
 def mesh_wide_features(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray,
