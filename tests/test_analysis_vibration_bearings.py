@@ -59,6 +59,13 @@ def test_rig_file_and_ground_truth_layouts_give_the_bearings_of_both_shafts():
     assert g.bearings.of_shaft(1).bpfo_order == pytest.approx(3.62075, abs=1e-5)
     dotted = GEARS + ''.join(f'bearings.{k}: {v}\n' for k, v in TABLE1.items())
     assert gearing_from_config_yaml(dotted).bearings == g.bearings
+    # the simulator's GroundTruth.config_yaml (what a bag and the live analyser read)
+    from gear_sim.dynamics.stepper import RigStepper
+    from gear_sim.params import load_config
+    gt = RigStepper(load_config(RIG_FILE, ['bearings.n_balls=8'])).ground_truth()
+    eight = gearing_from_config_yaml(gt.config_yaml).bearings
+    assert eight.shaft_1.n_balls == eight.shaft_2.n_balls == 8
+    assert eight.shaft_1.bpfo_order == pytest.approx(4.0 * (1 - 12.7 / 64.9985), rel=1e-9)
     # no bearings section: no bearing data, the gearing as before
     plain = gearing_from_config_yaml(GEARS)
     assert plain.bearings is None
@@ -221,3 +228,49 @@ def test_a_line_at_order_one_leaves_the_order_one_tests_out():
 def test_bearing_kinematics_is_a_plain_dataclass():
     b = BearingKinematics(9, 12.7e-3, 0.5 * (77.706e-3 + 52.291e-3))
     assert b.contact_angle_rad == 0.0 and b == bearing_kinematics(TABLE1)
+
+
+def test_set_b_case_85_reads_healthy_with_the_bearings_of_its_configuration():
+    # gear_sim through the measured chain, set B case 85 of the labelled set (25/31, 2665 rpm,
+    # 130 N m, healthy, 0.5 m/s^2 accelerometer noise; the dataset script's overrides and its
+    # fixed torque grid of the mesh tables). Measured in the labelled set: gear 2's tooth_log10p
+    # 4.16 without the bearings (read index error, the shipped threshold 4.0), 0.32 with them
+    # (order 9 left out). The run is seeded (deterministic); the tolerances cover floating-point
+    # differences only.
+    import dataclasses
+    import importlib.util
+    import sys
+
+    from gear_analysis.diagnosis import sources
+    from gear_analysis.diagnosis.sources import AnalysisSettings
+
+    scripts = RIG_FILE.parents[1] / 'scripts'
+    sys.path.insert(0, str(scripts))
+    try:
+        spec = importlib.util.spec_from_file_location('make_vibration_dataset',
+                                                      scripts / 'make_vibration_dataset.py')
+        mvd = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mvd)
+    finally:
+        sys.path.remove(str(scripts))
+    case = {'id': 85, 'seed_set': 777, 'z1': 25, 'z2': 31, 'label': 'healthy',
+            'torque_n_m': 129.651447114781, 'speed_rad_s': 279.12172596058986,
+            'accelerometer_noise_m_s2': 0.5, 'seed': 1557287256,
+            'faults': {'gear_1': {}, 'gear_2': {}}, 'kinds': {}}
+    signals, geometry = mvd.simulate(case)
+    assert geometry.bearings == _table1()
+    settings = AnalysisSettings(window_revolutions=10)
+    out = {}
+    for name, g in (('with', geometry), ('without', dataclasses.replace(geometry,
+                                                                        bearings=None))):
+        d = sources.analyze_vibration(signals, g, settings=settings)
+        out[name] = {x.target: (x.fault, x.features()) for x in d.gears}
+    fault, f = out['without']['gear_2']
+    assert f['tooth_log10p'] == pytest.approx(4.16, abs=0.05) and fault == 'index_error'
+    assert f['n_bearing_orders'] == 0 and f['n_revolutions'] == 8
+    fault, f = out['with']['gear_2']
+    assert f['tooth_log10p'] == pytest.approx(0.32, abs=0.05) and fault == 'healthy'
+    assert f['n_bearing_orders'] == 1 and f['bearing_order1'] == 0
+    # gear 1 (10 revolutions): no line near a tooth-wise order, the same features either way
+    assert out['with']['gear_1'][1] == dict(out['without']['gear_1'][1])
+    assert out['with']['gear_1'][0] == 'healthy'
