@@ -55,6 +55,13 @@ default policy). The aliasing-fold guard (:func:`alias_fold_order`, feature ``al
 the shipped rule: a DAQ's anti-alias filter leaves no such line, and a guard would blind the rule
 to a real run-out at those speeds.
 
+The bearings' lines (issue 9, bpf9): where the gearing names the bearings
+(``NominalGearing.bearings``, from the configuration's ``bearings`` section), the orders within
+``0.5 / R`` of a ball-pass line ``k BPFO`` of either shaft or of its intermodulation with the
+mesh are left out of the tooth-wise test (and the order-1 tests are not made where one lands on
+order 1): :func:`bearing_line_orders`, :func:`bearing_modulation_orders`. Without bearing data
+the tests are those before.
+
 Run-out: a detected once-per-turn modulation of the whole mesh with the AM of the
 centre-distance swing, no tooth-wise modulation, no strong sidebands; an eq. 3 index error's
 order-1 PM is the same mesh PM with little AM; tooth-wise content (a local pitch defect, eq. 3
