@@ -274,3 +274,11 @@ def test_set_b_case_85_reads_healthy_with_the_bearings_of_its_configuration():
     # gear 1 (10 revolutions): no line near a tooth-wise order, the same features either way
     assert out['with']['gear_1'][1] == dict(out['without']['gear_1'][1])
     assert out['with']['gear_1'][0] == 'healthy'
+
+
+def test_the_gears_are_checked_before_the_bearings():
+    # a configuration bad in both: the gears' error is the one reported (as before bpf9)
+    text = ('gears: {n_teeth_1: abc, n_teeth_2: 31, module_m: 3.175e-3, pressure_angle_rad: '
+            '0.349}\nbearings: {n_balls: nine}\n')
+    with pytest.raises(GroundTruthError, match='gears of the configuration are not numeric'):
+        gearing_from_config_yaml(text)

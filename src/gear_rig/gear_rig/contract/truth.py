@@ -8,6 +8,7 @@ Both the live analyser and the offline reader call these functions (never their 
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -236,16 +237,16 @@ def gearing_from_config_yaml(text: str) -> NominalGearing:
     gears = _find_gears(data)
     if gears is None:
         raise GroundTruthError('the configuration has no gears section')
-    section = _find_section(data, 'bearings')
-    bearings = None
-    if section is not None:
-        kin = bearing_kinematics(section)
-        bearings = NominalBearings(kin, kin)
     try:
-        return nominal_gearing(gears['n_teeth_1'], gears['n_teeth_2'], gears['module_m'],
-                               gears['pressure_angle_rad'], bearings)
+        gearing = nominal_gearing(gears['n_teeth_1'], gears['n_teeth_2'], gears['module_m'],
+                                  gears['pressure_angle_rad'])
     except KeyError as exc:
         raise GroundTruthError(f'the configuration lacks gears.{exc.args[0]}') from exc
+    section = _find_section(data, 'bearings')
+    if section is None:
+        return gearing
+    kin = bearing_kinematics(section)
+    return dataclasses.replace(gearing, bearings=NominalBearings(kin, kin))
 
 
 def fault_flags(ground_truth) -> tuple[bool, bool]:
