@@ -46,8 +46,11 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config' / 'table1_rig.yaml'
 FS = 75000.0
-#: (integrator, sub-steps per sample) settings compared
+#: (integrator, sub-steps per sample[, simulation.mesh_antialias]) settings compared
 SETTINGS = (('ode3', 1), ('verlet', 1), ('verlet_mm', 1), ('verlet', 2))
+#: added by ``--antialias``: the step-averaged mesh reading (docs/dynamics.md, "Anti-aliased
+#: reading"); the reference keeps the point reading
+ANTIALIAS_SETTINGS = (('ode3', 1, 'step_average'), ('verlet_mm', 1, 'step_average'))
 REFERENCE = ('ode3', 8)
 #: issue 14's 30x over the 15.9x of ode3 x1 on the machine it was set on
 GOAL_RATIO = 30.0 / 15.9
@@ -81,8 +84,14 @@ def _stepper(overrides=(), tables=None):
     return RigStepper(_config(overrides), mesh_tables=tables)
 
 
-def _setting(integrator, substeps):
-    return (f'simulation.integrator={integrator}', f'simulation.substeps_per_sample={substeps}')
+def _setting(integrator, substeps, antialias='point'):
+    return (f'simulation.integrator={integrator}', f'simulation.substeps_per_sample={substeps}',
+            f'simulation.mesh_antialias={antialias}')
+
+
+def _name(s) -> str:
+    """Label of a setting: ``verlet_mm x1`` or ``verlet_mm x1 step_average``."""
+    return f'{s[0]} x{s[1]}' + (f' {s[2]}' if len(s) > 2 and s[2] != 'point' else '')
 
 
 def single_runs(seconds: float, repeats: int) -> dict:
@@ -143,13 +152,13 @@ def cost_split(seconds: float, repeats: int) -> dict:
     return out
 
 
-def _response(tables, torque, rpm, fault, integrator, substeps):
+def _response(tables, torque, rpm, fault, integrator, substeps, antialias='point'):
     from gear_rig.contract import channels
     from gear_sim.dynamics.stepper import RigStepper
 
     cfg = _config((f'operating.output_torque_n_m={torque}',
                    f'operating.input_speed_rad_s={-rpm * 2.0 * math.pi / 60.0}',
-                   *_setting(integrator, substeps), *FAULTS[fault]))
+                   *_setting(integrator, substeps, antialias), *FAULTS[fault]))
     st = RigStepper(cfg, mesh_tables=tables)
     rev = int(round(FS * 60.0 / rpm))
     n_rev = max(1, int(round(3000.0 / rpm)))          # at least 20 ms analysed
@@ -203,7 +212,7 @@ def accuracy_grid(quick: bool):
     tables: dict[float, object] = {}
     passed = {s: 0 for s in SETTINGS}
     passed_fl = {s: 0 for s in SETTINGS}
-    head = ' '.join(f'| {s[0]} x{s[1]}: mean/LTE/force % h  floored    ' for s in SETTINGS)
+    head = ' '.join(f'| {_name(s)}: mean/LTE/force % h  floored    ' for s in SETTINGS)
     print('accuracy against ode3 x8 (issue criterion: mean < 1 %, each GMF 1-3 amplitude of the '
           'LTE and of the 1b1 LOA force < 5 % of itself; "h" = worst harmonic LTE/force; '
           f'"floored": < 5 % of max(itself, {FLOOR_FRACTION:g} x the largest GMF 1-3 amplitude '
@@ -225,9 +234,9 @@ def accuracy_grid(quick: bool):
                      f'{elf:5.2f}/{eff:5.2f} {"ok" if okf else "NO"}')
         print(line + ' ' + _load(), flush=True)
     print('points meeting the issue criterion: ' + ', '.join(
-        f'{s[0]} x{s[1]} {passed[s]}/{len(points)}' for s in SETTINGS))
+        f'{_name(s)} {passed[s]}/{len(points)}' for s in SETTINGS))
     print('points meeting the floored criterion: ' + ', '.join(
-        f'{s[0]} x{s[1]} {passed_fl[s]}/{len(points)}' for s in SETTINGS))
+        f'{_name(s)} {passed_fl[s]}/{len(points)}' for s in SETTINGS))
 
 
 _WARM = """
@@ -356,7 +365,15 @@ def main() -> None:
     parser.add_argument('--quick', action='store_true', help='three grid points only')
     parser.add_argument('--warm-only', action='store_true', help='only the warm start')
     parser.add_argument('--jobs', type=int, default=0, help='parameter sets in the batch (0: no)')
+    parser.add_argument('--antialias', action='store_true',
+                        help='add ode3 x1 and verlet_mm x1 with simulation.mesh_antialias '
+                             'step_average to the speed, grid and cost figures')
+    parser.add_argument('--no-warm', action='store_true',
+                        help='stop before the warm-start (and batch) figures')
     args = parser.parse_args()
+    global SETTINGS
+    if args.antialias:
+        SETTINGS = SETTINGS + ANTIALIAS_SETTINGS
     cfg = _config()
     default = (cfg.simulation.integrator, cfg.simulation.substeps_per_sample)
     print(f'{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, '
@@ -368,7 +385,7 @@ def main() -> None:
         base = best[('ode3', 1)]
         for s, (wall, cpu) in best.items():
             mark = ' (default)' if s == default else ''
-            print(f'one 75 kHz run, {s[0]} x{s[1]}{mark}: {wall:6.2f}x real time by wall '
+            print(f'one 75 kHz run, {_name(s)}{mark}: {wall:6.2f}x real time by wall '
                   f'clock, {cpu:6.2f}x per CPU second; vs ode3 x1: {wall / base[0]:.2f} '
                   f'(wall), {cpu / base[1]:.2f} (CPU; goal >= {GOAL_RATIO:.2f} for the '
                   f'default) {_load()}')
@@ -377,10 +394,12 @@ def main() -> None:
         split = cost_split(args.seconds, args.repeats)
         base = sum(split[('ode3', 1)])
         for s, (kern, chain) in split.items():
-            print(f'per sample, {s[0]} x{s[1]}: kernel {kern:.3f} us + sensor chain '
+            print(f'per sample, {_name(s)}: kernel {kern:.3f} us + sensor chain '
                   f'{chain:.3f} us (CPU) = {kern + chain:.3f} us, speed vs ode3 x1 '
                   f'{base / (kern + chain):.2f} (goal >= {GOAL_RATIO:.2f} for the default); '
                   f'the kernel alone would run {1e6 / (FS * kern):.1f}x real time {_load()}')
+    if args.no_warm:
+        return
     print(_ensure_build())
     imp, build, first, linalg, numba, aot = warm_start()
     print(f'warm start on the ahead-of-time kernels (fresh process, mesh tables and '

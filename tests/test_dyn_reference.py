@@ -105,8 +105,60 @@ def _flank_overlap(sigma, c1, c2, rb1, rb2, beta1, beta2):
     return -length + rb1 * _wrap(bt1 - beta1) + rb2 * _wrap(bt2 - beta2)
 
 
-def reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque):
-    """Mesh generalised forces on gear 1 and gear 2 [(fx, fy, tz), (fx, fy, tz)]."""
+#: Gauss-Legendre nodes and weights on [0, 1] (3 points: exact for the quadratic k o of a cell)
+_GL_X = 0.5 + 0.5 * np.array([-math.sqrt(0.6), 0.0, math.sqrt(0.6)])
+_GL_W = np.array([5.0, 8.0, 5.0]) / 18.0
+
+
+def window_integrals(roll, gap, stiffness, a_eff, lo, hi):
+    """Integrals over ``lo <= psi <= hi`` of a pair's contact (``simulation.mesh_antialias``).
+
+    ``(int k o, int k, int o, change of the gap, length)`` [SI x rad] over the part of the
+    window where the overlap ``o = a_eff - gap(psi)`` is positive and the gap finite, the gap
+    read linearly on ``roll`` and ``stiffness(psi)`` the torque-interpolated linear reading:
+    pieces between the table nodes and the zero of the overlap, Gauss-Legendre on each.
+    """
+    out = np.zeros(5)
+    cuts = np.concatenate([[lo], roll[(roll > lo) & (roll < hi)], [hi]])
+    for p, q in zip(cuts[:-1], cuts[1:]):
+        mid = 0.5 * (p + q)
+        if not roll[0] <= mid < roll[-1]:
+            continue
+        i = int(np.searchsorted(roll, mid, side='right')) - 1
+        g0, g1 = gap[i], gap[i + 1]
+        if not (np.isfinite(g0) and np.isfinite(g1)):
+            continue
+        slope = (g1 - g0) / (roll[i + 1] - roll[i])
+
+        def over(x, g0=g0, slope=slope, r0=roll[i]):
+            return a_eff - (g0 + slope * (x - r0))
+
+        if slope != 0.0:                      # the zero of the (linear) overlap in the cell
+            root = roll[i] + (a_eff - g0) / slope
+            if slope > 0.0:
+                q = min(q, root)
+            else:
+                p = max(p, root)
+        elif over(mid) <= 0.0:
+            continue
+        if q <= p:
+            continue
+        x = p + (q - p) * _GL_X
+        k = np.array([stiffness(xx) for xx in x])
+        o = over(x)
+        out += (q - p) * np.array([_GL_W @ (k * o), _GL_W @ k, _GL_W @ o, 0.0, 1.0])
+        out[3] += slope * (q - p)
+    return out
+
+
+def reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque, step_s=0.0):
+    """Mesh generalised forces on gear 1 and gear 2 [(fx, fy, tz), (fx, fy, tz)].
+
+    ``step_s`` > 0: each contact force averaged over the mesh angle a step of that length [s]
+    sweeps, centred on the pair's progress (``simulation.mesh_antialias: step_average``, the
+    definition of ``gear_sim.dynamics.mesh_forces``, "Anti-aliased reading"), by quadrature
+    (:func:`window_integrals`) instead of the kernels' closed form.
+    """
     g = cfg.gears
     z1, z2 = g.n_teeth_1, g.n_teeth_2
     rb1, rb2 = tables.base_radius_1_m, tables.base_radius_2_m
@@ -199,6 +251,37 @@ def reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque):
             u_dot = sign * w1 + shift_dot
             psi_dot = u_dot - d2_dot * lam - d2 * (-u_dot / (end1 - end2) if end1 != end2
                                                    else 0.0)
+            if step_s > 0.0:
+                half = 0.5 * step_s * abs(psi_dot)
+                if psi + half <= roll[0] or psi - half >= roll[-1]:
+                    continue
+                overlaps = [_flank_overlap(sigma, c1, c2, rb1, rb2,
+                                           base_angles(sigma, 1, k1), base_angles(sigma, 2, k2))
+                            for k2 in range(z2)]
+                k2 = int(np.argmin(np.abs(overlaps)))
+                a_eff = overlaps[k2] + sigma * math.cos(g.pressure_angle_rad) * (e1[k1]
+                                                                                 + e2[k2])
+                e_i, k_i, o_i, g_i, l_i = window_integrals(
+                    roll, gap_tab, lambda x: stiffness(k_tab, x), a_eff, psi - half, psi + half)
+                if l_i <= 0.0 or k_i <= 0.0:
+                    continue
+                damping = 2 * zeta * math.sqrt(k_i / l_i * _me(cfg, tables)) * l_i / (2 * half)
+                ramp = cfg.simulation.mesh_damping_ramp_m
+                if o_i / l_i < ramp:
+                    x = o_i / l_i / ramp
+                    damping *= x * x * (3.0 - 2.0 * x)
+                rate = ((cd1 - cd2) @ t + sigma * (rb1 * w1 + rb2 * w2)
+                        - g_i / l_i * psi_dot)
+                force = e_i / (2 * half) + damping * rate
+                if force <= 0.0:
+                    continue
+                pc = min(max(psi, roll[0]), roll[-1])
+                ang = sign * float(np.interp(pc, roll, ang_tab))
+                rot = np.array([[math.cos(ang), -math.sin(ang)],
+                                [math.sin(ang), math.cos(ang)]])
+                f_gear2 += force * (rot @ t)
+                f_side += force
+                continue
             if not roll[0] <= psi < roll[-1]:
                 continue
             gp = np.interp(psi, roll, gap_tab)
@@ -240,8 +323,12 @@ def _me(cfg, tables):
     return i * i / (i * tables.base_radius_2_m ** 2 + i * tables.base_radius_1_m ** 2)
 
 
-def reference_rhs(cfg, tables, errors, sign, t, u, theta_in, speed_in, acc_in, torque):
-    """du/dt by eq. 1 with the prescribed input (angle, speed, acceleration) given."""
+def reference_rhs(cfg, tables, errors, sign, t, u, theta_in, speed_in, acc_in, torque,
+                  step_s=0.0):
+    """du/dt by eq. 1 with the prescribed input (angle, speed, acceleration) given.
+
+    ``step_s``: as for :func:`reference_mesh`.
+    """
     n = md.N_DOF
     q = np.array(u[:n], dtype=float)
     v = np.array(u[n:], dtype=float)
@@ -259,7 +346,7 @@ def reference_rhs(cfg, tables, errors, sign, t, u, theta_in, speed_in, acc_in, t
     # checked against scipy's in test_dyn_mesh_tables_refine.py); this reference reads that grid
     # linearly as eq. 2 does
     tables = refine_tables(tables, cfg.simulation.mesh_table_refinement)
-    g1, g2 = reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque)
+    g1, g2 = reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque, step_s)
     f[3:6] += g1
     f[12:15] += g2
     f[md.OUTPUT_DOF] += sign * torque

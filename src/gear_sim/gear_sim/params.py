@@ -36,6 +36,8 @@ import yaml
 SIM_NODE_NAME = 'gear_simulator'
 #: values of simulation.integrator (gear_sim.dynamics.integrator.INTEGRATORS)
 INTEGRATORS = ('ode3', 'verlet', 'verlet_mm')
+#: values of simulation.mesh_antialias (gear_sim.dynamics.mesh_forces, "Anti-aliased reading")
+MESH_ANTIALIAS = ('point', 'step_average')
 
 
 class _Yaml12Loader(yaml.SafeLoader):
@@ -300,6 +302,10 @@ class SimulationParams:
     mesh_table_refinement: int = spec(1, 64, '1',
                                       'the mesh tables are read on a grid this many times finer '
                                       '(C1 monotone cubic between their nodes; 1: linear)')
+    mesh_antialias: str = spec(0, 0, '-', 'reading of the mesh tables per right-hand side, one '
+                                          'of: point (the value at the point), step_average '
+                                          '(each contact force averaged over the mesh angle '
+                                          'the step sweeps: anti-aliasing of its corners)')
     ramp_duration_s: float = spec(1e-4, 10.0, 's',
                                   'duration of the smooth ramp of a torque or speed change')
     block_size_samples: int = spec(1, 100000, '1', 'samples per published/recorded block')
@@ -309,6 +315,9 @@ class SimulationParams:
         if self.integrator not in INTEGRATORS:
             raise ConfigError(f'simulation.integrator = {self.integrator!r} is not one of '
                               f'{", ".join(INTEGRATORS)}')
+        if self.mesh_antialias not in MESH_ANTIALIAS:
+            raise ConfigError(f'simulation.mesh_antialias = {self.mesh_antialias!r} is not one '
+                              f'of {", ".join(MESH_ANTIALIAS)}')
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,12 @@ Integrators (``simulation.integrator``):
   period error ``(omega h)^2 / 24`` on the 4.8 kHz mesh mode is what made it miss GMF 3 at
   10 N m / 3000 rpm (docs/dynamics.md).
 
+Mesh reading (``simulation.mesh_antialias``): with ``step_average`` every evaluation inside a
+step (the three ODE3 stages, Verlet's one) reads each contact force averaged over the mesh angle
+one step sweeps (:mod:`gear_sim.dynamics.mesh_forces`, "Anti-aliased reading"); the steps store
+their ``h`` in the auxiliary vector (``A_H``) for it. :func:`begin` (the first derivative of a
+block started afresh) and :func:`rhs` without ``step_s`` read the point values.
+
 Each Verlet step is five phases, each a small inline function callable per lane: per-dof kick
 and drift (:func:`_verlet_kick_drift`), the one RHS (:func:`_verlet_evaluate`), the per-dof
 vector with ``verlet_mm``'s sparse correction (:func:`_verlet_rhs_vector`), the sparse damping
@@ -184,7 +190,7 @@ def _forces(t, u, km, prof, gear_f, slots, bear_f, aux, direct, damped):
     # independent bearing work that follows)
     torque = load_torque(t, prof)
     _mesh_forces(q3, q4, q5, v3, v4, v5, q12, q13, q14, v12, v13, v14,
-                 torque, km, gear_f, slots)
+                 torque, km, gear_f, slots, aux[A_H])
     # bearings: balls at the cage angle of the node's own rotation (one sine/cosine per shaft)
     kappa = par[md.P_CAGE]
     if direct == CAGE_DIRECT:
@@ -267,7 +273,8 @@ def _deriv(t, u, du, km, prof, gear_f, slots, bear_f, aux, direct, damped):
 A_INVM = 0
 A_CAGE = md.N_DOF
 A_CNT = A_CAGE + 6          # Verlet steps since the last direct cage-angle evaluation
-A_BALL = A_CNT + 1
+A_H = A_CNT + 1             # step [s] of the mesh's anti-aliased reading (0: point values)
+A_BALL = A_H + 1
 # cage-angle modes of _forces
 CAGE_ROTATE, CAGE_DIRECT, CAGE_CHAIN = range(3)
 CAGE_REFRESH_STEPS = 64
@@ -288,6 +295,7 @@ def _prepare_aux(par, aux):
     """
     for i in range(md.N_DOF):
         aux[A_INVM + i] = 1.0 / par[md.P_MASS + i]
+    aux[A_H] = 0.0
     n_b = int(par[md.P_NB])
     cs = par[md.P_COSS]
     ss = par[md.P_SINS]
@@ -308,6 +316,16 @@ def _rhs(t, u, du, km, prof):
     """
     aux = np.empty(A_BALL + 2 * int(km.par[md.P_NB]))
     _prepare_aux(km.par, aux)
+    _deriv(t, u, du, km, prof, np.empty(6), np.empty(2 * int(km.geo[G_NSLOT]) + 2),
+           np.empty(8), aux, CAGE_DIRECT, True)
+
+
+@njit(cache=True, error_model='numpy')
+def _rhs_step(t, u, du, km, prof, step_s):
+    """:func:`_rhs` with the mesh read as a step ``step_s`` [s] reads it (JIT only: tests)."""
+    aux = np.empty(A_BALL + 2 * int(km.par[md.P_NB]))
+    _prepare_aux(km.par, aux)
+    aux[A_H] = step_s
     _deriv(t, u, du, km, prof, np.empty(6), np.empty(2 * int(km.geo[G_NSLOT]) + 2),
            np.empty(8), aux, CAGE_DIRECT, True)
 
@@ -423,6 +441,7 @@ def _step_ode3(t, h, u, km, prof, work):
     k3 = work[W_K3, :n]
     y = work[W_Y, :n]
     aux = work[W_AUX, :A_BALL + 2 * int(km.par[md.P_NB])]
+    aux[A_H] = h
     # the three new stages of a step in one loop around one inlined RHS (no call with a
     # hundred scalar arguments per evaluation); the last is the FSAL evaluation at the new
     # point, the next step's first stage, with its cage angles computed directly (the
@@ -551,6 +570,7 @@ def _step_verlet(t, h, u, km, prof, dsolve, work, modified):
     s = work[W_K2, :nd]
     y = work[W_Y, :2 * nd]
     aux = work[W_AUX, :A_BALL + 2 * int(km.par[md.P_NB])]
+    aux[A_H] = h
     _verlet_kick_drift(h, u, k1, y)
     _verlet_evaluate(t + h, y, k1, km, prof, work, aux)
     _verlet_rhs_vector(h, u, k1, y, s, dsolve, modified)
@@ -857,14 +877,21 @@ def force_stiffness(model: md.SimModel, t_s: float, u: np.ndarray, profile: md.O
 
 
 def rhs(model: md.SimModel, t_s: float, u: np.ndarray, profile: md.OperatingProfile, *,
-        kernels=None) -> np.ndarray:
+        kernels=None, step_s: float = 0.0) -> np.ndarray:
     """Python-callable du/dt (for scipy solvers and tests); ``u`` is not modified.
 
     ``kernels``: entry points of :mod:`gear_sim.dynamics._aot` to run it on (default: the JIT
-    :func:`_rhs`).
+    :func:`_rhs`). ``step_s`` [s] > 0: the mesh read as a step of that length reads it within
+    :func:`step` (``simulation.mesh_antialias``; JIT only); 0 reads the point values, as
+    the start of a run (:func:`begin`) does.
     """
     uu = np.array(u, dtype=np.float64)
     du = np.empty_like(uu)
+    if step_s > 0.0:
+        if kernels is not None:
+            raise ValueError('rhs with step_s > 0 runs on the JIT kernels only.')
+        _rhs_step(float(t_s), uu, du, model.kernel, profile, float(step_s))
+        return du
     (_rhs if kernels is None else kernels.rhs)(float(t_s), uu, du, model.kernel, profile)
     return du
 

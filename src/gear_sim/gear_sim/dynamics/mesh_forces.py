@@ -79,6 +79,42 @@ The force acts on gear 2 along ``t`` tilted by the tabulated normal angle (tip-r
 contacts), on gear 1 opposite; torques use the involute arms ``r_b`` about the geometric
 centres plus the moment of the run-out offset about the shaft axis.
 
+Anti-aliased reading (``simulation.mesh_antialias: step_average``, ``geo[G_AA]``). The contact
+force of a pair is a piecewise-smooth function of its mesh progress with corners where the pair
+enters and leaves contact (the clip at zero overlap, the ends of the tables). A fixed-step
+integrator that evaluates it once per step samples it at the step rate, and its harmonics near
+and above that rate fold onto low modulation orders (``tests/test_dyn_step_alias.py``). The
+step-averaged reading replaces each pair's elastic force by its mean over the mesh angle the
+step sweeps, centred on the pair's own progress, at the state's approach::
+
+    F_el = (1 / W) int_{psi - W/2}^{psi + W/2} k(psi') max(0, A - gap(psi')) dpsi',
+    W = h |d psi / dt|
+
+(``A``: rigid approach plus index errors, held over the window; ``h`` the integration step).
+It is the first-order antiderivative anti-aliasing of virtual-analogue audio (Parker,
+Zavalishin & Le Bivic, "Reducing the aliasing of nonlinear waveshaping using continuous-time
+convolution", DAFx-16, 2016; Bilbao, Esqueda, Parker & Valimaki, "Antiderivative antialiasing
+for memoryless nonlinearities", IEEE Signal Process. Lett. 24 (2017) 1049-1053): the box
+kernel of one step, evaluated through the antiderivative, whose transfer ``sinc(f / f_step)``
+vanishes at every multiple of the step rate, i.e. on exactly the harmonics that fold onto
+order 0 and its neighbours. Centred (rather than over the last step, as in those papers) it
+adds no delay, so the reading differs from the point value by ``W^2 / 24`` times the second
+derivative (second order in ``h``) and is exact for a force linear in ``psi``. The window
+follows the speed (``W`` from the state's own rate of mesh progress, the run-out roll's
+included), so speed profiles need nothing more. On the linearly read (refined) tables the
+integral is closed-form: per cell the overlap is linear and ``k o`` quadratic, integrated where
+the overlap is positive (midpoint form, no cancellation); whole cells in contact come from
+running integrals of ``k``, ``k gap`` and ``gap`` stored with the tables
+(:func:`stack_tables`). A window whose ends both touch takes that path and one whose ends both
+miss is skipped, which is exact when the gap has no interior maximum (resp. minimum) crossing
+``A`` within one window: true for the valley-shaped gap of the tables (tip relief at the ends);
+a window in which contact begins or ends is integrated cell by cell. The damping uses the
+window's contact part: ``c = 2 zeta sqrt(k_mean m_e)`` on its mean stiffness, the ramp on its
+mean overlap, times the fraction of the window in contact, with the mean gap slope over that
+part in the gap rate. The normal angle is read at the point. A window under
+:data:`AA_MIN_CELLS` of a cell (standing gears, ``step_s = 0``: the start of a run and
+:func:`gear_sim.dynamics.integrator.rhs`) reads the point values, bit for bit.
+
 Slots: pair ``n`` is reported in slot ``n mod n_slots`` (``drive_j``, ``back_j``), so a slot
 follows one pair through the mesh and is reused ``n_slots`` pitches later.
 """
@@ -105,7 +141,16 @@ G_END1_DRIVE, G_ISPAN_DRIVE, G_END1_BACK, G_ISPAN_BACK = range(25, 29)
 # contact-damping ramp: the overlap over which the damping of a contact rises from 0 to its
 # full value [m]; 0: no ramp (Kelvin-Voigt: the damping force jumps in at contact onset)
 G_DRAMP = 29
-N_GEO = 30
+# anti-aliased reading of the tables (``simulation.mesh_antialias``): 1.0 step_average, 0.0 point
+G_AA = 30
+N_GEO = 31
+#: a window shorter than this fraction of a table cell reads the point value (the fallback)
+AA_MIN_CELLS = 1e-6
+#: rows of the stacked tables: ``k_tab`` holds k (0, 1), its running integral over the cells
+#: (2, 3) and that of k * gap (4, 5); ``gap_tab`` the gap (0, 1), its running integral (2, 3)
+#: and the running count of cells with a non-finite node (4, 5); drive then back in each pair
+#: (:func:`stack_tables`)
+K_CUM, KG_CUM, G_CUM, G_BAD = 2, 4, 2, 4
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -128,9 +173,145 @@ def _cos_sin(x):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
+def _k_node(k_tab, row, it, wt, n_t, i):
+    """Row ``row`` of ``k_tab`` at node ``i``, interpolated to the torque weights ``(it, wt)``."""
+    if n_t > 1:
+        return k_tab[row, it, i] + (k_tab[row, it + 1, i] - k_tab[row, it, i]) * wt
+    return k_tab[row, 0, i]
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _piece(k0, dk, g0, dg, a_eff, wa, wb):
+    """Integrals over ``wa <= w <= wb`` of one table cell, where the overlap is positive.
+
+    On the cell the stiffness is ``k0 + dk w`` and the gap ``g0 + dg w`` (linear reading,
+    ``w`` the fraction of the cell), the overlap ``a_eff - gap``. Returns, in cell units,
+    ``(int k o, int k, int o, the change of the gap, the length)`` over the part with positive
+    overlap (one interval: the overlap is linear). Midpoint form, exact for the quadratic
+    ``k o`` (``int = L (k o)(w_m) - dk dg L^3 / 12``) and free of the cancellation of a
+    difference of antiderivatives on a short window.
+    """
+    o0 = a_eff - g0
+    if dg > 0.0:
+        wb = min(wb, o0 / dg)
+    elif dg < 0.0:
+        wa = max(wa, o0 / dg)
+    elif o0 <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    if wb <= wa:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    ln = wb - wa
+    wm = 0.5 * (wa + wb)
+    km = k0 + dk * wm
+    om = o0 - dg * wm
+    return ln * (km * om - dk * dg * ln * ln / 12.0), ln * km, ln * om, dg * ln, ln
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _cell_piece(k_tab, gap_tab, side, it, wt, n_t, i, a_eff, wa, wb):
+    """:func:`_piece` of cell ``i`` of a side's tables (zeros where a node's gap is not finite)."""
+    g0 = gap_tab[side, i]
+    g1 = gap_tab[side, i + 1]
+    if not (math.isfinite(g0) and math.isfinite(g1)):
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    k0 = _k_node(k_tab, side, it, wt, n_t, i)
+    k1 = _k_node(k_tab, side, it, wt, n_t, i + 1)
+    return _piece(k0, k1 - k0, g0, g1 - g0, a_eff, wa, wb)
+
+
+@njit(cache=True, inline='always', error_model='numpy')
+def _window_force(xr, half, x_rate, a_eff, a_rate, side, it, wt, n_t, n_roll, k_tab, gap_tab,
+                  zeta, m_e, dramp):
+    """Contact force of one pair averaged over the step's window, with its point's cell.
+
+    Module doc, "Anti-aliased reading"; the clamped cell and fraction of the point ``xr`` are
+    for the normal angle.
+    ``xr`` the pair's position on the table grid [cells], ``half`` half the window [cells],
+    ``x_rate`` its rate [cells/s], ``a_eff`` the overlap without the gap (rigid approach and
+    index errors) [m], ``a_rate`` its rate [m/s]. Returns ``(force [N], cell, fraction)``;
+    a force <= 0 means no contact.
+    """
+    ir = min(max(int(math.floor(xr)), 0), n_roll - 2)
+    wr = min(max(xr - ir, 0.0), 1.0)
+    xa = xr - half
+    xb = xr + half
+    if xb <= 0.0 or xa >= n_roll - 1:
+        return 0.0, ir, wr
+    e_i = 0.0
+    k_i = 0.0
+    o_i = 0.0
+    g_i = 0.0
+    l_i = 0.0
+    slow = True
+    if xa >= 0.0 and xb < n_roll - 1:
+        ia = int(xa)
+        ib = int(xb)
+        bad = gap_tab[G_BAD + side, ib + 1] - gap_tab[G_BAD + side, ia]
+        if bad == ib + 1 - ia:
+            return 0.0, ir, wr                       # every cell of the window non-finite
+        if bad == 0.0:
+            ga = gap_tab[side, ia] + (gap_tab[side, ia + 1] - gap_tab[side, ia]) * (xa - ia)
+            gb = gap_tab[side, ib] + (gap_tab[side, ib + 1] - gap_tab[side, ib]) * (xb - ib)
+            oa = a_eff - ga
+            ob = a_eff - gb
+            if oa <= 0.0 and ob <= 0.0:
+                return 0.0, ir, wr                   # no contact at either end: none inside
+            if oa > 0.0 and ob > 0.0:
+                # in contact over the whole window: partial end cells by the midpoint form,
+                # the whole cells between from the running integrals
+                slow = False
+                if ia == ib:
+                    e_i, k_i, o_i, g_i, l_i = _cell_piece(k_tab, gap_tab, side, it, wt, n_t,
+                                                          ia, a_eff, xa - ia, xb - ia)
+                else:
+                    e_a, k_a, o_a, g_a, l_a = _cell_piece(k_tab, gap_tab, side, it, wt, n_t,
+                                                          ia, a_eff, xa - ia, 1.0)
+                    e_b, k_b, o_b, g_b, l_b = _cell_piece(k_tab, gap_tab, side, it, wt, n_t,
+                                                          ib, a_eff, 0.0, xb - ib)
+                    k_m = (_k_node(k_tab, K_CUM + side, it, wt, n_t, ib)
+                           - _k_node(k_tab, K_CUM + side, it, wt, n_t, ia + 1))
+                    kg_m = (_k_node(k_tab, KG_CUM + side, it, wt, n_t, ib)
+                            - _k_node(k_tab, KG_CUM + side, it, wt, n_t, ia + 1))
+                    n_m = ib - ia - 1
+                    g_m = gap_tab[G_CUM + side, ib] - gap_tab[G_CUM + side, ia + 1]
+                    e_i = e_a + e_b + (a_eff * k_m - kg_m)
+                    k_i = k_a + k_b + k_m
+                    o_i = o_a + o_b + (a_eff * n_m - g_m)
+                    g_i = g_a + g_b + (gap_tab[side, ib] - gap_tab[side, ia + 1])
+                    l_i = l_a + l_b + n_m
+    if slow:
+        # contact begins or ends inside the window, or it reaches a non-finite cell or the
+        # table's end: cell by cell
+        i_lo = max(int(math.floor(xa)), 0)
+        i_hi = min(int(math.floor(xb)), n_roll - 2)
+        for i in range(i_lo, i_hi + 1):
+            e_c, k_c, o_c, g_c, l_c = _cell_piece(k_tab, gap_tab, side, it, wt, n_t, i, a_eff,
+                                                  max(xa - i, 0.0), min(xb - i, 1.0))
+            e_i += e_c
+            k_i += k_c
+            o_i += o_c
+            g_i += g_c
+            l_i += l_c
+    if l_i <= 0.0 or k_i <= 0.0:
+        return 0.0, ir, wr
+    inv_w = 0.5 / half
+    c = 2.0 * zeta * math.sqrt(k_i / l_i * m_e)
+    o_mean = o_i / l_i
+    if o_mean < dramp:
+        xd = o_mean / dramp
+        c *= xd * xd * (3.0 - 2.0 * xd)
+    rate = a_rate - g_i / l_i * x_rate
+    return (e_i + c * l_i * rate) * inv_w, ir, wr
+
+
+@njit(cache=True, inline='always', error_model='numpy')
 def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, km, gear_out,
-                 slot_out):
+                 slot_out, step_s):
     """Mesh forces on both gears and per contact.
+
+    ``step_s`` [s] is the integration step whose swept mesh angle the anti-aliased reading
+    averages over when ``geo[G_AA]`` is set (module doc, "Anti-aliased reading"); 0 reads
+    the point values.
 
     ``km`` is the packed model (:class:`gear_sim.dynamics.model.KernelModel`, read by field
     name). Tables are stacked by flank side, index 0 drive and 1 back:
@@ -165,6 +346,7 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
     m_e = geo[G_ME]
     zeta = geo[G_ZETA]
     dramp = geo[G_DRAMP]
+    win_s = step_s * geo[G_AA]
 
     # geometric centres (eq. 4) and their velocities
     ex1 = 0.0
@@ -290,6 +472,10 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
     inv_dpsi = 1.0 / dpsi
     psi_max = psi0 + (n_roll - 1) * dpsi
     s_th1 = s * th1
+    if win_s > 0.0:
+        # the windows reach half a step's swept angle beyond a pair's own mesh progress
+        p_abs = max(abs(psi0), abs(psi_max)) + margin
+        margin += 0.5 * win_s * (max(abs(sl_d), abs(sl_b)) + max(abs(kd_d), abs(kd_b)) * p_abs)
     n_lo = int(math.ceil((s_th1 - psi_max - margin) / thp))
     n_hi = int(math.floor((s_th1 - psi0 + margin) / thp))
     # tooth numbers of the pair before the first one: gear 1 -s n mod Z1, gear 2 s n mod Z2
@@ -343,6 +529,28 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
             p_n = s_th1 - n * thp
             psi = p_n + (p_n * q_a + q_b)
             xr = (psi - psi0) * inv_dpsi
+            if win_s > 0.0:
+                # swept table cells of the step, centred on the pair's mesh progress
+                x_rate = slope_scale + slope_psi * p_n                 # d xr / dt [1/s]
+                half = 0.5 * win_s * abs(x_rate)
+                if half > AA_MIN_CELLS:
+                    force, ir, wr = _window_force(
+                        xr, half, x_rate, a_rigid + err_scale * (e1[fl, k1] + e2[fl, k2]),
+                        a_rate, side, it, wt, n_t, n_roll, k_tab, gap_tab, zeta, m_e, dramp)
+                    if force <= 0.0:
+                        continue
+                    ang = s * (ang_tab[side, ir] + (ang_tab[side, ir + 1]
+                                                    - ang_tab[side, ir]) * wr)
+                    if ang != 0.0:
+                        ca, sa = _cos_sin(ang)
+                        f2x += force * (tx * ca - ty * sa)
+                        f2y += force * (tx * sa + ty * ca)
+                    else:
+                        f2x += force * tx
+                        f2y += force * ty
+                    f_side += force
+                    slot_out[side * n_slots + slot] = force
+                    continue
             if xr < 0.0 or xr >= n_roll - 1:
                 continue
             ir = int(xr)
@@ -407,6 +615,41 @@ def pressure_angle(f2x, f2y):
     if total > 0.0:
         return math.atan2(f2x, abs(f2y)), total
     return 0.0, total
+
+
+def stack_tables(tables) -> tuple[np.ndarray, np.ndarray]:
+    """The kernels' ``k_tab (6, n_torque, n_roll)`` and ``gap_tab (6, n_roll)`` of mesh tables.
+
+    Rows 0, 1 (drive, back) are the tables; ``K_CUM + side`` the running integral of the
+    linearly read stiffness over the cells before each node, ``KG_CUM + side`` that of
+    stiffness times gap (exact for the product of two linear readings: per cell
+    ``k0 g0 + (k0 dg + dk g0) / 2 + dk dg / 3``), ``G_CUM + side`` that of the gap and
+    ``G_BAD + side`` the count of cells with a non-finite gap node; cell units (multiply by
+    the grid step for radians). Cells with a non-finite node add nothing. Pure NumPy, at
+    model build.
+    """
+    k = np.stack([tables.drive_stiffness_n_per_m, tables.back_stiffness_n_per_m]).astype(float)
+    g = np.stack([tables.drive_gap_m, tables.back_gap_m]).astype(float)
+    ok = np.isfinite(g[:, :-1]) & np.isfinite(g[:, 1:])                  # (2, cells)
+    gz = np.where(np.isfinite(g), g, 0.0)
+    g0, dg = gz[:, :-1], gz[:, 1:] - gz[:, :-1]
+    k0, dk = k[:, :, :-1], k[:, :, 1:] - k[:, :, :-1]
+
+    def running(cells):
+        # summed in extended precision and rounded once: a window's whole cells are the
+        # difference of two of these, so their rounding stays that of the table's total
+        out = np.zeros(cells.shape[:-1] + (cells.shape[-1] + 1,), dtype=np.longdouble)
+        out[..., 1:] = np.cumsum(cells.astype(np.longdouble), axis=-1)
+        return out.astype(float)
+
+    okk = ok[:, None, :]
+    ck = running(np.where(okk, k0 + 0.5 * dk, 0.0))
+    ckg = running(np.where(okk, k0 * g0[:, None] + 0.5 * (k0 * dg[:, None] + dk * g0[:, None])
+                           + dk * dg[:, None] / 3.0, 0.0))
+    cg = running(np.where(ok, g0 + 0.5 * dg, 0.0))
+    bad = running((~ok).astype(float))
+    return (np.ascontiguousarray(np.concatenate([k, ck, ckg])),
+            np.ascontiguousarray(np.concatenate([g, cg, bad])))
 
 
 def pack_contact_path(geo: np.ndarray, tables) -> None:

@@ -196,10 +196,14 @@ class SimModel:
         Mesh geometry, run-out, damping and table grid (indices ``mesh_forces.G_*``).
     torques : ndarray, shape (n_torque,)
         Torque grid of the mesh tables [N m].
-    k_tab : ndarray, shape (2, n_torque, n_roll)
-        Secant stiffness, drive (0) and back (1) flanks [N/m].
-    gap_tab, ang_tab : ndarray, shape (2, n_roll)
-        No-load gaps [m] (``+inf`` kept: no contact there) and normal angles [rad], drive, back.
+    k_tab : ndarray, shape (6, n_torque, n_roll)
+        Secant stiffness, drive (0) and back (1) flanks [N/m]; rows 2-5 its running integrals
+        for the anti-aliased reading (``mesh_forces.stack_tables``).
+    gap_tab : ndarray, shape (6, n_roll)
+        No-load gaps [m] (``+inf`` kept: no contact there), drive, back; rows 2-5 as for
+        ``k_tab``.
+    ang_tab : ndarray, shape (2, n_roll)
+        Normal angles [rad], drive, back.
     e1, e2 : ndarray, shape (2, Z)
         Index error per tooth of gear 1 and gear 2 along the pitch circle [m], left (0) and
         right (1) flanks (tooth 1 first; CCW positive).
@@ -451,7 +455,9 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
     geo[mf.G_INVW] = math.tan(alw) - alw
     geo[mf.G_COSW] = math.cos(alw)
     geo[mf.G_SINW] = math.sin(alw)
+    geo[mf.G_AA] = 1.0 if cfg.simulation.mesh_antialias == 'step_average' else 0.0
     mf.pack_contact_path(geo, tables)
+    k_tab, gap_tab = mf.stack_tables(tables)
     for idx, gap in ((mf.G_GMIN_DRIVE, tables.drive_gap_m), (mf.G_GMIN_BACK, tables.back_gap_m)):
         finite = np.asarray(gap)[np.isfinite(gap)]
         geo[idx] = float(finite.min()) if finite.size else math.inf
@@ -460,8 +466,7 @@ def build_model(cfg: RigConfig, tables: MeshTables, index_errors: tuple, *, sign
                                                             np.max(np.abs(e2r))))
     kernel = KernelModel(
         par=par, geo=geo, torques=_f64(tables.torque_n_m),
-        k_tab=_f64(np.stack([tables.drive_stiffness_n_per_m, tables.back_stiffness_n_per_m])),
-        gap_tab=_f64(np.stack([tables.drive_gap_m, tables.back_gap_m])),
+        k_tab=k_tab, gap_tab=gap_tab,
         ang_tab=_f64(np.nan_to_num(np.stack([tables.drive_normal_angle_rad,
                                              tables.back_normal_angle_rad]),
                                    nan=0.0, posinf=0.0, neginf=0.0)),
