@@ -138,7 +138,7 @@ def test_running_integrals_agree_with_cell_by_cell(cfg):
         e = 0.0
         for i in range(int(xr - half), int(xr + half) + 1):
             e += mf._cell_piece(km.k_tab, km.gap_tab, 0, it_, wt, km.torques.size, i, a_eff,
-                                max(xr - half - i, 0.0), min(xr + half - i, 1.0))[0]
+                                max(xr - half - i, 0.0), min(xr + half - i, 1.0), True)[0]
         assert fast == pytest.approx(e / (2 * half), rel=1e-12)
 
 

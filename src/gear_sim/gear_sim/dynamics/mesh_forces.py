@@ -181,7 +181,7 @@ def _k_node(k_tab, row, it, wt, n_t, i):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _piece(k0, dk, g0, dg, a_eff, wa, wb):
+def _piece(k0, dk, g0, dg, a_eff, wa, wb, clip):
     """Integrals over ``wa <= w <= wb`` of one table cell, where the overlap is positive.
 
     On the cell the stiffness is ``k0 + dk w`` and the gap ``g0 + dg w`` (linear reading,
@@ -189,17 +189,19 @@ def _piece(k0, dk, g0, dg, a_eff, wa, wb):
     ``(int k o, int k, int o, the change of the gap, the length)`` over the part with positive
     overlap (one interval: the overlap is linear). Midpoint form, exact for the quadratic
     ``k o`` (``int = L (k o)(w_m) - dk dg L^3 / 12``) and free of the cancellation of a
-    difference of antiderivatives on a short window.
+    difference of antiderivatives on a short window. ``clip`` false: the overlap is known to
+    be positive on the whole piece (no search for its zero).
     """
     o0 = a_eff - g0
-    if dg > 0.0:
-        wb = min(wb, o0 / dg)
-    elif dg < 0.0:
-        wa = max(wa, o0 / dg)
-    elif o0 <= 0.0:
-        return 0.0, 0.0, 0.0, 0.0, 0.0
-    if wb <= wa:
-        return 0.0, 0.0, 0.0, 0.0, 0.0
+    if clip:
+        if dg > 0.0:
+            wb = min(wb, o0 / dg)
+        elif dg < 0.0:
+            wa = max(wa, o0 / dg)
+        elif o0 <= 0.0:
+            return 0.0, 0.0, 0.0, 0.0, 0.0
+        if wb <= wa:
+            return 0.0, 0.0, 0.0, 0.0, 0.0
     ln = wb - wa
     wm = 0.5 * (wa + wb)
     km = k0 + dk * wm
@@ -208,7 +210,7 @@ def _piece(k0, dk, g0, dg, a_eff, wa, wb):
 
 
 @njit(cache=True, inline='always', error_model='numpy')
-def _cell_piece(k_tab, gap_tab, side, it, wt, n_t, i, a_eff, wa, wb):
+def _cell_piece(k_tab, gap_tab, side, it, wt, n_t, i, a_eff, wa, wb, clip):
     """:func:`_piece` of cell ``i`` of a side's tables (zeros where a node's gap is not finite)."""
     g0 = gap_tab[side, i]
     g1 = gap_tab[side, i + 1]
@@ -216,7 +218,7 @@ def _cell_piece(k_tab, gap_tab, side, it, wt, n_t, i, a_eff, wa, wb):
         return 0.0, 0.0, 0.0, 0.0, 0.0
     k0 = _k_node(k_tab, side, it, wt, n_t, i)
     k1 = _k_node(k_tab, side, it, wt, n_t, i + 1)
-    return _piece(k0, k1 - k0, g0, g1 - g0, a_eff, wa, wb)
+    return _piece(k0, k1 - k0, g0, g1 - g0, a_eff, wa, wb, clip)
 
 
 @njit(cache=True, inline='always', error_model='numpy')
@@ -262,12 +264,12 @@ def _window_force(xr, half, x_rate, a_eff, a_rate, side, it, wt, n_t, n_roll, k_
                 slow = False
                 if ia == ib:
                     e_i, k_i, o_i, g_i, l_i = _cell_piece(k_tab, gap_tab, side, it, wt, n_t,
-                                                          ia, a_eff, xa - ia, xb - ia)
+                                                          ia, a_eff, xa - ia, xb - ia, False)
                 else:
                     e_a, k_a, o_a, g_a, l_a = _cell_piece(k_tab, gap_tab, side, it, wt, n_t,
-                                                          ia, a_eff, xa - ia, 1.0)
+                                                          ia, a_eff, xa - ia, 1.0, False)
                     e_b, k_b, o_b, g_b, l_b = _cell_piece(k_tab, gap_tab, side, it, wt, n_t,
-                                                          ib, a_eff, 0.0, xb - ib)
+                                                          ib, a_eff, 0.0, xb - ib, False)
                     k_m = (_k_node(k_tab, K_CUM + side, it, wt, n_t, ib)
                            - _k_node(k_tab, K_CUM + side, it, wt, n_t, ia + 1))
                     kg_m = (_k_node(k_tab, KG_CUM + side, it, wt, n_t, ib)
@@ -286,7 +288,7 @@ def _window_force(xr, half, x_rate, a_eff, a_rate, side, it, wt, n_t, n_roll, k_
         i_hi = min(int(math.floor(xb)), n_roll - 2)
         for i in range(i_lo, i_hi + 1):
             e_c, k_c, o_c, g_c, l_c = _cell_piece(k_tab, gap_tab, side, it, wt, n_t, i, a_eff,
-                                                  max(xa - i, 0.0), min(xb - i, 1.0))
+                                                  max(xa - i, 0.0), min(xb - i, 1.0), True)
             e_i += e_c
             k_i += k_c
             o_i += o_c
@@ -295,13 +297,15 @@ def _window_force(xr, half, x_rate, a_eff, a_rate, side, it, wt, n_t, n_roll, k_
     if l_i <= 0.0 or k_i <= 0.0:
         return 0.0, ir, wr
     inv_w = 0.5 / half
-    c = 2.0 * zeta * math.sqrt(k_i / l_i * m_e)
-    o_mean = o_i / l_i
+    # in contact over the whole window its contact part is the window (l_i = 2 half)
+    inv_l = 1.0 / l_i if slow else inv_w
+    c = 2.0 * zeta * math.sqrt(k_i * inv_l * m_e)
+    o_mean = o_i * inv_l
     if o_mean < dramp:
         xd = o_mean / dramp
         c *= xd * xd * (3.0 - 2.0 * xd)
-    rate = a_rate - g_i / l_i * x_rate
-    return (e_i + c * l_i * rate) * inv_w, ir, wr
+    rate = a_rate - g_i * inv_l * x_rate
+    return e_i * inv_w + c * (l_i * inv_w) * rate, ir, wr
 
 
 @njit(cache=True, inline='always', error_model='numpy')
