@@ -51,7 +51,7 @@ def _tilt(speed: float, side: int) -> tuple[float, float]:
     slots = np.zeros(2 * m.n_slots)
     km = m.kernel._replace(gap_tab=gap_tab)
     mf._mesh_forces(0.0, 0.0, th1, 0.0, 0.0, 0.0, 0.0, 0.0, th2, 0.0, 0.0, 0.0, 10.0, km, out,
-                    slots)
+                    slots, 0.0)
     assert slots[side * m.n_slots:(side + 1) * m.n_slots].sum() > 0.0
     assert slots[(1 - side) * m.n_slots:(2 - side) * m.n_slots].sum() == 0.0
     alw = tab.operating_pressure_angle_rad
