@@ -129,10 +129,11 @@ def nominal_gearing(n_teeth_1, n_teeth_2, module_m, pressure_angle_rad,
     """A checked :class:`NominalGearing`; :class:`GroundTruthError` names what is wrong."""
     try:
         z1, z2 = int(n_teeth_1), int(n_teeth_2)
+        whole = float(n_teeth_1) == z1 and float(n_teeth_2) == z2   # 10**400: OverflowError
         m, alpha = float(module_m), float(pressure_angle_rad)
     except (TypeError, ValueError, OverflowError) as exc:
         raise GroundTruthError(f'the gears of the configuration are not numeric: {exc}') from exc
-    if z1 < 1 or z2 < 1 or float(n_teeth_1) != z1 or float(n_teeth_2) != z2:
+    if z1 < 1 or z2 < 1 or not whole:
         raise GroundTruthError(f'tooth counts must be positive integers, got {n_teeth_1!r} and '
                                f'{n_teeth_2!r}')
     if not (math.isfinite(m) and m > 0.0):
@@ -197,19 +198,27 @@ def bearing_kinematics(values: dict, section: str = 'bearings') -> BearingKinema
     return BearingKinematics(n, d, 0.5 * (d_out + d_in), alpha)
 
 
-def _find_section(data, name: str):
-    """The ``name`` mapping of a parameter tree (nested or dotted keys), else None."""
-    if isinstance(data, dict):
-        if isinstance(data.get(name), dict):
-            return data[name]
-        dotted = {k.split('.', 1)[1]: v for k, v in data.items()
+def _find_section(data, name: str, *, any_value: bool = False):
+    """The ``name`` mapping of a parameter tree (nested or dotted keys), else None.
+
+    Depth first, the keys in order (the first match wins); iterative and visiting each mapping
+    once, so a hostile tree (deep nesting, YAML aliases sharing one subtree many times) costs
+    no recursion and at most one pass over its distinct mappings. ``any_value``: a ``name`` key
+    whose value is not a mapping is returned too (for the caller to reject), not passed over.
+    """
+    stack, seen = [data], set()
+    while stack:
+        node = stack.pop()
+        if not isinstance(node, dict) or id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node.get(name), dict) or (any_value and name in node):
+            return node[name]
+        dotted = {k.split('.', 1)[1]: v for k, v in node.items()
                   if isinstance(k, str) and k.startswith(name + '.')}
         if dotted:
             return dotted
-        for value in data.values():
-            found = _find_section(value, name)
-            if found is not None:
-                return found
+        stack.extend(reversed(list(node.values())))
     return None
 
 
@@ -222,18 +231,25 @@ def gearing_from_config_yaml(text: str) -> NominalGearing:
     """The nominal gearing of a ROS 2 parameter file's text (``gears.*`` keys, nested or dotted).
 
     The ``bearings`` section (the same one for both shafts, as the rig file has it), where
-    present, gives :attr:`NominalGearing.bearings` (:func:`bearing_kinematics`); without it the
-    gearing has none and the analysis runs as without bearing data.
+    present, gives :attr:`NominalGearing.bearings` (:func:`bearing_kinematics`); without it (or
+    with an empty one) the gearing has none and the analysis runs as without bearing data. A
+    ``bearings`` key that is not a mapping, or one that lacks a key or holds a bad value, is an
+    error like the gears' (the whole ground truth is rejected, never half read).
 
     Raises
     ------
     GroundTruthError
-        Unreadable YAML, no gears section, a missing key or a non-physical value.
+        Unreadable YAML (also nesting too deep to parse, an integer of more digits than Python
+        converts), no gears section, a missing key or a non-physical value.
     """
     try:
         data = yaml.safe_load(text) if text else None
     except yaml.YAMLError as exc:
         raise GroundTruthError(f'the configuration is not valid YAML: {exc}') from exc
+    except (RecursionError, ValueError, TypeError, OverflowError) as exc:
+        # deep nesting, an integer of more than sys.get_int_max_str_digits() digits
+        raise GroundTruthError(f'the configuration cannot be read: {type(exc).__name__}: '
+                               f'{str(exc)[:200]}') from None
     gears = _find_gears(data)
     if gears is None:
         raise GroundTruthError('the configuration has no gears section')
@@ -242,8 +258,8 @@ def gearing_from_config_yaml(text: str) -> NominalGearing:
                                   gears['pressure_angle_rad'])
     except KeyError as exc:
         raise GroundTruthError(f'the configuration lacks gears.{exc.args[0]}') from exc
-    section = _find_section(data, 'bearings')
-    if section is None:
+    section = _find_section(data, 'bearings', any_value=True)
+    if section is None:             # no bearings section (or an empty one): no bearing data
         return gearing
     kin = bearing_kinematics(section)
     return dataclasses.replace(gearing, bearings=NominalBearings(kin, kin))
