@@ -29,6 +29,26 @@ from gear_rig.contract.truth import NominalGearing
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def dataset_script():
+    """``scripts/make_vibration_dataset.py`` as a module (its ``simulate``, ``tune_vibration``).
+
+    The scripts folder is on ``sys.path`` only while the script loads (for its own imports).
+    """
+    import importlib.util
+    import sys
+
+    scripts = ROOT / 'scripts'
+    sys.path.insert(0, str(scripts))
+    try:
+        spec = importlib.util.spec_from_file_location('make_vibration_dataset',
+                                                      scripts / 'make_vibration_dataset.py')
+        mvd = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mvd)
+    finally:
+        sys.path.remove(str(scripts))
+    return mvd
+
+
 def test_fold_order_is_the_sample_count_per_revolution_modulo_the_teeth():
     # set A case 182: fs / f_1 = 2121.983 samples per revolution, 21 teeth = 21 x 101 + 0.983
     assert vb.alias_fold_order(2121.983, 21) == pytest.approx(0.983, abs=1e-9)
@@ -168,18 +188,7 @@ def test_a_simulated_runout_the_coherent_test_misses_is_found_per_harmonic():
     # coherent order1_log10p 2.69 (below the false-alarm level 4: the rule before vib9 read it
     # healthy), order1_harmonic_log10p 29.8, am_pm_amplitude 3.55, no tooth-wise modulation. The
     # run is seeded (deterministic); the tolerances cover floating-point differences only.
-    import importlib.util
-    import sys
-
-    scripts = ROOT / 'scripts'
-    sys.path.insert(0, str(scripts))
-    try:
-        spec = importlib.util.spec_from_file_location('make_vibration_dataset',
-                                                      scripts / 'make_vibration_dataset.py')
-        mvd = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mvd)
-    finally:
-        sys.path.remove(str(scripts))
+    mvd = dataset_script()
     case = {'id': 114, 'seed_set': 20261216, 'z1': 28, 'z2': 28, 'label': 'runout',
             'torque_n_m': 23.006541700289482, 'speed_rad_s': 154.08702495256637,
             'accelerometer_noise_m_s2': 0.5, 'seed': 1476761157,
@@ -207,18 +216,7 @@ def test_the_tuner_takes_the_guarded_targets_order_1_evidence_as_zero():
     # ten run-outs at 7-8.8: with the guard at 0.5 (the tuner's default is 0, off) the floor
     # is 1.05 x 4.0 = 4.2 and every target is right; without it 1.05 x 13.3 and the run-outs
     # read healthy.
-    import importlib.util
-    import sys
-
-    scripts = ROOT / 'scripts'
-    sys.path.insert(0, str(scripts))
-    try:
-        spec = importlib.util.spec_from_file_location('make_vibration_dataset',
-                                                      scripts / 'make_vibration_dataset.py')
-        mvd = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mvd)
-    finally:
-        sys.path.remove(str(scripts))
+    mvd = dataset_script()
     base = dict(carrier_rms_m_s2=1.0, modulation_ratio=0.005, sideband_1_ratio=0.005,
                 tooth_wise_ratio=1.0, sideband_snr=1.0, am_order1=0.0, pm_order1_rad=0.0,
                 pm_tooth_wise_rad=0.0, demod_harmonic=1, n_revolutions=10, tooth_log10p=0.5,

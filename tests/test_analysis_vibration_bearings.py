@@ -238,21 +238,12 @@ def test_set_b_case_85_reads_healthy_with_the_bearings_of_its_configuration():
     # (order 9 left out). The run is seeded (deterministic); the tolerances cover floating-point
     # differences only.
     import dataclasses
-    import importlib.util
-    import sys
 
     from gear_analysis.diagnosis import sources
     from gear_analysis.diagnosis.sources import AnalysisSettings
+    from test_analysis_vibration_alias import dataset_script
 
-    scripts = RIG_FILE.parents[1] / 'scripts'
-    sys.path.insert(0, str(scripts))
-    try:
-        spec = importlib.util.spec_from_file_location('make_vibration_dataset',
-                                                      scripts / 'make_vibration_dataset.py')
-        mvd = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mvd)
-    finally:
-        sys.path.remove(str(scripts))
+    mvd = dataset_script()
     case = {'id': 85, 'seed_set': 777, 'z1': 25, 'z2': 31, 'label': 'healthy',
             'torque_n_m': 129.651447114781, 'speed_rad_s': 279.12172596058986,
             'accelerometer_noise_m_s2': 0.5, 'seed': 1557287256,
@@ -282,3 +273,58 @@ def test_the_gears_are_checked_before_the_bearings():
             '0.349}\nbearings: {n_balls: nine}\n')
     with pytest.raises(GroundTruthError, match='gears of the configuration are not numeric'):
         gearing_from_config_yaml(text)
+
+
+@pytest.mark.parametrize('text, message', [
+    (GEARS + 'bearings: {n_balls: 9}\n', r'lacks bearings\.ball_diameter_m'),          # partial
+    (GEARS + 'bearings: hello\n', 'bearings must be a mapping'),
+    (GEARS + 'bearings: [9, 0.0127]\n', 'bearings must be a mapping'),
+    (GEARS + 'node: {ros__parameters: {bearings: 9}}\n', 'bearings must be a mapping'),
+    # an integer of 5000 digits (Python refuses to convert more than 4300) and nesting deeper
+    # than the parser's recursion: PyYAML raises ValueError / RecursionError, not YAMLError
+    (GEARS + 'bearings: {n_balls: ' + '9' * 5000 + '}\n', 'cannot be read: ValueError'),
+    ('gears: {n_teeth_1: ' + '9' * 5000 + '}\n', 'cannot be read: ValueError'),
+    (GEARS + 'x: ' + '[' * 20000 + ']' * 20000 + '\n', 'cannot be read: RecursionError'),
+    # 10**400 teeth is an integer but no float
+    ('gears: {n_teeth_1: 1' + '0' * 400 + ', n_teeth_2: 31, module_m: 3.175e-3, '
+     'pressure_angle_rad: 0.349}\n', 'not numeric'),
+])
+def test_a_partial_or_hostile_configuration_is_a_ground_truth_error(text, message):
+    # the live analyser (analyzer_node._on_ground_truth) rejects a GroundTruthError with a
+    # reason and goes on; any other exception would end its executor (review8)
+    with pytest.raises(GroundTruthError, match=message):
+        gearing_from_config_yaml(text)
+    # an empty bearings section is none: the gearing without bearing data
+    assert gearing_from_config_yaml(GEARS + 'bearings:\n').bearings is None
+
+
+def test_the_section_search_visits_each_mapping_once_without_recursion():
+    from gear_rig.contract import truth
+
+    class Counted(dict):
+        """A mapping that counts its lookups (one per visit of the search)."""
+
+        visits = 0
+
+        def get(self, *args):
+            Counted.visits += 1
+            return super().get(*args)
+
+    # YAML aliases share one subtree: 4 references per level, 12 levels, 13 distinct mappings
+    # (4**12 = 16.8 million paths to the leaf); a search per path visits those millions
+    node = Counted(leaf=1.0)
+    for _ in range(12):
+        node = Counted(a=node, b=node, c=node, d=node)
+    assert truth._find_section(Counted(x=node), 'bearings') is None
+    assert Counted.visits == 14
+    # a chain of 5000 nested mappings (deeper than Python's recursion limit of 1000) with the
+    # section at the bottom
+    deep = {'bearings': dict(TABLE1)}
+    for i in range(5000):
+        deep = {f'k{i}': deep}
+    assert truth._find_section(deep, 'bearings') == TABLE1
+    # depth first, the keys in order: the first match wins, as before
+    assert truth._find_section({'a': {'b': {'bearings': {'n': 1}}}, 'bearings.n': 2},
+                               'bearings') == {'n': 2}
+    assert truth._find_section({'a': {'b': {'bearings': {'n': 1}}}, 'c': {'bearings': {'n': 3}}},
+                               'bearings') == {'n': 1}
