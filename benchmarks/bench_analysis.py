@@ -184,22 +184,14 @@ def against(other: str, calls: int) -> int:
 
 def _explicit_basis_fit(x, thetas, fs_hz, segments):
     """The quantisation-beat fit as it was before vibspeed9: a full-length basis (reference)."""
-    from gear_analysis.diagnosis.pipeline import quantisation_beats_hz
+    from gear_analysis.diagnosis.pipeline import quantisation_beat_basis, quantisation_beats_hz
     n = x.size
     freqs = []
     for theta in thetas:
         a, b = segments[0]
         freqs.extend(float(v) for v in quantisation_beats_hz(np.asarray(theta)[a:b], fs_hz)[1])
     freqs = sorted({round(f, 6) for f in freqs if f * n / fs_hz > 1.0 and f < 0.5 * fs_hz})
-    t = np.arange(n) / fs_hz
-    cols = []
-    for f in freqs:
-        cols += [np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)]
-    for a, b in segments:
-        on = np.zeros(n)
-        on[a:b] = 1.0
-        cols += [on, on * (t - t[a])]
-    basis = np.column_stack(cols)
+    basis = quantisation_beat_basis(freqs, n, segments, fs_hz)
     coef, *_ = np.linalg.lstsq(basis.T @ basis, basis.T @ x, rcond=None)
     k = 2 * len(freqs)
     return x - basis[:, :k] @ coef[:k]

@@ -12,21 +12,13 @@ import numpy as np
 import pytest
 
 from gear_analysis.diagnosis.pipeline import (_beat_normal_equations, _geometric_sum, _phasors,
-                                              remove_quantisation_beats)
+                                              quantisation_beat_basis, remove_quantisation_beats)
 
 FS = 75_000.0
 
 
 def _explicit_basis(freqs, n, segments):
-    t = np.arange(n) / FS
-    cols = []
-    for f in freqs:
-        cols += [np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)]
-    for a, b in segments:
-        on = np.zeros(n)
-        on[a:b] = 1.0
-        cols += [on, on * (t - t[a])]
-    return np.column_stack(cols)
+    return quantisation_beat_basis(freqs, n, segments, FS)
 
 
 def test_phasors_match_exp_of_each_phase():

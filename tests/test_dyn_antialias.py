@@ -36,8 +36,8 @@ from gear_sim.dynamics.stepper import RigStepper
 from gear_sim.params import ConfigError
 from test_datasets_lanes import LANES, _assert_same, _assert_same_chain
 from gear_sim.mesh.tables import refine_tables
-from test_dyn_reference import (CASES, _faulty_errors, config, rectangular_tables,
-                                reference_rhs, zero_errors)
+from test_dyn_reference import (CASES, _faulty_errors, config, perturbed_state,
+                                rectangular_tables, reference_rhs, zero_errors)
 
 FS_HZ = 75000.0
 H_S = 1.0 / FS_HZ
@@ -192,8 +192,6 @@ def test_numba_rhs_matches_numpy_reference_step_average(case, back_contact):
     torque = cfg.operating.output_torque_n_m
     speed = cfg.operating.input_speed_rad_s
     rng = np.random.default_rng(13)
-    n = md.N_DOF
-    rb2 = tables.base_radius_2_m
     # the contact path's ends on the kernels' grid, and the window of one step at this speed
     roll = refine_tables(tables, cfg.simulation.mesh_table_refinement).pair_roll_rad
     gap = refine_tables(tables, cfg.simulation.mesh_table_refinement).drive_gap_m
@@ -206,18 +204,7 @@ def test_numba_rhs_matches_numpy_reference_step_average(case, back_contact):
     shifts += [sign * (end + f * win) - th1_0 for end in ends for f in (-0.3, 0.2)]
     differs = 0
     for trial, dth in enumerate(shifts):
-        u = st.state
-        for i in (2, 5, 8):
-            u[i] += dth
-        for i in (11, 14, 17, 18):
-            u[i] -= dth
-        pert = np.where(np.arange(n) % 3 == 2, 3e-6, 1e-6) * rng.standard_normal(n)
-        pert[md.OUTPUT_DOF] = 3e-6 * rng.standard_normal()
-        u[:n] += pert
-        u[n:] += np.where(np.arange(n) % 3 == 2, 0.5, 1e-3) * rng.standard_normal(n)
-        if back_contact:
-            u[14] -= sign * (cfg.gears.backlash_m * math.cos(cfg.gears.pressure_angle_rad)
-                             + 60e-6) / rb2
+        u = perturbed_state(st, cfg, tables, rng, dth, back_contact)
         t = 0.013 * trial
         theta_in = prof.angle_t0_rad + speed * t
         du = it.rhs(model, t, u, prof, step_s=H_S)

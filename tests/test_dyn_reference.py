@@ -378,6 +378,30 @@ def _faulty_errors(cfg):
     return (e1l, e1l + 1e-6 * rng.standard_normal(z), e2l, e2l + 1e-6 * rng.standard_normal(z))
 
 
+def perturbed_state(st, cfg, tables, rng, dth, back_contact):
+    """The stepper's state turned rigidly by ``dth`` [rad], then perturbed at random.
+
+    Gear 1's angles on by ``dth``, gear 2's and the output's back; the positions perturbed by
+    1-3 um / urad and the speeds at random (seeded ``rng``); with ``back_contact`` gear 2
+    turned back by the backlash and 60 um more (over ``tables``' base radius) onto its back
+    flanks.
+    """
+    n = md.N_DOF
+    u = st.state
+    for i in (2, 5, 8):
+        u[i] += dth
+    for i in (11, 14, 17, 18):
+        u[i] -= dth
+    pert = np.where(np.arange(n) % 3 == 2, 3e-6, 1e-6) * rng.standard_normal(n)
+    pert[md.OUTPUT_DOF] = 3e-6 * rng.standard_normal()
+    u[:n] += pert
+    u[n:] += np.where(np.arange(n) % 3 == 2, 0.5, 1e-3) * rng.standard_normal(n)
+    if back_contact:
+        u[14] -= st.model.sign * (cfg.gears.backlash_m * math.cos(cfg.gears.pressure_angle_rad)
+                                  + 60e-6) / tables.base_radius_2_m
+    return u
+
+
 CASES = {
     'healthy_ccw_100Nm': (('operating.output_torque_n_m=100',
                            'operating.input_speed_rad_s=104.72'), {}, False),
@@ -404,24 +428,11 @@ def test_numba_rhs_matches_numpy_reference(case, back_contact):
     torque = cfg.operating.output_torque_n_m
     speed = cfg.operating.input_speed_rad_s
     rng = np.random.default_rng(11)
-    n = md.N_DOF
-    rb2 = tables.base_radius_2_m
     checked_contacts = 0
     for trial in range(12):
-        u = st.state
         # a rigid rotation to another mesh position, then a random perturbation
-        dth = trial * 0.37 * tables.pitch_angle_1_rad
-        for i in (2, 5, 8):
-            u[i] += dth
-        for i in (11, 14, 17, 18):
-            u[i] -= dth
-        pert = np.where(np.arange(n) % 3 == 2, 3e-6, 1e-6) * rng.standard_normal(n)
-        pert[md.OUTPUT_DOF] = 3e-6 * rng.standard_normal()
-        u[:n] += pert
-        u[n:] += np.where(np.arange(n) % 3 == 2, 0.5, 1e-3) * rng.standard_normal(n)
-        if back_contact:
-            u[14] -= sign * (cfg.gears.backlash_m * math.cos(cfg.gears.pressure_angle_rad)
-                             + 60e-6) / rb2
+        u = perturbed_state(st, cfg, tables, rng, trial * 0.37 * tables.pitch_angle_1_rad,
+                            back_contact)
         t = 0.013 * trial
         theta_in = prof.angle_t0_rad + speed * t
         du = it.rhs(model, t, u, prof)

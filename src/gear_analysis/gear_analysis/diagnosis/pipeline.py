@@ -639,6 +639,27 @@ def _phasors(nu: np.ndarray, n: int, block: int = 512) -> np.ndarray:
     return (start[:, :, None] * within[:, None, :]).reshape(nu.shape[0], -1)[:, :n]
 
 
+def quantisation_beat_basis(freqs_hz, n_samples: int, segments, fs_hz: float) -> np.ndarray:
+    """The explicit least-squares basis of :func:`remove_quantisation_beats` (a reference).
+
+    Columns: ``cos`` and ``sin`` of each line of ``freqs_hz`` [Hz] over the record (two per
+    line, in order), then an offset and a slope [s] per segment ``(a, b)`` of ``segments``;
+    shape ``(n_samples, 2 L + 2 S)``. What the fit's closed-form normal equations stand for
+    (:func:`_beat_normal_equations`); it costs a basis of the record's length, so the fit
+    itself never forms it (kept for the tests and ``benchmarks/bench_analysis.py``).
+    """
+    n = int(n_samples)
+    t = np.arange(n) / fs_hz
+    cols = []
+    for f in freqs_hz:
+        cols += [np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)]
+    for a, b in segments:
+        on = np.zeros(n)
+        on[a:b] = 1.0
+        cols += [on, on * (t - t[a])]
+    return np.column_stack(cols)
+
+
 def _geometric_sum(nu, first: int, count: int):
     """``sum_{j=first}^{first+count-1} exp(2 pi i nu j)`` in closed form (Dirichlet kernel) [1].
 

@@ -72,12 +72,12 @@ Variants of the mesh-wide tests, measured and not shipped (docs/analysis.md, Cal
 every mesh harmonic of the TSA's passband (:data:`MESH_WIDE_HARMONICS` ``None``; shipped 6),
 and a revolution scatter from the quietest bins of the per-revolution periodogram, robust to
 the bearings' ball-pass lines (:data:`SCATTER_KEEP` < 1, :func:`trimmed_scatter`, exact null
-:func:`trimmed_log10_sf`; shipped 1, the sample variance), and one order-1 test per passband
+:func:`trimmed_log10_sf`; shipped 1, the sample variance). One order-1 test per passband
 harmonic without a common phase, Bonferroni with the coherent one
 (:func:`harmonic_order1_log10p`, feature ``order1_harmonic_log10p``, used where
-``VibrationThresholds.order1_per_harmonic``; off until vib9, when it flagged a healthy target
-of the held-out half, the integrator's step fold near order 1; shipped since vib9, with the
-aliasing-fold guard, above).
+``VibrationThresholds.order1_per_harmonic``), was one of these until vib9 (it flagged a
+healthy target of the held-out half, the integrator's step fold near order 1); it is shipped
+since vib9, without the aliasing-fold guard (above: ``alias_guard`` 0, off).
 
 Features (per gear; per pair for 1:1), from the synchronous powers summed over the channels and
 harmonics: ``carrier = sum S_{mZ}``, ``sideband_1 = sum S_{mZ+-1}``,
@@ -245,18 +245,19 @@ class VibrationThresholds:
 
 #: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
 #: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
-#: (FEATURES_VERSION 15: the model's mesh tables read on the C1 grid, ``ode3``, and the
-#: aliasing-fold offset): ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216
-#: --holdout-seed 777 --holdout-cases 120 --tune``, tuned on a seeded half of set A by case id
-#: (120 runs, 203 targets; 86.2 % there). Since vib9 the order-1 detection reads the coherent
-#: test and one test per passband harmonic (``order1_per_harmonic``, Bonferroni; the tuning
-#: half's largest healthy value 4.65, so ``order1_log10p`` = 1.05 x that; the same with and
-#: without the aliasing-fold guard, which is off: ``alias_guard`` 0, the fold is the
-#: simulator's, not a rig's). Held-out half 163/197 (82.7 %), set B
-#: 171/200 (85.5 %) with one healthy target flagged (B.85, the tooth-wise test: a ball-pass
-#: line of the other shaft near an integer order, flagged by the rule before too); short of the
-#: 95 % goal, mostly combined faults (read index) and run-outs below the detection level over
-#: 10 revolutions (docs/analysis.md). ``tooth_log10p`` is the false-alarm level p = 1e-4 per
+#: (FEATURES_VERSION 16: the model's mesh tables read on the C1 grid, ``ode3``, the
+#: aliasing-fold offset, the bearings' lines of each case's configuration left out):
+#: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
+#: --holdout-cases 120 --tune``, tuned on a seeded half of set A by case id (120 runs, 203
+#: targets; 87.2 % there). Since vib9 the order-1 detection reads the coherent test and one
+#: test per passband harmonic (``order1_per_harmonic``, Bonferroni; the tuning half's largest
+#: healthy value 4.65, so ``order1_log10p`` = 1.05 x that; the same with and without the
+#: aliasing-fold guard, which is off: ``alias_guard`` 0, the fold is the simulator's, not a
+#: rig's). Held-out half 163/197 (82.7 %), set B 172/200 (86.0 %), no healthy target flagged
+#: in either (since bpf9: B.85, a ball-pass line of the other shaft near order 9, is left out;
+#: 171/200 with B.85 flagged before); short of the 95 % goal, mostly combined faults (read
+#: index) and run-outs below the detection level over 10 revolutions (docs/analysis.md,
+#: Calibration). ``tooth_log10p`` is the false-alarm level p = 1e-4 per
 #: target (the largest healthy value of the tuning half: 3.09); the ``order1_snr``,
 #: ``pm_high_z`` and sideband-1 run-out terms are off (the mesh-wide terms replace them).
 VIBRATION_CALIBRATED = VibrationThresholds(
