@@ -36,8 +36,8 @@ from gear_sim.dynamics.stepper import RigStepper
 from gear_sim.params import ConfigError
 from test_datasets_lanes import LANES, _assert_same, _assert_same_chain
 from gear_sim.mesh.tables import refine_tables
-from test_dyn_reference import (CASES, _faulty_errors, config, perturbed_state,
-                                rectangular_tables, reference_rhs, zero_errors)
+from test_dyn_reference import (CASES, config, perturbed_state, rectangular_tables,
+                                reference_rhs, reference_stepper, zero_errors)
 
 FS_HZ = 75000.0
 H_S = 1.0 / FS_HZ
@@ -183,11 +183,7 @@ def test_numba_rhs_matches_numpy_reference_step_average(case, back_contact):
     # as test_dyn_reference.test_numba_rhs_matches_numpy_reference, with each contact read
     # over the window of one 75 kHz step (rigid rotations by fractions of a pitch bring the
     # pairs' windows onto contact entry and exit, the rectangular tables' non-finite ends)
-    overrides, table_kw, faulty = CASES[case]
-    cfg = config(*overrides, AA)
-    tables = rectangular_tables(cfg, **table_kw)
-    errors = _faulty_errors(cfg) if faulty else zero_errors(cfg)
-    st = RigStepper(cfg, mesh_tables=tables, index_errors=errors)
+    cfg, tables, errors, st = reference_stepper(case, AA)
     model, prof, sign = st.model, st.profile, st.model.sign
     torque = cfg.operating.output_torque_n_m
     speed = cfg.operating.input_speed_rad_s

@@ -416,14 +416,19 @@ CASES = {
 }
 
 
+def reference_stepper(case: str, *extra: str):
+    """``(cfg, tables, errors, stepper)`` of ``CASES[case]`` (``extra``: more overrides)."""
+    overrides, table_kw, faulty = CASES[case]
+    cfg = config(*overrides, *extra)
+    tables = rectangular_tables(cfg, **table_kw)
+    errors = _faulty_errors(cfg) if faulty else zero_errors(cfg)
+    return cfg, tables, errors, RigStepper(cfg, mesh_tables=tables, index_errors=errors)
+
+
 @pytest.mark.parametrize('case', sorted(CASES))
 @pytest.mark.parametrize('back_contact', [False, True])
 def test_numba_rhs_matches_numpy_reference(case, back_contact):
-    overrides, table_kw, faulty = CASES[case]
-    cfg = config(*overrides)
-    tables = rectangular_tables(cfg, **table_kw)
-    errors = _faulty_errors(cfg) if faulty else zero_errors(cfg)
-    st = RigStepper(cfg, mesh_tables=tables, index_errors=errors)
+    cfg, tables, errors, st = reference_stepper(case)
     model, prof, sign = st.model, st.profile, st.model.sign
     torque = cfg.operating.output_torque_n_m
     speed = cfg.operating.input_speed_rad_s
