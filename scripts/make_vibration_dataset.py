@@ -478,7 +478,7 @@ def cv_lte(tune: list[dict], *, folds: int = 5, repeats: int = 3, seed: int = 1)
     return out
 
 
-def tune_vibration(tune: list[dict], order1_test: str = 'harmonics',
+def tune_vibration(tune: list[dict], order1_test: str = 'coherent',
                    alias_guard: float | None = None) -> vb.VibrationThresholds:
     """Tune the vibration constants on the tuning half: best accuracy, no healthy target flagged.
 
@@ -648,10 +648,11 @@ def main(argv=None) -> int:
     p.add_argument('--weight-pool', choices=('median', 'mean'), default=None,
                    help='how the mesh-wide tests pool the revolution scatter over the orders '
                         'into their weights (default: vibration.WEIGHT_POOL)')
-    p.add_argument('--order1-test', choices=('harmonics', 'coherent'), default='harmonics',
+    p.add_argument('--order1-test', choices=('harmonics', 'coherent'), default='coherent',
                    help="the vibration tuner's order-1 detection: the coherent mesh-wide test "
-                        "and one test per passband harmonic, Bonferroni (order1_harmonic_"
-                        "log10p; default, shipped since vib9), or the coherent test alone")
+                        "alone (default, shipped), or it and one test per passband harmonic, "
+                        "Bonferroni (order1_harmonic_log10p; vib9, measured, not shipped: it "
+                        "nears its threshold on the default healthy rig)")
     p.add_argument('--alias-guard', type=float, default=ALIAS_GUARD,
                    help="the vibration rule's aliasing-fold guard: no order-1 evidence where "
                         "(fs / f_shaft) mod Z lies within this many cycles over the window of "

@@ -203,10 +203,11 @@ def test_a_simulated_runout_the_coherent_test_misses_is_found_per_harmonic():
     assert f['order1_log10p'] == pytest.approx(2.69, abs=0.05)
     assert f['order1_harmonic_log10p'] == pytest.approx(29.8, abs=0.5)
     assert f['tooth_log10p'] < 1.0 and f['alias_fold_offset'] > 1.0
-    assert g.fault == 'runout'                                   # the shipped rule
-    before = dataclasses.replace(vb.VIBRATION_CALIBRATED, order1_log10p=4.0,
-                                 order1_per_harmonic=False, alias_guard=0.0)
-    assert vb.classify_vibration(vb.VibrationFeatures(**f), before).fault == 'healthy'
+    # the shipped rule (the coherent test) misses it; vib9's per-harmonic rule found it
+    assert g.fault == 'healthy'
+    per_harmonic = dataclasses.replace(vb.VIBRATION_CALIBRATED, order1_log10p=4.881,
+                                       order1_per_harmonic=True, alias_guard=0.0)
+    assert vb.classify_vibration(vb.VibrationFeatures(**f), per_harmonic).fault == 'runout'
 
 
 def test_the_tuner_takes_the_guarded_targets_order_1_evidence_as_zero():
@@ -232,12 +233,12 @@ def test_the_tuner_takes_the_guarded_targets_order_1_evidence_as_zero():
         add('runout', order1_harmonic_log10p=7.0 + 0.2 * i)
     add('healthy', order1_harmonic_log10p=13.3, alias_fold_offset=0.017)
     assert mvd.ALIAS_GUARD == 0.0
-    guarded = mvd.tune_vibration(rows, alias_guard=0.5)
+    guarded = mvd.tune_vibration(rows, 'harmonics', alias_guard=0.5)
     assert guarded.alias_guard == 0.5
     assert guarded.order1_log10p == pytest.approx(1.05 * 4.0, abs=1e-3)
     assert [vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), guarded).fault
             for r in rows] == [r['truth']['gear_1'] for r in rows]
-    plain = mvd.tune_vibration(rows, alias_guard=0.0)
+    plain = mvd.tune_vibration(rows, 'harmonics', alias_guard=0.0)
     assert plain.alias_guard == 0.0 and plain.order1_log10p >= 1.05 * 13.3 - 1e-3
     assert {vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), plain).fault
             for r in rows} == {'healthy'}

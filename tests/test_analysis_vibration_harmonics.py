@@ -108,9 +108,9 @@ def test_rule_reads_the_per_harmonic_test_only_when_told():
     per_h = vb.VibrationThresholds(**{**coherent.__dict__, 'order1_per_harmonic': True})
     v = vb.classify_vibration(f, per_h)
     assert v.fault == 'runout' and v.runout_score == pytest.approx(min(9.0 / 4.0, 2.0 / 0.6))
-    # shipped since vib9: the per-harmonic tests, the aliasing-fold guard off (the fold is the
-    # simulator's step, docs/analysis.md and docs/dynamics.md's default policy)
-    assert vb.VIBRATION_CALIBRATED.order1_per_harmonic is True
+    # not shipped: the per-harmonic tests near their threshold on the default healthy rig
+    # (docs/analysis.md, Calibration); the aliasing-fold guard off (the fold is the simulator's)
+    assert vb.VIBRATION_CALIBRATED.order1_per_harmonic is False
     assert vb.VIBRATION_CALIBRATED.alias_guard == 0.0
 
 
@@ -149,7 +149,7 @@ def test_tuner_detects_order_1_with_the_chosen_test(monkeypatch):
     assert [vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), per_h).fault
             for r in rows] == [r['truth']['gear_1'] for r in rows]
     coherent = mvd.tune_vibration(rows, 'coherent')      # the rule before vib9
-    assert mvd.tune_vibration(rows).order1_per_harmonic is True       # the tuner's default
+    assert mvd.tune_vibration(rows).order1_per_harmonic is False      # the tuner's default
     assert coherent.order1_per_harmonic is False and coherent.order1_log10p == 4.0
     assert {vb.classify_vibration(mvd._feat(r['vibration']['gear_1']), coherent).fault
             for r in rows} == {'healthy'}
@@ -244,3 +244,43 @@ def test_the_split_weights_each_harmonic_by_its_own_order_1_scatter():
         coef = _am_pm_record(seed, 0.3, 1, 0.01, 0.0015)
         mw = vb.mesh_wide_features(coef, z, np.arange(1, 3), np.arange(2, 7))
         assert mw['am_pm_amplitude'] == pytest.approx(2.0, rel=0.1), seed
+
+
+def test_the_default_healthy_rig_reads_healthy_by_both_sources_and_why_per_harmonic_is_off(
+        monkeypatch):
+    # The default healthy rig (config/scenarios/healthy.yaml: Table 1, 28/28, 1000 rpm, 20 N m,
+    # accelerometer noise 0.05 m/s^2), 8-revolution windows as the live analyser takes them,
+    # six seeds of the sensor noise. Measured 2026-12-16 over 20 seeds: the coherent order-1 test
+    # reads 0.22-0.97 (threshold 4.0), the per-harmonic one 2.79-4.78 at mesh harmonic 10 for
+    # 18 of 20 (threshold 4.881 when shipped): a synchronous order-1 line of the healthy model,
+    # which a live window once took over the threshold (test_two_namespaced_rigs_...). So the
+    # shipped rule reads the coherent test, and this rig must read healthy by both sources.
+    import importlib.util
+    from pathlib import Path
+
+    from gear_analysis.diagnosis import sources
+    from gear_analysis.diagnosis.pipeline import AnalysisSettings
+
+    scripts = Path(__file__).resolve().parents[1] / 'scripts'
+    monkeypatch.syspath_prepend(str(scripts))
+    spec = importlib.util.spec_from_file_location('make_vibration_dataset',
+                                                  scripts / 'make_vibration_dataset.py')
+    mvd = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mvd)
+
+    per_harmonic = []
+    for seed in range(1, 7):
+        case = {'id': seed, 'seed_set': 0, 'z1': 28, 'z2': 28, 'label': 'healthy',
+                'torque_n_m': 20.0, 'speed_rad_s': -104.71975511965977,
+                'accelerometer_noise_m_s2': 0.05, 'seed': seed,
+                'faults': {'gear_1': {}, 'gear_2': {}}, 'kinds': {}, 'window': 8}
+        signals, geometry = mvd.simulate(case)
+        result = sources.diagnose(signals, geometry, source='auto',
+                                  settings=AnalysisSettings(window_revolutions=8))
+        for src in ('vibration', 'lte'):
+            assert [g.fault for g in result.by_source[src].gears] == ['healthy'], (seed, src)
+        f = result.by_source['vibration'].gears[0].features()
+        assert f['order1_log10p'] < 0.5 * vb.VIBRATION_CALIBRATED.order1_log10p, (seed, f)
+        per_harmonic.append(f['order1_harmonic_log10p'])
+    # the per-harmonic test sits near the level it would need (4.881) on this healthy rig
+    assert np.median(per_harmonic) > 2.5, per_harmonic

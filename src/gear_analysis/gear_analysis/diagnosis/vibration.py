@@ -43,10 +43,12 @@ torque, noise level and window, whatever the correlation of the channels. With t
                        tooth, min(order1, 1 / split))
     runout_score = min(order1, split, index_modulation / modulation_ratio, 1 / tooth)
 
-Since vib9 the order-1 detection is the coherent test *and* one order-1 AM/PM test per mesh
-harmonic of the TSA's passband without a common phase (Bonferroni,
-:func:`harmonic_order1_log10p`): the dynamic response turns each harmonic's run-out sidebands
-differently and its signature sits at the harmonic nearest a housing resonance. Its one known
+The shipped order-1 detection is the coherent test. vib9 added, as an option
+(``VibrationThresholds.order1_per_harmonic``), one order-1 AM/PM test per mesh harmonic of the
+TSA's passband without a common phase (Bonferroni, :func:`harmonic_order1_log10p`): the dynamic
+response turns each harmonic's run-out sidebands differently and its signature sits at the
+harmonic nearest a housing resonance. It is off: on the default healthy rig (28/28, 1000 rpm,
+20 N m) it reads 2.8-4.8 against its threshold 4.881. Its first known
 false alarm, a healthy run whose sampling (a fixed-step simulation's step) folds the mesh
 harmonics near the sample rate onto modulation order ``(fs / f_shaft) mod Z`` within half a
 cycle over the window of order 1, is the simulator's: it shrinks at 4 sub-steps (docs/dynamics.md,
@@ -76,8 +78,9 @@ the bearings' ball-pass lines (:data:`SCATTER_KEEP` < 1, :func:`trimmed_scatter`
 harmonic without a common phase, Bonferroni with the coherent one
 (:func:`harmonic_order1_log10p`, feature ``order1_harmonic_log10p``, used where
 ``VibrationThresholds.order1_per_harmonic``), was one of these until vib9 (it flagged a
-healthy target of the held-out half, the integrator's step fold near order 1); it is shipped
-since vib9, without the aliasing-fold guard (above: ``alias_guard`` 0, off).
+healthy target of the held-out half, the integrator's step fold near order 1); vib9 shipped
+it, and it is off again: on the default healthy rig it reads 2.8-4.8 against its threshold
+4.881 (a synchronous order-1 line of the healthy model at mesh harmonic 10, not traced).
 
 Features (per gear; per pair for 1:1), from the synchronous powers summed over the channels and
 harmonics: ``carrier = sum S_{mZ}``, ``sideband_1 = sum S_{mZ+-1}``,
@@ -249,23 +252,24 @@ class VibrationThresholds:
 #: aliasing-fold offset, the bearings' lines of each case's configuration left out):
 #: ``scripts/make_vibration_dataset.py --cases 240 --seed 20261216 --holdout-seed 777
 #: --holdout-cases 120 --tune``, tuned on a seeded half of set A by case id (120 runs, 203
-#: targets; 87.2 % there). Since vib9 the order-1 detection reads the coherent test and one
-#: test per passband harmonic (``order1_per_harmonic``, Bonferroni; the tuning half's largest
-#: healthy value 4.65, so ``order1_log10p`` = 1.05 x that; the same with and without the
-#: aliasing-fold guard, which is off: ``alias_guard`` 0, the fold is the simulator's, not a
-#: rig's). Held-out half 163/197 (82.7 %), set B 172/200 (86.0 %), no healthy target flagged
-#: in either (since bpf9: B.85, a ball-pass line of the other shaft near order 9, is left out;
-#: 171/200 with B.85 flagged before); short of the 95 % goal, mostly combined faults (read
-#: index) and run-outs below the detection level over 10 revolutions (docs/analysis.md,
-#: Calibration). ``tooth_log10p`` is the false-alarm level p = 1e-4 per
-#: target (the largest healthy value of the tuning half: 3.09); the ``order1_snr``,
+#: targets; 83.3 % there). The order-1 detection is the coherent test (``order1_log10p`` 4.0, the
+#: false-alarm level p = 1e-4). The per-harmonic tests of vib9 (``order1_per_harmonic``; 87.2 /
+#: 82.7 / 86.0 % tuning / held-out / set B) are not shipped: on the default healthy rig
+#: (``config/scenarios/healthy.yaml``, 28/28, 1000 rpm, 20 N m) they read 2.8-4.8 over 20 seeds
+#: against their threshold 4.881 (a synchronous order-1 line at mesh harmonic 10 of the healthy
+#: model, not traced) and a live window went over it, and they flag set D case 1. Held-out half
+#: 158/197 (80.2 %), set B 167/200 (83.5 %), no healthy target flagged in either (since bpf9:
+#: B.85, a ball-pass line of the other shaft near order 9, is left out); short of the 95 % goal,
+#: mostly combined faults (read index) and run-outs below the detection level over 10
+#: revolutions (docs/analysis.md, Calibration). ``tooth_log10p`` is the false-alarm level
+#: p = 1e-4 per target (the largest healthy value of the tuning half: 3.09); the ``order1_snr``,
 #: ``pm_high_z`` and sideband-1 run-out terms are off (the mesh-wide terms replace them).
 VIBRATION_CALIBRATED = VibrationThresholds(
     index_modulation=0.08379, index_snr=8.0, runout_sideband_1=math.inf,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 120 '
             'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=math.inf,
-    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.881, tooth_log10p=4.0,
-    runout_am_pm_amplitude=0.6717, order1_per_harmonic=True, alias_guard=0.0)
+    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.0,
+    runout_am_pm_amplitude=0.6717, order1_per_harmonic=False, alias_guard=0.0)
 
 
 @dataclass(frozen=True)
