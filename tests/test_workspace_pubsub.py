@@ -130,13 +130,17 @@ def test_signal_block_crosses_processes_bit_identical(ros_processes, ros_domain_
     topic = f'/workspace_test_{ros_domain_id}_{tmp_path.name}/signal_block'.replace('-', '_')
     output = tmp_path / 'received.json'
     script = Path(__file__).resolve()
+    # Hang guards only: the subscriber stops when all blocks are in, the publisher when the
+    # subscriber has left, so a healthy run takes seconds. Limits of 40 / 60 s were too tight
+    # for a machine with two CPU-bound processes beside the suite (the subscriber was still
+    # running at 60 s and was killed: fresh-clone CI, 2026-12-16).
     subscriber = ros_processes.start(
         [sys.executable, script, 'subscribe', '--topic', topic, '--output', output,
-         '--wait-s', 40], timeout_s=60)
+         '--wait-s', 240], timeout_s=300)
     publisher = ros_processes.start(
-        [sys.executable, script, 'publish', '--topic', topic, '--wait-s', 40], timeout_s=60)
-    sub_out, sub_err = subscriber.communicate(timeout=90)
-    pub_out, pub_err = publisher.communicate(timeout=90)
+        [sys.executable, script, 'publish', '--topic', topic, '--wait-s', 240], timeout_s=300)
+    sub_out, sub_err = subscriber.communicate(timeout=330)
+    pub_out, pub_err = publisher.communicate(timeout=330)
     assert subscriber.returncode == 0, sub_out + sub_err
     assert publisher.returncode == 0, pub_out + pub_err
 
