@@ -252,8 +252,10 @@ def test_the_default_healthy_rig_reads_healthy_by_both_sources_and_why_per_harmo
     # accelerometer noise 0.05 m/s^2), 8-revolution windows as the live analyser takes them,
     # six seeds of the sensor noise. Measured 2026-12-16 over 20 seeds: the coherent order-1 test
     # reads 0.22-0.97 (threshold 4.0), the per-harmonic one 2.79-4.78 at mesh harmonic 10 for
-    # 18 of 20 (threshold 4.881 when shipped): a synchronous order-1 line of the healthy model,
-    # which a live window once took over the threshold (test_two_namespaced_rigs_...). So the
+    # 18 of 20 (threshold 4.881 when shipped): the bearings' eighth ball-pass harmonic (8 BPFO =
+    # Z + 0.966) intermodulated with the mesh, 0.034 orders from an order-1 sideband, inside the
+    # 8-revolution resolution (it falls to 0.0 at 40 revolutions), which a live window once took
+    # over the threshold (test_two_namespaced_rigs_...). So the
     # shipped rule reads the coherent test, and this rig must read healthy by both sources.
     import importlib.util
     from pathlib import Path

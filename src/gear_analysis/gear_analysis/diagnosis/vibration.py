@@ -80,7 +80,8 @@ harmonic without a common phase, Bonferroni with the coherent one
 ``VibrationThresholds.order1_per_harmonic``), was one of these until vib9 (it flagged a
 healthy target of the held-out half, the integrator's step fold near order 1); vib9 shipped
 it, and it is off again: on the default healthy rig it reads 2.8-4.8 against its threshold
-4.881 (a synchronous order-1 line of the healthy model at mesh harmonic 10, not traced).
+4.881 (the bearings' eighth ball-pass harmonic, ``8 BPFO = Z + 0.966``, intermodulated with the
+mesh, within the 8-revolution resolution of an order-1 sideband: docs/analysis.md).
 
 Features (per gear; per pair for 1:1), from the synchronous powers summed over the channels and
 harmonics: ``carrier = sum S_{mZ}``, ``sideband_1 = sum S_{mZ+-1}``,
@@ -256,8 +257,8 @@ class VibrationThresholds:
 #: false-alarm level p = 1e-4). The per-harmonic tests of vib9 (``order1_per_harmonic``; 87.2 /
 #: 82.7 / 86.0 % tuning / held-out / set B) are not shipped: on the default healthy rig
 #: (``config/scenarios/healthy.yaml``, 28/28, 1000 rpm, 20 N m) they read 2.8-4.8 over 20 seeds
-#: against their threshold 4.881 (a synchronous order-1 line at mesh harmonic 10 of the healthy
-#: model, not traced) and a live window went over it, and they flag set D case 1. Held-out half
+#: against their threshold 4.881 (the bearings' eighth ball-pass harmonic, 0.034 orders from an
+#: order-1 sideband) and a live window went over it, and they flag set D case 1. Held-out half
 #: 158/197 (80.2 %), set B 167/200 (83.5 %), no healthy target flagged in either (since bpf9:
 #: B.85, a ball-pass line of the other shaft near order 9, is left out); short of the 95 % goal,
 #: mostly combined faults (read index) and run-outs below the detection level over 10
