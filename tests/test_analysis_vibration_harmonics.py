@@ -18,6 +18,20 @@ import pytest
 from gear_analysis.diagnosis import vibration as vb
 
 
+
+def _dataset_script(monkeypatch):
+    """``scripts/make_vibration_dataset.py`` as a module (scripts/ on the path for it)."""
+    import importlib.util
+    from pathlib import Path
+
+    scripts = Path(__file__).resolve().parents[1] / 'scripts'
+    monkeypatch.syspath_prepend(str(scripts))
+    spec = importlib.util.spec_from_file_location('make_vibration_dataset',
+                                                  scripts / 'make_vibration_dataset.py')
+    mvd = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mvd)
+    return mvd
+
 def test_per_harmonic_tests_keep_their_false_alarm_rate_with_correlated_channels():
     # No synchronous sideband: the rate at which a harmonic's -log10 p exceeds 1.3 / 2 must be
     # p = 0.05 / 0.01, within 4 binomial standard deviations over 9000 seeded values (3000
@@ -119,17 +133,9 @@ def test_tuner_detects_order_1_with_the_chosen_test(monkeypatch):
     # 4 (p = 1e-4) and 1.05 x the tuning half's largest healthy value *of the feature the test
     # reads*. Ten healthy targets (per-harmonic values up to 4.4, coherent ones up to 2) and ten
     # run-outs that only the per-harmonic test sees (per-harmonic 7-9, coherent 1-2, AM/PM
-    # amplitude 3): with the per-harmonic test (shipped since vib9) the threshold is 1.05 x 4.4 =
+    # amplitude 3): with the per-harmonic test (vib9's, not shipped) the threshold is 1.05 x 4.4 =
     # 4.62 and every target is right; with the coherent one the run-outs read healthy.
-    import importlib.util
-    from pathlib import Path
-
-    scripts = Path(__file__).resolve().parents[1] / 'scripts'
-    monkeypatch.syspath_prepend(str(scripts))
-    spec = importlib.util.spec_from_file_location('make_vibration_dataset',
-                                                  scripts / 'make_vibration_dataset.py')
-    mvd = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mvd)
+    mvd = _dataset_script(monkeypatch)
     base = dict(carrier_rms_m_s2=1.0, modulation_ratio=0.005, sideband_1_ratio=0.005,
                 tooth_wise_ratio=1.0, sideband_snr=1.0, am_order1=0.0, pm_order1_rad=0.0,
                 pm_tooth_wise_rad=0.0, demod_harmonic=1, n_revolutions=10, tooth_log10p=0.5,
@@ -257,18 +263,10 @@ def test_the_default_healthy_rig_reads_healthy_by_both_sources_and_why_per_harmo
     # 8-revolution resolution (it falls to 0.0 at 40 revolutions), which a live window once took
     # over the threshold (test_two_namespaced_rigs_...). So the
     # shipped rule reads the coherent test, and this rig must read healthy by both sources.
-    import importlib.util
-    from pathlib import Path
-
     from gear_analysis.diagnosis import sources
     from gear_analysis.diagnosis.pipeline import AnalysisSettings
 
-    scripts = Path(__file__).resolve().parents[1] / 'scripts'
-    monkeypatch.syspath_prepend(str(scripts))
-    spec = importlib.util.spec_from_file_location('make_vibration_dataset',
-                                                  scripts / 'make_vibration_dataset.py')
-    mvd = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mvd)
+    mvd = _dataset_script(monkeypatch)
 
     per_harmonic = []
     for seed in range(1, 7):
