@@ -29,9 +29,13 @@ def spline_pivots(inv_diag):
         inv_diag[i] = 1.0 / (4.0 - inv_diag[i - 1])
 
 
-@njit(cache=True)
-def spline_solve(y, m, inv_diag):
-    """:func:`spline_moments` with the pivots ``inv_diag`` (length >= n) already formed."""
+@njit(cache=True, inline='always')
+def _spline_forward(y, m, inv_diag):
+    """The natural end moments and the forward elimination of :func:`spline_solve` (in ``m``).
+
+    Leaves ``m[n - 2]`` final and ``m[1..n - 3]`` awaiting the back substitution; nothing more
+    for ``n < 3``.
+    """
     n, nc = y.shape
     for c in range(nc):
         m[0, c] = 0.0
@@ -46,6 +50,15 @@ def spline_solve(y, m, inv_diag):
             m[i, c] = 6.0 * (y[i + 1, c] - 2.0 * y[i, c] + y[i - 1, c]) - w * m[i - 1, c]
     for c in range(nc):
         m[n - 2, c] = m[n - 2, c] * inv_diag[n - 2]
+
+
+@njit(cache=True)
+def spline_solve(y, m, inv_diag):
+    """:func:`spline_moments` with the pivots ``inv_diag`` (length >= n) already formed."""
+    n, nc = y.shape
+    _spline_forward(y, m, inv_diag)
+    if n < 3:
+        return
     for i in range(n - 3, 0, -1):
         d = inv_diag[i]
         for c in range(nc):
@@ -164,18 +177,7 @@ def spline_solve_eval(y, m, inv_diag, pos, out):
     """
     n, nc = y.shape
     k = pos.shape[0] - 1
-    for c in range(nc):
-        m[0, c] = 0.0
-        m[n - 1, c] = 0.0
-    if n >= 3:
-        for c in range(nc):
-            m[1, c] = 6.0 * (y[2, c] - 2.0 * y[1, c] + y[0, c])
-        for i in range(2, n - 1):
-            w = inv_diag[i - 1]
-            for c in range(nc):
-                m[i, c] = 6.0 * (y[i + 1, c] - 2.0 * y[i, c] + y[i - 1, c]) - w * m[i - 1, c]
-        for c in range(nc):
-            m[n - 2, c] = m[n - 2, c] * inv_diag[n - 2]
+    _spline_forward(y, m, inv_diag)
     # interval n - 2 (the last; points beyond the knots use it too): moments n - 2, n - 1
     k = _eval_down_to(y, m, pos, out, k, n - 2)
     # back substitution in blocks of rows (still in cache when their points are evaluated)
