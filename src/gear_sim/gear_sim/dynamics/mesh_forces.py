@@ -533,54 +533,46 @@ def _mesh_forces(x1, y1, th1, vx1, vy1, w1, x2, y2, th2, vx2, vy2, w2, torque, k
             p_n = s_th1 - n * thp
             psi = p_n + (p_n * q_a + q_b)
             xr = (psi - psi0) * inv_dpsi
+            # swept table cells of the step, centred on the pair's mesh progress (the
+            # anti-aliased reading), or the point value
+            half = 0.0
+            x_rate = 0.0
             if win_s > 0.0:
-                # swept table cells of the step, centred on the pair's mesh progress
                 x_rate = slope_scale + slope_psi * p_n                 # d xr / dt [1/s]
                 half = 0.5 * win_s * abs(x_rate)
-                if half > AA_MIN_CELLS:
-                    force, ir, wr = _window_force(
-                        xr, half, x_rate, a_rigid + err_scale * (e1[fl, k1] + e2[fl, k2]),
-                        a_rate, side, it, wt, n_t, n_roll, k_tab, gap_tab, zeta, m_e, dramp)
-                    if force <= 0.0:
-                        continue
-                    ang = s * (ang_tab[side, ir] + (ang_tab[side, ir + 1]
-                                                    - ang_tab[side, ir]) * wr)
-                    if ang != 0.0:
-                        ca, sa = _cos_sin(ang)
-                        f2x += force * (tx * ca - ty * sa)
-                        f2y += force * (tx * sa + ty * ca)
-                    else:
-                        f2x += force * tx
-                        f2y += force * ty
-                    f_side += force
-                    slot_out[side * n_slots + slot] = force
-                    continue
-            if xr < 0.0 or xr >= n_roll - 1:
-                continue
-            ir = int(xr)
-            g0 = gap_tab[side, ir]
-            g1 = gap_tab[side, ir + 1]
-            if not (math.isfinite(g0) and math.isfinite(g1)):
-                continue
-            wr = xr - ir
-            overlap = a_rigid - (g0 + (g1 - g0) * wr) + err_scale * (e1[fl, k1] + e2[fl, k2])
-            if overlap <= 0.0:
-                continue
-            if n_t > 1:
-                ka = k_tab[side, it, ir] + (k_tab[side, it, ir + 1] - k_tab[side, it, ir]) * wr
-                kb = (k_tab[side, it + 1, ir]
-                      + (k_tab[side, it + 1, ir + 1] - k_tab[side, it + 1, ir]) * wr)
-                k = ka + (kb - ka) * wt
+            if half > AA_MIN_CELLS:
+                force, ir, wr = _window_force(
+                    xr, half, x_rate, a_rigid + err_scale * (e1[fl, k1] + e2[fl, k2]),
+                    a_rate, side, it, wt, n_t, n_roll, k_tab, gap_tab, zeta, m_e, dramp)
             else:
-                k = k_tab[side, 0, ir] + (k_tab[side, 0, ir + 1] - k_tab[side, 0, ir]) * wr
-            rate = a_rate - (g1 - g0) * (slope_scale + slope_psi * p_n)
-            c = 2.0 * zeta * math.sqrt(k * m_e)
-            # damping ramp (module doc): a cubic step of the overlap, so that the contact
-            # force is continuous (and smooth) at contact onset
-            if overlap < dramp:
-                xd = overlap / dramp
-                c *= xd * xd * (3.0 - 2.0 * xd)
-            force = k * overlap + c * rate
+                if xr < 0.0 or xr >= n_roll - 1:
+                    continue
+                ir = int(xr)
+                g0 = gap_tab[side, ir]
+                g1 = gap_tab[side, ir + 1]
+                if not (math.isfinite(g0) and math.isfinite(g1)):
+                    continue
+                wr = xr - ir
+                overlap = (a_rigid - (g0 + (g1 - g0) * wr)
+                           + err_scale * (e1[fl, k1] + e2[fl, k2]))
+                if overlap <= 0.0:
+                    continue
+                if n_t > 1:
+                    ka = (k_tab[side, it, ir]
+                          + (k_tab[side, it, ir + 1] - k_tab[side, it, ir]) * wr)
+                    kb = (k_tab[side, it + 1, ir]
+                          + (k_tab[side, it + 1, ir + 1] - k_tab[side, it + 1, ir]) * wr)
+                    k = ka + (kb - ka) * wt
+                else:
+                    k = k_tab[side, 0, ir] + (k_tab[side, 0, ir + 1] - k_tab[side, 0, ir]) * wr
+                rate = a_rate - (g1 - g0) * (slope_scale + slope_psi * p_n)
+                c = 2.0 * zeta * math.sqrt(k * m_e)
+                # damping ramp (module doc): a cubic step of the overlap, so that the contact
+                # force is continuous (and smooth) at contact onset
+                if overlap < dramp:
+                    xd = overlap / dramp
+                    c *= xd * xd * (3.0 - 2.0 * xd)
+                force = k * overlap + c * rate
             if force <= 0.0:
                 continue
             # tabulated counter-clockwise for a counter-clockwise drive, on either flank side:
