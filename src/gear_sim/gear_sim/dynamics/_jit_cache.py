@@ -130,12 +130,42 @@ def njit(*args, **options):
     def decorate(func):
         with _LOCK:
             if _NUMBA or 'numba' in sys.modules:
-                return load_numba().njit(*args, **options)(func)
+                return load_numba().njit(*args, **numba_options(options))(func)
             kernel = LazyKernel(func, options, args)
             _PENDING.append(kernel)
             return kernel
 
     return decorate
+
+
+def numba_options(options: dict) -> dict:
+    """``numba.njit``'s options of a kernel: ``noalias=True`` becomes its compiler class.
+
+    ``noalias=True`` (an option of this module, not Numba's) compiles the kernel with Numba's
+    ``noalias`` flag: the data pointers of its array arguments are declared not to alias
+    (LLVM's ``noalias``), so that loops over several arrays vectorise without run-time
+    overlap checks. Only for kernels whose callers never pass overlapping arrays where one of
+    them is written. The class is made here, on Numba's import.
+    """
+    if not options.get('noalias'):
+        return options
+    options = {k: v for k, v in options.items() if k != 'noalias'}
+    options['pipeline_class'] = _noalias_compiler()
+    return options
+
+
+@functools.lru_cache(maxsize=None)
+def _noalias_compiler():
+    """Numba's compiler with its ``noalias`` flag set (see :func:`numba_options`)."""
+    from numba.core.compiler import Compiler
+
+    class NoAliasCompiler(Compiler):
+        def __init__(self, typingctx, targetctx, library, args, return_type, flags, locals):
+            flags = flags.copy()
+            flags.noalias = True
+            super().__init__(typingctx, targetctx, library, args, return_type, flags, locals)
+
+    return NoAliasCompiler
 
 
 def literal_unroll(container):
@@ -180,7 +210,8 @@ def load_numba():
             return typing.typeof.typeof_impl(val.dispatcher, c)
 
         for kernel in _PENDING:
-            kernel.dispatcher = numba.njit(*kernel.eager, **kernel.options)(kernel.py_func)
+            kernel.dispatcher = numba.njit(*kernel.eager, **numba_options(kernel.options))(
+                kernel.py_func)
         stand_in = _UNROLL_STAND_IN        # (the loop rebinds that global too)
         for module in list(sys.modules.values()):
             space = getattr(module, '__dict__', None)

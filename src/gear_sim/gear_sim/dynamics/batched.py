@@ -31,6 +31,7 @@ import numpy as np
 
 from gear_sim.dynamics._jit_cache import njit
 from gear_sim.dynamics import integrator as it
+from gear_sim.dynamics import lanes as lane_major
 from gear_sim.dynamics import model as md
 from gear_sim.dynamics.stepper import RigStepper, SimulationDiverged, table_torques
 
@@ -217,9 +218,15 @@ class BatchedStepper:
         bear = np.empty((nl, n, it.O_MESH - it.O_BEAR))
         mesh = np.empty((nl, n, it.n_outputs(self.n_slots) - it.O_MESH))
         status = np.zeros((nl, 3), dtype=np.int64)
-        _advance_lanes(u, first, self.sample_rate_hz, self.substeps, n, self._method,
-                       m0.kernel, par, geo, e1, e2, prof, solves[0], ds_start, ds_col, ds_val,
-                       enc, te, bear, mesh, status, self._work, active, restart, finish)
+        if self._method == it.M_ODE3:
+            lane_major.advance_ode3(u, first, self.sample_rate_hz, self.substeps, n, m0.kernel,
+                                    par, geo, e1, e2, prof, enc, te, bear, mesh, status,
+                                    self._work, active, restart, finish)
+        else:
+            _advance_lanes(u, first, self.sample_rate_hz, self.substeps, n, self._method,
+                           m0.kernel, par, geo, e1, e2, prof, solves[0], ds_start, ds_col,
+                           ds_val, enc, te, bear, mesh, status, self._work, active, restart,
+                           finish)
         out = []
         for lane, s in enumerate(lanes):
             if self.failed[lane] is not None:
