@@ -4,11 +4,14 @@ Prints, in one run:
 
 1. the baseline: one single-run ``gear-sim simulate`` (the stepper writing a full float64 bag,
    as the command does) and the bare single-run kernel, real-time factor (simulated s / wall s);
-2. the lane-batched kernel's aggregate real-time factor for lane widths x process counts
-   (each process one :class:`~gear_sim.dynamics.batched.BatchedStepper`, started together),
-   its ratio to the baseline, and the CPU of a lane-sample over that of a single-run sample
-   measured right after in the same processes (the machine's speed changes by up to 2x within
-   minutes, so only figures of the same moment compare);
+2. the lane-batched kernels' aggregate real-time factor for lane widths x process counts
+   (each process one :class:`~gear_sim.dynamics.batched.BatchedStepper`, started together):
+   the lane-major kernel (:mod:`gear_sim.dynamics.lanes`) and, right after in the same
+   processes, the per-lane kernel it replaced for ``ode3`` (``kernel='per_lane'``); CPU per
+   lane-sample of both, whole and inside the kernel calls alone; the ratio to the baseline and
+   the CPU of a lane-sample over that of a single-run sample measured right after in the same
+   processes (the machine's speed changes by up to 2x within minutes, so only figures of the
+   same moment compare);
 3. bag size per simulated second for the topic presets, float32 and zstd, and the CPU cost of
    writing a CM bag in one case (the stepper alone vs with the bag, medians);
 4. a whole ``gear-sim sweep`` of ``--cases`` cases (CM preset, float32, zstd) on a local Dask
@@ -18,7 +21,7 @@ Prints, in one run:
    ``--long-sweep`` seconds per case, where the fixed costs are amortised.
 
 Usage: ``PYTHONPATH=src/gear_rig:src/gear_sim:src/gear_analysis python
-benchmarks/bench_datasets.py [--seconds S] [--widths 1,2,4,8] [--processes 1,2] [--cases 16]
+benchmarks/bench_datasets.py [--seconds S] [--widths 1,2,4,8,16] [--processes 1,2] [--cases 16]
 [--long-sweep 10]``.
 Goals: lane-batched aggregate >= 100x on 2 cores, sweep >= 40x aggregate, CM bag <= 6 MB/s.
 """
@@ -83,20 +86,38 @@ def baseline(seconds: float, tmp: Path) -> dict:
 
 
 def _lane_worker(args):
-    """One process: ``width`` lanes for ``seconds``, then one single run as long, in turn.
+    """One process: ``width`` lanes for ``seconds`` on both lane kernels, then one single run.
 
-    Returns the wall and CPU time of the lanes and the CPU time of the single run
-    (``RigStepper.advance``, kernel and sensor chain as in the lanes) measured in the same
-    process right after, so that the two compare at the same moment of the machine.
+    In turn: the lane-major kernel (``BatchedStepper``), the per-lane kernel
+    (``BatchedStepper(kernel='per_lane')``, the kernel before the lane-major one, still that of
+    the Verlet methods) and one single run as long (``RigStepper.advance``, kernel and sensor
+    chain as in the lanes), so that the three compare at the same moment of the machine.
+    Returns the wall and CPU time of the lane-major lanes, the CPU time of the per-lane lanes
+    and of the single run, and the CPU time spent inside each lane kernel's calls.
     """
     width, seconds, barrier = args
-    from gear_sim.dynamics.batched import BatchedStepper
+    from gear_sim.dynamics import batched, lanes as lane_major
     from gear_sim.dynamics.stepper import RigStepper
 
-    b = BatchedStepper([_cfg(i) for i in range(width)])
+    inside = {'lane-major': 0.0, 'per-lane': 0.0}
+
+    def timed(fn, key):
+        def run(*a):
+            c = time.process_time()
+            fn(*a)
+            inside[key] += time.process_time() - c
+        return run
+
+    lane_major.advance_ode3 = timed(lane_major.advance_ode3, 'lane-major')
+    batched._advance_lanes = timed(batched._advance_lanes, 'per-lane')
+    b = batched.BatchedStepper([_cfg(i) for i in range(width)], kernel='lane_major')
     b.advance(10)                          # JIT warm
+    old = batched.BatchedStepper([_cfg(i) for i in range(width)], kernel='per_lane')
+    old.advance(10)
     single = RigStepper(_cfg(0), mesh_tables=b.steppers[0].mesh_tables)
     single.advance(10)
+    for key in inside:
+        inside[key] = 0.0
     n = int(seconds * FS)
     barrier.wait()
     w0, c0 = time.perf_counter(), time.process_time()
@@ -109,26 +130,37 @@ def _lane_worker(args):
     c0 = time.process_time()
     done = 0
     while done < n:
+        k = min(750, n - done)
+        old.advance(k)
+        done += k
+    cpu_old = time.process_time() - c0
+    c0 = time.process_time()
+    done = 0
+    while done < n:
         done += single.advance(min(750, n - done)).n_samples
-    return wall, cpu, time.process_time() - c0
+    return wall, cpu, cpu_old, time.process_time() - c0, inside['lane-major'], inside['per-lane']
 
 
-def lanes(width: int, procs: int, seconds: float) -> tuple[float, float, float]:
-    """Aggregate real-time factor (wall, CPU) of ``procs`` processes x ``width`` lanes.
+def lanes(width: int, procs: int, seconds: float) -> dict:
+    """Aggregate real-time factors and per-lane-sample CPU of ``procs`` processes x ``width``.
 
-    The third value is the CPU time of a lane-sample over that of a single-run sample in the
-    same processes (:func:`_lane_worker`): 1.0 when a lane costs what a single run costs.
+    ``rtf`` (wall) and ``cpu_rtf`` (simulated s per CPU s, times ``procs``) of the lane-major
+    kernel; ``cpu_rtf_old`` of the per-lane kernel; CPU microseconds per lane-sample of each,
+    whole (stepper with sensor chains) and inside the kernel alone; ``per_lane``: the
+    lane-major lane-sample's CPU over a single-run sample's (:func:`_lane_worker`).
     """
     ctx = mp.get_context('spawn')
     with ctx.Manager() as mgr:
         barrier = mgr.Barrier(procs)
         with ctx.Pool(procs) as pool:
             res = pool.map(_lane_worker, [(width, seconds, barrier)] * procs)
-    wall = max(r[0] for r in res)
-    cpu = sum(r[1] for r in res)
-    single = sum(r[2] for r in res)
     total = procs * width * seconds
-    return total / wall, total / cpu * procs, cpu / (width * single)
+    samples = total * FS
+    cpu, old, single, k_new, k_old = (sum(r[i] for r in res) for i in range(1, 6))
+    return {'rtf': total / max(r[0] for r in res), 'cpu_rtf': total / cpu * procs,
+            'cpu_rtf_old': total / old * procs, 'us': cpu / samples * 1e6,
+            'us_old': old / samples * 1e6, 'kernel_us': k_new / samples * 1e6,
+            'kernel_us_old': k_old / samples * 1e6, 'per_lane': cpu / (width * single)}
 
 
 def bag_sizes(seconds: float, tmp: Path) -> list[tuple[str, float, float]]:
@@ -269,7 +301,7 @@ def task_reference(n_cases: int, seconds: float, width: int, tmp: Path) -> float
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--seconds', type=float, default=1.0, help='simulated s per run or lane')
-    p.add_argument('--widths', default='1,2,4,8', help='lane widths')
+    p.add_argument('--widths', default='1,2,4,8,16', help='lane widths')
     p.add_argument('--processes', default='1,2', help='process counts')
     p.add_argument('--cases', type=int, default=16, help='sweep cases')
     p.add_argument('--sweep-seconds', type=float, default=1.0, help='simulated s per case')
@@ -288,19 +320,26 @@ def main() -> int:
               f'{b["simulate_rtf"]:.1f}x real time (CPU time: {b["simulate_cpu_rtf"]:.1f}x); '
               f'the bare kernel {b["kernel_rtf"]:.1f}x (CPU {b["kernel_cpu_rtf"]:.1f}x); '
               f'bag {b["full_mb_per_s"]:.1f} MB/s')
-        print('2. lane-batched kernel, aggregate real-time factor (goal >= 100x on 2 cores)')
-        print('   (lane / single: CPU per lane-sample over CPU per sample of a single run '
-              'measured right after in the same processes)')
-        print(f'   {"lanes":>5} {"procs":>5} {"wall":>8} {"CPU":>8} {"/ simulate":>11} '
-              f'{"lane / single":>14}')
+        print('2. lane-batched kernels, aggregate real-time factor (goal >= 100x on 2 cores)')
+        print('   (lane-major kernel: wall and CPU x real time, CPU x of the per-lane kernel '
+              'before it, CPU us per lane-sample of both, whole stepper / kernel alone; '
+              'lane / single: CPU per lane-sample over CPU per sample of a single run, '
+              'all measured in the same processes)')
+        print(f'   {"lanes":>5} {"procs":>5} {"wall":>8} {"CPU":>8} {"CPU old":>8} '
+              f'{"us new":>7} {"us old":>7} {"kern new":>9} {"kern old":>9} '
+              f'{"/ simulate":>11} {"lane / single":>14}')
         best = (0.0, 0, 0)
         for procs in (int(x) for x in args.processes.split(',')):
             for width in (int(x) for x in args.widths.split(',')):
-                rtf, cpu, per_lane = lanes(width, procs, args.seconds)
-                best = max(best, (rtf, width, procs))
-                print(f'   {width:>5} {procs:>5} {rtf:>7.1f}x {cpu:>7.1f}x '
-                      f'{rtf / b["simulate_rtf"]:>10.2f}x {per_lane:>13.2f}')
-        print(f'   best: {best[0]:.1f}x with {best[1]} lanes x {best[2]} processes')
+                r = lanes(width, procs, args.seconds)
+                best = max(best, (r['cpu_rtf'], width, procs))
+                print(f'   {width:>5} {procs:>5} {r["rtf"]:>7.1f}x {r["cpu_rtf"]:>7.1f}x '
+                      f'{r["cpu_rtf_old"]:>7.1f}x {r["us"]:>7.3f} {r["us_old"]:>7.3f} '
+                      f'{r["kernel_us"]:>9.3f} {r["kernel_us_old"]:>9.3f} '
+                      f'{r["rtf"] / b["simulate_rtf"]:>10.2f}x {r["per_lane"]:>13.2f}',
+                      flush=True)
+        print(f'   best (CPU): {best[0]:.1f}x with {best[1]} lanes x {best[2]} processes '
+              f'(load average {os.getloadavg()[0]:.2f})')
         print('3. bag size per simulated second (goal <= 6 MB/s for the CM preset)')
         print(f'   (CPU s per simulated s: simulating and writing; the bare kernel takes '
               f'{1.0 / b["kernel_cpu_rtf"]:.3f})')

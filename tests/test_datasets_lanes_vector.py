@@ -44,7 +44,7 @@ def _pair(width: int):
     """A batch of the first ``width`` VARIED lanes and their single runs, torques set."""
     chosen = VARIED[:width] if width != 3 else (VARIED[1], VARIED[2], VARIED[4])
     cfgs = [config(*o) for o, _ in chosen]
-    batch = BatchedStepper(cfgs)
+    batch = BatchedStepper(cfgs, kernel='lane_major')
     singles = [RigStepper(c, mesh_tables=batch.steppers[0].mesh_tables) for c in cfgs]
     for lane, (_, torque) in enumerate(chosen):
         for s in (batch.steppers[lane], singles[lane]):
@@ -55,7 +55,7 @@ def _pair(width: int):
 @pytest.mark.parametrize('width', [1, 3, 8])
 def test_each_lane_equals_its_single_run(width):
     batch, singles = _pair(width)
-    assert batch._method == 0                        # ode3: the lane-major kernel
+    assert batch._lane_major
     for k, n in enumerate((1200, 700, 1100)):        # 3000 samples, blocks of three lengths
         if k == 1 and width > 1:                     # a speed change on lane 1 only
             for s in (batch.steppers[1], singles[1]):
@@ -72,6 +72,18 @@ def test_each_lane_equals_its_single_run(width):
         assert len(set(te)) == 8
 
 
+def test_the_kernel_choice():
+    """ode3 batches from MIN_LANES lanes on run lane-major by default; Verlet never does."""
+    narrow = [config()] * (lanes.MIN_LANES - 1)
+    assert not BatchedStepper(narrow)._lane_major
+    assert BatchedStepper(narrow + [config()])._lane_major
+    assert not BatchedStepper(narrow + [config()], kernel='per_lane')._lane_major
+    with pytest.raises(ValueError, match='ode3 lanes only'):
+        BatchedStepper([config('simulation.integrator=verlet')], kernel='lane_major')
+    with pytest.raises(ValueError, match='kernel must be'):
+        BatchedStepper([config()], kernel='vector')
+
+
 def test_a_lane_diverging_mid_block_stops_alone():
     """A lane diverging mid-block stops with the single run's status; the others go on.
 
@@ -81,7 +93,7 @@ def test_a_lane_diverging_mid_block_stops_alone():
     equal to their single runs, in that block and the next.
     """
     cfgs = [config(*VARIED[i][0]) for i in (0, 1, 2)]
-    batch = BatchedStepper(cfgs)
+    batch = BatchedStepper(cfgs, kernel='lane_major')
     singles = [RigStepper(c, mesh_tables=batch.steppers[0].mesh_tables) for c in cfgs]
     for s in (batch.steppers[1], singles[1]):
         s._u[md.N_DOF + md.TH_1R1] += 5000.0

@@ -15,7 +15,8 @@ import sys
 from test_dyn_reference import REPO
 
 #: a fresh process: optionally import the preload, then a short single run and a 2-lane batch
-#: on rectangular tables; prints the kernels' signature and cache-miss counts and the results
+#: on each lane kernel, on rectangular tables; prints the kernels' signature and cache-miss
+#: counts and the results
 _SCRIPT = r"""
 import importlib, json, sys
 sys.path.insert(0, sys.argv[1])
@@ -36,6 +37,7 @@ if sys.argv[3] == 'run':
     st = RigStepper(cfg, mesh_tables=tables, index_errors=zero_errors(cfg))
     single = st.advance(20)
     lanes = BatchedStepper([cfg, cfg2], mesh_tables=tables).advance(20)
+    lanes += BatchedStepper([cfg, cfg2], mesh_tables=tables, kernel='lane_major').advance(20)
     out = [single.signals[t].data.tolist() for t in sorted(single.signals)]
     out += [b.signals[t].data.tolist() for b in lanes for t in sorted(b.signals)]
     counts['results'] = out
@@ -56,7 +58,7 @@ def _run(mode: str, run: str, env_extra: dict | None = None) -> dict:
 def test_preload_with_an_empty_cache_loads_and_compiles_nothing(tmp_path):
     got = _run('preload', 'none', {'NUMBA_CACHE_DIR': str(tmp_path / 'empty_cache')})
     n = len(got['after_import'])
-    assert n == 6
+    assert n == 7
     assert got['after_import'] == [0] * n          # no signature: nothing compiled
     assert got['misses_after_import'] == [0] * n
     assert got['again'] == 0

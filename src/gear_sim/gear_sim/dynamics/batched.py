@@ -1,18 +1,22 @@
 """Lane-batched integration: several parameter sets advanced in lock-step by one Numba kernel.
 
-The kernel :func:`_advance_lanes` is the per-sample structure of
-:func:`gear_sim.dynamics.integrator._advance` (check and record every output sample, then the
-sub-steps) with a loop over the lanes as the innermost loop around each call of the
-integrator's per-lane functions (:func:`gear_sim.dynamics.integrator.begin_separate` and
-:func:`gear_sim.dynamics.integrator.step`, for the lanes' ``simulation.integrator``): every lane
-performs the very operations of a single run in the same order, so its results equal the
-single-run kernel's (bit for bit on the same machine; the tests require 1e-12 relative, the
-final states equal). Those functions call the separately compiled steps the single-run kernel
-calls too, so the right-hand side is not compiled again here (see the comment above
-``integrator.begin_separate``). The lanes share the mesh tables (same gears, torque grid and
-direction of rotation) and the simulation settings; everything else (stiffnesses, dampings,
-masses, run-out, index errors, operating profile, state) is per lane. A lane that diverges
-stops there with its own status; the others go on.
+Two kernels. ``ode3`` lanes (the default integrator) run on the lane-major kernel of
+:mod:`gear_sim.dynamics.lanes` (:func:`gear_sim.dynamics.lanes.advance_ode3`): the state of
+every lane in lane-major rows and each phase of a step a loop over the lanes innermost, so that
+LLVM vectorises across lanes. The Verlet methods run on :func:`_advance_lanes`: the per-sample
+structure of :func:`gear_sim.dynamics.integrator._advance` (check and record every output
+sample, then the sub-steps) with a loop over the lanes as the innermost loop around each call of
+the integrator's per-lane functions (:func:`gear_sim.dynamics.integrator.begin_separate` and
+:func:`gear_sim.dynamics.integrator.step`), which call the separately compiled steps the
+single-run kernel calls too (see the comment above ``integrator.begin_separate``); it also runs
+``ode3`` batches narrower than ``lanes.MIN_LANES`` and, with ``BatchedStepper(kernel=
+'per_lane')``, any ``ode3`` batch (the benchmark's baseline). With either,
+every lane performs the very operations of a single run in the same order, so its results
+equal the single-run kernel's (bit for bit on the same machine; the tests require 1e-12
+relative, the final states equal). The lanes share the mesh tables (same gears, torque grid
+and direction of rotation) and the simulation settings; everything else (stiffnesses,
+dampings, masses, run-out, index errors, operating profile, state) is per lane. A lane that
+diverges stops there with its own status; the others go on.
 
 :class:`BatchedStepper` is the streaming API: one :class:`~gear_sim.dynamics.stepper.RigStepper`
 per lane keeps each lane's operating point, equilibrium start, measured sensor chain
@@ -138,9 +142,15 @@ class BatchedStepper:
         One per lane; all with the same :func:`lane_key`.
     mesh_tables : MeshTables, optional
         The shared tables (built from ``cfgs[0]`` if omitted).
+    kernel : {'auto', 'lane_major', 'per_lane'}
+        Which kernel integrates ``ode3`` lanes: the lane-major
+        :func:`gear_sim.dynamics.lanes.advance_ode3` or the per-lane :func:`_advance_lanes`
+        (the Verlet methods' kernel, and the benchmark's baseline); ``auto``: the lane-major
+        one from :data:`gear_sim.dynamics.lanes.MIN_LANES` lanes on (below that width its
+        fixed cost per phase outweighs its gain). The results are the same.
     """
 
-    def __init__(self, cfgs, *, mesh_tables=None) -> None:
+    def __init__(self, cfgs, *, mesh_tables=None, kernel: str = 'auto') -> None:
         cfgs = list(cfgs)
         if not cfgs:
             raise ValueError('at least one lane is needed')
@@ -158,6 +168,13 @@ class BatchedStepper:
         # per lane: the exact outputs of its block so far (a block spanning several calls)
         self._pending: list[list] = [[] for _ in range(self.n_lanes)]
         self._method = it.integrator_code(cfgs[0].simulation.integrator)
+        if kernel not in ('auto', 'lane_major', 'per_lane'):
+            raise ValueError(f"kernel must be 'auto', 'lane_major' or 'per_lane', got {kernel!r}")
+        if kernel == 'lane_major' and self._method != it.M_ODE3:
+            raise ValueError('the lane-major kernel integrates ode3 lanes only')
+        self._lane_major = self._method == it.M_ODE3 and (
+            kernel == 'lane_major' or (kernel == 'auto'
+                                       and self.n_lanes >= lane_major.MIN_LANES))
         self._work = np.zeros((self.n_lanes,) + it.work_shape(
             self.n_slots, max(c.bearings.n_balls for c in cfgs)))
 
@@ -218,7 +235,7 @@ class BatchedStepper:
         bear = np.empty((nl, n, it.O_MESH - it.O_BEAR))
         mesh = np.empty((nl, n, it.n_outputs(self.n_slots) - it.O_MESH))
         status = np.zeros((nl, 3), dtype=np.int64)
-        if self._method == it.M_ODE3:
+        if self._lane_major:
             lane_major.advance_ode3(u, first, self.sample_rate_hz, self.substeps, n, m0.kernel,
                                     par, geo, e1, e2, prof, enc, te, bear, mesh, status,
                                     self._work, active, restart, finish)

@@ -58,6 +58,9 @@ PD = md.PRESCRIBED_DOF
 LW = 64
 #: tooth pairs per flank side the lane-major mesh handles (a lane with more: scalar mesh)
 KMAX = 16
+#: narrowest batch that :class:`gear_sim.dynamics.batched.BatchedStepper` runs on this kernel
+#: (narrower: the per-lane kernel, faster there; docs/datasets.md, "Lane-major kernel")
+MIN_LANES = 8
 
 # rows of the float scratch mw (per lane)
 (R_EX1, R_EY1, R_EX2, R_EY2, R_WT, R_QA0, R_QB0, R_SS0, R_SP0, R_QA1, R_QB1, R_SS1, R_SP1,

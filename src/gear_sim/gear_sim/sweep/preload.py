@@ -24,13 +24,14 @@ from gear_sim.dynamics import _jit_cache
 
 #: the compiled functions a sweep worker calls from Python, ``(module, name)``: the initial
 #: equilibrium's right-hand side, load torque and bearing force (``stepper.static_equilibrium``),
-#: the single-run and the lane-batched kernels and the measured sensor chain
+#: the single-run and both lane-batched kernels and the measured sensor chain
 WORKER_KERNELS = (
     ('gear_sim.dynamics.integrator', '_rhs'),
     ('gear_sim.dynamics.integrator', 'load_torque'),
     ('gear_sim.dynamics.bearings', '_bearing_force'),
     ('gear_sim.dynamics.integrator', '_advance'),
     ('gear_sim.dynamics.batched', '_advance_lanes'),
+    ('gear_sim.dynamics.lanes', '_advance_ode3'),
     ('gear_sim.dynamics.measurement', '_chain_kernel'),
 )
 
