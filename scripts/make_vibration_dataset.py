@@ -68,6 +68,8 @@ WINDOW = 10
 #: verlet_mm default, reverted); 15: the aliasing-fold offset ``alias_fold_offset`` (vib9);
 #: 16: the bearings' ball-pass lines left out of the modulation tests (``NominalGearing.
 #: bearings`` from the case's configuration, ``vibration.bearing_modulation_orders``, bpf9)
+#: (vib11's bearing-line fit, ``--line-fit-harmonics``, is a feature variant with its own cache
+#: entries; off, the features are those of 16)
 FEATURES_VERSION = 16
 
 
@@ -558,7 +560,7 @@ FALSE_ALARM_LOG10P = 4.0
 ALIAS_GUARD = 0.0
 
 
-def _vibration_variant(mesh_harmonics, scatter_keep, weight_pool=None) -> str:
+def _vibration_variant(mesh_harmonics, scatter_keep, weight_pool=None, line_fit=None) -> str:
     """Set the mesh-wide test variant; returns its name for the cache ('' if shipped).
 
     The variant is set in the module constants of ``vibration`` (inherited by the worker
@@ -576,6 +578,9 @@ def _vibration_variant(mesh_harmonics, scatter_keep, weight_pool=None) -> str:
     if weight_pool is not None and weight_pool != vb.WEIGHT_POOL:
         vb.WEIGHT_POOL = weight_pool
         parts.append(f'weight_pool={weight_pool}')
+    if line_fit is not None and int(line_fit) != vb.LINE_FIT_HARMONICS:
+        vb.LINE_FIT_HARMONICS = int(line_fit)
+        parts.append(f'line_fit={int(line_fit)}')
     return ','.join(parts)
 
 
@@ -648,6 +653,10 @@ def main(argv=None) -> int:
     p.add_argument('--weight-pool', choices=('median', 'mean'), default=None,
                    help='how the mesh-wide tests pool the revolution scatter over the orders '
                         'into their weights (default: vibration.WEIGHT_POOL)')
+    p.add_argument('--line-fit-harmonics', type=int, default=None,
+                   help='harmonics of the ball pass whose lines the mesh-wide tests fit where one '
+                        'lies within one cycle over the window of a tested order (default: '
+                        'vibration.LINE_FIT_HARMONICS; 0: none)')
     p.add_argument('--order1-test', choices=('harmonics', 'coherent'), default='coherent',
                    help="the vibration tuner's order-1 detection: the coherent mesh-wide test "
                         "alone (default, shipped), or it and one test per passband harmonic, "
@@ -677,7 +686,8 @@ def main(argv=None) -> int:
     TOOTH_MIN_T = args.tooth_min_t
     NESTED_MULTIPLE = args.nested_multiple
     COHERENT_STAIRCASE = not args.incoherent_staircase
-    variant = _vibration_variant(args.mesh_harmonics, args.scatter_keep, args.weight_pool)
+    variant = _vibration_variant(args.mesh_harmonics, args.scatter_keep, args.weight_pool,
+                                 args.line_fit_harmonics)
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
     cases = make_cases(args.cases, args.seed)

@@ -328,3 +328,80 @@ def test_the_section_search_visits_each_mapping_once_without_recursion():
                                'bearings') == {'n': 2}
     assert truth._find_section({'a': {'b': {'bearings': {'n': 1}}}, 'c': {'bearings': {'n': 3}}},
                                'bearings') == {'n': 1}
+
+
+def test_the_eighth_ball_pass_harmonic_sits_next_to_order_one_on_a_28_28_pair():
+    # By hand: 8 BPFO = 8 x 3.62075 = 28.9660 orders; with Z = 28 it sits at modulation offset
+    # 28.9660 - 28 = 0.9660 of every mesh harmonic, 0.0340 below order 1 (at any speed: the
+    # orders are kinematic). Over 10 revolutions that is 0.34 of a cycle, inside the 1 / R = 0.1
+    # the fit takes; bpf9's K = 3 lines do not reach it. Over 30 revolutions (1.02 cycles) it
+    # is resolved and not fitted. docs/analysis.md, Calibration ("the line fit", vib11).
+    lines = vb.bearing_line_orders(_table1(), 1, 1.0, n_harmonics=10)
+    offs = vb.line_offsets(lines, 28, np.arange(1, 14), 10, cycles=1.0)
+    assert offs[0] == pytest.approx([8 * 3.62075 - 29.0], abs=1e-4)
+    assert offs[0][0] == pytest.approx(-0.0340, abs=1e-4)
+    assert all(o.size == 0 for o in offs[1:])          # no other order of 28/28 has a line
+    k3 = vb.bearing_line_orders(_table1(), 1, 1.0, n_harmonics=3)
+    assert all(o.size == 0 for o in vb.line_offsets(k3, 28, np.arange(1, 14), 10, cycles=1.0))
+    assert vb.line_offsets(lines, 28, [1], 30, cycles=1.0)[0].size == 0
+    # the tolerance is cycles / R on the signed offset; no lines, no offsets
+    assert vb.line_offsets(lines, 28, [1], 29, cycles=1.0)[0].size == 1      # 0.986 cycles
+    assert vb.line_offsets(None, 28, [1, 2], 10)[1].size == 0
+
+
+def test_line_fit_test_without_lines_is_the_plain_f_test():
+    # J = 0: the least-squares mean is the mean, the residual scatter the sample scatter, so T
+    # and -log10 p are those of mesh_modulation's test, F(2, 2R - 2) (to rounding)
+    rng = np.random.default_rng(11)
+    x = rng.standard_normal(10) + 1j * rng.standard_normal(10) + (0.3 - 0.2j)
+    mu, t, lp = vb.line_fit_test(x, [])
+    s2 = np.sum(np.abs(x - x.mean()) ** 2) / 9
+    assert mu == pytest.approx(x.mean(), rel=1e-12)
+    assert t == pytest.approx(abs(x.mean()) ** 2 / (s2 / 10), rel=1e-12)
+    assert lp == pytest.approx(float(vb.f2_log10_sf(t, 18.0)), rel=1e-12)
+
+
+def test_line_fit_test_keeps_its_false_alarm_rate_beside_a_strong_line():
+    # 4000 seeded records of R = 10 revolutions: white circular Gaussian scatter (unit
+    # variance) plus a line 5 standard deviations strong turning 2 pi x -0.034 per revolution
+    # (the 28/28 pair's 8 BPFO), no synchronous part. The plain test (the mean against the
+    # scatter) reads the line as synchronous; the fit keeps the nominal rate: the complex
+    # linear model's T is exactly F(2, 2 (R - 2)) under the null. Tolerances: 4 binomial
+    # standard deviations (5 %: +-1.4 %, 1 %: +-0.63 %, 0.1 %: +-0.2 %).
+    rng = np.random.default_rng(2026)
+    r = np.arange(10)
+    line = np.exp(2j * np.pi * -0.034 * r)
+    lp_fit, lp_plain = [], []
+    for _ in range(4000):
+        x = ((rng.standard_normal(10) + 1j * rng.standard_normal(10)) / math.sqrt(2.0)
+             + 5.0 * np.exp(2j * np.pi * rng.random()) * line)
+        lp_fit.append(vb.line_fit_test(x, [-0.034])[2])
+        lp_plain.append(vb.line_fit_test(x, [])[2])
+    lp_fit, lp_plain = np.array(lp_fit), np.array(lp_plain)
+    for level, rate, tol in ((1.30103, 0.05, 0.014), (2.0, 0.01, 0.0063), (3.0, 0.001, 0.002)):
+        assert np.mean(lp_fit > level) == pytest.approx(rate, abs=tol), level
+    assert np.mean(lp_plain > 4.0) > 0.5               # without the fit: a false alarm
+
+
+def test_line_fit_test_estimates_the_synchronous_part_beside_the_line():
+    # a synchronous value mu = 1.5 e^{0.7 i} beside the same line (amplitude 3, R = 20, the
+    # line turning 0.68 cycles, so the two are separable): mean of mu over 2000 seeded records
+    # within 4 standard errors of mu, and its scatter as (X^H X)^-1_00 predicts (within 10 %).
+    rng = np.random.default_rng(7)
+    r = np.arange(20)
+    d = -0.034
+    line = np.exp(2j * np.pi * d * r)
+    mu0 = 1.5 * np.exp(0.7j)
+    est = []
+    for _ in range(2000):
+        x = ((rng.standard_normal(20) + 1j * rng.standard_normal(20)) / math.sqrt(2.0)
+             + mu0 + 3.0 * np.exp(2j * np.pi * rng.random()) * line)
+        est.append(vb.line_fit_test(x, [d])[0])
+    est = np.array(est)
+    X = np.stack((np.ones(20), line), axis=1)
+    g00 = float(np.real(np.linalg.inv(X.conj().T @ X)[0, 0]))
+    se = math.sqrt(g00 / 2000)
+    assert abs(est.mean() - mu0) < 4 * se
+    assert np.mean(np.abs(est - mu0) ** 2) == pytest.approx(g00, rel=0.1)
+    # a line the window cannot tell from a constant: no test (0), not a false alarm
+    assert vb.line_fit_test(mu0 + 0 * r, [1e-9]) == (0j, 0.0, 0.0)

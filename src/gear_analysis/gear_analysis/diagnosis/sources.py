@@ -178,9 +178,14 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
         z_other = z2 if gear == 1 else z1
         # the bearings' ball-pass lines, where the configuration names the bearings (issue 9)
         lines = vb.bearing_line_orders(geometry.bearings, gear, z / z_other)
+        # and the ones the mesh-wide tests fit where one lies near a tested order (vib11)
+        fit = (vb.bearing_line_orders(geometry.bearings, gear, z / z_other,
+                                      n_harmonics=vb.LINE_FIT_HARMONICS)
+               if vb.LINE_FIT_HARMONICS > 0 else None)
         feats, demod = vb.vibration_features(
             res, n_teeth=z, own_channels=own,
-            other_teeth=None if geometry.is_one_to_one else z_other, bearing_lines=lines)
+            other_teeth=None if geometry.is_one_to_one else z_other, bearing_lines=lines,
+            fit_lines=fit)
         # where the DAQ's sampling folds the mesh harmonics near fs (vb.alias_fold_offset)
         f_shaft = abs(res.mean_shaft_frequency_hz)
         feats = dataclasses.replace(feats, alias_fold_offset=(

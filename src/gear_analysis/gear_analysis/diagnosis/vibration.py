@@ -62,7 +62,11 @@ The bearings' lines (issue 9, bpf9): where the gearing names the bearings
 ``0.5 / R`` of a ball-pass line ``k BPFO`` of either shaft or of its intermodulation with the
 mesh are left out of the tooth-wise test (and the order-1 tests are not made where one lands on
 order 1): :func:`bearing_line_orders`, :func:`bearing_modulation_orders`. Without bearing data
-the tests are those before.
+the tests are those before. vib11 (an option, off as shipped: :data:`LINE_FIT_HARMONICS` 0): the
+lines ``k BPFO``, ``k <= K``, within one cycle over the window of a tested order *fitted*
+jointly with its synchronous value (:func:`line_offsets`, :func:`line_fit_test`: the complex
+linear model, ``F(2, 2 (R - 1 - J))`` exactly), so that the eighth ball-pass harmonic, 0.034
+orders from every order-1 sideband of a 28/28 pair, is not read as run-out.
 
 Run-out: a detected once-per-turn modulation of the whole mesh with the AM of the
 centre-distance swing, no tooth-wise modulation, no strong sidebands; an eq. 3 index error's
@@ -72,10 +76,11 @@ when ``order1_log10p`` is infinite).
 
 Variants of the mesh-wide tests, measured and not shipped (docs/analysis.md, Calibration):
 every mesh harmonic of the TSA's passband (:data:`MESH_WIDE_HARMONICS` ``None``; shipped 6),
-and a revolution scatter from the quietest bins of the per-revolution periodogram, robust to
-the bearings' ball-pass lines (:data:`SCATTER_KEEP` < 1, :func:`trimmed_scatter`, exact null
-:func:`trimmed_log10_sf`; shipped 1, the sample variance). One order-1 test per passband
-harmonic without a common phase, Bonferroni with the coherent one
+the bearing-line fit (:data:`LINE_FIT_HARMONICS`), a revolution scatter from the quietest bins
+of the per-revolution periodogram, robust to the bearings' ball-pass lines
+(:data:`SCATTER_KEEP` < 1, :func:`trimmed_scatter`, exact null :func:`trimmed_log10_sf`;
+shipped 1, the sample variance).
+One order-1 test per passband harmonic without a common phase, Bonferroni with the coherent one
 (:func:`harmonic_order1_log10p`, feature ``order1_harmonic_log10p``, used where
 ``VibrationThresholds.order1_per_harmonic``), was one of these until vib9 (it flagged a
 healthy target of the held-out half, the integrator's step fold near order 1); vib9 shipped
@@ -165,9 +170,11 @@ SHAFT_ACCELEROMETERS = {1: ('1b1_x', '1b1_y'), 2: ('2b1_x', '2b1_y')}
 
 
 #: mesh harmonics of the mesh-wide tests (``None``: every one of the TSA's anti-alias passband,
-#: :func:`n_mesh_harmonics`). Shipped: 6, as the sideband features; every harmonic of the
-#: passband finds more run-outs but also flags a healthy target of the held-out half
-#: (docs/analysis.md, Calibration)
+#: :func:`n_mesh_harmonics`). Shipped: 6, as the sideband features. Every harmonic of the
+#: passband finds more run-outs but flags healthy targets through the simulator's step fold on
+#: the ``point`` mesh reading; with the ``step_average`` reading and :data:`LINE_FIT_HARMONICS`
+#: 10 it flags none and beats the shipped rule on every part of the labelled set, but that
+#: reading is not the rig file's default (vib11; docs/analysis.md, Calibration)
 MESH_WIDE_HARMONICS: int | None = 6
 #: share of the revolution periodogram's bins (the quietest) the mesh-wide tests take their
 #: scatter from (:func:`trimmed_scatter`; 1: the sample variance, shipped)
@@ -186,6 +193,17 @@ _DEFAULT = object()
 #: analysis knows the bearings (:func:`bearing_line_orders`; issue 9, the B.85 trace: the
 #: input shaft's ``2 BPFO``)
 BEARING_HARMONICS = 3
+#: Harmonics ``k = 1..K`` of the ball pass whose lines the mesh-wide tests *fit* where one lies
+#: within :data:`LINE_FIT_CYCLES` ``/ R`` of a tested order (:func:`line_offsets`,
+#: :func:`mesh_modulation`): the line is estimated jointly with the order's synchronous value
+#: instead of being taken for it (0: no fit, the rule before). Issue 9, vib11: the eighth
+#: harmonic of Table 1's bearing, ``8 BPFO = Z + 0.966`` on a 28/28 pair, lies 0.034 orders from
+#: every order-1 sideband. Shipped: 0 (off; measured at 10: docs/analysis.md, Calibration)
+LINE_FIT_HARMONICS = 0
+#: how close (cycles over the window, ``|delta| R``) a bearing line must lie to a tested order
+#: to be fitted: one cycle, the window's resolution (a line further off turns at least once
+#: and averages out of the mean)
+LINE_FIT_CYCLES = 1.0
 
 
 @dataclass(frozen=True)
@@ -260,7 +278,8 @@ class VibrationThresholds:
 #: against their threshold 4.881 (the bearings' eighth ball-pass harmonic, 0.034 orders from an
 #: order-1 sideband) and a live window went over it, and they flag set D case 1. Held-out half
 #: 158/197 (80.2 %), set B 167/200 (83.5 %), no healthy target flagged in either (since bpf9:
-#: B.85, a ball-pass line of the other shaft near order 9, is left out); short of the 95 % goal,
+#: B.85, a ball-pass line of the other shaft near order 9, is left out; set D case 54 is
+#: flagged, the ``8 BPFO`` line: set C 145/200, set D 165/200); short of the 95 % goal,
 #: mostly combined faults (read index) and run-outs below the detection level over 10
 #: revolutions (docs/analysis.md, Calibration). ``tooth_log10p`` is the false-alarm level
 #: p = 1e-4 per target (the largest healthy value of the tuning half: 3.09); the ``order1_snr``,
@@ -431,7 +450,7 @@ def n_mesh_harmonics(n_teeth: int, n_per_rev: int, max_harmonics: int | None = 6
 def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
                        own_channels=None, other_teeth: int | None = None,
                        mesh_wide_harmonics=_DEFAULT, scatter_keep=_DEFAULT,
-                       weight_keep=_DEFAULT, bearing_lines=None
+                       weight_keep=_DEFAULT, bearing_lines=None, fit_lines=None
                        ) -> tuple[VibrationFeatures, DemodResult]:
     """Features of one shaft's accelerometer TSA (``res.revolutions`` (R, N, channels)).
 
@@ -446,6 +465,8 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
     unequal pair (see :func:`tooth_orders`). ``bearing_lines``: the bearings' line orders in
     this shaft's order domain (:func:`bearing_line_orders`; ``None``: no bearing data, as
     before), left out of the modulation tests (:func:`bearing_modulation_orders`).
+    ``fit_lines``: bearing line orders the mesh-wide tests fit where one lies within
+    :data:`LINE_FIT_CYCLES` ``/ R`` of a tested order (:func:`line_offsets`; ``None``: none).
     """
     every = res.revolutions if res.revolutions.ndim == 3 else res.revolutions[..., None]
     n = every.shape[1]
@@ -453,14 +474,15 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
     return features_from_coefficients(
         coef_all, n, n_teeth=n_teeth, max_harmonics=max_harmonics, own_channels=own_channels,
         other_teeth=other_teeth, mesh_wide_harmonics=mesh_wide_harmonics,
-        scatter_keep=scatter_keep, weight_keep=weight_keep, bearing_lines=bearing_lines)
+        scatter_keep=scatter_keep, weight_keep=weight_keep, bearing_lines=bearing_lines,
+        fit_lines=fit_lines)
 
 
 def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth: int,
                                max_harmonics: int = 6, own_channels=None,
                                other_teeth: int | None = None,
                                mesh_wide_harmonics=_DEFAULT, scatter_keep=_DEFAULT,
-                               weight_keep=_DEFAULT, bearing_lines=None
+                               weight_keep=_DEFAULT, bearing_lines=None, fit_lines=None
                                ) -> tuple[VibrationFeatures, DemodResult]:
     """:func:`vibration_features` from the revolutions' order coefficients.
 
@@ -515,7 +537,8 @@ def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth:
     near = bearing_modulation_orders(bearing_lines, z, n_rev, half)
     kept = orders[~np.isin(orders, near)]
     mesh_wide = mesh_wide_features(coef_all, z, wide, kept,
-                                   scatter_keep=scatter_keep, weight_keep=weight_keep)
+                                   scatter_keep=scatter_keep, weight_keep=weight_keep,
+                                   fit_lines=fit_lines)
     per_h = harmonic_order1_log10p(coef_all, z, np.arange(1, n_mesh_harmonics(z, n, None) + 1))
     o1_h = max(0.0, max(mesh_wide['order1_log10p'], float(np.max(per_h)))
                - math.log10(per_h.size + 1))
@@ -670,7 +693,8 @@ def trimmed_log10_sf(t, weights: np.ndarray):
 
 
 def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, orders: np.ndarray,
-                    scatter_keep: float = 1.0, weight_keep: float = 1.0) -> dict:
+                    scatter_keep: float = 1.0, weight_keep: float = 1.0,
+                    line_offsets=None) -> dict:
     """Mesh-wide PM and AM at shaft orders ``orders``, tested against their own scatter.
 
     ``coef`` ``(R, orders, channels)``: the order coefficients of every revolution (``rfft``
@@ -693,6 +717,16 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
     (:func:`trimmed_scatter`), so that the bearings' ball-pass lines, which average out of the
     mean, do not inflate it; ``T``'s survival function is then :func:`trimmed_log10_sf`.
     ``weight_keep`` < 1: the inverse-variance weights from such a trimmed scatter too.
+
+    ``line_offsets`` (one array per order, :func:`line_offsets`; ``scatter_keep`` 1 only): a
+    line at order ``k + delta`` turns by ``2 pi delta`` per revolution in the revolutions'
+    values of order ``k`` (in ``u`` and in ``conj(l)`` alike). Where an order has such lines,
+    its combined per-revolution values ``x_r`` are fitted by least squares to
+    ``mu + sum_j b_j exp(2 pi i delta_j r)`` and ``mu`` is tested against the residual scatter:
+    ``T = |mu|^2 / (s^2 G_00)``, ``G = (X^H X)^-1``, ``s^2`` the residual sum over ``R - 1 - J``,
+    is ``F(2, 2 (R - 1 - J))`` for Gaussian scatter, exactly (the complex linear model; ``J = 0``
+    is the test without lines). A line within a small fraction of a cycle of ``k`` cannot be
+    told from a synchronous value, and ``G_00`` grows to say so.
 
     Returns
     -------
@@ -739,6 +773,71 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
         out['t_' + name] = np.abs(m) ** 2 / np.maximum(s2 / n_rev, 1e-300)
         out['log10p_' + name] = trimmed_log10_sf(out['t_' + name],
                                                  scatter_weights(n_rev, scatter_keep))
+        if line_offsets is not None:
+            m, t, lp = out[name].copy(), out['t_' + name].copy(), out['log10p_' + name].copy()
+            for i, delta in enumerate(line_offsets):
+                if len(delta):
+                    m[i], t[i], lp[i] = line_fit_test(per_rev[:, i], delta)
+            out[name], out['t_' + name], out['log10p_' + name] = m, t, lp
+    return out
+
+
+def line_fit_test(x: np.ndarray, delta) -> tuple[complex, float, float]:
+    """Test of the synchronous part of ``x_r`` beside lines turning ``2 pi delta_j`` a revolution.
+
+    ``x`` ``(R,)`` complex, one value per revolution; the model ``x_r = mu + sum_j b_j
+    exp(2 pi i delta_j r) + e_r`` (``e`` white, circular Gaussian) is fitted by least squares.
+    Returns ``mu``, ``T = |mu|^2 / (s^2 G_00)`` and ``-log10 P(F(2, 2 (R - 1 - J)) > T)`` [1]
+    (:func:`mesh_modulation`). Where the lines leave no residual degree of freedom, or ``mu``
+    cannot be told from them (``G_00 R > 1e6``), the test is 0.
+    """
+    x = np.asarray(x, dtype=complex)
+    r = np.arange(x.size)
+    d = np.atleast_1d(np.asarray(delta, dtype=float))
+    X = np.concatenate((np.ones((x.size, 1), complex),
+                        np.exp(2j * np.pi * r[:, None] * d[None, :])), axis=1)
+    dof = x.size - X.shape[1]
+    if dof < 1:
+        return 0j, 0.0, 0.0
+    gram = X.conj().T @ X
+    try:
+        g = np.linalg.inv(gram)
+    except np.linalg.LinAlgError:
+        return 0j, 0.0, 0.0
+    g00 = float(np.real(g[0, 0]))
+    if not g00 * x.size < 1e6:
+        return 0j, 0.0, 0.0
+    beta = g @ (X.conj().T @ x)
+    s2 = float(np.sum(np.abs(x - X @ beta) ** 2)) / dof
+    t = float(abs(beta[0]) ** 2 / max(s2 * g00, 1e-300))
+    return complex(beta[0]), t, float(f2_log10_sf(t, 2.0 * dof))
+
+
+def line_offsets(lines, n_teeth: int, orders, n_revolutions: int,
+                 cycles: float | None = None) -> list[np.ndarray]:
+    """Per tested order ``k``, the offsets ``delta`` of the bearing lines near it [orders].
+
+    A line at shaft order ``l`` sits at modulation offset ``o = j Z +- l`` of the mesh
+    harmonics (:func:`bearing_modulation_orders`); where ``|o - k| < cycles / R`` (default
+    :data:`LINE_FIT_CYCLES`) the line turns by less than ``cycles`` over the ``R`` revolutions
+    and ``delta = o - k`` is returned for order ``k`` (sorted, duplicates within 1e-9 merged).
+    """
+    lines = np.abs(np.asarray([] if lines is None else lines, dtype=float).ravel())
+    cyc = LINE_FIT_CYCLES if cycles is None else float(cycles)
+    tol = cyc / max(1, int(n_revolutions))
+    z = float(int(n_teeth))
+    out = []
+    for k in np.asarray(orders, dtype=float):
+        if lines.size == 0:
+            out.append(np.zeros(0))
+            continue
+        j1 = np.round((k - lines) / z)
+        j2 = np.round((k + lines) / z)
+        dl = np.concatenate((j1 * z + lines - k, j2 * z - lines - k))
+        dl = np.sort(dl[np.abs(dl) < tol])
+        if dl.size > 1:
+            dl = dl[np.concatenate(([True], np.diff(dl) > 1e-9))]
+        out.append(dl)
     return out
 
 
@@ -829,17 +928,22 @@ def bearing_modulation_orders(lines, n_teeth: int, n_revolutions: int, max_order
 
 def mesh_wide_features(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray,
                        orders: np.ndarray | None = None, scatter_keep: float = 1.0,
-                       weight_keep: float = 1.0) -> dict:
+                       weight_keep: float = 1.0, fit_lines=None) -> dict:
     """The mesh-wide features of :class:`VibrationFeatures` from every channel's coefficients.
 
     ``orders``: the tooth-wise orders (default ``2..B``, :func:`tooth_orders`);
-    ``scatter_keep``: see :func:`mesh_modulation`.
+    ``scatter_keep``: see :func:`mesh_modulation`; ``fit_lines``: bearing line orders fitted
+    where one lies near a tested order (:func:`line_offsets`).
     """
     z = int(n_teeth)
     if orders is None:
         orders = tooth_orders(z, coef.shape[0])
-    mm = mesh_modulation(coef, z, harmonics, np.concatenate(([1], np.asarray(orders, int))),
-                         scatter_keep=scatter_keep, weight_keep=weight_keep)
+    tested = np.concatenate(([1], np.asarray(orders, int)))
+    offsets = (line_offsets(fit_lines, z, tested, coef.shape[0])
+               if fit_lines is not None and len(fit_lines) and scatter_keep >= 1.0 else None)
+    mm = mesh_modulation(coef, z, harmonics, tested,
+                         scatter_keep=scatter_keep, weight_keep=weight_keep,
+                         line_offsets=offsets)
     lp_pm, lp_am = mm['log10p_pm'], mm['log10p_am']
     # The AM/PM split is an estimate, not a test: its harmonics and channels are weighted by
     # order 1's own scatter. The tests' weights, pooled over the tooth-wise orders (which keeps
