@@ -284,3 +284,33 @@ def test_the_default_healthy_rig_reads_healthy_by_both_sources_and_why_per_harmo
         per_harmonic.append(f['order1_harmonic_log10p'])
     # the per-harmonic test sits near the level it would need (4.881) on this healthy rig
     assert np.median(per_harmonic) > 2.5, per_harmonic
+
+
+def test_the_default_healthy_rig_with_every_harmonic_and_the_bearing_line_fit(monkeypatch):
+    # The same rig and windows (28/28, 1000 rpm, 20 N m, 0.05 m/s^2, 8 revolutions, seeds 1-3)
+    # with every passband harmonic in the coherent order-1 test (MESH_WIDE_HARMONICS None, the
+    # variant vib11 measured): the bearings' 8 BPFO line, 0.034 orders below every order-1
+    # sideband (tests/test_analysis_vibration_bearings.py), reads as a once-per-turn modulation,
+    # 2.47-3.44 over 10 seeds (the threshold 4.0). Fitting the lines k BPFO, k <= 10, within one
+    # cycle of the tested orders (LINE_FIT_HARMONICS 10) takes it to 0.013-0.22 over the same
+    # seeds (docs/analysis.md, Calibration, vib11). Bounds: half the smallest without the fit,
+    # twice the largest with it.
+    from gear_analysis.diagnosis import sources
+    from gear_analysis.diagnosis.pipeline import AnalysisSettings
+
+    mvd = _dataset_script(monkeypatch)
+    monkeypatch.setattr(vb, 'MESH_WIDE_HARMONICS', None)
+    read = {0: [], 10: []}
+    for seed in range(1, 4):
+        case = {'id': seed, 'seed_set': 0, 'z1': 28, 'z2': 28, 'label': 'healthy',
+                'torque_n_m': 20.0, 'speed_rad_s': -104.71975511965977,
+                'accelerometer_noise_m_s2': 0.05, 'seed': seed,
+                'faults': {'gear_1': {}, 'gear_2': {}}, 'kinds': {}, 'window': 8}
+        signals, geometry = mvd.simulate(case)
+        for fit in read:
+            monkeypatch.setattr(vb, 'LINE_FIT_HARMONICS', fit)
+            d = sources.analyze_vibration(signals, geometry,
+                                          settings=AnalysisSettings(window_revolutions=8))
+            read[fit].append(d.gears[0].features()['order1_log10p'])
+    assert min(read[0]) > 1.2, read
+    assert max(read[10]) < 0.45, read
