@@ -69,7 +69,7 @@ gear_simulator:
       mesh_damping_ratio: 0.05
       mesh_damping_ramp_m: 0.0                  # the damping's rise at contact onset (docs/dynamics.md, "Mesh damping")
       mesh_table_refinement: 8                  # C1 reading of the mesh tables (docs/dynamics.md, "Mesh tables between their nodes")
-      mesh_antialias: point                     # step_average: each contact force averaged over the step's mesh angle (docs/dynamics.md, "Anti-aliased reading")
+      mesh_antialias: step_average              # each contact force averaged over the step's mesh angle: no step fold in the vibration (docs/dynamics.md, "Anti-aliased reading"; issue 9, vib11); point: the value at the point
       ramp_duration_s: 0.05
       block_size_samples: 750                   # 10 ms blocks
       seed: 1

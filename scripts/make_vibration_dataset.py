@@ -70,7 +70,9 @@ WINDOW = 10
 #: bearings`` from the case's configuration, ``vibration.bearing_modulation_orders``, bpf9)
 #: (vib11's bearing-line fit, ``--line-fit-harmonics``, is a feature variant with its own cache
 #: entries; off, the features are those of 16)
-FEATURES_VERSION = 16
+#: 17: the rig file's step-averaged mesh reading, every passband harmonic in the mesh-wide
+#: tests, the bearings' lines fitted (vib11's variant S1)
+FEATURES_VERSION = 17
 
 
 def _index_fault(rng, z: int) -> dict:

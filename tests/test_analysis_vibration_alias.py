@@ -181,13 +181,17 @@ def test_a_simulated_run_carries_its_fold_offset():
     assert {g.target: g.fault for g in d.gears} == {'gear_1': 'healthy', 'gear_2': 'healthy'}
 
 
-def test_a_simulated_runout_the_coherent_test_misses_is_found_per_harmonic():
+def test_a_simulated_runout_the_coherent_test_misses_is_found_per_harmonic(monkeypatch):
     # gear_sim through the measured chain, set A case 114 of the labelled set (28/28, 1471 rpm,
     # 23 N m, 0.5 m/s^2 accelerometer noise, 6.7 um run-out of gear 2; the dataset script's
-    # overrides and its fixed torque grid of the mesh tables). Measured in the labelled set:
-    # coherent order1_log10p 2.69 (below the false-alarm level 4: the rule before vib9 read it
-    # healthy), order1_harmonic_log10p 29.8, am_pm_amplitude 3.55, no tooth-wise modulation. The
-    # run is seeded (deterministic); the tolerances cover floating-point differences only.
+    # overrides and its fixed torque grid of the mesh tables). Measured in the labelled set
+    # (FEATURES_VERSION 16: the point mesh reading, the coherent test over 6 harmonics, no line
+    # fit, pinned here): coherent order1_log10p 2.69 (below the false-alarm level 4: the rule
+    # before vib9 read it healthy), order1_harmonic_log10p 29.8, am_pm_amplitude 3.55, no
+    # tooth-wise modulation. The shipped rule since vib11 (the rig file's step-averaged reading,
+    # every passband harmonic, the bearing lines fitted; FEATURES_VERSION 17) reads it run-out
+    # with the coherent test alone: 18.66 in the labelled set. The runs are seeded
+    # (deterministic); the tolerances cover floating-point differences only.
     mvd = dataset_script()
     case = {'id': 114, 'seed_set': 20261216, 'z1': 28, 'z2': 28, 'label': 'runout',
             'torque_n_m': 23.006541700289482, 'speed_rad_s': 154.08702495256637,
@@ -199,12 +203,24 @@ def test_a_simulated_runout_the_coherent_test_misses_is_found_per_harmonic():
     d = sources.analyze_vibration(signals, geometry,
                                   settings=AnalysisSettings(window_revolutions=10))
     (g,) = d.gears
+    assert g.features()['order1_log10p'] == pytest.approx(18.66, abs=0.3)   # shipped (vib11)
+    assert g.fault == 'runout'
+    with monkeypatch.context() as mp:             # the model and rule of FEATURES_VERSION 16
+        load = mvd.load_case_config
+        mp.setattr(mvd, 'load_case_config', lambda c, first=(): load(
+            c, first=tuple(first) + ('simulation.mesh_antialias=point',)))
+        mp.setattr(vb, 'MESH_WIDE_HARMONICS', 6)
+        mp.setattr(vb, 'LINE_FIT_HARMONICS', 0)
+        signals, geometry = mvd.simulate(case)
+        d = sources.analyze_vibration(signals, geometry,
+                                      settings=AnalysisSettings(window_revolutions=10))
+    (g,) = d.gears
     f = g.features()
     assert f['order1_log10p'] == pytest.approx(2.69, abs=0.05)
     assert f['order1_harmonic_log10p'] == pytest.approx(29.8, abs=0.5)
     assert f['tooth_log10p'] < 1.0 and f['alias_fold_offset'] > 1.0
-    # the shipped rule (the coherent test) misses it; vib9's per-harmonic rule found it
-    assert g.fault == 'healthy'
+    # the coherent test of FEATURES_VERSION 16 misses it; vib9's per-harmonic rule found it
+    assert vb.classify_vibration(vb.VibrationFeatures(**f)).fault == 'healthy'
     per_harmonic = dataclasses.replace(vb.VIBRATION_CALIBRATED, order1_log10p=4.881,
                                        order1_per_harmonic=True, alias_guard=0.0)
     assert vb.classify_vibration(vb.VibrationFeatures(**f), per_harmonic).fault == 'runout'

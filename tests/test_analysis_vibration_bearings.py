@@ -230,13 +230,13 @@ def test_bearing_kinematics_is_a_plain_dataclass():
     assert b.contact_angle_rad == 0.0 and b == bearing_kinematics(TABLE1)
 
 
-def test_set_b_case_85_reads_healthy_with_the_bearings_of_its_configuration():
+def test_set_b_case_85_reads_healthy_with_the_bearings_of_its_configuration(monkeypatch):
     # gear_sim through the measured chain, set B case 85 of the labelled set (25/31, 2665 rpm,
     # 130 N m, healthy, 0.5 m/s^2 accelerometer noise; the dataset script's overrides and its
-    # fixed torque grid of the mesh tables). Measured in the labelled set: gear 2's tooth_log10p
-    # 4.16 without the bearings (read index error, the shipped threshold 4.0), 0.32 with them
-    # (order 9 left out). The run is seeded (deterministic); the tolerances cover floating-point
-    # differences only.
+    # fixed torque grid of the mesh tables). Measured in the labelled set (FEATURES_VERSION 16:
+    # the point mesh reading, 6 harmonics, no line fit, pinned here): gear 2's tooth_log10p 4.16
+    # without the bearings (read index error, the threshold 4.0), 0.32 with them (order 9 left
+    # out). FEATURES_VERSION 17 reads it healthy with its bearings: 6e-5 in the labelled set.
     import dataclasses
 
     from gear_analysis.diagnosis import sources
@@ -248,9 +248,18 @@ def test_set_b_case_85_reads_healthy_with_the_bearings_of_its_configuration():
             'torque_n_m': 129.651447114781, 'speed_rad_s': 279.12172596058986,
             'accelerometer_noise_m_s2': 0.5, 'seed': 1557287256,
             'faults': {'gear_1': {}, 'gear_2': {}}, 'kinds': {}}
+    settings = AnalysisSettings(window_revolutions=10)
+    signals, geometry = mvd.simulate(case)                      # FEATURES_VERSION 17
+    shipped = {x.target: (x.fault, x.features())
+               for x in sources.analyze_vibration(signals, geometry, settings=settings).gears}
+    assert shipped['gear_2'][0] == 'healthy' and shipped['gear_2'][1]['tooth_log10p'] < 0.01
+    load = mvd.load_case_config                                 # FEATURES_VERSION 16
+    monkeypatch.setattr(mvd, 'load_case_config', lambda c, first=(): load(
+        c, first=tuple(first) + ('simulation.mesh_antialias=point',)))
+    monkeypatch.setattr(vb, 'MESH_WIDE_HARMONICS', 6)
+    monkeypatch.setattr(vb, 'LINE_FIT_HARMONICS', 0)
     signals, geometry = mvd.simulate(case)
     assert geometry.bearings == _table1()
-    settings = AnalysisSettings(window_revolutions=10)
     out = {}
     for name, g in (('with', geometry), ('without', dataclasses.replace(geometry,
                                                                         bearings=None))):

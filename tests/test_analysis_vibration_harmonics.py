@@ -84,7 +84,8 @@ def test_per_harmonic_test_finds_an_order_1_pm_whose_phase_turns_between_harmoni
     # phase turns by 0, 2.1, 4.2 rad at harmonics 9, 10, 11. The coherent mesh-wide test of the
     # first 6 harmonics does not see it; the per-harmonic tests do (harmonic 10, the strongest
     # carrier), at a Bonferroni-corrected -log10 p far above 4 (p = 1e-4); without the PM they
-    # stay below 4.
+    # stay below 4. (The coherent test over the first 6 harmonics, as shipped until vib11; the
+    # shipped one takes every passband harmonic, MESH_WIDE_HARMONICS None, and sees it too.)
     z, n, n_rev = 13, 512, 10
     amps = [0.03] * 6 + [0.0, 0.0, 0.3, 1.0, 0.3]
     turns = [0.0] * 8 + [0.0, 2.1, 4.2]
@@ -92,7 +93,7 @@ def test_per_harmonic_test_finds_an_order_1_pm_whose_phase_turns_between_harmoni
         revs = _revolutions(np.random.default_rng(seed), z=z, n=n, n_rev=n_rev, amps=amps,
                             p=p, turns=turns, noise=0.02)
         coef = np.fft.rfft(revs, axis=1) * (2.0 / n)
-        f, _ = vb.features_from_coefficients(coef, n, n_teeth=z)
+        f, _ = vb.features_from_coefficients(coef, n, n_teeth=z, mesh_wide_harmonics=6)
         per_h = vb.harmonic_order1_log10p(coef, z, np.arange(1, 16))
         # Bonferroni over the coherent test and the 15 per-harmonic ones
         assert f.order1_harmonic_log10p == pytest.approx(

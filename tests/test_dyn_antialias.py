@@ -42,6 +42,8 @@ from test_dyn_reference import (CASES, config, perturbed_state, rectangular_tabl
 FS_HZ = 75000.0
 H_S = 1.0 / FS_HZ
 AA = 'simulation.mesh_antialias=step_average'
+#: the point reading, named: the rig file's default is step_average since issue 9's vib11
+POINT = 'simulation.mesh_antialias=point'
 
 
 def _stacked(tables):
@@ -144,7 +146,7 @@ def test_running_integrals_agree_with_cell_by_cell(cfg):
 
 def test_swept_angle_fallback_and_the_option_off_read_the_point_values():
     on = RigStepper(config(AA))
-    off = RigStepper(config())
+    off = RigStepper(config(POINT))
     u = on.state
     assert np.array_equal(u, off.state)
     point = it.rhs(off.model, 0.0, u, off.profile)
@@ -225,7 +227,8 @@ def test_lanes_equal_single_runs_with_the_option_on():
 
 
 def test_the_rig_file_key_is_strict():
-    assert config().simulation.mesh_antialias == 'point'
+    assert config().simulation.mesh_antialias == 'step_average'      # the rig file (vib11)
+    assert config(POINT).simulation.mesh_antialias == 'point'
     assert config(AA).simulation.mesh_antialias == 'step_average'
     with pytest.raises(ConfigError, match='simulation.mesh_antialias'):
         config('simulation.mesh_antialias=box')

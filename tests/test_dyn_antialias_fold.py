@@ -22,13 +22,15 @@ _order1 = step_alias._order1
 mvd = step_alias.mvd                  # the dataset-script fixture
 
 AA = 'simulation.mesh_antialias=step_average'
+#: the point reading, named: the rig file's default is step_average since issue 9's vib11
+POINT = 'simulation.mesh_antialias=point'
 VMM = 'simulation.integrator=verlet_mm'
 
 
 @pytest.mark.parametrize('integrator, bound', [('ode3', 0.4), ('verlet_mm', 0.5)])
 def test_the_step_average_shrinks_the_fold_on_order_1(mvd, monkeypatch, integrator, bound):
     setting = (f'simulation.integrator={integrator}',)
-    point = _order1(mvd, monkeypatch, 1.0, 1, setting)[1]
+    point = _order1(mvd, monkeypatch, 1.0, 1, setting + (POINT,))[1]
     averaged = _order1(mvd, monkeypatch, 1.0, 1, setting + (AA,))[1]
     assert point > 1.0e-3, point                       # the fold is there (1.5-2.4 mrad)
     assert averaged < bound * point, (averaged, point)
@@ -52,7 +54,7 @@ def test_the_step_average_removes_case_190s_healthy_tooth_flag(mvd, monkeypatch)
     case = mvd.make_cases(240, 20261216)[190]
     assert (case['z1'], case['z2']) == (25, 31)
     assert mvd.target_labels(case)['gear_1'] == 'healthy'
-    point = _tooth_log10p(mvd, monkeypatch, case, (VMM,))
+    point = _tooth_log10p(mvd, monkeypatch, case, (VMM, POINT))
     averaged = _tooth_log10p(mvd, monkeypatch, case, (VMM, AA))
     assert point > 4.0, point                          # the rules' threshold: a false alarm
     assert averaged < 1.0, averaged                    # the converged ode3 x4: 0.01

@@ -41,6 +41,9 @@ from gear_analysis.diagnosis.pipeline import AnalysisSettings
 
 SCRIPTS = Path(__file__).resolve().parents[1] / 'scripts'
 FS_HZ = 75000.0                      # the rig file's output sample rate
+#: the mesh tables read at the point (the reading whose fold this file shows; the rig file reads
+#: them step-averaged since issue 9's vib11: tests/test_dyn_antialias_fold.py)
+POINT = 'simulation.mesh_antialias=point'
 #: set A (seed 20261216) case 182 of scripts/make_vibration_dataset.py, without sensor noise
 CASE = {'id': 182, 'seed_set': 20261216, 'z1': 21, 'z2': 37, 'label': 'healthy',
         'torque_n_m': 36.75082090974423, 'speed_rad_s': 222.0747484374193,
@@ -67,7 +70,9 @@ def _order1(mvd, monkeypatch, fold_order: float, substeps: int,
     """Gear 1's ``order1_log10p`` [1] and order-1 PM [rad] at ``fs / f_1 mod 21 = fold_order``.
 
     The 101st mesh harmonic lies near ``fs`` (2120-2122 rpm); ``substeps``: integration steps
-    per output sample; ``overrides``: rig-file ``key=value`` settings added to the case's. The
+    per output sample; ``overrides``: rig-file ``key=value`` settings added to the case's, after
+    :data:`POINT` (this file is about the point reading's fold; the rig file's default is the
+    step average since issue 9's vib11, and a later ``simulation.mesh_antialias`` wins). The
     PM is the magnitude of the complex mean PM of harmonic 1 at order 1 that
     ``vibration.mesh_modulation`` returns (recorded on its way out).
     """
@@ -84,7 +89,8 @@ def _order1(mvd, monkeypatch, fold_order: float, substeps: int,
         mp.setattr(vb, 'mesh_modulation', recording)
         load = mvd.load_case_config
         mp.setattr(mvd, 'load_case_config',
-                   lambda c, first=(): load(c, first=tuple(first) + tuple(overrides)))
+                   lambda c, first=(): load(c, first=tuple(first) + (POINT,)
+                                            + tuple(overrides)))
         case = copy.deepcopy(CASE)
         case['speed_rad_s'] = 2.0 * math.pi * FS_HZ / (21 * 101 + fold_order)
         if substeps != 1:

@@ -170,12 +170,12 @@ SHAFT_ACCELEROMETERS = {1: ('1b1_x', '1b1_y'), 2: ('2b1_x', '2b1_y')}
 
 
 #: mesh harmonics of the mesh-wide tests (``None``: every one of the TSA's anti-alias passband,
-#: :func:`n_mesh_harmonics`). Shipped: 6, as the sideband features. Every harmonic of the
+#: :func:`n_mesh_harmonics`). Shipped: None (vib11's S1; 6 before). Every harmonic of the
 #: passband finds more run-outs but flags healthy targets through the simulator's step fold on
 #: the ``point`` mesh reading; with the ``step_average`` reading and :data:`LINE_FIT_HARMONICS`
 #: 10 it flags none and beats the shipped rule on every part of the labelled set, but that
 #: reading is not the rig file's default (vib11; docs/analysis.md, Calibration)
-MESH_WIDE_HARMONICS: int | None = 6
+MESH_WIDE_HARMONICS: int | None = None
 #: share of the revolution periodogram's bins (the quietest) the mesh-wide tests take their
 #: scatter from (:func:`trimmed_scatter`; 1: the sample variance, shipped)
 SCATTER_KEEP = 1.0
@@ -198,8 +198,8 @@ BEARING_HARMONICS = 3
 #: :func:`mesh_modulation`): the line is estimated jointly with the order's synchronous value
 #: instead of being taken for it (0: no fit, the rule before). Issue 9, vib11: the eighth
 #: harmonic of Table 1's bearing, ``8 BPFO = Z + 0.966`` on a 28/28 pair, lies 0.034 orders from
-#: every order-1 sideband. Shipped: 0 (off; measured at 10: docs/analysis.md, Calibration)
-LINE_FIT_HARMONICS = 0
+#: every order-1 sideband. Shipped: 10 (vib11's S1)
+LINE_FIT_HARMONICS = 10
 #: how close (cycles over the window, ``|delta| R``) a bearing line must lie to a tested order
 #: to be fitted: one cycle, the window's resolution (a line further off turns at least once
 #: and averages out of the mean)
@@ -289,7 +289,7 @@ VIBRATION_CALIBRATED = VibrationThresholds(
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 120 '
             'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=math.inf,
     order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.0,
-    runout_am_pm_amplitude=0.6717, order1_per_harmonic=False, alias_guard=0.0)
+    runout_am_pm_amplitude=0.05, order1_per_harmonic=False, alias_guard=0.0)
 
 
 @dataclass(frozen=True)

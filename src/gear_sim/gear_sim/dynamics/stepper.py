@@ -388,6 +388,7 @@ class RigStepper:
         if u.shape != self._u.shape or not np.all(np.isfinite(u)):
             raise ValueError(f'state must be {self._u.shape} finite values, got shape {u.shape}')
         self._u = u
+        self._work = None
 
     def _start(self, torque: float, speed: float) -> None:
         self._torque = float(torque)
@@ -406,6 +407,9 @@ class RigStepper:
                                                         kernels=self.kernels))
         self._measure.reset()
         self._gt_first_sample = 0
+        # the integrator's carry between blocks (FSAL derivative, forces; ``AdvanceResult.work``):
+        # none at a fresh start, so the first block begins afresh (``integrator.begin``)
+        self._work = None
 
     def reset(self) -> None:
         """Back to sample 0 at the configured operating point, in quasi-static equilibrium."""
@@ -457,6 +461,7 @@ class RigStepper:
         self._torque = torque
         self._speed = speed
         self._gt_first_sample = self._sample
+        self._work = None       # a new profile: the next block begins afresh
 
     # ------------------------------------------------------------------ stepping
     def advance(self, n_samples: int) -> RigBlock:
@@ -471,13 +476,19 @@ class RigStepper:
         n = int(n_samples)
         if n < 1:
             raise ValueError('n_samples must be at least 1.')
+        # The blocks of one profile continue the integration (the previous block's ``work``),
+        # so they join bit for bit with one long run for every integrator and mesh reading
+        # (the step-averaged reading's first derivative of a fresh start reads the point
+        # values: a fresh start per block would differ from one long run there).
         res = it.advance(self.model, self._u, self._sample, n, self._prof,
                          sample_rate_hz=self.sample_rate_hz, substeps=self.substeps,
-                         integrator=self.integrator, kernels=self.kernels)
+                         integrator=self.integrator, work=self._work, kernels=self.kernels)
         if not res.ok:
+            self._work = None
             self._raise(res.status, res.failed_row, res.failed_index)
         first = self._sample
         self._u = res.state
+        self._work = res.work
         self._sample += n
         return self._measured_block(first, res.encoders, res.transmission_error,
                                     res.bearing_forces, res.mesh_forces)
