@@ -20,8 +20,10 @@ from test_dyn_reference import config
 
 #: lanes of one batch (same gears, torque grid, direction of rotation and settings) that differ
 #: in speed, faults (index errors, run-out of either gear), stiffness and damping, seeds and
-#: the mesh reading (a step_average lane takes the single run's mesh, lane by lane); the
-#: second value is the load torque [N m] each lane is set to before its first block
+#: the mesh reading (``OTHER``: the reading the test does not give the rest; a step_average lane
+#: takes the single run's mesh, lane by lane); the second value is the load torque [N m] each
+#: lane is set to before its first block
+OTHER = 'other reading'
 VARIED = (
     ((), 20.0),
     (('faults.gear_1.index_error_amplitudes_m=[7e-6, 2e-6]',), 35.0),
@@ -33,17 +35,22 @@ VARIED = (
      20.0),
     (('faults.gear_2.index_error_amplitudes_m=[4e-6]',
       'dynamics.coupling_stiffness_n_m_per_rad=2.0e4'), 10.0),
-    (('simulation.mesh_antialias=step_average',), 20.0),
+    (('operating.input_speed_rad_s=-130.0', OTHER), 20.0),
     (('faults.gear_1.runout_eccentricity_m=6e-6', 'faults.gear_1.runout_angle_rad=2.0',
       'faults.gear_2.index_error_amplitudes_m=[3e-6, 1e-6]',
       'bearings.housing_damping_n_s_per_m=900.0'), 40.0),
 )
 
 
-def _pair(width: int):
+READINGS = {'point': 'step_average', 'step_average': 'point'}
+
+
+def _pair(width: int, reading: str):
     """A batch of the first ``width`` VARIED lanes and their single runs, torques set."""
     chosen = VARIED[:width] if width != 3 else (VARIED[1], VARIED[2], VARIED[4])
-    cfgs = [config(*o) for o, _ in chosen]
+    cfgs = [config(*(x for x in o if x != OTHER),
+                   f'simulation.mesh_antialias={READINGS[reading] if OTHER in o else reading}')
+            for o, _ in chosen]
     batch = BatchedStepper(cfgs, kernel='lane_major')
     singles = [RigStepper(c, mesh_tables=batch.steppers[0].mesh_tables) for c in cfgs]
     for lane, (_, torque) in enumerate(chosen):
@@ -52,9 +59,16 @@ def _pair(width: int):
     return batch, singles
 
 
+@pytest.mark.parametrize('reading', ['point', 'step_average'])
 @pytest.mark.parametrize('width', [1, 3, 8])
-def test_each_lane_equals_its_single_run(width):
-    batch, singles = _pair(width)
+def test_each_lane_equals_its_single_run(width, reading):
+    """Three blocks continued from the carried work, as the single runs continue them.
+
+    Lane 1 changes speed at the second block: it (alone) begins afresh there, as its single
+    run does; on the step-averaged reading a fresh begin at every block would differ from the
+    single run's continued stepping by about 1e-5 relative.
+    """
+    batch, singles = _pair(width, reading)
     assert batch._lane_major
     for k, n in enumerate((1200, 700, 1100)):        # 3000 samples, blocks of three lengths
         if k == 1 and width > 1:                     # a speed change on lane 1 only
@@ -92,7 +106,7 @@ def test_a_lane_diverging_mid_block_stops_alone():
     0.17 ms here), reported at the single run's very sample and dof; lanes 0 and 2 go on
     equal to their single runs, in that block and the next.
     """
-    cfgs = [config(*VARIED[i][0]) for i in (0, 1, 2)]
+    cfgs = [config(*VARIED[i][0], 'simulation.mesh_antialias=point') for i in (0, 1, 2)]
     batch = BatchedStepper(cfgs, kernel='lane_major')
     singles = [RigStepper(c, mesh_tables=batch.steppers[0].mesh_tables) for c in cfgs]
     for s in (batch.steppers[1], singles[1]):

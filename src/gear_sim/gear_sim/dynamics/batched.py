@@ -76,10 +76,10 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
     ``status (L, 3)`` as in ``_advance``; ``work (L, *work_shape)``; ``active (L,)``: lanes to
     advance (a lane that fails is set inactive and keeps the state of the failing sample);
     ``restart (L,)``: start the lane's stepping afresh (``integrator.begin``, what a single
-    run does at each of its blocks) or continue from its ``work`` (the FSAL derivative and
-    forces of its last step); ``finish (L,)``: end the lane's block (set the prescribed dof
-    from the profile at the end time, as a single run does). A lane whose own block spans
-    several calls thus gets the single run's operations exactly.
+    run does where it carries no work) or continue from its ``work`` (the FSAL derivative and
+    forces of its last step, the cage-angle reference); ``finish (L,)``: end the lane's block
+    (set the prescribed dof from the profile at the end time, as a single run does). A lane
+    whose own block spans several calls thus gets the single run's operations exactly.
     """
     n_lanes = u.shape[0]
     h = 1.0 / (fs * n_sub)
@@ -189,12 +189,16 @@ class BatchedStepper:
 
         Per lane: a RigBlock, its SimulationDiverged (once), then ``None`` once it has failed.
         ``restart`` and ``finish`` (bool per lane, default all true: every call is a block of
-        every lane, as ``RigStepper.advance``) let a lane's block span several calls (see
-        :func:`_advance_lanes`); a lane must restart after an operating-point change. A lane
-        restarts exactly when its previous block is finished. A lane whose block goes on
-        (``finish`` false) gets ``None``; the call that finishes it returns the RigBlock of the
-        whole block (from the sample where it restarted), measured in one piece as the single
-        run measures it, tachometer pulses included.
+        every lane, as ``RigStepper.advance``) let a lane's block span several calls:
+        ``restart`` says that the call starts a block of the lane, which it must exactly when
+        the lane's previous block is finished. A lane whose block goes on (``finish`` false)
+        gets ``None``; the call that finishes it returns the RigBlock of the whole block (from
+        the sample where it started), measured in one piece as the single run measures it,
+        tachometer pulses included. The integration itself continues across blocks as
+        ``RigStepper.advance`` continues it: from the work (FSAL derivative, forces, cage
+        reference) the lane's stepper carries, and afresh (``integrator.begin``) only where a
+        single run begins afresh, i.e. where the stepper carries none (its first block, after
+        ``reset``, a new ``state``, an operating-point change or a failed block).
         """
         n = int(n_samples)
         if n < 1:
@@ -215,6 +219,11 @@ class BatchedStepper:
             if bool(restart[lane]) == bool(self._pending[lane]):
                 raise ValueError(f'lane {lane}: a lane restarts exactly when its previous '
                                  'block is finished')
+        # a block start begins the integration afresh only where the single run would (no
+        # carried work); elsewhere the lane continues from the work its stepper carries
+        begin = restart & np.array([s._work is None for s in lanes])
+        for lane in np.flatnonzero(active & restart & ~begin):
+            self._work[lane] = lanes[lane]._work
         h = 1.0 / (self.sample_rate_hz * self.substeps)
         u = np.stack([s._u for s in lanes])
         par = np.stack([m.par for m in models])
@@ -238,11 +247,11 @@ class BatchedStepper:
         if self._lane_major:
             lane_major.advance_ode3(u, first, self.sample_rate_hz, self.substeps, n, m0.kernel,
                                     par, geo, e1, e2, prof, enc, te, bear, mesh, status,
-                                    self._work, active, restart, finish)
+                                    self._work, active, begin, finish)
         else:
             _advance_lanes(u, first, self.sample_rate_hz, self.substeps, n, self._method,
                            m0.kernel, par, geo, e1, e2, prof, solves[0], ds_start, ds_col,
-                           ds_val, enc, te, bear, mesh, status, self._work, active, restart,
+                           ds_val, enc, te, bear, mesh, status, self._work, active, begin,
                            finish)
         out = []
         for lane, s in enumerate(lanes):
@@ -251,6 +260,7 @@ class BatchedStepper:
                 continue
             if status[lane, 0] != it.ST_OK:
                 self._pending[lane] = []
+                s._work = None
                 try:
                     s._raise(*(int(v) for v in status[lane]))
                 except SimulationDiverged as exc:
@@ -275,6 +285,7 @@ class BatchedStepper:
         """
         s._u = u.copy()
         s._sample = first + n
+        s._work = self._work[lane].copy()          # the carry at that state, as a single run's
         self._pending[lane].append((first, enc, te, bear, mesh))
         if not finish:
             return None
@@ -286,6 +297,7 @@ class BatchedStepper:
             return s._measured_block(start, *outs)
         except SimulationDiverged as exc:
             self.failed[lane] = exc
+            s._work = None
             return exc
 
 
@@ -294,9 +306,11 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
     """Simulate sweep cases as the lanes of one batch, each into its own bag.
 
     Each lane follows its own operating profile. The batch advances to the union of the lanes'
-    block boundaries (:func:`gear_sim.dynamics.profiles.schedule`); a lane restarts and
-    finishes its stepping only at its own boundaries and gets its own blocks back whole
-    (measured in one piece: :meth:`BatchedStepper.advance`), so each bag holds exactly the
+    block boundaries (:func:`gear_sim.dynamics.profiles.schedule`); a lane starts and
+    finishes its blocks only at its own boundaries, continues its integration across them as
+    a single run does (afresh only at its first block and after its profile's events) and gets
+    its own blocks back whole (measured in one piece: :meth:`BatchedStepper.advance`), so each
+    bag holds exactly the
     messages (signal blocks, truth encoders, tachometer pulses) and samples of the single
     run. Bags are written to ``.partial/<name>`` and renamed when complete; a lane that
     diverges or fails is reported with its reason (and its partial bag removed) while the
