@@ -49,10 +49,13 @@ LANE_OVERRIDES = (
 )
 
 
-def _cfg(i: int):
+def _cfg(i: int, reading: str = 'rig'):
+    """Lane ``i``'s configuration; ``reading``: its mesh reading (``rig``: the rig file's)."""
     from gear_sim.params import load_config
 
     o = list(LANE_OVERRIDES[i % len(LANE_OVERRIDES)])
+    if reading != 'rig':
+        o.append(f'simulation.mesh_antialias={reading}')
     if not any(x.startswith('simulation.seed') for x in o):
         o.append(f'simulation.seed={10 + i}')
     return load_config(CONFIG, o)
@@ -95,7 +98,7 @@ def _lane_worker(args):
     Returns the wall and CPU time of the lane-major lanes, the CPU time of the per-lane lanes
     and of the single run, and the CPU time spent inside each lane kernel's calls.
     """
-    width, seconds, barrier = args
+    width, seconds, barrier, reading = args
     from gear_sim.dynamics import batched, lanes as lane_major
     from gear_sim.dynamics.stepper import RigStepper
 
@@ -110,11 +113,11 @@ def _lane_worker(args):
 
     lane_major.advance_ode3 = timed(lane_major.advance_ode3, 'lane-major')
     batched._advance_lanes = timed(batched._advance_lanes, 'per-lane')
-    b = batched.BatchedStepper([_cfg(i) for i in range(width)], kernel='lane_major')
+    b = batched.BatchedStepper([_cfg(i, reading) for i in range(width)], kernel='lane_major')
     b.advance(10)                          # JIT warm
-    old = batched.BatchedStepper([_cfg(i) for i in range(width)], kernel='per_lane')
+    old = batched.BatchedStepper([_cfg(i, reading) for i in range(width)], kernel='per_lane')
     old.advance(10)
-    single = RigStepper(_cfg(0), mesh_tables=b.steppers[0].mesh_tables)
+    single = RigStepper(_cfg(0, reading), mesh_tables=b.steppers[0].mesh_tables)
     single.advance(10)
     for key in inside:
         inside[key] = 0.0
@@ -141,7 +144,7 @@ def _lane_worker(args):
     return wall, cpu, cpu_old, time.process_time() - c0, inside['lane-major'], inside['per-lane']
 
 
-def lanes(width: int, procs: int, seconds: float) -> dict:
+def lanes(width: int, procs: int, seconds: float, reading: str = 'rig') -> dict:
     """Aggregate real-time factors and per-lane-sample CPU of ``procs`` processes x ``width``.
 
     ``rtf`` (wall) and ``cpu_rtf`` (simulated s per CPU s, times ``procs``) of the lane-major
@@ -153,7 +156,7 @@ def lanes(width: int, procs: int, seconds: float) -> dict:
     with ctx.Manager() as mgr:
         barrier = mgr.Barrier(procs)
         with ctx.Pool(procs) as pool:
-            res = pool.map(_lane_worker, [(width, seconds, barrier)] * procs)
+            res = pool.map(_lane_worker, [(width, seconds, barrier, reading)] * procs)
     total = procs * width * seconds
     samples = total * FS
     cpu, old, single, k_new, k_old = (sum(r[i] for r in res) for i in range(1, 6))
@@ -303,6 +306,10 @@ def main() -> int:
     p.add_argument('--seconds', type=float, default=1.0, help='simulated s per run or lane')
     p.add_argument('--widths', default='1,2,4,8,16', help='lane widths')
     p.add_argument('--processes', default='1,2', help='process counts')
+    p.add_argument('--lane-readings', default='rig',
+                   help="mesh readings of the lane cells: rig (the rig file's), point, "
+                        'step_average, comma-separated')
+    p.add_argument('--lanes-only', action='store_true', help='stop after the lane cells')
     p.add_argument('--cases', type=int, default=16, help='sweep cases')
     p.add_argument('--sweep-seconds', type=float, default=1.0, help='simulated s per case')
     p.add_argument('--sweep-width', type=int, default=4, help='lane width of the sweep')
@@ -328,18 +335,22 @@ def main() -> int:
         print(f'   {"lanes":>5} {"procs":>5} {"wall":>8} {"CPU":>8} {"CPU old":>8} '
               f'{"us new":>7} {"us old":>7} {"kern new":>9} {"kern old":>9} '
               f'{"/ simulate":>11} {"lane / single":>14}')
-        best = (0.0, 0, 0)
-        for procs in (int(x) for x in args.processes.split(',')):
-            for width in (int(x) for x in args.widths.split(',')):
-                r = lanes(width, procs, args.seconds)
-                best = max(best, (r['cpu_rtf'], width, procs))
-                print(f'   {width:>5} {procs:>5} {r["rtf"]:>7.1f}x {r["cpu_rtf"]:>7.1f}x '
-                      f'{r["cpu_rtf_old"]:>7.1f}x {r["us"]:>7.3f} {r["us_old"]:>7.3f} '
-                      f'{r["kernel_us"]:>9.3f} {r["kernel_us_old"]:>9.3f} '
-                      f'{r["rtf"] / b["simulate_rtf"]:>10.2f}x {r["per_lane"]:>13.2f}',
-                      flush=True)
-        print(f'   best (CPU): {best[0]:.1f}x with {best[1]} lanes x {best[2]} processes '
-              f'(load average {os.getloadavg()[0]:.2f})')
+        best = (0.0, 0, 0, '')
+        for reading in args.lane_readings.split(','):
+            print(f'   mesh reading: {reading}')
+            for procs in (int(x) for x in args.processes.split(',')):
+                for width in (int(x) for x in args.widths.split(',')):
+                    r = lanes(width, procs, args.seconds, reading)
+                    best = max(best, (r['cpu_rtf'], width, procs, reading))
+                    print(f'   {width:>5} {procs:>5} {r["rtf"]:>7.1f}x {r["cpu_rtf"]:>7.1f}x '
+                          f'{r["cpu_rtf_old"]:>7.1f}x {r["us"]:>7.3f} {r["us_old"]:>7.3f} '
+                          f'{r["kernel_us"]:>9.3f} {r["kernel_us_old"]:>9.3f} '
+                          f'{r["rtf"] / b["simulate_rtf"]:>10.2f}x {r["per_lane"]:>13.2f}',
+                          flush=True)
+        print(f'   best (CPU): {best[0]:.1f}x with {best[1]} lanes x {best[2]} processes, '
+              f'{best[3]} reading (load average {os.getloadavg()[0]:.2f})')
+        if args.lanes_only:
+            return 0
         print('3. bag size per simulated second (goal <= 6 MB/s for the CM preset)')
         print(f'   (CPU s per simulated s: simulating and writing; the bare kernel takes '
               f'{1.0 / b["kernel_cpu_rtf"]:.3f})')
