@@ -87,11 +87,15 @@ def test_each_lane_equals_its_single_run(width, reading):
 
 
 def test_the_kernel_choice():
-    """ode3 batches from MIN_LANES lanes on run lane-major by default; Verlet never does."""
-    narrow = [config()] * (lanes.MIN_LANES - 1)
+    """By default ode3 batches of MIN_LANES point-reading lanes or more run lane-major."""
+    point = config('simulation.mesh_antialias=point')
+    narrow = [point] * (lanes.MIN_LANES - 1)
     assert not BatchedStepper(narrow)._lane_major
-    assert BatchedStepper(narrow + [config()])._lane_major
-    assert not BatchedStepper(narrow + [config()], kernel='per_lane')._lane_major
+    assert BatchedStepper(narrow + [point])._lane_major
+    assert not BatchedStepper(narrow + [point], kernel='per_lane')._lane_major
+    averaged = config('simulation.mesh_antialias=step_average')
+    assert not BatchedStepper(narrow + [averaged])._lane_major
+    assert BatchedStepper(narrow + [averaged], kernel='lane_major')._lane_major
     with pytest.raises(ValueError, match='ode3 lanes only'):
         BatchedStepper([config('simulation.integrator=verlet')], kernel='lane_major')
     with pytest.raises(ValueError, match='kernel must be'):

@@ -9,8 +9,9 @@ sample, then the sub-steps) with a loop over the lanes as the innermost loop aro
 the integrator's per-lane functions (:func:`gear_sim.dynamics.integrator.begin_separate` and
 :func:`gear_sim.dynamics.integrator.step`), which call the separately compiled steps the
 single-run kernel calls too (see the comment above ``integrator.begin_separate``); it also runs
-``ode3`` batches narrower than ``lanes.MIN_LANES`` and, with ``BatchedStepper(kernel=
-'per_lane')``, any ``ode3`` batch (the benchmark's baseline). With either,
+``ode3`` batches narrower than ``lanes.MIN_LANES`` or with a step-averaged mesh reading and,
+with ``BatchedStepper(kernel='per_lane')``, any ``ode3`` batch (the benchmark's baseline).
+With either,
 every lane performs the very operations of a single run in the same order, so its results
 equal the single-run kernel's (bit for bit on the same machine; the tests require 1e-12
 relative, the final states equal). The lanes share the mesh tables (same gears, torque grid
@@ -146,8 +147,11 @@ class BatchedStepper:
         Which kernel integrates ``ode3`` lanes: the lane-major
         :func:`gear_sim.dynamics.lanes.advance_ode3` or the per-lane :func:`_advance_lanes`
         (the Verlet methods' kernel, and the benchmark's baseline); ``auto``: the lane-major
-        one from :data:`gear_sim.dynamics.lanes.MIN_LANES` lanes on (below that width its
-        fixed cost per phase outweighs its gain). The results are the same.
+        one for batches of :data:`gear_sim.dynamics.lanes.MIN_LANES` lanes or more that all
+        read the mesh at points (``simulation.mesh_antialias: point``), where it is the faster
+        (below that width its fixed cost per phase outweighs its gain; the step-averaged
+        reading runs lane by lane in it, docs/datasets.md "Lane-major kernel"). The results
+        are the same.
     """
 
     def __init__(self, cfgs, *, mesh_tables=None, kernel: str = 'auto') -> None:
@@ -172,8 +176,9 @@ class BatchedStepper:
             raise ValueError(f"kernel must be 'auto', 'lane_major' or 'per_lane', got {kernel!r}")
         if kernel == 'lane_major' and self._method != it.M_ODE3:
             raise ValueError('the lane-major kernel integrates ode3 lanes only')
+        point = all(c.simulation.mesh_antialias == 'point' for c in cfgs)
         self._lane_major = self._method == it.M_ODE3 and (
-            kernel == 'lane_major' or (kernel == 'auto'
+            kernel == 'lane_major' or (kernel == 'auto' and point
                                        and self.n_lanes >= lane_major.MIN_LANES))
         self._work = np.zeros((self.n_lanes,) + it.work_shape(
             self.n_slots, max(c.bearings.n_balls for c in cfgs)))
