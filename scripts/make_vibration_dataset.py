@@ -139,6 +139,8 @@ def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
         first.append(f'simulation.substeps_per_sample={int(case["substeps"])}')
     if 'mesh_table_refinement' in case:    # 1: the linear table reading before the C1 grid
         first.append(f'simulation.mesh_table_refinement={int(case["mesh_table_refinement"])}')
+    if 'mesh_antialias' in case:           # point: the mesh reading before FEATURES_VERSION 17
+        first.append(f'simulation.mesh_antialias={case["mesh_antialias"]}')
     cfg = load_case_config(case, first=tuple(first))
     key = (case['z1'], case['z2'])
     if key not in _TABLES:

@@ -183,8 +183,10 @@ def test_set_c_pair_at_its_mesh_resonance_is_healthy(monkeypatch):
     assert case['faults'] == {'gear_1': {}, 'gear_2': {}} and case['z1'] == case['z2'] == 28
     # on the linear table reading (the model lte9 traced it on): the C1 grid of fold8 puts this
     # case's tooth step at 0.68 um, under tooth_um, so the default model no longer shows the
-    # mechanism the test is about (a large tooth step that is not synchronous)
+    # mechanism the test is about (a large tooth step that is not synchronous); and on the point
+    # reading: the rig file's step-averaged reading (since FEATURES_VERSION 17) puts it at 0.58 um
     case['mesh_table_refinement'] = 1
+    case['mesh_antialias'] = 'point'
     signals, geometry = mvd.simulate(case)
     settings = AnalysisSettings(window_revolutions=10)
     out = {}

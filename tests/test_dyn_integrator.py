@@ -27,10 +27,12 @@ def _gmf_amplitudes(x, n_rev, z):
     return np.array([a[m * z * n_rev] for m in (1, 2, 3)])
 
 
-def _converged_against_reference(torque, integrator, substeps, fault=(), speed=SPEED):
+def _converged_against_reference(torque, integrator, substeps, fault=(), speed=SPEED,
+                                 reading=()):
     """Mean LTE and GMF 1-3 of LTE and 1b1 LOA force: a method vs ODE3 with 8 sub-steps.
 
-    One revolution analysed after half a revolution from the static start.
+    One revolution analysed after half a revolution from the static start. ``reading``: rig-file
+    overrides of both runs (e.g. the mesh reading; default: the rig file's).
     """
     results = []
     tables = None
@@ -39,7 +41,7 @@ def _converged_against_reference(torque, integrator, substeps, fault=(), speed=S
         cfg = config(f'operating.output_torque_n_m={torque}',
                      f'operating.input_speed_rad_s={-speed}',
                      f'simulation.integrator={integ}', f'simulation.substeps_per_sample={sub}',
-                     *fault)
+                     *fault, *reading)
         st = RigStepper(cfg, mesh_tables=tables)
         tables = st.mesh_tables
         st.advance(max(rev // 2, 2250))
@@ -76,13 +78,17 @@ def test_modified_mass_removes_verlets_phase_error_at_the_mesh_mode():
     Verlet's phase error (omega h)^2 / 24 = 0.7 % moves that mode's discrete frequency up and
     the GMF 3 amplitude of the LTE down by 6-7 % (measured: benchmarks/bench_dynamics.py
     grid); the modified mass (fourth-order phase) brings it within 1 %, as ODE3 with 8
-    sub-steps.
+    sub-steps. On the point mesh reading: the integrator's own error is the subject here. (On
+    the rig file's step-averaged reading the x1 run's average over its 13 us step, eight times
+    the reference's, adds its own change near that mode: GMF 3 of the LTE 1.29 % above the
+    reference, measured 2026-12-17, within the dynamics issue's 5 % but not this test's 1 %.)
     """
     speed = 3000.0 * 2.0 * math.pi / 60.0
+    point = ('simulation.mesh_antialias=point',)
     (_, l_v, _), (_, l_ref, _) = _converged_against_reference(10.0, 'verlet', 1, INDEX_FAULT,
-                                                              speed)
+                                                              speed, point)
     (m_mm, l_mm, f_mm), (m_ref, l_ref2, f_ref) = _converged_against_reference(
-        10.0, 'verlet_mm', 1, INDEX_FAULT, speed)
+        10.0, 'verlet_mm', 1, INDEX_FAULT, speed, point)
     np.testing.assert_array_equal(l_ref, l_ref2)          # the same reference run
     assert l_v[2] / l_ref[2] - 1.0 < -0.05                # Verlet: the miss it had
     assert abs(m_mm / m_ref - 1.0) < 0.01
