@@ -46,7 +46,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config' / 'table1_rig.yaml'
 FS = 75000.0
-#: (integrator, sub-steps per sample[, simulation.mesh_antialias]) settings compared
+#: (integrator, sub-steps per sample[, simulation.mesh_antialias]) settings compared (the rig
+#: file's default setting is added when it is not among them: ``ode3`` x1 ``step_average`` since
+#: the ninth session)
 SETTINGS = (('ode3', 1), ('verlet', 1), ('verlet_mm', 1), ('verlet', 2))
 #: added by ``--antialias``: the step-averaged mesh reading (docs/dynamics.md, "Anti-aliased
 #: reading"); the reference keeps the point reading
@@ -82,6 +84,11 @@ def _stepper(overrides=(), tables=None):
     from gear_sim.dynamics.stepper import RigStepper
 
     return RigStepper(_config(overrides), mesh_tables=tables)
+
+
+def _plain(s):
+    """A setting without its mesh reading when that is the point reading (one key per setting)."""
+    return tuple(s[:2]) if len(s) < 3 or s[2] == 'point' else tuple(s)
 
 
 def _setting(integrator, substeps, antialias='point'):
@@ -375,16 +382,19 @@ def main() -> None:
     if args.antialias:
         SETTINGS = SETTINGS + ANTIALIAS_SETTINGS
     cfg = _config()
-    default = (cfg.simulation.integrator, cfg.simulation.substeps_per_sample)
+    default = _plain((cfg.simulation.integrator, cfg.simulation.substeps_per_sample,
+                      cfg.simulation.mesh_antialias))
+    if default not in {_plain(s) for s in SETTINGS}:
+        SETTINGS = SETTINGS + (default,)        # the rig file's default is always measured
     print(f'{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, '
           f'{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}')
-    print(f'default: {default[0]} x{default[1]} per sample at '
-          f'{cfg.simulation.output_sample_rate_hz:g} Hz')
+    print(f'default: {_name(default)} per sample at '
+          f'{cfg.simulation.output_sample_rate_hz:g} Hz (the rig file)')
     if not args.warm_only:
         best = single_runs(args.seconds, args.repeats)
         base = best[('ode3', 1)]
         for s, (wall, cpu) in best.items():
-            mark = ' (default)' if s == default else ''
+            mark = ' (default)' if _plain(s) == default else ''
             print(f'one 75 kHz run, {_name(s)}{mark}: {wall:6.2f}x real time by wall '
                   f'clock, {cpu:6.2f}x per CPU second; vs ode3 x1: {wall / base[0]:.2f} '
                   f'(wall), {cpu / base[1]:.2f} (CPU; goal >= {GOAL_RATIO:.2f} for the '
