@@ -1,18 +1,23 @@
 """Lane-batched integration: several parameter sets advanced in lock-step by one Numba kernel.
 
-The kernel :func:`_advance_lanes` is the per-sample structure of
-:func:`gear_sim.dynamics.integrator._advance` (check and record every output sample, then the
-sub-steps) with a loop over the lanes as the innermost loop around each call of the
-integrator's per-lane functions (:func:`gear_sim.dynamics.integrator.begin_separate` and
-:func:`gear_sim.dynamics.integrator.step`, for the lanes' ``simulation.integrator``): every lane
-performs the very operations of a single run in the same order, so its results equal the
-single-run kernel's (bit for bit on the same machine; the tests require 1e-12 relative, the
-final states equal). Those functions call the separately compiled steps the single-run kernel
-calls too, so the right-hand side is not compiled again here (see the comment above
-``integrator.begin_separate``). The lanes share the mesh tables (same gears, torque grid and
-direction of rotation) and the simulation settings; everything else (stiffnesses, dampings,
-masses, run-out, index errors, operating profile, state) is per lane. A lane that diverges
-stops there with its own status; the others go on.
+Two kernels. ``ode3`` lanes (the default integrator) run on the lane-major kernel of
+:mod:`gear_sim.dynamics.lanes` (:func:`gear_sim.dynamics.lanes.advance_ode3`): the state of
+every lane in lane-major rows and each phase of a step a loop over the lanes innermost, so that
+LLVM vectorises across lanes. The Verlet methods run on :func:`_advance_lanes`: the per-sample
+structure of :func:`gear_sim.dynamics.integrator._advance` (check and record every output
+sample, then the sub-steps) with a loop over the lanes as the innermost loop around each call of
+the integrator's per-lane functions (:func:`gear_sim.dynamics.integrator.begin_separate` and
+:func:`gear_sim.dynamics.integrator.step`), which call the separately compiled steps the
+single-run kernel calls too (see the comment above ``integrator.begin_separate``); it also runs
+``ode3`` batches narrower than ``lanes.MIN_LANES`` or with a step-averaged mesh reading and,
+with ``BatchedStepper(kernel='per_lane')``, any ``ode3`` batch (the benchmark's baseline).
+With either,
+every lane performs the very operations of a single run in the same order, so its results
+equal the single-run kernel's (bit for bit on the same machine; the tests require 1e-12
+relative, the final states equal). The lanes share the mesh tables (same gears, torque grid
+and direction of rotation) and the simulation settings; everything else (stiffnesses,
+dampings, masses, run-out, index errors, operating profile, state) is per lane. A lane that
+diverges stops there with its own status; the others go on.
 
 :class:`BatchedStepper` is the streaming API: one :class:`~gear_sim.dynamics.stepper.RigStepper`
 per lane keeps each lane's operating point, equilibrium start, measured sensor chain
@@ -31,6 +36,7 @@ import numpy as np
 
 from gear_sim.dynamics._jit_cache import njit
 from gear_sim.dynamics import integrator as it
+from gear_sim.dynamics import lanes as lane_major
 from gear_sim.dynamics import model as md
 from gear_sim.dynamics.stepper import RigStepper, SimulationDiverged, table_torques
 
@@ -71,10 +77,10 @@ def _advance_lanes(u, first_sample, fs, n_sub, n_samples, method, km, par, geo, 
     ``status (L, 3)`` as in ``_advance``; ``work (L, *work_shape)``; ``active (L,)``: lanes to
     advance (a lane that fails is set inactive and keeps the state of the failing sample);
     ``restart (L,)``: start the lane's stepping afresh (``integrator.begin``, what a single
-    run does at each of its blocks) or continue from its ``work`` (the FSAL derivative and
-    forces of its last step); ``finish (L,)``: end the lane's block (set the prescribed dof
-    from the profile at the end time, as a single run does). A lane whose own block spans
-    several calls thus gets the single run's operations exactly.
+    run does where it carries no work) or continue from its ``work`` (the FSAL derivative and
+    forces of its last step, the cage-angle reference); ``finish (L,)``: end the lane's block
+    (set the prescribed dof from the profile at the end time, as a single run does). A lane
+    whose own block spans several calls thus gets the single run's operations exactly.
     """
     n_lanes = u.shape[0]
     h = 1.0 / (fs * n_sub)
@@ -137,9 +143,18 @@ class BatchedStepper:
         One per lane; all with the same :func:`lane_key`.
     mesh_tables : MeshTables, optional
         The shared tables (built from ``cfgs[0]`` if omitted).
+    kernel : {'auto', 'lane_major', 'per_lane'}
+        Which kernel integrates ``ode3`` lanes: the lane-major
+        :func:`gear_sim.dynamics.lanes.advance_ode3` or the per-lane :func:`_advance_lanes`
+        (the Verlet methods' kernel, and the benchmark's baseline); ``auto``: the lane-major
+        one for batches of :data:`gear_sim.dynamics.lanes.MIN_LANES` lanes or more that all
+        read the mesh at points (``simulation.mesh_antialias: point``), where it is the faster
+        (below that width its fixed cost per phase outweighs its gain; the step-averaged
+        reading runs lane by lane in it, docs/datasets.md "Lane-major kernel"). The results
+        are the same.
     """
 
-    def __init__(self, cfgs, *, mesh_tables=None) -> None:
+    def __init__(self, cfgs, *, mesh_tables=None, kernel: str = 'auto') -> None:
         cfgs = list(cfgs)
         if not cfgs:
             raise ValueError('at least one lane is needed')
@@ -157,6 +172,14 @@ class BatchedStepper:
         # per lane: the exact outputs of its block so far (a block spanning several calls)
         self._pending: list[list] = [[] for _ in range(self.n_lanes)]
         self._method = it.integrator_code(cfgs[0].simulation.integrator)
+        if kernel not in ('auto', 'lane_major', 'per_lane'):
+            raise ValueError(f"kernel must be 'auto', 'lane_major' or 'per_lane', got {kernel!r}")
+        if kernel == 'lane_major' and self._method != it.M_ODE3:
+            raise ValueError('the lane-major kernel integrates ode3 lanes only')
+        point = all(c.simulation.mesh_antialias == 'point' for c in cfgs)
+        self._lane_major = self._method == it.M_ODE3 and (
+            kernel == 'lane_major' or (kernel == 'auto' and point
+                                       and self.n_lanes >= lane_major.MIN_LANES))
         self._work = np.zeros((self.n_lanes,) + it.work_shape(
             self.n_slots, max(c.bearings.n_balls for c in cfgs)))
 
@@ -171,12 +194,16 @@ class BatchedStepper:
 
         Per lane: a RigBlock, its SimulationDiverged (once), then ``None`` once it has failed.
         ``restart`` and ``finish`` (bool per lane, default all true: every call is a block of
-        every lane, as ``RigStepper.advance``) let a lane's block span several calls (see
-        :func:`_advance_lanes`); a lane must restart after an operating-point change. A lane
-        restarts exactly when its previous block is finished. A lane whose block goes on
-        (``finish`` false) gets ``None``; the call that finishes it returns the RigBlock of the
-        whole block (from the sample where it restarted), measured in one piece as the single
-        run measures it, tachometer pulses included.
+        every lane, as ``RigStepper.advance``) let a lane's block span several calls:
+        ``restart`` says that the call starts a block of the lane, which it must exactly when
+        the lane's previous block is finished. A lane whose block goes on (``finish`` false)
+        gets ``None``; the call that finishes it returns the RigBlock of the whole block (from
+        the sample where it started), measured in one piece as the single run measures it,
+        tachometer pulses included. The integration itself continues across blocks as
+        ``RigStepper.advance`` continues it: from the work (FSAL derivative, forces, cage
+        reference) the lane's stepper carries, and afresh (``integrator.begin``) only where a
+        single run begins afresh, i.e. where the stepper carries none (its first block, after
+        ``reset``, a new ``state``, an operating-point change or a failed block).
         """
         n = int(n_samples)
         if n < 1:
@@ -197,6 +224,11 @@ class BatchedStepper:
             if bool(restart[lane]) == bool(self._pending[lane]):
                 raise ValueError(f'lane {lane}: a lane restarts exactly when its previous '
                                  'block is finished')
+        # a block start begins the integration afresh only where the single run would (no
+        # carried work); elsewhere the lane continues from the work its stepper carries
+        begin = restart & np.array([s._work is None for s in lanes])
+        for lane in np.flatnonzero(active & restart & ~begin):
+            self._work[lane] = lanes[lane]._work
         h = 1.0 / (self.sample_rate_hz * self.substeps)
         u = np.stack([s._u for s in lanes])
         par = np.stack([m.par for m in models])
@@ -217,9 +249,15 @@ class BatchedStepper:
         bear = np.empty((nl, n, it.O_MESH - it.O_BEAR))
         mesh = np.empty((nl, n, it.n_outputs(self.n_slots) - it.O_MESH))
         status = np.zeros((nl, 3), dtype=np.int64)
-        _advance_lanes(u, first, self.sample_rate_hz, self.substeps, n, self._method,
-                       m0.kernel, par, geo, e1, e2, prof, solves[0], ds_start, ds_col, ds_val,
-                       enc, te, bear, mesh, status, self._work, active, restart, finish)
+        if self._lane_major:
+            lane_major.advance_ode3(u, first, self.sample_rate_hz, self.substeps, n, m0.kernel,
+                                    par, geo, e1, e2, prof, enc, te, bear, mesh, status,
+                                    self._work, active, begin, finish)
+        else:
+            _advance_lanes(u, first, self.sample_rate_hz, self.substeps, n, self._method,
+                           m0.kernel, par, geo, e1, e2, prof, solves[0], ds_start, ds_col,
+                           ds_val, enc, te, bear, mesh, status, self._work, active, begin,
+                           finish)
         out = []
         for lane, s in enumerate(lanes):
             if self.failed[lane] is not None:
@@ -227,6 +265,7 @@ class BatchedStepper:
                 continue
             if status[lane, 0] != it.ST_OK:
                 self._pending[lane] = []
+                s._work = None
                 try:
                     s._raise(*(int(v) for v in status[lane]))
                 except SimulationDiverged as exc:
@@ -251,6 +290,7 @@ class BatchedStepper:
         """
         s._u = u.copy()
         s._sample = first + n
+        s._work = self._work[lane].copy()          # the carry at that state, as a single run's
         self._pending[lane].append((first, enc, te, bear, mesh))
         if not finish:
             return None
@@ -262,6 +302,7 @@ class BatchedStepper:
             return s._measured_block(start, *outs)
         except SimulationDiverged as exc:
             self.failed[lane] = exc
+            s._work = None
             return exc
 
 
@@ -270,9 +311,11 @@ def simulate_lanes_to_bags(cases, paths, duration_s: float, *, options=None,
     """Simulate sweep cases as the lanes of one batch, each into its own bag.
 
     Each lane follows its own operating profile. The batch advances to the union of the lanes'
-    block boundaries (:func:`gear_sim.dynamics.profiles.schedule`); a lane restarts and
-    finishes its stepping only at its own boundaries and gets its own blocks back whole
-    (measured in one piece: :meth:`BatchedStepper.advance`), so each bag holds exactly the
+    block boundaries (:func:`gear_sim.dynamics.profiles.schedule`); a lane starts and
+    finishes its blocks only at its own boundaries, continues its integration across them as
+    a single run does (afresh only at its first block and after its profile's events) and gets
+    its own blocks back whole (measured in one piece: :meth:`BatchedStepper.advance`), so each
+    bag holds exactly the
     messages (signal blocks, truth encoders, tachometer pulses) and samples of the single
     run. Bags are written to ``.partial/<name>`` and renamed when complete; a lane that
     diverges or fails is reported with its reason (and its partial bag removed) while the
