@@ -414,3 +414,26 @@ def test_line_fit_test_estimates_the_synchronous_part_beside_the_line():
     assert np.mean(np.abs(est - mu0) ** 2) == pytest.approx(g00, rel=0.1)
     # a line the window cannot tell from a constant: no test (0), not a false alarm
     assert vb.line_fit_test(mu0 + 0 * r, [1e-9]) == (0j, 0.0, 0.0)
+
+
+def test_line_fit_test_with_two_lines_the_window_cannot_tell_apart():
+    # review9: two bearing lines 1e-12 orders apart (not merged by line_offsets' 1e-9) make the
+    # columns of X nearly equal: X^H X is singular to rounding (condition ~1e22) without a
+    # LinAlgError, and inverting it gave mu = 4.47 + 20.5i for data whose synchronous part is 2.
+    # Over R = 10 revolutions they are one line (1e-11 cycles apart): the fit must read them as
+    # the one line, to rounding of the basis (1e-6 relative), and keep its finite, valid test.
+    rng = np.random.default_rng(1)
+    x = rng.standard_normal(10) + 1j * rng.standard_normal(10) + 2.0
+    one = vb.line_fit_test(x, [0.05])
+    for gap in (1e-12, 1e-14):
+        two = vb.line_fit_test(x, [0.05, 0.05 + gap])
+        assert two[0] == pytest.approx(one[0], rel=1e-6), gap
+        assert two[1] == pytest.approx(one[1], rel=1e-6) and two[2] == pytest.approx(one[2],
+                                                                                     rel=1e-6)
+    # three equal lines are the one line too; lines that are told apart keep their own fit
+    assert vb.line_fit_test(x, [0.05] * 3)[0] == pytest.approx(one[0], rel=1e-9)
+    sep = vb.line_fit_test(x, [0.05, -0.05])
+    X = np.stack((np.ones(10), np.exp(0.1j * np.pi * np.arange(10)),
+                  np.exp(-0.1j * np.pi * np.arange(10))), axis=1)
+    beta = np.linalg.lstsq(X, x, rcond=None)[0]
+    assert sep[0] == pytest.approx(beta[0], rel=1e-9)

@@ -204,6 +204,9 @@ LINE_FIT_HARMONICS = 10
 #: to be fitted: one cycle, the window's resolution (a line further off turns at least once
 #: and averages out of the mean)
 LINE_FIT_CYCLES = 1.0
+#: singular values of the bearing lines' columns below this fraction of the largest are
+#: dropped (:func:`line_fit_test`): lines that close over the window are one line (review9)
+LINE_FIT_RANK_TOL = 1e-8
 
 
 @dataclass(frozen=True)
@@ -788,29 +791,38 @@ def line_fit_test(x: np.ndarray, delta) -> tuple[complex, float, float]:
     ``x`` ``(R,)`` complex, one value per revolution; the model ``x_r = mu + sum_j b_j
     exp(2 pi i delta_j r) + e_r`` (``e`` white, circular Gaussian) is fitted by least squares.
     Returns ``mu``, ``T = |mu|^2 / (s^2 G_00)`` and ``-log10 P(F(2, 2 (R - 1 - J)) > T)`` [1]
-    (:func:`mesh_modulation`). Where the lines leave no residual degree of freedom, or ``mu``
-    cannot be told from them (``G_00 R > 1e6``), the test is 0.
+    (:func:`mesh_modulation`), ``J`` the rank of the lines' columns (lines the window cannot
+    tell apart, :data:`LINE_FIT_RANK_TOL`, count once). Where the lines leave no residual degree
+    of freedom, or ``mu`` cannot be told from them (``G_00 R > 1e6``), the test is 0.
     """
     x = np.asarray(x, dtype=complex)
     r = np.arange(x.size)
     d = np.atleast_1d(np.asarray(delta, dtype=float))
-    X = np.concatenate((np.ones((x.size, 1), complex),
-                        np.exp(2j * np.pi * r[:, None] * d[None, :])), axis=1)
-    dof = x.size - X.shape[1]
-    if dof < 1:
+    d = d[np.isfinite(d)]
+    # The lines' columns through an orthonormal basis of their span (SVD, rank-revealing):
+    # lines the window cannot tell apart (columns equal to LINE_FIT_RANK_TOL) are one line, and
+    # their near-singular X^H X is never inverted (review9: two lines 1e-12 apart gave garbage).
+    # Then mu = q^H x / |q|^2 with q the ones column off the lines' span, G_00 = 1 / |q|^2,
+    # the same least-squares fit as X's, and R - 1 - rank residual degrees of freedom.
+    q = np.ones(x.size, complex)
+    x_off = x
+    rank = 0
+    if d.size:
+        lines = np.exp(2j * np.pi * r[:, None] * d[None, :])
+        basis, sv, _ = np.linalg.svd(lines, full_matrices=False)
+        basis = basis[:, sv > sv[0] * LINE_FIT_RANK_TOL]
+        rank = basis.shape[1]
+        q = q - basis @ (basis.conj().T @ q)
+        x_off = x - basis @ (basis.conj().T @ x)
+    dof = x.size - 1 - rank
+    qq = float(np.real(np.vdot(q, q)))
+    if dof < 1 or not qq * 1e6 > x.size:        # G_00 R > 1e6: mu not told from the lines
         return 0j, 0.0, 0.0
-    gram = X.conj().T @ X
-    try:
-        g = np.linalg.inv(gram)
-    except np.linalg.LinAlgError:
-        return 0j, 0.0, 0.0
-    g00 = float(np.real(g[0, 0]))
-    if not g00 * x.size < 1e6:
-        return 0j, 0.0, 0.0
-    beta = g @ (X.conj().T @ x)
-    s2 = float(np.sum(np.abs(x - X @ beta) ** 2)) / dof
-    t = float(abs(beta[0]) ** 2 / max(s2 * g00, 1e-300))
-    return complex(beta[0]), t, float(f2_log10_sf(t, 2.0 * dof))
+    g00 = 1.0 / qq
+    mu = complex(np.vdot(q, x_off) * g00)
+    s2 = float(np.sum(np.abs(x_off - mu * q) ** 2)) / dof
+    t = float(abs(mu) ** 2 / max(s2 * g00, 1e-300))
+    return mu, t, float(f2_log10_sf(t, 2.0 * dof))
 
 
 def line_offsets(lines, n_teeth: int, orders, n_revolutions: int,
