@@ -62,10 +62,11 @@ The bearings' lines (issue 9, bpf9): where the gearing names the bearings
 ``0.5 / R`` of a ball-pass line ``k BPFO`` of either shaft or of its intermodulation with the
 mesh are left out of the tooth-wise test (and the order-1 tests are not made where one lands on
 order 1): :func:`bearing_line_orders`, :func:`bearing_modulation_orders`. Without bearing data
-the tests are those before. vib11 (an option, off as shipped: :data:`LINE_FIT_HARMONICS` 0): the
-lines ``k BPFO``, ``k <= K``, within one cycle over the window of a tested order *fitted*
-jointly with its synchronous value (:func:`line_offsets`, :func:`line_fit_test`: the complex
-linear model, ``F(2, 2 (R - 1 - J))`` exactly), so that the eighth ball-pass harmonic, 0.034
+the tests are those before. vib11 (shipped since its variant S1, FEATURES_VERSION 17:
+:data:`LINE_FIT_HARMONICS` 10; 0 is the rule before): the lines ``k BPFO``, ``k <= K``,
+within one cycle over the window of a tested order *fitted* jointly with its synchronous value
+(:func:`line_offsets`, :func:`line_fit_test`: the complex linear model, ``F(2, 2 (R - 1 - J))``
+exactly), so that the eighth ball-pass harmonic, 0.034
 orders from every order-1 sideband of a 28/28 pair, is not read as run-out.
 
 Run-out: a detected once-per-turn modulation of the whole mesh with the AM of the
@@ -74,9 +75,10 @@ order-1 PM is the same mesh PM with little AM; tooth-wise content (a local pitch
 with 2-3 harmonics) is an index error. The older terms below stay as features (and as the rule
 when ``order1_log10p`` is infinite).
 
-Variants of the mesh-wide tests, measured and not shipped (docs/analysis.md, Calibration):
-every mesh harmonic of the TSA's passband (:data:`MESH_WIDE_HARMONICS` ``None``; shipped 6),
-the bearing-line fit (:data:`LINE_FIT_HARMONICS`), a revolution scatter from the quietest bins
+Shipped since vib11 (its variant S1, with the rig file's step-averaged mesh reading): every
+mesh harmonic of the TSA's passband (:data:`MESH_WIDE_HARMONICS` ``None``; 6 before) and the
+bearing-line fit (:data:`LINE_FIT_HARMONICS` 10). A variant of the mesh-wide tests, measured
+and not shipped (docs/analysis.md, Calibration): a revolution scatter from the quietest bins
 of the per-revolution periodogram, robust to the bearings' ball-pass lines
 (:data:`SCATTER_KEEP` < 1, :func:`trimmed_scatter`, exact null :func:`trimmed_log10_sf`;
 shipped 1, the sample variance).
@@ -173,8 +175,8 @@ SHAFT_ACCELEROMETERS = {1: ('1b1_x', '1b1_y'), 2: ('2b1_x', '2b1_y')}
 #: :func:`n_mesh_harmonics`). Shipped: None (vib11's S1; 6 before). Every harmonic of the
 #: passband finds more run-outs but flags healthy targets through the simulator's step fold on
 #: the ``point`` mesh reading; with the ``step_average`` reading and :data:`LINE_FIT_HARMONICS`
-#: 10 it flags none and beats the shipped rule on every part of the labelled set, but that
-#: reading is not the rig file's default (vib11; docs/analysis.md, Calibration)
+#: 10 it flags none and beats the rule before on every part of the labelled set; the rig file
+#: reads the mesh step-averaged since vib11 (docs/analysis.md, Calibration)
 MESH_WIDE_HARMONICS: int | None = None
 #: share of the revolution periodogram's bins (the quietest) the mesh-wide tests take their
 #: scatter from (:func:`trimmed_scatter`; 1: the sample variance, shipped)
@@ -268,7 +270,12 @@ class VibrationThresholds:
     alias_guard: float = 0.0
 
 
-#: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
+#: Shipped since vib11's S1 (FEATURES_VERSION 17: the step-averaged mesh reading, every
+#: passband harmonic, the bearing lines fitted): the tuner's constants with
+#: ``runout_am_pm_amplitude`` 0.05, the lowest point of its grid; held-out half 162/197
+#: (82.2 %), set B 170/200 (85.0 %), set C 159/200, set D 175/200, no healthy target flagged
+#: (docs/analysis.md, "Shipped now"). The rest of this comment is the calibration before it:
+#: calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
 #: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
 #: (FEATURES_VERSION 16: the model's mesh tables read on the C1 grid, ``ode3``, the
 #: aliasing-fold offset, the bearings' lines of each case's configuration left out):
@@ -737,7 +744,8 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
         ``pm``, ``am``: complex mean PM of harmonic 1 [rad] and AM [1] per order;
         ``pm_own``, ``am_own``: the same for the first order with the harmonics and channels
         weighted by that order's own revolution scatter (an estimate, not a test);
-        ``t_pm``, ``t_am``: the ``T`` statistics [1]; ``nu``: ``2R - 2``; ``log10p_pm``,
+        ``t_pm``, ``t_am``: the ``T`` statistics [1]; ``nu``: ``2R - 2`` (that of the orders
+        without fitted lines; an order with ``J`` lines has ``2 (R - 1 - J)``); ``log10p_pm``,
         ``log10p_am``: ``-log10`` of their false-alarm probabilities [1].
     """
     n_rev = coef.shape[0]
