@@ -262,3 +262,43 @@ def test_static_equilibrium_with_a_large_index_error_and_run_out_is_found():
     assert np.max(np.abs(forces)) < 1e-3
     blk = st.advance(750)                        # and it runs
     assert np.all(np.isfinite(blk.signals[channels.TRANSMISSION_ERROR_TOPIC].data))
+
+
+def _fresh(st, u, n):
+    """The integrator started afresh (no carried ``work``) from ``u`` at ``st``'s sample."""
+    from gear_sim.dynamics import integrator as it
+    return it.advance(st.model, u, st.sample_index, n, st.profile,
+                      sample_rate_hz=st.sample_rate_hz, substeps=st.substeps,
+                      integrator=st.integrator, kernels=st.kernels)
+
+
+def test_a_new_state_or_operating_point_mid_run_restarts_the_integration(tables):
+    # review9: RigStepper.advance carries the integrator's work between blocks (the rig file's
+    # step-averaged reading needs it for the bit-exact join); a state set through the setter or
+    # a new operating point mid-run must start afresh (integrator.begin), as integrator.advance
+    # without work does from that state and profile: the same bits. The carried work of the
+    # block before belongs to the old state and reads differently (checked, so the comparison
+    # can fail).
+    from gear_sim.dynamics import integrator as it
+    cfg = config()
+    assert cfg.simulation.mesh_antialias == 'step_average'
+    st = RigStepper(cfg, mesh_tables=tables)
+    first = _fresh(st, st.state, 300)           # st's first block and the work it carries
+    st.advance(300)
+    np.testing.assert_array_equal(st.state, first.state)
+    u = st.state
+    u[md.N_DOF:] *= 1.001                       # a perturbed velocity at the same time
+    carried = first.work
+    st.state = u
+    ref = _fresh(st, u, 200)
+    stale = it.advance(st.model, u, st.sample_index, 200, st.profile,
+                       sample_rate_hz=st.sample_rate_hz, substeps=st.substeps,
+                       integrator=st.integrator, work=carried, kernels=st.kernels)
+    assert not np.array_equal(stale.state, ref.state)
+    st.advance(200)
+    np.testing.assert_array_equal(st.state, ref.state)
+    # a new operating point mid-run: a new profile from this sample on
+    st.set_operating_point(output_torque_n_m=60.0)
+    ref = _fresh(st, st.state, 250)
+    st.advance(250)
+    np.testing.assert_array_equal(st.state, ref.state)
