@@ -62,10 +62,11 @@ The bearings' lines (issue 9, bpf9): where the gearing names the bearings
 ``0.5 / R`` of a ball-pass line ``k BPFO`` of either shaft or of its intermodulation with the
 mesh are left out of the tooth-wise test (and the order-1 tests are not made where one lands on
 order 1): :func:`bearing_line_orders`, :func:`bearing_modulation_orders`. Without bearing data
-the tests are those before. vib11 (an option, off as shipped: :data:`LINE_FIT_HARMONICS` 0): the
-lines ``k BPFO``, ``k <= K``, within one cycle over the window of a tested order *fitted*
-jointly with its synchronous value (:func:`line_offsets`, :func:`line_fit_test`: the complex
-linear model, ``F(2, 2 (R - 1 - J))`` exactly), so that the eighth ball-pass harmonic, 0.034
+the tests are those before. vib11 (shipped since its variant S1, FEATURES_VERSION 17:
+:data:`LINE_FIT_HARMONICS` 10; 0 is the rule before): the lines ``k BPFO``, ``k <= K``,
+within one cycle over the window of a tested order *fitted* jointly with its synchronous value
+(:func:`line_offsets`, :func:`line_fit_test`: the complex linear model, ``F(2, 2 (R - 1 - J))``
+exactly), so that the eighth ball-pass harmonic, 0.034
 orders from every order-1 sideband of a 28/28 pair, is not read as run-out.
 
 Run-out: a detected once-per-turn modulation of the whole mesh with the AM of the
@@ -74,9 +75,10 @@ order-1 PM is the same mesh PM with little AM; tooth-wise content (a local pitch
 with 2-3 harmonics) is an index error. The older terms below stay as features (and as the rule
 when ``order1_log10p`` is infinite).
 
-Variants of the mesh-wide tests, measured and not shipped (docs/analysis.md, Calibration):
-every mesh harmonic of the TSA's passband (:data:`MESH_WIDE_HARMONICS` ``None``; shipped 6),
-the bearing-line fit (:data:`LINE_FIT_HARMONICS`), a revolution scatter from the quietest bins
+Shipped since vib11 (its variant S1, with the rig file's step-averaged mesh reading): every
+mesh harmonic of the TSA's passband (:data:`MESH_WIDE_HARMONICS` ``None``; 6 before) and the
+bearing-line fit (:data:`LINE_FIT_HARMONICS` 10). A variant of the mesh-wide tests, measured
+and not shipped (docs/analysis.md, Calibration): a revolution scatter from the quietest bins
 of the per-revolution periodogram, robust to the bearings' ball-pass lines
 (:data:`SCATTER_KEEP` < 1, :func:`trimmed_scatter`, exact null :func:`trimmed_log10_sf`;
 shipped 1, the sample variance).
@@ -173,8 +175,8 @@ SHAFT_ACCELEROMETERS = {1: ('1b1_x', '1b1_y'), 2: ('2b1_x', '2b1_y')}
 #: :func:`n_mesh_harmonics`). Shipped: None (vib11's S1; 6 before). Every harmonic of the
 #: passband finds more run-outs but flags healthy targets through the simulator's step fold on
 #: the ``point`` mesh reading; with the ``step_average`` reading and :data:`LINE_FIT_HARMONICS`
-#: 10 it flags none and beats the shipped rule on every part of the labelled set, but that
-#: reading is not the rig file's default (vib11; docs/analysis.md, Calibration)
+#: 10 it flags none and beats the rule before on every part of the labelled set; the rig file
+#: reads the mesh step-averaged since vib11 (docs/analysis.md, Calibration)
 MESH_WIDE_HARMONICS: int | None = None
 #: share of the revolution periodogram's bins (the quietest) the mesh-wide tests take their
 #: scatter from (:func:`trimmed_scatter`; 1: the sample variance, shipped)
@@ -204,6 +206,9 @@ LINE_FIT_HARMONICS = 10
 #: to be fitted: one cycle, the window's resolution (a line further off turns at least once
 #: and averages out of the mean)
 LINE_FIT_CYCLES = 1.0
+#: singular values of the bearing lines' columns below this fraction of the largest are
+#: dropped (:func:`line_fit_test`): lines that close over the window are one line (review9)
+LINE_FIT_RANK_TOL = 1e-8
 
 
 @dataclass(frozen=True)
@@ -265,7 +270,12 @@ class VibrationThresholds:
     alias_guard: float = 0.0
 
 
-#: Calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
+#: Shipped since vib11's S1 (FEATURES_VERSION 17: the step-averaged mesh reading, every
+#: passband harmonic, the bearing lines fitted): the tuner's constants with
+#: ``runout_am_pm_amplitude`` 0.05, the lowest point of its grid; held-out half 162/197
+#: (82.2 %), set B 170/200 (85.0 %), set C 159/200, set D 175/200, no healthy target flagged
+#: (docs/analysis.md, "Shipped now"). The rest of this comment is the calibration before it:
+#: calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
 #: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
 #: (FEATURES_VERSION 16: the model's mesh tables read on the C1 grid, ``ode3``, the
 #: aliasing-fold offset, the bearings' lines of each case's configuration left out):
@@ -734,7 +744,8 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
         ``pm``, ``am``: complex mean PM of harmonic 1 [rad] and AM [1] per order;
         ``pm_own``, ``am_own``: the same for the first order with the harmonics and channels
         weighted by that order's own revolution scatter (an estimate, not a test);
-        ``t_pm``, ``t_am``: the ``T`` statistics [1]; ``nu``: ``2R - 2``; ``log10p_pm``,
+        ``t_pm``, ``t_am``: the ``T`` statistics [1]; ``nu``: ``2R - 2`` (that of the orders
+        without fitted lines; an order with ``J`` lines has ``2 (R - 1 - J)``); ``log10p_pm``,
         ``log10p_am``: ``-log10`` of their false-alarm probabilities [1].
     """
     n_rev = coef.shape[0]
@@ -788,29 +799,38 @@ def line_fit_test(x: np.ndarray, delta) -> tuple[complex, float, float]:
     ``x`` ``(R,)`` complex, one value per revolution; the model ``x_r = mu + sum_j b_j
     exp(2 pi i delta_j r) + e_r`` (``e`` white, circular Gaussian) is fitted by least squares.
     Returns ``mu``, ``T = |mu|^2 / (s^2 G_00)`` and ``-log10 P(F(2, 2 (R - 1 - J)) > T)`` [1]
-    (:func:`mesh_modulation`). Where the lines leave no residual degree of freedom, or ``mu``
-    cannot be told from them (``G_00 R > 1e6``), the test is 0.
+    (:func:`mesh_modulation`), ``J`` the rank of the lines' columns (lines the window cannot
+    tell apart, :data:`LINE_FIT_RANK_TOL`, count once). Where the lines leave no residual degree
+    of freedom, or ``mu`` cannot be told from them (``G_00 R > 1e6``), the test is 0.
     """
     x = np.asarray(x, dtype=complex)
     r = np.arange(x.size)
     d = np.atleast_1d(np.asarray(delta, dtype=float))
-    X = np.concatenate((np.ones((x.size, 1), complex),
-                        np.exp(2j * np.pi * r[:, None] * d[None, :])), axis=1)
-    dof = x.size - X.shape[1]
-    if dof < 1:
+    d = d[np.isfinite(d)]
+    # The lines' columns through an orthonormal basis of their span (SVD, rank-revealing):
+    # lines the window cannot tell apart (columns equal to LINE_FIT_RANK_TOL) are one line, and
+    # their near-singular X^H X is never inverted (review9: two lines 1e-12 apart gave garbage).
+    # Then mu = q^H x / |q|^2 with q the ones column off the lines' span, G_00 = 1 / |q|^2,
+    # the same least-squares fit as X's, and R - 1 - rank residual degrees of freedom.
+    q = np.ones(x.size, complex)
+    x_off = x
+    rank = 0
+    if d.size:
+        lines = np.exp(2j * np.pi * r[:, None] * d[None, :])
+        basis, sv, _ = np.linalg.svd(lines, full_matrices=False)
+        basis = basis[:, sv > sv[0] * LINE_FIT_RANK_TOL]
+        rank = basis.shape[1]
+        q = q - basis @ (basis.conj().T @ q)
+        x_off = x - basis @ (basis.conj().T @ x)
+    dof = x.size - 1 - rank
+    qq = float(np.real(np.vdot(q, q)))
+    if dof < 1 or not qq * 1e6 > x.size:        # G_00 R > 1e6: mu not told from the lines
         return 0j, 0.0, 0.0
-    gram = X.conj().T @ X
-    try:
-        g = np.linalg.inv(gram)
-    except np.linalg.LinAlgError:
-        return 0j, 0.0, 0.0
-    g00 = float(np.real(g[0, 0]))
-    if not g00 * x.size < 1e6:
-        return 0j, 0.0, 0.0
-    beta = g @ (X.conj().T @ x)
-    s2 = float(np.sum(np.abs(x - X @ beta) ** 2)) / dof
-    t = float(abs(beta[0]) ** 2 / max(s2 * g00, 1e-300))
-    return complex(beta[0]), t, float(f2_log10_sf(t, 2.0 * dof))
+    g00 = 1.0 / qq
+    mu = complex(np.vdot(q, x_off) * g00)
+    s2 = float(np.sum(np.abs(x_off - mu * q) ** 2)) / dof
+    t = float(abs(mu) ** 2 / max(s2 * g00, 1e-300))
+    return mu, t, float(f2_log10_sf(t, 2.0 * dof))
 
 
 def line_offsets(lines, n_teeth: int, orders, n_revolutions: int,
