@@ -20,6 +20,8 @@ from gear_analysis.diagnosis.thresholds import CALIBRATED
 from gear_analysis.diagnosis.pipeline import (quantisation_beats_hz, quantisation_step_rad,
                                               remove_quantisation_beats)
 
+from dataset_script import load_dataset_script
+
 FS = 75000.0
 STEP = 2 * math.pi / 40000          # x4 quadrature of 10000 lines, the rig file's encoders
 
@@ -129,15 +131,7 @@ def test_tooth_step_significance_and_its_score_term():
 
 def _dataset_script(monkeypatch):
     """``scripts/make_vibration_dataset.py`` as a module (its ``make_cases`` and ``simulate``)."""
-    import importlib.util
-    from pathlib import Path
-
-    scripts = Path(__file__).resolve().parents[1] / 'scripts'
-    monkeypatch.syspath_prepend(str(scripts))
-    spec = importlib.util.spec_from_file_location('mvd_q', scripts / 'make_vibration_dataset.py')
-    mvd = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mvd)
-    return mvd
+    return load_dataset_script()
 
 
 def test_healthy_target_of_set_c_is_no_longer_read_as_a_tooth_step(monkeypatch):

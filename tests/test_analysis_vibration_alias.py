@@ -26,27 +26,14 @@ from gear_analysis.dsp.tsa import TsaResult
 from gear_analysis.io.blocks import rig_signals_from_block
 from gear_rig.contract.truth import NominalGearing
 
+from dataset_script import load_dataset_script
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def dataset_script():
-    """``scripts/make_vibration_dataset.py`` as a module (its ``simulate``, ``tune_vibration``).
-
-    The scripts folder is on ``sys.path`` only while the script loads (for its own imports).
-    """
-    import importlib.util
-    import sys
-
-    scripts = ROOT / 'scripts'
-    sys.path.insert(0, str(scripts))
-    try:
-        spec = importlib.util.spec_from_file_location('make_vibration_dataset',
-                                                      scripts / 'make_vibration_dataset.py')
-        mvd = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mvd)
-    finally:
-        sys.path.remove(str(scripts))
-    return mvd
+    """``scripts/make_vibration_dataset.py`` as a module (its ``simulate``, ``tune_vibration``)."""
+    return load_dataset_script()
 
 
 def test_fold_order_is_the_sample_count_per_revolution_modulo_the_teeth():

@@ -17,20 +17,13 @@ import pytest
 
 from gear_analysis.diagnosis import vibration as vb
 
+from dataset_script import load_dataset_script
+
 
 
 def _dataset_script(monkeypatch):
     """``scripts/make_vibration_dataset.py`` as a module (scripts/ on the path for it)."""
-    import importlib.util
-    from pathlib import Path
-
-    scripts = Path(__file__).resolve().parents[1] / 'scripts'
-    monkeypatch.syspath_prepend(str(scripts))
-    spec = importlib.util.spec_from_file_location('make_vibration_dataset',
-                                                  scripts / 'make_vibration_dataset.py')
-    mvd = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mvd)
-    return mvd
+    return load_dataset_script()
 
 def test_per_harmonic_tests_keep_their_false_alarm_rate_with_correlated_channels():
     # No synchronous sideband: the rate at which a harmonic's -log10 p exceeds 1.3 / 2 must be

@@ -29,9 +29,7 @@ solver at 8x resolution and shrinks this fold by a quarter; the optional damping
 from __future__ import annotations
 
 import copy
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
 
@@ -39,7 +37,8 @@ from gear_analysis.diagnosis import sources
 from gear_analysis.diagnosis import vibration as vb
 from gear_analysis.diagnosis.pipeline import AnalysisSettings
 
-SCRIPTS = Path(__file__).resolve().parents[1] / 'scripts'
+from dataset_script import load_dataset_script
+
 FS_HZ = 75000.0                      # the rig file's output sample rate
 #: the mesh tables read at the point (the reading whose fold this file shows; the rig file reads
 #: them step-averaged since issue 9's vib11: tests/test_dyn_antialias_fold.py)
@@ -53,16 +52,7 @@ CASE = {'id': 182, 'seed_set': 20261216, 'z1': 21, 'z2': 37, 'label': 'healthy',
 
 @pytest.fixture(scope='module')
 def mvd():
-    import sys
-    sys.path.insert(0, str(SCRIPTS))
-    try:
-        spec = importlib.util.spec_from_file_location('make_vibration_dataset',
-                                                      SCRIPTS / 'make_vibration_dataset.py')
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
-        yield mod
-    finally:
-        sys.path.remove(str(SCRIPTS))
+    return load_dataset_script()
 
 
 def _order1(mvd, monkeypatch, fold_order: float, substeps: int,
