@@ -25,7 +25,8 @@
     scenario: index_error_gear1
 /**/gear_analyzer:
   ros__parameters:
-    window_revolutions: 8      # [1] complete input-shaft revolutions per verdict
+    window_revolutions: 8      # [1] complete input-shaft revolutions per verdict (LTE window)
+    vibration_window_revolutions: 40   # [1] the vibration source's window (none before 40)
     hop_revolutions: 0.0       # [1] between verdicts (0 = window_revolutions); live
     settle_s: 0.1              # [s] skipped after an operating-point change or a restart; live
     buffer_max_s: 20.0         # [s] most stream time buffered per topic

@@ -52,7 +52,11 @@ from gear_rig.contract.truth import NominalBearings, NominalGearing, bearing_kin
 
 PAIRS = ((28, 28), (25, 31), (21, 37))
 LABEL_WEIGHTS = {'healthy': 0.25, 'index_error': 0.35, 'runout': 0.25, 'index_error+runout': 0.15}
+#: the LTE source's window [input-shaft revolutions] (``--window``; a case's ``window``)
 WINDOW = 10
+#: the vibration source's window [input-shaft revolutions] (``--vibration-window``; a case's
+#: ``vibration_window``, absent: the case's ``window``), the analysis' default
+VIBRATION_WINDOW = AnalysisSettings.vibration_window_revolutions
 #: bumped when the vibration features or the simulated model change (cached runs of an older
 #: version are redone); 4: the run-out mesh phase of the dynamic model (issue 9); 5: the
 #: mesh-wide AM/PM tests on every accelerometer channel (``vibration.mesh_modulation``); 6:
@@ -152,7 +156,7 @@ def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
     stepper = RigStepper(cfg, mesh_tables=_TABLES[key])
     fs = stepper.sample_rate_hz
     shaft_hz = abs(case['speed_rad_s']) / (2 * math.pi)
-    n = int(math.ceil(fs * (case.get('window', WINDOW) + 4) / shaft_hz))
+    n = int(math.ceil(fs * (max(_windows(case)) + 4) / shaft_hz))
     # measured encoders, accelerometers (with their clip flags) and tachometers, as from a bag
     signals = rig_signals_from_block(stepper.advance(n), output_torque_n_m=case['torque_n_m'],
                                      input_speed_rad_s=case['speed_rad_s'])
@@ -162,6 +166,12 @@ def simulate(case: dict) -> tuple[RigSignals, NominalGearing]:
     geometry = NominalGearing(case['z1'], case['z2'], cfg.gears.module_m,
                               cfg.gears.pressure_angle_rad, NominalBearings(kin, kin))
     return signals, geometry
+
+
+def _windows(case: dict) -> tuple[int, int]:
+    """The (LTE, vibration) windows of a case [input-shaft revolutions]."""
+    w = int(case.get('window', WINDOW))
+    return w, int(case.get('vibration_window', w))
 
 
 def split_halves(set_a: list[dict], n_cases: int, seed: int) -> tuple[list[dict], list[dict]]:
@@ -198,7 +208,8 @@ def run_case(args) -> dict:
         path.write_text(json.dumps(out))
         return out
     t_sim = time.perf_counter() - t0
-    settings = AnalysisSettings(window_revolutions=case.get('window', WINDOW))
+    w_lte, w_vib = _windows(case)
+    settings = AnalysisSettings(window_revolutions=w_lte, vibration_window_revolutions=w_vib)
     out = dict(case)
     out['sim_wall_s'] = t_sim
     out['truth'] = target_labels(case)
@@ -647,7 +658,12 @@ def main(argv=None) -> int:
                    help="the LTE tuner's index threshold: a fraction of the quasi-static "
                         "staircase gain at the nominal mesh force (default) or one fixed ratio")
     p.add_argument('--window', type=int, default=WINDOW,
-                   help='revolutions analysed per run (default %(default)s); use another --cache')
+                   help="the LTE source's window: revolutions analysed per run (default "
+                        "%(default)s)")
+    p.add_argument('--vibration-window', type=int, default=VIBRATION_WINDOW,
+                   help="the vibration source's window: revolutions analysed per run (default "
+                        "%(default)s, AnalysisSettings.vibration_window_revolutions); each run "
+                        "simulates the longer of the two windows plus 4 revolutions")
     p.add_argument('--mesh-harmonics', default=None,
                    help='mesh harmonics of the mesh-wide vibration tests: a number or "all" '
                         '(default: vibration.MESH_WIDE_HARMONICS)')
@@ -697,9 +713,10 @@ def main(argv=None) -> int:
     cases = make_cases(args.cases, args.seed)
     if args.holdout_seed is not None:
         cases += make_cases(args.holdout_cases, args.holdout_seed)
-    if args.window != WINDOW:
-        for c in cases:                # same cases, analysed over a longer window
+    for c in cases:                    # the same cases, analysed over the two windows
+        if args.window != WINDOW:
             c['window'] = args.window
+        c['vibration_window'] = args.vibration_window
     if variant:
         for c in cases:                # a feature variant: its own cache entries
             c['vibration_variant'] = variant

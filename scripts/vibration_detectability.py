@@ -299,7 +299,8 @@ def run_case(args) -> dict:
         if out.get('version') == VERSION:
             return out
     t0 = time.process_time()
-    settings = AnalysisSettings(window_revolutions=case.get('window', mvd.WINDOW))
+    settings = AnalysisSettings(window_revolutions=case.get('window', mvd.WINDOW),
+                                vibration_window_revolutions=case.get('window', mvd.WINDOW))
     truth = mvd.target_labels(case)
     sigma = float(case['accelerometer_noise_m_s2'])
     out = {'version': VERSION, 'seed_set': case['seed_set'], 'id': case['id'], 'targets': {}}
@@ -646,7 +647,7 @@ def diagnose() -> None:
        linear in the amplitude if d per um is constant.
     """
     for rpm in (3000.0, 900.0):
-        st = AnalysisSettings(window_revolutions=10)
+        st = AnalysisSettings(window_revolutions=10, vibration_window_revolutions=10)
         sig, geo = mvd.simulate(_probe_case(rpm, 10, {}))
         chain = TsaChain(sig, geo, st)
         res = chain.signal_tsa('pair', full=True)
@@ -669,7 +670,7 @@ def diagnose() -> None:
               f'{", ".join(f"{o:.1f} ({o * rpm / 60:.0f} Hz)" for o in top)}')
         print('   scatter of the mean / TSA noise variance at 0.05 m/s^2, median per order: '
               + ', '.join(f'{g} {np.median(ratio[m & band]):.3g}' for g, m in groups.items()))
-    st = AnalysisSettings(window_revolutions=3)
+    st = AnalysisSettings(window_revolutions=3, vibration_window_revolutions=3)
     sig, geo = mvd.simulate(_probe_case(3000.0, 3, {}))
     chain = TsaChain(sig, geo, st)
     h = chain.signal_tsa('pair')

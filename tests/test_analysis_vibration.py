@@ -411,7 +411,8 @@ def _simulate(z1: int, z2: int, rpm: float, torque: float, faults: dict, revolut
 
 def _verdicts(signals, geometry):
     res = sources.diagnose(signals, geometry, source='auto',
-                           settings=AnalysisSettings(window_revolutions=10))
+                           settings=AnalysisSettings(window_revolutions=10,
+                                                     vibration_window_revolutions=10))
     return {src: {g.target: g.fault for g in d.gears} for src, d in res.by_source.items()}, res
 
 

@@ -159,7 +159,8 @@ def test_a_simulated_run_carries_its_fold_offset():
                                      input_speed_rad_s=rpm * 2 * math.pi / 60)
     d = sources.analyze_vibration(signals, NominalGearing(21, 37, cfg.gears.module_m,
                                                           cfg.gears.pressure_angle_rad),
-                                  settings=AnalysisSettings(window_revolutions=10))
+                                  settings=AnalysisSettings(window_revolutions=10,
+                                                            vibration_window_revolutions=10))
     offsets = {g.target: g.features()['alias_fold_offset'] for g in d.gears}
     spr1 = fs / (rpm / 60)
     assert offsets['gear_1'] == pytest.approx(vb.alias_fold_offset(spr1, 21), abs=0.005)
@@ -188,7 +189,8 @@ def test_a_simulated_runout_the_coherent_test_misses_is_found_per_harmonic(monke
             'kinds': {}}
     signals, geometry = mvd.simulate(case)
     d = sources.analyze_vibration(signals, geometry,
-                                  settings=AnalysisSettings(window_revolutions=10))
+                                  settings=AnalysisSettings(window_revolutions=10,
+                                                            vibration_window_revolutions=10))
     (g,) = d.gears
     assert g.features()['order1_log10p'] == pytest.approx(18.66, abs=0.3)   # shipped (vib11)
     assert g.fault == 'runout'
@@ -200,7 +202,8 @@ def test_a_simulated_runout_the_coherent_test_misses_is_found_per_harmonic(monke
         mp.setattr(vb, 'LINE_FIT_HARMONICS', 0)
         signals, geometry = mvd.simulate(case)
         d = sources.analyze_vibration(signals, geometry,
-                                      settings=AnalysisSettings(window_revolutions=10))
+                                      settings=AnalysisSettings(window_revolutions=10,
+                                                                vibration_window_revolutions=10))
     (g,) = d.gears
     f = g.features()
     assert f['order1_log10p'] == pytest.approx(2.69, abs=0.05)

@@ -248,7 +248,7 @@ def test_set_b_case_85_reads_healthy_with_the_bearings_of_its_configuration(monk
             'torque_n_m': 129.651447114781, 'speed_rad_s': 279.12172596058986,
             'accelerometer_noise_m_s2': 0.5, 'seed': 1557287256,
             'faults': {'gear_1': {}, 'gear_2': {}}, 'kinds': {}}
-    settings = AnalysisSettings(window_revolutions=10)
+    settings = AnalysisSettings(window_revolutions=10, vibration_window_revolutions=10)
     signals, geometry = mvd.simulate(case)                      # FEATURES_VERSION 17
     shipped = {x.target: (x.fault, x.features())
                for x in sources.analyze_vibration(signals, geometry, settings=settings).gears}

@@ -270,7 +270,8 @@ def test_the_default_healthy_rig_reads_healthy_by_both_sources_and_why_per_harmo
                 'faults': {'gear_1': {}, 'gear_2': {}}, 'kinds': {}, 'window': 8}
         signals, geometry = mvd.simulate(case)
         result = sources.diagnose(signals, geometry, source='auto',
-                                  settings=AnalysisSettings(window_revolutions=8))
+                                  settings=AnalysisSettings(window_revolutions=8,
+                                                            vibration_window_revolutions=8))
         for src in ('vibration', 'lte'):
             assert [g.fault for g in result.by_source[src].gears] == ['healthy'], (seed, src)
         f = result.by_source['vibration'].gears[0].features()
@@ -304,7 +305,8 @@ def test_the_default_healthy_rig_with_every_harmonic_and_the_bearing_line_fit(mo
         for fit in read:
             monkeypatch.setattr(vb, 'LINE_FIT_HARMONICS', fit)
             d = sources.analyze_vibration(signals, geometry,
-                                          settings=AnalysisSettings(window_revolutions=8))
+                                          settings=AnalysisSettings(window_revolutions=8,
+                                                                    vibration_window_revolutions=8))
             read[fit].append(d.gears[0].features()['order1_log10p'])
     assert min(read[0]) > 1.2, read
     assert max(read[10]) < 0.45, read

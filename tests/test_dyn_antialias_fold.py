@@ -45,7 +45,8 @@ def _tooth_log10p(mvd, monkeypatch, case, overrides, substeps=1):
         c['substeps'] = substeps
         signals, geometry = mvd.simulate(c)
     d = sources.analyze_vibration(signals, geometry,
-                                  settings=AnalysisSettings(window_revolutions=mvd.WINDOW))
+                                  settings=AnalysisSettings(window_revolutions=mvd.WINDOW,
+                                                            vibration_window_revolutions=mvd.WINDOW))
     g1 = next(g for g in d.gears if g.target == 'gear_1')
     return g1.features()['tooth_log10p']
 

@@ -87,7 +87,8 @@ def _order1(mvd, monkeypatch, fold_order: float, substeps: int,
             case['substeps'] = substeps
         signals, geometry = mvd.simulate(case)
         d = sources.analyze_vibration(signals, geometry,
-                                      settings=AnalysisSettings(window_revolutions=mvd.WINDOW))
+                                      settings=AnalysisSettings(window_revolutions=mvd.WINDOW,
+                                                                vibration_window_revolutions=mvd.WINDOW))
     g1 = next(g for g in d.gears if g.target == 'gear_1')
     pm = [abs(out['pm'][orders.index(1)]) for z, orders, out in calls if z == 21 and 1 in orders]
     assert len(pm) == 1

@@ -234,7 +234,8 @@ def test_verdict_statuses_of_a_real_diagnosis():
     sig = RigSignals(fs_hz=fs, sample_index=np.arange(phi.size), theta_1_rad=phi,
                      theta_2_rad=-s['theta_2_rad'])
     result = diagnose(sig, NominalGearing(28, 28, 3.175e-3, 0.3490658503988659),
-                      source='auto', settings=AnalysisSettings(window_revolutions=8))
+                      source='auto', settings=AnalysisSettings(window_revolutions=8,
+                                                               vibration_window_revolutions=8))
     statuses = verdict_statuses(result, lambda part: f'gear_analyzer: {part}')
     by_name = {name: (level, message, kv) for level, name, message, kv in statuses}
     assert list(by_name) == ['gear_analyzer: lte', 'gear_analyzer: lte/pair',

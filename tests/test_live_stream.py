@@ -207,3 +207,89 @@ def test_a_lossy_reader_accounts_for_every_published_sample_and_the_drain_ends()
     # an analyser without the count (older build): judged on what it received, as before
     old = {k: v for k, v in analyser(0.0).items() if k != 'samples_accounted'}
     assert not analyzer_drained(sim, old)
+
+
+def test_a_window_due_on_the_short_span_carries_up_to_the_long_one():
+    # Due on 4 revolutions (the LTE window), carrying up to 12 (the vibration window): the
+    # stream starts at rest-free constant speed, so the window's revolutions are the stream's
+    # revolutions since the start, (k + 1) * BLOCK / REV_SAMPLES, up to 12 + GUARD.
+    windows = core(window_revolutions=4, span_revolutions=12, hop_revolutions=1.0)
+    spans = []
+    for k in range(200):                      # 200 blocks = 33.3 revolutions
+        feed(windows, k)
+        w = windows.next_window()
+        if w is not None:
+            # the count runs from the first sample to the last: (n - 1) samples
+            assert w.revolutions == pytest.approx((w.end - w.first - 1) / REV_SAMPLES, abs=1e-9)
+            spans.append(w.revolutions)
+    # the first is due at 4 + GUARD revolutions: 6 rev = 27000 samples = block 35 (k = 35)
+    assert spans[0] == pytest.approx(4 + GUARD_REVOLUTIONS, abs=BLOCK / REV_SAMPLES)
+    # the windows grow by the hop until they hold the span, then stay at it
+    assert max(spans) <= 12 + GUARD_REVOLUTIONS + 1.0 / REV_SAMPLES
+    assert spans[-1] == pytest.approx(12 + GUARD_REVOLUTIONS, abs=2.0 / REV_SAMPLES)
+    assert np.all(np.diff(spans) >= -2.0 / REV_SAMPLES)
+    # memory: span + hop + guard + 1 revolutions, whole blocks, plus one block
+    bound = math.ceil((12 + 1.0 + GUARD_REVOLUTIONS + 1.0) * REV_SAMPLES / BLOCK + 1) * BLOCK
+    assert windows.stats()['buffered_samples_max'] <= bound
+    with pytest.raises(ValueError, match='span_revolutions = 3 must be 0 or >= '):
+        core(window_revolutions=4, span_revolutions=3)
+
+
+def test_a_buffer_too_short_for_the_span_says_so():
+    # 40 + GUARD revolutions at 1000 rpm take 42 / (1000 / 60) = 2.52 s; buffer_max_s 2.0 s
+    # holds 2.0 * 1000 / 60 = 33.3 revolutions
+    windows = core(window_revolutions=8, span_revolutions=40, max_buffer_s=2.0)
+    for k in range(400):                       # 4 s of stream
+        feed(windows, k)
+        windows.next_window()
+    short = windows.stats()['buffer_short']
+    assert 'buffer_max_s = 2 s holds 33.3 revolutions' in short, short
+    assert 'a window of 40 needs 2.52 s' in short, short
+    roomy = core(window_revolutions=8, span_revolutions=40, max_buffer_s=3.0)
+    for k in range(400):
+        feed(roomy, k)
+    assert roomy.stats()['buffer_short'] == ''
+
+
+def test_live_spans_and_the_vibration_verdict_waits_for_its_window():
+    from gear_analysis.diagnosis.pipeline import AnalysisSettings
+    from gear_analysis.stream import SPAN_TOLERANCE_REVOLUTIONS, live_spans, sources_for_window
+
+    st = AnalysisSettings(window_revolutions=8, vibration_window_revolutions=40)
+    assert live_spans('auto', st) == (8, 40)
+    assert live_spans('lte', st) == (8, 8)
+    assert live_spans('vibration', st) == (40, 40)
+    with pytest.raises(ValueError, match='source must be one of'):
+        live_spans('both', st)
+    full = 40 + GUARD_REVOLUTIONS
+    assert sources_for_window('auto', full - 0.5 * SPAN_TOLERANCE_REVOLUTIONS, st) == ('auto', {})
+    src, waiting = sources_for_window('auto', 26.0, st)
+    assert src == 'lte'
+    assert waiting == {'vibration': 'waiting for 40 revolutions since the start or the last '
+                                    'operating-point change (vibration_window_revolutions), '
+                                    '24.0 so far'}
+    assert sources_for_window('lte', 10.0, st) == ('lte', {})
+    assert sources_for_window('vibration', full, st) == ('vibration', {})
+
+
+def test_after_an_operating_point_change_the_long_span_starts_again():
+    # settle_s 0.1 s = 7500 samples after the change's stamp; the first window after it holds
+    # the short span only (4 + GUARD revolutions), so the vibration source waits again.
+    from gear_analysis.diagnosis.pipeline import AnalysisSettings
+    from gear_analysis.stream import sources_for_window
+
+    st = AnalysisSettings(window_revolutions=4, vibration_window_revolutions=12)
+    windows = core(window_revolutions=4, span_revolutions=12, hop_revolutions=1.0, settle_s=0.1)
+    last = None
+    for k in range(150):                       # 25 revolutions: full-span windows
+        feed(windows, k)
+        last = windows.next_window() or last
+    assert sources_for_window('auto', last.revolutions, st) == ('auto', {})
+    windows.operating_point(150 * BLOCK / FS_HZ, 80.0, -104.7, 'to 80 N m')
+    after = None
+    for k in range(150, 300):
+        feed(windows, k)
+        after = after or windows.next_window()
+    assert after.epoch == 1 and after.first >= 150 * BLOCK + round(0.1 * FS_HZ)
+    assert after.revolutions == pytest.approx(4 + GUARD_REVOLUTIONS, abs=BLOCK / REV_SAMPLES)
+    assert sources_for_window('auto', after.revolutions, st)[0] == 'lte'

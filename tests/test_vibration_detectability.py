@@ -27,7 +27,7 @@ import vibration_detectability as vd  # noqa: E402
 from gear_analysis.diagnosis.pipeline import AnalysisSettings  # noqa: E402
 
 WINDOW = 3
-SETTINGS = AnalysisSettings(window_revolutions=WINDOW)
+SETTINGS = AnalysisSettings(window_revolutions=WINDOW, vibration_window_revolutions=WINDOW)
 
 
 def _case(faults: dict, noise: float = 0.0) -> dict:

@@ -36,7 +36,7 @@ from gear_analysis.io.bag_reader import DEFAULT_VIBRATION, ENCODERS_TOPIC, FALLB
 from gear_analysis.io.bag_reader import TRANSMISSION_ERROR_TOPIC, read_bag, rig_signals_from_bag
 from gear_analysis.io.bag_reader import truth_fault
 from gear_analysis.errors import AnalysisError
-from gear_analysis.diagnosis.pipeline import AnalysisSettings
+from gear_analysis.diagnosis.pipeline import MAX_WINDOW_REVOLUTIONS, AnalysisSettings
 from gear_analysis.diagnosis.sources import SOURCES, diagnose
 
 
@@ -50,12 +50,23 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _window(text: str) -> int:
+    value = _positive_int(text)
+    if value > MAX_WINDOW_REVOLUTIONS:
+        raise argparse.ArgumentTypeError(f'must be at most {MAX_WINDOW_REVOLUTIONS}, got {value}')
+    return value
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument('bag', help='rosbag2 folder (MCAP or SQLite)')
-    p.add_argument('--revolutions', type=_positive_int,
+    p.add_argument('--revolutions', type=_window,
                    default=AnalysisSettings.window_revolutions,
-                   help='complete input-shaft revolutions in the window, the most recent ones '
-                        '(default %(default)s)')
+                   help="complete input-shaft revolutions in the LTE source's window, the most "
+                        'recent ones (default %(default)s)')
+    p.add_argument('--vibration-revolutions', type=_window,
+                   default=AnalysisSettings.vibration_window_revolutions,
+                   help="complete input-shaft revolutions in the vibration source's window, "
+                        'the most recent ones (default %(default)s)')
     p.add_argument('--vibration', default=DEFAULT_VIBRATION,
                    help='TOPIC:CHANNEL for the metrics and demodulation (default %(default)s)')
     p.add_argument('--config', default=None,
@@ -94,7 +105,8 @@ def _run(args) -> tuple:
     bag = read_bag(args.bag, topics=wanted, recover=args.recover, segment=segment)
     config = _read_config(args.config) if args.config else None
     signals, geometry = rig_signals_from_bag(bag, vibration=args.vibration, config_yaml=config)
-    settings = AnalysisSettings(window_revolutions=args.revolutions)
+    settings = AnalysisSettings(window_revolutions=args.revolutions,
+                                vibration_window_revolutions=args.vibration_revolutions)
     result = diagnose(signals, geometry, source=args.source, settings=settings,
                       keep_products=args.command == 'report')
     truth = truth_fault(bag.ground_truth[-1]) if bag.ground_truth else None

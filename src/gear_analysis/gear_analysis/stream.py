@@ -17,7 +17,13 @@ and which one. The policy (docs: "Flow control"):
 * **Bounded memory.** A buffer is a deque of the blocks' own arrays (only the needed columns);
   :meth:`TopicBuffer.trim_before` frees whole blocks, :meth:`TopicBuffer.take` copies a range out
   without merging the blocks, and each buffer holds at most what the next window needs
-  (``window + hop + guard`` revolutions, and never more than ``max_buffer_s`` of stream).
+  (``span + hop + guard`` revolutions, and never more than ``max_buffer_s`` of stream).
+* **Two windows, one schedule.** The LTE and the vibration source average different spans
+  (``AnalysisSettings.window_revolutions``, ``vibration_window_revolutions``): a window is due on
+  the shorter span that the node's sources need (``window_revolutions``, :func:`live_spans`) and
+  carries up to the longer one (``span_revolutions``) of the newest samples; a source whose span
+  the window does not hold yet (after a start or an operating-point change) gives no verdict
+  and says why (:func:`sources_for_window`).
 * **Operating-point changes in stream order.** A change (from the ground truth) takes effect
   when the data reach its stamp: a window due before it is still returned, then the window
   restarts ``settle_s`` after the change and :attr:`Window.epoch` increases (the node starts new
@@ -184,6 +190,9 @@ class Window:
         Operating point of the window (from the ground truth; NaN before the first).
     skipped_before : int
         Windows that came due since the previous one and were not analysed [1].
+    revolutions : float
+        Input-shaft revolutions from the first sample to the last (NaN: not counted) [1];
+        up to ``span_revolutions`` + :data:`GUARD_REVOLUTIONS`.
     """
 
     first: int
@@ -195,6 +204,7 @@ class Window:
     output_torque_n_m: float
     input_speed_rad_s: float
     skipped_before: int
+    revolutions: float = math.nan
 
     @property
     def end_stamp_s(self) -> float:
@@ -219,7 +229,10 @@ class LiveWindows:
         ``{topic: columns}``; the first topic's first column is the input-shaft angle [rad]
         that counts revolutions.
     window_revolutions : int
-        Complete input-shaft revolutions per window [1].
+        Complete input-shaft revolutions a window needs to be due [1].
+    span_revolutions : int
+        Most complete input-shaft revolutions a window carries (the longest span a source
+        averages) [1]; 0 = ``window_revolutions``; at least ``window_revolutions``.
     hop_revolutions : float
         New revolutions between windows; 0 = ``window_revolutions`` [1].
     settle_s : float
@@ -229,16 +242,20 @@ class LiveWindows:
     """
 
     def __init__(self, topics: dict[str, tuple[str, ...]], *, window_revolutions: int,
-                 hop_revolutions: float = 0.0, settle_s: float = 0.1,
-                 max_buffer_s: float = 20.0) -> None:
+                 span_revolutions: int = 0, hop_revolutions: float = 0.0,
+                 settle_s: float = 0.1, max_buffer_s: float = 20.0) -> None:
         if window_revolutions < 1:
             raise ValueError(f'window_revolutions = {window_revolutions} must be >= 1')
+        if span_revolutions and span_revolutions < window_revolutions:
+            raise ValueError(f'span_revolutions = {span_revolutions} must be 0 or >= '
+                             f'window_revolutions = {window_revolutions}')
         if not (hop_revolutions >= 0.0 and settle_s >= 0.0 and max_buffer_s > 0.0):
             raise ValueError('hop_revolutions and settle_s must be >= 0, max_buffer_s > 0')
         self.topics = {t: tuple(c) for t, c in topics.items()}
         self.buffers = {t: TopicBuffer(columns=c) for t, c in self.topics.items()}
         self._angle_topic = next(iter(self.topics))
         self.window_revolutions = int(window_revolutions)
+        self.span_revolutions = int(span_revolutions) or self.window_revolutions
         self.hop_revolutions = float(hop_revolutions) or float(window_revolutions)
         self.settle_s = float(settle_s)
         self.max_buffer_s = float(max_buffer_s)
@@ -252,6 +269,9 @@ class LiveWindows:
         self.latest_stamp_s = 0.0
         self.last_window_end_s = 0.0
         self.last_event = ''
+        #: '' or why the buffers cannot hold a window of ``span_revolutions`` at the present
+        #: speed (``max_buffer_s`` too short): no window of that span comes then
+        self.buffer_short = ''
         self._valid_from = 0
         self._last_end = -1
         self._pending: list[_Change] = []
@@ -379,7 +399,7 @@ class LiveWindows:
             samples_per_rev = (b - 1 - a) / revs   # revs spans samples a .. b - 1
             new = self._new_revolutions(a, b) + max(0, a - (self._last_end - 1)) / samples_per_rev
             skipped = max(0, int(math.floor(new / self.hop_revolutions * (1.0 + 1e-9))) - 1)
-        start = max(a, b - int(math.ceil((self.window_revolutions + GUARD_REVOLUTIONS)
+        start = max(a, b - int(math.ceil((self.span_revolutions + GUARD_REVOLUTIONS)
                                          * rev_samples)))
         cols = {}
         for topic, buf in self.buffers.items():
@@ -389,7 +409,8 @@ class LiveWindows:
         window = Window(first=start, end=b, fs_hz=enc.fs_hz,
                         start_stamp_s=enc.start_stamp_s + (start - enc.start) / enc.fs_hz,
                         columns=cols, epoch=self.epoch, output_torque_n_m=self.output_torque_n_m,
-                        input_speed_rad_s=self.input_speed_rad_s, skipped_before=skipped)
+                        input_speed_rad_s=self.input_speed_rad_s, skipped_before=skipped,
+                        revolutions=self._revolutions(start, b))
         self.windows_due += 1 + skipped
         self.windows_taken += 1
         self.windows_skipped += skipped
@@ -399,7 +420,7 @@ class LiveWindows:
         return window
 
     def _bound_memory(self) -> None:
-        """Keep what the next window needs: window + hop + guard revolutions, <= max_buffer_s."""
+        """Keep what the next window needs: span + hop + guard revolutions, <= max_buffer_s."""
         enc = self.buffers[self._angle_topic]
         if not enc.chunks or enc.fs_hz <= 0:
             return
@@ -407,8 +428,16 @@ class LiveWindows:
         keep = int(self.max_buffer_s * enc.fs_hz)
         revs = self._revolutions(enc.start, b)
         if revs > 0:
-            need = self.window_revolutions + self.hop_revolutions + GUARD_REVOLUTIONS + 1.0
-            keep = min(keep, int(math.ceil(need * enc.n_samples / revs)))
+            need = self.span_revolutions + self.hop_revolutions + GUARD_REVOLUTIONS + 1.0
+            need_samples = int(math.ceil(need * enc.n_samples / revs))
+            span_s = (self.span_revolutions + GUARD_REVOLUTIONS) * enc.n_samples / revs / enc.fs_hz
+            self.buffer_short = (
+                f'buffer_max_s = {self.max_buffer_s:g} s holds '
+                f'{self.max_buffer_s / span_s * (self.span_revolutions + GUARD_REVOLUTIONS):.1f} '
+                f'revolutions at the present speed, a window of {self.span_revolutions} needs '
+                f'{span_s:.2f} s: raise buffer_max_s' if span_s > self.max_buffer_s
+                and enc.n_samples > 16 else '')
+            keep = min(keep, need_samples)
         cut = b - keep
         if self._pending:   # keep what a pending change still has to be located in
             cut = min(cut, enc.start + int((self._pending[0].stamp_s - enc.start_stamp_s)
@@ -443,10 +472,51 @@ class LiveWindows:
             'windows_analysed': self.windows_taken,
             'windows_skipped': self.windows_skipped,
             'buffered_samples_max': max(b.n_samples for b in bufs),
+            'buffer_short': self.buffer_short,
             'buffered_bytes': sum(b.nbytes for b in bufs),
             'backlog_s': self.backlog_s,
             'latest_sample_time_s': self.latest_stamp_s,
         }
+
+
+#: how far short of ``span + guard`` revolutions a full-span window may count (its first
+#: sample is cut on a whole sample, and the count runs from the first sample to the last; the
+#: guard keeps half a revolution of slack beyond the pipeline's margin) [1]
+SPAN_TOLERANCE_REVOLUTIONS = 0.05
+
+
+def live_spans(source: str, settings) -> tuple[int, int]:
+    """``(window_revolutions, span_revolutions)`` of :class:`LiveWindows` for ``source``.
+
+    A window is due when the shortest span of the sources run holds (the LTE's
+    ``settings.window_revolutions`` for ``lte`` and ``auto``, the vibration's
+    ``settings.vibration_window_revolutions`` for ``vibration``) and carries the longest.
+    """
+    spans = {'lte': (settings.window_revolutions,),
+             'vibration': (settings.vibration_window_revolutions,),
+             'auto': (settings.window_revolutions, settings.vibration_window_revolutions)}
+    if source not in spans:
+        raise ValueError(f'source must be one of {", ".join(spans)}, got {source!r}')
+    return min(spans[source]), max(spans[source])
+
+
+def sources_for_window(source: str, revolutions: float, settings) -> tuple[str, dict]:
+    """The ``diagnose`` source a window of ``revolutions`` [1] feeds, and the ones it cannot.
+
+    Returns ``(source, {source: why})``. With ``auto``, a window that does not hold the
+    vibration source's span plus the :data:`GUARD_REVOLUTIONS` (to within
+    :data:`SPAN_TOLERANCE_REVOLUTIONS`) runs the LTE source alone: the
+    vibration verdict waits until ``vibration_window_revolutions`` revolutions have been seen
+    since the start or the last operating-point change. A single source is scheduled on its own
+    span (:func:`live_spans`), so its windows always hold it.
+    """
+    w = settings.vibration_window_revolutions
+    if source == 'auto' and not revolutions >= w + GUARD_REVOLUTIONS - SPAN_TOLERANCE_REVOLUTIONS:
+        have = max(0.0, revolutions - GUARD_REVOLUTIONS)
+        return 'lte', {'vibration': (
+            f'waiting for {w} revolutions since the start or the last operating-point change '
+            f'(vibration_window_revolutions), {have:.1f} so far')}
+    return source, {}
 
 
 # -- tachometer pulses ---------------------------------------------------------------------------

@@ -59,7 +59,8 @@ class NodeSpec:
 def rig_nodes(*, config: str, real_time_factor: float = 1.0, duration_s: float = 0.0,
               record: str = '', split_size_mb: float = 0.0, start_paused: bool = False,
               scenario: str = '', overrides: tuple[str, ...] = (), block_size: int = 0,
-              window_revolutions: int = 8, topics: str = 'all', float32: bool = False,
+              window_revolutions: int = 8, vibration_window_revolutions: int = 40,
+              topics: str = 'all', float32: bool = False,
               compression: str = 'none') -> list[NodeSpec]:
     """The nodes of one rig: simulator, analyser and (with ``record``, a bag path) the recorder.
 
@@ -94,7 +95,8 @@ def rig_nodes(*, config: str, real_time_factor: float = 1.0, duration_s: float =
                               'gear_sim.ros.recorder_node', {}, args))
     nodes.append(NodeSpec(ANALYZER_NODE, 'gear_analysis', 'analyzer',
                           'gear_analysis.ros.analyzer_node',
-                          {'window_revolutions': int(window_revolutions)}))
+                          {'window_revolutions': int(window_revolutions),
+                           'vibration_window_revolutions': int(vibration_window_revolutions)}))
     nodes.append(NodeSpec(SIM_NODE, 'gear_sim', 'simulator', 'gear_sim.ros.simulator_node', sim))
     return nodes
 

@@ -589,7 +589,9 @@ def _cmd_run(args, signals: StopSignals) -> int:
                       record=str(Path(args.record).resolve()) if args.record else '',
                       split_size_mb=args.split_size_mb, scenario=args.scenario or config.stem,
                       overrides=tuple(args.set or ()), block_size=args.block_size,
-                      window_revolutions=args.window_revolutions, topics=args.topics,
+                      window_revolutions=args.window_revolutions,
+                      vibration_window_revolutions=args.vibration_window_revolutions,
+                      topics=args.topics,
                       float32=args.float32, compression=args.compression)
     params_file = workdir / 'rig_nodes.yaml'
     params_file.write_text(params_file_text(specs))
@@ -773,7 +775,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--block-size', type=int, default=0,
                    help='samples per block (default: the config simulation.block_size_samples)')
     p.add_argument('--window-revolutions', type=int, default=8,
-                   help='revolutions per analysis window (default 8)')
+                   help='revolutions per analysis window of the LTE source (default 8)')
+    p.add_argument('--vibration-window-revolutions', type=int, default=40,
+                   help='revolutions per analysis window of the vibration source (default 40; '
+                        'its verdict comes every --window-revolutions from the last 40)')
     p.add_argument('--set', action='append', metavar='KEY=VALUE',
                    help='override a rig-file parameter (dotted key, YAML value); repeatable')
     p.add_argument('--at', action='append', type=parse_at, metavar='T:PARAM=VALUE',

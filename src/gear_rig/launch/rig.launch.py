@@ -11,7 +11,9 @@ Arguments (``name:=value``):
 * ``duration_s``: simulated seconds, then the simulator stops publishing (default 0 = never);
 * ``record``: bag path; empty (default) = no recorder;
 * ``split_size_mb``: record a folder of complete bags of about this size (default 0 = one bag);
-* ``window_revolutions``: revolutions per verdict (default 8);
+* ``window_revolutions``: revolutions per verdict, and per window of the LTE source (default 8);
+* ``vibration_window_revolutions``: revolutions per window of the vibration source (default 40;
+  its verdict comes every ``window_revolutions`` from the last 40, none before 40);
 * ``topics``, ``float32``, ``compression``: the recorder's compact-bag options, as
   ``gear-sim simulate --topics/--float32/--compression`` (defaults ``all``, ``false``,
   ``none``; e.g. ``topics:=cm float32:=true compression:=zstd``).
@@ -28,7 +30,9 @@ ARGUMENTS = {
     'duration_s': ('0.0', 'simulated seconds to stream (0 = until stopped)'),
     'record': ('', 'bag to record every rig topic into (empty: no recorder)'),
     'split_size_mb': ('0.0', 'record a folder of bags of about this many MB (0: one bag)'),
-    'window_revolutions': ('8', 'input-shaft revolutions per verdict'),
+    'window_revolutions': ('8', 'input-shaft revolutions per verdict (the LTE window)'),
+    'vibration_window_revolutions': ('40', "input-shaft revolutions of the vibration source's "
+                                     'window'),
     'topics': ('all', 'block topics the recorder keeps: all, cm, sensors or a comma-separated '
                'list (encoders,accelerometers)'),
     'float32': ('false', 'record signal blocks as float32 (the encoders stay float64)'),
@@ -44,7 +48,9 @@ def node_specs(values: dict[str, str]):
     return rig_nodes(config=v['config'], real_time_factor=float(v['real_time_factor']),
                      duration_s=float(v['duration_s']), record=v['record'],
                      split_size_mb=float(v['split_size_mb']),
-                     window_revolutions=int(v['window_revolutions']), topics=v['topics'],
+                     window_revolutions=int(v['window_revolutions']),
+                     vibration_window_revolutions=int(v['vibration_window_revolutions']),
+                     topics=v['topics'],
                      float32=_flag(v['float32']), compression=v['compression'])
 
 

@@ -8,11 +8,13 @@
   <arg name="real_time_factor" default="1.0"/>
   <arg name="duration_s" default="0.0"/>
   <arg name="window_revolutions" default="8"/>
+  <arg name="vibration_window_revolutions" default="40"/>
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
     <node pkg="gear_analysis" exec="analyzer" name="gear_analyzer" output="screen">
       <env name="OPENBLAS_NUM_THREADS" value="1"/>  <!-- gear_rig.bringup.NODE_ENVIRONMENT -->
       <param name="window_revolutions" value="$(var window_revolutions)"/>
+      <param name="vibration_window_revolutions" value="$(var vibration_window_revolutions)"/>
     </node>
     <node pkg="gear_sim" exec="simulator" name="gear_simulator" output="screen">
       <env name="OPENBLAS_NUM_THREADS" value="1"/>

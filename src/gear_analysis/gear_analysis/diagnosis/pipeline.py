@@ -33,6 +33,11 @@ from gear_analysis.dsp.tsa import TWO_PI, TsaResult, check_angle, decompose, tsa
 from gear_analysis.diagnosis.thresholds import CALIBRATED, ClassifierThresholds
 
 
+#: the longest window either source accepts [input-shaft revolutions] (the live analyser's
+#: ``window_revolutions`` / ``vibration_window_revolutions`` parameters have the same range)
+MAX_WINDOW_REVOLUTIONS = 1000
+
+
 @dataclass(frozen=True)
 class AnalysisSettings:
     """Analysis options (not physical parameters).
@@ -40,7 +45,14 @@ class AnalysisSettings:
     Attributes
     ----------
     window_revolutions : int
-        Complete input-shaft revolutions averaged per verdict [1] (the most recent ones).
+        Complete input-shaft revolutions averaged per verdict of the LTE source [1] (the most
+        recent ones), 1 to :data:`MAX_WINDOW_REVOLUTIONS`.
+    vibration_window_revolutions : int
+        Complete input-shaft revolutions averaged per verdict of the vibration source [1] (the
+        most recent ones), 1 to :data:`MAX_WINDOW_REVOLUTIONS`. Longer than the LTE's: a
+        condition-monitoring system averages tens of revolutions, and 40 resolve the bearings'
+        ball-pass lines from the order-1 sidebands that 10 cannot (docs/analysis.md, "Vibration
+        window"); the LTE rule scores best on its shorter window.
     n_per_rev : int
         Samples per revolution of the TSA records [1].
     demod_harmonic : int
@@ -69,6 +81,7 @@ class AnalysisSettings:
     """
 
     window_revolutions: int = 8
+    vibration_window_revolutions: int = 40
     n_per_rev: int = 1024
     remove_quantisation_beats: bool = True
     demod_harmonic: int = 2
@@ -76,6 +89,14 @@ class AnalysisSettings:
     n_shaft_harmonics: int = 2
     n_sidebands: int = 1
     max_lte_drift_um: float | None = 2.0
+
+    def __post_init__(self):
+        for name in ('window_revolutions', 'vibration_window_revolutions'):
+            v = getattr(self, name)
+            if (isinstance(v, bool) or not isinstance(v, (int, np.integer))
+                    or not 1 <= v <= MAX_WINDOW_REVOLUTIONS):
+                raise ValueError(f'{name} = {v!r} must be an integer from 1 to '
+                                 f'{MAX_WINDOW_REVOLUTIONS}')
 
 
 @dataclass(frozen=True)

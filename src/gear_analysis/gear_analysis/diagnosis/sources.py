@@ -99,7 +99,8 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
         Clipped accelerometer samples in the window (the DAQ's ``clipped`` flags), or bad
         input.
     InsufficientDataError
-        Fewer complete revolutions than ``settings.window_revolutions`` on the input shaft.
+        Fewer complete revolutions than ``settings.vibration_window_revolutions`` on the input
+        shaft.
     """
     if not (math.isfinite(signals.fs_hz) and signals.fs_hz > 0.0):
         raise AnalysisError(f'fs_hz = {signals.fs_hz!r} must be finite and > 0.')
@@ -112,7 +113,7 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
     fs = signals.fs_hz
     index = np.asarray(signals.sample_index, dtype=np.int64)
     z1, z2 = geometry.n_teeth_1, geometry.n_teeth_2
-    w = settings.window_revolutions
+    w = settings.vibration_window_revolutions
     names = list(signals.accelerometer_names)
     targets = ([('pair', 1, SHAFT_ALL)] if geometry.is_one_to_one else
                [('gear_1', 1, vb.SHAFT_ACCELEROMETERS[1]),

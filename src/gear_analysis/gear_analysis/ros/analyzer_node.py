@@ -53,18 +53,21 @@ class AnalyzerNode(Node):
 
         from gear_analysis.diagnosis.pipeline import AnalysisSettings
         from gear_analysis.diagnosis.sources import SOURCES
-        from gear_analysis.stream import LiveWindows, TachBuffers, needed_columns
+        from gear_analysis.stream import LiveWindows, TachBuffers, live_spans, needed_columns
 
         p = self._p
         self._fixed_gearing = fixed_gearing({k: p(f'gears.{k}') for k in GEAR_KEYS})
         self.source = check_source(p('source'), SOURCES)
-        self.settings = AnalysisSettings(window_revolutions=int(p('window_revolutions')))
+        self.settings = AnalysisSettings(
+            window_revolutions=int(p('window_revolutions')),
+            vibration_window_revolutions=int(p('vibration_window_revolutions')))
+        due, span = live_spans(self.source, self.settings)
         self._vib = (p('vibration_topic'), p('vibration_channel'))
         self._enc, self._te = p('encoder_topic'), p('transmission_error_topic')
         self._acc = p('accelerometer_topic') if self.source != 'lte' else ''
         topics = needed_columns(self._enc, self._te, self._vib, self._acc,
                                 channels.ACCELEROMETER_CHANNELS)
-        self.windows = LiveWindows(topics, window_revolutions=self.settings.window_revolutions,
+        self.windows = LiveWindows(topics, window_revolutions=due, span_revolutions=span,
                                    hop_revolutions=p('hop_revolutions'),
                                    settle_s=p('settle_s'), max_buffer_s=p('buffer_max_s'))
         shafts = tuple(s for s in ('input', 'output') if p(f'tachometer_{s}_topic'))
@@ -106,8 +109,9 @@ class AnalyzerNode(Node):
         self._worker = threading.Thread(target=self._work, name='gear_analysis', daemon=True)
         self._worker.start()
         self.get_logger().info(f'analysing {list(topics)} in windows of '
-                               f'{self.settings.window_revolutions} revolutions, source '
-                               f'{self.source}')
+                               f'{self.settings.window_revolutions} revolutions (LTE), '
+                               f'{self.settings.vibration_window_revolutions} (vibration), '
+                               f'source {self.source}, a verdict every {due} revolutions')
 
     def _p(self, name):
         return self.get_parameter(name).value
@@ -231,21 +235,28 @@ class AnalyzerNode(Node):
 
     def _analyse(self, w, tach: dict) -> None:
         from gear_analysis.diagnosis.metrics import VarianceEnsemble
-        from gear_analysis.diagnosis.sources import diagnose
+        from gear_analysis.diagnosis.sources import SourceDiagnoses, diagnose
         from gear_analysis.errors import AnalysisError
         from gear_analysis.io.blocks import rig_signals_from_window
+        from gear_analysis.stream import sources_for_window
 
         if w.epoch != self._epoch:   # NA4/NB4 reference: per operating condition
             self._epoch = w.epoch
             self._ensembles = {'na4': VarianceEnsemble(), 'nb4': VarianceEnsemble()}
         signals = rig_signals_from_window(w, encoders=self._enc, transmission_error=self._te,
                                  vibration=self._vib, accelerometers=self._acc, tach=tach)
+        # the vibration verdict waits for its longer window after a start or a change
+        source, waiting = sources_for_window(self.source, w.revolutions, self.settings)
         t0 = time.perf_counter()
         try:
-            result = diagnose(signals, self.geometry, source=self.source,
+            result = diagnose(signals, self.geometry, source=source,
                               settings=self.settings, ensembles=self._ensembles)
+            if waiting:
+                result = SourceDiagnoses(by_source=result.by_source,
+                                         errors={**waiting, **result.errors})
         except AnalysisError as exc:
-            self.last_error = f'analysis failed: {exc}'
+            self.last_error = f'analysis failed: {exc}' + ''.join(
+                f'; {src}: {why}' for src, why in waiting.items())
             self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
             self._publish_statuses([('ERROR', ns.status_name(self, 'analysis'),
                                      self.last_error, {})])

@@ -37,9 +37,14 @@ ANALYZER_PARAMETERS = (
     _P('source', 'auto', "what the verdict rests on: 'vibration' (tachometers + "
        "accelerometers), 'lte' (transmission error from the measured encoders) or 'auto' "
        '(every source the inputs allow, one Diagnosis each)'),
-    _P('window_revolutions', 8, '[1] complete input-shaft revolutions per verdict', 1, 1000),
+    _P('window_revolutions', 8, '[1] complete input-shaft revolutions per verdict of the LTE '
+       'source', 1, 1000),
+    _P('vibration_window_revolutions', 40, '[1] complete input-shaft revolutions per verdict of '
+       'the vibration source (none before that many since a start or an operating-point '
+       'change)', 1, 1000),
     _P('hop_revolutions', 0.0, '[1] input-shaft revolutions between verdicts (0 = '
-       'window_revolutions); live', 0.0, 1000.0, read_only=False),
+       'window_revolutions, or vibration_window_revolutions for source vibration); live',
+       0.0, 1000.0, read_only=False),
     _P('settle_s', 0.1, '[s] stream time skipped after an operating-point change or restart '
        '(the simulator ramps over simulation.ramp_duration_s); live', 0.0, 100.0,
        read_only=False),
