@@ -121,8 +121,15 @@ def test_diagnose_a_gear_sim_bag(tmp_path, capsys):
                            '--duration', '0.66', '--output', str(bag)],
                           env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
+    # 0.66 s at 1000 rpm: 11 revolutions, short of the vibration source's default 40
     assert main(['diagnose', str(bag), '--json']) == 0
     out = json.loads(capsys.readouterr().out)
+    assert list(out['sources']) == ['lte'] and out['source'] == 'lte'
+    assert 'the window needs 40 complete revolutions' in out['errors']['vibration']
+    assert main(['diagnose', str(bag), '--json', '--vibration-revolutions', '8']) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out['sources']['vibration']['window']['revolutions'] == 8
+    assert out['sources']['lte']['window']['revolutions'] == 8     # --revolutions' default
     assert out['ground_truth_fault'] == 'index_error'
     # the LTE rule reads the measured encoders, never the model's exact LTE
     lte = out['sources']['lte']

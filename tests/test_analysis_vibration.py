@@ -465,14 +465,42 @@ def test_clipped_vibration_gives_no_verdict_but_the_lte_still_does():
     flags = np.zeros(signals.n_samples, dtype=np.int64)
     flags[signals.n_samples // 2] = 1 << 1     # 1b1_y clipped once, inside the window
     clipped = RigSignals(**{**signals.__dict__, 'accelerometer_clip_flags': flags})
+    st = AnalysisSettings(vibration_window_revolutions=8)    # 12 revolutions simulated
     with pytest.raises(AnalysisError, match='clipped'):
-        sources.diagnose(clipped, geometry, source='vibration')
-    res = sources.diagnose(clipped, geometry, source='auto')
+        sources.diagnose(clipped, geometry, source='vibration', settings=st)
+    res = sources.diagnose(clipped, geometry, source='auto', settings=st)
     assert list(res.by_source) == ['lte'] and 'clipped' in res.errors['vibration']
     flags[signals.n_samples // 2] = 1 << 5     # another bearing's channel: left out of the
     # mesh-wide tests, the verdict stands
-    ok = sources.diagnose(clipped, geometry, source='vibration').by_source['vibration']
+    ok = sources.diagnose(clipped, geometry, source='vibration',
+                          settings=st).by_source['vibration']
     assert ok.gears[0].fault == 'healthy'
+
+
+def test_the_two_windows_are_strict_and_the_vibration_one_defaults_to_40():
+    st = AnalysisSettings()
+    assert (st.window_revolutions, st.vibration_window_revolutions) == (8, 40)
+    for name in ('window_revolutions', 'vibration_window_revolutions'):
+        for bad in (0, -3, 1001, 8.0, True, '8'):
+            with pytest.raises(ValueError, match=f'{name} = .* must be an integer from 1 to '
+                                                 '1000'):
+                AnalysisSettings(**{name: bad})
+        assert getattr(AnalysisSettings(**{name: 1000}), name) == 1000
+        assert getattr(AnalysisSettings(**{name: np.int64(1)}), name) == 1
+
+
+def test_the_vibration_source_reads_its_own_window():
+    # 12 revolutions simulated: the default vibration window (40) is too long and says so; with
+    # vibration_window_revolutions 8 the vibration window is 8 whatever the LTE's (4)
+    signals, geometry = _simulate(28, 28, 1500.0, 20.0, {}, revolutions=12)
+    res = sources.diagnose(signals, geometry, source='auto',
+                           settings=AnalysisSettings(window_revolutions=4))
+    assert list(res.by_source) == ['lte'] and res.by_source['lte'].window.revolutions == 4
+    assert 'the window needs 40 complete revolutions' in res.errors['vibration']
+    res = sources.diagnose(signals, geometry, source='auto', settings=AnalysisSettings(
+        window_revolutions=4, vibration_window_revolutions=8))
+    assert res.by_source['vibration'].window.revolutions == 8
+    assert res.by_source['lte'].window.revolutions == 4
 
 
 def test_auto_lists_a_source_the_signals_do_not_allow():

@@ -12,6 +12,7 @@ order bookkeeping of set B case 85 (docs/analysis.md, Calibration, "B.85").
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -176,8 +177,9 @@ def test_a_ball_pass_line_near_an_integer_order_is_flagged_without_the_bearings_
     line = 2 * bearing_kinematics(TABLE1).bpfo_order * 31 / 25
     lines = vb.bearing_line_orders(_table1(), 2, 31 / 25)
     assert 3 in vb.tooth_orders(31, n_rev, 25)
-    th = vb.VIBRATION_CALIBRATED.tooth_log10p
-    assert th == pytest.approx(4.0)
+    # the 10-revolution constants shipped before vib12 (tooth_log10p 4.0; the 40-revolution
+    # ones raise it to 9.294, above this miniature's 5.6 either way)
+    th10 = dataclasses.replace(vb.VIBRATION_CALIBRATED, tooth_log10p=4.0)
     healthy = _record(np.random.default_rng(86), z=31, n=n, n_rev=n_rev, line_order=line,
                       line_am=0.02, tooth_order=3, tooth_pm=0.0, noise=0.01)
     without = _features(healthy)
@@ -185,13 +187,13 @@ def test_a_ball_pass_line_near_an_integer_order_is_flagged_without_the_bearings_
     assert without.tooth_log10p > 5.0 and without.n_bearing_orders == 0
     assert with_b.tooth_log10p < 3.0
     assert with_b.n_bearing_orders == 1 and with_b.bearing_order1 == 0
-    assert vb.classify_vibration(without).fault == 'index_error'
-    assert vb.classify_vibration(with_b).fault == 'healthy'
+    assert vb.classify_vibration(without, th10).fault == 'index_error'
+    assert vb.classify_vibration(with_b, th10).fault == 'healthy'
     faulty = _record(np.random.default_rng(186), z=31, n=n, n_rev=n_rev, line_order=line,
                      line_am=0.02, tooth_order=3, tooth_pm=2e-3, noise=0.01)
     f = _features(faulty, bearing_lines=lines)
     assert f.tooth_log10p > 6.0 and f.n_bearing_orders == 1
-    assert vb.classify_vibration(f).index_error_detected
+    assert vb.classify_vibration(f, th10).index_error_detected
 
 
 def test_no_bearings_path_is_the_rule_before():
@@ -237,7 +239,6 @@ def test_set_b_case_85_reads_healthy_with_the_bearings_of_its_configuration(monk
     # the point mesh reading, 6 harmonics, no line fit, pinned here): gear 2's tooth_log10p 4.16
     # without the bearings (read index error, the threshold 4.0), 0.32 with them (order 9 left
     # out). FEATURES_VERSION 17 reads it healthy with its bearings: 6e-5 in the labelled set.
-    import dataclasses
 
     from gear_analysis.diagnosis import sources
     from gear_analysis.diagnosis.sources import AnalysisSettings
@@ -261,9 +262,11 @@ def test_set_b_case_85_reads_healthy_with_the_bearings_of_its_configuration(monk
     signals, geometry = mvd.simulate(case)
     assert geometry.bearings == _table1()
     out = {}
+    # the 10-revolution constants of that time (tooth_log10p 4.0; vib12 ships 9.294 for 40)
+    th10 = dataclasses.replace(vb.VIBRATION_CALIBRATED, tooth_log10p=4.0)
     for name, g in (('with', geometry), ('without', dataclasses.replace(geometry,
                                                                         bearings=None))):
-        d = sources.analyze_vibration(signals, g, settings=settings)
+        d = sources.analyze_vibration(signals, g, settings=settings, thresholds=th10)
         out[name] = {x.target: (x.fault, x.features()) for x in d.gears}
     fault, f = out['without']['gear_2']
     assert f['tooth_log10p'] == pytest.approx(4.16, abs=0.05) and fault == 'index_error'

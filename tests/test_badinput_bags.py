@@ -98,6 +98,11 @@ def test_random_bytes_and_bad_config_exit_2(tmp_path, good_bag, capsys):
     with pytest.raises(SystemExit) as info:      # argparse: usage and status 2
         main(['diagnose', str(good_bag), '--revolutions', '0'])
     assert info.value.code == 2 and 'must be at least 1' in capsys.readouterr().err
+    for value, why in (('0', 'must be at least 1, got 0'), ('1001', 'must be at most 1000'),
+                       ('4.5', "expected a whole number, got '4.5'")):
+        with pytest.raises(SystemExit) as info:
+            main(['diagnose', str(good_bag), '--vibration-revolutions', value])
+        assert info.value.code == 2 and why in capsys.readouterr().err
 
 
 def test_unwritable_report_folder_is_exit_1(tmp_path, good_bag, capsys):

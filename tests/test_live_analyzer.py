@@ -72,7 +72,10 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env, tmp_path, monk
                                          str(REPO / 'src/gear_analysis'),
                                          str(REPO / 'src/gear_rig'),
                                          env.get('PYTHONPATH', '')])
-    analyzer = ros_processes.start([sys.executable, '-m', 'gear_analysis.ros.analyzer_node'],
+    # the vibration window as short as the LTE's (8 revolutions): this test's subject is the
+    # tracking around a gap in 1.5-s stretches (25 revolutions), shorter than the default 40
+    analyzer = ros_processes.start([sys.executable, '-m', 'gear_analysis.ros.analyzer_node',
+                                    '--ros-args', '-p', 'vibration_window_revolutions:=8'],
                                    timeout_s=600,
                                    env=env)
 

@@ -197,6 +197,12 @@ def test_stream_status_level_warns_once_per_new_event():
     assert message == '0 windows skipped, 1 gaps, 0 restarts so far; last event: gap at 75'
     assert stream_status_level(stats, geometry_known=True, reported_counts=counts,
                                event='gap at 75') == ('OK', 'ok', (0, 1, 0))
+    # a buffer that cannot hold the vibration window: WARN for as long as it lasts
+    short = {**stats, 'buffer_short': 'buffer_max_s = 2 s holds 33.3 revolutions'}
+    assert stream_status_level(short, geometry_known=True, reported_counts=counts,
+                               event='') == (
+        'WARN', 'no window of the longest span: buffer_max_s = 2 s holds 33.3 revolutions',
+        (0, 1, 0))
     kv = stream_status_values({'backlog_s': 0.25, 'gaps': 1}, {'tach_gaps': 0}, source='auto',
                               n_by_source={'lte': 3}, n_no_verdict={'lte': 1},
                               last_source_error='', n_diagnoses=3, n_malformed=0,

@@ -137,10 +137,15 @@ def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
     assert _verdicts(msgs, 'vibration') and _verdicts(msgs, 'lte'), _sources(msgs)
     assert 'pair: index_error' in res.stdout
     account = _check_window_account(msgs)
-    # a window tracked on the pulses ends at the newest pulse, so it holds its 8 revolutions
-    # inside them; only the stream's first window (it starts before the first pulse) may have
-    # no vibration verdict (gear_analysis.stream.TachBuffers.window_end_limit)
-    assert int(account['no_verdict_vibration']) <= 1, account
+    # the LTE averages 8 revolutions, the vibration 40 (vibration_window_revolutions): windows
+    # come every 8 revolutions from 8 + 2 (guard) on, and the vibration verdict from the
+    # window that holds 40 + 2, so the windows at 10, 18, 26 and 34 revolutions (1000 rpm:
+    # 0.6-2.0 s) have none; a window tracked on the pulses ends at the newest pulse, so it holds
+    # its revolutions inside them; the stream's first window (it starts before the first
+    # pulse) may lack one more (gear_analysis.stream.TachBuffers.window_end_limit)
+    assert 4 <= int(account['no_verdict_vibration']) <= 5, account
+    spans = {d.source: d.window_revolutions for d in msgs['/gear_rig/diagnosis']}
+    assert spans == {'lte': 8.0, 'vibration': 40.0}, spans
     rtf = _achieved_rtf(msgs)
     # paced on the wall clock: never faster than asked, except that a schedule up to MAX_LAG_S
     # behind is caught up (a busy machine) and a longer lag restarts it, so over the
@@ -175,9 +180,10 @@ def test_rig_runout_as_fast_as_possible(ros_processes, ros_env, tmp_path):
 
 
 def test_rig_healthy(ros_processes, ros_env, tmp_path):
-    _, bag = _run_rig(rig_env(ros_env), tmp_path, 'healthy.yaml', 2.0, 0.0)
+    # 3 s at 1000 rpm: 50 revolutions, so the vibration source (40 + 2) gives a verdict too
+    _, bag = _run_rig(rig_env(ros_env), tmp_path, 'healthy.yaml', 3.0, 0.0)
     msgs = read_bag_messages(bag)
-    _check_stream(msgs, 2.0)
+    _check_stream(msgs, 3.0)
     verdicts = _verdicts(msgs)
     assert verdicts and all(v == 'healthy' for v in verdicts), _sources(msgs)
     assert {src for src, _ in _sources(msgs)} == {'vibration', 'lte'}

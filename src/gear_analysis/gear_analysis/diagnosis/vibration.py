@@ -270,11 +270,14 @@ class VibrationThresholds:
     alias_guard: float = 0.0
 
 
-#: Shipped since vib11's S1 (FEATURES_VERSION 17: the step-averaged mesh reading, every
-#: passband harmonic, the bearing lines fitted): the tuner's constants with
-#: ``runout_am_pm_amplitude`` 0.05, the lowest point of its grid; held-out half 162/197
-#: (82.2 %), set B 170/200 (85.0 %), set C 159/200, set D 175/200, no healthy target flagged
-#: (docs/analysis.md, "Shipped now"). The rest of this comment is the calibration before it:
+#: Shipped since vib12 (FEATURES_VERSION 17, the vibration source's own 40-revolution window,
+#: ``AnalysisSettings.vibration_window_revolutions``): the tuner's constants on 40-revolution
+#: windows, ``tooth_log10p`` 9.294 (the largest healthy value of the tuning half: a longer
+#: average makes the tooth-wise test of a healthy run more significant too), the rest as
+#: before, ``runout_am_pm_amplitude`` 0.05 the lowest point of its grid; figures in
+#: docs/analysis.md, "Shipped now". Before it (vib11's S1, 10-revolution windows, ``tooth_log10p``
+#: 4.0): held-out half 162/197 (82.2 %), set B 170/200 (85.0 %), set C 159/200, set D 175/200,
+#: no healthy target flagged. The rest of this comment is the calibration before that:
 #: calibrated on gear_sim runs through the measured chain (28/28, 25/31, 21/37; 600-3000 rpm;
 #: 10-150 N m), with the mesh-wide AM/PM tests on all eight accelerometer channels
 #: (FEATURES_VERSION 16: the model's mesh tables read on the C1 grid, ``ode3``, the
@@ -297,9 +300,10 @@ class VibrationThresholds:
 VIBRATION_CALIBRATED = VibrationThresholds(
     index_modulation=0.08379, index_snr=8.0, runout_sideband_1=math.inf,
     source=('scripts/make_vibration_dataset.py --cases 240 --seed 20261216: tuned on 120 '
-            'gear_sim runs (half of set A)'), index_pm_snr=math.inf, index_pm_high_z=math.inf,
-    order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0, tooth_log10p=4.0,
-    runout_am_pm_amplitude=0.05, order1_per_harmonic=False, alias_guard=0.0)
+            'gear_sim runs (half of set A), 40-revolution windows'), index_pm_snr=math.inf,
+    index_pm_high_z=math.inf, order1_snr=math.inf, runout_am_pm_ratio=1.0, order1_log10p=4.0,
+    tooth_log10p=9.294, runout_am_pm_amplitude=0.05, order1_per_harmonic=False,
+    alias_guard=0.0)
 
 
 @dataclass(frozen=True)

@@ -109,11 +109,14 @@ def stream_status_level(stats: dict, *, geometry_known: bool, reported_counts: t
                         event: str) -> tuple[str, str, tuple]:
     """Level and message of the ``stream`` status, and the event counts now reported.
 
-    WARN while samples arrive without a usable ground truth, and for one status after each new
-    skipped window, gap or restart (``reported_counts``: ``(windows_skipped, gaps, restarts)``
-    at the previous status).
+    WARN while samples arrive without a usable ground truth, while the buffers cannot hold the
+    longest window at the present speed (``stats['buffer_short']``, :class:`LiveWindows`), and
+    for one status after each new skipped window, gap or restart (``reported_counts``:
+    ``(windows_skipped, gaps, restarts)`` at the previous status).
     """
     level, message = 'OK', 'ok'
+    if stats.get('buffer_short'):
+        level, message = 'WARN', f"no window of the longest span: {stats['buffer_short']}"
     if not geometry_known and stats['samples_received'] > 0:
         level, message = 'WARN', 'no usable ground truth yet (gear geometry unknown)'
     counts = (stats['windows_skipped'], stats['gaps'], stats['restarts'])
