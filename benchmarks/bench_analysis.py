@@ -8,7 +8,9 @@ warm-up call (Numba JIT). Goal: at least 50x real time.
 
 Then the vibration diagnosis (:func:`gear_analysis.diagnosis.sources.analyze_vibration`:
 tachometer order tracking, TSA of the eight housing accelerometers, synchronous power of the GMF
-bands, Hilbert AM/PM, the rule) on the same 10-revolution window, eight accelerometer channels
+bands, Hilbert AM/PM, the rule) on the same 10-revolution window (the goal's figure; the
+vibration source's default window is 40 revolutions, ``AnalysisSettings.
+vibration_window_revolutions``, whose figure follows it), eight accelerometer channels
 (the synthetic force through eight different gains, plus independent noise; the sideband
 features of a 1:1 pair use the biaxial accelerometer on bearing 1b1, the mesh-wide AM/PM tests
 all eight channels) and the once-per-revolution pulse times. Goal: at least 50x real time.
@@ -76,11 +78,23 @@ def main() -> int:
     print(f'throughput: {signal_s / median:.1f}x real time (median), '
           f'{signal_s / best:.1f}x (best); goal 50x')
 
-    # --- vibration source: tachometer + 8 accelerometers
+    # --- vibration source: tachometer + 8 accelerometers; 10 revolutions (the goal), then the
+    # source's default window (40)
+    vibration_figure(REVOLUTIONS, lte_median)
+    vibration_figure(AnalysisSettings().vibration_window_revolutions, lte_median)
+    quantisation_fit()
+    return 0
+
+
+def vibration_figure(revolutions: int, lte_median: float) -> None:
+    """Time ``analyze_vibration`` on a window of ``revolutions``; print its throughput."""
     from gear_analysis.diagnosis.sources import analyze_vibration
     from gear_analysis.diagnosis.vibration import SHAFT_ACCELEROMETERS
 
-    vib, names = vibration_window()
+    geometry = GEOMETRY
+    settings = AnalysisSettings(window_revolutions=REVOLUTIONS,
+                                vibration_window_revolutions=revolutions)
+    vib, names = vibration_window(revolutions)
     t0 = time.perf_counter()
     d = analyze_vibration(vib, geometry, settings=settings)
     first_s = time.perf_counter() - t0
@@ -102,20 +116,18 @@ def main() -> int:
     print(f'first call: {first_s * 1e3:.1f} ms; analyze_vibration(): median {median * 1e3:.2f} '
           f'ms, best {best * 1e3:.2f} ms over 20 calls; CPU time median {cpu_median * 1e3:.2f} '
           f'ms')
-    print(f'vibration throughput: {signal_s / median:.1f}x real time (median), '
-          f'{signal_s / best:.1f}x (best), {signal_s / cpu_median:.1f}x per CPU second '
-          f'(median); goal 50x')
-    print(f'vibration source / LTE analyze() of this run, median wall time: '
-          f'{median / lte_median:.2f}')
-    quantisation_fit()
-    return 0
+    print(f'vibration throughput ({revolutions} revolutions): {signal_s / median:.1f}x real '
+          f'time (median), {signal_s / best:.1f}x (best), {signal_s / cpu_median:.1f}x per CPU '
+          f'second (median)' + ('; goal 50x' if revolutions == REVOLUTIONS else ''))
+    print(f'vibration source / LTE analyze() ({REVOLUTIONS} revolutions) of this run, median '
+          f'wall time: {median / lte_median:.2f}')
 
 
-def vibration_window() -> tuple[RigSignals, tuple]:
+def vibration_window(revolutions: int = REVOLUTIONS) -> tuple[RigSignals, tuple]:
     """The vibration source's benchmark window: 8 accelerometers and the input tachometer."""
     # The pulses bound the usable record (angle interpolated between them) and the TSA's
     # zero-phase filter keeps clear of the ends: 12.6 turns with pulses 0..12 hold 10 complete.
-    n = int(FS_HZ * (REVOLUTIONS + 2.6) / SHAFT_HZ)
+    n = int(FS_HZ * (revolutions + 2.6) / SHAFT_HZ)
     phi = 2 * np.pi * SHAFT_HZ * np.arange(n) / FS_HZ + 0.01
     s = quasi_static_signals(phi, torque_n_m=20.0, modulation=0.05, force_noise_n=5.0,
                              index_error_1_m=eq3_index_error(28, [7e-6], reference_tooth=10))
@@ -123,7 +135,7 @@ def vibration_window() -> tuple[RigSignals, tuple]:
     names = tuple(f'{b}_{c}' for b in ('1b1', '1b2', '2b1', '2b2') for c in ('x', 'y'))
     gains = np.linspace(0.5, 1.5, len(names))
     acc = s['force_n'][:, None] * gains * 0.01 + 0.05 * rng.standard_normal((n, len(names)))
-    k = np.arange(REVOLUTIONS + 3)
+    k = np.arange(revolutions + 3)
     pulses = (2 * np.pi * k - 0.01) / (2 * np.pi * SHAFT_HZ)
     vib = RigSignals(fs_hz=FS_HZ, sample_index=np.arange(n), theta_1_rad=-phi,
                      theta_2_rad=s['theta_2_rad'], accelerometers=acc, accelerometer_names=names,
@@ -139,7 +151,11 @@ def worker() -> int:
     """One ``analyze_vibration`` of the window per line on stdin; prints its CPU time [s]."""
     from gear_analysis.diagnosis.sources import analyze_vibration
     vib, _ = vibration_window()
-    settings = AnalysisSettings(window_revolutions=REVOLUTIONS)
+    try:
+        settings = AnalysisSettings(window_revolutions=REVOLUTIONS,
+                                    vibration_window_revolutions=REVOLUTIONS)
+    except TypeError:              # a tree before the vibration source's own window (vib12)
+        settings = AnalysisSettings(window_revolutions=REVOLUTIONS)
     for _ in range(3):                                      # JIT from cache, warm caches
         analyze_vibration(vib, GEOMETRY, settings=settings)
     import gear_analysis

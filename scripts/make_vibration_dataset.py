@@ -174,6 +174,27 @@ def _windows(case: dict) -> tuple[int, int]:
     return w, int(case.get('vibration_window', w))
 
 
+def head_of_run(signals: RigSignals, revolutions: float, shaft_hz: float) -> RigSignals:
+    """The first ``revolutions`` [1] of a run (``shaft_hz`` [Hz]): what a run of that length had.
+
+    The LTE source reads the run as every set before vib12 simulated it, ``window + 4``
+    revolutions, when the vibration source's longer window makes the run longer: its trailing
+    window then sits where it did, and its figures stay those the LTE constants were tuned on
+    (the same samples: the stepper's output does not depend on how far it is advanced).
+    """
+    n = int(math.ceil(signals.fs_hz * revolutions / shaft_hz))
+    if n >= signals.n_samples:
+        return signals
+    cut = {name: getattr(signals, name)[:n] for name in (
+        'sample_index', 'theta_1_rad', 'theta_2_rad', 'lte_rad', 'vibration', 'accelerometers',
+        'accelerometer_clip_flags') if getattr(signals, name) is not None}
+    t_end = signals.start_time_s + (n - 1) / signals.fs_hz   # a pulse after the last sample
+    # is not seen by a run that ends there
+    tach = {shaft: (np.asarray(t)[np.asarray(t) <= t_end], np.asarray(k)[np.asarray(t) <= t_end])
+            for shaft, (t, k) in signals.tach.items()}
+    return dataclasses.replace(signals, tach=tach, **cut)
+
+
 def split_halves(set_a: list[dict], n_cases: int, seed: int) -> tuple[list[dict], list[dict]]:
     """The tuning and held-out halves of set A (``n_cases`` cases of seed ``seed``), by case id.
 
@@ -220,6 +241,9 @@ def run_case(args) -> dict:
     except Exception as exc:                      # recorded, counted as a miss
         out['vibration_error'] = f'{type(exc).__name__}: {exc}'
     out['vib_wall_s'] = time.perf_counter() - t0
+    if case.get('lte_samples') == 'head':
+        # the LTE's trailing window where a run of window + 4 revolutions had it (head_of_run)
+        signals = head_of_run(signals, w_lte + 4, abs(case['speed_rad_s']) / (2 * math.pi))
     try:
         d = sources.diagnose(signals, geometry, source='lte', settings=settings,
                              keep_products=True).by_source['lte']
@@ -664,6 +688,9 @@ def main(argv=None) -> int:
                    help="the vibration source's window: revolutions analysed per run (default "
                         "%(default)s, AnalysisSettings.vibration_window_revolutions); each run "
                         "simulates the longer of the two windows plus 4 revolutions")
+    p.add_argument('--lte-trailing', action='store_true',
+                   help='the LTE source reads the trailing window of the whole (longer) run '
+                        'instead of that of its first window + 4 revolutions (head_of_run)')
     p.add_argument('--mesh-harmonics', default=None,
                    help='mesh harmonics of the mesh-wide vibration tests: a number or "all" '
                         '(default: vibration.MESH_WIDE_HARMONICS)')
@@ -717,6 +744,8 @@ def main(argv=None) -> int:
         if args.window != WINDOW:
             c['window'] = args.window
         c['vibration_window'] = args.vibration_window
+        if args.vibration_window > c.get('window', WINDOW) and not args.lte_trailing:
+            c['lte_samples'] = 'head'  # the LTE's window where the shorter runs had it
     if variant:
         for c in cases:                # a feature variant: its own cache entries
             c['vibration_variant'] = variant
