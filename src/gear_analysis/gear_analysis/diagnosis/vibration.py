@@ -272,9 +272,11 @@ class VibrationThresholds:
 
 #: Shipped since vib12 (FEATURES_VERSION 17, the vibration source's own 40-revolution window,
 #: ``AnalysisSettings.vibration_window_revolutions``): the tuner's constants on 40-revolution
-#: windows, ``tooth_log10p`` 9.294 (the largest healthy value of the tuning half: a longer
-#: average makes the tooth-wise test of a healthy run more significant too), the rest as
-#: before, ``runout_am_pm_amplitude`` 0.05 the lowest point of its grid; figures in
+#: windows, ``tooth_log10p`` 9.294 (the tuner's max-margin point of a grid that starts at 1.05x
+#: the tuning half's largest healthy value, 5.94: a longer average makes the model's
+#: near-synchronous lines of a healthy run more significant too; held-out / B / C / D healthy
+#: maxima 6.79 / 1.30 / 5.98 / 6.90), the rest as before, ``runout_am_pm_amplitude`` 0.05 the
+#: lowest point of its grid; figures in
 #: docs/analysis.md, "Shipped now". Before it (vib11's S1, 10-revolution windows, ``tooth_log10p``
 #: 4.0): held-out half 162/197 (82.2 %), set B 170/200 (85.0 %), set C 159/200, set D 175/200,
 #: no healthy target flagged. The rest of this comment is the calibration before that:
