@@ -253,3 +253,37 @@ def test_verdict_statuses_of_a_real_diagnosis():
     assert (level, message, kv['runout_detected']) == ('WARN', 'runout', 'true')
     level, message, kv = by_name['gear_analyzer: vibration']
     assert level == 'WARN' and message == f'no verdict: {result.errors["vibration"]}'
+
+
+def test_diagnose_window_lets_the_vibration_wait_for_its_span():
+    # the node's diagnose call (gear_analysis.stream.diagnose_window) on a quasi-static run-out
+    # of 6 um, 10 revolutions: with 'auto' and a window of 12 revolutions (short of 40 + 2) the
+    # vibration source is not run and says why; the LTE gives its verdict. A record the LTE
+    # cannot analyse either (4 revolutions, its window 8) fails naming both.
+    import numpy as np
+    import pytest
+
+    from gear_analysis.diagnosis.pipeline import AnalysisSettings, RigSignals
+    from gear_analysis.errors import AnalysisError
+    from gear_analysis.stream import diagnose_window
+    from gear_analysis.synthetic import quasi_static_signals
+    from gear_rig.contract.truth import NominalGearing
+
+    fs, shaft_hz = 75_000.0, 1000.0 / 60.0
+    geometry = NominalGearing(28, 28, 3.175e-3, 0.3490658503988659)
+    st = AnalysisSettings(window_revolutions=8, vibration_window_revolutions=40)
+
+    def signals(revolutions):
+        phi = 2 * np.pi * shaft_hz * np.arange(int(fs * revolutions / shaft_hz)) / fs
+        s = quasi_static_signals(phi, torque_n_m=20.0, runout_m=6e-6)
+        return RigSignals(fs_hz=fs, sample_index=np.arange(phi.size), theta_1_rad=phi,
+                          theta_2_rad=-s['theta_2_rad'])
+    result = diagnose_window(signals(10), geometry, source='auto', revolutions=12.0, settings=st)
+    assert list(result.by_source) == ['lte']
+    assert [g.fault for g in result.by_source['lte'].gears] == ['runout']
+    assert result.errors == {'vibration': 'waiting for 40 revolutions since the start or the '
+                                          'last operating-point change '
+                                          '(vibration_window_revolutions), 10.0 so far'}
+    with pytest.raises(AnalysisError, match=r'needs 8 complete revolutions.*; vibration: '
+                                            r'waiting for 40 revolutions'):
+        diagnose_window(signals(4), geometry, source='auto', revolutions=6.0, settings=st)

@@ -519,6 +519,30 @@ def sources_for_window(source: str, revolutions: float, settings) -> tuple[str, 
     return source, {}
 
 
+def diagnose_window(signals, geometry, *, source: str, revolutions: float, settings,
+                    ensembles=None):
+    """``sources.diagnose`` of a live window of ``revolutions`` [1] (:func:`sources_for_window`).
+
+    A source that waits for its span is listed in the result's ``errors`` with the reason; when
+    the sources run give no verdict either, the :class:`~gear_analysis.errors.AnalysisError`
+    raised names both.
+    """
+    from gear_analysis.diagnosis.sources import SourceDiagnoses, diagnose
+    from gear_analysis.errors import AnalysisError
+
+    run, waiting = sources_for_window(source, revolutions, settings)
+    try:
+        result = diagnose(signals, geometry, source=run, settings=settings, ensembles=ensembles)
+    except AnalysisError as exc:
+        if not waiting:
+            raise
+        raise AnalysisError(f'{exc}' + ''.join(f'; {src}: {why}' for src, why in
+                                                waiting.items())) from exc
+    if waiting:
+        result = SourceDiagnoses(by_source=result.by_source, errors={**waiting, **result.errors})
+    return result
+
+
 # -- tachometer pulses ---------------------------------------------------------------------------
 
 #: longest a window waits for the tachometer pulses of its interval [s of stream]: the pulses

@@ -31,7 +31,7 @@ from rclpy.node import Node
 from gear_analysis.ros.messages import block_values, diagnosis_msg, stream_status_level
 from gear_analysis.ros.messages import stream_status_values, verdict_statuses
 from gear_analysis.ros.parameters import ANALYZER_NODE_NAME, ANALYZER_PARAMETERS, GEAR_KEYS
-from gear_analysis.ros.parameters import check_source, fixed_gearing
+from gear_analysis.ros.parameters import WINDOW_KEYS, check_source, fixed_gearing
 from gear_rig import node_support as ns
 from gear_rig.contract import channels, qos
 from gear_rig.contract.stamps import stamp_to_s
@@ -58,9 +58,7 @@ class AnalyzerNode(Node):
         p = self._p
         self._fixed_gearing = fixed_gearing({k: p(f'gears.{k}') for k in GEAR_KEYS})
         self.source = check_source(p('source'), SOURCES)
-        self.settings = AnalysisSettings(
-            window_revolutions=int(p('window_revolutions')),
-            vibration_window_revolutions=int(p('vibration_window_revolutions')))
+        self.settings = AnalysisSettings(**{k: int(p(k)) for k in WINDOW_KEYS})
         due, span = live_spans(self.source, self.settings)
         self._vib = (p('vibration_topic'), p('vibration_channel'))
         self._enc, self._te = p('encoder_topic'), p('transmission_error_topic')
@@ -108,10 +106,8 @@ class AnalyzerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._worker = threading.Thread(target=self._work, name='gear_analysis', daemon=True)
         self._worker.start()
-        self.get_logger().info(f'analysing {list(topics)} in windows of '
-                               f'{self.settings.window_revolutions} revolutions (LTE), '
-                               f'{self.settings.vibration_window_revolutions} (vibration), '
-                               f'source {self.source}, a verdict every {due} revolutions')
+        self.get_logger().info(f'analysing {list(topics)}, source {self.source}, windows (LTE, '
+                               f'vibration) {[p(k) for k in WINDOW_KEYS]} revolutions, due {due}')
 
     def _p(self, name):
         return self.get_parameter(name).value
@@ -235,28 +231,22 @@ class AnalyzerNode(Node):
 
     def _analyse(self, w, tach: dict) -> None:
         from gear_analysis.diagnosis.metrics import VarianceEnsemble
-        from gear_analysis.diagnosis.sources import SourceDiagnoses, diagnose
         from gear_analysis.errors import AnalysisError
         from gear_analysis.io.blocks import rig_signals_from_window
-        from gear_analysis.stream import sources_for_window
+        from gear_analysis.stream import diagnose_window
 
         if w.epoch != self._epoch:   # NA4/NB4 reference: per operating condition
             self._epoch = w.epoch
             self._ensembles = {'na4': VarianceEnsemble(), 'nb4': VarianceEnsemble()}
         signals = rig_signals_from_window(w, encoders=self._enc, transmission_error=self._te,
                                  vibration=self._vib, accelerometers=self._acc, tach=tach)
-        # the vibration verdict waits for its longer window after a start or a change
-        source, waiting = sources_for_window(self.source, w.revolutions, self.settings)
         t0 = time.perf_counter()
-        try:
-            result = diagnose(signals, self.geometry, source=source,
-                              settings=self.settings, ensembles=self._ensembles)
-            if waiting:
-                result = SourceDiagnoses(by_source=result.by_source,
-                                         errors={**waiting, **result.errors})
+        try:   # the vibration verdict waits for its longer window after a start or a change
+            result = diagnose_window(signals, self.geometry, source=self.source,
+                                     revolutions=w.revolutions, settings=self.settings,
+                                     ensembles=self._ensembles)
         except AnalysisError as exc:
-            self.last_error = f'analysis failed: {exc}' + ''.join(
-                f'; {src}: {why}' for src, why in waiting.items())
+            self.last_error = f'analysis failed: {exc}'
             self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
             self._publish_statuses([('ERROR', ns.status_name(self, 'analysis'),
                                      self.last_error, {})])

@@ -14,6 +14,8 @@ from gear_rig.parameter_spec import ParameterSpec
 ANALYZER_NODE_NAME = 'gear_analyzer'
 #: the ``gears.*`` parameters: the nominal gearing of a real rig (all four or none)
 GEAR_KEYS = ('n_teeth_1', 'n_teeth_2', 'module_m', 'pressure_angle_rad')
+#: the windows of the LTE and the vibration source (``AnalysisSettings`` fields of these names)
+WINDOW_KEYS = ('window_revolutions', 'vibration_window_revolutions')
 
 _P = ParameterSpec
 ANALYZER_PARAMETERS = (
