@@ -140,10 +140,18 @@ def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
     # the LTE averages 8 revolutions, the vibration 40 (vibration_window_revolutions): windows
     # come every 8 revolutions from 8 + 2 (guard) on, and the vibration verdict from the
     # window that holds 40 + 2, so the windows at 10, 18, 26 and 34 revolutions (1000 rpm:
-    # 0.6-2.0 s) have none; a window tracked on the pulses ends at the newest pulse, so it holds
-    # its revolutions inside them; the stream's first window (it starts before the first
-    # pulse) may lack one more (gear_analysis.stream.TachBuffers.window_end_limit)
-    assert 4 <= int(account['no_verdict_vibration']) <= 5, account
+    # 0.6-2.0 s) have none and say why; a window tracked on the pulses ends at the newest
+    # pulse, so it holds its revolutions inside them; the stream's first window (it starts
+    # before the first pulse) may lack one more (gear_analysis.stream.TachBuffers.
+    # window_end_limit). A gap in what the lossy analyser received (a starved machine: 7 gaps
+    # in one run at load 4) restarts both windows, and the vibration waits again.
+    waits = [st.message for arr in msgs.get('/diagnostics', []) for st in arr.status
+             if st.name == 'gear_analyzer: vibration' and st.message.startswith('no verdict')]
+    assert len(waits) == int(account['no_verdict_vibration']), (waits, account)
+    assert all('waiting for 40 revolutions' in m or 'complete revolutions' in m
+               for m in waits), waits
+    if int(account['gaps']) == 0:
+        assert 4 <= len(waits) <= 5, account
     spans = {d.source: d.window_revolutions for d in msgs['/gear_rig/diagnosis']}
     assert spans == {'lte': 8.0, 'vibration': 40.0}, spans
     rtf = _achieved_rtf(msgs)
