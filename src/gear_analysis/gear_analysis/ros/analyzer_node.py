@@ -31,7 +31,7 @@ from rclpy.node import Node
 from gear_analysis.ros.messages import block_values, diagnosis_msg, stream_status_level
 from gear_analysis.ros.messages import stream_status_values, verdict_statuses
 from gear_analysis.ros.parameters import ANALYZER_NODE_NAME, ANALYZER_PARAMETERS, GEAR_KEYS
-from gear_analysis.ros.parameters import check_source, fixed_gearing
+from gear_analysis.ros.parameters import WINDOW_KEYS, check_source, fixed_gearing
 from gear_rig import node_support as ns
 from gear_rig.contract import channels, qos
 from gear_rig.contract.stamps import stamp_to_s
@@ -53,18 +53,19 @@ class AnalyzerNode(Node):
 
         from gear_analysis.diagnosis.pipeline import AnalysisSettings
         from gear_analysis.diagnosis.sources import SOURCES
-        from gear_analysis.stream import LiveWindows, TachBuffers, needed_columns
+        from gear_analysis.stream import LiveWindows, TachBuffers, live_spans, needed_columns
 
         p = self._p
         self._fixed_gearing = fixed_gearing({k: p(f'gears.{k}') for k in GEAR_KEYS})
         self.source = check_source(p('source'), SOURCES)
-        self.settings = AnalysisSettings(window_revolutions=int(p('window_revolutions')))
+        self.settings = AnalysisSettings(**{k: int(p(k)) for k in WINDOW_KEYS})
+        due, span = live_spans(self.source, self.settings)
         self._vib = (p('vibration_topic'), p('vibration_channel'))
         self._enc, self._te = p('encoder_topic'), p('transmission_error_topic')
         self._acc = p('accelerometer_topic') if self.source != 'lte' else ''
         topics = needed_columns(self._enc, self._te, self._vib, self._acc,
                                 channels.ACCELEROMETER_CHANNELS)
-        self.windows = LiveWindows(topics, window_revolutions=self.settings.window_revolutions,
+        self.windows = LiveWindows(topics, window_revolutions=due, span_revolutions=span,
                                    hop_revolutions=p('hop_revolutions'),
                                    settle_s=p('settle_s'), max_buffer_s=p('buffer_max_s'))
         shafts = tuple(s for s in ('input', 'output') if p(f'tachometer_{s}_topic'))
@@ -105,9 +106,8 @@ class AnalyzerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._worker = threading.Thread(target=self._work, name='gear_analysis', daemon=True)
         self._worker.start()
-        self.get_logger().info(f'analysing {list(topics)} in windows of '
-                               f'{self.settings.window_revolutions} revolutions, source '
-                               f'{self.source}')
+        self.get_logger().info(f'analysing {list(topics)}, source {self.source}, windows (LTE, '
+                               f'vibration) {[p(k) for k in WINDOW_KEYS]} revolutions, due {due}')
 
     def _p(self, name):
         return self.get_parameter(name).value
@@ -231,9 +231,9 @@ class AnalyzerNode(Node):
 
     def _analyse(self, w, tach: dict) -> None:
         from gear_analysis.diagnosis.metrics import VarianceEnsemble
-        from gear_analysis.diagnosis.sources import diagnose
         from gear_analysis.errors import AnalysisError
         from gear_analysis.io.blocks import rig_signals_from_window
+        from gear_analysis.stream import diagnose_window
 
         if w.epoch != self._epoch:   # NA4/NB4 reference: per operating condition
             self._epoch = w.epoch
@@ -241,9 +241,10 @@ class AnalyzerNode(Node):
         signals = rig_signals_from_window(w, encoders=self._enc, transmission_error=self._te,
                                  vibration=self._vib, accelerometers=self._acc, tach=tach)
         t0 = time.perf_counter()
-        try:
-            result = diagnose(signals, self.geometry, source=self.source,
-                              settings=self.settings, ensembles=self._ensembles)
+        try:   # the vibration verdict waits for its longer window after a start or a change
+            result = diagnose_window(signals, self.geometry, source=self.source,
+                                     revolutions=w.revolutions, settings=self.settings,
+                                     ensembles=self._ensembles)
         except AnalysisError as exc:
             self.last_error = f'analysis failed: {exc}'
             self.get_logger().error(self.last_error, throttle_duration_sec=5.0)
