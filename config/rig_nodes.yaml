@@ -26,7 +26,7 @@
 /**/gear_analyzer:
   ros__parameters:
     window_revolutions: 8      # [1] complete input-shaft revolutions per verdict (LTE window)
-    vibration_window_revolutions: 40   # [1] the vibration source's window (none before 40)
+    vibration_window_revolutions: 8   # [1] the vibration source's window (offline default 40; 40 live loses data on 2 cores, docs/live_rig.md)
     hop_revolutions: 0.0       # [1] between verdicts (0 = window_revolutions); live
     settle_s: 0.1              # [s] skipped after an operating-point change or a restart; live
     buffer_max_s: 20.0         # [s] most stream time buffered per topic

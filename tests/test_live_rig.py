@@ -128,7 +128,10 @@ def _achieved_rtf(msgs) -> list[float]:
 
 
 def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
-    res, bag = _run_rig(rig_env(ros_env), tmp_path, 'index_error_gear1.yaml', 10.0, 1.0)
+    # the vibration source on its offline window of 40 revolutions (the live default is 8:
+    # 40 overloads a 2-core machine at real time over a long run, docs/live_rig.md)
+    res, bag = _run_rig(rig_env(ros_env), tmp_path, 'index_error_gear1.yaml', 10.0, 1.0,
+                        '--vibration-window-revolutions', 40)
     msgs = read_bag_messages(bag)
     _check_stream(msgs, 10.0)
     verdicts = _verdicts(msgs)
@@ -188,7 +191,7 @@ def test_rig_runout_as_fast_as_possible(ros_processes, ros_env, tmp_path):
 
 
 def test_rig_healthy(ros_processes, ros_env, tmp_path):
-    # 3 s at 1000 rpm: 50 revolutions, so the vibration source (40 + 2) gives a verdict too
+    # 3 s at 1000 rpm: 50 revolutions (the vibration source on the live default of 8)
     _, bag = _run_rig(rig_env(ros_env), tmp_path, 'healthy.yaml', 3.0, 0.0)
     msgs = read_bag_messages(bag)
     _check_stream(msgs, 3.0)

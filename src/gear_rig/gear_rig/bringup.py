@@ -59,7 +59,7 @@ class NodeSpec:
 def rig_nodes(*, config: str, real_time_factor: float = 1.0, duration_s: float = 0.0,
               record: str = '', split_size_mb: float = 0.0, start_paused: bool = False,
               scenario: str = '', overrides: tuple[str, ...] = (), block_size: int = 0,
-              window_revolutions: int = 8, vibration_window_revolutions: int = 40,
+              window_revolutions: int = 8, vibration_window_revolutions: int = 8,
               topics: str = 'all', float32: bool = False,
               compression: str = 'none') -> list[NodeSpec]:
     """The nodes of one rig: simulator, analyser and (with ``record``, a bag path) the recorder.

@@ -776,9 +776,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='samples per block (default: the config simulation.block_size_samples)')
     p.add_argument('--window-revolutions', type=int, default=8,
                    help='revolutions per analysis window of the LTE source (default 8)')
-    p.add_argument('--vibration-window-revolutions', type=int, default=40,
-                   help='revolutions per analysis window of the vibration source (default 40; '
-                        'its verdict comes every --window-revolutions from the last 40)')
+    p.add_argument('--vibration-window-revolutions', type=int, default=8,
+                   help='revolutions per analysis window of the vibration source (default 8; 40 '
+                        'overloads a 2-core machine at real time, docs/live_rig.md)')
     p.add_argument('--set', action='append', metavar='KEY=VALUE',
                    help='override a rig-file parameter (dotted key, YAML value); repeatable')
     p.add_argument('--at', action='append', type=parse_at, metavar='T:PARAM=VALUE',

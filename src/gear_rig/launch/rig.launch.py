@@ -12,8 +12,9 @@ Arguments (``name:=value``):
 * ``record``: bag path; empty (default) = no recorder;
 * ``split_size_mb``: record a folder of complete bags of about this size (default 0 = one bag);
 * ``window_revolutions``: revolutions per verdict, and per window of the LTE source (default 8);
-* ``vibration_window_revolutions``: revolutions per window of the vibration source (default 40;
-  its verdict comes every ``window_revolutions`` from the last 40, none before 40);
+* ``vibration_window_revolutions``: revolutions per window of the vibration source (default 8
+  on the live rig: a 40-revolution window overloads a 2-core machine at real time,
+  docs/live_rig.md; longer than ``window_revolutions``, none before that many revolutions);
 * ``topics``, ``float32``, ``compression``: the recorder's compact-bag options, as
   ``gear-sim simulate --topics/--float32/--compression`` (defaults ``all``, ``false``,
   ``none``; e.g. ``topics:=cm float32:=true compression:=zstd``).
@@ -31,7 +32,7 @@ ARGUMENTS = {
     'record': ('', 'bag to record every rig topic into (empty: no recorder)'),
     'split_size_mb': ('0.0', 'record a folder of bags of about this many MB (0: one bag)'),
     'window_revolutions': ('8', 'input-shaft revolutions per verdict (the LTE window)'),
-    'vibration_window_revolutions': ('40', "input-shaft revolutions of the vibration source's "
+    'vibration_window_revolutions': ('8', "input-shaft revolutions of the vibration source's "
                                      'window'),
     'topics': ('all', 'block topics the recorder keeps: all, cm, sensors or a comma-separated '
                'list (encoders,accelerometers)'),

@@ -8,7 +8,7 @@
   <arg name="real_time_factor" default="1.0"/>
   <arg name="duration_s" default="0.0"/>
   <arg name="window_revolutions" default="8"/>
-  <arg name="vibration_window_revolutions" default="40"/>
+  <arg name="vibration_window_revolutions" default="8"/>
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
     <node pkg="gear_analysis" exec="analyzer" name="gear_analyzer" output="screen">

@@ -41,9 +41,10 @@ ANALYZER_PARAMETERS = (
        '(every source the inputs allow, one Diagnosis each)'),
     _P('window_revolutions', 8, '[1] complete input-shaft revolutions per verdict of the LTE '
        'source', 1, 1000),
-    _P('vibration_window_revolutions', 40, '[1] complete input-shaft revolutions per verdict of '
+    _P('vibration_window_revolutions', 8, '[1] complete input-shaft revolutions per verdict of '
        'the vibration source (none before that many since a start or an operating-point '
-       'change)', 1, 1000),
+       'change; 8 live: the offline default 40 overloads a 2-core machine at real time)', 1,
+       1000),
     _P('hop_revolutions', 0.0, '[1] input-shaft revolutions between verdicts (0 = '
        'window_revolutions, or vibration_window_revolutions for source vibration); live',
        0.0, 1000.0, read_only=False),
