@@ -113,13 +113,14 @@ def test_diagnose_a_gear_sim_bag(tmp_path, capsys):
                          f'{ROOT / "src" / "gear_rig"}',
            'PATH': '/usr/bin:/bin', 'HOME': str(tmp_path)}
     # the suite's own kernel and table caches, where it names them: a fresh one makes this run
-    # compile every kernel (minutes on a busy machine) and rebuild the mesh tables
+    # compile every kernel (minutes on a busy machine) and rebuild the mesh tables; the
+    # timeout is a hang guard: a cold compile beside two CPU-bound processes took over 300 s
     env.update({k: os.environ[k] for k in ('NUMBA_CACHE_DIR', 'GEAR_SIM_CACHE_DIR')
                 if k in os.environ})
     proc = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'simulate',
                            str(ROOT / 'config' / 'scenarios' / 'index_error_gear1.yaml'),
                            '--duration', '0.66', '--output', str(bag)],
-                          env=env, capture_output=True, text=True, timeout=300)
+                          env=env, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr
     # 0.66 s at 1000 rpm: 11 revolutions, short of the vibration source's default 40
     assert main(['diagnose', str(bag), '--json']) == 0
