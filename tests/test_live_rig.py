@@ -153,8 +153,12 @@ def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
     assert len(waits) == int(account['no_verdict_vibration']), (waits, account)
     assert all('waiting for 40 revolutions' in m or 'complete revolutions' in m
                for m in waits), waits
+    # A window the analyser had no time for (a busy machine: windows_skipped) is never analysed,
+    # so it says nothing: each skipped window may remove one of the four waits (CI at 2026-12-17
+    # got 2 waits with no gap, two of the early windows skipped)
     if int(account['gaps']) == 0:
-        assert 4 <= len(waits) <= 5, account
+        skipped = int(account['windows_skipped'])
+        assert max(0, 4 - skipped) <= len(waits) <= 5, account
     spans = {d.source: d.window_revolutions for d in msgs['/gear_rig/diagnosis']}
     assert spans == {'lte': 8.0, 'vibration': 40.0}, spans
     rtf = _achieved_rtf(msgs)
