@@ -112,11 +112,13 @@ def test_diagnose_a_gear_sim_bag(tmp_path, capsys):
     env = {'PYTHONPATH': f'{ROOT / "src" / "gear_sim"}:{ROOT / "src" / "gear_analysis"}:'
                          f'{ROOT / "src" / "gear_rig"}',
            'PATH': '/usr/bin:/bin', 'HOME': str(tmp_path)}
-    # the suite's own kernel and table caches, where it names them: a fresh one makes this run
-    # compile every kernel (minutes on a busy machine) and rebuild the mesh tables; the
-    # timeout is a hang guard: a cold compile beside two CPU-bound processes took over 300 s
+    # the suite's own kernel and table caches: those it names, else the user's cache folder, where
+    # `make setup` put the ahead-of-time kernels (gear_sim.dynamics._aot). A fresh HOME without
+    # them makes this run compile every kernel with the JIT: 384 s in CI, and over the 900 s
+    # hang guard in a fresh clone beside two helpers' simulations (load 5, 2026-12-17)
     env.update({k: os.environ[k] for k in ('NUMBA_CACHE_DIR', 'GEAR_SIM_CACHE_DIR')
                 if k in os.environ})
+    env['XDG_CACHE_HOME'] = os.environ.get('XDG_CACHE_HOME') or str(Path.home() / '.cache')
     proc = subprocess.run([sys.executable, '-m', 'gear_sim.cli.main', 'simulate',
                            str(ROOT / 'config' / 'scenarios' / 'index_error_gear1.yaml'),
                            '--duration', '0.66', '--output', str(bag)],
