@@ -76,6 +76,8 @@ VIBRATION_WINDOW = AnalysisSettings.vibration_window_revolutions
 #: entries; off, the features are those of 16)
 #: 17: the rig file's step-averaged mesh reading, every passband harmonic in the mesh-wide
 #: tests, the bearings' lines fitted (vib11's variant S1)
+#: (vib13's order-1 AM axis, ``--am-axis``, is a feature variant with its own cache entries -
+#: give it its own ``--cache``; off, the features are those of 17)
 FEATURES_VERSION = 17
 
 
@@ -520,7 +522,8 @@ def cv_lte(tune: list[dict], *, folds: int = 5, repeats: int = 3, seed: int = 1)
 
 
 def tune_vibration(tune: list[dict], order1_test: str = 'coherent',
-                   alias_guard: float | None = None) -> vb.VibrationThresholds:
+                   alias_guard: float | None = None, split: str | None = None
+                   ) -> vb.VibrationThresholds:
     """Tune the vibration constants on the tuning half: best accuracy, no healthy target flagged.
 
     The mesh-wide rule (issue 9): ``order1_log10p`` and ``tooth_log10p`` are false-alarm
@@ -542,7 +545,13 @@ def tune_vibration(tune: list[dict], order1_test: str = 'coherent',
     ``alias_guard`` (default :data:`ALIAS_GUARD`): the aliasing-fold guard of the rule
     (``VibrationThresholds.alias_guard``); the guarded targets' order-1 evidence is taken as 0
     here too, so the order-1 floor is the largest healthy value the rule actually reads.
+
+    ``split`` (default :data:`SPLIT`): the AM/PM split of a detected order-1 modulation,
+    ``'axis'`` (``runout_am_axis_rad`` on a grid of -89 to 60 degrees of ``am_axis_angle_rad``,
+    vib13, measured, not shipped; -89 degrees reads every one with AM as run-out, as the
+    amplitude split's grid floor does) or ``'amplitude'`` (``runout_am_pm_amplitude``, shipped).
     """
+    split = SPLIT if split is None else split
     guard = ALIAS_GUARD if alias_guard is None else float(alias_guard)
     o1_name = 'order1_harmonic_log10p' if order1_test == 'harmonics' else 'order1_log10p'
     rows = [(_feat(r['vibration'][t]), lab) for r in tune if 'vibration' in r
@@ -564,14 +573,23 @@ def tune_vibration(tune: list[dict], order1_test: str = 'coherent',
     t_floor = max(FALSE_ALARM_LOG10P, 1.05 * max(f.tooth_log10p for f in healthy))
     o1_grid = o1_floor * np.geomspace(1.0, 3.0, 12)
     t_grid = t_floor * np.geomspace(1.0, 3.0, 12)
-    ratio_grid = np.geomspace(0.05, 5.0, 40)
+    if split == 'axis':
+        # the axis split: run-out where the AM's axis leads the PM by at least the threshold
+        # (from -90 degrees up: a tie keeps the split that changes least)
+        ang = arr('am_axis_angle_rad')
+        ang = np.where(np.isfinite(ang), ang, -0.5 * math.pi)
+        ratio_grid = np.radians(np.arange(-89.0, 61.0, 1.0))
+        split_rr = (ang[None, :] + 0.5 * math.pi) / (ratio_grid[:, None] + 0.5 * math.pi)
+    else:
+        ratio_grid = np.geomspace(0.05, 5.0, 40)
+        split_rr = ratio[None, :] / ratio_grid[:, None]
     best = None
     for mod_thr in np.geomspace(0.01, 0.3, 25):
         sb = np.minimum(mod / mod_thr, sb_snr / snr_thr)                       # (n,)
         strong = mod / mod_thr
         det = o1[None, :] / o1_grid[:, None]                                   # (o, n)
         tw = tooth[None, :] / t_grid[:, None]                                  # (t, n)
-        rr = ratio[None, :] / ratio_grid[:, None]                              # (q, n)
+        rr = split_rr                                                          # (q, n)
         o, t, q = det[:, None, None, :], tw[None, :, None, :], rr[None, None, :, :]
         idx = np.maximum(np.maximum(sb, t), np.minimum(o, 1.0 / np.maximum(q, 1e-300)))
         ro = np.minimum(np.minimum(o, q), np.minimum(1.0 / np.maximum(strong, 1e-300),
@@ -585,12 +603,17 @@ def tune_vibration(tune: list[dict], order1_test: str = 'coherent',
         index_modulation=round(best[1], 5), index_snr=snr_thr, runout_sideband_1=math.inf,
         source='tuned', index_pm_snr=math.inf, index_pm_high_z=math.inf,
         order1_log10p=round(best[2], 3), tooth_log10p=round(best[3], 3),
-        runout_am_pm_amplitude=round(best[4], 4),
-        order1_per_harmonic=order1_test == 'harmonics', alias_guard=guard)
+        runout_am_pm_amplitude=round(best[4], 4) if split != 'axis' else 0.05,
+        order1_per_harmonic=order1_test == 'harmonics', alias_guard=guard,
+        runout_am_axis_rad=round(best[4], 4) if split == 'axis' else math.inf)
 
 
 #: false-alarm probability per target and test of the mesh-wide terms, as ``-log10 p``
 FALSE_ALARM_LOG10P = 4.0
+#: the tuner's AM/PM split of a detected order-1 modulation (``--split``): ``'axis'``, the
+#: order-1 AM's axis against the PM (``am_axis_angle_rad``, vib13), or
+#: ``'amplitude'``, ``am_pm_amplitude`` (the rule before)
+SPLIT = 'amplitude'
 #: the tuner's aliasing-fold guard (``VibrationThresholds.alias_guard``, cycles over the
 #: window; ``--alias-guard``): off (0), as shipped; the fold it would guard against is the
 #: simulator's fixed-step artefact, not a rig's (0.5, the half cycle that
@@ -599,7 +622,8 @@ FALSE_ALARM_LOG10P = 4.0
 ALIAS_GUARD = 0.0
 
 
-def _vibration_variant(mesh_harmonics, scatter_keep, weight_pool=None, line_fit=None) -> str:
+def _vibration_variant(mesh_harmonics, scatter_keep, weight_pool=None, line_fit=None,
+                       am_axis: bool = False) -> str:
     """Set the mesh-wide test variant; returns its name for the cache ('' if shipped).
 
     The variant is set in the module constants of ``vibration`` (inherited by the worker
@@ -620,12 +644,18 @@ def _vibration_variant(mesh_harmonics, scatter_keep, weight_pool=None, line_fit=
     if line_fit is not None and int(line_fit) != vb.LINE_FIT_HARMONICS:
         vb.LINE_FIT_HARMONICS = int(line_fit)
         parts.append(f'line_fit={int(line_fit)}')
+    if am_axis and not vb.AM_AXIS_FEATURE:
+        vb.AM_AXIS_FEATURE = True
+        parts.append('am_axis')
     return ','.join(parts)
 
 
 def _feat(f: dict) -> vb.VibrationFeatures:
-    return vb.VibrationFeatures(**{x.name: f[x.name] for x in
-                                   dataclasses.fields(vb.VibrationFeatures)})
+    # a feature a cached run of this FEATURES_VERSION lacks is one its variant does not compute
+    # (``am_axis_angle_rad`` without ``--am-axis``): its default, NaN
+    return vb.VibrationFeatures(**{x.name: f[x.name] if x.name in f or
+                                   x.default is dataclasses.MISSING else x.default
+                                   for x in dataclasses.fields(vb.VibrationFeatures)})
 
 
 def confusion(results: list[dict], verdicts) -> tuple[np.ndarray, list]:
@@ -709,6 +739,14 @@ def main(argv=None) -> int:
                         "alone (default, shipped), or it and one test per passband harmonic, "
                         "Bonferroni (order1_harmonic_log10p; vib9, measured, not shipped: it "
                         "nears its threshold on the default healthy rig)")
+    p.add_argument('--am-axis', action='store_true',
+                   help="compute the order-1 AM's axis against the PM (am_axis_angle_rad, "
+                        "vibration.AM_AXIS_FEATURE; vib13, measured, not shipped): a feature "
+                        "variant with its own cache entries; --split axis needs it")
+    p.add_argument('--split', choices=('axis', 'amplitude'), default=SPLIT,
+                   help="the vibration tuner's AM/PM split of a detected order-1 modulation: "
+                        "the order-1 AM's axis against the PM (am_axis_angle_rad) or the "
+                        "amplitude ratio am_pm_amplitude (default %(default)s)")
     p.add_argument('--alias-guard', type=float, default=ALIAS_GUARD,
                    help="the vibration rule's aliasing-fold guard: no order-1 evidence where "
                         "(fs / f_shaft) mod Z lies within this many cycles over the window of "
@@ -733,8 +771,10 @@ def main(argv=None) -> int:
     TOOTH_MIN_T = args.tooth_min_t
     NESTED_MULTIPLE = args.nested_multiple
     COHERENT_STAIRCASE = not args.incoherent_staircase
+    if args.split == 'axis' and not args.am_axis:
+        p.error('--split axis reads am_axis_angle_rad: give --am-axis')
     variant = _vibration_variant(args.mesh_harmonics, args.scatter_keep, args.weight_pool,
-                                 args.line_fit_harmonics)
+                                 args.line_fit_harmonics, args.am_axis)
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
     cases = make_cases(args.cases, args.seed)
@@ -771,7 +811,7 @@ def main(argv=None) -> int:
     set_a = sorted([r for r in results if r['seed_set'] == args.seed], key=lambda r: r['id'])
     set_b = [r for r in results if r['seed_set'] == args.holdout_seed]
     tune, hold = split_halves(set_a, args.cases, args.seed)
-    th = (tune_vibration(tune, args.order1_test, args.alias_guard) if args.tune
+    th = (tune_vibration(tune, args.order1_test, args.alias_guard, args.split) if args.tune
           else vb.VIBRATION_CALIBRATED)
     th = dataclasses.replace(th, source=(
         f'scripts/make_vibration_dataset.py --cases {args.cases} --seed {args.seed}: tuned on '

@@ -183,10 +183,13 @@ def analyze_vibration(signals: RigSignals, geometry: NominalGearing, *,
         fit = (vb.bearing_line_orders(geometry.bearings, gear, z / z_other,
                                       n_harmonics=vb.LINE_FIT_HARMONICS)
                if vb.LINE_FIT_HARMONICS > 0 else None)
+        # the sign of the order-1 AM's axis against the PM (vb.am_axis_angle): +1 gear 1, -1
+        # gear 2, 0 (its magnitude) for a pair, whose run-out may be on either gear
+        sense = 0 if geometry.is_one_to_one else (1 if gear == 1 else -1)
         feats, demod = vb.vibration_features(
             res, n_teeth=z, own_channels=own,
             other_teeth=None if geometry.is_one_to_one else z_other, bearing_lines=lines,
-            fit_lines=fit)
+            fit_lines=fit, sense=sense)
         # where the DAQ's sampling folds the mesh harmonics near fs (vb.alias_fold_offset)
         f_shaft = abs(res.mean_shaft_frequency_hz)
         feats = dataclasses.replace(feats, alias_fold_offset=(

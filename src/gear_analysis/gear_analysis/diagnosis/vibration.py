@@ -90,6 +90,14 @@ it, and it is off again: on the default healthy rig it reads 2.8-4.8 against its
 4.881 (the bearings' eighth ball-pass harmonic, ``8 BPFO = Z + 0.966``, intermodulated with the
 mesh, within the 8-revolution resolution of an order-1 sideband: docs/analysis.md).
 
+Measured in vib13, not shipped (:data:`AM_AXIS_FEATURE` False): the *axis* of the order-1 AM
+against the mesh PM (:func:`am_axis_angle`, feature ``am_axis_angle_rad``). A run-out's order-1
+AM changes sign from harmonic to harmonic and channel to channel (so the coherent AM cancels), but
+lies on one axis leading the PM (median 19-45 deg by pair on the labelled set), an eq. 3 index
+error's near the PM's own (median about 1 deg); with the split ``runout_am_axis_rad`` in place of
+``runout_am_pm_amplitude`` the tuner finds no gain on the tuning half (the tails overlap), so the
+amplitude split stays (docs/analysis.md, Calibration, "Tried in vib13").
+
 Features (per gear; per pair for 1:1), from the synchronous powers summed over the channels and
 harmonics: ``carrier = sum S_{mZ}``, ``sideband_1 = sum S_{mZ+-1}``,
 ``sideband_high = sum_{k=2..B} S_{mZ+-k}``::
@@ -209,6 +217,12 @@ LINE_FIT_CYCLES = 1.0
 #: singular values of the bearing lines' columns below this fraction of the largest are
 #: dropped (:func:`line_fit_test`): lines that close over the window are one line (review9)
 LINE_FIT_RANK_TOL = 1e-8
+#: compute the axis of the order-1 AM against the mesh PM (feature ``am_axis_angle_rad``,
+#: :func:`am_axis_angle`; issue 9, vib13) where the caller gives the gear's sense. Measured, not
+#: shipped (False): the axis split it allows (``VibrationThresholds.runout_am_axis_rad``) gains
+#: nothing on the labelled set's tuning half (docs/analysis.md, Calibration); off, the feature
+#: is NaN and every other feature is that of FEATURES_VERSION 17
+AM_AXIS_FEATURE = False
 
 
 @dataclass(frozen=True)
@@ -253,6 +267,11 @@ class VibrationThresholds:
         The aliasing-fold guard, in cycles over the window (0: off): where the fold order
         lies within ``alias_guard / n_revolutions`` of order 1 (``alias_fold_offset``), the
         order-1 terms take no evidence (:func:`alias_fold_guarded`) [1].
+    runout_am_axis_rad : float
+        Finite: the AM/PM split of a detected order-1 modulation reads ``am_axis_angle_rad``
+        instead of ``am_pm_amplitude``: at or above this angle, run-out; below, an index error
+        [rad] (``split = (angle + pi/2) / (runout_am_axis_rad + pi/2)``; infinite: the amplitude
+        split, the rule before vib13).
     """
 
     index_modulation: float
@@ -268,6 +287,7 @@ class VibrationThresholds:
     runout_am_pm_amplitude: float = 1.0
     order1_per_harmonic: bool = False
     alias_guard: float = 0.0
+    runout_am_axis_rad: float = math.inf
 
 
 #: Shipped since vib12 (FEATURES_VERSION 17, the vibration source's own 40-revolution window,
@@ -380,6 +400,12 @@ class VibrationFeatures:
         1 where a bearing line lies within ``0.5 / R`` of modulation order 1: the order-1 tests
         (``pm1_log10p``, ``am1_log10p``, ``order1_log10p``, ``order1_harmonic_log10p``) are then
         not made (0) [1].
+    am_axis_angle_rad : float
+        Axis of the order-1 AM relative to the mesh's order-1 PM, signed by the gear
+        (:func:`am_axis_angle`) [rad], in ``[-pi/2, pi/2]``: leading (about +20-35 deg) for a
+        run-out, near 0 for an eq. 3 index error; ``-pi/2`` where no harmonic and channel
+        carries order-1 AM; NaN where not computed (:data:`AM_AXIS_FEATURE` off, as shipped;
+        issue 9, vib13).
     """
 
     carrier_rms_m_s2: float
@@ -407,6 +433,7 @@ class VibrationFeatures:
     alias_fold_offset: float = math.nan
     n_bearing_orders: int = 0
     bearing_order1: int = 0
+    am_axis_angle_rad: float = math.nan
 
     def as_dict(self) -> dict:
         """Feature name -> value (the fields in order; flat numbers, so no deep copy)."""
@@ -466,7 +493,8 @@ def n_mesh_harmonics(n_teeth: int, n_per_rev: int, max_harmonics: int | None = 6
 def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
                        own_channels=None, other_teeth: int | None = None,
                        mesh_wide_harmonics=_DEFAULT, scatter_keep=_DEFAULT,
-                       weight_keep=_DEFAULT, bearing_lines=None, fit_lines=None
+                       weight_keep=_DEFAULT, bearing_lines=None, fit_lines=None,
+                       sense: int | None = None
                        ) -> tuple[VibrationFeatures, DemodResult]:
     """Features of one shaft's accelerometer TSA (``res.revolutions`` (R, N, channels)).
 
@@ -483,6 +511,9 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
     before), left out of the modulation tests (:func:`bearing_modulation_orders`).
     ``fit_lines``: bearing line orders the mesh-wide tests fit where one lies within
     :data:`LINE_FIT_CYCLES` ``/ R`` of a tested order (:func:`line_offsets`; ``None``: none).
+    ``sense``: the sign of :func:`am_axis_angle` for this target (+1 gear 1, -1 gear 2, 0 a
+    pair; ``None``: not computed, ``am_axis_angle_rad`` NaN; computed only where
+    :data:`AM_AXIS_FEATURE` is set).
     """
     every = res.revolutions if res.revolutions.ndim == 3 else res.revolutions[..., None]
     n = every.shape[1]
@@ -491,14 +522,15 @@ def vibration_features(res: TsaResult, *, n_teeth: int, max_harmonics: int = 6,
         coef_all, n, n_teeth=n_teeth, max_harmonics=max_harmonics, own_channels=own_channels,
         other_teeth=other_teeth, mesh_wide_harmonics=mesh_wide_harmonics,
         scatter_keep=scatter_keep, weight_keep=weight_keep, bearing_lines=bearing_lines,
-        fit_lines=fit_lines)
+        fit_lines=fit_lines, sense=sense)
 
 
 def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth: int,
                                max_harmonics: int = 6, own_channels=None,
                                other_teeth: int | None = None,
                                mesh_wide_harmonics=_DEFAULT, scatter_keep=_DEFAULT,
-                               weight_keep=_DEFAULT, bearing_lines=None, fit_lines=None
+                               weight_keep=_DEFAULT, bearing_lines=None, fit_lines=None,
+                               sense: int | None = None
                                ) -> tuple[VibrationFeatures, DemodResult]:
     """:func:`vibration_features` from the revolutions' order coefficients.
 
@@ -562,6 +594,11 @@ def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth:
     if bearing_order1:              # a bearing line reads as once-per-turn: no order-1 test
         mesh_wide.update(pm1_log10p=0.0, am1_log10p=0.0, order1_log10p=0.0)
         o1_h = 0.0
+    axis_angle = math.nan
+    if sense is not None and AM_AXIS_FEATURE:
+        offsets1 = (line_offsets(fit_lines, z, [1], n_rev)[0]
+                    if fit_lines is not None and len(fit_lines) else None)
+        axis_angle = am_axis_angle(coef_all, z, wide, int(sense), offsets1)
     feats = VibrationFeatures(
         carrier_rms_m_s2=float(math.sqrt(car)),
         modulation_ratio=float(math.sqrt((sb1 + high) / car)),
@@ -577,8 +614,81 @@ def features_from_coefficients(coef_all: np.ndarray, n_per_rev: int, *, n_teeth:
         pm_high_z=float(pm_high_z), order1_harmonic_log10p=float(o1_h),
         order1_best_harmonic=int(np.argmax(per_h)) + 1,
         n_bearing_orders=int(orders.size - kept.size), bearing_order1=bearing_order1,
-        **mesh_wide)
+        am_axis_angle_rad=float(axis_angle), **mesh_wide)
     return feats, demod
+
+
+def am_axis_angle(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, sense: int,
+                  offsets=None) -> float:
+    """Axis of the mesh's order-1 AM relative to its order-1 PM, signed by the gear [rad].
+
+    What it reads (issue 9, vib13): under run-out the AM of every harmonic and channel lies on
+    one axis tilted against the mesh PM, leading it in the faulty gear's sense (measured on the
+    labelled set's run-outs, FEATURES_VERSION 17: median +19 deg on 21/37, +34 deg on 25/31,
+    concentration 0.8-1.0), while an eq. 3 index error's order-1 AM lies near the PM's own axis
+    (median about 0, spread +-20 deg). A plausible mechanism, not derived here: the centre's
+    offset along the line of action shifts the mesh phase (the PM, :func:`mesh_modulation`),
+    the offset across the line of centres turns that line and with it the mesh force's
+    direction, whose projection on each accelerometer axis the channel reads as AM (its sign
+    and size the channel's and harmonic's own, its phase that of the tangential offset); the
+    two offsets are the one eccentricity seen at two angles. An index error moves teeth along
+    the pitch circle and turns no line: its AM is the load the displaced teeth take or give up,
+    in step with their displacement.
+
+    Per harmonic ``h`` and channel ``c``, ``pm_hc`` and ``am_hc`` are the order-1 PM (scaled to
+    harmonic 1) and AM of :func:`mesh_modulation`'s per-revolution values, averaged over the
+    revolutions (least squares beside the bearing lines ``offsets`` near order 1, the model of
+    :func:`line_fit_test`); ``P`` is their inverse-variance mean PM. The axis is half the angle
+    of the doubled-angle mean of ``am_hc / P`` weighted by the AM's excess significance
+    ``max(|am_hc|^2 / var - 1, 0)`` (an axis, not a direction: each channel's projection has
+    its own sign). ``sense``: +1 for gear 1, -1 for gear 2 (the angle's sign flips with the
+    gear), 0 for a pair whose faulty gear is unknown (the angle's magnitude). Returns the angle
+    in ``[-pi/2, pi/2]``; ``-pi/2`` where no harmonic and channel carries AM (index-like).
+    """
+    z = int(n_teeth)
+    h = np.asarray(harmonics)
+    base = h * z
+    c0, live = _carriers(coef[:, base, :].mean(axis=0))                  # (M, C)
+    u = coef[:, base + 1, :] / c0                                         # (R, M, C)
+    lo = np.conj(coef[:, base - 1, :] / c0)
+    n_rev = coef.shape[0]
+    q = np.ones(n_rev, complex)
+    rank = 0
+    pm = (u - lo) / 1j / h[None, :, None].astype(float)
+    am = u + lo
+    d = np.zeros(0) if offsets is None else np.asarray(offsets, dtype=float)
+    d = d[np.isfinite(d)]
+    if d.size:
+        r = np.arange(n_rev)
+        basis, sv, _ = np.linalg.svd(np.exp(2j * np.pi * r[:, None] * d[None, :]),
+                                     full_matrices=False)
+        basis = basis[:, sv > sv[0] * LINE_FIT_RANK_TOL]
+        rank = basis.shape[1]
+        q = q - basis @ (basis.conj().T @ q)
+        proj = basis @ basis.conj().T
+        pm = pm - np.einsum('rs,smc->rmc', proj, pm)
+        am = am - np.einsum('rs,smc->rmc', proj, am)
+    qq = float(np.real(np.vdot(q, q)))
+    dof = n_rev - 1 - rank
+    if dof < 1 or not qq * 1e6 > n_rev:
+        return -math.pi / 2
+    stats = []
+    for x in (pm, am):
+        mu = np.tensordot(q.conj(), x, axes=(0, 0)) / qq                  # (M, C)
+        res = x - q[:, None, None] * mu
+        var = np.sum(np.abs(res) ** 2, axis=0) / dof / qq
+        stats.append((mu, var))
+    (pm_m, pm_v), (am_m, am_v) = stats
+    wp = np.where(live, 1.0 / np.maximum(pm_v, 1e-300), 0.0)
+    if not np.sum(wp) > 0:
+        return -math.pi / 2
+    p_mean = np.sum(wp * pm_m) / np.sum(wp)
+    w = np.where(live, np.maximum(np.abs(am_m) ** 2 / np.maximum(am_v, 1e-300) - 1.0, 0.0), 0.0)
+    if not np.sum(w) > 0 or p_mean == 0:
+        return -math.pi / 2
+    c2 = np.sum(w * np.exp(2j * np.angle(am_m * np.exp(-1j * np.angle(p_mean))))) / np.sum(w)
+    angle = float(np.angle(c2)) / 2.0
+    return abs(angle) if int(sense) == 0 else float(np.sign(sense)) * angle
 
 
 def harmonic_order1_log10p(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray) -> np.ndarray:
@@ -1115,7 +1225,11 @@ def _classify_mesh_wide(f: VibrationFeatures, th: VibrationThresholds, index_sco
     if alias_fold_guarded(f, th.alias_guard):       # the fold reads as a once-per-turn line
         order1 = 0.0
     tooth = f.tooth_log10p / th.tooth_log10p
-    ratio = f.am_pm_amplitude / th.runout_am_pm_amplitude
+    if math.isfinite(th.runout_am_axis_rad):      # the AM's axis (vib13); NaN: not known
+        ang = f.am_axis_angle_rad if math.isfinite(f.am_axis_angle_rad) else -math.pi / 2
+        ratio = (ang + math.pi / 2) / max(th.runout_am_axis_rad + math.pi / 2, 1e-300)
+    else:
+        ratio = f.am_pm_amplitude / th.runout_am_pm_amplitude
     strong = f.modulation_ratio / th.index_modulation
     index_score = max(index_score, tooth, min(order1, 1.0 / max(ratio, 1e-300)))
     runout_score = min(order1, ratio, 1.0 / max(strong, 1e-300), 1.0 / max(tooth, 1e-300))
