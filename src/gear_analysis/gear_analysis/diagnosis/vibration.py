@@ -402,10 +402,10 @@ class VibrationFeatures:
         not made (0) [1].
     am_axis_angle_rad : float
         Axis of the order-1 AM relative to the mesh's order-1 PM, signed by the gear
-        (:func:`am_axis_angle`) [rad], in ``[-pi/2, pi/2]``: leading (median +19 to +45 deg by
-        pair) for a run-out, near 0 for an eq. 3 index error; ``-pi/2`` where no harmonic and channel
-        carries order-1 AM; NaN where not computed (:data:`AM_AXIS_FEATURE` off, as shipped;
-        issue 9, vib13).
+        (:func:`am_axis_angle`) [rad], in ``[-pi/2, pi/2]``: leading (median +19 to +45 deg
+        by pair) for a run-out, near 0 for an eq. 3 index error; ``-pi/2`` where no harmonic
+        and channel carries order-1 AM; NaN where not computed (:data:`AM_AXIS_FEATURE` off,
+        as shipped; issue 9, vib13).
     """
 
     carrier_rms_m_s2: float
@@ -624,16 +624,16 @@ def am_axis_angle(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, sense: 
 
     What it reads (issue 9, vib13): under run-out the AM of every harmonic and channel lies on
     one axis tilted against the mesh PM, leading it in the faulty gear's sense (measured on the
-    labelled set's run-outs, FEATURES_VERSION 17: median +19 deg on 21/37, +34 deg on 25/31, 45 deg
-    in magnitude on 28/28, concentration 0.8-1.0), while an eq. 3 index error's order-1 AM lies
-    near the PM's own axis (unequal pairs: median +1 deg, 10th-90th percentile -25 to +31). A plausible mechanism, not derived here: the centre's
-    offset along the line of action shifts the mesh phase (the PM, :func:`mesh_modulation`),
-    the offset across the line of centres turns that line and with it the mesh force's
-    direction, whose projection on each accelerometer axis the channel reads as AM (its sign
-    and size the channel's and harmonic's own, its phase that of the tangential offset); the
-    two offsets are the one eccentricity seen at two angles. An index error moves teeth along
-    the pitch circle and turns no line: its AM is the load the displaced teeth take or give up,
-    in step with their displacement.
+    labelled set's run-outs, FEATURES_VERSION 17: median +19 deg on 21/37, +34 deg on 25/31,
+    45 deg in magnitude on 28/28, concentration 0.8-1.0), while an eq. 3 index error's order-1
+    AM lies near the PM's own axis (unequal pairs: median +1 deg, 10th-90th percentile -25 to
+    +31). A plausible mechanism, not derived here: the centre's offset along the line of action
+    shifts the mesh phase (the PM, :func:`mesh_modulation`), the offset across the line of
+    centres turns that line and with it the mesh force's direction, whose projection on each
+    accelerometer axis the channel reads as AM (its sign and size the channel's and harmonic's
+    own, its phase that of the tangential offset); the two offsets are the one eccentricity seen
+    at two angles. An index error moves teeth along the pitch circle and turns no line: its AM
+    is the load the displaced teeth take or give up, in step with their displacement.
 
     Per harmonic ``h`` and channel ``c``, ``pm_hc`` and ``am_hc`` are the order-1 PM (scaled to
     harmonic 1) and AM of :func:`mesh_modulation`'s per-revolution values, averaged over the
