@@ -405,3 +405,51 @@ def test_a_start_up_signal_lost_in_a_callback_is_sent_again(ros_env):
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, (res.stdout, res.stderr)
     assert res.stdout.split() == ['status', '0', 'swallowed', '1'], (res.stdout, res.stderr)
+
+
+_SIGNAL_IN_MODULE_INIT = r"""
+import os, signal, sys, threading, time
+from gear_rig import node_support
+
+
+def factory():
+    threading.Timer(0.2, os.kill, args=(os.getpid(), signal.SIGINT)).start()
+    try:
+        t_end = time.monotonic() + 120.0
+        while time.monotonic() < t_end:
+            time.sleep(0.05)
+    except KeyboardInterrupt as exc:
+        # what a pybind11 extension's module init makes of an exception raised inside it
+        # (scipy.spatial's _distance_pybind: "ImportError: initialization failed")
+        raise ImportError('initialization failed') from exc
+    print('never interrupted')
+    sys.exit(3)
+
+
+def broken_factory():
+    raise ImportError('no module named gear_nothing')
+
+
+which = sys.argv[1]
+print('status', node_support.run_node(factory if which == 'interrupt' else broken_factory, [],
+                                      prog='init_test'))
+"""
+
+
+def test_a_start_up_signal_inside_an_extension_init_is_the_interrupt(ros_env):
+    """A start-up interrupt that an extension's init turns into an ImportError stops quietly.
+
+    Fresh clone at 5a3c174 under load: SIGINT to gear-rig while the analyser imported scipy in its
+    configure; scipy.spatial's pybind11 init reported the KeyboardInterrupt as "ImportError:
+    initialization failed" and the analyser's log carried the traceback. An ImportError with no
+    interrupt behind it is still a fault and still raises.
+    """
+    res = subprocess.run([sys.executable, '-c', _SIGNAL_IN_MODULE_INIT, 'interrupt'],
+                         env=rig_env(ros_env), capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, (res.stdout, res.stderr)
+    assert res.stdout.split() == ['status', '0'], (res.stdout, res.stderr)
+    assert 'Traceback' not in res.stderr, res.stderr
+    res = subprocess.run([sys.executable, '-c', _SIGNAL_IN_MODULE_INIT, 'broken'],
+                         env=rig_env(ros_env), capture_output=True, text=True, timeout=300)
+    assert res.returncode == 1, (res.stdout, res.stderr)
+    assert 'ImportError: no module named gear_nothing' in res.stderr, res.stderr
