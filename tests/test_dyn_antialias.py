@@ -28,6 +28,7 @@ import math
 import numpy as np
 import pytest
 
+from gear_rig.contract import channels
 from gear_sim.dynamics import integrator as it
 from gear_sim.dynamics import mesh_forces as mf
 from gear_sim.dynamics import model as md
@@ -232,3 +233,23 @@ def test_the_rig_file_key_is_strict():
     assert config(AA).simulation.mesh_antialias == 'step_average'
     with pytest.raises(ConfigError, match='simulation.mesh_antialias'):
         config('simulation.mesh_antialias=box')
+
+
+def test_an_unloaded_start_at_top_speed_stays_finite():
+    """A window that grazes contact gets no damping instead of a non-finite ramp.
+
+    Before int13's fix, ``verlet_mm`` x1 with the step-averaged reading diverged 0.16 ms into an
+    unloaded start at the top speed (0 N m, 2000 rad/s: ``dx_1b1/dt is not finite``): a window
+    whose contact part's mean overlap rounded to zero or below read the damping ramp as
+    ``o_mean / dramp`` with the rig file's ``dramp = 0``. ``ode3``, ``verlet`` and the point
+    reading ran there. Now 40 ms run, the outputs finite and the mean mesh force of an
+    unloaded rig small against a loaded one (< 1 N; 10 N m gives ``T / r_b2`` = 239 N).
+    """
+    st = RigStepper(config('simulation.integrator=verlet_mm', AA, 'operating.output_torque_n_m=0',
+                           'operating.input_speed_rad_s=2000'))
+    blocks = [st.advance(750) for _ in range(4)]
+    for b in blocks:
+        for sig in b.signals.values():
+            assert np.all(np.isfinite(sig.data))
+    total = np.concatenate([b.signals[channels.MESH_FORCES_TOPIC].data[:, -1] for b in blocks])
+    assert abs(float(np.mean(total))) < 1.0

@@ -301,7 +301,13 @@ def _window_force(xr, half, x_rate, a_eff, a_rate, side, it, wt, n_t, n_roll, k_
     inv_l = 1.0 / l_i if slow else inv_w
     c = 2.0 * zeta * math.sqrt(k_i * inv_l * m_e)
     o_mean = o_i * inv_l
-    if o_mean < dramp:
+    if o_mean < 0.0:
+        # a contact part whose mean overlap rounds below zero (a window that grazes contact):
+        # no damping, as the point reading has none without overlap. Without this branch the
+        # ramp's o_mean / dramp was -inf for the rig file's dramp = 0, the force not finite,
+        # and verlet_mm x1 diverged at 0 N m, 2000 rad/s (int13, docs/measurements.md).
+        c = 0.0
+    elif o_mean < dramp:
         xd = o_mean / dramp
         c *= xd * xd * (3.0 - 2.0 * xd)
     rate = a_rate - g_i * inv_l * x_rate
