@@ -267,7 +267,9 @@ def reference_mesh(cfg, tables, errors, sign, zeta, q, v, torque, step_s=0.0):
                     continue
                 damping = 2 * zeta * math.sqrt(k_i / l_i * _me(cfg, tables)) * l_i / (2 * half)
                 ramp = cfg.simulation.mesh_damping_ramp_m
-                if o_i / l_i < ramp:
+                if o_i / l_i < 0.0:
+                    damping = 0.0         # a window grazing contact: no damping without overlap
+                elif o_i / l_i < ramp:
                     x = o_i / l_i / ramp
                     damping *= x * x * (3.0 - 2.0 * x)
                 rate = ((cd1 - cd2) @ t + sigma * (rb1 * w1 + rb2 * w2)
