@@ -65,12 +65,8 @@ def test_preload_with_an_empty_cache_loads_and_compiles_nothing(tmp_path):
 
 
 def test_preloaded_kernels_are_the_cached_ones_and_give_the_same_results():
-    # both on the Numba kernels: with the ahead-of-time build in place (`make setup`) the plain
-    # run's single run takes the compiled `_advance` and never writes its Numba cache, so it could
-    # not warm what the preload loads (a fresh clone, 2026-12-17: `_advance` loaded 0 overloads)
-    jit = {'GEAR_SIM_AOT': '0'}
-    plain = _run('plain', 'run', jit)              # warms the cache if it is cold
-    pre = _run('preload', 'run', jit)
+    plain = _run('plain', 'run')                   # warms the cache if it is cold
+    pre = _run('preload', 'run')
     n = len(pre['after_import'])
     assert all(c >= 1 for c in pre['after_import']), pre['after_import']
     assert pre['misses_after_import'] == [0] * n   # loaded from disk, not compiled
