@@ -339,14 +339,6 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
         logger = node.get_logger() if node is not None else rclpy.logging.get_logger(prog)
         logger.fatal(f'cannot start: {exc}')
         status = 2
-    except Exception as exc:
-        # the start-up interrupt raised while an extension module initialises (e.g. scipy's
-        # pybind11 modules imported by the analyser's first configure) comes back as that
-        # module's ImportError "initialization failed", caused by the KeyboardInterrupt: the
-        # same interrupt, not a fault (a fresh clone, 2026-12-17, printed it as a traceback)
-        if not (interrupted_start and _interrupt_in_chain(exc)):
-            raise
-        constructing[0] = False
     finally:
         constructing[0] = False
         if profiles:
@@ -365,17 +357,6 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
             signal.signal(sig, handler)
         sys.unraisablehook = previous_hook
     return status
-
-
-def _interrupt_in_chain(exc: BaseException) -> bool:
-    """Whether a ``KeyboardInterrupt`` is in ``exc``'s chain (``__cause__`` / ``__context__``)."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
-        seen.add(id(exc))
-        exc = exc.__cause__ or exc.__context__
-    return False
 
 
 def diagnostic_array(stamp_s: float, statuses):
