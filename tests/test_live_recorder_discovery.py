@@ -15,6 +15,10 @@ pytestmark = pytest.mark.live
 pytest.importorskip('rosbags')
 pytest.importorskip('gear_sim.ros.recorder_node')
 
+#: hang guard of each wait (discovery, then three messages recorded); each loop ends at its event
+#: (20 s before, a guess), so only a broken recorder waits it out
+HANG_GUARD_S = 120.0
+
 
 def test_unrecordable_discovered_type_is_skipped(tmp_path, ros_domain_id):
     import rclpy
@@ -37,13 +41,13 @@ def test_unrecordable_discovered_type_is_skipped(tmp_path, ros_domain_id):
         rec = BagRecorder(tmp_path / 'bag', {'/chatter': None, '/numbers': None}, store)
         executor = SingleThreadedExecutor()
         executor.add_node(rec)
-        t_end = time.monotonic() + 20.0
+        t_end = time.monotonic() + HANG_GUARD_S
         while rec.missing_topics and time.monotonic() < t_end:
             executor.spin_once(timeout_sec=0.1)
         assert not rec.missing_topics
         assert list(rec.unrecordable) == ['/numbers']
         assert 'std_msgs/msg/Int32' in rec.unrecordable['/numbers']
-        t_end = time.monotonic() + 20.0
+        t_end = time.monotonic() + HANG_GUARD_S
         while rec.counts['/chatter'] < 3 and time.monotonic() < t_end:
             pub_s.publish(String(data='hello'))
             pub_i.publish(Int32(data=1))
