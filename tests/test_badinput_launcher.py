@@ -405,3 +405,49 @@ def test_a_start_up_signal_lost_in_a_callback_is_sent_again(ros_env):
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, (res.stdout, res.stderr)
     assert res.stdout.split() == ['status', '0', 'swallowed', '1'], (res.stdout, res.stderr)
+
+
+_INTERRUPT_IN_EXTENSION_INIT = r"""
+import os, signal, sys, threading, time
+from gear_rig import node_support
+
+
+def factory():
+    threading.Timer(0.2, os.kill, args=(os.getpid(), signal.SIGTERM)).start()
+    try:
+        t_end = time.monotonic() + 120.0
+        while time.monotonic() < t_end:
+            time.sleep(0.05)
+    except KeyboardInterrupt as exc:   # as an extension module's initialisation turns it
+        raise ImportError('initialization failed') from exc
+    print('never interrupted')
+    sys.exit(3)
+
+
+print('status', node_support.run_node(factory, [], prog='init_test'))
+"""
+
+
+def test_a_start_up_signal_turned_into_an_import_error_is_one_line(ros_env):
+    """A start-up interrupt an extension module's initialisation re-raises as its own error.
+
+    CI at 5a3c174 (cold caches, load 5): SIGINT to gear-rig during the model build; its SIGTERM
+    reached the analyser inside ``import scipy.signal`` (scipy.spatial's pybind11 module), whose
+    initialisation turned the KeyboardInterrupt into "ImportError: initialization failed"; the
+    node died of it with a traceback in its log. It is the same stop: status 0, one line.
+    """
+    res = subprocess.run([sys.executable, '-c', _INTERRUPT_IN_EXTENSION_INIT],
+                         env=rig_env(ros_env), capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, (res.stdout, res.stderr)
+    assert res.stdout.split() == ['status', '0'], (res.stdout, res.stderr)
+    assert 'Traceback' not in res.stderr, res.stderr
+    assert ('init_test: the start-up interrupt was raised inside the construction and came out '
+            'as ImportError: initialization failed; stopping') in res.stderr, res.stderr
+    # an error of its own during the construction, with no signal, is still a crash
+    plain = _INTERRUPT_IN_EXTENSION_INIT.replace(
+        'threading.Timer(0.2, os.kill, args=(os.getpid(), signal.SIGTERM)).start()',
+        "raise ImportError('initialization failed')")
+    res = subprocess.run([sys.executable, '-c', plain], env=rig_env(ros_env),
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 1 and 'Traceback' in res.stderr, (res.stdout, res.stderr)
+    assert 'ImportError: initialization failed' in res.stderr, res.stderr

@@ -264,6 +264,18 @@ def bound_middleware_queues(argv: list[str]) -> str:
 RESIGNAL_S = 2.0
 
 
+def raised_by_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised by a ``KeyboardInterrupt``: one in its cause or context chain."""
+    seen: set[int] = set()
+    link: BaseException | None = exc
+    while link is not None and id(link) not in seen:
+        if isinstance(link, KeyboardInterrupt):
+            return True
+        seen.add(id(link))
+        link = link.__cause__ or link.__context__
+    return False
+
+
 def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=None,
              config_errors: tuple = ()) -> int:
     """The ``main`` of a node: build, start, spin until SIGINT/SIGTERM, stop, shut down.
@@ -333,12 +345,22 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         constructing[0] = False
-    except (rclpy.exceptions.ParameterException, ValueError, FileNotFoundError,
-            *config_errors) as exc:
+    except Exception as exc:
         constructing[0] = False
-        logger = node.get_logger() if node is not None else rclpy.logging.get_logger(prog)
-        logger.fatal(f'cannot start: {exc}')
-        status = 2
+        if interrupted_start and raised_by_interrupt(exc):
+            # the start-up interrupt raised inside an extension module's initialisation, which
+            # turns it into its own error (scipy.spatial's pybind11 module under a SIGTERM from
+            # gear-rig: "ImportError: initialization failed", CI at 5a3c174): the same stop
+            print(f'{prog}: the start-up interrupt was raised inside the construction and '
+                  f'came out as {type(exc).__name__}: {exc}; stopping', file=sys.stderr,
+                  flush=True)
+        elif isinstance(exc, (rclpy.exceptions.ParameterException, ValueError,
+                              FileNotFoundError, *config_errors)):
+            logger = node.get_logger() if node is not None else rclpy.logging.get_logger(prog)
+            logger.fatal(f'cannot start: {exc}')
+            status = 2
+        else:
+            raise
     finally:
         constructing[0] = False
         if profiles:
