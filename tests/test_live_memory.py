@@ -96,20 +96,28 @@ def test_the_trimmer_keeps_its_period_and_counts():
 def test_the_probe_is_off_by_default_and_names_the_site_that_grew(tmp_path):
     assert memory.MemoryProbe.from_environ('analyzer', {}) is None
     r = _child(f"""
-import json, time
+import json, os, time
 from gear_rig import memory
+path = {str(tmp_path / 'analyzer.memory.jsonl')!r}
+def lines_written(n):   # waits for the probe's thread (a hang guard, not a speed goal)
+    t_end = time.monotonic() + 60
+    while not (os.path.exists(path) and len(open(path).read().splitlines()) >= n):
+        assert time.monotonic() < t_end, 'the probe wrote fewer than %d lines' % n
+        time.sleep(0.02)
 probe = memory.MemoryProbe.from_environ('analyzer')
-time.sleep(0.3)
+lines_written(1)                                   # its first sample: the reference snapshot
 grown = [bytearray(1_000_000) for _ in range(20)]  # 20 MB from this line
-time.sleep(0.5)
+lines_written(2)                                   # a periodic sample after the growth
 probe.close()
-lines = open({str(tmp_path / 'analyzer.memory.jsonl')!r}).read().splitlines()
+lines = open(path).read().splitlines()
 print(json.dumps({{'n': len(lines), 'last': json.loads(lines[-1])}}))
 """, GEAR_MEMORY_PROBE=str(tmp_path), GEAR_MEMORY_PROBE_S='0.2',
                GEAR_MEMORY_PROBE_TRACE='simulator,analyzer')
     last = r['last']
-    assert r['n'] >= 3                                     # every 0.2 s and one at close
+    # the first sample, at least one every 0.2 s, one at close (how many periodic ones fit in
+    # the child's life depends on the machine's speed: the child waits for them, not a clock)
+    assert r['n'] >= 3
     # 1 MB blocks are above glibc's mmap threshold: mmapped, not in an arena
     assert last['RssAnon'] > 20e6 and last['malloc']['mmapped'] > 20e6, last
     site, size_diff = last['top_growth'][0][:2]
-    assert site.endswith(':6') and size_diff >= 20e6, last['top_growth'][:3]
+    assert site.endswith(':12') and size_diff >= 20e6, last['top_growth'][:3]
