@@ -135,7 +135,10 @@ def test_two_namespaced_rigs_in_one_domain_do_not_cross(ros_processes, ros_env, 
     rig_a = ros_processes.start(
         [sys.executable, '-m', 'gear_rig.launcher', 'run', REPO / 'config/scenarios/healthy.yaml',
          '--namespace', 'rig_a', '--duration', duration, '--real-time-factor', 0, '--record',
-         bag_a, '--log-dir', tmp_path / 'logs_a', '--quiet'], timeout_s=600,
+         bag_a, '--log-dir', tmp_path / 'logs_a', '--quiet',
+         # hang guards (each ends at its event): two rigs start and analyse on the shared cores,
+         # and a drain cut short (default 30 s) would lose rig A's verdicts
+         '--startup-timeout', 300, '--drain-timeout', 300], timeout_s=600,
         env={**env, 'TMPDIR': str(tmp_a)})
     specs = runpy.run_path(str(LAUNCH_FILE))['node_specs'](
         {'config': 'config/scenarios/index_error_gear1.yaml', 'real_time_factor': '0',

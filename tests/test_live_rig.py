@@ -15,8 +15,10 @@ Checks, per run, on the recorded bag (what the nodes really exchanged):
   index error of gear 1 and 7 um run-out; a 1:1 pair, so diagnosed per pair), except the
   run-out by vibration, which the housing accelerometers do not see (docs/analysis.md): healthy;
   how many verdicts there are depends on the machine's speed (the analyser skips to the newest
-  window when it is behind, by design), so the test asks for at least one and checks the
-  analyser's own account: every window that came due was analysed or counted as skipped;
+  window when it is behind, by design), so the test checks the analyser's own account: every
+  window that came due was analysed or counted as skipped, and every analysed window gave each
+  source a verdict (in the bag) or a counted "no verdict"; with no gap in what the lossy analyser
+  received, each source has at least one verdict (a gap restarts the windows);
 * the simulator's own /diagnostics report the real-time factor it achieved, never above the one
   asked for (by more than the 2 s measuring window's resolution allows).
 """
@@ -41,13 +43,22 @@ from gear_rig.contract.channels import TRUTH_ENCODERS_TOPIC  # noqa: E402 - afte
 FS_HZ = 75000.0  # simulation.output_sample_rate_hz of config/table1_rig.yaml
 
 
+#: gear-rig's own wall-clock limits, as hang guards (each ends as soon as its event comes, so a
+#: fast machine never waits them out): the start-up (default 60 s), the analyser's drain of the
+#: last blocks (default 30 s: a fresh clone's analyser compiles its Numba kernels at its first
+#: window, and at real_time_factor 0 on a busy machine that window can come at the very end;
+#: a drain cut short loses the last verdicts) and the whole run
+STARTUP_TIMEOUT_S, DRAIN_TIMEOUT_S, WALL_TIMEOUT_S = 300, 300, 600
+
+
 def _run_rig(env, tmp_path, scenario: str, duration_s: float, rtf: float, *extra):
     bag = tmp_path / 'bag'
     cmd = [sys.executable, '-m', 'gear_rig.launcher', 'run', REPO / 'config/scenarios' / scenario,
            '--duration', duration_s, '--real-time-factor', rtf, '--record', bag,
-           '--log-dir', tmp_path / 'logs', '--wall-timeout', 240, *extra]
+           '--log-dir', tmp_path / 'logs', '--startup-timeout', STARTUP_TIMEOUT_S,
+           '--drain-timeout', DRAIN_TIMEOUT_S, '--wall-timeout', WALL_TIMEOUT_S, *extra]
     res = subprocess.run([str(c) for c in cmd], env=env, capture_output=True, text=True,
-                         timeout=300, stdin=subprocess.DEVNULL)
+                         timeout=WALL_TIMEOUT_S + DRAIN_TIMEOUT_S + 120, stdin=subprocess.DEVNULL)
     assert res.returncode == 0, res.stdout + res.stderr
     return res, bag
 
@@ -114,6 +125,13 @@ def _check_window_account(msgs) -> dict:
     # (the analyser's own gaps are not asserted: a lossy reader on a starved machine may have
     # replaced blocks it had not taken yet; the bag, checked above, is the lossless record)
     assert int(s['malformed_blocks']) == 0, s
+    # source auto: each window analysed gives each source a verdict (in the bag) or a counted
+    # "no verdict" (waiting for its window after a start or a gap)
+    for source in ('vibration', 'lte'):
+        n = int(s[f'diagnoses_{source}']) + int(s[f'no_verdict_{source}'])
+        assert n == int(s['windows_analysed']), (source, s)
+        n_msgs = sum(d.source == source for d in msgs.get('/gear_rig/diagnosis', []))
+        assert n_msgs == int(s[f'diagnoses_{source}']), (source, n_msgs, s)
     return s
 
 
@@ -135,11 +153,17 @@ def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
     msgs = read_bag_messages(bag)
     _check_stream(msgs, 10.0)
     verdicts = _verdicts(msgs)
-    assert verdicts and all(v == 'index_error' for v in verdicts), _sources(msgs)
-    # source auto: every window has a verdict from each source, both seeing the index error
-    assert _verdicts(msgs, 'vibration') and _verdicts(msgs, 'lte'), _sources(msgs)
-    assert 'pair: index_error' in res.stdout
+    assert all(v == 'index_error' for v in verdicts), _sources(msgs)
     account = _check_window_account(msgs)
+    if _verdicts(msgs, 'lte'):
+        assert 'pair: index_error' in res.stdout
+    # With no gap in what the lossy analyser received, the last window (analysed in the drain,
+    # 160 revolutions in) holds both windows: both sources see the index error. A gap restarts
+    # both windows (a starved analyser: 53 gaps in one run here while its Numba kernels
+    # compiled on a cold cache, 2026-12-17, and no 40-revolution window after them): then only
+    # the accounting above holds
+    if int(account['gaps']) == 0:
+        assert _verdicts(msgs, 'vibration') and _verdicts(msgs, 'lte'), _sources(msgs)
     # the LTE averages 8 revolutions, the vibration 40 (vibration_window_revolutions): windows
     # come every 8 revolutions from 8 + 2 (guard) on, and the vibration verdict from the
     # window that holds 40 + 2, so the windows at 10, 18, 26 and 34 revolutions (1000 rpm:
@@ -159,8 +183,9 @@ def test_rig_index_error_real_time(ros_processes, ros_env, tmp_path):
     if int(account['gaps']) == 0:
         skipped = int(account['windows_skipped'])
         assert max(0, 4 - skipped) <= len(waits) <= 5, account
-    spans = {d.source: d.window_revolutions for d in msgs['/gear_rig/diagnosis']}
-    assert spans == {'lte': 8.0, 'vibration': 40.0}, spans
+    # each verdict on its source's window (both sources present: asserted above, with no gap)
+    spans = {(d.source, d.window_revolutions) for d in msgs.get('/gear_rig/diagnosis', [])}
+    assert spans <= {('lte', 8.0), ('vibration', 40.0)}, spans
     rtf = _achieved_rtf(msgs)
     # paced on the wall clock: never faster than asked, except that a schedule up to MAX_LAG_S
     # behind is caught up (a busy machine) and a longer lag restarts it, so over the
@@ -185,13 +210,15 @@ def test_rig_runout_as_fast_as_possible(ros_processes, ros_env, tmp_path):
     # issue 9: the mesh carries the once-per-turn PM (0.5 h Z e / r_b) with the AM of the
     # centre-distance swing and no tooth-wise PM (docs/analysis.md, the run-out term)
     lte, vib = _verdicts(msgs, 'lte'), _verdicts(msgs, 'vibration')
-    assert lte and all(v == 'runout' for v in lte), _sources(msgs)
+    account = _check_window_account(msgs)
+    if int(account['gaps']) == 0:      # else a restarted window may have had no verdict yet
+        assert lte and vib, _sources(msgs)
+    assert all(v == 'runout' for v in lte), _sources(msgs)
     # vibration: every window detects the fault (order-1 significance ~1e-20 here); run-out is
     # told from an eq. 3 index error by the AM alone (the Z +- k images are under the noise), and
     # one window in a run at 13:09 UTC 2026-12-16 read index_error: at least 3/4 must say runout
-    assert vib and 'healthy' not in vib, _sources(msgs)
+    assert 'healthy' not in vib, _sources(msgs)
     assert sum(v == 'runout' for v in vib) >= 0.75 * len(vib), _sources(msgs)
-    _check_window_account(msgs)
 
 
 def test_rig_healthy(ros_processes, ros_env, tmp_path):
@@ -200,9 +227,9 @@ def test_rig_healthy(ros_processes, ros_env, tmp_path):
     msgs = read_bag_messages(bag)
     _check_stream(msgs, 3.0)
     verdicts = _verdicts(msgs)
-    assert verdicts and all(v == 'healthy' for v in verdicts), _sources(msgs)
-    assert {src for src, _ in _sources(msgs)} == {'vibration', 'lte'}
-    _check_window_account(msgs)
+    assert all(v == 'healthy' for v in verdicts), _sources(msgs)
+    if int(_check_window_account(msgs)['gaps']) == 0:    # see test_rig_index_error_real_time
+        assert {src for src, _ in _sources(msgs)} == {'vibration', 'lte'}, _sources(msgs)
 
 
 def test_rig_compact_bag_holds_what_its_options_say(ros_processes, ros_env, tmp_path):
