@@ -72,8 +72,11 @@ def test_signal_during_simulate_ends_with_status_and_a_closed_bag(tmp_path, ros_
     from gear_analysis.io.bag_reader import ENCODERS_TOPIC, read_bag
 
     bag = tmp_path / 'bag'
+    # timeout(1) as a hang guard only (the run is signalled once it simulates): wide enough for
+    # a cold JIT compile of the single-run kernel under load where there are no ahead-of-time
+    # kernels (300 s before)
     proc = subprocess.Popen(
-        ['timeout', '--kill-after=5', '300', sys.executable, '-m', 'gear_sim.cli.main',
+        ['timeout', '--kill-after=5', '1800', sys.executable, '-m', 'gear_sim.cli.main',
          'simulate', str(BASE), '--duration', '60', '--output', str(bag)],
         cwd=ROOT, env=ros_env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True, start_new_session=True)

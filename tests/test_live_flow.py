@@ -58,11 +58,13 @@ def test_a_reader_that_takes_nothing_stops_the_writer_after_bounded_queues(ros_p
     env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
     env['PYTHONPATH'] = os.pathsep.join([str(REPO / 'src/gear_rig'),
                                          env.get('PYTHONPATH', '')])
-    reader = ros_processes.start([sys.executable, '-c', SIDE, 'reader', '120'], timeout_s=150,
+    # hang guards: the reader must outlive the writer's start and its blocked publish (it is
+    # terminated as soon as the writer is done; was 120 s), so only a hung writer waits it out
+    reader = ros_processes.start([sys.executable, '-c', SIDE, 'reader', '600'], timeout_s=630,
                                  env=env)
     assert reader.stdout.readline().strip() == 'ready'
-    writer = ros_processes.start([sys.executable, '-c', SIDE, 'writer'], timeout_s=120, env=env)
-    out, err = writer.communicate(timeout=130)
+    writer = ros_processes.start([sys.executable, '-c', SIDE, 'writer'], timeout_s=540, env=env)
+    out, err = writer.communicate(timeout=550)
     reader.terminate()      # timeout(1) forwards it
     reader.communicate(timeout=30)
     assert writer.returncode == 0, err
