@@ -248,11 +248,19 @@ def test_a_warm_start_does_not_import_the_quasistatic_solver(tmp_path):
     from gear_sim.mesh import quasistatic
 
     assert validity.MAX_GAP_PER_MODULE == quasistatic.MAX_GAP_PER_MODULE
+    from gear_sim.dynamics import _aot
+
+    # a table cache of its own, with the ahead-of-time kernels of this machine where `make setup`
+    # built them ($GEAR_SIM_CACHE_DIR/kernels): without them the first start's advance compiled
+    # the single-run kernel with the JIT (a fresh clone's cache is cold: minutes under load)
+    if _aot.cache_directory().is_dir():
+        (tmp_path / 'kernels').symlink_to(_aot.cache_directory(), target_is_directory=True)
     env = dict(os.environ, GEAR_SIM_CACHE_DIR=str(tmp_path))
     env['PYTHONPATH'] = os.pathsep.join(str(REPO / 'src' / p) for p in ('gear_rig', 'gear_sim'))
     cfg = str(REPO / 'config' / 'table1_rig.yaml')
+    # hang guard (not a speed goal) wide enough for that cold compile where there is no build
     runs = [subprocess.run([sys.executable, '-c', _START_IMPORTS, cfg], env=env,
-                           capture_output=True, text=True, timeout=600) for _ in range(2)]
+                           capture_output=True, text=True, timeout=1800) for _ in range(2)]
     for proc in runs:
         assert proc.returncode == 0, proc.stderr[-2000:]
     # the first start builds the tables (the solver), the second reads them from the cache

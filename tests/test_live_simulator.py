@@ -45,6 +45,7 @@ class Probe:
 
     def __init__(self):
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from gear_msgs.msg import GroundTruth, SignalBlock
         from rosgraph_msgs.msg import Clock
 
@@ -71,6 +72,14 @@ class Probe:
         self.node.create_subscription(Clock, '/clock',
                                       lambda m: self.clock.append(stamp_to_s(m.clock)),
                                       event_qos(100))
+        # the simulator's own 'stream' status (1 Hz): its state and samples_published
+        self.sim_statuses: list[dict] = []
+        self.node.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: self.sim_statuses.extend(
+                {kv.key: kv.value for kv in st.values} for st in m.status
+                if st.name == 'gear_simulator: stream'),
+            event_qos(100))
         # spun all the time in the background, so the probe never lags behind the stream
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self.node)
@@ -221,18 +230,25 @@ def test_pause_resume_reset_keep_clock_monotonic(ros_processes, ros_env, probe):
 
     res = _gear_rig(env, 'pause')
     assert res.returncode == 0 and 'paused' in res.stdout, res.stderr
-    # the blocks in flight arrive, then nothing for a whole second (quiet, however slow the
-    # machine: the wait is for the stream to go quiet, not a count by a deadline)
-    quiet = {'n': -1, 't': time.monotonic()}
-
-    def went_quiet() -> bool:
-        if len(probe.blocks) != quiet['n']:
-            quiet['n'], quiet['t'] = len(probe.blocks), time.monotonic()
-        return time.monotonic() - quiet['t'] >= 1.0
-    assert probe.spin_until(went_quiet, 120)
+    # Read from the simulator's own account, never from a quiet spell on the wall clock (a
+    # starved reader may get a block in flight late): the block in flight is finished and
+    # published, then the node says 'paused' with its final samples_published; every block up
+    # to there arrives, and later 'paused' statuses (one a second) count no sample more.
+    # The waits are hang guards on events.
+    k0 = len(probe.sim_statuses)
+    assert probe.spin_until(lambda: any(st['state'] == 'paused'
+                                        for st in probe.sim_statuses[k0:]), 120)
+    k1 = next(k for k in range(k0, len(probe.sim_statuses))
+              if probe.sim_statuses[k]['state'] == 'paused')
+    n_samples = int(probe.sim_statuses[k1]['samples_published'])
+    assert probe.spin_until(lambda: probe.end_index() >= n_samples, 120), (probe.end_index(),
+                                                                           n_samples)
+    assert probe.spin_until(lambda: len(probe.sim_statuses) >= k1 + 3, 120)
     n_paused = len(probe.blocks)
-    probe.spin_until(lambda: False, 1.5)
-    assert len(probe.blocks) == n_paused, 'blocks published while paused'
+    later = probe.sim_statuses[k1:]
+    assert all(st['state'] == 'paused' for st in later), later
+    assert {int(st['samples_published']) for st in later} == {n_samples}, later
+    assert probe.end_index() == n_samples, 'blocks published while paused'
 
     res = _gear_rig(env, 'resume')
     assert res.returncode == 0 and 'running' in res.stdout
