@@ -148,6 +148,17 @@ def test_analyzer_gap_and_malformed_block(ros_processes, ros_env, tmp_path, monk
                 pubs[TOPICS[0]].publish(bad)
             if k % 100 == 99:   # half the analyser's reader depth (qos.ANALYZER_DEPTH = 200)
                 wait_for(lambda: received() >= sent, 'a batch was never received')
+            if k == n_before - 1:
+                # before the gap, the analyser's worker catches up, so that the newest window
+                # before the gap is analysed whatever the machine's speed (its first window
+                # compiles its Numba kernels on a cold cache: 13-24 s of analysis in the live
+                # rig runs here, 2026-12-17, while the windows due meanwhile are superseded)
+                wait_for(lambda: received() >= sent and streams[-1]['worker_idle'] == 'true'
+                         and int(streams[-1]['windows_due'])
+                         == int(streams[-1]['windows_analysed'])
+                         + int(streams[-1]['windows_skipped'])
+                         and int(streams[-1]['windows_analysed']) >= 1,
+                         'the analyser never analysed a window before the gap')
         wait_for(lambda: received() >= sent and streams[-1]['worker_idle'] == 'true'
                  and int(streams[-1]['tach_pulses_received'])
                  + int(streams[-1]['tach_pulses_lost']) >= pulses_made
