@@ -40,7 +40,7 @@ PUBLISHER = textwrap.dedent("""
     pub = node.create_publisher(SignalBlock, topic, block_qos())
     t0 = time.monotonic()
     while pub.get_subscription_count() == 0:
-        if time.monotonic() - t0 > 60:
+        if time.monotonic() - t0 > 240:     # a hang guard: the loop ends at the match
             sys.exit('recorder never matched')
         time.sleep(0.02)
     rng = np.random.default_rng(seed)
@@ -50,7 +50,7 @@ PUBLISHER = textwrap.dedent("""
         msg.header.stamp.sec = i
         msg.data = array.array('d', rng.standard_normal(n * c).tobytes())
         pub.publish(msg)
-    ok = pub.wait_for_all_acked(Duration(seconds=60))
+    ok = pub.wait_for_all_acked(Duration(seconds=240))   # returns at the last ack
     print('acked' if ok else 'NOT ACKED', flush=True)
     node.destroy_node()
     rclpy.shutdown()

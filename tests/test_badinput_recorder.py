@@ -51,9 +51,10 @@ def test_sigkilled_recorder_bag_is_recovered_up_to_its_last_chunk(tmp_path, ros_
 
     env = rig_env(ros_env)
     bag = tmp_path / 'bag'
-    recorder = start_block_recorder(ros_processes, env, bag, TOPIC, timeout_s=120)
-    publisher = start_block_publisher(ros_processes, env, K, TOPIC, SEED, timeout_s=90)
-    out, err = publisher.communicate(timeout=100)
+    # hang guards (the publisher ends once its blocks are acknowledged; 120 / 90 s before)
+    recorder = start_block_recorder(ros_processes, env, bag, TOPIC, timeout_s=600)
+    publisher = start_block_publisher(ros_processes, env, K, TOPIC, SEED, timeout_s=300)
+    out, err = publisher.communicate(timeout=310)
     assert publisher.returncode == 0 and 'acked' in out, err
     # Wait until the complete chunks in the file (read as recovery reads them, while the
     # recorder writes) hold all but what one open chunk can hold. No deadline of our own: a

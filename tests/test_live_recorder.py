@@ -19,19 +19,22 @@ pytestmark = pytest.mark.live
 
 TOPIC = '/live_test/blocks'
 SEED = 7
+#: hang guards (each process ends at its event: the publisher once its blocks are acknowledged,
+#: the recorder at the signal, a refused start at once), not speed goals; 90 / 60 / 30 s before
+REC_LIFE_S, PUB_LIFE_S, STOP_S = 600, 300, 120
 
 @pytest.mark.parametrize('stop_signal,k', [(signal.SIGINT, 400), (signal.SIGTERM, 60)])
 def test_recorder_keeps_every_message(tmp_path, ros_processes, ros_env, stop_signal, k):
     env = rig_env(ros_env)
     bag = tmp_path / 'bag'
-    recorder = start_block_recorder(ros_processes, env, bag, TOPIC, timeout_s=90)
-    publisher = start_block_publisher(ros_processes, env, k, TOPIC, SEED, timeout_s=60)
-    out, err = publisher.communicate(timeout=70)
+    recorder = start_block_recorder(ros_processes, env, bag, TOPIC, timeout_s=REC_LIFE_S)
+    publisher = start_block_publisher(ros_processes, env, k, TOPIC, SEED, timeout_s=PUB_LIFE_S)
+    out, err = publisher.communicate(timeout=PUB_LIFE_S + 10)
     assert publisher.returncode == 0, err
     assert 'acked' in out
     # timeout(1) forwards the signal to the recorder it wraps
     recorder.send_signal(stop_signal)
-    rec_out, rec_err = recorder.communicate(timeout=30)
+    rec_out, rec_err = recorder.communicate(timeout=STOP_S)
     assert recorder.returncode == 0, rec_err
     assert f'wrote {k} messages' in rec_out
 
@@ -61,8 +64,8 @@ def test_recorder_refuses_existing_bag(tmp_path, ros_processes, ros_env):
     bag.mkdir()
     proc = ros_processes.start([sys.executable, '-m', 'gear_sim.ros.recorder_node',
                                 '--output', bag],
-                               timeout_s=30, env=rig_env(ros_env))
-    _, err = proc.communicate(timeout=40)
+                               timeout_s=STOP_S, env=rig_env(ros_env))
+    _, err = proc.communicate(timeout=STOP_S + 10)
     assert proc.returncode == 2
     assert 'refusing to overwrite' in err
 
@@ -76,12 +79,12 @@ def test_split_recording_is_a_folder_of_complete_bags(tmp_path, ros_processes, r
     bag = tmp_path / 'bag'
     k = 400
     recorder = start_block_recorder(ros_processes, env, bag, TOPIC, '--split-size-mb', '1',
-                                    timeout_s=90)
-    publisher = start_block_publisher(ros_processes, env, k, TOPIC, SEED, timeout_s=60)
-    _, err = publisher.communicate(timeout=70)
+                                    timeout_s=REC_LIFE_S)
+    publisher = start_block_publisher(ros_processes, env, k, TOPIC, SEED, timeout_s=PUB_LIFE_S)
+    _, err = publisher.communicate(timeout=PUB_LIFE_S + 10)
     assert publisher.returncode == 0, err
     recorder.send_signal(signal.SIGINT)
-    rec_out, rec_err = recorder.communicate(timeout=30)
+    rec_out, rec_err = recorder.communicate(timeout=STOP_S)
     assert recorder.returncode == 0, rec_err
     parts = sorted(bag.glob('part_*'))
     assert len(parts) >= 7 and f'in {len(parts)} parts' in rec_out, rec_out
@@ -104,12 +107,12 @@ def test_float32_zstd_recording_reads_back_within_float32_rounding(tmp_path, ros
     bag = tmp_path / 'bag'
     k = 60
     recorder = start_block_recorder(ros_processes, env, bag, TOPIC, '--float32',
-                                    '--compression', 'zstd', timeout_s=90)
-    publisher = start_block_publisher(ros_processes, env, k, TOPIC, SEED, timeout_s=60)
-    out, err = publisher.communicate(timeout=70)
+                                    '--compression', 'zstd', timeout_s=REC_LIFE_S)
+    publisher = start_block_publisher(ros_processes, env, k, TOPIC, SEED, timeout_s=PUB_LIFE_S)
+    out, err = publisher.communicate(timeout=PUB_LIFE_S + 10)
     assert publisher.returncode == 0 and 'acked' in out, err
     recorder.send_signal(signal.SIGINT)
-    rec_out, rec_err = recorder.communicate(timeout=30)
+    rec_out, rec_err = recorder.communicate(timeout=STOP_S)
     assert recorder.returncode == 0, rec_err
     assert f'wrote {k} messages' in rec_out
 
@@ -139,7 +142,7 @@ def test_recorder_options_are_checked(tmp_path, ros_processes, ros_env):
                           (['--topics', 'cm', '--topic', TOPIC], 'not with --topic')):
         proc = ros_processes.start([sys.executable, '-m', 'gear_sim.ros.recorder_node',
                                     '--output', tmp_path / 'bag', *extra],
-                                   timeout_s=30, env=env)
-        _, err = proc.communicate(timeout=40)
+                                   timeout_s=STOP_S, env=env)
+        _, err = proc.communicate(timeout=STOP_S + 10)
         assert proc.returncode == 2 and reason in err, err
         assert not (tmp_path / 'bag').exists()
