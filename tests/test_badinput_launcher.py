@@ -169,10 +169,11 @@ def test_set_400_digits_against_a_running_simulator(ros_processes, ros_env):
     env = rig_env(ros_env)
     sim = ros_processes.start([sys.executable, '-m', 'gear_sim.ros.simulator_node', '--ros-args',
                                '-p', f'config_file:={CONFIG}', '-p', 'start_paused:=true'],
-                              timeout_s=300, env=env)
-    # wait (without a deadline on speed: 240 s is "did it start at all") until the torque is
-    # declared, which the node does once its model is built
-    t_end = time.monotonic() + 240
+                              timeout_s=1800, env=env)
+    # wait (without a deadline on speed: 1500 s is "did it start at all", wide enough for a cold
+    # JIT compile under load where there are no ahead-of-time kernels; 240 s before) until the
+    # torque is declared, which the node does once its model is built
+    t_end = time.monotonic() + 1500
     while True:
         res = _gear_rig(env, 'get', '/gear_simulator', TORQUE, '--timeout', '5')
         if res.returncode == 0 and f'{TORQUE} = 20.0' in res.stdout:
