@@ -47,10 +47,16 @@ print(json.dumps(counts))
 """
 
 
+#: hang guard of one child, not a speed goal: a run on a cold cache compiles the single-run
+#: kernel and both lane kernels with the JIT (the lane kernel alone took 13-22 min beside two
+#: CPU-bound processes, 2026-12-17)
+CHILD_TIMEOUT_S = 3600
+
+
 def _run(mode: str, run: str, env_extra: dict | None = None) -> dict:
     env = dict(os.environ, **(env_extra or {}))
     proc = subprocess.run([sys.executable, '-c', _SCRIPT, str(REPO / 'tests'), mode, run],
-                          env=env, capture_output=True, text=True, timeout=1800)
+                          env=env, capture_output=True, text=True, timeout=CHILD_TIMEOUT_S)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -65,8 +71,13 @@ def test_preload_with_an_empty_cache_loads_and_compiles_nothing(tmp_path):
 
 
 def test_preloaded_kernels_are_the_cached_ones_and_give_the_same_results():
-    plain = _run('plain', 'run')                   # warms the cache if it is cold
-    pre = _run('preload', 'run')
+    # both children on the JIT kernels: with the ahead-of-time build of `make setup` the single
+    # run never calls (so never caches) the JIT's _advance, _rhs, ...; a fresh clone's in-tree
+    # cache then had nothing for the preload to load (CI at 5a3c174); here the plain run warms
+    # every one of the seven and the preloaded run must need no compile of its own
+    jit = {'GEAR_SIM_AOT': '0'}
+    plain = _run('plain', 'run', jit)              # warms the cache if it is cold
+    pre = _run('preload', 'run', jit)
     n = len(pre['after_import'])
     assert all(c >= 1 for c in pre['after_import']), pre['after_import']
     assert pre['misses_after_import'] == [0] * n   # loaded from disk, not compiled
