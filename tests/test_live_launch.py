@@ -114,10 +114,24 @@ def _check_rig_bag(msgs, namespace: str, fault: str, duration_s: float) -> None:
     assert expected == round(duration_s * FS_HZ)
     clock = [m.clock.sec + 1e-9 * m.clock.nanosec for m in msgs[f'{ns}/clock']]
     assert len(clock) == len(blocks) and all(b > a for a, b in zip(clock[:-1], clock[1:]))
-    verdicts = [g.fault for d in msgs.get(f'{ns}/gear_rig/diagnosis', []) for g in d.gears]
-    assert verdicts and set(verdicts) == {fault}, verdicts
+    diagnoses = msgs.get(f'{ns}/gear_rig/diagnosis', [])
+    verdicts = [g.fault for d in diagnoses for g in d.gears]
+    assert set(verdicts) <= {fault}, verdicts
     names = {st.name for arr in msgs['/diagnostics'] for st in arr.status}
     assert f'{namespace}/gear_simulator: stream' in names
+    # the analyser's own account (as in test_live_rig.py): how many windows it analysed depends
+    # on the machine's speed; each gave each source a verdict or a counted "no verdict", and
+    # with no gap in what it received the last window has verdicts
+    account = [{kv.key: kv.value for kv in st.values} for arr in msgs['/diagnostics']
+               for st in arr.status if st.name == f'{namespace}/gear_analyzer: stream'][-1]
+    assert int(account['windows_due']) == (int(account['windows_analysed'])
+                                           + int(account['windows_skipped'])), account
+    for source in ('vibration', 'lte'):
+        n = int(account[f'diagnoses_{source}']) + int(account[f'no_verdict_{source}'])
+        assert n == int(account['windows_analysed']), (source, account)
+        assert sum(d.source == source for d in diagnoses) == int(account[f'diagnoses_{source}'])
+    if int(account['gaps']) == 0:
+        assert verdicts, account
 
 
 def test_two_namespaced_rigs_in_one_domain_do_not_cross(ros_processes, ros_env, tmp_path):
