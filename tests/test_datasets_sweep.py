@@ -136,7 +136,8 @@ bag: {{topics: cm, float32: true, compression: zstd}}
 """
 # 24 cases: after the first finished case (when the test sends SIGINT) about 23 cases of work are
 # left, seconds even on a fast machine, so a test process starved for a moment still interrupts
-# the sweep part-way (12 cases once finished in the 3 s a loaded machine took to deliver it)
+# the sweep part-way (12 cases once finished in the 3 s a loaded machine took to deliver it; a
+# try where all finished first is made again)
 
 
 def _sweep_cmd(spec, out):
@@ -157,7 +158,7 @@ def _comparable(rows):
 
 def test_sigint_then_resume_gives_the_uninterrupted_manifest_and_bags(tmp_path):
     spec = _write(tmp_path, SIGINT_SPEC)
-    full, cut = tmp_path / 'full', tmp_path / 'cut'
+    full = tmp_path / 'full'
     done = subprocess.run(_sweep_cmd(spec, full), env=_env(), capture_output=True, text=True,
                           timeout=900)
     assert done.returncode == 0, done.stderr
@@ -165,24 +166,32 @@ def test_sigint_then_resume_gives_the_uninterrupted_manifest_and_bags(tmp_path):
     # background job of a shell without job control (`cmd &` in a script) inherits SIGINT
     # ignored, Python then installs no handler and the sweep runs on through the SIGINT (two
     # fresh-clone runs here failed so, all cases done, return code 0)
-    proc = subprocess.Popen(_sweep_cmd(spec, cut), env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    manifest = cut / 'manifest.parquet'
-    deadline = time.monotonic() + 600       # a guard against a hung run, not a speed test
-    while time.monotonic() < deadline and proc.poll() is None:
-        try:
-            if any(r['status'] == 'done' for r in read_manifest(manifest)):
-                break
-        except Exception:       # noqa: BLE001 - the manifest is replaced atomically; retry
-            pass
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=300)
+    # A test process starved for longer than the other 23 cases take would send the SIGINT to
+    # a sweep that has finished: then that try tested nothing, and the sweep is interrupted
+    # again from scratch (3 tries; a sweep that never stops part-way fails below)
+    for attempt in range(3):
+        cut = tmp_path / f'cut{attempt}'
+        proc = subprocess.Popen(_sweep_cmd(spec, cut), env=_env(), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        manifest = cut / 'manifest.parquet'
+        deadline = time.monotonic() + 600       # a guard against a hung run, not a speed test
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                if any(r['status'] == 'done' for r in read_manifest(manifest)):
+                    break
+            except Exception:   # noqa: BLE001 - the manifest is replaced atomically; retry
+                pass
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=300)
+        rows = read_manifest(manifest)
+        n_done = sum(r['status'] == 'done' for r in rows)
+        if n_done < len(rows):
+            break
+        print(f'sweep interrupt try {attempt}: all {n_done} cases done before the SIGINT landed')
     assert proc.returncode == 130, err
     assert 'interrupted' in err
-    rows = read_manifest(manifest)
-    n_done = sum(r['status'] == 'done' for r in rows)
     assert 1 <= n_done < len(rows)        # stopped part-way
     for r in rows:                         # nothing half-written is listed as done
         if r['status'] == 'done':
