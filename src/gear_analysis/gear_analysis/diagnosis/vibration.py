@@ -659,10 +659,7 @@ def am_axis_angle(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, sense: 
     d = np.zeros(0) if offsets is None else np.asarray(offsets, dtype=float)
     d = d[np.isfinite(d)]
     if d.size:
-        r = np.arange(n_rev)
-        basis, sv, _ = np.linalg.svd(np.exp(2j * np.pi * r[:, None] * d[None, :]),
-                                     full_matrices=False)
-        basis = basis[:, sv > sv[0] * LINE_FIT_RANK_TOL]
+        basis = _line_basis(n_rev, d)
         rank = basis.shape[1]
         q = q - basis @ (basis.conj().T @ q)
         proj = basis @ basis.conj().T
@@ -909,6 +906,18 @@ def mesh_modulation(coef: np.ndarray, n_teeth: int, harmonics: np.ndarray, order
     return out
 
 
+def _line_basis(n_revolutions: int, delta: np.ndarray) -> np.ndarray:
+    """Orthonormal basis ``(R, rank)`` of the lines ``exp(2 pi i delta_j r)``, r = 0..R-1.
+
+    Rank-revealing (SVD): columns the window cannot tell apart (singular values below
+    :data:`LINE_FIT_RANK_TOL` of the largest) count once.
+    """
+    r = np.arange(n_revolutions)
+    basis, sv, _ = np.linalg.svd(np.exp(2j * np.pi * r[:, None] * delta[None, :]),
+                                 full_matrices=False)
+    return basis[:, sv > sv[0] * LINE_FIT_RANK_TOL]
+
+
 def line_fit_test(x: np.ndarray, delta) -> tuple[complex, float, float]:
     """Test of the synchronous part of ``x_r`` beside lines turning ``2 pi delta_j`` a revolution.
 
@@ -920,7 +929,6 @@ def line_fit_test(x: np.ndarray, delta) -> tuple[complex, float, float]:
     of freedom, or ``mu`` cannot be told from them (``G_00 R > 1e6``), the test is 0.
     """
     x = np.asarray(x, dtype=complex)
-    r = np.arange(x.size)
     d = np.atleast_1d(np.asarray(delta, dtype=float))
     d = d[np.isfinite(d)]
     # The lines' columns through an orthonormal basis of their span (SVD, rank-revealing):
@@ -932,9 +940,7 @@ def line_fit_test(x: np.ndarray, delta) -> tuple[complex, float, float]:
     x_off = x
     rank = 0
     if d.size:
-        lines = np.exp(2j * np.pi * r[:, None] * d[None, :])
-        basis, sv, _ = np.linalg.svd(lines, full_matrices=False)
-        basis = basis[:, sv > sv[0] * LINE_FIT_RANK_TOL]
+        basis = _line_basis(x.size, d)
         rank = basis.shape[1]
         q = q - basis @ (basis.conj().T @ q)
         x_off = x - basis @ (basis.conj().T @ x)
