@@ -13,7 +13,15 @@ separate processes) for ``--minutes`` of wall time at ``--real-time-factor``, an
   (simulated s), and the wall time from the moment the clock reached the window's end to the
   diagnosis' arrival (wall s), p50 / p95 / max; windows due / analysed / skipped;
 * achieved speed: simulated over wall time of the whole run, and the median of the simulator's
-  2 s figures.
+  2 s figures;
+* CPU: each node's CPU time (user + system, all its threads, from ``/proc/PID/stat``) over the
+  run, as cores (CPU s per wall s) and per simulated second, the bag checker's own CPU time, and
+  the machine's busy cores (``/proc/stat``): whether the rig fits the machine at the target
+  speed, and who takes what when the best-effort analyser loses blocks.
+
+The bag checker reads each closed part at ``--checker-nice`` (default 19), so that it takes the
+CPU the rig leaves idle and does not compete with the nodes it is measuring (before, it read
+about 1 GB per part at normal priority beside them).
 
 Closed bag parts are checked and then deleted (``--keep-bag`` keeps them): at real time the bag
 grows by about 20 MB/s. Give each concurrent run its own ``--domain``.
@@ -100,8 +108,10 @@ class BagChecker:
     does not starve this process's monitor of the interpreter.
     """
 
-    def __init__(self, folder: Path, keep: bool, env: dict) -> None:
-        self.folder, self.keep, self.env = folder, keep, env
+    def __init__(self, folder: Path, keep: bool, env: dict, nice: int = 19) -> None:
+        self.folder, self.keep, self.env, self.nice = folder, keep, env, nice
+        #: CPU time of the checker's own processes [s]
+        self.cpu_s = 0.0
         self.counts: dict[str, int] = {}
         self.next_index: dict[str, int] = {}
         self.gaps: dict[str, int] = {}
@@ -113,8 +123,14 @@ class BagChecker:
 
     def check(self, part: Path) -> None:
         """Count and check one closed part, then delete it (unless kept)."""
-        res = subprocess.run([sys.executable, __file__, '--scan-part', str(part)],
+        import resource
+
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        res = subprocess.run(['nice', '-n', str(self.nice), sys.executable, __file__,
+                              '--scan-part', str(part)],
                              capture_output=True, text=True, env=self.env, check=False)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        self.cpu_s += (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
         if res.returncode != 0:
             self.errors.append(f'{part.name}: {res.stderr.strip()[-300:]}')
             return
@@ -165,6 +181,30 @@ def rss_parts_mb(pid: int) -> dict[str, float]:
     except OSError:
         pass
     return out
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU time of process ``pid`` and all its threads [s] (Linux; NaN elsewhere)."""
+    try:
+        with open(f'/proc/{pid}/stat') as fh:
+            fields = fh.read().rsplit(')', 1)[1].split()
+    except OSError:
+        return float('nan')
+    # fields after the command: state is [0]; utime, stime are stat fields 14, 15 (1-based)
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def machine_cpu_s() -> tuple[float, float]:
+    """``(busy, total)`` CPU time of the whole machine since boot [s] (``/proc/stat``)."""
+    try:
+        with open('/proc/stat') as fh:
+            vals = [int(v) for v in fh.readline().split()[1:]]
+    except OSError:
+        return float('nan'), float('nan')
+    idle = vals[3] + (vals[4] if len(vals) > 4 else 0)           # idle + iowait
+    total = sum(vals[:8])                                        # guest time is in user
+    tick = os.sysconf('SC_CLK_TCK')
+    return (total - idle) / tick, total / tick
 
 
 def node_pids(root_pid: int) -> dict[str, int]:
@@ -351,6 +391,12 @@ def main() -> int:
     parser.add_argument('--split-size-mb', type=float, default=1000.0)
     parser.add_argument('--sample-s', type=float, default=10.0, help='RSS sampling period [s]')
     parser.add_argument('--keep-bag', action='store_true')
+    parser.add_argument('--block-size', type=int, default=0,
+                        help="samples per block, passed to gear-rig run (default: the config's "
+                             'simulation.block_size_samples)')
+    parser.add_argument('--checker-nice', type=int, default=19,
+                        help='niceness of the bag checker (0-19; default %(default)s: it takes '
+                             'only the CPU the rig leaves idle)')
     args = parser.parse_args()
     if not 0 <= args.domain <= 232:
         parser.error(f'--domain {args.domain}: allowed 0-232 (the RTPS port mapping)')
@@ -372,6 +418,8 @@ def main() -> int:
            '--real-time-factor', str(args.real_time_factor), '--record', str(bag),
            '--split-size-mb', str(args.split_size_mb), '--log-dir', str(logs),
            '--wall-timeout', str(wall_s), '--startup-timeout', '300']
+    if args.block_size:
+        cmd += ['--block-size', str(args.block_size)]
     print(f'soak: {" ".join(cmd)}  (ROS_DOMAIN_ID={args.domain}, started '
           f'{time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())})', flush=True)
     monitor = Monitor()
@@ -380,7 +428,10 @@ def main() -> int:
     output: list[str] = []
     reader = threading.Thread(target=lambda: output.extend(rig.stdout), daemon=True)
     reader.start()
-    checker = BagChecker(bag, args.keep_bag, env)
+    checker = BagChecker(bag, args.keep_bag, env, args.checker_nice)
+    cpu_first: dict[str, tuple[float, float, float]] = {}   # node: (wall, sim, cpu) at start
+    cpu_last: dict[str, tuple[float, float, float]] = {}    # the latest reading
+    machine_first = machine_last = None
     rss: dict[str, list[tuple[float, float]]] = {}
     rss_parts: dict[str, list[tuple[float, dict]]] = {}
     t_running = None
@@ -391,6 +442,16 @@ def main() -> int:
         now = time.monotonic()
         if t_running is None and any('rig running' in ln for ln in output):
             t_running, sim_at_start = now, monitor.clock_s
+        if t_running is not None:
+            # every second: the last reading before a node exits is at most 1 s old
+            for name, pid in node_pids(rig.pid).items():
+                reading = (now, monitor.clock_s, cpu_s(pid))
+                if reading[2] == reading[2]:
+                    cpu_first.setdefault(name, reading)
+                    cpu_last[name] = reading
+            machine_last = (now, machine_cpu_s())
+            if machine_first is None:
+                machine_first = machine_last
         if t_running is not None and now >= next_sample:
             next_sample = now + args.sample_s
             for name, pid in node_pids(rig.pid).items():
@@ -446,6 +507,17 @@ def main() -> int:
                                         for q in (1, 2, 3)],
                           **steady_state(s)}
                    for name, s in rss.items() if s},
+        'cpu': {name: {'cpu_s': cpu_last[name][2] - c0,
+                       'cores': (cpu_last[name][2] - c0) / max(1e-9, cpu_last[name][0] - w0),
+                       'cpu_s_per_sim_s': ((cpu_last[name][2] - c0)
+                                           / max(1e-9, cpu_last[name][1] - s0))}
+                for name, (w0, s0, c0) in cpu_first.items()},
+        'checker_cpu_s': checker.cpu_s,
+        'machine_busy_cores': ((machine_last[1][0] - machine_first[1][0])
+                               / max(1e-9, machine_last[0] - machine_first[0])
+                               if machine_first and machine_last[0] > machine_first[0]
+                               else float('nan')),
+        'cores': os.cpu_count(),
         'rss_series_mb': rss,
         'rss_parts_series_mb': rss_parts,
         'gear_rig_exit': rig.returncode, 'gear_rig_tail': output[-6:],
@@ -484,6 +556,11 @@ def main() -> int:
         print(f'  diagnosis lag, arrival - when the clock reached the window end [wall s]: p50 '
               f'{lag["p50"]:.3f}, p95 {lag["p95"]:.3f}, max {lag["max"]:.3f} over {wlags.size} '
               'diagnoses')
+    for name, c in report['cpu'].items():
+        print(f'  CPU {name:9s}: {c["cpu_s"]:8.1f} s, {c["cores"]:.3f} cores, '
+              f'{c["cpu_s_per_sim_s"]:.3f} CPU s per simulated s')
+    print(f'  CPU bag checker (nice {args.checker_nice}): {checker.cpu_s:.1f} s; machine busy '
+          f'{report["machine_busy_cores"]:.2f} of {report["cores"]} cores over the run')
     for name, r in report['rss_mb'].items():
         flag = '   <-- over 400 MB' if r['max'] > 400 else ''
         q1, q2, q3 = r['quartiles']
