@@ -96,6 +96,27 @@ def test_ground_truth_mirrors_faults_and_config():
     assert config_from_dict(RigConfig, params) == cfg
 
 
+def test_ground_truth_text_follows_the_operating_point(tables):
+    """The parameter text is kept between ground truths (the live node sends one every second)
+    and made again when the operating point changes: it always reads back as the stepper's
+    configuration at its current operating point."""
+    cfg = config()
+    st = RigStepper(cfg, mesh_tables=tables)
+    first = st.ground_truth().config_yaml
+    assert st.ground_truth().config_yaml is first            # kept, not dumped again
+    st.set_operating_point(output_torque_n_m=60.0)
+    text = st.ground_truth().config_yaml
+    params = yaml_load(text)['gear_simulator']['ros__parameters']
+    assert params['operating']['output_torque_n_m'] == 60.0
+    assert params['operating']['input_speed_rad_s'] == cfg.operating.input_speed_rad_s
+    st.set_operating_point(input_speed_rad_s=-1.5 * SPEED)
+    params = yaml_load(st.ground_truth().config_yaml)['gear_simulator']['ros__parameters']
+    assert params['operating'] == {'output_torque_n_m': 60.0, 'input_speed_rad_s': -1.5 * SPEED}
+    st.set_operating_point(output_torque_n_m=cfg.operating.output_torque_n_m,
+                           input_speed_rad_s=cfg.operating.input_speed_rad_s)
+    assert st.ground_truth().config_yaml == first
+
+
 def test_bearing_force_hertz_sum_by_hand():
     b = config().bearings
     assert b.radial_clearance_m == pytest.approx(7.5e-6, abs=1e-12)   # 15 um diametral / 2

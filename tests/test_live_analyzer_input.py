@@ -89,6 +89,30 @@ def test_malformed_ground_truth_is_rejected_with_a_reason(analyzer, config_yaml,
     assert not analyzer.windows.known_operating_point
 
 
+def _gears_yaml(z1, z2):
+    return ('gear_simulator: {ros__parameters: {gears: {n_teeth_1: %d, n_teeth_2: %d, '
+            'module_m: 0.003175, pressure_angle_rad: 0.349}}}' % (z1, z2))
+
+
+def test_repeated_ground_truth_reuses_its_gearing_and_a_new_text_is_read(analyzer):
+    """The gearing parsed from a ground truth's text is kept while the text repeats (the
+    simulator sends the same one every second); another text is parsed again, and a bad one
+    after a good one is still rejected (the kept gearing stays the one in force)."""
+    from gear_msgs.msg import GroundTruth
+
+    analyzer._on_ground_truth(GroundTruth(config_yaml=_gears_yaml(28, 28), output_torque_n_m=10.0))
+    first = analyzer.geometry
+    assert (first.n_teeth_1, first.n_teeth_2) == (28, 28)
+    analyzer._on_ground_truth(GroundTruth(config_yaml=_gears_yaml(28, 28), output_torque_n_m=20.0))
+    assert analyzer.geometry is first and analyzer.n_malformed == 0
+    analyzer._on_ground_truth(GroundTruth(config_yaml=_gears_yaml(25, 31), output_torque_n_m=20.0))
+    assert (analyzer.geometry.n_teeth_1, analyzer.geometry.n_teeth_2) == (25, 31)
+    bad = _gears_yaml(25, 31).replace('module_m: 0.003175', 'module_m: .nan')
+    analyzer._on_ground_truth(GroundTruth(config_yaml=bad, output_torque_n_m=20.0))
+    assert analyzer.n_malformed == 1 and 'must be finite and > 0' in analyzer.last_error
+    assert (analyzer.geometry.n_teeth_1, analyzer.geometry.n_teeth_2) == (25, 31)
+
+
 def test_float32_blocks_are_read_and_both_fields_filled_is_rejected(analyzer):
     block = _block(data=[0.0] * 30)
     block.data = array.array('d')

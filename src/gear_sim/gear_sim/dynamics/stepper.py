@@ -552,10 +552,19 @@ class RigStepper:
                 index_error_right_m=tuple(float(v) for v in er),
                 runout_eccentricity_m=fault.runout_eccentricity_m,
                 runout_angle_rad=fault.runout_angle_rad))
-        params = config_to_dict(cfg)
-        params['operating'] = {'output_torque_n_m': self._torque,
-                               'input_speed_rad_s': self._speed}
-        text = yaml.safe_dump({SIM_NODE_NAME: {'ros__parameters': params}}, sort_keys=False)
+        # the parameter file's text depends on the configuration and the operating point only;
+        # the live node repeats the ground truth every second, and dumping the YAML took
+        # 20-35 ms each time (2026-12-17), so the text is kept until either changes (the memo
+        # holds the configuration object itself, so an identity test cannot meet a reused id)
+        memo = getattr(self, '_gt_text_memo', None)
+        if memo is not None and memo[0] is cfg and memo[1] == (self._torque, self._speed):
+            text = memo[2]
+        else:
+            params = config_to_dict(cfg)
+            params['operating'] = {'output_torque_n_m': self._torque,
+                                   'input_speed_rad_s': self._speed}
+            text = yaml.safe_dump({SIM_NODE_NAME: {'ros__parameters': params}}, sort_keys=False)
+            self._gt_text_memo = (cfg, (self._torque, self._speed), text)
         f_shaft = abs(self._speed) / (2.0 * math.pi)
         return GroundTruth(
             stamp_s=self._gt_first_sample / self.sample_rate_hz,
