@@ -97,9 +97,11 @@ def test_ground_truth_mirrors_faults_and_config():
 
 
 def test_ground_truth_text_follows_the_operating_point(tables):
-    """The parameter text is kept between ground truths (the live node sends one every second)
-    and made again when the operating point changes: it always reads back as the stepper's
-    configuration at its current operating point."""
+    """The ground truth's parameter text is kept, and made again when the operating point changes.
+
+    The live node sends a ground truth every second; the text always reads back as the
+    stepper's configuration at its current operating point.
+    """
     cfg = config()
     st = RigStepper(cfg, mesh_tables=tables)
     first = st.ground_truth().config_yaml

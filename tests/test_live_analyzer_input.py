@@ -95,9 +95,11 @@ def _gears_yaml(z1, z2):
 
 
 def test_repeated_ground_truth_reuses_its_gearing_and_a_new_text_is_read(analyzer):
-    """The gearing parsed from a ground truth's text is kept while the text repeats (the
-    simulator sends the same one every second); another text is parsed again, and a bad one
-    after a good one is still rejected (the kept gearing stays the one in force)."""
+    """The gearing parsed from a ground truth's text is kept while the text repeats.
+
+    The simulator sends the same text every second; another text is parsed again, and a bad
+    one after a good one is still rejected (the kept gearing stays the one in force).
+    """
     from gear_msgs.msg import GroundTruth
 
     analyzer._on_ground_truth(GroundTruth(config_yaml=_gears_yaml(28, 28), output_torque_n_m=10.0))
