@@ -429,6 +429,64 @@ print('status', node_support.run_node(factory, [], prog='init_test'))
 """
 
 
+_HALF_BUILT_FINALISER = r"""
+import gc, os, signal, sys, threading, time
+from gear_rig import node_support
+
+
+class Engine:
+    # as llvmlite's ExecutionEngine: its finaliser needs what its constructor had not set
+
+    def __init__(self):
+        threading.Timer(0.2, os.kill, args=(os.getpid(), signal.SIGTERM)).start()
+        t_end = time.monotonic() + 120.0
+        while time.monotonic() < t_end:
+            time.sleep(0.05)
+        self._as_parameter_ = 1
+
+    def __del__(self):
+        self._as_parameter_
+
+
+def factory():
+    Engine()
+    print('never interrupted')
+    sys.exit(3)
+
+
+status = node_support.run_node(factory, [], prog='fin_test')
+gc.collect()
+print('status', status)
+"""
+
+
+def test_a_half_built_objects_finaliser_after_a_start_up_signal_is_one_line(ros_env):
+    """An object the start-up interrupt left half-built fails in its finaliser: one line.
+
+    The suite at 5758bad: a SIGTERM reached the simulator inside llvmlite's ExecutionEngine
+    constructor; when the half-built engine was collected its ``__del__`` raised AttributeError
+    ("no attribute '_as_parameter_'") and Python printed a traceback into the node's log. Without
+    a start-up interrupt such an error is still printed in full.
+    """
+    res = subprocess.run([sys.executable, '-c', _HALF_BUILT_FINALISER], env=rig_env(ros_env),
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, (res.stdout, res.stderr)
+    assert res.stdout.split() == ['status', '0'], (res.stdout, res.stderr)
+    assert 'Traceback' not in res.stderr, res.stderr
+    assert ("fin_test: after the start-up interrupt, Engine.__del__ failed in clean-up: "
+            "AttributeError: 'Engine' object has no attribute '_as_parameter_'") in res.stderr, \
+        res.stderr
+    # no interrupt: the same finaliser error is Python's usual report
+    plain = _HALF_BUILT_FINALISER.replace(
+        'threading.Timer(0.2, os.kill, args=(os.getpid(), signal.SIGTERM)).start()',
+        'raise RuntimeError("no engine")').replace(
+        '    Engine()\n', '    try:\n        Engine()\n    except RuntimeError:\n        pass\n')
+    res = subprocess.run([sys.executable, '-c', plain], env=rig_env(ros_env),
+                         capture_output=True, text=True, timeout=300)
+    assert 'Exception ignored in' in res.stderr and 'AttributeError' in res.stderr, \
+        (res.stdout, res.stderr)
+
+
 def test_a_start_up_signal_turned_into_an_import_error_is_one_line(ros_env):
     """A start-up interrupt an extension module's initialisation re-raises as its own error.
 

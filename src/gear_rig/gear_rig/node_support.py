@@ -139,7 +139,8 @@ def find_config(path: str | Path) -> Path:
     raise FileNotFoundError(f'{path} not found; looked in ' + ', '.join(map(str, tried)))
 
 
-#: history resource limit of the rig's stream writers and readers [messages]: 2 s of 10 ms blocks
+#: history resource limit of the rig's stream writers and readers [messages]: 6 s of the default
+#: 30 ms blocks (2 s of 10 ms ones)
 STREAM_QUEUE_SAMPLES = 200
 #: heartbeat period of the rig's reliable stream writers [s] (Fast DDS default: 3 s): how soon a
 #: reader learns of a sample the transport lost and asks for it again (see
@@ -173,7 +174,7 @@ def middleware_profiles_xml(namespace: str, samples: int = STREAM_QUEUE_SAMPLES,
       depth in the stall drops the oldest of what it holds, i.e. loses data although the
       analyser keeps up (measured: 24-28 of 100 tachometer pulses in ``test_live_analyzer``).
       The writers here send a heartbeat every ``heartbeat_period_s`` [s] (50 ms: 5 blocks of
-      10 ms at real time), so a repair comes within a few blocks.
+      10 ms at real time, under 2 of the default 30 ms), so a repair comes within a few blocks.
 
     rmw_fastrtps applies a ``data_writer``/``data_reader`` profile whose name is the topic's
     name; these name the block and tachometer topics and the clock of a rig in ``namespace``
@@ -322,10 +323,20 @@ def run_node(factory, argv: list[str] | None, *, prog: str, start=None, stop=Non
         # the start-up interrupt raised inside a finaliser or a ctypes callback (llvmlite's
         # ObjectRef.__del__, its object-cache hook): Python would print it as a traceback; it
         # is expected, lost there, and sent again (one line instead)
+        where = getattr(unraisable.object, '__qualname__', None) or type(unraisable.object)
         if constructing[0] and isinstance(unraisable.exc_value, KeyboardInterrupt):
-            where = getattr(unraisable.object, '__qualname__', None) or type(unraisable.object)
             print(f'{prog}: the start-up interrupt was raised inside {where} and lost there; '
                   f'sending it again in {RESIGNAL_S:g} s', file=sys.stderr, flush=True)
+            return
+        if interrupted_start and unraisable.exc_value is not None:
+            # an object the interrupt left half-built fails in its finaliser when it is
+            # collected (llvmlite's ExecutionEngine.__del__: "no attribute '_as_parameter_'",
+            # the interrupt having come inside its constructor; the suite, 2026-12-17): expected
+            # after an interrupted start, so one line instead of a traceback
+            exc = unraisable.exc_value
+            print(f'{prog}: after the start-up interrupt, {where} failed in clean-up: '
+                  f'{type(exc).__name__}: {exc} (an object the interrupt left half-built)',
+                  file=sys.stderr, flush=True)
             return
         previous_hook(unraisable)
 

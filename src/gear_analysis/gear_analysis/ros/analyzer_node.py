@@ -76,8 +76,6 @@ class AnalyzerNode(Node):
         self._stop = threading.Event()
         self.geometry = self._fixed_gearing
         self._gt_key = None
-        #: (config_yaml, gearing) of the last ground truth parsed
-        self._gearing_memo = None
         self._epoch = -1
         self._ensembles = None
         self.n_diagnoses = self.n_malformed = 0
@@ -153,17 +151,8 @@ class AnalyzerNode(Node):
     def _on_ground_truth(self, msg) -> None:
         from gear_rig.contract.truth import GroundTruthError, gearing_from_config_yaml
 
-        text = msg.config_yaml
         try:
-            if self._fixed_gearing is not None:
-                geometry = self._fixed_gearing
-            elif self._gearing_memo is not None and self._gearing_memo[0] == text:
-                # the simulator repeats its ground truth every second with the same text;
-                # parsing it took 30-80 ms each time on the live rig (2026-12-17)
-                geometry = self._gearing_memo[1]
-            else:
-                geometry = gearing_from_config_yaml(text)
-                self._gearing_memo = (text, geometry)
+            geometry = self._fixed_gearing or gearing_from_config_yaml(msg.config_yaml)
         except GroundTruthError as exc:
             self._reject(f'ground truth rejected: {exc}')
             return
