@@ -149,10 +149,10 @@ class AnalyzerNode(Node):
         self.get_logger().error(what, throttle_duration_sec=5.0)
 
     def _on_ground_truth(self, msg) -> None:
-        from gear_rig.contract.truth import GroundTruthError, gearing_from_config_yaml
+        from gear_rig.contract.truth import GroundTruthError, cached_gearing_from_config_yaml
 
         try:
-            geometry = self._fixed_gearing or gearing_from_config_yaml(msg.config_yaml)
+            geometry = self._fixed_gearing or cached_gearing_from_config_yaml(msg.config_yaml)
         except GroundTruthError as exc:
             self._reject(f'ground truth rejected: {exc}')
             return

@@ -9,6 +9,7 @@ Both the live analyser and the offline reader call these functions (never their 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -263,6 +264,18 @@ def gearing_from_config_yaml(text: str) -> NominalGearing:
         return gearing
     kin = bearing_kinematics(section)
     return dataclasses.replace(gearing, bearings=NominalBearings(kin, kin))
+
+
+@functools.lru_cache(maxsize=8)
+def cached_gearing_from_config_yaml(text: str) -> NominalGearing:
+    """:func:`gearing_from_config_yaml`, kept for the last 8 texts (the live analyser's reader).
+
+    The simulator repeats its ground truth every second with the same text, and parsing it took
+    about 35 ms (2026-12-17, beside a real-time soak). A text that is rejected is not kept:
+    it raises the same :class:`GroundTruthError` every time. The gearing is frozen, so the
+    callers share it.
+    """
+    return gearing_from_config_yaml(text)
 
 
 def fault_flags(ground_truth) -> tuple[bool, bool]:
