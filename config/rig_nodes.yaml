@@ -17,7 +17,7 @@
       output_torque_n_m: 20.0                # [N m] live, [0, 1000]
       input_speed_rad_s: -104.71975511965977 # [rad/s] live (1000 rpm, clockwise); same sign only
     simulation:
-      block_size_samples: 750                # [samples] live, per block and topic (10 ms at 75 kHz)
+      block_size_samples: 2250               # [samples] live, per block and topic (30 ms at 75 kHz; docs/live_rig.md, "Block size")
     real_time_factor: 1.0      # [1] 1 = wall clock, > 1 faster, 0 = as fast as possible
     ground_truth_period_s: 1.0 # [s] simulated time between ground-truth repeats
     duration_s: 0.0            # [s] simulated time after which streaming stops (0 = never)

@@ -71,7 +71,7 @@ gear_simulator:
       mesh_table_refinement: 8                  # C1 reading of the mesh tables (docs/dynamics.md, "Mesh tables between their nodes")
       mesh_antialias: step_average              # each contact force averaged over the step's mesh angle: no step fold in the vibration (docs/dynamics.md, "Anti-aliased reading"; issue 9, vib11); point: the value at the point
       ramp_duration_s: 0.05
-      block_size_samples: 750                   # 10 ms blocks
+      block_size_samples: 2250                  # 30 ms blocks (10 ms cost the live rig 0.5 core more and lost analyser data on 2 cores: docs/live_rig.md, "Block size")
       seed: 1
     sensors:                                    # housing accelerometers + DAQ, encoders, tachometers (measured chain)
       housing_mass_kg: 2.0

@@ -101,7 +101,7 @@ def test_bag_records_are_the_typestore_serialisation(tmp_path, topics, float32, 
     from rosbags.rosbag2 import Reader
 
     cfg = config('faults.gear_1.index_error_amplitudes_m=[7e-6]')
-    items = list(drive(RigStepper(cfg), CONSTANT, N, cfg.simulation.block_size_samples))
+    items = list(drive(RigStepper(cfg), CONSTANT, N, 750))
     assert sum(k == 'block' for k, _ in items) == 3 and any(k == 'truth' for k, _ in items)
     opts = BagOptions(topics=resolve_topics(topics), float32=float32, compression=compression)
     path = tmp_path / 'bag'

@@ -187,7 +187,8 @@ def test_cli_simulate_writes_bag_and_rejects_bad_parameters(tmp_path, capsys):
     bag = tmp_path / 'run'
     cfg_path = str(REPO / 'config' / 'scenarios' / 'runout_gear1.yaml')
     rc = main(['simulate', cfg_path, '--duration', '0.025', '--set',
-               'operating.output_torque_n_m=50', '--output', str(bag)])
+               'operating.output_torque_n_m=50', '--set', 'simulation.block_size_samples=750',
+               '--output', str(bag)])
     assert rc == 0
     data, names, fs, first = read_block_topic(bag, channels.BEARING_FORCES_TOPIC)
     assert data.shape == (1875, 12) and names == channels.BEARING_FORCE_CHANNELS

@@ -91,7 +91,7 @@ def test_params_file_applies_in_a_namespace(ros_domain_id, tmp_path, monkeypatch
         node.configure()
         assert node.get_parameter('config_file').value.endswith('index_error_gear1.yaml')
         assert node.get_parameter('operating.output_torque_n_m').value == 20.0
-        assert node.get_parameter('simulation.block_size_samples').value == 750
+        assert node.get_parameter('simulation.block_size_samples').value == 2250
         topics = {name for name, _ in node.get_publisher_names_and_types_by_node(
             'gear_simulator', '/rig9')}
         assert {'/rig9/gear_rig/encoders', '/rig9/gear_rig/ground_truth', '/rig9/clock',

@@ -548,7 +548,8 @@ def diagnose_window(signals, geometry, *, source: str, revolutions: float, setti
 #: longest a window waits for the tachometer pulses of its interval [s of stream]: the pulses
 #: come on their own topics and an executor may take a burst of blocks first (measured: about
 #: 1 s behind in a burst of 100 blocks); more than the 2 s a lossy reader holds
-#: (gear_rig.contract.qos.ANALYZER_DEPTH blocks of 10 ms) would wait for pulses already lost
+#: (gear_rig.contract.qos.ANALYZER_DEPTH blocks: 2 s of 10 ms blocks, 6 s of the default 30 ms)
+#: would wait for pulses already lost
 TACH_MAX_LAG_S = 2.0
 
 

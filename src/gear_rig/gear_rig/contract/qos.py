@@ -40,8 +40,8 @@ if TYPE_CHECKING:
 BLOCK_DEPTH = 100
 #: initial history allocation of a keep-all (lossless) reader [messages]
 LOSSLESS_DEPTH = 1000
-#: blocks an analyser reader keeps unread before it replaces the oldest [messages]: 2 s of
-#: stream at the default 10 ms blocks, far more than one window's analysis takes
+#: blocks an analyser reader keeps unread before it replaces the oldest [messages]: 6 s of
+#: stream at the default 30 ms blocks (2 s at 10 ms), far more than one window's analysis takes
 ANALYZER_DEPTH = 200
 #: ground truths a latched writer keeps [messages]: with depth 1 a sample the middleware has to
 #: repair (a reader's shared-memory port overflowed under load; repaired after the writer's next
