@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import shutil
@@ -446,7 +447,7 @@ def main() -> int:
             # every second: the last reading before a node exits is at most 1 s old
             for name, pid in node_pids(rig.pid).items():
                 reading = (now, monitor.clock_s, cpu_s(pid))
-                if reading[2] == reading[2]:
+                if math.isfinite(reading[2]):   # NaN: the process had gone
                     cpu_first.setdefault(name, reading)
                     cpu_last[name] = reading
             machine_last = (now, machine_cpu_s())
